@@ -1,0 +1,5 @@
+cogdrive_module(io
+  SOURCES src/parquet.cpp src/av2.cpp src/interaction.cpp src/dataset.cpp
+  DEPS cogdrive::core cogdrive::map
+       nlohmann_json::nlohmann_json PkgConfig::PUGIXML PkgConfig::PROJ PkgConfig::ZSTD
+       ZLIB::ZLIB snappy_dep)

@@ -1,0 +1,103 @@
+#include "cogdrive/io/dataset.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "cogdrive/core/error.h"
+
+namespace cogdrive::io {
+
+namespace fs = std::filesystem;
+
+const char* ToString(SourceKind kind) {
+  switch (kind) {
+    case SourceKind::kAv2: return "av2";
+    case SourceKind::kInteraction: return "interaction";
+  }
+  return "unknown";
+}
+
+namespace {
+
+std::optional<SourceKind> KindOfFile(const fs::path& p) {
+  const std::string name = p.filename().string(), ext = p.extension().string();
+  if (ext == ".parquet" && name.rfind("scenario_", 0) == 0) return SourceKind::kAv2;
+  if (ext == ".csv") return SourceKind::kInteraction;
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::vector<SceneSource> ListSceneSources(const std::string& path) {
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);
+  if (ec || !fs::exists(status)) throw InputError(path, "", "no such file or folder");
+  std::vector<SceneSource> sources;
+  if (fs::is_regular_file(status)) {
+    const auto kind = KindOfFile(path);
+    if (!kind && fs::path(path).extension() == ".parquet")  // a scenario under another name
+      return {{path, SourceKind::kAv2}};
+    if (!kind)
+      throw InputError(path, "", "not a recognised scene file (expected an Argoverse 2 "
+                                 "scenario_*.parquet or an INTERACTION track .csv)");
+    return {{path, *kind}};
+  }
+  for (fs::recursive_directory_iterator it(path, fs::directory_options::skip_permission_denied, ec), end;
+       it != end; it.increment(ec)) {
+    if (ec) break;
+    if (!it->is_regular_file(ec)) continue;
+    if (auto kind = KindOfFile(it->path())) sources.push_back({it->path().string(), *kind});
+  }
+  if (ec) throw InputError(path, "", "cannot list folder: " + ec.message());
+  std::sort(sources.begin(), sources.end(),
+            [](const SceneSource& a, const SceneSource& b) { return a.path < b.path; });
+  if (sources.empty())
+    throw InputError(path, "", "no scene files found (scenario_*.parquet or track .csv)");
+  return sources;
+}
+
+std::vector<Scenario> LoadSource(const SceneSource& source, const LoadOptions& options,
+                                 std::vector<std::string>* warnings) {
+  switch (source.kind) {
+    case SourceKind::kAv2: {
+      std::vector<Scenario> scenes;
+      scenes.push_back(ReadAv2Scenario(source.path, options.av2));
+      return scenes;
+    }
+    case SourceKind::kInteraction:
+      return ReadInteractionTracks(source.path, options.interaction, warnings);
+  }
+  throw Error("unknown source kind");
+}
+
+LoadSummary ForEachScene(const std::string& path, const LoadOptions& options,
+                         const std::function<bool(const Scenario&)>& visit) {
+  LoadSummary summary;
+  const auto sources = ListSceneSources(path);
+  summary.num_sources = static_cast<int>(sources.size());
+  for (const auto& source : sources) {
+    std::vector<Scenario> scenes;
+    try {
+      scenes = LoadSource(source, options, &summary.warnings);
+    } catch (const std::exception& e) {  // cogdrive::Error, or e.g. bad_alloc from a bad file
+      if (options.strict) throw;
+      ++summary.num_skipped;
+      summary.problems.push_back({source.path, e.what()});
+      continue;
+    }
+    for (const auto& scene : scenes) {
+      ++summary.num_scenes;
+      if (!visit(scene)) return summary;
+    }
+  }
+  return summary;
+}
+
+Scenario ReadScene(const std::string& path, const LoadOptions& options) {
+  const auto sources = ListSceneSources(path);
+  auto scenes = LoadSource(sources.front(), options);
+  if (scenes.empty()) throw InputError(sources.front().path, "", "no scenes in the file");
+  return std::move(scenes.front());
+}
+
+}  // namespace cogdrive::io

@@ -1,0 +1,116 @@
+#include "cogdrive/map/polyline.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace cogdrive {
+
+std::vector<double> CumulativeLength(const Polyline& line) {
+  std::vector<double> s(line.size(), 0.0);
+  for (size_t i = 1; i < line.size(); ++i) s[i] = s[i - 1] + Distance(line[i - 1], line[i]);
+  return s;
+}
+
+double Length(const Polyline& line) {
+  double total = 0.0;
+  for (size_t i = 1; i < line.size(); ++i) total += Distance(line[i - 1], line[i]);
+  return total;
+}
+
+namespace {
+// Segment index i and fraction u such that the point at arc length s lies on [i, i+1].
+void Locate(const std::vector<double>& cum, double s, size_t* i, double* u) {
+  const size_t n = cum.size();
+  s = std::clamp(s, 0.0, cum.back());
+  size_t k = std::upper_bound(cum.begin(), cum.end(), s) - cum.begin();
+  k = std::clamp<size_t>(k, 1, n - 1);
+  *i = k - 1;
+  const double len = cum[k] - cum[k - 1];
+  *u = len > 0 ? (s - cum[k - 1]) / len : 0.0;
+}
+}  // namespace
+
+Vec2 Interpolate(const Polyline& line, double s) {
+  if (line.empty()) return {};
+  if (line.size() == 1) return line[0];
+  const auto cum = CumulativeLength(line);
+  size_t i;
+  double u;
+  Locate(cum, s, &i, &u);
+  return line[i] + u * (line[i + 1] - line[i]);
+}
+
+double HeadingAt(const Polyline& line, double s) {
+  if (line.size() < 2) return 0.0;
+  const auto cum = CumulativeLength(line);
+  size_t i;
+  double u;
+  Locate(cum, s, &i, &u);
+  // Skip zero-length segments forward, then backward.
+  for (size_t k = i; k + 1 < line.size(); ++k) {
+    const Vec2 d = line[k + 1] - line[k];
+    if (Norm(d) > 0) return std::atan2(d.y, d.x);
+  }
+  for (size_t k = i; k > 0; --k) {
+    const Vec2 d = line[k] - line[k - 1];
+    if (Norm(d) > 0) return std::atan2(d.y, d.x);
+  }
+  return 0.0;
+}
+
+Polyline Resample(const Polyline& line, int n) {
+  if (n < 2) n = 2;
+  if (line.empty()) return {};
+  const auto cum = CumulativeLength(line);
+  const double total = cum.back();
+  if (line.size() < 2 || total <= 0) return Polyline(n, line[0]);
+  Polyline out(n);
+  for (int k = 0; k < n; ++k) {
+    size_t i;
+    double u;
+    Locate(cum, total * k / (n - 1), &i, &u);
+    out[k] = line[i] + u * (line[i + 1] - line[i]);
+  }
+  out.back() = line.back();
+  return out;
+}
+
+Polyline ResampleBySpacing(const Polyline& line, double spacing_m) {
+  const double total = Length(line);
+  if (line.size() < 2 || total <= 0 || !(spacing_m > 0)) return line;
+  const int n = static_cast<int>(std::ceil(total / spacing_m - 1e-9)) + 1;
+  return Resample(line, std::max(n, 2));
+}
+
+Projection Project(const Polyline& line, Vec2 p) {
+  Projection best;
+  if (line.empty()) return best;
+  if (line.size() == 1) {
+    best.point = line[0];
+    best.distance = Distance(p, line[0]);
+    return best;
+  }
+  best.distance = std::numeric_limits<double>::infinity();
+  double s0 = 0.0;
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    const Vec2 a = line[i], d = line[i + 1] - line[i];
+    const double len2 = Dot(d, d), len = std::sqrt(len2);
+    const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
+    const Vec2 q = a + u * d;
+    const double dist = Distance(p, q);
+    if (dist < best.distance) {
+      best.distance = dist;
+      best.point = q;
+      best.s = s0 + u * len;
+      best.segment = static_cast<int>(i);
+      best.lateral = len > 0 ? Cross(d, p - a) / len : 0.0;
+    }
+    s0 += len;
+  }
+  return best;
+}
+
+Polyline Reversed(const Polyline& line) { return Polyline(line.rbegin(), line.rend()); }
+
+}  // namespace cogdrive

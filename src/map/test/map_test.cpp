@@ -1,0 +1,118 @@
+// Polyline, midpoint line and lane-graph tests on small hand-drawn maps.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "cogdrive/map/lane_graph.h"
+#include "cogdrive/map/map.h"
+#include "cogdrive/map/polyline.h"
+
+namespace cogdrive {
+namespace {
+
+TEST(Polyline, LengthInterpolateAndHeading) {
+  // An L: (0,0) -> (3,0) -> (3,4); length 7.
+  const Polyline l{{0, 0}, {3, 0}, {3, 4}};
+  EXPECT_DOUBLE_EQ(Length(l), 7.0);
+  const auto cum = CumulativeLength(l);
+  ASSERT_EQ(cum.size(), 3u);
+  EXPECT_DOUBLE_EQ(cum[1], 3.0);
+  const Vec2 p = Interpolate(l, 5.0);
+  EXPECT_DOUBLE_EQ(p.x, 3.0);
+  EXPECT_DOUBLE_EQ(p.y, 2.0);
+  EXPECT_DOUBLE_EQ(Interpolate(l, -1.0).x, 0.0);   // clamped
+  EXPECT_DOUBLE_EQ(Interpolate(l, 99.0).y, 4.0);   // clamped
+  EXPECT_NEAR(HeadingAt(l, 1.0), 0.0, 1e-12);
+  EXPECT_NEAR(HeadingAt(l, 6.0), kPi / 2, 1e-12);
+}
+
+TEST(Polyline, ResampleIsEvenInArcLength) {
+  const Polyline l{{0, 0}, {1, 0}, {10, 0}};
+  const Polyline r = Resample(l, 5);
+  ASSERT_EQ(r.size(), 5u);
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(r[i].x, 2.5 * i, 1e-12);
+  EXPECT_EQ(ResampleBySpacing(l, 2.0).size(), 6u);  // 0,2,4,6,8,10
+  const Polyline degenerate = Resample(Polyline{{1, 1}}, 3);
+  ASSERT_EQ(degenerate.size(), 3u);
+  EXPECT_DOUBLE_EQ(degenerate[2].x, 1.0);
+}
+
+TEST(Polyline, ProjectGivesSignedLateralAndArcLength) {
+  const Polyline l{{0, 0}, {10, 0}};
+  const Projection left = Project(l, {4, 2});
+  EXPECT_DOUBLE_EQ(left.s, 4.0);
+  EXPECT_DOUBLE_EQ(left.lateral, 2.0);   // left of +x is +y
+  EXPECT_DOUBLE_EQ(left.distance, 2.0);
+  const Projection right = Project(l, {6, -3});
+  EXPECT_DOUBLE_EQ(right.lateral, -3.0);
+  const Projection beyond = Project(l, {13, 4});
+  EXPECT_DOUBLE_EQ(beyond.s, 10.0);
+  EXPECT_DOUBLE_EQ(beyond.distance, 5.0);
+}
+
+TEST(Map, MidpointLineMatchesTheOfficialDefinition) {
+  // Left boundary with 2 points, right with 3 unevenly spaced: both resampled to 3 points
+  // evenly in arc length, then averaged (av2 compute_midpoint_line).
+  const Polyline left{{0, 2}, {10, 2}};
+  const Polyline right{{0, 0}, {8, 0}, {10, 0}};
+  const Polyline mid = MidpointLine(left, right, 3);
+  ASSERT_EQ(mid.size(), 3u);
+  EXPECT_NEAR(mid[1].x, 5.0, 1e-12);
+  EXPECT_NEAR(mid[1].y, 1.0, 1e-12);
+  EXPECT_NEAR(mid[2].x, 10.0, 1e-12);
+}
+
+// Three lanes: A (0,0)->(10,0) forks into B (straight, to (20,0)) and C (turning left, to
+// (18,8)); D runs the other way on y = 3.5.
+std::shared_ptr<Map> ForkMap() {
+  auto map = std::make_shared<Map>();
+  auto lane = [](int64_t id, Polyline c, std::vector<int64_t> succ) {
+    LaneSegment s;
+    s.id = id;
+    s.centerline = c;
+    s.successors = std::move(succ);
+    return s;
+  };
+  map->lane_segments.push_back(lane(1, {{0, 0}, {10, 0}}, {3, 2, 999}));  // 999: not in map
+  map->lane_segments.push_back(lane(2, {{10, 0}, {20, 0}}, {}));
+  map->lane_segments.push_back(lane(3, {{10, 0}, {15, 2}, {18, 8}}, {}));
+  map->lane_segments.push_back(lane(4, {{20, 3.5}, {0, 3.5}}, {}));
+  map->lane_segments[1].predecessors = {1};
+  return map;
+}
+
+TEST(LaneGraph, NearestLanesByDistanceAndHeading) {
+  LaneGraph graph(ForkMap(), 4.0);
+  auto near = graph.NearestLanes({5, 1.0}, 5.0);
+  ASSERT_EQ(near.size(), 2u);
+  EXPECT_EQ(near[0].lane_id, 1);
+  EXPECT_NEAR(near[0].distance, 1.0, 1e-12);
+  EXPECT_NEAR(near[0].s, 5.0, 1e-12);
+  EXPECT_EQ(near[1].lane_id, 4);
+  // Heading west: the oncoming lane 4 (2.5 m away) beats lane 1 (1 m away, wrong way).
+  auto west = graph.NearestLane({5, 1.0}, 5.0, kPi);
+  ASSERT_TRUE(west);
+  EXPECT_EQ(west->lane_id, 4);
+  EXPECT_FALSE(graph.NearestLane({100, 100}, 5.0));
+}
+
+TEST(LaneGraph, SuccessorsSkipLanesAbsentFromTheMap) {
+  LaneGraph graph(ForkMap());
+  EXPECT_EQ(graph.Successors(1), (std::vector<int64_t>{3, 2}));
+  EXPECT_EQ(graph.Predecessors(2), (std::vector<int64_t>{1}));
+  EXPECT_TRUE(graph.Successors(12345).empty());
+}
+
+TEST(LaneGraph, RoutesFollowTheStraightestSuccessor) {
+  LaneGraph graph(ForkMap());
+  EXPECT_EQ(graph.RouteAlongSuccessors(1, 15.0), (std::vector<int64_t>{1, 2}));
+  EXPECT_EQ(graph.RouteAlongSuccessors(1, 5.0), (std::vector<int64_t>{1}));
+  const auto all = graph.AllRoutes(1, 15.0);
+  ASSERT_EQ(all.size(), 2u);
+  const Polyline path = graph.RouteCenterline({1, 2});
+  ASSERT_EQ(path.size(), 3u);  // the shared joint point appears once
+  EXPECT_DOUBLE_EQ(Length(path), 20.0);
+}
+
+}  // namespace
+}  // namespace cogdrive
