@@ -10,7 +10,7 @@ SHARED_DATA ?= $(abspath $(CURDIR)/../shared/data)
 PACKAGES := cmake g++ make pkg-config ccache libgtest-dev libbenchmark-dev \
   nlohmann-json3-dev libcli11-dev libpugixml-dev libproj-dev proj-data libsnappy-dev \
   libzstd-dev zlib1g-dev libcairo2-dev fonts-dejavu-core libeigen3-dev libopenblas-dev \
-  coinor-libipopt-dev libtorch-dev sumo sumo-tools clang
+  coinor-libipopt-dev libtorch-dev sumo sumo-tools clang libclang-rt-14-dev
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 CMAKE_FLAGS ?=
 
@@ -34,7 +34,7 @@ test: build
 
 test-sanitize: deps
 	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOGDRIVE_SANITIZE=ON \
-	  -DCOGDRIVE_BUILD_BENCH=OFF -DCOGDRIVE_SHARED_DATA=$(SHARED_DATA)
+	  -DCOGDRIVE_BUILD_BENCH=OFF -DCOGDRIVE_WITH_TORCH=OFF -DCOGDRIVE_SHARED_DATA=$(SHARED_DATA)
 	cmake --build build-sanitize -j$(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1 ctest --output-on-failure -j$(JOBS)
 

@@ -1,1 +1,16 @@
+# Google Benchmark targets; `make bench` runs them and prints a table (tools/run_bench.sh).
+add_executable(cogdrive_bench bench_io.cpp)
+target_link_libraries(cogdrive_bench PRIVATE cogdrive::io cogdrive::map benchmark::benchmark)
+target_compile_definitions(cogdrive_bench PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}")
 
+# Planner: tree QP solver vs Ipopt on identical problems (K = 1, 3, 6; 30/50/60 steps).
+add_executable(cogdrive_bench_planner bench_planner.cpp)
+target_link_libraries(cogdrive_bench_planner PRIVATE cogdrive::planner benchmark::benchmark)
+
+# The learned model: inference per scene (32/64/128 agents, 80/160/320 lane segments), one
+# scene and batched, feature extraction, training scenes/s.
+if(TARGET cogdrive_model)
+  add_executable(cogdrive_bench_model bench_model.cpp)
+  target_link_libraries(cogdrive_bench_model PRIVATE cogdrive::model benchmark::benchmark)
+  target_precompile_headers(cogdrive_bench_model REUSE_FROM cogdrive_model)
+endif()

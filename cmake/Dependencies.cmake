@@ -19,3 +19,20 @@ endif()
 if(COGDRIVE_BUILD_BENCH)
   find_package(benchmark REQUIRED)
 endif()
+# Planner: Eigen (fixed-size blocks of the tree QP) and Ipopt (reference QP backend).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+# LibTorch (src/model and src/train only; every other module builds without it). Torch's
+# config finds CUDA when present; the CPU build of Debian 12 is the default here.
+option(COGDRIVE_WITH_TORCH "Build the learned model (src/model, src/train) with LibTorch" ON)
+set(COGDRIVE_HAVE_TORCH OFF)
+if(COGDRIVE_WITH_TORCH)
+  find_package(Torch QUIET)
+  if(Torch_FOUND)
+    set(COGDRIVE_HAVE_TORCH ON)
+    # Debian's OpenBLAS is the pthread build: the model sets its thread count explicitly.
+    find_library(OPENBLAS_LIBRARY openblas)
+  else()
+    message(STATUS "LibTorch not found: building without src/model and src/train")
+  endif()
+endif()

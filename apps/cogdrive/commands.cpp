@@ -1,5 +1,9 @@
 #include "commands.h"
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
 #include <iomanip>
 #include <map>
 #include <ostream>
@@ -9,6 +13,10 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/viz/scene_render.h"
+#include "cogdrive/planner/planner.h"
+#include "cogdrive/planner/safety.h"
+#include "cogdrive/planner/scenario_problem.h"
+#include "cogdrive/core/interaction_mode.h"
 
 namespace cogdrive::app {
 
@@ -56,13 +64,13 @@ int Inspect(const InspectOptions& options, std::ostream& out, std::ostream& err)
       return true;
     }
     if (!header) {
-      out << std::left << std::setw(38) << "scenario_id" << std::setw(14) << "city"
+      out << std::left << std::setw(46) << "scenario_id" << std::setw(24) << "city"
           << std::setw(10) << "focal" << std::right << std::setw(7) << "tracks" << std::setw(7)
           << "steps" << std::setw(6) << "obs" << std::setw(7) << "lanes" << std::setw(6)
           << "cross" << std::setw(7) << "areas" << "\n";
       header = true;
     }
-    out << std::left << std::setw(38) << s.id << std::setw(14) << s.city << std::setw(10)
+    out << std::left << std::setw(46) << s.id << std::setw(24) << s.city << std::setw(10)
         << s.focal_track_id << std::right << std::setw(7) << s.tracks.size() << std::setw(7)
         << s.num_timesteps << std::setw(6) << s.num_observed << std::setw(7)
         << (s.map ? s.map->lane_segments.size() : 0) << std::setw(6)
@@ -102,6 +110,336 @@ int Render(const RenderOptions& options, std::ostream& out, std::ostream& err) {
   viz::RenderScenePng(*chosen, render, options.out_png);
   out << "wrote " << options.out_png << " (scenario " << chosen->id << ")\n";
   return summary.num_skipped > 0 ? kExitSkipped : kExitOk;
+}
+
+int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
+  const std::string data = options.data_dir.empty() ? COGDRIVE_SHARED_DATA : options.data_dir;
+  std::filesystem::create_directories(options.out_dir);
+  InspectOptions inspect;
+  inspect.path = data;
+  const int status = Inspect(inspect, out, err);
+  io::LoadOptions load;
+  int drawn = 0;
+  io::ForEachScene(data, load, [&](const Scenario& s) {
+    const std::string png = options.out_dir + "/" + s.source + "_" + s.id + ".png";
+    viz::SceneRenderOptions render;
+    render.draw_future = true;
+    viz::RenderScenePng(s, render, png);
+    out << "wrote " << png << "\n";
+    ++drawn;
+    return true;
+  });
+  out << drawn << " scenes drawn to " << options.out_dir << "\n";
+  return status;
+}
+
+int Generate(const generate::GenerateOptions& options, std::ostream& out, std::ostream& err) {
+  const generate::GenerateSummary summary = generate::Generate(options, options.progress ? &err : nullptr);
+  out << summary.BriefReport() << "\n" << summary.Histogram();
+  for (const auto& path : summary.shard_paths) out << "wrote " << path << "\n";
+  return kExitOk;
+}
+
+int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err) {
+  const int given = !options.predictor.empty() + !options.predictions.empty() + !options.model.empty();
+  if (given != 1) throw ConfigError("eval", "give exactly one of --predictor, --predictions, --model");
+  std::unique_ptr<predict::Predictor> predictor;
+  if (!options.model.empty()) {
+    if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
+    predictor = options.model_factory(options.model);
+  } else if (!options.predictor.empty()) {
+    predictor = predict::MakePredictor(options.predictor);
+  }
+  std::unique_ptr<eval::PredictionSource> source;
+  if (predictor)
+    source = std::make_unique<eval::PredictorSource>(*predictor);
+  else
+    source = std::make_unique<eval::FileSource>(options.predictions);
+  eval::PredictionSet saved;
+  const eval::EvalReport report =
+      eval::EvaluateDataset(options.data, options.load, options.eval, *source,
+                            options.save_predictions.empty() ? nullptr : &saved, options.progress ? &err : nullptr);
+  if (!options.save_predictions.empty()) {
+    eval::WritePredictions(options.save_predictions, saved);
+    err << "wrote " << options.save_predictions << " (" << saved.size() << " scenes)\n";
+  }
+  out << (options.json ? eval::ReportJson(report) + "\n" : eval::ReportTable(report));
+  ReportProblems(report.load, err);
+  if (options.json)
+    for (const auto& [id, reason] : report.excluded) err << "excluded: " << id << ": " << reason << "\n";
+  return report.NumSkipped() > 0 ? kExitSkipped : kExitOk;
+}
+
+int Predict(const PredictCommandOptions& options, predict::Predictor& predictor, std::ostream& out,
+            std::ostream& err) {
+  std::optional<Scenario> chosen;
+  int index = 0;
+  const auto summary = io::ForEachScene(options.path, options.load, [&](const Scenario& s) {
+    const bool match = options.scenario_id.empty() ? index == options.scene_index : s.id == options.scenario_id;
+    ++index;
+    if (match) chosen = s;
+    return !match;
+  });
+  ReportProblems(summary, err);
+  if (!chosen) {
+    err << options.path << ": no scene "
+        << (options.scenario_id.empty() ? "#" + std::to_string(options.scene_index) : "'" + options.scenario_id + "'")
+        << " (found " << index << ")\n";
+    return kExitError;
+  }
+  const Scenario& scene = *chosen;
+  const int current = scene.num_observed - 1;
+  predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed};
+  if (request.horizon_steps < 1) request.horizon_steps = 60;
+  JointForecast forecast;
+  try {
+    forecast = predictor.Predict(request);
+  } catch (const Error&) {
+    request.horizon_steps = std::min(request.horizon_steps, 60);  // the model's horizon
+    forecast = predictor.Predict(request);
+  }
+  const int K = forecast.NumModes();
+  int best = 0;
+  for (int k = 1; k < K; ++k)
+    if (forecast.mode_probabilities[k] > forecast.mode_probabilities[best]) best = k;
+
+  // The scene with its future replaced by the most probable joint mode: its labels are the
+  // predicted interaction modes.
+  Scenario predicted = scene;
+  predicted.num_timesteps = current + 1 + forecast.NumSteps();
+  predicted.timestamps_ns.resize(std::min<size_t>(predicted.timestamps_ns.size(), predicted.num_timesteps));
+  for (auto& track : predicted.tracks) {
+    track.states.resize(predicted.num_timesteps);
+    for (int t = current + 1; t < predicted.num_timesteps; ++t) track.states[t] = AgentState{};
+    if (const AgentForecastTrack* f = forecast.Find(track.id)) {
+      for (int t = 0; t < forecast.NumSteps(); ++t) {
+        const ForecastState& st = f->modes[best][t];
+        AgentState& a = track.states[current + 1 + t];
+        a.valid = true;
+        a.x = st.x;
+        a.y = st.y;
+        a.heading = st.heading;
+      }
+    }
+  }
+  const auto predicted_labels = ComputeInteractionLabels(predicted, options.interaction);
+  const bool has_future = scene.num_timesteps > scene.num_observed;
+  const auto true_labels = has_future ? ComputeInteractionLabels(scene, options.interaction)
+                                      : std::vector<InteractionLabel>{};
+
+  viz::SceneRenderOptions render;
+  render.draw_future = has_future;
+  render.half_width_m = options.half_width_m;
+  render.title = scene.id + "  " + predictor.Name() + ": K=" + std::to_string(K) + " joint futures, best p=" +
+                 std::to_string(forecast.mode_probabilities.empty() ? 0.0 : forecast.mode_probabilities[best]).substr(0, 4);
+  viz::CanvasOptions canvas_options;
+  canvas_options.width_px = render.width_px;
+  canvas_options.height_px = render.height_px;
+  viz::Canvas canvas(canvas_options);
+  viz::DrawScene(canvas, scene, render);
+  for (const auto& agent : forecast.agents) {
+    const Track* track = scene.FindTrack(agent.id);
+    if (!track) continue;
+    std::vector<Polyline> modes;
+    for (const auto& mode : agent.modes) {
+      Polyline line{track->states[current].position()};
+      for (const auto& st : mode) line.push_back({st.x, st.y});
+      modes.push_back(std::move(line));
+    }
+    viz::Color color = agent.id == scene.focal_track_id ? viz::FocalColor()
+                       : agent.id == scene.ego_track_id ? viz::EgoColor()
+                                                        : viz::ColorForType(track->type);
+    canvas.DrawForecast(modes, forecast.mode_probabilities, color.Darker(0.8));
+  }
+  for (const auto& label : predicted_labels) {
+    const Track* track = scene.FindTrack(label.neighbor_id);
+    if (!track || !track->states[current].valid) continue;
+    std::string text = InteractionModeName(label.mode);
+    for (const auto& t : true_labels)
+      if (t.neighbor_id == label.neighbor_id) text += std::string(" (gt ") + InteractionModeName(t.mode) + ")";
+    const viz::Color c = label.mode > 0 ? viz::Color{0.75, 0.1, 0.1, 1} : label.mode < 0 ? viz::Color{0.1, 0.3, 0.8, 1}
+                                                                                        : viz::Color{0.3, 0.3, 0.3, 1};
+    canvas.DrawText(track->states[current].position(), text, c, 15, {0, -22});
+  }
+  viz::DrawSceneAnnotations(canvas, scene, render,
+                            {{"forecast (darker = more probable)", {0.3, 0.3, 0.3, 1}, true, false}});
+  canvas.WritePng(options.out_png);
+  out << "wrote " << options.out_png << " (scenario " << scene.id << ", " << forecast.agents.size()
+      << " agents, " << K << " joint modes, best mode p = " << forecast.mode_probabilities[best] << ")\n";
+  for (const auto& label : predicted_labels)
+    out << "  " << label.neighbor_id << ": predicted " << InteractionModeName(label.mode) << "\n";
+  return summary.num_skipped > 0 ? kExitSkipped : kExitOk;
+}
+
+namespace {
+
+// The tree over the forecasts: scene (map, agents, trails), corridor and reference path,
+// every forecast mode of the planned-against agents, then the root and the branches.
+void DrawPlan(const Scenario& scene, int step, const planner::PlanningProblem& problem,
+              const planner::PlanSummary& plan, double half_width_m,
+              const std::string& png_path) {
+  viz::SceneRenderOptions render;
+  render.step = step;
+  // View: around the middle of the executed path, wide enough for it and the agents near it.
+  Vec2 lo{problem.ego.x, problem.ego.y}, hi = lo;
+  for (const planner::TrajectoryPoint& p : plan.execute) {
+    lo = {std::min(lo.x, p.x), std::min(lo.y, p.y)};
+    hi = {std::max(hi.x, p.x), std::max(hi.y, p.y)};
+  }
+  render.center_m = 0.5 * (lo + hi);
+  render.half_width_m =
+      half_width_m > 0 ? half_width_m : std::max(25.0, 0.5 * std::max(hi.x - lo.x, hi.y - lo.y) + 15.0);
+  char title[200];
+  std::snprintf(title, sizeof(title), "%.8s  t=%d  plan: %s, %d branch%s", scene.id.c_str(),
+                step, planner::ToString(plan.status),
+                static_cast<int>(plan.tree.branches.size()),
+                plan.tree.branches.size() == 1 ? "" : "es");
+  render.title = title;
+  viz::CanvasOptions canvas_options;
+  canvas_options.width_px = render.width_px;
+  canvas_options.height_px = render.height_px;
+  viz::Canvas canvas(canvas_options);
+  viz::DrawScene(canvas, scene, render);
+  const viz::Color corridor{0.35, 0.45, 0.75, 0.55};
+  canvas.DrawPolyline(problem.corridor.left_boundary, corridor, 1.5);
+  canvas.DrawPolyline(problem.corridor.right_boundary, corridor, 1.5);
+  canvas.DrawPolyline(problem.corridor.centerline, corridor, 1.5, /*dashed=*/true);
+  const JointForecast& f = problem.forecast;
+  for (const AgentForecastTrack& a : f.agents) {
+    const Track* track = scene.FindTrack(a.id);
+    const viz::Color color =
+        (track ? viz::ColorForType(track->type) : viz::Color{0.5, 0.5, 0.5, 1.0}).Darker(0.75);
+    std::vector<Polyline> modes;
+    for (const auto& states : a.modes) {
+      Polyline line;
+      if (track && step < static_cast<int>(track->states.size()) && track->states[step].valid)
+        line.push_back(track->states[step].position());
+      for (const ForecastState& st : states) line.push_back({st.x, st.y});
+      modes.push_back(line);
+    }
+    canvas.DrawForecast(modes, f.mode_probabilities, color.WithAlpha(0.8));
+  }
+  std::vector<Polyline> edges;
+  std::vector<double> weights;
+  Polyline root;
+  for (const planner::TrajectoryPoint& p : plan.tree.root) root.push_back({p.x, p.y});
+  edges.push_back(root);
+  weights.push_back(1.0);
+  for (const auto& b : plan.tree.branches) {
+    Polyline line;
+    if (!root.empty()) line.push_back(root.back());
+    for (const planner::TrajectoryPoint& p : b.states) line.push_back({p.x, p.y});
+    edges.push_back(line);
+    weights.push_back(std::clamp(b.probability, 0.0, 1.0));
+  }
+  const viz::Color tree_color = viz::EgoColor().Darker(0.6);
+  canvas.DrawTrajectoryTree(edges, weights, tree_color);
+  viz::DrawSceneAnnotations(canvas, scene, render,
+                            {{"forecast (K modes)", {0.3, 0.3, 0.3, 0.8}, true},
+                             {"planned tree", tree_color, true},
+                             {"lane route", corridor, true, true}});
+  canvas.WritePng(png_path);
+}
+
+nlohmann::ordered_json Finite(double x) {
+  return std::isfinite(x) ? nlohmann::ordered_json(x) : nlohmann::ordered_json(nullptr);
+}
+
+}  // namespace
+
+int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err) {
+  const Scenario scene = io::ReadScene(options.path, options.load);
+  planner::ScenarioProblemOptions problem_options;
+  problem_options.ego_id = options.ego_id;
+  problem_options.target_speed_mps = options.target_speed_mps;
+  const std::string ego_id = planner::EgoId(scene, problem_options);
+  if (ego_id.empty())
+    throw ConfigError("--ego", "scene " + scene.id + " has no ego track; name one");
+  // One cold-started cycle, not a real-time loop: more SQP iterations and time than a
+  // warm-started tick needs.
+  planner::PlannerOptions planner_options;
+  planner_options.max_sqp_iterations = 20;
+  planner_options.time_budget_s = 0.5;
+  std::unique_ptr<predict::Predictor> predictor;
+  if (!options.model.empty()) {
+    if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
+    predictor = options.model_factory(options.model);
+  } else {
+    predictor = predict::MakePredictor(options.predictor);
+  }
+  predict::PredictionRequest request;
+  request.scenario = &scene;
+  request.current_step = options.step;
+  request.track_ids = planner::NearbyAgents(scene, options.step, problem_options);
+  request.horizon_steps = planner_options.horizon_steps;
+  JointForecast forecast;
+  if (!request.track_ids.empty()) {
+    forecast = predictor->Predict(request);
+  } else {
+    forecast.dt_s = scene.dt_s;
+    forecast.origin_step = options.step;
+  }
+  std::string why;
+  const auto problem =
+      planner::ProblemFromScenario(scene, options.step, forecast, problem_options, &why);
+  if (!problem) {
+    err << scene.id << " step " << options.step << ": no planning problem: " << why << "\n";
+    return kExitError;
+  }
+  planner::Planner planner(planner_options);
+  const planner::PlanSummary plan = planner.Plan(*problem);
+  // The agent that comes closest to the returned trajectory (what blocks a fallback).
+  const planner::SafetyReport closest =
+      planner::SafetyCheck(plan.execute, problem->forecast, planner_options.geometry);
+  const std::string closest_id =
+      closest.worst_agent >= 0 ? problem->forecast.agents[closest.worst_agent].id : "";
+  if (options.json) {
+    nlohmann::ordered_json j;
+    j["scenario_id"] = scene.id;
+    j["step"] = options.step;
+    j["ego"] = ego_id;
+    j["predictor"] = options.model.empty() ? predictor->Name() : options.model;
+    j["num_agents"] = problem->forecast.agents.size();
+    j["num_modes"] = problem->forecast.NumModes();
+    j["desired_speed_mps"] = problem->desired_speed_mps;
+    j["status"] = planner::ToString(plan.status);
+    j["fallback"] = planner::ToString(plan.fallback);
+    j["verified_safe"] = plan.verified_safe;
+    j["sqp_iterations"] = plan.sqp_iterations;
+    j["qp_iterations"] = plan.qp_iterations;
+    j["branches"] = plan.tree.branches.size();
+    j["solve_time_ms"] = 1e3 * plan.total_time_s;
+    j["qp_time_ms"] = 1e3 * plan.qp_time_s;
+    j["cost"] = Finite(plan.cost);
+    j["min_clearance_m"] = Finite(plan.margins.collision_m);
+    j["min_corridor_margin_m"] = Finite(plan.margins.corridor_m);
+    j["max_slack_m"] = Finite(plan.margins.max_slack);
+    j["within_limits"] = plan.margins.limits.within_limits;
+    if (!closest_id.empty()) {
+      nlohmann::ordered_json c;
+      c["id"] = closest_id;
+      const Track* track = scene.FindTrack(closest_id);
+      c["type"] = track ? ToString(track->type) : "unknown";
+      c["mode"] = closest.worst_mode;
+      c["t_s"] = closest.worst_time_s;
+      c["clearance_m"] = Finite(closest.min_clearance_m);
+      j["closest_agent"] = c;
+    }
+    j["message"] = plan.message;
+    out << j.dump() << "\n";
+  } else {
+    out << scene.id << " step " << options.step << " ego " << ego_id << ", "
+        << problem->forecast.agents.size() << " agents x " << problem->forecast.NumModes()
+        << " modes (" << predictor->Name() << "): " << plan.BriefReport() << "\n";
+    if (!closest_id.empty())
+      out << "closest agent " << closest_id << " (mode " << closest.worst_mode << ", t="
+          << closest.worst_time_s << " s): clearance " << closest.min_clearance_m << " m\n";
+  }
+  if (!options.out_png.empty()) {
+    DrawPlan(scene, options.step, *problem, plan, options.half_width_m, options.out_png);
+    if (!options.json) out << "wrote " << options.out_png << "\n";
+  }
+  return plan.used_fallback() ? kExitSkipped : kExitOk;
 }
 
 }  // namespace cogdrive::app

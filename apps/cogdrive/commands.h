@@ -3,10 +3,16 @@
 // 3 finished but some input was skipped (named on stderr).
 #pragma once
 
+#include <functional>
 #include <iosfwd>
+#include <memory>
 #include <string>
 
+#include "cogdrive/generate/generator.h"
+#include "cogdrive/eval/evaluate.h"
+#include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/io/dataset.h"
+#include "cogdrive/predict/predictor.h"
 
 namespace cogdrive::app {
 
@@ -32,5 +38,74 @@ struct RenderOptions {
   io::LoadOptions load;
 };
 int Render(const RenderOptions& options, std::ostream& out, std::ostream& err);
+
+// What `make demo` runs until closed-loop simulation lands: every scene of the built-in data
+// folder (the shared real data) summarised and drawn to OUT/<scenario>.png.
+struct DemoOptions {
+  std::string data_dir;  // default: the shared data folder the build was configured with
+  std::string out_dir = "out/demo";
+};
+int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err);
+
+// Generates interactive scenes with SUMO into shards under options.out_dir and prints the
+// summary and the histogram of interaction modes, layouts and rare behaviours to `out`;
+// progress goes to `err`.
+int Generate(const generate::GenerateOptions& options, std::ostream& out, std::ostream& err);
+
+// Scores forecasts on every scene under `data` (cogdrive/eval/evaluate.h) and prints the
+// metrics (a table, or one JSON object with `json`) to `out`; progress goes to `err`.
+// Exactly one of predictor / predictions / model names the forecasts.
+struct EvalCommandOptions {
+  std::string data;              // scenario file or folder
+  std::string predictor;         // --predictor NAME (predict::MakePredictor)
+  std::string predictions;       // --predictions FILE (cogdrive/eval/predictions.h)
+  std::string model;             // --model CKPT, made by model_factory
+  std::string save_predictions;  // --save-predictions FILE: what was scored, written atomically
+  bool json = false;
+  bool progress = true;
+  eval::EvalOptions eval;
+  io::LoadOptions load;
+  // Makes the learned model's predictor from a checkpoint. Empty (the default) in builds
+  // without model support: --model then fails with "--model: no model support in this build".
+  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
+};
+int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err);
+
+// `cogdrive predict SCENE --model CKPT --out PNG`: the scene at its last observed step with the
+// K joint futures of every agent drawn (darker / more opaque = more probable) and the
+// interaction mode of each of the focal's labelled neighbours written next to it: the mode
+// realised by the most probable joint future (computed as the labels are,
+// core/interaction_mode.h), and the ground-truth mode when the scene has a future.
+struct PredictCommandOptions {
+  std::string path;
+  std::string out_png;
+  int scene_index = 0;      // which scene of a multi-scene source
+  std::string scenario_id;  // alternatively, pick the scene by id
+  double half_width_m = 0.0;
+  InteractionModeOptions interaction;  // neighbours and threshold of the labels
+  io::LoadOptions load;
+};
+int Predict(const PredictCommandOptions& options, predict::Predictor& predictor, std::ostream& out,
+            std::ostream& err);
+
+// `cogdrive plan SCENE --t STEP`: one planning cycle at observed step STEP. The ego (the
+// scene's ego track, AV2 "AV", or --ego) follows a lane route of the map; the other agents
+// within ~60 m are forecast by the predictor; the trajectory tree is planned, its Summary
+// printed (with --json: one JSON object) and, with --out, drawn over the forecasts.
+// Exit 0 when a plan (not a fallback) was returned, 3 when the fallback was, 1 on error.
+struct PlanCommandOptions {
+  std::string path;
+  int step = 49;                  // observed step planned from (AV2: 49 = last observed)
+  std::string ego_id;             // empty: the scene's ego track
+  std::string predictor = "lane-following";
+  std::string model;              // --model CKPT, made by model_factory (for later)
+  std::string out_png;            // empty: no picture
+  bool json = false;
+  double target_speed_mps = -1.0; // < 0: the ego's current speed clamped to [3, 15] m/s
+  double half_width_m = 0.0;      // view half-width; 0 = fit the plan and nearby agents
+  io::LoadOptions load;
+  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
+};
+int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err);
 
 }  // namespace cogdrive::app

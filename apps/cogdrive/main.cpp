@@ -6,6 +6,10 @@
 
 #include "commands.h"
 #include "cogdrive/core/error.h"
+#ifdef COGDRIVE_HAVE_TORCH
+#include "cogdrive/model/model_predictor.h"
+#include "cogdrive/train/train.h"
+#endif
 
 namespace {
 
@@ -40,10 +44,127 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   AddLoadOptions(render_cmd, &render.load);
 
+  cogdrive::app::DemoOptions demo;
+  auto* demo_cmd = app.add_subcommand("demo", "summarise and draw the built-in scenes");
+  demo_cmd->add_option("--out", demo.out_dir, "output folder");
+  demo_cmd->add_option("--data", demo.data_dir, "data folder (default: the shared real data)");
+
+  cogdrive::generate::GenerateOptions generate;
+  std::vector<std::string> layouts;
+  std::string timing = "av2", export_format;
+  auto* generate_cmd = app.add_subcommand("generate", "interactive scenes from SUMO simulations, as shards");
+  generate_cmd->add_option("--out", generate.out_dir, "output folder")->required();
+  generate_cmd->add_option("--scenes", generate.num_scenes, "number of scenes")->check(CLI::PositiveNumber);
+  generate_cmd->add_option("--seed", generate.seed, "random seed (same seed: byte-identical shards)");
+  generate_cmd->add_option("--layouts", layouts, "layouts to use (default all): four_way_priority four_way_rbl "
+                                                 "t_priority t_rbl signalised roundabout highway_merge multi_lane")
+      ->delimiter(',');
+  generate_cmd->add_option("--timing", timing, "av2 (5 s + 6 s) or interaction (1 s + 3 s)")
+      ->check(CLI::IsMember({"av2", "interaction"}));
+  generate_cmd->add_option("--rare-share", generate.rare_share, "share of scenes with a rare behaviour (0..1)")
+      ->check(CLI::Range(0.0, 1.0));
+  generate_cmd->add_option("--mode-threshold", generate.interaction.threshold_rad,
+                           "interaction-mode threshold on the cumulative bearing change, rad");
+  generate_cmd->add_option("--neighbors", generate.interaction.num_neighbors, "neighbours labelled per scene");
+  generate_cmd->add_option("--threads", generate.num_threads, "worker threads (default: all cores)");
+  generate_cmd->add_flag("--keep-work", generate.keep_work, "keep the SUMO work files under OUT/.work");
+  generate_cmd->add_flag("!--no-progress", generate.progress, "no progress line on stderr");
+  generate_cmd->add_option("--collision-share", generate.collision_share,
+                           "share of scenes with a rare-behaviour collision, tagged collision=1 (0..rare share)")
+      ->check(CLI::Range(0.0, 1.0));
+  generate_cmd->add_option("--export", export_format,
+                           "also write OUT/interaction/ in this format: interaction (maps/*.osm + train/*_train.csv)")
+      ->check(CLI::IsMember({"interaction"}));
+
+  cogdrive::app::EvalCommandOptions eval;
+  auto* eval_cmd = app.add_subcommand("eval", "score forecasts: minADE/minFDE/MR/brier-minFDE, joint metrics, breakdowns");
+  eval_cmd->add_option("--data", eval.data, "scenario file or folder")->required();
+  auto* eval_from = eval_cmd->add_option_group("forecasts", "where the forecasts come from");
+  eval_from->add_option("--predictor", eval.predictor, "built-in predictor: constant-velocity | lane-following");
+  eval_from->add_option("--predictions", eval.predictions, "predictions JSON {scenario: {track: {probabilities, trajectories}}}");
+  eval_from->add_option("--model", eval.model, "learned model checkpoint");
+  eval_from->require_option(1);
+  eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
+  eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the scored predictions as JSON");
+  eval_cmd->add_flag("--json", eval.json, "one JSON object instead of a table");
+  eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
+  AddLoadOptions(eval_cmd, &eval.load);
+
+  cogdrive::app::PlanCommandOptions plan;
+  auto* plan_cmd = app.add_subcommand("plan", "plan a trajectory tree for the ego at one step and draw it");
+  plan_cmd->add_option("scene", plan.path, "scenario file or folder (AV2: the scenario folder)")->required();
+  plan_cmd->add_option("--t", plan.step, "observed step to plan from (default 49)")->check(CLI::NonNegativeNumber);
+  plan_cmd->add_option("--ego", plan.ego_id, "ego track id (default: the scene's ego, AV2 \"AV\")");
+  plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following (default)");
+  plan_cmd->add_option("--model", plan.model, "learned model checkpoint (instead of --predictor)");
+  plan_cmd->add_option("--target-speed", plan.target_speed_mps,
+                       "desired speed, m/s (default: the ego's speed clamped to [3, 15])")
+      ->check(CLI::NonNegativeNumber);
+  plan_cmd->add_option("--out", plan.out_png, "draw the tree over the forecasts to this PNG");
+  plan_cmd->add_option("--half-width", plan.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
+  plan_cmd->add_flag("--json", plan.json, "one JSON object instead of the summary line");
+  AddLoadOptions(plan_cmd, &plan.load);
+
+#ifdef COGDRIVE_HAVE_TORCH
+  cogdrive::train::TrainCommandOptions train;
+  auto* train_cmd = app.add_subcommand("train", "train the CogDrive model from a JSON config");
+  train_cmd->add_option("config", train.config_path, "training config (configs/*.json)")->required();
+  train_cmd->add_flag("--resume", train.resume, "continue from the run folder's checkpoint.pt");
+  train_cmd->add_option("--device", train.device, "cpu | cuda (overrides train.device)");
+  train_cmd->add_option("--threads", train.threads, "CPU threads (overrides train.threads; 0 = all)")
+      ->check(CLI::NonNegativeNumber);
+  train_cmd->add_flag("!--no-progress", train.progress, "no progress lines on stderr");
+
+  cogdrive::app::PredictCommandOptions predict;
+  cogdrive::model::ModelPredictorOptions model_options;
+  auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
+  predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
+  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train`")->required();
+  predict_cmd->add_option("--out", predict.out_png, "output PNG")->required();
+  predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
+  predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
+  predict_cmd->add_option("--half-width", predict.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
+  predict_cmd->add_option("--device", model_options.device, "cpu | cuda");
+  predict_cmd->add_option("--threads", model_options.threads, "CPU threads (0 = leave)")->check(CLI::NonNegativeNumber);
+  AddLoadOptions(predict_cmd, &predict.load);
+
+  std::string eval_device = "cpu";
+  eval_cmd->add_option("--device", eval_device, "--model: cpu | cuda");
+  eval.model_factory = [&eval_device](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
+    return std::make_unique<cogdrive::model::ModelPredictor>(
+        cogdrive::model::ModelPredictorOptions{checkpoint, eval_device, 0});
+  };
+#endif
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (*inspect_cmd) return cogdrive::app::Inspect(inspect, std::cout, std::cerr);
     if (*render_cmd) return cogdrive::app::Render(render, std::cout, std::cerr);
+    if (*eval_cmd) return cogdrive::app::Eval(eval, std::cout, std::cerr);
+    if (*generate_cmd) {
+      if (!layouts.empty()) generate.layouts.clear();
+      for (const auto& name : layouts) {
+        const auto kind = cogdrive::generate::ParseLayoutKind(name);
+        if (!kind) throw cogdrive::ConfigError("--layouts", "unknown layout '" + name + "'");
+        generate.layouts.push_back(*kind);
+      }
+      generate.timing = timing == "av2" ? cogdrive::generate::Timing::kAv2 : cogdrive::generate::Timing::kInteraction;
+      generate.export_interaction = export_format == "interaction";
+      return cogdrive::app::Generate(generate, std::cout, std::cerr);
+    }
+    if (*demo_cmd) return cogdrive::app::Demo(demo, std::cout, std::cerr);
+    if (*plan_cmd) return cogdrive::app::Plan(plan, std::cout, std::cerr);
+#ifdef COGDRIVE_HAVE_TORCH
+    if (*train_cmd) {
+      const cogdrive::train::TrainSummary summary = cogdrive::train::RunTraining(train, std::cerr);
+      std::cout << summary.BriefReport() << "\n";
+      return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
+    }
+    if (*predict_cmd) {
+      cogdrive::model::ModelPredictor predictor(model_options);
+      return cogdrive::app::Predict(predict, predictor, std::cout, std::cerr);
+    }
+#endif
   } catch (const cogdrive::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
     return cogdrive::app::kExitError;

@@ -1,3 +1,4 @@
 cogdrive_module(core
-  SOURCES src/error.cpp src/scenario.cpp src/file_util.cpp
+  SOURCES src/error.cpp src/scenario.cpp src/file_util.cpp src/interaction_mode.cpp
+          src/forecast.cpp
   DEPS Threads::Threads)

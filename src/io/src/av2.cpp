@@ -109,7 +109,7 @@ std::shared_ptr<Map> ReadAv2Map(const std::string& json_path, const Av2ReadOptio
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // syntax errors, number overflow, bad UTF-8
     throw InputError(json_path, "", std::string("invalid JSON: ") + e.what());
   }
   JsonFields f(json_path);
@@ -300,10 +300,11 @@ Scenario ReadAv2Scenario(const std::string& path, const Av2ReadOptions& options)
     if (!std::isfinite(t0) || !std::isfinite(t1) || t1 < t0)
       throw InputError(file, "column end_timestamp", "expected end >= start, finite");
     s.timestamps_ns.resize(s.num_timesteps);
-    // np.linspace(start, end, num) as the official loader does.
+    // np.linspace(start, end, num, dtype=int) as the official loader does: start + i * step,
+    // the last value exactly `end`, truncated to integers.
+    const double step = s.num_timesteps > 1 ? (t1 - t0) / (s.num_timesteps - 1) : 0.0;
     for (int t = 0; t < s.num_timesteps; ++t)
-      s.timestamps_ns[t] = static_cast<int64_t>(
-          s.num_timesteps > 1 ? t0 + (t1 - t0) * t / (s.num_timesteps - 1) : t0);
+      s.timestamps_ns[t] = static_cast<int64_t>(t + 1 == s.num_timesteps ? t1 : t0 + t * step);
     if (s.num_timesteps > 1 && t1 > t0) s.dt_s = (t1 - t0) * 1e-9 / (s.num_timesteps - 1);
   }
 

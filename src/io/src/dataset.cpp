@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/io/shard.h"
 
 namespace cogdrive::io {
 
@@ -13,6 +14,7 @@ const char* ToString(SourceKind kind) {
   switch (kind) {
     case SourceKind::kAv2: return "av2";
     case SourceKind::kInteraction: return "interaction";
+    case SourceKind::kShard: return "shard";
   }
   return "unknown";
 }
@@ -23,6 +25,7 @@ std::optional<SourceKind> KindOfFile(const fs::path& p) {
   const std::string name = p.filename().string(), ext = p.extension().string();
   if (ext == ".parquet" && name.rfind("scenario_", 0) == 0) return SourceKind::kAv2;
   if (ext == ".csv") return SourceKind::kInteraction;
+  if (ext == kShardExtension) return SourceKind::kShard;
   return std::nullopt;
 }
 
@@ -39,7 +42,7 @@ std::vector<SceneSource> ListSceneSources(const std::string& path) {
       return {{path, SourceKind::kAv2}};
     if (!kind)
       throw InputError(path, "", "not a recognised scene file (expected an Argoverse 2 "
-                                 "scenario_*.parquet or an INTERACTION track .csv)");
+                                 "scenario_*.parquet, an INTERACTION track .csv or a .cdshard)");
     return {{path, *kind}};
   }
   for (fs::recursive_directory_iterator it(path, fs::directory_options::skip_permission_denied, ec), end;
@@ -52,7 +55,7 @@ std::vector<SceneSource> ListSceneSources(const std::string& path) {
   std::sort(sources.begin(), sources.end(),
             [](const SceneSource& a, const SceneSource& b) { return a.path < b.path; });
   if (sources.empty())
-    throw InputError(path, "", "no scene files found (scenario_*.parquet or track .csv)");
+    throw InputError(path, "", "no scene files found (scenario_*.parquet, track .csv or .cdshard)");
   return sources;
 }
 
@@ -66,6 +69,8 @@ std::vector<Scenario> LoadSource(const SceneSource& source, const LoadOptions& o
     }
     case SourceKind::kInteraction:
       return ReadInteractionTracks(source.path, options.interaction, warnings);
+    case SourceKind::kShard:
+      return ReadShard(source.path);
   }
   throw Error("unknown source kind");
 }

@@ -1,5 +1,5 @@
 // cogdrive/io/dataset.h — one entry point for every scene source: a file or a folder of
-// thousands, whatever the format (Argoverse 2, INTERACTION).
+// thousands, whatever the format (Argoverse 2, INTERACTION, CogDrive shards).
 //
 // Example:
 //   cogdrive::io::LoadOptions opt;
@@ -18,7 +18,7 @@
 
 namespace cogdrive::io {
 
-enum class SourceKind { kAv2, kInteraction };
+enum class SourceKind { kAv2, kInteraction, kShard };  // kShard: *.cdshard (io/shard.h)
 const char* ToString(SourceKind kind);
 
 struct SceneSource {

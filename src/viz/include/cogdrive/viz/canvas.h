@@ -47,11 +47,11 @@ struct MapStyle {
   Color drivable_area{0.905, 0.905, 0.905, 1.0};
   Color lane{0.845, 0.845, 0.845, 1.0};
   Color intersection_lane{0.835, 0.850, 0.885, 1.0};  // a cool tint marks intersections
-  Color bike_lane{0.830, 0.880, 0.830, 1.0};
+  Color bike_lane{0.830, 0.880, 0.830, 1.0};          // bike / bus tints: outside intersections
   Color bus_lane{0.900, 0.835, 0.835, 1.0};
   Color crossing_base{0.760, 0.760, 0.760, 1.0};
   Color crossing_stripe{0.985, 0.985, 0.985, 1.0};
-  Color white_mark{0.30, 0.30, 0.30, 1.0};   // "white" paint, dark on a light background
+  Color white_mark{0.30, 0.30, 0.30, 1.0};  // "white" paint, dark on a light background
   Color yellow_mark{0.93, 0.68, 0.05, 1.0};
   Color blue_mark{0.20, 0.40, 0.85, 1.0};
   Color unmarked_boundary{0.74, 0.74, 0.74, 1.0};  // NONE / UNKNOWN outside intersections
@@ -68,7 +68,8 @@ struct CanvasOptions {
 struct LegendEntry {
   std::string label;
   Color color;
-  bool line = false;  // a line sample instead of a filled box
+  bool line = false;    // a line sample instead of a filled box
+  bool dashed = false;  // with `line`: a dashed sample (e.g. ground-truth futures)
 };
 
 class Canvas {
@@ -98,11 +99,12 @@ class Canvas {
   void DrawMap(const Map& map);
 
   // An oriented box (centre, heading), filled, with a heading notch at the front. Kept at
-  // least a few pixels long so it stays visible when zoomed out. `highlight` adds a heavy
-  // dark outline. The outline follows fill.a, so a translucent fill gives a "ghost" box.
+  // least 6 px long (highlighted: 16 px) so it stays visible when zoomed out. `highlight`
+  // adds a heavy dark outline over a white halo. The outline follows fill.a, so a translucent fill
+  // gives a "ghost" box.
   void DrawAgentBox(const Pose2& pose, double length_m, double width_m, Color fill,
                     bool highlight = false);
-  // A disc (pedestrians) with a heading tick.
+  // A disc (pedestrians) with a heading tick; radius at least 4 px (highlighted: 7 px).
   void DrawAgentDisc(const Pose2& pose, double diameter_m, Color fill, bool highlight = false);
 
   // Polyline in world coordinates; width in pixels; dashes are pixel-sized.
@@ -110,8 +112,8 @@ class Canvas {
   // Closed polygon (implicitly closed ring). outline_px <= 0: no outline.
   void DrawPolygon(const Polyline& ring, Color fill, Color outline = {}, double outline_px = 0);
   void DrawPoints(const Polyline& points, Color color, double radius_px);
-  // A history trail, oldest point first: opacity and width grow from the oldest point
-  // (faint, 40 % width) to the newest (color.a, full width).
+  // A history trail, oldest point first: opacity and width grow linearly from the oldest
+  // point (15 % of color.a, 40 % width) to the newest (color.a, full width).
   void DrawTrail(const Polyline& points, Color color, double width_px);
   // A trajectory with an arrow head at its last point.
   void DrawTrajectory(const Polyline& line, Color color, double width_px, bool dashed = false);
@@ -132,8 +134,8 @@ class Canvas {
                 Vec2 offset_px = {});
 
   // Screen-space decorations (sizes scale with the image: reference 1200 px).
-  void DrawTitle(const std::string& text);            // top-left
-  void DrawScaleBar();                                // bottom-left, a round length in m
+  void DrawTitle(const std::string& text);                   // top-left
+  void DrawScaleBar();                                       // bottom-left, a round length in m
   void DrawLegend(const std::vector<LegendEntry>& entries);  // top-right
 
   // Copies another canvas's image with its top-left corner at (x_px, y_px) of this one.

@@ -20,14 +20,14 @@
 namespace cogdrive::viz {
 
 struct SceneRenderOptions {
-  int step = -1;               // time step drawn; -1 = last observed step
-  double half_width_m = 0.0;   // view half-width; 0 = fit agents near the focal (min 40 m)
+  int step = -1;              // time step drawn; -1 = last observed step
+  double half_width_m = 0.0;  // view half-width; 0 = fit agents near the focal (min 40 m)
   // View centre (map frame, m); empty = the focal agent at `step` (fallback: ego, then the
   // map's centre, then the agents' centroid). Fix it to keep one view across snapshots.
   std::optional<Vec2> center_m;
-  bool draw_future = false;    // dashed ground-truth future of the focal / scored tracks
+  bool draw_future = false;  // dashed ground-truth future of the focal / scored tracks
   int width_px = 1200, height_px = 1200;
-  std::string title;           // empty = "<scenario id>  t=<step> (<seconds> s)"
+  std::string title;  // empty = "<scenario id>  t=<step> (<seconds> s)"
 };
 
 // Length and width (m) of an agent's box: the track's own size when it has one, else a

@@ -1,0 +1,153 @@
+// Inference and training throughput of the CogDrive model at the shipped size
+// (configs/cogdrive_cpu.json: width 64, 4 heads, L_e = L_d = 2, k = 16, K = 6, 6 s at 10 Hz)
+// on synthetic scenes of A agents and L lane segments. Untrained weights: the cost does not
+// depend on them. Threads: torch COGDRIVE_THREADS (default 2), OpenBLAS COGDRIVE_BLAS_THREADS
+// (default 1; model/threads.h).
+#include <benchmark/benchmark.h>
+
+#include <torch/torch.h>
+
+#include <cstdlib>
+#include <memory>
+#include <random>
+
+#include "cogdrive/map/map.h"
+#include "cogdrive/model/batch.h"
+#include "cogdrive/model/config.h"
+#include "cogdrive/model/loss.h"
+#include "cogdrive/model/network.h"
+#include "cogdrive/model/threads.h"
+
+namespace {
+
+using namespace cogdrive;
+
+int EnvInt(const char* name, int fallback) {
+  const char* v = std::getenv(name);
+  return v ? std::atoi(v) : fallback;
+}
+
+model::ModelConfig ShippedConfig(int agents, int lanes) {
+  model::ModelConfig c = model::ParseModelConfig(nlohmann::json::object());
+  c.features.max_agents = agents;
+  c.features.max_lanes = lanes;
+  return c;
+}
+
+// A agents driving east at 5-15 m/s within 50 m of the focal; L straight 15 m lanes within
+// 75 m (each one segment).
+Scenario SyntheticScene(int agents, int lanes, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> pos(-50, 50), speed(5, 15), ang(-kPi, kPi), r(0, 70);
+  Scenario s;
+  s.id = "bench";
+  s.num_timesteps = 110;
+  s.num_observed = 50;
+  for (int a = 0; a < agents; ++a) {
+    Track t;
+    t.id = "a" + std::to_string(a);
+    t.type = ObjectType::kVehicle;
+    const double x0 = a == 0 ? 0 : pos(rng), y0 = a == 0 ? 0 : pos(rng), v = speed(rng), h = ang(rng);
+    for (int k = 0; k < s.num_timesteps; ++k) {
+      AgentState st;
+      st.valid = true;
+      st.x = x0 + std::cos(h) * v * 0.1 * (k - 49);
+      st.y = y0 + std::sin(h) * v * 0.1 * (k - 49);
+      st.heading = h;
+      st.vx = v * std::cos(h);
+      st.vy = v * std::sin(h);
+      t.states.push_back(st);
+    }
+    s.tracks.push_back(t);
+  }
+  s.focal_track_id = "a0";
+  auto map = std::make_shared<Map>();
+  for (int l = 0; l < lanes; ++l) {
+    LaneSegment lane;
+    lane.id = l;
+    const double rr = r(rng), a = ang(rng), h = ang(rng);
+    const Vec2 c{rr * std::cos(a), rr * std::sin(a)};
+    lane.centerline = {c - 7.4 * Vec2{std::cos(h), std::sin(h)}, c + 7.4 * Vec2{std::cos(h), std::sin(h)}};
+    map->lane_segments.push_back(lane);
+  }
+  s.map = map;
+  return s;
+}
+
+struct Fixture {
+  model::ModelConfig config;
+  model::CogDriveNet net{nullptr};
+  std::vector<features::SceneFeatures> scenes;
+  Fixture(int agents, int lanes, int num_scenes) : config(ShippedConfig(agents, lanes)) {
+    model::SetComputeThreads(EnvInt("COGDRIVE_THREADS", 2), EnvInt("COGDRIVE_BLAS_THREADS", 1));
+    torch::manual_seed(1);
+    net = model::CogDriveNet(config.net);
+    for (int i = 0; i < num_scenes; ++i)
+      scenes.push_back(features::ExtractSceneFeatures(SyntheticScene(agents, lanes, i + 1), 49, config.features));
+  }
+  model::Batch MakeBatch(int first, int n) const {
+    std::vector<const features::SceneFeatures*> p;
+    for (int i = 0; i < n; ++i) p.push_back(&scenes[(first + i) % scenes.size()]);
+    return model::Collate(p);
+  }
+};
+
+// One scene: collate + forward (features extracted beforehand; see BM_Features).
+void BM_InferScene(benchmark::State& state) {
+  Fixture f(state.range(0), state.range(1), 1);
+  f.net->eval();
+  torch::InferenceMode guard;
+  for (auto _ : state) {
+    auto out = f.net->forward(f.MakeBatch(0, 1));
+    benchmark::DoNotOptimize(out.positions.data_ptr<float>());
+  }
+  state.counters["agents"] = f.scenes[0].num_agents;
+  state.counters["lanes"] = f.scenes[0].num_lanes;
+  state.counters["params"] = model::CountParameters(*f.net);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_InferScene)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Eight scenes in one forward pass; items/s = scenes/s.
+void BM_InferBatch8(benchmark::State& state) {
+  Fixture f(state.range(0), state.range(1), 8);
+  f.net->eval();
+  torch::InferenceMode guard;
+  for (auto _ : state) {
+    auto out = f.net->forward(f.MakeBatch(0, 8));
+    benchmark::DoNotOptimize(out.positions.data_ptr<float>());
+  }
+  state.SetItemsProcessed(8 * state.iterations());
+}
+BENCHMARK(BM_InferBatch8)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_Features(benchmark::State& state) {
+  const model::ModelConfig c = ShippedConfig(state.range(0), state.range(1));
+  const Scenario s = SyntheticScene(state.range(0), state.range(1), 1);
+  for (auto _ : state) benchmark::DoNotOptimize(features::ExtractSceneFeatures(s, 49, c.features).num_agents);
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_Features)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Unit(benchmark::kMillisecond);
+
+// Training: forward + loss + backward + AdamW step on batches of 4 scenes; items/s = scenes/s.
+void BM_TrainStep(benchmark::State& state) {
+  Fixture f(state.range(0), state.range(1), 8);
+  f.net->train();
+  torch::optim::AdamW opt(f.net->parameters(), torch::optim::AdamWOptions(1e-3));
+  int i = 0;
+  for (auto _ : state) {
+    const model::Batch b = f.MakeBatch(i, 4);
+    i += 4;
+    auto loss = model::ComputeLoss(f.net->forward(b), b, f.config.loss);
+    opt.zero_grad();
+    loss.total.backward();
+    torch::nn::utils::clip_grad_norm_(f.net->parameters(), 5.0);
+    opt.step();
+  }
+  state.SetItemsProcessed(4 * state.iterations());
+}
+BENCHMARK(BM_TrainStep)->Args({32, 80})->Args({64, 160})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

@@ -1,0 +1,172 @@
+// cogdrive/eval/evaluate.h — scoring forecasts against the ground truth of scenes, one scene
+// or a whole dataset, with breakdowns; the library behind `cogdrive eval`.
+//
+// What is scored (metric definitions: cogdrive/eval/metrics.h):
+//   - single-agent (Argoverse 2 benchmark): the focal track only; minADE, minFDE, MR (2 m),
+//     brier-minFDE at K = 1 and K = options.k (default 6). A forecast with fewer than k
+//     modes is scored with the modes it has.
+//   - joint (INTERACTION / M2I): the focal plus every scored track (category "scored") that
+//     is valid at the last observed step and at the final future step, one shared mode index;
+//     minJointADE / minJointFDE at K = 1 and K = k. Only scenes with at least one such scored
+//     track besides the focal contribute; a scene whose prediction lacks one of them is left
+//     out of the joint averages (counted in num_joint_incomplete).
+//   - A scene is excluded (counted, with the reason) when it has no focal track, no future
+//     steps, a focal not valid at the last observed step, or a focal whose final future step
+//     is invalid; or when the prediction source has nothing for it.
+//
+// Breakdowns (each a full metric set):
+//   - by layout: scenario.tags["layout"] when present, else the city, else the source;
+//   - by interaction mode: the scene's labels (scenario.interaction_labels; for scenes without
+//     labels, e.g. real data, computed from the ground truth with options.interaction when
+//     options.label_unlabelled_scenes, by default with the nearest neighbour only). The
+//     scene's mode is that of its first non-neutral label (labels are nearest neighbour
+//     first; generated scenes label their designed interaction partners), else "neutral";
+//     "unlabelled" when there are no labels at all;
+//   - rare: "yield_or_aggressive" (scene mode yield or aggressive), "tagged" (any
+//     scenario.tags["rare"] other than "" and "none") and one set per rare tag value.
+//
+// Example:
+//   auto lf = predict::MakePredictor("lane-following");
+//   PredictorSource source(*lf);
+//   EvalReport report = EvaluateDataset("data/av2/val", {}, EvalOptions{}, source);
+//   std::cout << ReportTable(report);
+#pragma once
+
+#include <iosfwd>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/interaction_mode.h"
+#include "cogdrive/core/scenario.h"
+#include "cogdrive/eval/metrics.h"
+#include "cogdrive/eval/predictions.h"
+#include "cogdrive/io/dataset.h"
+#include "cogdrive/predict/predictor.h"
+
+namespace cogdrive::eval {
+
+struct EvalOptions {
+  int k = 6;                                // the multimodal K (the benchmark's 6)
+  double miss_threshold_m = kMissThresholdM;  // MR threshold, m (benchmark: 2.0)
+  // Label scenes that carry no interaction labels (real data) from their ground truth, so
+  // the interaction-mode breakdown also covers them.
+  bool label_unlabelled_scenes = true;
+  // How those labels are computed: the focal with its one nearest neighbour (on real scenes
+  // with dozens of agents, "any of the 3 nearest is non-neutral" would label nearly every scene).
+  InteractionModeOptions interaction = [] {
+    InteractionModeOptions o;
+    o.num_neighbors = 1;
+    return o;
+  }();
+  bool IsValid(std::string* why) const;
+};
+
+// Where the predictions of a scene come from.
+class PredictionSource {
+ public:
+  virtual ~PredictionSource() = default;
+  virtual std::string Name() const = 0;  // for messages and the report
+  // The predictions for `scene` (its future steps), or std::nullopt when the source has none
+  // (the scene is then excluded and counted). Throws Error on bad input.
+  virtual std::optional<ScenePrediction> Predict(const Scenario& scene) = 0;
+};
+
+// The tracks a scene is scored on: the focal first, then the scored tracks valid at the last
+// observed step (those are what a predictor is asked for).
+std::vector<std::string> TracksToScore(const Scenario& scene);
+
+// A Predictor asked for TracksToScore(scene) from the last observed step over every future
+// step. The predictor must outlive the source.
+class PredictorSource : public PredictionSource {
+ public:
+  explicit PredictorSource(predict::Predictor& predictor) : predictor_(predictor) {}
+  std::string Name() const override { return predictor_.Name(); }
+  std::optional<ScenePrediction> Predict(const Scenario& scene) override;
+
+ private:
+  predict::Predictor& predictor_;
+};
+
+// Predictions read from a file (predictions.h); a scene absent from the file has none.
+class FileSource : public PredictionSource {
+ public:
+  explicit FileSource(std::string path);  // reads and validates; throws InputError
+  FileSource(PredictionSet predictions, std::string path)
+      : path_(std::move(path)), predictions_(std::move(predictions)) {}
+  std::string Name() const override { return path_; }
+  std::optional<ScenePrediction> Predict(const Scenario& scene) override;
+  const PredictionSet& predictions() const { return predictions_; }
+
+ private:
+  std::string path_;
+  PredictionSet predictions_;
+};
+
+struct SceneResult {
+  std::string scenario_id;
+  std::optional<std::string> excluded;  // the reason, when the scene is not scored
+  AgentMetrics k1, kk;                  // focal, at K = 1 and K = options.k
+  std::optional<JointMetrics> joint1, jointk;
+  bool joint_incomplete = false;        // scored agents exist but some lack a prediction
+  std::string layout;
+  std::string interaction_mode;         // "yield", "neutral", "aggressive" or "unlabelled"
+  std::string rare_tag;                 // scenario.tags["rare"] when rare, else ""
+};
+
+// The scene's layout key and interaction mode (breakdown rules above).
+std::string LayoutOf(const Scenario& scene);
+std::string InteractionModeOf(const Scenario& scene, const EvalOptions& options);
+
+// Whether and why a scene cannot be scored (no focal, no future ...), std::nullopt if it can.
+std::optional<std::string> ExclusionReason(const Scenario& scene);
+
+// Scores one scene. Throws InputError(source_name, "scenario S, track A, FIELD", ...) when
+// the prediction lacks the focal or a trajectory's length differs from the scene's future.
+SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& prediction,
+                          const EvalOptions& options, const std::string& source_name = "predictions");
+
+// Sums of one metric set; means are taken when reported.
+struct MetricSums {
+  int num_scenes = 0;
+  double ade_1 = 0, fde_1 = 0, brier_1 = 0, ade_k = 0, fde_k = 0, brier_k = 0;
+  int missed_1 = 0, missed_k = 0;
+  int num_joint = 0;
+  double joint_ade_1 = 0, joint_fde_1 = 0, joint_ade_k = 0, joint_fde_k = 0;
+  void Add(const SceneResult& r);
+};
+
+struct EvalReport {
+  std::string source;  // predictor name or predictions file
+  int k = 6;
+  MetricSums overall;
+  std::map<std::string, MetricSums> by_layout, by_interaction_mode, by_rare_tag;
+  MetricSums yield_or_aggressive, tagged_rare;
+  int num_joint_incomplete = 0;
+  std::vector<std::pair<std::string, std::string>> excluded;  // (scenario id, reason)
+  io::LoadSummary load;                                        // sources, skipped sources
+  double seconds = 0.0;
+
+  void Add(const SceneResult& r);
+  // Scenes not scored: excluded scenes + skipped (unreadable) sources.
+  int NumSkipped() const { return static_cast<int>(excluded.size()) + load.num_skipped; }
+};
+
+// Every scene under `data_path` (any source io::ForEachScene reads), scored against `source`.
+// Unreadable sources are skipped and counted (load.strict rethrows); errors of the
+// prediction source propagate. `save`, when given, receives every scene's predictions.
+// `progress`, when given, gets a line about once a second (scenes/s, ETA by sources).
+EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& load,
+                           const EvalOptions& options, PredictionSource& source,
+                           PredictionSet* save = nullptr, std::ostream* progress = nullptr);
+
+// One JSON object: minADE_1, minFDE_1, MR_1, brier_minFDE_1, minADE_<k>, minFDE_<k>, MR_<k>,
+// brier_minFDE_<k>, num_scenes, num_skipped (+ num_excluded, num_skipped_sources),
+// minJointADE_<1,k>, minJointFDE_<1,k>, num_joint_scenes (when a scene had scored agents),
+// by_layout, by_interaction_mode, rare {yield_or_aggressive, tagged, by_tag}, excluded.
+std::string ReportJson(const EvalReport& report);
+// A readable table of the same.
+std::string ReportTable(const EvalReport& report);
+
+}  // namespace cogdrive::eval

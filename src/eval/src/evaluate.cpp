@@ -1,0 +1,274 @@
+#include "cogdrive/eval/evaluate.h"
+
+#include <chrono>
+#include <cmath>
+#include <iomanip>
+#include <ostream>
+
+#include "cogdrive/core/error.h"
+
+namespace cogdrive::eval {
+
+namespace {
+
+FutureTruth TruthOf(const Scenario& scene, const Track& track) {
+  FutureTruth gt;
+  for (int t = scene.num_observed; t < scene.num_timesteps; ++t) {
+    const bool ok = t < static_cast<int>(track.states.size()) && track.states[t].valid;
+    gt.positions.push_back(ok ? track.states[t].position() : Vec2{});
+    gt.valid.push_back(ok);
+  }
+  return gt;
+}
+
+bool ValidAt(const Track& track, int step) {
+  return step >= 0 && step < static_cast<int>(track.states.size()) && track.states[step].valid;
+}
+
+// Checks one track's prediction against the scene (finite, >= 0, T steps); throws InputError.
+void CheckTrackPrediction(const TrackPrediction& p, const Scenario& scene, const std::string& track_id,
+                          const std::string& source_name) {
+  const std::string where = "scenario " + scene.id + ", track " + track_id;
+  const size_t steps = static_cast<size_t>(scene.num_timesteps - scene.num_observed);
+  if (p.probabilities.empty() || p.probabilities.size() != p.trajectories.size())
+    throw InputError(source_name, where + ", probabilities",
+                     std::to_string(p.probabilities.size()) + " probabilities for " +
+                         std::to_string(p.trajectories.size()) + " trajectories (need the same K >= 1)");
+  for (size_t k = 0; k < p.probabilities.size(); ++k)
+    if (!(std::isfinite(p.probabilities[k]) && p.probabilities[k] >= 0))
+      throw InputError(source_name, where + ", probabilities[" + std::to_string(k) + "]",
+                       "expected a finite probability >= 0");
+  for (size_t k = 0; k < p.trajectories.size(); ++k) {
+    const std::string field = where + ", trajectories[" + std::to_string(k) + "]";
+    if (p.trajectories[k].size() != steps)
+      throw InputError(source_name, field,
+                       std::to_string(p.trajectories[k].size()) + " steps but the scene has " +
+                           std::to_string(steps) + " future steps");
+    for (size_t t = 0; t < steps; ++t)
+      if (!IsFinite(p.trajectories[k][t]))
+        throw InputError(source_name, field + "[" + std::to_string(t) + "]", "expected finite x, y");
+  }
+}
+
+// A focal with a valid observed state and at least one future step to forecast.
+bool Predictable(const Scenario& scene) {
+  const Track* focal = scene.Focal();
+  if (focal == nullptr || scene.num_observed < 1 || scene.num_timesteps <= scene.num_observed) return false;
+  for (int t = 0; t < scene.num_observed; ++t)
+    if (ValidAt(*focal, t)) return true;
+  return false;
+}
+
+}  // namespace
+
+bool EvalOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (k < 1) return fail("k: must be >= 1");
+  if (!(std::isfinite(miss_threshold_m) && miss_threshold_m > 0)) return fail("miss_threshold_m: must be > 0");
+  std::string sub;
+  if (!interaction.IsValid(&sub)) return fail("interaction." + sub);
+  return true;
+}
+
+std::vector<std::string> TracksToScore(const Scenario& scene) {
+  std::vector<std::string> ids;
+  if (scene.Focal()) ids.push_back(scene.focal_track_id);
+  for (const Track& t : scene.tracks)
+    if (t.category == TrackCategory::kScored && t.id != scene.focal_track_id &&
+        ValidAt(t, scene.num_observed - 1))
+      ids.push_back(t.id);
+  return ids;
+}
+
+std::optional<ScenePrediction> PredictorSource::Predict(const Scenario& scene) {
+  predict::PredictionRequest request;
+  request.scenario = &scene;
+  request.current_step = scene.num_observed - 1;
+  request.track_ids = TracksToScore(scene);
+  request.horizon_steps = scene.num_timesteps - scene.num_observed;
+  return FromForecast(predictor_.Predict(request));
+}
+
+FileSource::FileSource(std::string path) : path_(std::move(path)), predictions_(ReadPredictions(path_)) {}
+
+std::optional<ScenePrediction> FileSource::Predict(const Scenario& scene) {
+  auto it = predictions_.find(scene.id);
+  if (it == predictions_.end()) return std::nullopt;
+  return it->second;
+}
+
+std::string LayoutOf(const Scenario& scene) {
+  auto it = scene.tags.find("layout");
+  if (it != scene.tags.end() && !it->second.empty()) return it->second;
+  if (!scene.city.empty()) return scene.city;
+  if (!scene.source.empty()) return scene.source;
+  return "unknown";
+}
+
+std::string InteractionModeOf(const Scenario& scene, const EvalOptions& options) {
+  std::vector<InteractionLabel> computed;
+  const std::vector<InteractionLabel>* labels = &scene.interaction_labels;
+  if (labels->empty() && options.label_unlabelled_scenes) {
+    computed = ComputeInteractionLabels(scene, options.interaction);
+    labels = &computed;
+  }
+  if (labels->empty()) return "unlabelled";
+  for (const auto& l : *labels)
+    if (l.mode != 0) return InteractionModeName(l.mode);
+  return InteractionModeName(0);
+}
+
+std::optional<std::string> ExclusionReason(const Scenario& scene) {
+  const Track* focal = scene.Focal();
+  if (focal == nullptr) return "no focal track";
+  if (scene.num_observed < 1 || scene.num_timesteps <= scene.num_observed) return "no future steps";
+  bool observed = false;
+  for (int t = 0; t < scene.num_observed && !observed; ++t) observed = ValidAt(*focal, t);
+  if (!observed) return "focal track " + focal->id + " has no valid observed state";
+  if (!ValidAt(*focal, scene.num_timesteps - 1))
+    return "focal track " + focal->id + " has no valid final future step";
+  return std::nullopt;
+}
+
+SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& prediction, const EvalOptions& options,
+                          const std::string& source_name) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("eval options", why);
+  SceneResult r;
+  r.scenario_id = scene.id;
+  r.layout = LayoutOf(scene);
+  if (auto it = scene.tags.find("rare"); it != scene.tags.end() && !it->second.empty() && it->second != "none")
+    r.rare_tag = it->second;
+  r.excluded = ExclusionReason(scene);
+  if (r.excluded) return r;
+  r.interaction_mode = InteractionModeOf(scene, options);
+
+  auto focal_it = prediction.find(scene.focal_track_id);
+  if (focal_it == prediction.end())
+    throw InputError(source_name, "scenario " + scene.id + ", track " + scene.focal_track_id,
+                     "no prediction for the focal track");
+  const TrackPrediction& focal = focal_it->second;
+  CheckTrackPrediction(focal, scene, scene.focal_track_id, source_name);
+  const FutureTruth focal_truth = TruthOf(scene, *scene.Focal());
+  r.k1 = ScoreAgent(focal.trajectories, focal.probabilities, focal_truth, 1, options.miss_threshold_m);
+  r.kk = ScoreAgent(focal.trajectories, focal.probabilities, focal_truth, options.k, options.miss_threshold_m);
+
+  // Joint: the focal and the scored tracks valid at the last observed and final steps.
+  std::vector<std::vector<Trajectory>> modes{focal.trajectories};
+  std::vector<FutureTruth> truths{focal_truth};
+  for (const Track& t : scene.tracks) {
+    if (t.category != TrackCategory::kScored || t.id == scene.focal_track_id) continue;
+    if (!ValidAt(t, scene.num_observed - 1) || !ValidAt(t, scene.num_timesteps - 1)) continue;
+    auto it = prediction.find(t.id);
+    if (it == prediction.end()) {
+      r.joint_incomplete = true;
+      continue;
+    }
+    CheckTrackPrediction(it->second, scene, t.id, source_name);
+    if (it->second.trajectories.size() != focal.trajectories.size())
+      throw InputError(source_name, "scenario " + scene.id + ", track " + t.id + ", trajectories",
+                       std::to_string(it->second.trajectories.size()) + " modes but the focal has " +
+                           std::to_string(focal.trajectories.size()) + " (joint modes need the same K)");
+    modes.push_back(it->second.trajectories);
+    truths.push_back(TruthOf(scene, t));
+  }
+  if (modes.size() >= 2 && !r.joint_incomplete) {
+    r.joint1 = ScoreJoint(modes, truths, focal.probabilities, 1);
+    r.jointk = ScoreJoint(modes, truths, focal.probabilities, options.k);
+  }
+  return r;
+}
+
+void MetricSums::Add(const SceneResult& r) {
+  if (r.excluded) return;
+  ++num_scenes;
+  ade_1 += r.k1.min_ade;
+  fde_1 += r.k1.min_fde;
+  brier_1 += r.k1.brier_min_fde;
+  missed_1 += r.k1.missed;
+  ade_k += r.kk.min_ade;
+  fde_k += r.kk.min_fde;
+  brier_k += r.kk.brier_min_fde;
+  missed_k += r.kk.missed;
+  if (r.joint1 && r.jointk) {
+    ++num_joint;
+    joint_ade_1 += r.joint1->min_joint_ade;
+    joint_fde_1 += r.joint1->min_joint_fde;
+    joint_ade_k += r.jointk->min_joint_ade;
+    joint_fde_k += r.jointk->min_joint_fde;
+  }
+}
+
+void EvalReport::Add(const SceneResult& r) {
+  if (r.excluded) {
+    excluded.emplace_back(r.scenario_id, *r.excluded);
+    return;
+  }
+  overall.Add(r);
+  by_layout[r.layout].Add(r);
+  by_interaction_mode[r.interaction_mode].Add(r);
+  if (r.interaction_mode == "yield" || r.interaction_mode == "aggressive") yield_or_aggressive.Add(r);
+  if (!r.rare_tag.empty()) {
+    tagged_rare.Add(r);
+    by_rare_tag[r.rare_tag].Add(r);
+  }
+  num_joint_incomplete += r.joint_incomplete;
+}
+
+EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& load, const EvalOptions& options,
+                           PredictionSource& source, PredictionSet* save, std::ostream* progress) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("eval options", why);
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
+  const int total_sources = static_cast<int>(io::ListSceneSources(data_path).size());
+  int sources_seen = 0, scenes_seen = 0;
+  std::string last_source;
+  double next_report_s = 1.0;
+
+  EvalReport report;
+  report.source = source.Name();
+  report.k = options.k;
+  report.load = io::ForEachScene(data_path, load, [&](const Scenario& scene) {
+    if (scene.source_path != last_source) {
+      ++sources_seen;
+      last_source = scene.source_path;
+    }
+    ++scenes_seen;
+    SceneResult r;
+    r.scenario_id = scene.id;
+    r.excluded = ExclusionReason(scene);
+    // Predict whenever the focal can be predicted (saved even when not scorable).
+    if (Predictable(scene)) {
+      std::optional<ScenePrediction> prediction = source.Predict(scene);
+      if (!prediction) {
+        r.excluded = "no prediction in " + source.Name();
+      } else {
+        if (!r.excluded) r = EvaluateScene(scene, *prediction, options, source.Name());
+        if (save) (*save)[scene.id] = std::move(*prediction);
+      }
+    }
+    report.Add(r);
+    if (progress && elapsed() >= next_report_s) {
+      const double t = elapsed();
+      next_report_s = t + 1.0;
+      const double eta = sources_seen > 0 ? t / sources_seen * (total_sources - sources_seen) : 0.0;
+      *progress << "eval: " << scenes_seen << " scenes, " << std::fixed << std::setprecision(1)
+                << scenes_seen / t << " scenes/s, source " << sources_seen << "/" << total_sources
+                << ", ETA " << std::setprecision(0) << eta << " s\n"
+                << std::defaultfloat << std::flush;
+    }
+    return true;
+  });
+  report.seconds = elapsed();
+  if (progress && report.seconds >= 1.0)
+    *progress << "eval: " << scenes_seen << " scenes in " << std::fixed << std::setprecision(1) << report.seconds
+              << " s\n" << std::defaultfloat;
+  return report;
+}
+
+}  // namespace cogdrive::eval

@@ -1,0 +1,120 @@
+#include <iomanip>
+#include <sstream>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "cogdrive/eval/evaluate.h"
+
+namespace cogdrive::eval {
+
+namespace {
+
+using ojson = nlohmann::ordered_json;
+
+void PutMetrics(const MetricSums& m, int k, ojson* j) {
+  const std::string ks = std::to_string(k);
+  (*j)["num_scenes"] = m.num_scenes;
+  if (m.num_scenes > 0) {
+    const double n = m.num_scenes;
+    (*j)["minADE_1"] = m.ade_1 / n;
+    (*j)["minFDE_1"] = m.fde_1 / n;
+    (*j)["MR_1"] = m.missed_1 / n;
+    (*j)["brier_minFDE_1"] = m.brier_1 / n;
+    (*j)["minADE_" + ks] = m.ade_k / n;
+    (*j)["minFDE_" + ks] = m.fde_k / n;
+    (*j)["MR_" + ks] = m.missed_k / n;
+    (*j)["brier_minFDE_" + ks] = m.brier_k / n;
+  }
+  if (m.num_joint > 0) {
+    const double n = m.num_joint;
+    (*j)["num_joint_scenes"] = m.num_joint;
+    (*j)["minJointADE_1"] = m.joint_ade_1 / n;
+    (*j)["minJointFDE_1"] = m.joint_fde_1 / n;
+    (*j)["minJointADE_" + ks] = m.joint_ade_k / n;
+    (*j)["minJointFDE_" + ks] = m.joint_fde_k / n;
+  }
+}
+
+ojson MetricsObject(const MetricSums& m, int k) {
+  ojson j = ojson::object();
+  PutMetrics(m, k, &j);
+  return j;
+}
+
+ojson GroupObject(const std::map<std::string, MetricSums>& groups, int k) {
+  ojson j = ojson::object();
+  for (const auto& [name, m] : groups) j[name] = MetricsObject(m, k);
+  return j;
+}
+
+}  // namespace
+
+std::string ReportJson(const EvalReport& r) {
+  ojson j;
+  j["source"] = r.source;
+  j["k"] = r.k;
+  PutMetrics(r.overall, r.k, &j);
+  j["num_skipped"] = r.NumSkipped();
+  j["num_excluded"] = r.excluded.size();
+  j["num_skipped_sources"] = r.load.num_skipped;
+  j["num_joint_incomplete"] = r.num_joint_incomplete;
+  j["by_layout"] = GroupObject(r.by_layout, r.k);
+  j["by_interaction_mode"] = GroupObject(r.by_interaction_mode, r.k);
+  j["rare"] = {{"yield_or_aggressive", MetricsObject(r.yield_or_aggressive, r.k)},
+               {"tagged", MetricsObject(r.tagged_rare, r.k)},
+               {"by_tag", GroupObject(r.by_rare_tag, r.k)}};
+  ojson excluded = ojson::array();
+  for (const auto& [id, reason] : r.excluded) excluded.push_back({{"scenario_id", id}, {"reason", reason}});
+  j["excluded"] = std::move(excluded);
+  ojson skipped = ojson::array();
+  for (const auto& p : r.load.problems) skipped.push_back({{"path", p.path}, {"message", p.message}});
+  j["skipped_sources"] = std::move(skipped);
+  j["seconds"] = r.seconds;
+  return j.dump();
+}
+
+std::string ReportTable(const EvalReport& r) {
+  std::ostringstream out;
+  const std::string ks = std::to_string(r.k);
+  out << "predictions: " << r.source << "   K = " << r.k << "   scenes scored: " << r.overall.num_scenes
+      << "   skipped: " << r.NumSkipped() << " (" << r.excluded.size() << " excluded, " << r.load.num_skipped
+      << " unreadable sources)\n\n";
+  const int name_w = 30;
+  out << std::left << std::setw(name_w) << "group" << std::right << std::setw(7) << "scenes";
+  for (const std::string& h : std::vector<std::string>{"minADE_1", "minFDE_1", "MR_1", "minADE_" + ks, "minFDE_" + ks, "MR_" + ks,
+                               "brierFDE_" + ks, "jointADE_" + ks, "jointFDE_" + ks})
+    out << std::setw(12) << h;
+  out << "\n";
+  auto row = [&](const std::string& name, const MetricSums& m) {
+    out << std::left << std::setw(name_w) << name << std::right << std::setw(7) << m.num_scenes << std::fixed
+        << std::setprecision(3);
+    if (m.num_scenes > 0) {
+      const double n = m.num_scenes;
+      for (double v : {m.ade_1 / n, m.fde_1 / n, m.missed_1 / n, m.ade_k / n, m.fde_k / n, m.missed_k / n,
+                       m.brier_k / n})
+        out << std::setw(12) << v;
+    } else {
+      for (int i = 0; i < 7; ++i) out << std::setw(12) << "-";
+    }
+    if (m.num_joint > 0)
+      out << std::setw(12) << m.joint_ade_k / m.num_joint << std::setw(12) << m.joint_fde_k / m.num_joint;
+    else
+      out << std::setw(12) << "-" << std::setw(12) << "-";
+    out << std::defaultfloat << "\n";
+  };
+  row("all", r.overall);
+  for (const auto& [name, m] : r.by_layout) row("layout " + name, m);
+  for (const auto& [name, m] : r.by_interaction_mode) row("mode " + name, m);
+  row("rare: yield or aggressive", r.yield_or_aggressive);
+  row("rare: tagged", r.tagged_rare);
+  for (const auto& [name, m] : r.by_rare_tag) row("rare " + name, m);
+  if (r.overall.num_joint > 0)
+    out << "\njoint metrics over " << r.overall.num_joint << " scenes with scored agents"
+        << (r.num_joint_incomplete ? ", " + std::to_string(r.num_joint_incomplete) + " left out (incomplete)" : "")
+        << "\n";
+  for (const auto& [id, reason] : r.excluded) out << "excluded " << id << ": " << reason << "\n";
+  return out.str();
+}
+
+}  // namespace cogdrive::eval

@@ -1,0 +1,215 @@
+// Scene and dataset evaluation: exclusions, joint agents, breakdowns, bad predictions, and
+// the two baselines on the four real Argoverse 2 scenarios.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <sys/wait.h>
+
+#include <nlohmann/json.hpp>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/eval/evaluate.h"
+#include "cogdrive/predict/baselines.h"
+#include "test_data.h"
+
+namespace cogdrive::eval {
+namespace {
+
+// 5 steps, 3 observed (future steps 3, 4): focal "f" on y = 0 and scored "s" on y = 10,
+// both at x = step; an unscored "u".
+Scenario TinyScene() {
+  Scenario s;
+  s.id = "tiny";
+  s.source = "generated";
+  s.num_timesteps = 5;
+  s.num_observed = 3;
+  s.focal_track_id = "f";
+  for (const char* id : {"f", "s", "u"}) {
+    Track t;
+    t.id = id;
+    t.category = id[0] == 'f' ? TrackCategory::kFocal : id[0] == 's' ? TrackCategory::kScored
+                                                                     : TrackCategory::kUnscored;
+    const double y = id[0] == 'f' ? 0.0 : id[0] == 's' ? 10.0 : -10.0;
+    for (int k = 0; k < 5; ++k) t.states.push_back({true, double(k), y, 0.0, 1.0, 0.0});
+    s.tracks.push_back(t);
+  }
+  s.tags["layout"] = "roundabout";
+  s.tags["rare"] = "late_yield";
+  s.interaction_labels = {{"s", 0, 0.0}, {"u", -1, -0.5}};
+  return s;
+}
+
+// Ground-truth future (3, y), (4, y) offset by dy in mode order.
+TrackPrediction Offsets(double y, std::vector<double> dy, std::vector<double> p) {
+  TrackPrediction tp;
+  tp.probabilities = std::move(p);
+  for (double d : dy) tp.trajectories.push_back({{3, y + d}, {4, y + d}});
+  return tp;
+}
+
+TEST(EvaluateScene, ScoresTheFocalAndTheJointModes) {
+  const Scenario s = TinyScene();
+  ScenePrediction pred;
+  // Focal: mode 0 is 1 m off, mode 1 is 3 m off. Scored: mode 0 5 m off, mode 1 2 m off.
+  pred["f"] = Offsets(0, {1, 3}, {0.75, 0.25});
+  pred["s"] = Offsets(10, {5, 2}, {0.75, 0.25});
+  const SceneResult r = EvaluateScene(s, pred, EvalOptions{});
+  ASSERT_FALSE(r.excluded);
+  EXPECT_DOUBLE_EQ(r.k1.min_fde, 1.0);
+  EXPECT_DOUBLE_EQ(r.kk.min_fde, 1.0);
+  EXPECT_NEAR(r.kk.brier_min_fde, 1.0 + 0.0625, 1e-12);
+  ASSERT_TRUE(r.jointk);
+  EXPECT_EQ(r.jointk->best_mode, 1);               // (3 + 2) / 2 < (1 + 5) / 2
+  EXPECT_DOUBLE_EQ(r.jointk->min_joint_fde, 2.5);
+  EXPECT_DOUBLE_EQ(r.joint1->min_joint_fde, 3.0);  // mode 0, the most probable
+  EXPECT_EQ(r.layout, "roundabout");
+  EXPECT_EQ(r.interaction_mode, "yield");          // the first non-neutral label
+  EXPECT_EQ(r.rare_tag, "late_yield");
+}
+
+TEST(EvaluateScene, MissingScoredAgentLeavesTheJointOut) {
+  const Scenario s = TinyScene();
+  ScenePrediction pred;
+  pred["f"] = Offsets(0, {1}, {1.0});
+  const SceneResult r = EvaluateScene(s, pred, EvalOptions{});
+  EXPECT_FALSE(r.jointk);
+  EXPECT_TRUE(r.joint_incomplete);
+}
+
+TEST(EvaluateScene, ExcludesAFocalWithoutAValidFinalStep) {
+  Scenario s = TinyScene();
+  s.tracks[0].states[4].valid = false;
+  const SceneResult r = EvaluateScene(s, {}, EvalOptions{});
+  ASSERT_TRUE(r.excluded);
+  EXPECT_NE(r.excluded->find("final future step"), std::string::npos) << *r.excluded;
+  EvalReport report;
+  report.Add(r);
+  EXPECT_EQ(report.NumSkipped(), 1);
+  EXPECT_EQ(report.overall.num_scenes, 0);
+}
+
+TEST(EvaluateScene, BadPredictionsNameTheSourceScenarioTrackAndField) {
+  const Scenario s = TinyScene();
+  auto message = [&](const ScenePrediction& p) -> std::string {
+    try {
+      EvaluateScene(s, p, EvalOptions{}, "preds.json");
+    } catch (const InputError& e) {
+      return e.what();
+    }
+    return "(no error)";
+  };
+  ScenePrediction no_focal;
+  no_focal["s"] = Offsets(10, {0}, {1.0});
+  EXPECT_EQ(message(no_focal), "preds.json: scenario tiny, track f: no prediction for the focal track");
+  ScenePrediction short_traj;
+  short_traj["f"] = {{1.0}, {{{3, 0}}}};
+  EXPECT_EQ(message(short_traj),
+            "preds.json: scenario tiny, track f, trajectories[0]: 1 steps but the scene has 2 future steps");
+  ScenePrediction nan_point;
+  nan_point["f"] = {{1.0}, {{{3, 0}, {std::nan(""), 0}}}};
+  EXPECT_EQ(message(nan_point), "preds.json: scenario tiny, track f, trajectories[0][1]: expected finite x, y");
+  ScenePrediction k_mismatch;
+  k_mismatch["f"] = Offsets(0, {1, 3}, {0.5, 0.5});
+  k_mismatch["s"] = Offsets(10, {1}, {1.0});
+  EXPECT_NE(message(k_mismatch).find("track s, trajectories: 1 modes but the focal has 2"), std::string::npos)
+      << message(k_mismatch);
+}
+
+// --- The four real Argoverse 2 scenarios -------------------------------------------------
+
+EvalReport RunAv2(predict::Predictor& predictor, PredictionSet* save = nullptr) {
+  PredictorSource source(predictor);
+  return EvaluateDataset(testing::SharedData() + "/av2", io::LoadOptions{}, EvalOptions{}, source, save);
+}
+
+void ExpectFiniteNumbers(const nlohmann::json& j, const std::string& where) {
+  if (j.is_number()) {
+    EXPECT_TRUE(std::isfinite(j.get<double>())) << where;
+  } else if (j.is_null()) {
+    ADD_FAILURE() << "null (NaN?) at " << where;
+  } else if (j.is_object() || j.is_array()) {
+    for (const auto& [k, v] : j.items()) ExpectFiniteNumbers(v, where + "/" + k);
+  }
+}
+
+TEST(EvaluateAv2, ConstantVelocityGivesFiniteMetrics) {
+  predict::ConstantVelocityPredictor cv;
+  const EvalReport r = RunAv2(cv);
+  EXPECT_EQ(r.overall.num_scenes, 4);
+  EXPECT_EQ(r.NumSkipped(), 0);
+  const auto j = nlohmann::json::parse(ReportJson(r));
+  ExpectFiniteNumbers(j, "");
+  for (const char* key : {"minADE_1", "minFDE_1", "MR_1", "minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6",
+                          "num_scenes", "num_skipped", "by_layout", "by_interaction_mode", "rare"})
+    EXPECT_TRUE(j.contains(key)) << key;
+  const double fde1 = j["minFDE_1"].get<double>();
+  EXPECT_GT(fde1, 0.0);
+  // One mode: K = 6 scores the same mode, and brier-minFDE adds (1 - 1)^2 = 0.
+  EXPECT_DOUBLE_EQ(j["minFDE_6"].get<double>(), fde1);
+  EXPECT_DOUBLE_EQ(j["brier_minFDE_6"].get<double>(), fde1);
+  int layout_scenes = 0;
+  for (const auto& [name, m] : j["by_layout"].items()) layout_scenes += m["num_scenes"].get<int>();
+  EXPECT_EQ(layout_scenes, 4);  // the cities partition the scenes
+}
+
+TEST(EvaluateAv2, LaneFollowingMultimodalIsNoWorseThanItsTopMode) {
+  predict::LaneFollowingPredictor lf;
+  PredictionSet saved;
+  const EvalReport r = RunAv2(lf, &saved);
+  ASSERT_EQ(r.overall.num_scenes, 4);
+  const auto j = nlohmann::json::parse(ReportJson(r));
+  ExpectFiniteNumbers(j, "");
+  EXPECT_LE(j["minFDE_6"].get<double>(), j["minFDE_1"].get<double>());
+  EXPECT_LE(j["MR_6"].get<double>(), j["MR_1"].get<double>());
+  EXPECT_GT(j["minFDE_6"].get<double>(), 0.0);
+  // Saved predictions score identically when read back from a file.
+  const std::string path = testing::TempDir("eval_saved") + "/lf.json";
+  WritePredictions(path, saved);
+  FileSource file(path);
+  const EvalReport again =
+      EvaluateDataset(testing::SharedData() + "/av2", io::LoadOptions{}, EvalOptions{}, file);
+  const auto j2 = nlohmann::json::parse(ReportJson(again));
+  for (const char* key : {"minADE_1", "minFDE_1", "MR_6", "minADE_6", "minFDE_6", "brier_minFDE_6"})
+    EXPECT_DOUBLE_EQ(j2[key].get<double>(), j[key].get<double>()) << key;
+  ASSERT_EQ(j.contains("minJointFDE_6"), j2.contains("minJointFDE_6"));
+  if (j.contains("minJointFDE_6")) {
+    EXPECT_DOUBLE_EQ(j2["minJointFDE_6"].get<double>(), j["minJointFDE_6"].get<double>());
+  }
+}
+
+TEST(EvaluateAv2, ScenesMissingFromAPredictionsFileAreCounted) {
+  FileSource empty(PredictionSet{}, "empty.json");
+  const EvalReport r = EvaluateDataset(testing::SharedData() + "/av2", io::LoadOptions{}, EvalOptions{}, empty);
+  EXPECT_EQ(r.overall.num_scenes, 0);
+  EXPECT_EQ(r.NumSkipped(), 4);
+}
+
+// --- The command line (only in the project's test binary, which knows the CLI) -------------
+
+int RunCli(const std::string& args, std::string* output) {
+  const std::string cli = COGDRIVE_CLI;
+  const std::string out = testing::TempDir("eval_cli") + "/out.txt";
+  const int status = std::system((cli + " " + args + " > " + out + " 2>&1").c_str());
+  std::ifstream in(out);
+  output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(EvalCli, JsonOnRealScenes) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  std::string text;
+  ASSERT_EQ(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor constant-velocity --json --no-progress",
+                   &text), 0) << text;
+  const auto j = nlohmann::json::parse(text);
+  EXPECT_EQ(j["num_scenes"].get<int>(), 4);
+  EXPECT_GT(j["minFDE_1"].get<double>(), 0.0);
+  EXPECT_EQ(j["num_skipped"].get<int>(), 0);
+}
+
+}  // namespace
+}  // namespace cogdrive::eval

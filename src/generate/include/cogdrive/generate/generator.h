@@ -1,0 +1,162 @@
+// cogdrive/generate/generator.h — interactive scenes from SUMO: road layouts, driver
+// populations with rare behaviours, headless simulation, FCD import and scene cutting into
+// the project's scene model, stored as shards (cogdrive/io/shard.h).
+//
+// Pipeline per task k (one layout instance, independent of every other task):
+//   Rng(seed, k) -> BuildNetwork(layouts[k % L]) -> ReadSumoNet -> WriteDemand -> RunSumo
+//   (0.1 s steps, FCD) -> ReadFcd -> CutScenes. Tasks run on a pool of worker threads; their
+//   scenes are consumed strictly in task order, so the shards are byte-identical for a seed
+//   whatever the thread timing or count.
+//
+// Scene cutting: windows of num_observed + num_future steps every window_stride_s after a
+// warm-up. A focal candidate is a vehicle valid over the whole window that, in the future
+// (from the last observed step on), meets another agent at a conflict: their future paths
+// come within conflict_radius_m at times at most max_conflict_time_gap_s apart, while
+// neither agent starts on the other's future path (so followers and leaders in one lane do
+// not count; crossings, merges and cut-ins do). Pedestrians and cyclists are never focal but
+// count as conflict partners. Per window a task offers up to scenes_per_window candidates
+// whose conflict involves a rare-behaviour driver and as many without (RunTask).
+// Interaction labels (cogdrive/core/interaction_mode.h) of the focal with its nearest
+// neighbours are stored with the scene.
+//
+// Quotas (Generate, LayoutQuotas): every entry of `layouts` gets num_scenes / L scenes
+// (+1 for the first num_scenes % L), of which round(rare_share * n) involve a rare behaviour
+// and round(collision_share * n) a flagged collision, rounded cumulatively over the layouts
+// so the totals are round(share * num_scenes) exactly: the rare share is within 0.5 / N
+// of --rare-share when the simulations offer enough candidates. Each task takes at most
+// min(max_scenes_per_task, ceil(num_scenes / L)) scenes, evenly spread over its windows.
+// A layout whose tasks offer nothing it still needs for 3 tasks in a row has its quota
+// relaxed: from then on any kind fills its remaining slots (the histogram reports the shares
+// reached; collisions requested but not found are reported, not an error). Tasks of layouts
+// whose quota is filled are not simulated.
+//
+// Pedestrians: junction layouts (4-way, T, signalised) get sidewalks, walking areas and
+// crossings (netconvert guesses them) and person trips between arms; SUMO's <person> FCD
+// samples become ObjectType::kPedestrian tracks (positions are the person's centre).
+//
+// Agent states: SUMO reports the front-bumper centre and a heading along the lane polyline;
+// headings are smoothed over +-0.3 s (lane polylines have kinks), positions are moved to the
+// box centre and smoothed over the same window (symmetric, shrinking at the track ends),
+// velocities are central differences of the smoothed centre positions. A vehicle that
+// leaves the simulation and comes back (a teleport) continues as a new track "<id>#<n>".
+// Overlapping bounding boxes (boxes shrunk by overlap_margin_m) are a collision. A window
+// with a collision that involves a rare-behaviour driver yields scenes tagged collision=1
+// (rare = that driver's behaviour) when collision_share > 0, and is skipped otherwise; with
+// collision_share > 0 a share of drivers ignores right of way fully (kIgnoreRightOfWay) to
+// provoke them. Windows with other overlaps (SUMO junction artefacts) are rejected and
+// counted. So scenes tagged collision=0 have no overlapping boxes.
+//
+// Export (export_interaction): each task's chosen scenes also go to OUT/interaction/ as an
+// INTERACTION scenario "SUMO_<layout>_s<seed>_t<task>" (maps/*.osm + train/*_train.csv,
+// cogdrive/io/interaction_export.h): one 40-frame case (1 s + 3 s) per scene around its
+// present, so INTERACTION-timed scenes are written whole and AV2-timed ones keep their
+// last 1 s of history and first 3 s of future.
+//
+// Scene tags: layout, rare (the involved rare behaviour or "none"), rare_agent, collision
+// ("0"/"1"), seed, task, timing.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <iosfwd>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/interaction_mode.h"
+#include "cogdrive/core/scenario.h"
+#include "cogdrive/generate/layouts.h"
+
+namespace cogdrive::generate {
+
+enum class Timing { kAv2, kInteraction };  // 5 s + 6 s, or 1 s + 3 s, at 10 Hz
+
+struct GenerateOptions {
+  std::string out_dir;               // shards, resolved config and summary go here
+  int num_scenes = 100;
+  uint64_t seed = 1;
+  std::vector<LayoutKind> layouts = AllLayoutKinds();  // used round-robin by task index
+  Timing timing = Timing::kAv2;
+  double rare_share = 0.1;           // wanted share of scenes involving a rare behaviour
+  // Wanted share of scenes with a rare-behaviour collision (tagged collision=1); part of
+  // rare_share. 0: no collision scenes (their windows are skipped).
+  double collision_share = 0.0;
+  // rare_driver_share is set to 1.5 * rare_share (capped at 1), ignore_right_of_way_share to
+  // 0.05 + 2 * collision_share when collision_share > 0.
+  DriverPopulation population;
+  InteractionModeOptions interaction;
+
+  double sim_duration_s = 90.0;      // simulated time per task, s
+  double warmup_s = 15.0;            // no window starts before, s (traffic builds up)
+  double window_stride_s = 2.0;      // between window starts, s
+  int scenes_per_window = 2;         // focal agents picked per window
+  // At most this many scenes per simulation (evenly spread over its windows), and at most
+  // ceil(num_scenes / layouts): small runs still cover every layout.
+  int max_scenes_per_task = 30;
+  double conflict_radius_m = 2.0;    // paths closer than this meet
+  double max_conflict_time_gap_s = 4.0;
+  double overlap_margin_m = 0.2;     // boxes shrunk by this on every side before testing
+
+  int scenes_per_shard = 1000;
+  int num_threads = 0;               // 0: std::thread::hardware_concurrency()
+  std::string sumo_binary = "sumo";
+  std::string netconvert_binary = "netconvert";
+  std::string work_dir;              // "" = OUT/.work; removed per task unless keep_work
+  bool keep_work = false;
+  bool progress = true;              // progress line on stderr
+  bool export_interaction = false;   // also write OUT/interaction/ (INTERACTION format)
+
+  bool IsValid(std::string* why) const;
+  int num_observed() const { return timing == Timing::kAv2 ? 50 : 10; }
+  int num_future() const { return timing == Timing::kAv2 ? 60 : 30; }
+};
+
+struct TaskStats {
+  int windows = 0;            // windows examined
+  int rejected_overlap = 0;   // windows dropped for overlaps without a rare driver
+  int collision_windows = 0;  // windows with a rare-driver collision, skipped (not requested)
+  int agents = 0;
+};
+
+// The candidate scenes of one task in window order (deterministic in options and task
+// index), tagged; Generate chooses among them. Throws Error when a SUMO tool is missing or
+// fails. Exposed for tests.
+std::vector<Scenario> RunTask(const GenerateOptions& options, int task_index, TaskStats* stats = nullptr);
+
+// Scenes by kind: collision (tag collision=1), rare (rare != none, no collision), normal.
+struct SceneCounts {
+  int collision = 0, rare = 0, normal = 0;
+  int Total() const { return collision + rare + normal; }
+};
+SceneCounts CountScenes(const std::vector<Scenario>& scenes);
+// Up to take.<kind> scenes of each kind, evenly spread over the candidates of that kind, in
+// candidate order.
+std::vector<Scenario> SelectScenes(std::vector<Scenario> candidates, const SceneCounts& take);
+// Scenes wanted per entry of options.layouts (see Quotas above).
+std::vector<SceneCounts> LayoutQuotas(const GenerateOptions& options);
+
+struct GenerateSummary {
+  int num_scenes = 0;
+  int num_tasks = 0;
+  int rejected_overlap_windows = 0;
+  std::vector<std::string> shard_paths;
+  std::map<std::string, int> layouts;   // scenes per layout
+  std::map<std::string, int> modes;     // labels per mode (yield / neutral / aggressive)
+  std::map<std::string, int> rare;      // scenes per rare behaviour ("none" included)
+  int collisions = 0;                   // scenes tagged collision=1
+  int collisions_requested = 0;         // round(collision_share * num_scenes)
+  int unrequested_collision_windows = 0;  // skipped (collision_share = 0)
+  int exported_maps = 0;                // INTERACTION scenarios written (export_interaction)
+  double seconds = 0.0;
+
+  std::string BriefReport() const;      // one line
+  std::string Histogram() const;        // multi-line table of modes, layouts, rare behaviours
+};
+
+// Runs the whole generation. Throws ConfigError on invalid options, Error on tool failure.
+GenerateSummary Generate(const GenerateOptions& options, std::ostream* progress = nullptr);
+
+// Tallies of a set of scenes (as Generate prints them).
+void AddToSummary(const Scenario& scene, GenerateSummary* summary);
+
+}  // namespace cogdrive::generate

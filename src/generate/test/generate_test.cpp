@@ -1,0 +1,511 @@
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/core/file_util.h"
+#include "cogdrive/generate/generator.h"
+#include "cogdrive/generate/sumo_net.h"
+#include "cogdrive/generate/sumo_run.h"
+#include "cogdrive/io/interaction.h"
+#include "cogdrive/io/interaction_export.h"
+#include "cogdrive/io/shard.h"
+#include "cogdrive/map/lane_graph.h"
+
+namespace cogdrive::generate {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A fresh folder under /tmp/cogdrive_generate_test_<pid>/, removed (with the parent once
+// empty) when the test ends.
+class TempDir {
+ public:
+  explicit TempDir(const std::string& name)
+      : parent_(fs::temp_directory_path() / ("cogdrive_generate_test_" + std::to_string(::getpid()))),
+        dir_(parent_ / name) {
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+    fs::remove(parent_, ec);  // fails (kept) while other folders are in it
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  std::string str() const { return dir_.string(); }
+  operator std::string() const { return str(); }
+
+ private:
+  fs::path parent_, dir_;
+};
+
+TEST(SumoNet, ReadsLanesBoundariesSuccessorsAndNeighbours) {
+  const TempDir dir("net");
+  Rng rng(7);
+  const Network net = BuildNetwork(LayoutKind::kMultiLane, rng, dir);
+  const SumoNet sumo = ReadSumoNet(net.net_path);
+  const Map& map = *sumo.map;
+  ASSERT_TRUE(sumo.lane_ids.count("A_B_0"));
+  ASSERT_TRUE(sumo.lane_ids.count("A_B_1"));
+  LaneGraph graph(sumo.map);
+  const LaneSegment* right = graph.Find(sumo.lane_ids.at("A_B_0"));
+  const LaneSegment* left = graph.Find(sumo.lane_ids.at("A_B_1"));
+  ASSERT_TRUE(right && left);
+  EXPECT_EQ(right->left_neighbor, left->id);  // SUMO index 0 is the rightmost lane
+  EXPECT_EQ(left->right_neighbor, right->id);
+  EXPECT_FALSE(right->right_neighbor.has_value());
+  // Boundaries are the centreline offset by half the lane width, left on the left.
+  const Vec2 mid = Interpolate(right->centerline, Length(right->centerline) / 2);
+  const Projection pl = Project(right->centerline, Interpolate(right->left_boundary, Length(right->left_boundary) / 2));
+  const Projection pr = Project(right->centerline, Interpolate(right->right_boundary, Length(right->right_boundary) / 2));
+  EXPECT_GT(pl.lateral, 1.4);
+  EXPECT_LT(pl.lateral, 1.9);
+  EXPECT_NEAR(pl.lateral, -pr.lateral, 1e-6);
+  EXPECT_LT(Distance(mid, pl.point), 3.0);
+  // A_B_0 continues through the internal junction lane to B_C_0.
+  ASSERT_EQ(right->successors.size(), 1u);
+  const LaneSegment* via = graph.Find(right->successors[0]);
+  ASSERT_NE(via, nullptr);
+  EXPECT_TRUE(via->is_intersection);
+  ASSERT_EQ(via->successors.size(), 1u);
+  EXPECT_EQ(via->successors[0], sumo.lane_ids.at("B_C_0"));
+  EXPECT_EQ(via->predecessors, std::vector<int64_t>{right->id});
+  // The right lane of B_C ends (lane drop): it has no successor.
+  EXPECT_TRUE(graph.Find(sumo.lane_ids.at("B_C_0"))->successors.empty());
+  int internal = 0;
+  for (const auto& lane : map.lane_segments) internal += lane.is_intersection;
+  EXPECT_GT(internal, 0);
+}
+
+TEST(SumoNet, IntersectionHasTurningPaths) {
+  const TempDir dir("star");
+  Rng rng(3);
+  const Network net = BuildNetwork(LayoutKind::kFourWayPriority, rng, dir);
+  const SumoNet sumo = ReadSumoNet(net.net_path);
+  LaneGraph graph(sumo.map);
+  // From the lanes of arm A0 the internal lanes lead to the three other arms (no U-turns).
+  std::vector<std::vector<int64_t>> routes;
+  // Lane 0 is the sidewalk (crossings need sidewalks), which is not in the map.
+  EXPECT_FALSE(sumo.lane_ids.count("A0_C_0"));
+  EXPECT_EQ(sumo.map->crossings.size(), 4u);  // one zebra crossing per arm
+  for (const char* lane : {"A0_C_1", "A0_C_2"})
+    if (sumo.lane_ids.count(lane))
+      for (auto& r : graph.AllRoutes(sumo.lane_ids.at(lane), 200.0)) routes.push_back(r);
+  std::set<std::string> exits;
+  for (const auto& route : routes)
+    for (int64_t id : route)
+      for (const auto& [name, lane] : sumo.lane_ids)
+        if (lane == id && name.rfind("C_A", 0) == 0) exits.insert(name.substr(0, 4));
+  EXPECT_EQ(exits, (std::set<std::string>{"C_A1", "C_A2", "C_A3"}));
+}
+
+// Overlap of two boxes shrunk by `margin` (separating axes), written independently of the
+// generator's check.
+bool Overlap(const AgentState& a, const Track& ta, const AgentState& b, const Track& tb, double margin) {
+  auto corners = [&](const AgentState& s, const Track& t) {
+    const Pose2 pose{s.position(), s.heading};
+    const double l = *t.length_m / 2 - margin, w = *t.width_m / 2 - margin;
+    return std::vector<Vec2>{pose.ToParent({l, w}), pose.ToParent({-l, w}), pose.ToParent({-l, -w}),
+                             pose.ToParent({l, -w})};
+  };
+  const auto ca = corners(a, ta), cb = corners(b, tb);
+  for (const auto* poly : {&ca, &cb})
+    for (int k = 0; k < 4; ++k) {
+      const Vec2 e = (*poly)[(k + 1) % 4] - (*poly)[k];
+      const Vec2 axis{-e.y, e.x};
+      double amin = 1e18, amax = -1e18, bmin = 1e18, bmax = -1e18;
+      for (Vec2 p : ca) amin = std::min(amin, Dot(p, axis)), amax = std::max(amax, Dot(p, axis));
+      for (Vec2 p : cb) bmin = std::min(bmin, Dot(p, axis)), bmax = std::max(bmax, Dot(p, axis));
+      if (amax < bmin || bmax < amin) return false;
+    }
+  return true;
+}
+
+GenerateOptions SmallOptions(const std::string& out) {
+  GenerateOptions o;
+  o.out_dir = out;
+  o.sim_duration_s = 50.0;
+  o.warmup_s = 12.0;
+  o.window_stride_s = 4.0;
+  o.rare_share = 0.3;
+  o.progress = false;
+  return o;
+}
+
+// Plausibility of every generated scene of one simulation per layout.
+TEST(Generate, ScenesArePlausibleOnEveryLayout) {
+  const TempDir dir("plausible");
+  const GenerateOptions o = SmallOptions(dir);
+  double max_speed = 0, max_accel = 0, max_yaw_rate = 0, max_heading_error = 0, max_off_lane = 0;
+  int scenes_total = 0, collisions = 0;
+  for (LayoutKind layout : AllLayoutKinds()) {
+    GenerateOptions one = o;
+    one.layouts = {layout};
+    TaskStats stats;
+    const std::vector<Scenario> scenes = RunTask(one, 0, &stats);
+    EXPECT_FALSE(scenes.empty()) << ToString(layout) << ": " << stats.windows << " windows, "
+                                 << stats.rejected_overlap << " rejected for overlaps, " << stats.agents << " agents";
+    for (const Scenario& s : scenes) {
+      ++scenes_total;
+      SCOPED_TRACE(s.id);
+      EXPECT_EQ(s.num_timesteps, 110);
+      EXPECT_EQ(s.num_observed, 50);
+      EXPECT_EQ(s.tags.at("layout"), ToString(layout));
+      const Track* focal = s.Focal();
+      ASSERT_NE(focal, nullptr);
+      EXPECT_EQ(focal->NumValid(), s.num_timesteps);
+      EXPECT_FALSE(s.interaction_labels.empty());
+      for (const auto& l : s.interaction_labels) {
+        EXPECT_TRUE(l.mode >= -1 && l.mode <= 1);
+        EXPECT_NE(s.FindTrack(l.neighbor_id), nullptr);
+      }
+      LaneGraph graph(s.map);
+      for (const Track& t : s.tracks) {
+        if (t.type == ObjectType::kPedestrian) continue;  // sidewalks are not in the map
+        for (int k = 0; k < s.num_timesteps; ++k) {
+          const AgentState& a = t.states[k];
+          if (!a.valid) continue;
+          const double speed = std::hypot(a.vx, a.vy);
+          max_speed = std::max(max_speed, speed);
+          if (speed > 2.0)
+            max_heading_error = std::max(max_heading_error, std::abs(WrapAngle(std::atan2(a.vy, a.vx) - a.heading)));
+          const auto lane = graph.NearestLane(a.position(), 10.0);
+          max_off_lane = std::max(max_off_lane, lane ? lane->distance : 10.0);
+          if (k + 1 < s.num_timesteps && t.states[k + 1].valid) {
+            const AgentState& b = t.states[k + 1];
+            const double acc = std::hypot(b.vx - a.vx, b.vy - a.vy) / s.dt_s;
+            max_accel = std::max(max_accel, acc);
+            max_yaw_rate = std::max(max_yaw_rate, std::abs(WrapAngle(b.heading - a.heading)) / s.dt_s);
+          }
+        }
+      }
+      // No overlapping boxes unless a rare-behaviour collision is flagged (none is requested
+      // here, so none may occur).
+      bool overlap = false;
+      for (size_t i = 0; i < s.tracks.size() && !overlap; ++i)
+        for (size_t j = i + 1; j < s.tracks.size() && !overlap; ++j)
+          for (int k = 0; k < s.num_timesteps && !overlap; ++k)
+            overlap = s.tracks[i].states[k].valid && s.tracks[j].states[k].valid &&
+                      Overlap(s.tracks[i].states[k], s.tracks[i], s.tracks[j].states[k], s.tracks[j], 0.25);
+      if (overlap) {
+        ++collisions;
+        EXPECT_EQ(s.tags.at("collision"), "1");
+        EXPECT_NE(s.tags.at("rare"), "none");
+      }
+    }
+  }
+  // Bounds: SUMO's limits (speed limit 33.3 m/s x speed factor <= 1.3, emergency braking
+  // 9 m/s^2) plus the smoothing of headings over +-0.3 s and the box-centre shift.
+  EXPECT_LT(max_speed, 45.0);
+  EXPECT_LT(max_accel, 12.0);
+  EXPECT_LT(max_yaw_rate, 2.5);
+  EXPECT_LT(max_heading_error, 0.5);
+  EXPECT_LT(max_off_lane, 2.5);
+  std::printf("plausibility over %d scenes: speed %.1f m/s, accel %.1f m/s^2, yaw rate %.2f rad/s, "
+              "heading-vs-motion %.2f rad, off-lane %.2f m, %d collisions\n",
+              scenes_total, max_speed, max_accel, max_yaw_rate, max_heading_error, max_off_lane, collisions);
+}
+
+// Also: the layout quotas and the rare share are met exactly (12 scenes over 3 layouts at
+// rare_share 0.25: 4 per layout, 1 rare each).
+TEST(Generate, SameSeedGivesByteIdenticalShardsWhateverTheThreads) {
+  std::vector<std::vector<uint8_t>> shards;
+  for (int threads : {1, 2}) {
+    const TempDir dir("det" + std::to_string(threads));
+    GenerateOptions o = SmallOptions(dir);
+    o.layouts = {LayoutKind::kTPriority, LayoutKind::kRoundabout, LayoutKind::kHighwayMerge};
+    o.num_scenes = 12;
+    o.rare_share = 0.25;
+    o.num_threads = threads;
+    const GenerateSummary summary = Generate(o);
+    EXPECT_EQ(summary.num_scenes, 12);
+    ASSERT_EQ(summary.shard_paths.size(), 1u);
+    EXPECT_EQ(summary.layouts, (std::map<std::string, int>{{"highway_merge", 4}, {"roundabout", 4}, {"t_priority", 4}}));
+    EXPECT_EQ(summary.rare.at("none"), 9);
+    shards.push_back(ReadFileBytes(summary.shard_paths[0]));
+    const auto scenes = io::ReadShard(summary.shard_paths[0]);  // reads back and validates
+    EXPECT_EQ(scenes.size(), 12u);
+    std::map<std::string, int> rare_per_layout;
+    for (const auto& s : scenes) rare_per_layout[s.tags.at("layout")] += s.tags.at("rare") != "none";
+    EXPECT_EQ(rare_per_layout, (std::map<std::string, int>{{"highway_merge", 1}, {"roundabout", 1}, {"t_priority", 1}}));
+    EXPECT_FALSE(fs::exists(o.out_dir + "/.work"));
+  }
+  EXPECT_EQ(shards[0], shards[1]);
+}
+
+// Quotas by hand: 2000 scenes over 8 layouts at 10 % rare, 1 % collisions: 250 per layout, 25
+// rare each (of which 2 or 3 collisions, 20 in all). 13 over 3 at 15 %: 5/4/4 scenes; the
+// cumulative rare counts round(0.15 * {5, 9, 13}) = 1, 1, 2 give 1/0/1 rare, 2 in all.
+TEST(Generate, LayoutQuotasAreUniformAndHitTheSharesExactly) {
+  GenerateOptions o;
+  o.num_scenes = 2000;
+  o.rare_share = 0.1;
+  o.collision_share = 0.01;
+  int rare = 0, collisions = 0;
+  for (const SceneCounts& q : LayoutQuotas(o)) {
+    EXPECT_EQ(q.Total(), 250);
+    EXPECT_EQ(q.collision + q.rare, 25);
+    EXPECT_TRUE(q.collision == 2 || q.collision == 3);
+    rare += q.collision + q.rare;
+    collisions += q.collision;
+  }
+  EXPECT_EQ(rare, 200);
+  EXPECT_EQ(collisions, 20);
+  o.num_scenes = 13;
+  o.rare_share = 0.15;
+  o.collision_share = 0;
+  o.layouts = {LayoutKind::kRoundabout, LayoutKind::kTRightBeforeLeft, LayoutKind::kMultiLane};
+  const auto q = LayoutQuotas(o);
+  ASSERT_EQ(q.size(), 3u);
+  EXPECT_EQ((std::vector<int>{q[0].Total(), q[1].Total(), q[2].Total()}), (std::vector<int>{5, 4, 4}));
+  EXPECT_EQ((std::vector<int>{q[0].rare, q[1].rare, q[2].rare}), (std::vector<int>{1, 0, 1}));
+}
+
+TEST(Generate, MissingSumoIsAClearError) {
+  const TempDir dir("missing");
+  GenerateOptions o = SmallOptions(dir);
+  o.sumo_binary = "cogdrive-test-no-such-sumo";
+  try {
+    Generate(o);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cogdrive-test-no-such-sumo not found on PATH: install the Debian package sumo"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Generate, FailedSumoRunShowsStderrAndRemovesPartialOutput) {
+  const TempDir temp("fail");
+  const std::string dir = temp;
+  std::ofstream(dir + "/bad.net.xml") << "<net><edge id=\"e\"><lane id=\"e_0\" index=\"0\" shape=\"nonsense\"/></edge></net>\n";
+  std::ofstream(dir + "/r.rou.xml") << "<routes/>\n";
+  SumoRunOptions run;
+  run.net_file = dir + "/bad.net.xml";
+  run.route_file = dir + "/r.rou.xml";
+  run.fcd_file = dir + "/fcd.xml";
+  run.log_file = dir + "/sumo.log";
+  run.end_s = 5;
+  std::ofstream(run.fcd_file) << "<fcd-export>";  // a stale partial output
+  try {
+    RunSumo(run);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("sumo exited with status"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("Error"), std::string::npos) << msg;  // SUMO's own message
+  }
+  EXPECT_FALSE(fs::exists(run.fcd_file));
+}
+
+
+bool AnyOverlap(const Scenario& s, double margin) {
+  for (size_t i = 0; i < s.tracks.size(); ++i)
+    for (size_t j = i + 1; j < s.tracks.size(); ++j)
+      for (int k = 0; k < s.num_timesteps; ++k)
+        if (s.tracks[i].states[k].valid && s.tracks[j].states[k].valid &&
+            Overlap(s.tracks[i].states[k], s.tracks[i], s.tracks[j].states[k], s.tracks[j], margin))
+          return true;
+  return false;
+}
+
+// A junction with zebra crossings: SUMO persons become pedestrian tracks that walk (< 3 m/s;
+// SUMO's 1.39 m/s x speed factor <= 1.4 = 1.95 m/s, plus smoothing) and use the crossings.
+TEST(Generate, PedestriansWalkOverTheCrossings) {
+  const TempDir dir("peds");
+  GenerateOptions o = SmallOptions(dir);
+  o.sim_duration_s = 90;  // persons walk 5-30 m to the junction first
+  o.layouts = {LayoutKind::kFourWayRightBeforeLeft};
+  const std::vector<Scenario> scenes = RunTask(o, 0);
+  ASSERT_FALSE(scenes.empty());
+  EXPECT_EQ(scenes[0].map->crossings.size(), 4u);
+  std::set<std::string> pedestrians, on_crossing;
+  double max_speed = 0;
+  for (const Scenario& s : scenes)
+    for (const Track& t : s.tracks) {
+      if (t.type != ObjectType::kPedestrian) continue;
+      pedestrians.insert(t.id);
+      for (const AgentState& a : t.states) {
+        if (!a.valid) continue;
+        max_speed = std::max(max_speed, std::hypot(a.vx, a.vy));
+        for (const Crossing& c : s.map->crossings) {
+          const Polyline poly = c.Polygon();  // convex quadrilateral: same side of every edge
+          int sign = 0;
+          bool inside = true;
+          for (size_t e = 0; e < poly.size() && inside; ++e) {
+            const Vec2 u = poly[(e + 1) % poly.size()] - poly[e], v = a.position() - poly[e];
+            const int side = u.x * v.y - u.y * v.x > 0 ? 1 : -1;
+            inside = sign == 0 || side == sign;
+            sign = side;
+          }
+          if (inside) on_crossing.insert(t.id);
+        }
+      }
+    }
+  EXPECT_GE(pedestrians.size(), 3u);
+  EXPECT_GE(on_crossing.size(), 1u);
+  EXPECT_GT(max_speed, 0.5);
+  EXPECT_LT(max_speed, 3.0);
+  std::printf("%zu pedestrians (%zu on a crossing), max speed %.2f m/s\n", pedestrians.size(), on_crossing.size(),
+              max_speed);
+}
+
+// Requested collisions: drivers who ignore right of way collide; those scenes are flagged
+// (and really overlap), every unflagged scene is overlap-free. Margins bracket the
+// generator's 0.2 m: 0.1 m (larger boxes) must find the flagged overlap, 0.25 m must find
+// none in unflagged scenes.
+TEST(Generate, RequestedCollisionsAreFlaggedAndOthersDoNotOverlap) {
+  const TempDir dir("collide");
+  GenerateOptions o = SmallOptions(dir);
+  o.sim_duration_s = 90;
+  o.layouts = {LayoutKind::kFourWayPriority};
+  o.rare_share = 0.3;
+  o.collision_share = 0.1;  // 25 % of the drivers ignore right of way
+  int flagged = 0, unflagged = 0;
+  for (int task = 0; task < 4 && flagged == 0; ++task) {
+    const std::vector<Scenario> scenes = RunTask(o, task);
+    for (const Scenario& s : scenes) {
+      SCOPED_TRACE(s.id);
+      if (s.tags.at("collision") == "1") {
+        ++flagged;
+        EXPECT_TRUE(AnyOverlap(s, 0.1));
+        EXPECT_NE(s.tags.at("rare"), "none");
+        EXPECT_NE(s.FindTrack(s.tags.at("rare_agent")), nullptr);
+      } else {
+        ++unflagged;
+        EXPECT_FALSE(AnyOverlap(s, 0.25));
+      }
+    }
+    const SceneCounts counts = CountScenes(scenes);
+    const auto chosen = SelectScenes(scenes, {1, 0, 2});
+    EXPECT_EQ(static_cast<int>(chosen.size()), std::min(1, counts.collision) + std::min(2, counts.normal));
+  }
+  EXPECT_GT(flagged, 0);
+  EXPECT_GT(unflagged, 0);
+  std::printf("%d flagged collision scenes, %d unflagged\n", flagged, unflagged);
+}
+
+// Polyline distance both ways (max over the vertices of each of the distance to the other).
+double LineDistance(const Polyline& a, const Polyline& b) {
+  double d = 0;
+  for (Vec2 p : a) d = std::max(d, Project(b, p).distance);
+  for (Vec2 p : b) d = std::max(d, Project(a, p).distance);
+  return d;
+}
+
+// Export -> our INTERACTION reader: the same tracks (values printed with %.3f: within
+// 0.0005, checked at 0.0006), pedestrians as
+// pedestrian/bicycle, the same lanes (ids, count, types, centrelines within 1 mm: written as
+// centerline members with local_x/y %.4f) and every successor (from the snapped shared end
+// nodes); lat/lon alone (local_x/y removed) give the same map within 1 mm.
+TEST(InteractionExport, ReadsBackThroughOurReader) {
+  const TempDir dir("export");
+  GenerateOptions o = SmallOptions(dir);
+  o.layouts = {LayoutKind::kFourWayPriority};
+  std::vector<Scenario> scenes = RunTask(o, 0);
+  ASSERT_GE(scenes.size(), 2u);
+  scenes.resize(std::min<size_t>(scenes.size(), 4));
+  const std::string csv = io::WriteInteractionScenario(dir.str() + "/out", "SUMO_test", scenes);
+  std::vector<std::string> warnings;
+  const std::vector<Scenario> back = io::ReadInteractionTracks(csv, {}, &warnings);
+  EXPECT_TRUE(warnings.empty()) << warnings.front();
+  ASSERT_EQ(back.size(), scenes.size());
+  int pedestrians = 0, rows = 0;
+  for (size_t c = 0; c < scenes.size(); ++c) {
+    const Scenario& s = scenes[c];
+    const Scenario& b = back[c];
+    SCOPED_TRACE(s.id);
+    EXPECT_EQ(b.num_timesteps, 40);
+    EXPECT_EQ(b.num_observed, 10);
+    EXPECT_EQ(b.focal_track_id, "1");
+    const int start = s.num_observed - 10;
+    // Expected ids: focal 1, then vehicles 2, 3, ... and pedestrians/cyclists P1, P2, ... in
+    // scene order, tracks without a valid state in the case left out.
+    std::vector<const Track*> order{s.Focal()};
+    for (const Track& t : s.tracks)
+      if (t.id != s.focal_track_id) order.push_back(&t);
+    int vehicles = 0, peds = 0;
+    size_t expected_tracks = 0;
+    for (const Track* t : order) {
+      bool any = false;
+      for (int k = start; k < start + 40; ++k) any = any || t->states[k].valid;
+      if (!any) continue;
+      ++expected_tracks;
+      const bool ped = t->type == ObjectType::kPedestrian || t->type == ObjectType::kCyclist;
+      const std::string id = ped ? "P" + std::to_string(++peds) : std::to_string(++vehicles);
+      const Track* r = b.FindTrack(id);
+      ASSERT_NE(r, nullptr) << id;
+      EXPECT_EQ(r->type, ped ? ObjectType::kPedestrian : t->type);
+      if (!ped) {
+        EXPECT_NEAR(*r->length_m, *t->length_m, 0.0006);
+        EXPECT_NEAR(*r->width_m, *t->width_m, 0.0006);
+      } else {
+        ++pedestrians;
+      }
+      for (int k = 0; k < 40; ++k) {
+        const AgentState &e = t->states[start + k], &a = r->states[k];
+        ASSERT_EQ(a.valid, e.valid) << id << " step " << k;
+        if (!e.valid) continue;
+        ++rows;
+        EXPECT_NEAR(a.x, e.x, 0.0006);
+        EXPECT_NEAR(a.y, e.y, 0.0006);
+        EXPECT_NEAR(a.vx, e.vx, 0.0006);
+        EXPECT_NEAR(a.vy, e.vy, 0.0006);
+        if (!ped) {
+          EXPECT_NEAR(WrapAngle(a.heading - e.heading), 0.0, 0.0006);
+        }
+      }
+    }
+    EXPECT_EQ(b.tracks.size(), expected_tracks);
+  }
+  EXPECT_GT(pedestrians, 0);
+
+  const Map& map = *scenes[0].map;
+  const Map& got = *back[0].map;
+  ASSERT_EQ(got.lane_segments.size(), map.lane_segments.size());
+  EXPECT_EQ(got.crossings.size(), map.crossings.size());
+  LaneGraph graph(back[0].map);
+  double worst = 0;
+  for (const LaneSegment& lane : map.lane_segments) {
+    const LaneSegment* r = graph.Find(lane.id);
+    ASSERT_NE(r, nullptr) << lane.id;
+    worst = std::max(worst, LineDistance(lane.centerline, r->centerline));
+    for (int64_t succ : lane.successors)
+      EXPECT_NE(std::find(r->successors.begin(), r->successors.end(), succ), r->successors.end())
+          << lane.id << " -> " << succ;
+    EXPECT_EQ(r->lane_type, lane.lane_type);
+  }
+  EXPECT_LT(worst, 1e-3);
+
+  // lat/lon only: drop the local_x/local_y tags, read again (the reader projects lat/lon).
+  const std::string osm = dir.str() + "/out/maps/SUMO_test.osm";
+  std::string text = ReadFileText(osm), stripped;
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);)
+    if (line.find("k=\"local_") == std::string::npos) stripped += line + "\n";
+  const std::string latlon = dir.str() + "/latlon.osm";
+  std::ofstream(latlon) << stripped;
+  const auto projected = io::ReadLanelet2Map(latlon);
+  ASSERT_EQ(projected->lane_segments.size(), got.lane_segments.size());
+  double worst_projection = 0;
+  for (size_t i = 0; i < got.lane_segments.size(); ++i) {
+    const auto &a = got.lane_segments[i].left_boundary, &p = projected->lane_segments[i].left_boundary;
+    ASSERT_EQ(a.size(), p.size());
+    for (size_t k = 0; k < a.size(); ++k) worst_projection = std::max(worst_projection, Distance(a[k], p[k]));
+  }
+  EXPECT_LT(worst_projection, 1e-3);
+  std::printf("export: %d rows, %d pedestrian tracks; centrelines within %.3f m; lat/lon within %.2g m\n", rows,
+              pedestrians, worst, worst_projection);
+}
+
+}  // namespace
+}  // namespace cogdrive::generate

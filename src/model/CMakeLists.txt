@@ -1,0 +1,27 @@
+# The learned model: LibTorch modules, losses, batching, checkpoints, ModelPredictor.
+# Torch headers are expensive (~20 s per translation unit): they come from one precompiled
+# header shared with src/train and the model tests.
+cogdrive_module(model
+  SOURCES src/network.cpp src/batch.cpp src/loss.cpp src/config.cpp src/checkpoint.cpp
+          src/threads.cpp src/model_predictor.cpp
+  DEPS cogdrive::features cogdrive::predict nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
+target_precompile_headers(cogdrive_model PRIVATE <torch/torch.h>)
+if(OPENBLAS_LIBRARY)
+  target_link_libraries(cogdrive_model PRIVATE ${OPENBLAS_LIBRARY})
+  # Only threads.cpp needs the define; it skips the PCH so the PCH stays valid for the rest.
+  set_source_files_properties(src/threads.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON
+                              COMPILE_DEFINITIONS COGDRIVE_HAVE_OPENBLAS)
+endif()
+
+# Torch-using tests: their own binary (the main test binary stays torch-free).
+if(COGDRIVE_BUILD_TESTS)
+  add_executable(cogdrive_model_tests torch_test/model_test.cpp ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
+  target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train GTest::gtest)
+  target_precompile_headers(cogdrive_model_tests REUSE_FROM cogdrive_model)
+  # The data folder comes through the environment: a compile definition would make the
+  # shared precompiled header unusable for this target.
+  enable_testing()  # this folder is configured before the top level's enable_testing()
+  include(GoogleTest)
+  gtest_discover_tests(cogdrive_model_tests DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}")
+endif()

@@ -1,0 +1,76 @@
+// cogdrive/model/loss.h — the training objective L = Lreg + w_cls Lcls + w_mode Lmode.
+//
+// Winner: the joint mode k* of a scene minimising the mean final displacement error over the
+// scene's agents (each at its last valid future step) — winner-takes-all on a JOINT mode, so
+// mode k of every agent is trained as one joint future.
+//
+// Lreg  = position MSE of the winner (in units of position_scale_m, averaged over valid
+//         steps and both axes) + Laplace NLL of the winner's (mean, scale)
+//         + yaw term (1 - cos(yaw_pred - yaw_gt)) / 2.
+// Lcls  = max-margin on the joint-mode logits: mean over k != k* of
+//         max(0, margin + s_k - s_k*), margin epsilon = 0.2.
+// Lmode = interaction-mode surrogate (below), weight 0.01.
+//
+// The Lmode surrogate. The label function (core/interaction_mode.h) is
+//   mode = sign(side * dtheta) when |side * dtheta| > threshold, else 0,
+//   dtheta = sum_t wrap(beta_{t+1} - beta_t), beta_t the world bearing focal -> neighbour,
+// a step function of the trajectories: its gradient is zero almost everywhere. We make both
+// pieces smooth:
+//   1. wrap(beta_{t+1} - beta_t) = atan2(cross(u_t, u_{t+1}), dot(u_t, u_{t+1})) with
+//      u_t = p_neighbour(t) - p_focal(t): exactly the wrapped bearing change, differentiable
+//      wherever the agents do not coincide; u_0 is the known current offset, so the step from
+//      the last observed state into the future counts, as in the label.
+//   2. the three-way threshold becomes two sigmoids of temperature tau:
+//        P(+1) = sigmoid((s - threshold) / tau), P(-1) = sigmoid((-s - threshold) / tau),
+//        P(0) = 1 - P(+1) - P(-1),   s = side * dtheta on the winner's predicted futures.
+//      Since the two sigmoid arguments sum to -2 threshold / tau <= 0, P(+1) + P(-1) <= 1, so
+//      this is a proper distribution for every s, and it tends to the label function as
+//      tau -> 0. Lmode = cross-entropy -log P(label), averaged over labelled pairs whose side
+//      is defined.
+// Why: the planner consumes predicted interaction modes, so the predicted joint futures (not
+// a separate classifier head) should realise the labelled outcome — who passes first. The
+// surrogate pushes the winner's relative motion across the threshold in the labelled
+// direction and is otherwise flat (a correct, confident mode contributes ~0).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <string>
+
+#include "cogdrive/model/batch.h"
+#include "cogdrive/model/network.h"
+
+namespace cogdrive::model {
+
+struct LossOptions {
+  TORCH_ARG(double, cls_weight) = 0.2;     // weight of Lcls
+  TORCH_ARG(double, mode_weight) = 0.01;   // weight of Lmode
+  TORCH_ARG(double, margin) = 0.2;         // epsilon of the max-margin Lcls
+  TORCH_ARG(double, nll_weight) = 1.0;     // weight of the Laplace NLL inside Lreg
+  TORCH_ARG(double, yaw_weight) = 1.0;     // weight of (1 - cos) / 2 inside Lreg
+  TORCH_ARG(double, mode_threshold_rad) = 0.35;  // threshold of the labels (interaction.threshold_rad)
+  TORCH_ARG(double, mode_temperature_rad) = 0.1; // tau of the surrogate
+  TORCH_ARG(double, position_scale_m) = 10.0;    // MSE unit
+
+ public:
+  bool IsValid(std::string* why) const;
+};
+
+struct LossTerms {
+  torch::Tensor total;  // scalar, differentiable
+  torch::Tensor reg, cls, mode;     // scalars, differentiable
+  torch::Tensor mse, nll, yaw;      // parts of reg
+  torch::Tensor winner;             // [B] int64 winning joint mode
+  torch::Tensor min_ade, min_fde;   // scalars (m), of the winner, no gradient
+};
+
+// The surrogate's soft mode probabilities for given trajectories (exposed for tests).
+// focal [B, M, T+1, 2] and neighbour [B, M, T+1, 2] positions in one common frame (step 0 =
+// current), side [B, M] -> [B, M, 3] probabilities of modes (-1, 0, +1).
+torch::Tensor SoftInteractionModes(const torch::Tensor& focal, const torch::Tensor& neighbor,
+                                   const torch::Tensor& side, double threshold_rad,
+                                   double temperature_rad);
+
+LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& options);
+
+}  // namespace cogdrive::model

@@ -1,0 +1,52 @@
+// cogdrive/model/model_predictor.h — the trained CogDrive network behind the plain
+// predict::Predictor interface (this header includes no LibTorch).
+//
+// Example:
+//   cogdrive::model::ModelPredictor predictor({.checkpoint_path = "runs/x/checkpoint.pt"});
+//   cogdrive::predict::PredictionRequest req{&scene, scene.num_observed - 1, {}, 60};
+//   cogdrive::JointForecast f = predictor.Predict(req);   // K = 6 joint modes
+//
+// Every agent valid at the current step enters the scene as a token (requested ones
+// regardless of the training crop); the K modes are joint across agents. A requested track
+// that is not valid at the current step (seen earlier only) cannot be a token: it gets the
+// constant-velocity baseline's forecast repeated in every mode. Covariances come from the
+// Laplace scales b of the mixture (variance 2 b^2 along each of the agent-frame axes, rotated
+// into the map frame). The network predicts `future_steps()` steps at 10 Hz; requests for a
+// shorter horizon are truncated, longer ones and other time steps are errors.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cogdrive/predict/predictor.h"
+
+namespace cogdrive::model {
+
+struct ModelPredictorOptions {
+  std::string checkpoint_path;  // a checkpoint written by `cogdrive train`
+  std::string device = "cpu";   // "cpu" or "cuda[:N]"
+  int threads = 0;              // CPU threads (torch + OpenBLAS); 0 = leave as they are
+};
+
+class ModelPredictor : public predict::Predictor {
+ public:
+  // Throws cogdrive::Error when the checkpoint cannot be loaded, ConfigError for a bad device.
+  explicit ModelPredictor(const ModelPredictorOptions& options);
+  ~ModelPredictor() override;
+
+  std::string Name() const override { return "cogdrive"; }
+  JointForecast Predict(const predict::PredictionRequest& request) override;
+  // Several scenes in one forward pass (same results as one by one, within float rounding).
+  std::vector<JointForecast> PredictBatch(const std::vector<predict::PredictionRequest>& requests);
+
+  int future_steps() const;
+  int num_modes() const;
+  int64_t num_parameters() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cogdrive::model

@@ -1,0 +1,196 @@
+// cogdrive/model/network.h — the CogDrive prediction network (LibTorch).
+//
+//   embed.agent / embed.lane / embed.rel   three MLP embeddings; agents and lanes max-pool
+//                                          over time steps / points
+//   encoder.layers.{l}                     symmetric fusion layers on k-nearest-token edges:
+//                                          C_ij = MLP([F_i, F_j, r_ij]);
+//                                          F <- LN(F + MHA(F, C, C)); F <- LN(F + FFN(F));
+//                                          r <- MLP(C) + r
+//   decoder.anchors, decoder.query_mlp     K queries per agent: learned anchor_k +
+//                                          MLP([F_agent, F_ego])
+//   decoder.layers.{l}                     mode self-attention (the K queries of an agent),
+//                                          agent self-attention (all agents of one joint
+//                                          mode k), cross-attention to the agent's encoder
+//                                          neighbourhood (keys F_j + r_ij), feed-forward
+//   decoder.traj_head / yaw_head / score_head
+//                                          Laplace mixture (mean, scale per step), yaw per
+//                                          step, one score per joint mode
+//
+// Joint modes: mode k of every agent of a scene is one joint future; the score of mode k is
+// the mean over the scene's agents of their per-agent scores, so `mode_logits` is [B, K].
+// Frames: every agent's outputs are in that agent's own frame (features/scene_features.h).
+// Device: everything follows the module's device (Batch::To moves the inputs).
+#pragma once
+
+#include <torch/torch.h>
+
+#include "cogdrive/model/batch.h"
+
+namespace cogdrive::model {
+
+struct CogDriveNetOptions {
+  TORCH_ARG(int64_t, hidden) = 64;           // token width D
+  TORCH_ARG(int64_t, heads) = 4;             // attention heads (hidden % heads == 0)
+  TORCH_ARG(int64_t, encoder_layers) = 2;    // L_e
+  TORCH_ARG(int64_t, decoder_layers) = 2;    // L_d
+  TORCH_ARG(int64_t, modes) = 6;             // K joint modes
+  TORCH_ARG(int64_t, future_steps) = 60;     // T_f, must match features.future_steps
+  TORCH_ARG(double, dropout) = 0.0;          // in attention outputs and feed-forwards
+  // Input / output normalisation: positions and displacements are divided by
+  // position_scale_m, velocities by speed_scale_mps, relative distances by
+  // distance_scale_m; the trajectory head's outputs are multiplied by position_scale_m.
+  TORCH_ARG(double, position_scale_m) = 10.0;
+  TORCH_ARG(double, speed_scale_mps) = 10.0;
+  TORCH_ARG(double, distance_scale_m) = 50.0;
+
+public:
+  // False (and *why names the field) when out of range.
+  bool IsValid(std::string* why) const;
+};
+
+// Two-layer perceptron: Linear -> LayerNorm -> ReLU -> Linear.
+//
+// The first layer can also be applied in column blocks, since
+//   fc1(cat(x_0, x_1, ...)) == sum_b x_b W_b^T + bias,
+// which lets a caller project per-token inputs once and gather the projections along edges
+// instead of projecting every edge's concatenated input (FusionLayer, decoder context):
+//   forward(cat({fi, fj, r}, -1)) == Tail(FirstLayerBlock(fi, 0, true) +
+//                                         FirstLayerBlock(fj, D, false) +
+//                                         FirstLayerBlock(r, 2 * D, false))
+class MlpImpl : public torch::nn::Module {
+ public:
+  MlpImpl(int64_t in, int64_t hidden, int64_t out);
+  torch::Tensor forward(const torch::Tensor& x);  // [..., in] -> [..., out]
+  // x [..., w] times the input columns [offset, offset + w) of fc1, plus fc1's bias when
+  // with_bias -> [..., hidden].
+  torch::Tensor FirstLayerBlock(const torch::Tensor& x, int64_t offset, bool with_bias);
+  // LayerNorm -> ReLU -> fc2 on the first layer's output h [..., hidden] -> [..., out].
+  torch::Tensor Tail(const torch::Tensor& h);
+
+ private:
+  torch::nn::Linear fc1{nullptr}, fc2{nullptr};
+  torch::nn::LayerNorm norm{nullptr};
+};
+TORCH_MODULE(Mlp);
+
+// Multi-head attention over a set of keys per query group.
+class AttentionImpl : public torch::nn::Module {
+ public:
+  AttentionImpl(int64_t dim, int64_t heads, double dropout);
+  // query [M, Lq, D], key / value [M, Lk, D], key_mask [M, Lk] (true = attend) or undefined
+  // -> [M, Lq, D]. When key and value are the same tensor, k and v run as one GEMM. Masked keys get exactly zero weight; a group with no valid key attends
+  // uniformly (its output is then ignored by the caller), so padding never produces NaN.
+  torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& key,
+                        const torch::Tensor& value, const torch::Tensor& key_mask = {});
+
+ private:
+  int64_t heads_;
+  torch::nn::Linear q{nullptr}, k{nullptr}, v{nullptr}, out{nullptr};
+  torch::nn::Dropout drop{nullptr};
+};
+TORCH_MODULE(Attention);
+
+// One symmetric fusion layer of the encoder.
+class FusionLayerImpl : public torch::nn::Module {
+ public:
+  FusionLayerImpl(int64_t dim, int64_t heads, double dropout);
+  // tokens [B, N, D], rel [B, N, E, D], edge_index [B, N, E] (int64, in [0, N)),
+  // edge_mask [B, N, E] -> (tokens [B, N, D], rel [B, R, E, D]) updated, where R = rel_rows
+  // (the first R tokens' edges; all N when rel_rows < 0). The last encoder layer updates
+  // only the agents' edges: the decoder reads no others.
+  std::pair<torch::Tensor, torch::Tensor> forward(const torch::Tensor& tokens,
+                                                  const torch::Tensor& rel,
+                                                  const torch::Tensor& edge_index,
+                                                  const torch::Tensor& edge_mask,
+                                                  int64_t rel_rows = -1);
+
+ private:
+  Mlp edge_mlp{nullptr}, rel_mlp{nullptr}, ffn{nullptr};
+  Attention attn{nullptr};
+  torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr};
+};
+TORCH_MODULE(FusionLayer);
+
+class DecoderLayerImpl : public torch::nn::Module {
+ public:
+  DecoderLayerImpl(int64_t dim, int64_t heads, double dropout);
+  // queries [B, A, K, D]; agent_mask [B, A]; context [B*A, E, D] keys of each agent's
+  // encoder neighbourhood with context_mask [B*A, E] -> queries [B, A, K, D].
+  torch::Tensor forward(const torch::Tensor& queries, const torch::Tensor& agent_mask,
+                        const torch::Tensor& context, const torch::Tensor& context_mask);
+
+ private:
+  Attention mode_attn{nullptr}, agent_attn{nullptr}, cross_attn{nullptr};
+  Mlp ffn{nullptr};
+  torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr}, norm3{nullptr}, norm4{nullptr};
+};
+TORCH_MODULE(DecoderLayer);
+
+struct NetOutput {
+  torch::Tensor positions;    // [B, A, K, T, 2] mean positions, m, agent frame
+  torch::Tensor scales;       // [B, A, K, T, 2] Laplace scale b (> 0), m
+  torch::Tensor yaw;          // [B, A, K, T] heading relative to the current heading, rad
+  torch::Tensor mode_logits;  // [B, K] joint-mode scores; softmax = mode probabilities
+};
+
+// embed.{agent, lane, rel, agent_type, lane_type, agent_norm, lane_norm}
+class TokenEmbeddingImpl : public torch::nn::Module {
+ public:
+  explicit TokenEmbeddingImpl(const CogDriveNetOptions& options);
+  // -> tokens [B, N, D] (padded tokens zero) and edge features [B, N, E, D].
+  std::pair<torch::Tensor, torch::Tensor> forward(const Batch& batch);
+
+ private:
+  CogDriveNetOptions options_;
+  Mlp agent{nullptr}, lane{nullptr}, rel{nullptr};
+  torch::nn::Embedding agent_type{nullptr}, lane_type{nullptr};
+  torch::nn::LayerNorm agent_norm{nullptr}, lane_norm{nullptr};
+};
+TORCH_MODULE(TokenEmbedding);
+
+// encoder.layers.{l}
+class EncoderImpl : public torch::nn::Module {
+ public:
+  explicit EncoderImpl(const CogDriveNetOptions& options);
+  std::pair<torch::Tensor, torch::Tensor> forward(torch::Tensor tokens, torch::Tensor rel,
+                                                  const Batch& batch);
+
+ private:
+  torch::nn::ModuleList layers;
+};
+TORCH_MODULE(Encoder);
+
+// decoder.{anchors, query_mlp, context_mlp, layers.{l}, traj_head, yaw_head, score_head}
+class DecoderImpl : public torch::nn::Module {
+ public:
+  explicit DecoderImpl(const CogDriveNetOptions& options);
+  // tokens [B, N, D], rel [B, R, E, D] (R >= A: at least the agents' edges) from the encoder.
+  NetOutput forward(const torch::Tensor& tokens, const torch::Tensor& rel, const Batch& batch);
+
+ private:
+  CogDriveNetOptions options_;
+  torch::Tensor anchors;  // [K, D]
+  Mlp query_mlp{nullptr}, context_mlp{nullptr};
+  torch::nn::ModuleList layers;
+  Mlp traj_head{nullptr}, yaw_head{nullptr}, score_head{nullptr};
+};
+TORCH_MODULE(Decoder);
+
+class CogDriveNetImpl : public torch::nn::Module {
+ public:
+  explicit CogDriveNetImpl(const CogDriveNetOptions& options);
+  NetOutput forward(const Batch& batch);
+  const CogDriveNetOptions& options() const { return options_; }
+
+ private:
+  CogDriveNetOptions options_;
+  TokenEmbedding embed{nullptr};
+  Encoder encoder{nullptr};
+  Decoder decoder{nullptr};
+};
+TORCH_MODULE(CogDriveNet);
+
+// Trainable parameter count.
+int64_t CountParameters(const torch::nn::Module& module);
+
+}  // namespace cogdrive::model

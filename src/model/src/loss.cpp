@@ -1,0 +1,122 @@
+#include "cogdrive/model/loss.h"
+
+#include <cmath>
+
+namespace cogdrive::model {
+
+bool LossOptions::IsValid(std::string* why) const {
+  auto fail = [&](const char* msg) {
+    if (why) *why = msg;
+    return false;
+  };
+  if (!(cls_weight() >= 0)) return fail("cls_weight: expected >= 0");
+  if (!(mode_weight() >= 0)) return fail("mode_weight: expected >= 0");
+  if (!(margin() >= 0)) return fail("margin: expected >= 0");
+  if (!(nll_weight() >= 0)) return fail("nll_weight: expected >= 0");
+  if (!(yaw_weight() >= 0)) return fail("yaw_weight: expected >= 0");
+  if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
+  if (!(mode_temperature_rad() > 0)) return fail("mode_temperature_rad: expected > 0");
+  if (!(position_scale_m() > 0)) return fail("position_scale_m: expected > 0");
+  return true;
+}
+
+namespace {
+
+// Selects mode `winner` [B] of x [B, A, K, ...] -> [B, A, ...].
+torch::Tensor SelectMode(const torch::Tensor& x, const torch::Tensor& winner) {
+  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+  std::vector<int64_t> view(shape.size(), 1);
+  view[0] = shape[0];
+  auto idx = winner.view(view);
+  shape[2] = 1;
+  return x.gather(2, idx.expand(shape)).squeeze(2);
+}
+
+}  // namespace
+
+torch::Tensor SoftInteractionModes(const torch::Tensor& focal, const torch::Tensor& neighbor,
+                                   const torch::Tensor& side, double threshold, double tau) {
+  auto u = neighbor - focal;                          // [B, M, T+1, 2]
+  auto u0 = u.narrow(2, 0, u.size(2) - 1), u1 = u.narrow(2, 1, u.size(2) - 1);
+  auto cross = u0.select(-1, 0) * u1.select(-1, 1) - u0.select(-1, 1) * u1.select(-1, 0);
+  auto dot = (u0 * u1).sum(-1);
+  // wrap(beta_{t+1} - beta_t); the tiny offset keeps atan2's gradient finite at u = 0.
+  auto dtheta = torch::atan2(cross, dot + 1e-6).sum(-1);  // [B, M]
+  auto s = side * dtheta;
+  auto p_pos = torch::sigmoid((s - threshold) / tau);
+  auto p_neg = torch::sigmoid((-s - threshold) / tau);
+  auto p_zero = (1.0 - p_pos - p_neg).clamp_min(0.0);
+  return torch::stack({p_neg, p_zero, p_pos}, -1);  // [B, M, 3]
+}
+
+LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& opt) {
+  const auto& pos = out.positions;  // [B, A, K, T, 2]
+  const int64_t B = pos.size(0), A = pos.size(1), K = pos.size(2), T = pos.size(3);
+  const auto fopt = pos.options();
+  auto gt = batch.future.narrow(-1, 0, 2);                              // [B, A, T, 2]
+  auto gt_yaw = batch.future.select(-1, 2);                             // [B, A, T]
+  auto valid = batch.future_valid.logical_and(batch.agent_mask.unsqueeze(-1));  // [B, A, T]
+  auto vf = valid.to(fopt.dtype());
+  auto agent_w = valid.any(-1).to(fopt.dtype());                        // [B, A]
+  auto scene_w = agent_w.sum(1).gt(0).to(fopt.dtype());                 // [B]
+
+  // Last valid future step of each agent. [B, A]
+  auto steps = torch::arange(1, T + 1, fopt).view({1, 1, T});
+  auto last = (vf * steps).argmax(-1);
+  auto pred_final = pos.gather(3, last.view({B, A, 1, 1, 1}).expand({B, A, K, 1, 2})).squeeze(3);
+  auto gt_final = gt.gather(2, last.view({B, A, 1, 1}).expand({B, A, 1, 2}));  // [B, A, 1, 2]
+  auto fde = (pred_final - gt_final).norm(2, -1);                        // [B, A, K]
+  auto joint_fde = (fde * agent_w.unsqueeze(-1)).sum(1) / agent_w.sum(1, true).clamp_min(1.0);  // [B, K]
+  LossTerms terms;
+  terms.winner = std::get<1>(joint_fde.detach().min(1));                // [B]
+
+  auto pw = SelectMode(pos, terms.winner);                              // [B, A, T, 2]
+  auto bw = SelectMode(out.scales, terms.winner);                       // [B, A, T, 2]
+  auto yw = SelectMode(out.yaw, terms.winner);                          // [B, A, T]
+  const auto count = vf.sum().clamp_min(1.0);
+  auto err = pw - gt;
+  terms.mse = ((err / opt.position_scale_m()).pow(2).sum(-1) * vf).sum() / (2.0 * count);
+  terms.nll = (((2.0 * bw).log() + err.abs() / bw).sum(-1) * vf).sum() / (2.0 * count);
+  terms.yaw = ((1.0 - torch::cos(yw - gt_yaw)) * 0.5 * vf).sum() / count;
+  terms.reg = terms.mse + opt.nll_weight() * terms.nll + opt.yaw_weight() * terms.yaw;
+
+  // Max-margin on the joint-mode logits.
+  const auto num_scenes = scene_w.sum().clamp_min(1.0);
+  if (K > 1) {
+    auto s_star = out.mode_logits.gather(1, terms.winner.view({B, 1}));  // [B, 1]
+    auto hinge = torch::relu(opt.margin() + out.mode_logits - s_star);
+    auto not_winner = torch::ones({B, K}, fopt).scatter(1, terms.winner.view({B, 1}), 0.0);
+    terms.cls = ((hinge * not_winner).sum(1) / static_cast<double>(K - 1) * scene_w).sum() / num_scenes;
+  } else {
+    terms.cls = torch::zeros({}, fopt);
+  }
+
+  // Interaction-mode surrogate on the winner's futures, in the centre (focal) agent's frame.
+  const int64_t M = batch.neighbor_index.size(1);
+  if (M > 0) {
+    auto pose = batch.agent_pose.gather(1, batch.neighbor_index.unsqueeze(-1).expand({B, M, 3}));  // [B, M, 3]
+    auto traj = pw.gather(1, batch.neighbor_index.view({B, M, 1, 1}).expand({B, M, T, 2}));  // [B, M, T, 2]
+    auto c = pose.select(-1, 2).cos().unsqueeze(-1), s = pose.select(-1, 2).sin().unsqueeze(-1);
+    auto tx = pose.select(-1, 0).unsqueeze(-1), ty = pose.select(-1, 1).unsqueeze(-1);
+    auto nx = c * traj.select(-1, 0) - s * traj.select(-1, 1) + tx;  // [B, M, T]
+    auto ny = s * traj.select(-1, 0) + c * traj.select(-1, 1) + ty;
+    auto neighbor = torch::cat({torch::stack({tx, ty}, -1), torch::stack({nx, ny}, -1)}, 2);  // [B, M, T+1, 2]
+    auto focal_traj = torch::cat({torch::zeros({B, 1, 2}, fopt), pw.select(1, 0)}, 1);  // [B, T+1, 2]
+    auto focal = focal_traj.unsqueeze(1).expand({B, M, T + 1, 2});
+    auto probs = SoftInteractionModes(focal, neighbor, batch.neighbor_side,
+                                      opt.mode_threshold_rad(), opt.mode_temperature_rad());
+    auto p_label = probs.gather(-1, (batch.neighbor_mode + 1).unsqueeze(-1)).squeeze(-1);  // [B, M]
+    auto nm = batch.neighbor_mask.to(fopt.dtype());
+    terms.mode = (-(p_label.clamp_min(1e-6)).log() * nm).sum() / nm.sum().clamp_min(1.0);
+  } else {
+    terms.mode = torch::zeros({}, fopt);
+  }
+  terms.total = terms.reg + opt.cls_weight() * terms.cls + opt.mode_weight() * terms.mode;
+
+  torch::NoGradGuard no_grad;
+  terms.min_ade = (err.norm(2, -1) * vf).sum() / count;
+  terms.min_fde = (joint_fde.gather(1, terms.winner.view({B, 1})).squeeze(1) * scene_w).sum() / num_scenes;
+  return terms;
+}
+
+}  // namespace cogdrive::model

@@ -1,0 +1,140 @@
+#include "cogdrive/model/model_predictor.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/model/batch.h"
+#include "cogdrive/model/checkpoint.h"
+#include "cogdrive/model/threads.h"
+#include "cogdrive/predict/baselines.h"
+
+namespace cogdrive::model {
+
+struct ModelPredictor::Impl {
+  LoadedModel model;
+  torch::Device device{torch::kCPU};
+  predict::ConstantVelocityPredictor fallback;
+};
+
+ModelPredictor::ModelPredictor(const ModelPredictorOptions& options) : impl_(std::make_unique<Impl>()) {
+  if (options.threads > 0) SetComputeThreads(options.threads);
+  impl_->device = ResolveDevice(options.device);
+  impl_->model = LoadModel(options.checkpoint_path, impl_->device);
+}
+
+ModelPredictor::~ModelPredictor() = default;
+
+int ModelPredictor::future_steps() const { return impl_->model.config.features.future_steps; }
+int ModelPredictor::num_modes() const { return static_cast<int>(impl_->model.config.net.modes()); }
+int64_t ModelPredictor::num_parameters() const { return CountParameters(*impl_->model.net); }
+
+JointForecast ModelPredictor::Predict(const predict::PredictionRequest& request) {
+  return PredictBatch({request}).front();
+}
+
+namespace {
+
+void CheckRequest(const predict::PredictionRequest& r, int future_steps) {
+  if (!r.scenario) throw Error("prediction request: no scenario");
+  const Scenario& s = *r.scenario;
+  if (r.current_step < 0 || r.current_step >= s.num_timesteps)
+    throw Error("prediction request for scenario " + s.id + ": current_step " +
+                std::to_string(r.current_step) + " outside [0, " + std::to_string(s.num_timesteps) + ")");
+  if (r.horizon_steps < 1 || r.horizon_steps > future_steps)
+    throw Error("prediction request for scenario " + s.id + ": horizon_steps " +
+                std::to_string(r.horizon_steps) + " outside [1, " + std::to_string(future_steps) +
+                "] (the model's horizon)");
+  if (std::abs(s.dt_s - 0.1) > 1e-3)
+    throw Error("prediction request for scenario " + s.id + ": the model runs at dt 0.1 s, scene has " +
+                std::to_string(s.dt_s));
+}
+
+}  // namespace
+
+std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predict::PredictionRequest>& requests) {
+  if (requests.empty()) return {};
+  const ModelConfig& cfg = impl_->model.config;
+  std::vector<features::SceneFeatures> feats;
+  feats.reserve(requests.size());
+  for (const auto& r : requests) {
+    CheckRequest(r, cfg.features.future_steps);
+    std::vector<std::string> required = r.track_ids;
+    if (required.empty())
+      for (const auto& t : r.scenario->tracks)
+        if (r.current_step < static_cast<int>(t.states.size()) && t.states[r.current_step].valid)
+          required.push_back(t.id);
+    feats.push_back(features::ExtractSceneFeatures(*r.scenario, r.current_step, cfg.features, required));
+  }
+  std::vector<const features::SceneFeatures*> ptrs;
+  for (const auto& f : feats) ptrs.push_back(&f);
+
+  NetOutput out;
+  {
+    torch::InferenceMode guard;
+    out = impl_->model.net->forward(Collate(ptrs).To(impl_->device));
+  }
+  auto positions = out.positions.to(torch::kCPU, torch::kFloat32).contiguous();  // [B, A, K, T, 2]
+  auto scales = out.scales.to(torch::kCPU, torch::kFloat32).contiguous();
+  auto yaw = out.yaw.to(torch::kCPU, torch::kFloat32).contiguous();              // [B, A, K, T]
+  auto probs = torch::softmax(out.mode_logits, -1).to(torch::kCPU, torch::kFloat64).contiguous();  // [B, K]
+  const int64_t A = positions.size(1), K = positions.size(2), T = positions.size(3);
+  const float* pp = positions.data_ptr<float>();
+  const float* sp = scales.data_ptr<float>();
+  const float* yp = yaw.data_ptr<float>();
+
+  std::vector<JointForecast> result;
+  for (size_t b = 0; b < requests.size(); ++b) {
+    const auto& r = requests[b];
+    const auto& f = feats[b];
+    JointForecast jf;
+    jf.dt_s = r.scenario->dt_s;
+    jf.origin_step = r.current_step;
+    jf.mode_probabilities.assign(probs.data_ptr<double>() + b * K, probs.data_ptr<double>() + (b + 1) * K);
+    std::vector<std::string> ids = r.track_ids;
+    if (ids.empty()) ids = f.agent_ids;
+    for (const auto& id : ids) {
+      const Track* track = r.scenario->FindTrack(id);
+      if (!track) throw Error("prediction request for scenario " + r.scenario->id + ": no track '" + id + "'");
+      AgentForecastTrack at;
+      at.id = id;
+      if (track->length_m) at.length_m = *track->length_m;
+      if (track->width_m) at.width_m = *track->width_m;
+      auto it = std::find(f.agent_ids.begin(), f.agent_ids.end(), id);
+      if (it == f.agent_ids.end()) {
+        // Not valid at the current step: constant velocity from its last valid state.
+        predict::PredictionRequest one = r;
+        one.track_ids = {id};
+        JointForecast cv = impl_->fallback.Predict(one);
+        at.modes.assign(K, cv.agents.at(0).modes.at(0));
+        jf.agents.push_back(std::move(at));
+        continue;
+      }
+      const int64_t a = it - f.agent_ids.begin();
+      const Pose2& pose = f.agent_poses[a];
+      const double c = std::cos(pose.heading), s = std::sin(pose.heading);
+      at.modes.resize(K);
+      for (int64_t k = 0; k < K; ++k) {
+        auto& mode = at.modes[k];
+        mode.resize(r.horizon_steps);
+        for (int t = 0; t < r.horizon_steps; ++t) {
+          const int64_t i = ((b * A + a) * K + k) * T + t;
+          const Vec2 p = pose.ToParent({pp[2 * i], pp[2 * i + 1]});
+          const double vx = 2.0 * sp[2 * i] * sp[2 * i], vy = 2.0 * sp[2 * i + 1] * sp[2 * i + 1];
+          ForecastState& st = mode[t];
+          st.x = p.x;
+          st.y = p.y;
+          st.heading = WrapAngle(pose.heading + yp[i]);
+          st.cov_xx = c * c * vx + s * s * vy;
+          st.cov_xy = c * s * (vx - vy);
+          st.cov_yy = s * s * vx + c * c * vy;
+        }
+      }
+      jf.agents.push_back(std::move(at));
+    }
+    result.push_back(std::move(jf));
+  }
+  return result;
+}
+
+}  // namespace cogdrive::model

@@ -1,0 +1,369 @@
+// Tests of the LibTorch model (own binary cogdrive_model_tests; the main test binary is
+// torch-free).
+#include <gtest/gtest.h>
+
+#include <torch/torch.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <fstream>
+#include <sstream>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/map/map.h"
+#include "cogdrive/model/batch.h"
+#include "cogdrive/model/checkpoint.h"
+#include "cogdrive/model/config.h"
+#include "cogdrive/model/loss.h"
+#include "cogdrive/model/model_predictor.h"
+#include "cogdrive/model/network.h"
+#include "cogdrive/model/threads.h"
+#include "cogdrive/train/train.h"
+
+namespace cogdrive::model {
+namespace {
+
+namespace fs = std::filesystem;
+
+// A crossing: the focal drives east from x = -x0, a neighbour north from y = -y0, and
+// `extra` followers behind the focal; two straight lanes. 10 observed + 20 future steps.
+Scenario Crossing(double v_focal, double v_other, int extra = 0, double curve = 0.0) {
+  Scenario s;
+  s.id = "crossing";
+  s.num_timesteps = 30;
+  s.num_observed = 10;
+  s.focal_track_id = "focal";
+  auto add = [&](const std::string& id, double x, double y, double vx, double vy, double turn) {
+    Track t;
+    t.id = id;
+    t.type = ObjectType::kVehicle;
+    double heading = std::atan2(vy, vx), speed = std::hypot(vx, vy);
+    for (int k = 0; k < s.num_timesteps; ++k) {
+      AgentState st;
+      st.valid = true;
+      st.x = x;
+      st.y = y;
+      st.heading = heading;
+      st.vx = speed * std::cos(heading);
+      st.vy = speed * std::sin(heading);
+      t.states.push_back(st);
+      if (k >= s.num_observed) heading += turn;
+      x += 0.1 * st.vx;
+      y += 0.1 * st.vy;
+    }
+    s.tracks.push_back(t);
+  };
+  add("focal", -15, 0, v_focal, 0, curve);
+  add("other", 0, -15, 0, v_other, 0);
+  for (int i = 0; i < extra; ++i) add("f" + std::to_string(i), -25 - 8 * i, 0, v_focal, 0, 0);
+  auto map = std::make_shared<Map>();
+  LaneSegment east, north;
+  east.id = 1;
+  east.centerline = {{-60, 0}, {60, 0}};
+  north.id = 2;
+  north.centerline = {{0, -60}, {0, 60}};
+  map->lane_segments = {east, north};
+  s.map = map;
+  return s;
+}
+
+ModelConfig TinyConfig() {
+  nlohmann::json j = {
+      {"features", {{"history_steps", 10}, {"future_steps", 20}, {"num_neighbors", 8},
+                    {"lane_segment_length_m", 20.0}, {"lane_points", 6}}},
+      {"model", {{"hidden", 32}, {"heads", 2}, {"encoder_layers", 1}, {"decoder_layers", 1}}}};
+  return ParseModelConfig(j);
+}
+
+std::vector<features::SceneFeatures> Features(const std::vector<Scenario>& scenes, const ModelConfig& c) {
+  std::vector<features::SceneFeatures> out;
+  for (const auto& s : scenes) out.push_back(features::ExtractSceneFeatures(s, s.num_observed - 1, c.features));
+  return out;
+}
+
+Batch MakeBatch(const std::vector<features::SceneFeatures>& f) {
+  std::vector<const features::SceneFeatures*> p;
+  for (const auto& x : f) p.push_back(&x);
+  return Collate(p);
+}
+
+class ModelTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    SetComputeThreads(2);
+    torch::manual_seed(7);
+    dir_ = fs::temp_directory_path() / ("cogdrive_model_test_" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+// The split first layer (per-token projections gathered along edges) is the concatenated
+// edge MLP: reference MLP([F_i, F_j, r_ij]) built with torch::cat on every edge.
+TEST_F(ModelTest, SplitEdgeMlpEqualsConcatenatedInput) {
+  const int64_t B = 2, N = 7, E = 3, D = 8;
+  Mlp mlp(3 * D, D, D);
+  auto tokens = torch::randn({B, N, D});
+  auto rel = torch::randn({B, N, E, D});
+  auto index = torch::randint(0, N, {B, N, E}, torch::kInt64);
+  std::vector<torch::Tensor> fj_rows;
+  for (int64_t b = 0; b < B; ++b) fj_rows.push_back(tokens[b].index_select(0, index[b].view({-1})).view({N, E, D}));
+  auto fj = torch::stack(fj_rows);                              // [B, N, E, D]
+  auto fi = tokens.unsqueeze(2).expand({B, N, E, D});
+  auto reference = mlp->forward(torch::cat({fi, fj, rel}, -1));  // [B, N, E, D]
+  auto hj = mlp->FirstLayerBlock(tokens, D, false);
+  std::vector<torch::Tensor> hj_rows;
+  for (int64_t b = 0; b < B; ++b) hj_rows.push_back(hj[b].index_select(0, index[b].view({-1})).view({N, E, D}));
+  auto split = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + torch::stack(hj_rows) +
+                         mlp->FirstLayerBlock(tokens, 0, true).unsqueeze(2));
+  EXPECT_TRUE(torch::allclose(split, reference, 1e-5, 1e-5)) << (split - reference).abs().max();
+  // A changed weight column block changes the split result: the blocks are really used.
+  {
+    torch::NoGradGuard no_grad;
+    for (auto& p : mlp->named_parameters())
+      if (p.key() == "fc1.weight") p.value().narrow(1, D, D).add_(torch::randn({D, D}));  // not a constant: LayerNorm would cancel it
+  }
+  auto changed = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + torch::stack(hj_rows) +
+                           mlp->FirstLayerBlock(tokens, 0, true).unsqueeze(2));
+  EXPECT_TRUE(torch::allclose(changed, split, 1e-5, 1e-5));  // hj_rows was computed before
+  EXPECT_FALSE(torch::allclose(mlp->forward(torch::cat({fi, fj, rel}, -1)), reference, 1e-3, 1e-3));
+}
+
+// rel_rows only drops rows: the updated edges of the first R tokens are those of a full update.
+TEST_F(ModelTest, FusionLayerRelRowsIsAPrefixOfTheFullUpdate) {
+  const int64_t B = 2, N = 9, E = 4, D = 16, R = 3;
+  FusionLayer layer(D, 2, 0.0);
+  layer->eval();
+  auto tokens = torch::randn({B, N, D});
+  auto rel = torch::randn({B, N, E, D});
+  auto index = torch::randint(0, N, {B, N, E}, torch::kInt64);
+  auto mask = torch::rand({B, N, E}).gt(0.3);
+  auto [x_full, rel_full] = layer->forward(tokens, rel, index, mask);
+  auto [x_part, rel_part] = layer->forward(tokens, rel, index, mask, R);
+  ASSERT_EQ(rel_part.sizes(), (std::vector<int64_t>{B, R, E, D}));
+  EXPECT_TRUE(torch::equal(x_part, x_full));
+  EXPECT_TRUE(torch::allclose(rel_part, rel_full.narrow(1, 0, R), 1e-6, 1e-6));
+}
+
+TEST_F(ModelTest, OutputShapesAndProbabilities) {
+  const ModelConfig c = TinyConfig();
+  CogDriveNet net(c.net);
+  auto f = Features({Crossing(10, 5, 2)}, c);
+  const Batch b = MakeBatch(f);
+  const NetOutput out = net->forward(b);
+  EXPECT_EQ(out.positions.sizes(), (std::vector<int64_t>{1, 4, 6, 20, 2}));
+  EXPECT_EQ(out.yaw.sizes(), (std::vector<int64_t>{1, 4, 6, 20}));
+  EXPECT_EQ(out.mode_logits.sizes(), (std::vector<int64_t>{1, 6}));
+  EXPECT_TRUE(out.scales.gt(0).all().item<bool>());
+  EXPECT_TRUE(torch::isfinite(out.positions).all().item<bool>());
+}
+
+TEST_F(ModelTest, TinyModelOverfitsFewScenes) {
+  const ModelConfig c = TinyConfig();
+  CogDriveNet net(c.net);
+  auto f = Features({Crossing(10, 5, 1), Crossing(5, 10, 0), Crossing(8, 8, 2, 0.03), Crossing(12, 4, 0, -0.03)}, c);
+  const Batch b = MakeBatch(f);
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(5e-3).weight_decay(0.0));
+  double first_mse = 0, last_mse = 0, first_total = 0, last_total = 0, last_fde = 0;
+  for (int it = 0; it < 120; ++it) {
+    const LossTerms l = ComputeLoss(net->forward(b), b, c.loss);
+    if (it == 0) first_mse = l.mse.item<double>(), first_total = l.total.item<double>();
+    last_mse = l.mse.item<double>();
+    last_total = l.total.item<double>();
+    last_fde = l.min_fde.item<double>();
+    opt.zero_grad();
+    l.total.backward();
+    torch::nn::utils::clip_grad_norm_(net->parameters(), 5.0);
+    opt.step();
+  }
+  // The total includes a Laplace NLL (log-scale, may turn negative), so the 10x criterion is
+  // checked on the regression MSE; the total must fall too.
+  EXPECT_LT(last_mse, first_mse / 10) << first_mse << " -> " << last_mse;
+  std::cout << "overfit: mse " << first_mse << " -> " << last_mse << ", total " << first_total << " -> "
+            << last_total << ", minFDE " << last_fde << " m\n";
+  EXPECT_LT(last_total, first_total - 1.0) << first_total << " -> " << last_total;
+}
+
+TEST_F(ModelTest, SaveLoadGivesIdenticalOutputs) {
+  ModelConfig c = TinyConfig();
+  CogDriveNet net(c.net);
+  net->eval();
+  auto f = Features({Crossing(10, 5, 2)}, c);
+  const Batch b = MakeBatch(f);
+  const NetOutput a = net->forward(b);
+  CheckpointState st;
+  st.step = 42;
+  st.config_json = ToJson(c).dump();
+  const std::string path = (dir_ / "ckpt.pt").string();
+  SaveCheckpoint(path, net, nullptr, st);
+  LoadedModel loaded = LoadModel(path, torch::kCPU);
+  EXPECT_EQ(loaded.state.step, 42);
+  const NetOutput o = loaded.net->forward(b);
+  EXPECT_TRUE(torch::equal(a.positions, o.positions));
+  EXPECT_TRUE(torch::equal(a.mode_logits, o.mode_logits));
+  EXPECT_TRUE(torch::equal(a.yaw, o.yaw));
+  EXPECT_THROW(LoadModel((dir_ / "missing.pt").string(), torch::kCPU), Error);
+}
+
+TEST_F(ModelTest, PaddingDoesNotChangeRealTokens) {
+  const ModelConfig c = TinyConfig();
+  CogDriveNet net(c.net);
+  net->eval();
+  auto small = Features({Crossing(10, 5, 0)}, c);
+  auto both = Features({Crossing(10, 5, 0), Crossing(7, 9, 4, 0.02)}, c);
+  ASSERT_LT(both[0].num_agents, both[1].num_agents);
+  const NetOutput alone = net->forward(MakeBatch(small));
+  const NetOutput padded = net->forward(MakeBatch(both));
+  const int64_t A = small[0].num_agents;
+  auto p = padded.positions.select(0, 0).narrow(0, 0, A);
+  EXPECT_TRUE(torch::allclose(alone.positions.select(0, 0), p, 1e-4, 1e-4))
+      << (alone.positions.select(0, 0) - p).abs().max().item<double>();
+  EXPECT_TRUE(torch::allclose(alone.mode_logits[0], padded.mode_logits[0], 1e-4, 1e-5));
+  EXPECT_TRUE(torch::allclose(alone.scales.select(0, 0), padded.scales.select(0, 0).narrow(0, 0, A), 1e-4, 1e-5));
+}
+
+// The surrogate reproduces the label function's decisions on the two textbook crossings
+// (core/interaction_mode.h): aggressive (focal first) and yield (neighbour first).
+TEST_F(ModelTest, SoftInteractionModesMatchLabels) {
+  auto line = [](double x0, double y0, double vx, double vy) {
+    auto t = torch::zeros({1, 1, 41, 2});
+    for (int k = 0; k <= 40; ++k) {
+      t[0][0][k][0] = x0 + vx * 0.1 * k;
+      t[0][0][k][1] = y0 + vy * 0.1 * k;
+    }
+    return t;
+  };
+  auto side = torch::full({1, 1}, -1.0);  // the neighbour starts on the focal's right
+  auto aggressive = SoftInteractionModes(line(-20, 0, 10, 0), line(0, -20, 0, 5), side, 0.35, 0.1);
+  auto yield = SoftInteractionModes(line(-20, 0, 5, 0), line(0, -20, 0, 10), side, 0.35, 0.1);
+  auto neutral = SoftInteractionModes(line(-20, 0, 10, 0), line(-20, -4, 10, 0), side, 0.35, 0.1);
+  EXPECT_GT(aggressive[0][0][2].item<double>(), 0.99);  // P(+1)
+  EXPECT_GT(yield[0][0][0].item<double>(), 0.99);       // P(-1)
+  // Side by side (dtheta = 0): P(0) = 1 - 2 sigmoid(-0.35 / 0.1) = 0.941.
+  EXPECT_NEAR(neutral[0][0][1].item<double>(), 0.941, 0.001);
+  EXPECT_NEAR(yield.sum().item<double>(), 1.0, 1e-6);
+  // Differentiable: a gradient flows to the neighbour's path.
+  auto n = line(0, -20, 0, 7).requires_grad_(true);
+  auto p = SoftInteractionModes(line(-20, 0, 7, 0), n, side, 0.35, 0.1);
+  (-p.select(-1, 2).log()).sum().backward();
+  EXPECT_GT(n.grad().abs().sum().item<double>(), 0.0);
+}
+
+TEST_F(ModelTest, ConfigErrorNamesTheKey) {
+  auto message = [](const nlohmann::json& j) -> std::string {
+    try {
+      ParseModelConfig(j);
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_EQ(message({{"model", {{"heads", 3}}}}).rfind("model.heads:", 0), 0u) << message({{"model", {{"heads", 3}}}});
+  EXPECT_EQ(message({{"model", {{"hiden", 64}}}}).rfind("model.hiden: unknown key", 0), 0u);
+  EXPECT_EQ(message({{"features", {{"max_agents", "many"}}}}).rfind("features.max_agents:", 0), 0u);
+  EXPECT_EQ(message({{"features", {{"interaction", {{"threshold_rad", -1.0}}}}}}).rfind("features.interaction.threshold_rad:", 0), 0u);
+  EXPECT_EQ(message({{"loss", {{"mode_temperature_rad", 0.0}}}}).rfind("loss.mode_temperature_rad:", 0), 0u);
+  EXPECT_EQ(message({{"model", {{"future_steps", 30}}}}).rfind("model.future_steps:", 0), 0u);
+  // The training config: its own sections.
+  const std::string path = (dir_ / "bad.json").string();
+  std::ofstream(path) << R"({"data": {"train": "nowhere"}, "optim": {"lr": -1.0}})";
+  train::TrainCommandOptions opt;
+  opt.config_path = path;
+  std::ostringstream log;
+  try {
+    train::RunTraining(opt, log);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("optim.lr:", 0), 0u) << e.what();
+  }
+  std::ofstream(path) << R"({"data": {"train": "nowhere"}, "trian": {}})";
+  try {
+    train::RunTraining(opt, log);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("trian: unknown key", 0), 0u) << e.what();
+  }
+}
+
+TEST_F(ModelTest, DeviceCudaFailsClearlyWithoutCuda) {
+  if (torch::cuda::is_available()) GTEST_SKIP() << "CUDA available";
+  try {
+    ResolveDevice("cuda");
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("CUDA is not available"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(ResolveDevice("tpu"), ConfigError);
+}
+
+TEST_F(ModelTest, PredictorGivesJointForecastInMapFrame) {
+  ModelConfig c = TinyConfig();
+  CogDriveNet net(c.net);
+  CheckpointState st;
+  st.config_json = ToJson(c).dump();
+  const std::string path = (dir_ / "p.pt").string();
+  SaveCheckpoint(path, net, nullptr, st);
+  ModelPredictor predictor({path, "cpu", 0});
+  Scenario s = Crossing(10, 5, 1);
+  s.tracks[2].states[9].valid = false;  // seen before the current step only: baseline fallback
+  predict::PredictionRequest req{&s, 9, {}, 15};
+  JointForecast f = predictor.Predict(req);
+  EXPECT_EQ(f.NumModes(), 6);
+  EXPECT_EQ(f.NumSteps(), 15);
+  EXPECT_EQ(f.agents.size(), 2u);  // the tracks valid at step 9
+  double sum = 0;
+  for (double p : f.mode_probabilities) sum += p;
+  EXPECT_NEAR(sum, 1.0, 1e-6);
+  // Untrained, yet in the map frame: the focal's forecast starts near its position.
+  EXPECT_LT(std::hypot(f.agents[0].modes[0][0].x - s.tracks[0].states[9].x,
+                       f.agents[0].modes[0][0].y - s.tracks[0].states[9].y), 30.0);
+  req.track_ids = {"focal", "f0"};
+  f = predictor.Predict(req);
+  ASSERT_EQ(f.agents.size(), 2u);
+  EXPECT_EQ(f.agents[1].modes.size(), 6u);
+  req.horizon_steps = 21;
+  EXPECT_THROW(predictor.Predict(req), Error);
+}
+
+// `cogdrive train` end to end on the shared AV2 scenes: checkpoints, log, picture, resume.
+TEST_F(ModelTest, TrainWritesRunFolderAndResumes) {
+  const char* shared = std::getenv("COGDRIVE_SHARED_DATA");  // set by ctest
+  const std::string data = std::string(shared ? shared : "../shared/data") + "/av2";
+  if (!fs::exists(data)) GTEST_SKIP() << "no shared data at " << data;
+  const std::string config = (dir_ / "train.json").string();
+  const std::string out = (dir_ / "run").string();
+  auto write = [&](int steps) {
+    std::ofstream(config) << R"({"features": {"max_agents": 16, "max_lanes": 32, "num_neighbors": 8},
+      "model": {"hidden": 16, "heads": 2, "encoder_layers": 1, "decoder_layers": 1},
+      "data": {"train": ")" << data << R"("}, "optim": {"warmup_steps": 2},
+      "train": {"out_dir": ")" << out << R"(", "steps": )" << steps
+                          << R"(, "batch_size": 2, "checkpoint_every": 2, "log_every": 1, "seed": 3}})";
+  };
+  write(2);
+  train::TrainCommandOptions opt;
+  opt.config_path = config;
+  opt.threads = 2;
+  std::ostringstream log;
+  train::TrainSummary s = train::RunTraining(opt, log);
+  EXPECT_EQ(s.last_step, 2);
+  for (const char* name : {"checkpoint.pt", "log.jsonl", "loss_curves.png", "config.resolved.json"})
+    EXPECT_TRUE(fs::exists(fs::path(out) / name)) << name;
+  write(3);
+  opt.resume = true;
+  s = train::RunTraining(opt, log);
+  EXPECT_EQ(s.first_step, 2);
+  EXPECT_EQ(s.last_step, 3);
+  std::ifstream in(fs::path(out) / "log.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(in, line);) ++lines;
+  EXPECT_EQ(lines, 3) << log.str();
+  EXPECT_EQ(LoadModel(s.checkpoint_path, torch::kCPU).state.step, 3);
+}
+
+}  // namespace
+}  // namespace cogdrive::model

@@ -1,0 +1,195 @@
+// cogdrive/planner/planner.h — the safety-stabilised trajectory-tree planner (the planning
+// half of the CogDrive paper), meant to run every 0.1 s.
+//
+// The tree: a root chain on [0, T_b] that is kept safe against every mode of the forecast,
+// then one branch per kept mode on (T_b, T], safe against its own mode(s) and with its cost
+// weighted by the mode's probability. The ego follows a kinematic bicycle (vehicle.h).
+// Each cycle: prune / merge modes, pick the initial guess, then run SQP: linearise the
+// dynamics, cost and constraints at the iterate, solve the tree QP (tree_qp.h, or Ipopt
+// behind the same interface), roll the new inputs out through the nonlinear model and
+// accept by a backtracking line search on an exact-penalty merit function.
+// Initial guess: when the ego is where the previous plan put it (within 0.5 m, 0.5 m/s),
+// the previous tree shifted by one replanning period (real-time iteration: at most
+// max_sqp_iterations_warm SQP iterations once the iterate meets the constraints, so
+// convergence continues over the following cycles); otherwise the best by merit of a
+// mode-weighted nominal guess and a few perturbed candidates (cold start).
+//
+// Constraints (soft rows with an exact L1 penalty, so every QP is feasible):
+//   separating hyperplanes per (ego circle, agent, group of modes), rebuilt at every
+//     iterate: a = d'/|d| with d = c_ego(iterate) - p, p the nearest point of the agent's
+//     circle-centre segment;  a c_ego(z) >= max_j a c_agent_j + r_e + r_a + clearance +
+//     beta * sqrt(a Sigma a')  (Sigma: the agent's predicted covariance), so one row keeps
+//     the ego circle clear of both agent circles; on nodes safe against several modes, modes
+//     whose normals agree within ~8 deg share one row with the larger bound (conservative);
+//   corridor: the lateral offset of both ego circles within the lane boundaries, less half
+//     the ego width, a margin and beta times the ego's predicted lateral std (growing in t);
+//   speed 0 <= v <= max_speed (a row only within 5 m/s of a bound; the merit counts all).
+// Hard boxes: |jerk|, |steering rate|, acceleration in [-max_dec, max_acc], |steering|.
+// A plan whose nonlinear rollout violates a constraint by more than the tolerance, or fails
+// the independent SafetyCheck / CheckLimits, is never returned as a plan: the fallback is.
+//
+// Mode rule: modes with p < min_mode_probability lose their branch but still constrain the
+// root; modes whose every agent stays within merge_distance_m of a more probable mode (at
+// every step) are merged into it (probabilities add; the branch stays safe against both);
+// at most max_branches branches are kept (the most probable); branch weights are the kept
+// probabilities renormalised to sum to 1.
+//
+// Fallback (status kFallback*): the previous plan's executed trajectory shifted by the
+// elapsed time and continued with maximum braking, if it passes the checks against the new
+// forecast; otherwise maximum braking along the path. Both are checked; the Summary says
+// which was used and whether it passed.
+//
+// Example:
+//   Planner planner(PlannerOptions{});           // set up once
+//   for each tick: PlanSummary s = planner.Plan(problem);  // warm-started from last tick
+//                  execute(s.execute);  log(s.BriefReport());
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cogdrive/planner/ipopt_qp.h"
+#include "cogdrive/planner/problem.h"
+#include "cogdrive/planner/safety.h"
+#include "cogdrive/planner/tree_qp.h"
+#include "cogdrive/planner/vehicle.h"
+
+namespace cogdrive::planner {
+
+struct PlannerWeights {
+  double speed = 1.0;           // (v - v_des)^2, per node, (m/s)^-2
+  double lateral = 2.0;         // (lateral offset from the reference)^2, m^-2
+  double heading = 4.0;         // (heading - reference heading)^2, rad^-2
+  double acceleration = 0.5;    // a^2
+  double steering = 10.0;       // steering^2
+  double jerk = 0.05;           // jerk^2 (must be > 0: keeps the QP strictly convex)
+  double steering_rate = 5.0;   // steering_rate^2 (must be > 0)
+  double constraint_penalty = 1000.0;  // exact L1 penalty per unit violation (m or m/s)
+  bool IsValid(std::string* why) const;
+};
+
+enum class QpBackendType { kTree, kIpopt };
+
+struct PlannerOptions {
+  int horizon_steps = 50;       // T = horizon_steps * dt
+  double dt_s = 0.1;            // s
+  double branch_time_s = 1.0;   // T_b; must exceed replan_period_s and be < T
+  double replan_period_s = 0.1; // how far the previous plan is shifted for warm start/fallback
+  VehicleLimits limits;
+  EgoGeometry geometry;
+  PlannerWeights weights;
+  // Safety.
+  double clearance_m = 0.3;        // extra clearance in the hyperplane constraints
+  double corridor_margin_m = 0.1;  // extra margin inside the lane boundaries
+  double risk_beta = 1.0;          // standard deviations of back-off (covariance tightening)
+  double ego_lateral_std_m = 0.05; // ego's lateral uncertainty at t = 0 ...
+  double ego_lateral_std_rate = 0.02;  // ... growing by this per second
+  double activation_distance_m = 10.0; // hyperplane rows only for pairs whose clearance at
+                                       // the iterate is below this (m); re-selected every iterate
+  // Modes.
+  double min_mode_probability = 0.05;
+  double merge_distance_m = 0.5;
+  int max_branches = 6;
+  // SQP.
+  int max_sqp_iterations = 8;
+  int max_sqp_iterations_warm = 1;   // real-time iteration: SQP iterations of a warm-started
+                                     // cycle once its iterate meets constraint_tolerance (it
+                                     // goes on, up to max_sqp_iterations, while it does not)
+  double sqp_tolerance = 1e-2;       // stop when max |input change| (jerk, steering rate)
+                                     // scaled by the limits falls below this ...
+  double sqp_merit_tolerance = 1e-4; // ... or the merit decreases by less than this fraction
+  double constraint_tolerance = 1e-2; // accepted violation of a soft row after SQP, m
+  double time_budget_s = 0.08;        // beyond it: fallback (kFallbackTimeBudget)
+  int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
+  QpBackendType backend = QpBackendType::kTree;
+  TreeQpOptions tree_qp = [] {
+    TreeQpOptions o;
+    o.tolerance = 1e-6;  // each SQP iterate's QP needs no more
+    return o;
+  }();
+  IpoptQpOptions ipopt_qp = [] {
+    IpoptQpOptions o;
+    o.tolerance = 1e-8;  // as tight as the tree solver's, relative
+    return o;
+  }();
+
+  bool IsValid(std::string* why) const;
+};
+
+enum class PlanStatus {
+  kConverged,            // SQP converged; the plan passed every check
+  kIterationLimit,       // SQP stopped at max_sqp_iterations (or, warm-started, at
+                         // max_sqp_iterations_warm); the plan passed every check
+  kFallbackInfeasible,   // no plan met the constraints: fallback returned
+  kFallbackTimeBudget,   // time budget exceeded: fallback returned
+  kFallbackSolverFailure // the QP solver failed: fallback returned
+};
+const char* ToString(PlanStatus status);
+
+enum class FallbackKind { kNone, kPreviousPlan, kMaxBraking };
+const char* ToString(FallbackKind kind);
+
+struct TrajectoryTree {
+  Trajectory root;  // t = 0 .. T_b (root chain, inclusive)
+  struct Branch {
+    std::vector<int> modes;  // forecast modes this branch is safe against
+    double probability = 0;  // renormalised weight of the branch
+    Trajectory states;       // t = T_b + dt .. T
+  };
+  std::vector<Branch> branches;
+  // root + branches[b].states.
+  Trajectory Path(int branch) const;
+};
+
+// Per-constraint margins of the returned trajectory (>= 0 means satisfied).
+struct ConstraintMargins {
+  double collision_m = kInf;   // min circle clearance: root vs all modes, branch vs its own
+  double corridor_m = kInf;    // min distance of the ego's sides inside the lane boundaries
+  double max_slack = 0.0;      // largest soft-row violation in the last QP model (m)
+  LimitReport limits;
+};
+
+struct PlanSummary {
+  PlanStatus status = PlanStatus::kFallbackSolverFailure;
+  FallbackKind fallback = FallbackKind::kNone;
+  bool verified_safe = false;  // passed SafetyCheck (+ CheckLimits) on what is returned
+  std::string message;
+  TrajectoryTree tree;         // empty branches when a fallback is returned
+  Trajectory execute;          // the trajectory to execute: root + most probable branch
+  ConstraintMargins margins;
+  double cost = 0.0;           // the planner's objective (no penalties) of the returned tree;
+                               // 0 when a fallback is returned
+  int sqp_iterations = 0;
+  int qp_iterations = 0;       // interior-point (or Ipopt) iterations, summed
+  int num_modes_kept = 0;
+  bool warm_started = false;   // the previous plan, shifted, was the initial guess
+  double total_time_s = 0.0, qp_time_s = 0.0, setup_time_s = 0.0, check_time_s = 0.0;
+  bool used_fallback() const { return fallback != FallbackKind::kNone; }
+  std::string BriefReport() const;
+};
+
+class Planner {
+ public:
+  // Throws ConfigError when options are invalid.
+  explicit Planner(PlannerOptions options = {});
+  ~Planner();
+  Planner(Planner&&) noexcept;
+  Planner& operator=(Planner&&) noexcept;
+
+  // One planning cycle. Throws ConfigError when the problem is malformed; every solver
+  // outcome is a status in the Summary. Never returns NaN or an unchecked trajectory.
+  PlanSummary Plan(const PlanningProblem& problem);
+  // Forgets the previous plan (no warm start, no previous-plan fallback).
+  void Reset();
+  const PlannerOptions& options() const;
+  // The tree QP built at the final SQP iterate of the last Plan() call (local frame centred
+  // on the ego's position), for diagnostics, backend comparisons and benchmarks.
+  const TreeQp& last_qp() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,86 @@
+// cogdrive/planner/problem.h — what the planner consumes: the ego state, a reference path
+// with its corridor (from the lane graph, never the ego's logged future), the desired speed,
+// and a joint multimodal forecast of the other agents (cogdrive::JointForecast, produced by
+// any predictor; plain C++).
+//
+// Frame and units everywhere: the map frame, metres, seconds, radians (CCW from +x), m/s.
+// Time t = 0 is the planning instant (the ego state's time).
+//
+// Example (the `cogdrive plan` command does this):
+//   LaneGraph graph(map);
+//   auto lane = graph.NearestLane({ego.x, ego.y}, 5.0, ego.heading);
+//   auto route = graph.RouteAlongSuccessors(lane->lane_id, 150.0, lane->s);
+//   PlanningProblem problem;
+//   problem.ego = ego;
+//   problem.corridor = *CorridorFromRoute(graph, route);
+//   problem.desired_speed_mps = 12.0;
+//   problem.forecast = predictor->Predict({&scenario, step, {}, 60});  // cogdrive::JointForecast
+//   PlanSummary plan = planner.Plan(problem);
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/forecast.h"
+#include "cogdrive/core/geometry.h"
+
+namespace cogdrive {
+class LaneGraph;
+}
+
+namespace cogdrive::planner {
+
+// The ego at t = 0. (x, y) is the centre of the ego's bounding box.
+struct EgoState {
+  double x = 0.0, y = 0.0;      // m
+  double v = 0.0;               // m/s, along the heading (>= 0)
+  double heading = 0.0;         // rad
+  double acceleration = 0.0;    // m/s^2; 0 when not tracked
+  double steering = 0.0;        // front-wheel angle, rad (+ left); 0 when not tracked
+};
+
+// The forecast is the project-wide cogdrive::JointForecast (cogdrive/core/forecast.h): mode k
+// of every agent together is one joint future with probability mode_probabilities[k]; step t
+// of a mode is the agent's state at (t + 1) * dt_s after the planning instant. The planner
+// reads it through JointForecast::At (linear interpolation, nearest step held at the ends).
+
+// The drivable corridor along the reference path: left / right boundaries in the direction
+// of travel (both run from the start to the end of the path, roughly parallel to it).
+struct Corridor {
+  Polyline centerline;  // the reference path the ego should follow
+  Polyline left_boundary;
+  Polyline right_boundary;
+};
+
+// The corridor of a lane route: concatenated centrelines and boundaries of its lanes.
+// std::nullopt when the route is empty or names a lane absent from the map.
+std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
+                                          const std::vector<int64_t>& route);
+
+struct PlanningProblem {
+  EgoState ego;
+  Corridor corridor;
+  double desired_speed_mps = 10.0;
+  JointForecast forecast;  // origin = the planning instant (its origin_step is not read)
+
+  // Malformed input (non-finite numbers, a path of fewer than 2 points, an inconsistent
+  // forecast) — the planner throws cogdrive::ConfigError naming the field.
+  bool IsValid(std::string* why) const;
+};
+
+// One planned state, with the inputs applied from it to the next one.
+struct TrajectoryPoint {
+  double t = 0.0;                      // s from the planning instant
+  double x = 0.0, y = 0.0;             // m, box centre
+  double v = 0.0;                      // m/s
+  double heading = 0.0;                // rad
+  double acceleration = 0.0;           // m/s^2
+  double steering = 0.0;               // rad
+  double jerk = 0.0;                   // m/s^3, applied on [t, t + dt]
+  double steering_rate = 0.0;          // rad/s, applied on [t, t + dt]
+};
+using Trajectory = std::vector<TrajectoryPoint>;
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,61 @@
+// cogdrive/planner/scenario_problem.h — a PlanningProblem from a recorded scene at one step:
+// the ego's state from its track, the reference path and corridor from a lane route of the
+// map (never the ego's logged future), the desired speed, and the forecast of the agents
+// near the ego. What `cogdrive plan` and the real-data tests use.
+//
+// Example:
+//   ScenarioProblemOptions o;                               // ego = scenario.ego_track_id
+//   auto ids = NearbyAgents(scenario, 49, o);
+//   JointForecast f = predictor->Predict({&scenario, 49, ids, 50});
+//   std::string why;
+//   auto problem = ProblemFromScenario(scenario, 49, f, o, &why);  // nullopt: why says
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/forecast.h"
+#include "cogdrive/core/scenario.h"
+#include "cogdrive/planner/problem.h"
+
+namespace cogdrive::planner {
+
+struct ScenarioProblemOptions {
+  std::string ego_id;              // empty: the scenario's ego track (AV2: "AV")
+  double target_speed_mps = -1.0;  // desired speed; < 0: the ego's speed clamped to
+                                   // [min_auto_speed_mps, max_auto_speed_mps]
+  double min_auto_speed_mps = 3.0;
+  double max_auto_speed_mps = 15.0;
+  double lane_search_radius_m = 5.0;  // the ego's lane: nearest (with heading) within this
+  double route_length_m = 150.0;      // route ahead of the ego along successors, m
+  double agent_radius_m = 60.0;       // agents considered: within this of the ego at the step
+  // Followers are left out: agents behind the ego (their centre more than half an ego
+  // length behind its centre), within follower_lateral_m of its axis and heading within
+  // 45 deg of it. They yield to the ego; planning against their forecasts (which run into
+  // a braking ego) would only make every plan infeasible.
+  bool ignore_followers = true;
+  double follower_lateral_m = 2.0;
+  double ego_length_m = 4.8;
+  bool IsValid(std::string* why) const;
+};
+
+// Ids of the tracks valid at `step` within options.agent_radius_m of the ego (the ego and,
+// with ignore_followers, its followers excluded), nearest first: the agents to forecast.
+// Throws cogdrive::Error when the ego track is missing or invalid at `step`.
+std::vector<std::string> NearbyAgents(const Scenario& scenario, int step,
+                                      const ScenarioProblemOptions& options);
+
+// The ego track's id under `options` (options.ego_id or the scenario's ego track).
+std::string EgoId(const Scenario& scenario, const ScenarioProblemOptions& options);
+
+// The problem at observed step `step`; `forecast` (origin = step) is copied in without the
+// ego's own track. std::nullopt with *why when there is no answer: the ego is not on a lane
+// of the map, or the route has no usable corridor. Throws cogdrive::Error for malformed
+// input (invalid options, a step out of range, no map, the ego missing or invalid there).
+std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int step,
+                                                   const JointForecast& forecast,
+                                                   const ScenarioProblemOptions& options,
+                                                   std::string* why);
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,56 @@
+// cogdrive/planner/vehicle.h — the ego's kinematic bicycle model, its limits and its
+// two-circle footprint.
+//
+// State z = (x, y, v, heading, acceleration, steering), input u = (jerk, steering rate);
+// map frame, SI units. Discretised by forward Euler at dt:
+//   x'   = x + dt v cos(heading)        y' = y + dt v sin(heading)
+//   v'   = v + dt a                     heading' = heading + dt v tan(steering) / wheelbase
+//   a'   = a + dt jerk                  steering' = steering + dt steering_rate
+// (x, y) is the box centre; the zero-slip form is adequate at the 0.1 s scale. Acceleration,
+// steering and speed are linear in the inputs, so their limits hold exactly along a rollout.
+#pragma once
+
+#include <string>
+
+#include "cogdrive/planner/problem.h"
+#include "cogdrive/planner/tree_qp.h"
+
+namespace cogdrive::planner {
+
+struct VehicleLimits {
+  double max_speed_mps = 30.0;         // v <= this (and v >= 0)
+  double max_acceleration = 2.5;       // m/s^2, comfortable throttle
+  double max_deceleration = 8.0;       // m/s^2 (> 0), emergency braking
+  double max_jerk = 8.0;               // |da/dt| <= this, m/s^3
+  double max_steering_rad = 0.6;       // |steering| <= this (about 34 deg)
+  double max_steering_rate = 0.5;      // |d steering/dt| <= this, rad/s
+  double max_curvature = 0.2;          // 1/m; with the wheelbase it caps |steering| too
+  bool IsValid(std::string* why) const;
+};
+
+struct EgoGeometry {
+  double length_m = 4.8;
+  double width_m = 1.9;
+  double wheelbase_m = 2.8;
+  bool IsValid(std::string* why) const;
+};
+
+// The steering bound implied by max_steering_rad and max_curvature.
+double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry);
+
+// Two circles covering a box of length l and width w: centres at +-l/4 along the heading,
+// radius sqrt((l/4)^2 + (w/2)^2).
+struct CircleCover {
+  double offset_m = 0.0;  // centre distance from the box centre along the heading
+  double radius_m = 0.0;
+};
+CircleCover CoverBox(double length_m, double width_m);
+
+StateVector ToState(const EgoState& ego);
+// z' = f(z, u) as above.
+StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m);
+// Jacobians of Step at (z, u).
+void Linearize(const StateVector& z, const InputVector& u, double dt, double wheelbase_m,
+               StateMatrix* A, ControlMatrix* B);
+
+}  // namespace cogdrive::planner

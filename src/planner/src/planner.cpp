@@ -1,0 +1,1019 @@
+#include "cogdrive/planner/planner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+
+#include "cogdrive/core/error.h"
+#include "reference_path.h"
+
+namespace cogdrive::planner {
+
+namespace {
+
+constexpr int kX = 0, kY = 1, kV = 2, kPsi = 3, kA = 4, kDelta = 5;
+
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+bool Fail(std::string* why, const std::string& msg) {
+  if (why) *why = msg;
+  return false;
+}
+bool Positive(double x) { return x > 0 && std::isfinite(x); }
+bool NonNegative(double x) { return x >= 0 && std::isfinite(x); }
+
+// Speed rows are added only this close (m/s) to a speed bound.
+constexpr double kSpeedRowBand = 5.0;
+// Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
+// ~8 deg) are merged into one conservative row.
+constexpr double kMergeCosine = 0.99;
+
+// A separating hyperplane being assembled: normal . c_ego >= bound.
+struct Plane {
+  Vec2 normal;
+  double bound;
+};
+
+// One agent circle at one step, in the planner's local frame.
+struct AgentCircle {
+  Vec2 c;
+  double radius;
+  double cov_xx, cov_xy, cov_yy;
+};
+
+}  // namespace
+
+// ----------------------------------------------------------------------------- options
+
+bool PlannerWeights::IsValid(std::string* why) const {
+  if (!NonNegative(speed) || !NonNegative(lateral) || !NonNegative(heading) ||
+      !NonNegative(acceleration) || !NonNegative(steering))
+    return Fail(why, "weights.speed/lateral/heading/acceleration/steering: must be >= 0");
+  if (!Positive(jerk) || !Positive(steering_rate))
+    return Fail(why, "weights.jerk/steering_rate: must be > 0 (strict convexity of the QP)");
+  if (!Positive(constraint_penalty)) return Fail(why, "weights.constraint_penalty: must be > 0");
+  return true;
+}
+
+bool PlannerOptions::IsValid(std::string* why) const {
+  if (horizon_steps < 2 || horizon_steps > 1000)
+    return Fail(why, "horizon_steps: must be in [2, 1000]");
+  if (!Positive(dt_s)) return Fail(why, "dt_s: must be > 0");
+  if (!Positive(replan_period_s)) return Fail(why, "replan_period_s: must be > 0");
+  if (!(branch_time_s > replan_period_s))
+    return Fail(why, "branch_time_s: must exceed replan_period_s");
+  const int nb = static_cast<int>(std::lround(branch_time_s / dt_s));
+  if (nb < 1 || nb >= horizon_steps)
+    return Fail(why, "branch_time_s: must be at least dt_s and shorter than the horizon");
+  if (!limits.IsValid(why) || !geometry.IsValid(why) || !weights.IsValid(why)) return false;
+  if (!NonNegative(clearance_m) || !NonNegative(corridor_margin_m) || !NonNegative(risk_beta) ||
+      !NonNegative(ego_lateral_std_m) || !NonNegative(ego_lateral_std_rate))
+    return Fail(why, "clearance_m/corridor_margin_m/risk_beta/ego_lateral_std*: must be >= 0");
+  if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
+  if (!(min_mode_probability >= 0 && min_mode_probability < 1))
+    return Fail(why, "min_mode_probability: must be in [0, 1)");
+  if (!NonNegative(merge_distance_m)) return Fail(why, "merge_distance_m: must be >= 0");
+  if (max_branches < 1) return Fail(why, "max_branches: must be >= 1");
+  if (max_sqp_iterations < 1) return Fail(why, "max_sqp_iterations: must be >= 1");
+  if (max_sqp_iterations_warm < 1 || max_sqp_iterations_warm > max_sqp_iterations)
+    return Fail(why, "max_sqp_iterations_warm: must be in [1, max_sqp_iterations]");
+  if (!Positive(sqp_tolerance)) return Fail(why, "sqp_tolerance: must be > 0");
+  if (!NonNegative(sqp_merit_tolerance)) return Fail(why, "sqp_merit_tolerance: must be >= 0");
+  if (!Positive(constraint_tolerance)) return Fail(why, "constraint_tolerance: must be > 0");
+  if (!Positive(time_budget_s)) return Fail(why, "time_budget_s: must be > 0");
+  if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
+  if (!tree_qp.IsValid(why) || !ipopt_qp.IsValid(why)) return false;
+  return true;
+}
+
+const char* ToString(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::kConverged: return "converged";
+    case PlanStatus::kIterationLimit: return "iteration_limit";
+    case PlanStatus::kFallbackInfeasible: return "fallback_infeasible";
+    case PlanStatus::kFallbackTimeBudget: return "fallback_time_budget";
+    case PlanStatus::kFallbackSolverFailure: return "fallback_solver_failure";
+  }
+  return "unknown";
+}
+
+const char* ToString(FallbackKind kind) {
+  switch (kind) {
+    case FallbackKind::kNone: return "none";
+    case FallbackKind::kPreviousPlan: return "previous_plan";
+    case FallbackKind::kMaxBraking: return "max_braking";
+  }
+  return "unknown";
+}
+
+Trajectory TrajectoryTree::Path(int branch) const {
+  Trajectory out = root;
+  if (branch >= 0 && branch < static_cast<int>(branches.size()))
+    out.insert(out.end(), branches[branch].states.begin(), branches[branch].states.end());
+  return out;
+}
+
+std::string PlanSummary::BriefReport() const {
+  char buf[400];
+  std::snprintf(buf, sizeof(buf),
+                "%s%s%s%s: %d SQP / %d QP iterations, %d branches, %.2f ms (QP %.2f ms), "
+                "clearance %.2f m, corridor %.2f m, slack %.2g%s%s",
+                ToString(status), used_fallback() ? " (" : "",
+                used_fallback() ? ToString(fallback) : "",
+                used_fallback() ? (verified_safe ? ", verified safe)" : ", NOT verified safe)")
+                                : "",
+                sqp_iterations, qp_iterations, num_modes_kept, 1e3 * total_time_s,
+                1e3 * qp_time_s, margins.collision_m, margins.corridor_m, margins.max_slack,
+                message.empty() ? "" : "; ", message.c_str());
+  return buf;
+}
+
+// ----------------------------------------------------------------------------- planner
+
+struct Planner::Impl {
+  explicit Impl(const PlannerOptions& o) : opt(o), tree_solver(o.tree_qp) {}
+
+  struct Node {
+    int parent = -1;
+    int step = 0;
+    int branch = -1;    // -1: root chain
+    double weight = 1;  // cost weight (1 on the root, p_b on branch b)
+  };
+  struct BranchInfo {
+    std::vector<int> modes;
+    double probability = 1.0;
+  };
+
+  PlannerOptions opt;
+  TreeQpSolver tree_solver;
+  std::unique_ptr<IpoptQpSolver> ipopt_solver;
+
+  // Per cycle.
+  ReferencePath ref;
+  Vec2 origin;
+  double v_des = 0.0;
+  int N = 0, nb = 0, K = 0, M = 0;
+  double steer_max = 0.0;
+  CircleCover ego_cover;
+  std::vector<AgentCircle> agent_circles;  // [M][K][N+1][2]
+  std::vector<BranchInfo> branches;
+  std::vector<int> all_modes;
+  std::vector<Node> nodes;
+  std::vector<char> has_children;
+  std::vector<int> hints;
+  std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
+  StateVector z_init;
+
+  // Iterates and QP buffers.
+  TreeQp qp, qp_try;
+  TreeQpSolution qp_sol, qp_start;
+  std::vector<StateVector> z, z_try;
+  std::vector<InputVector> u, u_try;
+  double max_violation = 0.0, max_violation_try = 0.0;
+
+  // Previous plan (map frame), for warm start and fallback.
+  bool has_previous = false;
+  Trajectory previous;          // what was executed (fallback source)
+  TrajectoryTree previous_tree; // the whole previous tree (warm-start source)
+
+  const AgentCircle& Circle(int a, int k, int n, int c) const {
+    return agent_circles[((static_cast<size_t>(a) * K + k) * (N + 1) + n) * 2 + c];
+  }
+
+  // --- setup ----------------------------------------------------------------------------
+  void PrepareForecast(const JointForecast& f) {
+    M = static_cast<int>(f.agents.size());
+    K = M > 0 ? f.NumModes() : 0;
+    agent_circles.resize(static_cast<size_t>(M) * K * (N + 1) * 2);
+    for (int a = 0; a < M; ++a) {
+      const CircleCover cover = CoverBox(f.agents[a].length_m, f.agents[a].width_m);
+      for (int k = 0; k < K; ++k)
+        for (int n = 0; n <= N; ++n) {
+          const ForecastState s = f.At(a, k, n * opt.dt_s);
+          const Vec2 h{std::cos(s.heading), std::sin(s.heading)};
+          const Vec2 centre = Vec2{s.x, s.y} - origin;
+          for (int c = 0; c < 2; ++c) {
+            AgentCircle& ac = agent_circles[((static_cast<size_t>(a) * K + k) * (N + 1) + n) * 2 + c];
+            ac.c = centre + (c == 0 ? cover.offset_m : -cover.offset_m) * h;
+            ac.radius = cover.radius_m;
+            ac.cov_xx = s.cov_xx;
+            ac.cov_xy = s.cov_xy;
+            ac.cov_yy = s.cov_yy;
+          }
+        }
+    }
+  }
+
+  // Prune / merge rule (see planner.h).
+  void SelectBranches(const JointForecast& f) {
+    branches.clear();
+    all_modes.resize(K);
+    std::iota(all_modes.begin(), all_modes.end(), 0);
+    if (K == 0) {
+      branches.push_back({{}, 1.0});
+      return;
+    }
+    std::vector<int> order = all_modes;
+    std::stable_sort(order.begin(), order.end(), [&f](int a, int b) {
+      return f.mode_probabilities[a] > f.mode_probabilities[b];
+    });
+    std::vector<int> representative;
+    for (int k : order) {
+      const double p = f.mode_probabilities[k];
+      if (p < opt.min_mode_probability && !branches.empty()) continue;
+      bool merged = false;
+      for (size_t b = 0; b < branches.size() && !merged; ++b) {
+        const int r = representative[b];
+        double worst = 0.0;
+        for (int a = 0; a < M && worst <= opt.merge_distance_m; ++a)
+          for (int n = 1; n <= N; ++n) {
+            const Vec2 d = Circle(a, k, n, 0).c - Circle(a, r, n, 0).c;
+            const Vec2 e = Circle(a, k, n, 1).c - Circle(a, r, n, 1).c;
+            worst = std::max({worst, Norm(d), Norm(e)});
+            if (worst > opt.merge_distance_m) break;
+          }
+        if (worst <= opt.merge_distance_m) {
+          branches[b].modes.push_back(k);
+          branches[b].probability += p;
+          merged = true;
+        }
+      }
+      if (!merged && static_cast<int>(branches.size()) < opt.max_branches) {
+        branches.push_back({{k}, p});
+        representative.push_back(k);
+      }
+    }
+    double total = 0.0;
+    for (const BranchInfo& b : branches) total += b.probability;
+    for (BranchInfo& b : branches)
+      b.probability = total > 0 ? b.probability / total : 1.0 / branches.size();
+  }
+
+  void BuildTree() {
+    nodes.clear();
+    for (int n = 0; n <= nb; ++n) nodes.push_back({n - 1, n, -1, 1.0});
+    for (size_t b = 0; b < branches.size(); ++b)
+      for (int n = nb + 1; n <= N; ++n) {
+        const int parent = n == nb + 1 ? nb : static_cast<int>(nodes.size()) - 1;
+        nodes.push_back({parent, n, static_cast<int>(b), branches[b].probability});
+      }
+    const size_t count = nodes.size();
+    has_children.assign(count, 0);
+    for (size_t i = 1; i < count; ++i) has_children[nodes[i].parent] = 1;
+    hints.assign(count, 0);
+    qp.nodes.resize(count);
+    qp_try.nodes.resize(count);
+    z.resize(count);
+    u.resize(count);
+    z_try.resize(count);
+    u_try.resize(count);
+  }
+
+  const std::vector<int>& ModesOf(int i) const {
+    return nodes[i].branch < 0 ? all_modes : branches[nodes[i].branch].modes;
+  }
+
+  // --- rollout and model -----------------------------------------------------------------
+  // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
+  // limits (and so that acceleration / steering stay within theirs), written to *uout.
+  void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
+               std::vector<InputVector>* uout) const {
+    const VehicleLimits& L = opt.limits;
+    const double dt = opt.dt_s;
+    (*zout)[0] = z_init;
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      InputVector ui = InputVector::Zero();
+      if (has_children[i]) {
+        const StateVector& zi = (*zout)[i];
+        ui = uin[i];
+        if (!ui.allFinite()) ui.setZero();
+        const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / dt);
+        const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / dt);
+        const double wlo = std::max(-L.max_steering_rate, (-steer_max - zi[kDelta]) / dt);
+        const double whi = std::min(L.max_steering_rate, (steer_max - zi[kDelta]) / dt);
+        ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
+        ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
+      }
+      (*uout)[i] = ui;
+      if (i == 0) continue;
+      const int p = nodes[i].parent;
+      StateVector zn = Step((*zout)[p], (*uout)[p], dt, opt.geometry.wheelbase_m);
+      zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
+      zn[kDelta] = std::clamp(zn[kDelta], -steer_max, steer_max);
+      (*zout)[i] = zn;
+    }
+  }
+
+  // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
+  // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.
+  // Linearised rows are exact at the iterate, so their residuals are the violations.
+  double BuildModel(const std::vector<StateVector>& zb, const std::vector<InputVector>& ub,
+                    TreeQp* m, double* max_viol, double* cost_out) {
+    const PlannerWeights& W = opt.weights;
+    const VehicleLimits& L = opt.limits;
+    const double rho = W.constraint_penalty;
+    const double half_w = 0.5 * opt.geometry.width_m;
+    double cost = 0.0, penalty = 0.0, worst = 0.0;
+    m->z0 = z_init;
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      TreeQpNode& q = m->nodes[i];
+      const Node& node = nodes[i];
+      const StateVector& zi = zb[i];
+      q.parent = node.parent;
+      q.Q.setZero();
+      q.q.setZero();
+      q.soft.clear();
+      q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_max;
+      q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_max;
+      q.u_lower << -L.max_jerk, -L.max_steering_rate;
+      q.u_upper << L.max_jerk, L.max_steering_rate;
+      const double w = node.weight;
+      if (has_children[i]) {
+        q.R.setZero();
+        q.R(0, 0) = 2 * w * W.jerk;
+        q.R(1, 1) = 2 * w * W.steering_rate;
+        q.r.setZero();
+        cost += w * (W.jerk * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
+      } else {
+        q.R.setIdentity();
+        q.r.setZero();
+      }
+      if (i == 0) continue;
+      // Dynamics linearised at the parent's iterate; zb[i] = f(zb[p], ub[p]).
+      const int p = node.parent;
+      Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, &q.A, &q.B);
+      q.c = zi - q.A * zb[p] - q.B * ub[p];
+      // Cost.
+      const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
+      const double dv = zi[kV] - v_des;
+      const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
+      cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +
+                   W.heading * dpsi * dpsi + W.acceleration * zi[kA] * zi[kA] +
+                   W.steering * zi[kDelta] * zi[kDelta]);
+      q.Q(kV, kV) += 2 * w * W.speed;
+      q.q(kV) -= 2 * w * W.speed * v_des;
+      const Eigen::Vector2d n(pr.normal.x, pr.normal.y);
+      q.Q.block<2, 2>(kX, kX) += 2 * w * W.lateral * n * n.transpose();
+      q.q.segment<2>(kX) -= 2 * w * W.lateral * (pr.normal.x * pr.point.x + pr.normal.y * pr.point.y) * n;
+      q.Q(kPsi, kPsi) += 2 * w * W.heading;
+      q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
+      q.Q(kA, kA) += 2 * w * W.acceleration;
+      q.Q(kDelta, kDelta) += 2 * w * W.steering;
+      // Soft rows; each adds its violation at the iterate to the merit.
+      auto add_row = [&](const StateRow& g, double h) {
+        q.soft.push_back({g, h, rho});
+        const double viol = std::max(0.0, g.dot(zi) - h);
+        penalty += rho * viol;
+        worst = std::max(worst, viol);
+      };
+      // Speed 0 <= v <= max_speed: rows only within kSpeedRowBand of a bound (a single SQP
+      // step does not move the speed of a node that far); the merit counts every violation.
+      StateRow g = StateRow::Zero();
+      if (zi[kV] > L.max_speed_mps - kSpeedRowBand) {
+        g(kV) = 1.0;
+        add_row(g, L.max_speed_mps);
+      } else {
+        const double viol = std::max(0.0, zi[kV] - L.max_speed_mps);
+        penalty += rho * viol;
+        worst = std::max(worst, viol);
+      }
+      if (zi[kV] < kSpeedRowBand) {
+        g(kV) = -1.0;
+        add_row(g, 0.0);
+      } else {
+        const double viol = std::max(0.0, -zi[kV]);
+        penalty += rho * viol;
+        worst = std::max(worst, viol);
+      }
+      // Ego circles: centre c(z) = (x, y) + l (cos psi, sin psi), linearised in psi.
+      const double t = node.step * opt.dt_s;
+      const double cs = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);
+      const double sigma = opt.ego_lateral_std_m + opt.ego_lateral_std_rate * t;
+      const double back_off = half_w + opt.corridor_margin_m + opt.risk_beta * sigma;
+      for (int c = 0; c < 2; ++c) {
+        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
+        const Vec2 ec{zi[kX] + l * cs, zi[kY] + l * sn};
+        // d c / d psi = l (-sin, cos).
+        const Vec2 dc{-l * sn, l * cs};
+        int hint = hints[i];
+        const ReferencePath::Point pc = ref.Project(ec, &hint);
+        // Corridor: lateral e(z) = n'(c(z) - p_ref) = gl z + e0, within [-right, left].
+        StateRow gl = StateRow::Zero();
+        gl(kX) = pc.normal.x;
+        gl(kY) = pc.normal.y;
+        gl(kPsi) = Dot(pc.normal, dc);
+        const double e0 = pc.lateral - gl.dot(zi);
+        add_row(gl, pc.left - back_off - e0);
+        add_row(-gl, pc.right - back_off + e0);
+        // Separating hyperplanes: one row per (ego circle, agent, group of modes). The
+        // normal A points from the nearest point of the agent's circle-centre segment to the
+        // ego circle; with that one normal the row keeps the ego circle clear of both agent
+        // circles: A (c(z) - c_agent_j) >= need for j = 0, 1. On a node safe against several
+        // modes (the root), a mode whose normal is within ~8 deg of an earlier row's joins
+        // that row (its bound becomes the larger of the two): one conservative row instead
+        // of near-duplicates.
+        StateRow gc_x = StateRow::Zero(), gc_y = StateRow::Zero();
+        gc_x(kX) = 1.0;
+        gc_x(kPsi) = dc.x;
+        gc_y(kY) = 1.0;
+        gc_y(kPsi) = dc.y;
+        const Vec2 p0{ec.x - gc_x.dot(zi), ec.y - gc_y.dot(zi)};
+        for (int a = 0; a < M; ++a) {
+          plane_buffer.clear();
+          for (int k : ModesOf(static_cast<int>(i))) {
+            const AgentCircle& c0 = Circle(a, k, node.step, 0);
+            const AgentCircle& c1 = Circle(a, k, node.step, 1);
+            const double rsum = ego_cover.radius_m + c0.radius + opt.clearance_m;
+            // Nearest point of the segment c0-c1 to the ego circle's centre.
+            const Vec2 seg = c1.c - c0.c;
+            const double len2 = Dot(seg, seg);
+            const double u = len2 > 0 ? std::clamp(Dot(ec - c0.c, seg) / len2, 0.0, 1.0) : 0.0;
+            Vec2 d = ec - (c0.c + u * seg);
+            double dist = Norm(d);
+            if (dist - rsum > opt.activation_distance_m) continue;
+            if (dist < 1e-6) d = Vec2{cs, sn}, dist = 1.0;
+            const Vec2 A{d.x / dist, d.y / dist};
+            auto bound = [&](Vec2 n) {
+              const double var = n.x * n.x * c0.cov_xx + 2 * n.x * n.y * c0.cov_xy +
+                                 n.y * n.y * c0.cov_yy;
+              return std::max(Dot(n, c0.c), Dot(n, c1.c)) + rsum +
+                     opt.risk_beta * std::sqrt(std::max(var, 0.0));
+            };
+            bool merged = false;
+            for (Plane& pl : plane_buffer)
+              if (Dot(pl.normal, A) > kMergeCosine) {
+                pl.bound = std::max(pl.bound, bound(pl.normal));
+                merged = true;
+                break;
+              }
+            if (!merged) plane_buffer.push_back({A, bound(A)});
+          }
+          // A (G z + p0) >= bound  <=>  -(A G) z <= A p0 - bound.
+          for (const Plane& pl : plane_buffer)
+            add_row(-(pl.normal.x * gc_x + pl.normal.y * gc_y), Dot(pl.normal, p0) - pl.bound);
+        }
+      }
+    }
+    *max_viol = worst;
+    *cost_out = cost;
+    return cost + penalty;
+  }
+
+  // --- initial guesses -------------------------------------------------------------------
+  // The previous plan can seed this cycle when the ego is where it put it, one replanning
+  // period later (within 0.5 m and 0.5 m/s).
+  bool WarmStartUsable(const EgoState& ego) const {
+    if (!has_previous || previous_tree.root.size() < 2) return false;
+    const double t = opt.replan_period_s;
+    for (const TrajectoryPoint& p : previous_tree.root)
+      if (std::abs(p.t - t) < 1e-6)
+        return Distance({p.x, p.y}, {ego.x, ego.y}) < 0.5 && std::abs(p.v - ego.v) < 0.5;
+    return false;
+  }
+
+
+  InputVector Controller(const StateVector& zi, double v_target, int* hint) const {
+    const VehicleLimits& L = opt.limits;
+    const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, hint);
+    const double look = std::max(4.0, 1.2 * std::max(zi[kV], 0.0));
+    const Vec2 target = ref.PointAt(pr.s + look);
+    const Vec2 d = target - Vec2{zi[kX], zi[kY]};
+    const double alpha = WrapAngle(std::atan2(d.y, d.x) - zi[kPsi]);
+    const double kappa = 2.0 * std::sin(alpha) / std::max(Norm(d), 1.0);
+    const double steer = std::clamp(std::atan(kappa * opt.geometry.wheelbase_m), -steer_max,
+                                    steer_max);
+    const double a_des =
+        std::clamp(0.8 * (v_target - zi[kV]), -L.max_deceleration, L.max_acceleration);
+    InputVector ui;
+    ui[0] = std::clamp((a_des - zi[kA]) / 0.4, -L.max_jerk, L.max_jerk);
+    ui[1] = std::clamp((steer - zi[kDelta]) / 0.3, -L.max_steering_rate, L.max_steering_rate);
+    return ui;
+  }
+
+  // Rolls the tracking controller out over the tree: root target v_root, branch b target
+  // v_branch[b].
+  void ControllerRollout(double v_root, const std::vector<double>& v_branch,
+                         std::vector<StateVector>* zo, std::vector<InputVector>* uo) {
+    std::vector<int> h(nodes.size(), 0);
+    (*zo)[0] = z_init;
+    for (size_t i = 0; i < nodes.size(); ++i) {
+      if (i > 0) {
+        const int p = nodes[i].parent;
+        (*zo)[i] = Step((*zo)[p], (*uo)[p], opt.dt_s, opt.geometry.wheelbase_m);
+        h[i] = h[p];
+      }
+      if (has_children[i]) {
+        // The input at node i drives its children: use the children's target.
+        const double vt = nodes[i].branch >= 0 ? v_branch[nodes[i].branch] : v_root;
+        (*uo)[i] = Controller((*zo)[i], vt, &h[i]);
+      } else {
+        (*uo)[i].setZero();
+      }
+    }
+  }
+
+  // Smallest clearance of a single controller chain at target speed v against `modes`.
+  double ChainClearance(double v, const std::vector<int>& modes) {
+    StateVector zc = z_init;
+    int h = 0;
+    double best = kInf;
+    for (int n = 1; n <= N; ++n) {
+      const InputVector uc = Controller(zc, v, &h);
+      zc = Step(zc, uc, opt.dt_s, opt.geometry.wheelbase_m);
+      const double cs = std::cos(zc[kPsi]), sn = std::sin(zc[kPsi]);
+      for (int c = 0; c < 2; ++c) {
+        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
+        const Vec2 ec{zc[kX] + l * cs, zc[kY] + l * sn};
+        for (int k : modes)
+          for (int a = 0; a < M; ++a)
+            for (int ci = 0; ci < 2; ++ci) {
+              const AgentCircle& ac = Circle(a, k, n, ci);
+              best = std::min(best, Distance(ec, ac.c) - ego_cover.radius_m - ac.radius -
+                                        opt.clearance_m);
+            }
+      }
+    }
+    return best;
+  }
+
+  // --- trajectories ----------------------------------------------------------------------
+  TrajectoryPoint PointOf(int i) const {
+    TrajectoryPoint p;
+    p.t = nodes[i].step * opt.dt_s;
+    p.x = z[i][kX] + origin.x;
+    p.y = z[i][kY] + origin.y;
+    p.v = z[i][kV];
+    p.heading = WrapAngle(z[i][kPsi]);
+    p.acceleration = z[i][kA];
+    p.steering = z[i][kDelta];
+    if (has_children[i]) {
+      p.jerk = u[i][0];
+      p.steering_rate = u[i][1];
+    }
+    return p;
+  }
+
+  TrajectoryTree MakeTree() const {
+    TrajectoryTree tree;
+    for (int i = 0; i <= nb; ++i) tree.root.push_back(PointOf(i));
+    tree.branches.resize(branches.size());
+    for (size_t b = 0; b < branches.size(); ++b) {
+      tree.branches[b].modes = branches[b].modes;
+      tree.branches[b].probability = branches[b].probability;
+    }
+    for (size_t i = nb + 1; i < nodes.size(); ++i)
+      tree.branches[nodes[i].branch].states.push_back(PointOf(static_cast<int>(i)));
+    return tree;
+  }
+
+  double CorridorMargin(const Trajectory& traj, const Corridor& corridor) const {
+    double worst = kInf;
+    int hint = 0;
+    const double half_w = 0.5 * opt.geometry.width_m;
+    for (const TrajectoryPoint& p : traj) {
+      const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
+      for (int c = 0; c < 2; ++c) {
+        const Vec2 ec = Vec2{p.x, p.y} - origin + (c == 0 ? 1.0 : -1.0) * ego_cover.offset_m * h;
+        const ReferencePath::Point pr = ref.Project(ec, &hint);
+        worst = std::min({worst, pr.left - half_w - pr.lateral, pr.right - half_w + pr.lateral});
+      }
+    }
+    return worst;
+  }
+
+  int BestBranch() const {
+    int best = 0;
+    for (size_t b = 1; b < branches.size(); ++b)
+      if (branches[b].probability > branches[best].probability) best = static_cast<int>(b);
+    return best;
+  }
+
+  // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
+  bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f,
+                  const Corridor& corridor, ConstraintMargins* margins) const {
+    const double tb = nb * opt.dt_s;
+    bool ok = true;
+    const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb);
+    margins->collision_m = root.min_clearance_m;
+    ok = ok && root.collision_free;
+    margins->corridor_m = CorridorMargin(tree.root, corridor);
+    margins->limits = LimitReport{};
+    for (size_t b = 0; b < tree.branches.size(); ++b) {
+      const Trajectory path = tree.Path(static_cast<int>(b));
+      if (!tree.branches[b].modes.empty()) {
+        const SafetyReport r =
+            SafetyCheck(path, f, opt.geometry, tree.branches[b].modes, tb + 1e-6, kInf);
+        margins->collision_m = std::min(margins->collision_m, r.min_clearance_m);
+        ok = ok && r.collision_free;
+      }
+      margins->corridor_m = std::min(margins->corridor_m,
+                                     CorridorMargin(tree.branches[b].states, corridor));
+      const LimitReport lr = CheckLimits(path, opt.limits, opt.geometry, 1e-6);
+      Merge(lr, &margins->limits);
+      ok = ok && lr.within_limits;
+    }
+    return ok;
+  }
+
+  static void Merge(const LimitReport& in, LimitReport* out) {
+    out->within_limits = out->within_limits && in.within_limits;
+    out->speed_margin = std::min(out->speed_margin, in.speed_margin);
+    out->acceleration_margin = std::min(out->acceleration_margin, in.acceleration_margin);
+    out->jerk_margin = std::min(out->jerk_margin, in.jerk_margin);
+    out->steering_margin = std::min(out->steering_margin, in.steering_margin);
+    out->steering_rate_margin = std::min(out->steering_rate_margin, in.steering_rate_margin);
+    out->curvature_margin = std::min(out->curvature_margin, in.curvature_margin);
+    if (out->first_violation.empty()) out->first_violation = in.first_violation;
+  }
+
+  // --- fallback --------------------------------------------------------------------------
+  void Fallback(const PlanningProblem& problem, PlanStatus status, const std::string& why,
+                PlanSummary* s) {
+    const auto t0 = Clock::now();
+    s->status = status;
+    s->message = why;
+    const JointForecast& f = problem.forecast;
+    auto check = [&](const Trajectory& traj, ConstraintMargins* m) {
+      const SafetyReport r = SafetyCheck(traj, f, opt.geometry);
+      m->collision_m = r.min_clearance_m;
+      m->corridor_m = CorridorMargin(traj, problem.corridor);
+      m->limits = CheckLimits(traj, opt.limits, opt.geometry, 1e-6);
+      m->max_slack = max_violation;
+      return r.collision_free && m->limits.within_limits;
+    };
+    Trajectory chosen;
+    bool safe = false;
+    // 1. The previous plan shifted by the replanning period, continued with braking.
+    if (has_previous && previous.size() >= 2) {
+      const double shift = opt.replan_period_s;
+      Trajectory shifted;
+      for (const TrajectoryPoint& p : previous)
+        if (p.t >= shift - 1e-9) {
+          TrajectoryPoint q = p;
+          q.t -= shift;
+          shifted.push_back(q);
+        }
+      const bool consistent =
+          !shifted.empty() && std::abs(shifted[0].t) < 1e-6 &&
+          Distance({shifted[0].x, shifted[0].y}, {problem.ego.x, problem.ego.y}) < 0.5 &&
+          std::abs(shifted[0].v - problem.ego.v) < 0.5;
+      if (consistent && shifted.size() >= 2) {
+        const TrajectoryPoint& last = shifted.back();
+        const int remaining = N - static_cast<int>(std::lround(last.t / opt.dt_s));
+        if (remaining > 0) {
+          EgoState e{last.x, last.y, last.v, last.heading, last.acceleration, last.steering};
+          Trajectory tail = MaxBrakingAlongPath(e, problem.corridor.centerline, remaining,
+                                                opt.dt_s, opt.limits, opt.geometry);
+          shifted.back().jerk = tail[0].jerk;
+          shifted.back().steering_rate = tail[0].steering_rate;
+          for (size_t j = 1; j < tail.size(); ++j) {
+            tail[j].t += last.t;
+            shifted.push_back(tail[j]);
+          }
+        }
+        ConstraintMargins m;
+        if (check(shifted, &m)) {
+          chosen = shifted;
+          safe = true;
+          s->margins = m;
+          s->fallback = FallbackKind::kPreviousPlan;
+        }
+      }
+    }
+    // 2. Maximum braking along the path.
+    if (!safe) {
+      chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
+                                   opt.limits, opt.geometry);
+      ConstraintMargins m;
+      safe = check(chosen, &m);
+      s->margins = m;
+      s->fallback = FallbackKind::kMaxBraking;
+    }
+    s->verified_safe = safe;
+    s->execute = chosen;
+    s->tree = TrajectoryTree{};
+    TrajectoryTree::Branch rest;
+    rest.modes = all_modes;
+    rest.probability = 1.0;
+    for (const TrajectoryPoint& p : chosen)
+      (p.t <= nb * opt.dt_s + 1e-9 ? s->tree.root : rest.states).push_back(p);
+    s->tree.branches.push_back(rest);
+    previous_tree = s->tree;
+    previous = chosen;
+    has_previous = true;
+    s->check_time_s += Since(t0);
+  }
+
+  // --- one cycle -------------------------------------------------------------------------
+  PlanSummary Plan(const PlanningProblem& problem) {
+    const auto t_start = Clock::now();
+    std::string why;
+    if (!problem.IsValid(&why)) throw ConfigError("problem", why);
+    PlanSummary s;
+    const VehicleLimits& L = opt.limits;
+    N = opt.horizon_steps;
+    nb = static_cast<int>(std::lround(opt.branch_time_s / opt.dt_s));
+    steer_max = SteeringBound(L, opt.geometry);
+    ego_cover = CoverBox(opt.geometry.length_m, opt.geometry.width_m);
+    origin = {problem.ego.x, problem.ego.y};
+    v_des = std::clamp(problem.desired_speed_mps, 0.0, L.max_speed_mps);
+    z_init = ToState(problem.ego);
+    z_init[kX] = 0.0;
+    z_init[kY] = 0.0;
+    z_init[kV] = std::max(0.0, z_init[kV]);
+    z_init[kA] = std::clamp(z_init[kA], -L.max_deceleration, L.max_acceleration);
+    z_init[kDelta] = std::clamp(z_init[kDelta], -steer_max, steer_max);
+    ref.Build(problem.corridor, origin, 1.0);
+    PrepareForecast(problem.forecast);
+    SelectBranches(problem.forecast);
+    BuildTree();
+    s.num_modes_kept = static_cast<int>(branches.size());
+
+    // Initial guess. Warm (real-time iteration): the previous tree shifted by the replanning
+    // period, whenever the ego is where that plan put it; it is the SQP's starting point even
+    // when it is slightly infeasible (the new root reaches one step further, against every
+    // mode; the horizon end is new), since the exact-penalty SQP repairs that in a step.
+    // Cold: the best (by merit) of a mode-weighted nominal and a few perturbed candidates.
+    TreeQpBackend* backend = &tree_solver;
+    if (opt.backend == QpBackendType::kIpopt) {
+      if (!ipopt_solver) ipopt_solver = std::make_unique<IpoptQpSolver>(opt.ipopt_qp);
+      backend = ipopt_solver.get();
+    }
+    double merit = kInf, cost = 0.0;
+    bool warm = WarmStartUsable(problem.ego);
+    PlanStatus status = PlanStatus::kIterationLimit;
+    for (int attempt = 0;; ++attempt) {
+      merit = kInf;
+      if (!warm) {
+        std::vector<double> v_branch(branches.size(), v_des);
+        for (size_t b = 0; b < branches.size(); ++b) {
+          if (branches[b].modes.empty()) continue;
+          v_branch[b] = 0.0;
+          for (double frac : {1.0, 0.75, 0.5, 0.25})
+            if (ChainClearance(frac * v_des, branches[b].modes) >= 0) {
+              v_branch[b] = frac * v_des;
+              break;
+            }
+        }
+        double v_root = 0.0;
+        for (size_t b = 0; b < branches.size(); ++b) v_root += branches[b].probability * v_branch[b];
+        struct Candidate {
+          double v_root;
+          bool uniform;  // every branch at v_root
+        };
+        std::vector<Candidate> cands = {{v_root, false}};
+        const Candidate extra[4] = {{v_des, true}, {0.0, true}, {0.5 * v_root, false},
+                                    {0.5 * (v_root + v_des), true}};
+        for (int c = 0; c < opt.num_candidates; ++c) cands.push_back(extra[c]);
+        std::vector<double> vb(branches.size());
+        for (const Candidate& c : cands) {
+          for (size_t b = 0; b < branches.size(); ++b) vb[b] = c.uniform ? c.v_root : v_branch[b];
+          ControllerRollout(c.v_root, vb, &z_try, &u_try);
+          Rollout(u_try, &z_try, &u_try);
+          double viol;
+          double cost_try;
+          const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+          if (mt < merit) {
+            merit = mt;
+            max_violation = viol;
+            cost = cost_try;
+            std::swap(z, z_try);
+            std::swap(u, u_try);
+            std::swap(qp, qp_try);
+          }
+        }
+      }
+      if (warm) {
+        // The previous tree shifted by the replanning period: root from its root (then the
+        // previous branch safest against all modes), branch b from the previous branch that
+        // held b's first mode (else the most probable one).
+        const int shift = static_cast<int>(std::lround(opt.replan_period_s / opt.dt_s));
+        const int prev_root = static_cast<int>(previous_tree.root.size());
+        int prev_best = 0;
+        for (size_t b = 1; b < previous_tree.branches.size(); ++b)
+          if (previous_tree.branches[b].probability > previous_tree.branches[prev_best].probability)
+            prev_best = static_cast<int>(b);
+        // The new root runs `shift` steps further than the old one, into one previous branch;
+        // the root must be safe against every mode there, so continue it along the previous
+        // branch with the largest clearance against all modes over those steps.
+        int prev_root_branch = prev_best;
+        if (M > 0 && previous_tree.branches.size() > 1) {
+          double best_clearance = -kInf;
+          for (size_t pb = 0; pb < previous_tree.branches.size(); ++pb) {
+            const Trajectory& states = previous_tree.branches[pb].states;
+            double clearance = kInf;
+            for (int j = 0; j < shift && j < static_cast<int>(states.size()); ++j) {
+              const int n = prev_root + j - shift;  // step in the new tree
+              if (n < 0 || n > N) continue;
+              const TrajectoryPoint& p = states[j];
+              const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
+              for (int c = 0; c < 2; ++c) {
+                const Vec2 ec = Vec2{p.x, p.y} - origin +
+                                (c == 0 ? ego_cover.offset_m : -ego_cover.offset_m) * h;
+                for (int k = 0; k < K; ++k)
+                  for (int a = 0; a < M; ++a)
+                    for (int ci = 0; ci < 2; ++ci) {
+                      const AgentCircle& ac = Circle(a, k, n, ci);
+                      clearance = std::min(clearance, Distance(ec, ac.c) - ego_cover.radius_m -
+                                                          ac.radius);
+                    }
+              }
+            }
+            if (clearance > best_clearance + 1e-9) {
+              best_clearance = clearance;
+              prev_root_branch = static_cast<int>(pb);
+            }
+          }
+        }
+        std::vector<int> match(branches.size(), prev_best);
+        for (size_t b = 0; b < branches.size(); ++b)
+          for (size_t pb = 0; pb < previous_tree.branches.size() && !branches[b].modes.empty(); ++pb) {
+            const auto& pm = previous_tree.branches[pb].modes;
+            if (std::find(pm.begin(), pm.end(), branches[b].modes[0]) != pm.end()) match[b] = pb;
+          }
+        auto source = [&](int branch, int j) -> const TrajectoryPoint* {
+          if (j < prev_root) return &previous_tree.root[j];
+          if (previous_tree.branches.empty()) return nullptr;
+          const Trajectory& states =
+              previous_tree.branches[branch >= 0 ? match[branch] : prev_root_branch].states;
+          return j - prev_root < static_cast<int>(states.size()) ? &states[j - prev_root] : nullptr;
+        };
+        // Track the shifted acceleration and steering (feed-forward inputs alone would drift:
+        // the branch point moved one step later, so the first branch step is now shared).
+        z_try[0] = z_init;
+        for (size_t i = 0; i < nodes.size(); ++i) {
+          if (i > 0) {
+            const int p = nodes[i].parent;
+            z_try[i] = Step(z_try[p], u_try[p], opt.dt_s, opt.geometry.wheelbase_m);
+          }
+          u_try[i] = InputVector::Zero();
+          if (!has_children[i]) continue;
+          // The children's branch (all children of a root node share the most probable one).
+          const int child_branch = nodes[i].branch;
+          const TrajectoryPoint* next = source(child_branch, nodes[i].step + shift + 1);
+          const TrajectoryPoint* here = source(child_branch, nodes[i].step + shift);
+          if (next && here) {
+            // Feedback on the along-track, speed, lateral and heading errors to the reference.
+            const StateVector& zi = z_try[i];
+            const double c = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);
+            const Vec2 e = Vec2{here->x, here->y} - origin - Vec2{zi[kX], zi[kY]};
+            const double along = e.x * c + e.y * sn, lateral = -e.x * sn + e.y * c;
+            const double a_des =
+                next->acceleration + 1.0 * (here->v - zi[kV]) + 0.5 * along;
+            const double d_des = next->steering + 0.05 * lateral +
+                                 0.3 * WrapAngle(here->heading - zi[kPsi]);
+            u_try[i][0] = std::clamp((a_des - zi[kA]) / opt.dt_s, -L.max_jerk, L.max_jerk);
+            u_try[i][1] = std::clamp((d_des - zi[kDelta]) / opt.dt_s, -L.max_steering_rate,
+                                     L.max_steering_rate);
+          }
+        }
+        Rollout(u_try, &z_try, &u_try);
+        double viol;
+        double cost_try;
+        const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+        merit = mt;
+        max_violation = viol;
+        cost = cost_try;
+        std::swap(z, z_try);
+        std::swap(u, u_try);
+        std::swap(qp, qp_try);
+        s.warm_started = true;
+      }
+      if (attempt == 0) s.setup_time_s = Since(t_start);
+
+      status = PlanStatus::kIterationLimit;
+      for (int it = 0; it < opt.max_sqp_iterations; ++it) {
+        qp_start.z = z;
+        qp_start.u = u;
+        const TreeQpSummary qs = backend->Solve(qp, &qp_sol, &qp_start);
+        ++s.sqp_iterations;
+        s.qp_iterations += qs.iterations;
+        s.qp_time_s += qs.solve_time_s;
+        if (qs.status == TreeQpStatus::kNumericalFailure || qp_sol.u.size() != nodes.size()) {
+          s.total_time_s = Since(t_start);
+          Fallback(problem, PlanStatus::kFallbackSolverFailure,
+                   std::string("QP solver: ") + qs.BriefReport(), &s);
+          s.total_time_s = Since(t_start);
+          return s;
+        }
+        // Backtracking line search on the merit of the nonlinear rollout.
+        double alpha = 1.0, step = 0.0, decrease = 0.0;
+        bool accepted = false;
+        for (int ls = 0; ls < 5 && !accepted; ++ls, alpha *= 0.5) {
+          for (size_t i = 0; i < nodes.size(); ++i) u_try[i] = u[i] + alpha * (qp_sol.u[i] - u[i]);
+          Rollout(u_try, &z_try, &u_try);
+          double viol;
+          double cost_try;
+          const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+          if (mt < merit - 1e-9 * std::abs(merit)) {
+            decrease = (merit - mt) / std::max(std::abs(merit), 1e-9);
+            step = 0.0;
+            for (size_t i = 0; i < nodes.size(); ++i)
+              if (has_children[i])
+                step = std::max({step, std::abs(u_try[i][0] - u[i][0]) / L.max_jerk,
+                                 std::abs(u_try[i][1] - u[i][1]) / L.max_steering_rate});
+            merit = mt;
+            max_violation = viol;
+            cost = cost_try;
+            std::swap(z, z_try);
+            std::swap(u, u_try);
+            std::swap(qp, qp_try);
+            accepted = true;
+          }
+        }
+        if (!accepted || step < opt.sqp_tolerance || decrease < opt.sqp_merit_tolerance) {
+          status = PlanStatus::kConverged;
+          break;
+        }
+        // Real-time iteration: a warm-started cycle stops after its budget once the iterate
+        // meets the constraints; the remaining convergence happens over the next cycles.
+        if (warm && it + 1 >= opt.max_sqp_iterations_warm &&
+            max_violation <= opt.constraint_tolerance)
+          break;
+        if (Since(t_start) > opt.time_budget_s) {
+          s.total_time_s = Since(t_start);
+          Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the time budget", &s);
+          s.total_time_s = Since(t_start);
+          return s;
+        }
+      }
+      // A warm start whose SQP ends infeasible (the shifted plan led it into a poor local
+      // point, e.g. when an agent enters the horizon's end): once more from the cold
+      // candidates, within the same cycle.
+      if (warm && max_violation > opt.constraint_tolerance) {
+        warm = false;
+        s.warm_started = false;
+        continue;
+      }
+      break;
+    }
+    if (Since(t_start) > opt.time_budget_s) {
+      Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the time budget", &s);
+      s.total_time_s = Since(t_start);
+      return s;
+    }
+
+    // Verification: model feasibility, then independent geometric and limit checks.
+    const auto t_check = Clock::now();
+    bool finite = true;
+    for (size_t i = 0; i < nodes.size(); ++i) finite = finite && z[i].allFinite() && u[i].allFinite();
+    if (!finite) {
+      Fallback(problem, PlanStatus::kFallbackSolverFailure, "non-finite iterate", &s);
+      s.total_time_s = Since(t_start);
+      return s;
+    }
+    TrajectoryTree tree = MakeTree();
+    ConstraintMargins margins;
+    const bool checks = VerifyTree(tree, problem.forecast, problem.corridor, &margins);
+    margins.max_slack = max_violation;
+    s.check_time_s = Since(t_check);
+    if (max_violation > opt.constraint_tolerance || !checks) {
+      char buf[200];
+      std::snprintf(buf, sizeof(buf),
+                    "no plan meets the constraints (max violation %.3g m, clearance %.3g m%s%s)",
+                    max_violation, margins.collision_m,
+                    margins.limits.first_violation.empty() ? "" : ", ",
+                    margins.limits.first_violation.c_str());
+      Fallback(problem, PlanStatus::kFallbackInfeasible, buf, &s);
+      s.total_time_s = Since(t_start);
+      return s;
+    }
+    s.status = status;
+    s.fallback = FallbackKind::kNone;
+    s.verified_safe = true;
+    s.cost = cost;
+    s.margins = margins;
+    s.tree = std::move(tree);
+    s.execute = s.tree.Path(BestBranch());
+    previous_tree = s.tree;
+    previous = s.execute;
+    has_previous = true;
+    s.total_time_s = Since(t_start);
+    return s;
+  }
+};
+
+Planner::Planner(PlannerOptions options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("planner options", why);
+  impl_ = std::make_unique<Impl>(options);
+}
+Planner::~Planner() = default;
+Planner::Planner(Planner&&) noexcept = default;
+Planner& Planner::operator=(Planner&&) noexcept = default;
+
+PlanSummary Planner::Plan(const PlanningProblem& problem) { return impl_->Plan(problem); }
+void Planner::Reset() {
+  impl_->has_previous = false;
+  impl_->previous.clear();
+  impl_->previous_tree = TrajectoryTree{};
+}
+const PlannerOptions& Planner::options() const { return impl_->opt; }
+const TreeQp& Planner::last_qp() const { return impl_->qp; }
+
+}  // namespace cogdrive::planner

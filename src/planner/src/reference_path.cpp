@@ -1,0 +1,100 @@
+#include "reference_path.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "cogdrive/map/polyline.h"
+
+namespace cogdrive::planner {
+
+void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_m) {
+  const Polyline line = ResampleBySpacing(corridor.centerline, spacing_m);
+  p_.clear();
+  s_.clear();
+  left_.clear();
+  right_.clear();
+  heading_.clear();
+  for (const Vec2& q : line) {
+    if (!p_.empty() && Distance(p_.back(), q - origin) < 1e-6) continue;
+    p_.push_back(q - origin);
+  }
+  if (p_.size() < 2) {  // degenerate path: a short segment along +x
+    const Vec2 q = p_.empty() ? Vec2{} : p_[0];
+    p_ = {q, q + Vec2{1.0, 0.0}};
+  }
+  Polyline left, right;
+  for (const Vec2& q : corridor.left_boundary) left.push_back(q - origin);
+  for (const Vec2& q : corridor.right_boundary) right.push_back(q - origin);
+  double s = 0.0;
+  for (size_t i = 0; i < p_.size(); ++i) {
+    if (i > 0) s += Distance(p_[i - 1], p_[i]);
+    s_.push_back(s);
+    const size_t j = std::min(i, p_.size() - 2);
+    const Vec2 d = p_[j + 1] - p_[j];
+    heading_.push_back(std::atan2(d.y, d.x));
+    left_.push_back(cogdrive::Project(left, p_[i]).distance);
+    right_.push_back(cogdrive::Project(right, p_[i]).distance);
+  }
+}
+
+Vec2 ReferencePath::PointAt(double s) const {
+  const auto it = std::upper_bound(s_.begin(), s_.end(), s);
+  int i = static_cast<int>(it - s_.begin()) - 1;
+  i = std::clamp(i, 0, num_segments() - 1);
+  const double len = s_[i + 1] - s_[i];
+  const double u = len > 0 ? (s - s_[i]) / len : 0.0;  // extrapolates beyond the ends
+  return p_[i] + u * (p_[i + 1] - p_[i]);
+}
+
+ReferencePath::Point ReferencePath::Project(Vec2 q, int* hint) const {
+  const int n = num_segments();
+  auto dist2 = [&](int i, double* u) {
+    const Vec2 d = p_[i + 1] - p_[i];
+    const double len2 = Dot(d, d);
+    double t = len2 > 0 ? Dot(q - p_[i], d) / len2 : 0.0;
+    t = std::clamp(t, 0.0, 1.0);
+    if (u) *u = t;
+    const Vec2 c = p_[i] + t * d;
+    return Dot(q - c, q - c);
+  };
+  int i = std::clamp(*hint, 0, n - 1);
+  double best = dist2(i, nullptr);
+  for (bool moved = true; moved;) {
+    moved = false;
+    if (i + 1 < n) {
+      const double d = dist2(i + 1, nullptr);
+      if (d <= best) {
+        best = d;
+        ++i;
+        moved = true;
+        continue;
+      }
+    }
+    if (i > 0) {
+      const double d = dist2(i - 1, nullptr);
+      if (d < best) {
+        best = d;
+        --i;
+        moved = true;
+      }
+    }
+  }
+  *hint = i;
+  const Vec2 d = p_[i + 1] - p_[i];
+  const double len = std::max(Norm(d), 1e-12);
+  double u = Dot(q - p_[i], d) / (len * len);
+  // Clamp inside the path, except beyond its two ends where the end segment is extended.
+  if (!(i == 0 && u < 0) && !(i == n - 1 && u > 1)) u = std::clamp(u, 0.0, 1.0);
+  Point out;
+  out.point = p_[i] + u * d;
+  out.s = s_[i] + u * len;
+  out.heading = heading_[i];
+  out.normal = {-d.y / len, d.x / len};
+  out.lateral = Dot(q - out.point, out.normal);
+  const double w = std::clamp(u, 0.0, 1.0);
+  out.left = left_[i] + w * (left_[i + 1] - left_[i]);
+  out.right = right_[i] + w * (right_[i + 1] - right_[i]);
+  return out;
+}
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,37 @@
+// Private: the reference path resampled at a fixed spacing in the planner's local frame, with
+// the corridor half-widths at every sample, and a warm-started projection.
+#pragma once
+
+#include <vector>
+
+#include "cogdrive/core/geometry.h"
+#include "cogdrive/planner/problem.h"
+
+namespace cogdrive::planner {
+
+class ReferencePath {
+ public:
+  struct Point {
+    double s = 0.0;          // arc length, m
+    Vec2 point;              // closest point on the path (extended beyond its ends)
+    double heading = 0.0;    // path heading there, rad
+    Vec2 normal;             // unit left normal
+    double lateral = 0.0;    // signed offset of the query, + left
+    double left = 0.0;       // distance from the path to the left boundary, m
+    double right = 0.0;      // distance from the path to the right boundary, m
+  };
+  // Resamples corridor.centerline (minus `origin`) every spacing_m metres.
+  void Build(const Corridor& corridor, Vec2 origin, double spacing_m);
+  // Projection of p; *hint is the segment to start the local search from (updated).
+  Point Project(Vec2 p, int* hint) const;
+  double length() const { return s_.empty() ? 0.0 : s_.back(); }
+  // Point (and heading) at arc length s, clamped.
+  Vec2 PointAt(double s) const;
+  int num_segments() const { return static_cast<int>(p_.size()) - 1; }
+
+ private:
+  std::vector<Vec2> p_;
+  std::vector<double> s_, left_, right_, heading_;
+};
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,164 @@
+#include "cogdrive/planner/safety.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "cogdrive/map/polyline.h"
+
+namespace cogdrive::planner {
+
+SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
+                         const EgoGeometry& geometry, const std::vector<int>& modes,
+                         double t_begin, double t_end) {
+  SafetyReport report;
+  const CircleCover ego = CoverBox(geometry.length_m, geometry.width_m);
+  std::vector<int> all;
+  const std::vector<int>* list = &modes;
+  if (modes.empty()) {
+    for (int k = 0; k < forecast.NumModes(); ++k) all.push_back(k);
+    list = &all;
+  }
+  for (const TrajectoryPoint& p : trajectory) {
+    if (p.t < t_begin - 1e-9 || p.t > t_end + 1e-9) continue;
+    const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
+    const Vec2 e[2] = {Vec2{p.x, p.y} + ego.offset_m * h, Vec2{p.x, p.y} - ego.offset_m * h};
+    for (size_t a = 0; a < forecast.agents.size(); ++a) {
+      const AgentForecastTrack& agent = forecast.agents[a];
+      const CircleCover cover = CoverBox(agent.length_m, agent.width_m);
+      for (int k : *list) {
+        const ForecastState s = forecast.At(static_cast<int>(a), k, p.t);
+        const Vec2 ha{std::cos(s.heading), std::sin(s.heading)};
+        const Vec2 c[2] = {Vec2{s.x, s.y} + cover.offset_m * ha,
+                           Vec2{s.x, s.y} - cover.offset_m * ha};
+        for (const Vec2& ec : e)
+          for (const Vec2& ac : c) {
+            const double clearance = Distance(ec, ac) - ego.radius_m - cover.radius_m;
+            if (clearance < report.min_clearance_m) {
+              report.min_clearance_m = clearance;
+              report.worst_agent = static_cast<int>(a);
+              report.worst_mode = k;
+              report.worst_time_s = p.t;
+            }
+          }
+      }
+    }
+  }
+  report.collision_free = !(report.min_clearance_m < 0.0);
+  return report;
+}
+
+LimitReport CheckLimits(const Trajectory& trajectory, const VehicleLimits& limits,
+                        const EgoGeometry& geometry, double tolerance) {
+  LimitReport r;
+  const double steer_max = SteeringBound(limits, geometry);
+  auto note = [&r, tolerance](double margin, const char* what, double t) {
+    if (margin < -tolerance && r.first_violation.empty()) {
+      char buf[96];
+      std::snprintf(buf, sizeof(buf), "%s at t=%.2f s (by %.3g)", what, t, -margin);
+      r.first_violation = buf;
+    }
+    return margin;
+  };
+  for (size_t i = 0; i < trajectory.size(); ++i) {
+    const TrajectoryPoint& p = trajectory[i];
+    double m = std::min(p.v, limits.max_speed_mps - p.v);
+    r.speed_margin = std::min(r.speed_margin, note(m, "speed", p.t));
+    m = std::min(limits.max_acceleration - p.acceleration, p.acceleration + limits.max_deceleration);
+    r.acceleration_margin = std::min(r.acceleration_margin, note(m, "acceleration", p.t));
+    m = steer_max - std::abs(p.steering);
+    r.steering_margin = std::min(r.steering_margin, note(m, "steering", p.t));
+    m = limits.max_curvature - std::abs(std::tan(p.steering)) / geometry.wheelbase_m;
+    r.curvature_margin = std::min(r.curvature_margin, note(m, "curvature", p.t));
+    if (i + 1 < trajectory.size()) {
+      const TrajectoryPoint& q = trajectory[i + 1];
+      const double dt = q.t - p.t;
+      double jerk = std::abs(p.jerk), rate = std::abs(p.steering_rate);
+      if (dt > 0) {
+        jerk = std::max(jerk, std::abs(q.acceleration - p.acceleration) / dt);
+        rate = std::max(rate, std::abs(q.steering - p.steering) / dt);
+      }
+      r.jerk_margin = std::min(r.jerk_margin, note(limits.max_jerk - jerk, "jerk", p.t));
+      r.steering_rate_margin = std::min(
+          r.steering_rate_margin, note(limits.max_steering_rate - rate, "steering rate", p.t));
+    }
+  }
+  r.within_limits = r.first_violation.empty();
+  return r;
+}
+
+Trajectory MaxBrakingAlongPath(const EgoState& ego, const Polyline& path, int num_steps,
+                               double dt, const VehicleLimits& limits,
+                               const EgoGeometry& geometry) {
+  Trajectory out;
+  out.reserve(num_steps + 1);
+  const Projection proj = Project(path, {ego.x, ego.y});
+  const double offset = proj.lateral;
+  const double J = limits.max_jerk, dec = limits.max_deceleration;
+  const double steer_max = SteeringBound(limits, geometry);
+  // Speed lost while ramping acceleration a < 0 back to 0 at the jerk limit (discrete).
+  auto ramp_loss = [&](double a) {
+    double loss = 0.0;
+    for (int k = 0; k < 1000 && a < 0; ++k, a += J * dt) loss -= dt * a;
+    return loss;
+  };
+  double v = std::max(0.0, ego.v);
+  double a = std::clamp(ego.acceleration, -dec, limits.max_acceleration);
+  double steering = std::clamp(ego.steering, -steer_max, steer_max);
+  TrajectoryPoint p;
+  p.t = 0.0;
+  p.x = ego.x;
+  p.y = ego.y;
+  p.v = v;
+  p.heading = ego.heading;
+  p.acceleration = a;
+  p.steering = steering;
+  for (int i = 0; i <= num_steps; ++i) {
+    // Next acceleration: brake at the jerk limit, ease off in time to stop with a = 0.
+    double a_next;
+    if (v <= 1e-9) {
+      a_next = std::clamp(0.0, a - J * dt, a + J * dt);
+    } else if (v + dt * a <= ramp_loss(a + J * dt) + 1e-9) {
+      a_next = std::min(0.0, a + J * dt);
+    } else {
+      a_next = std::max(-dec, a - J * dt);
+    }
+    double v_next = v + dt * a;
+    if (v_next < 0.0) v_next = 0.0;
+    if (v_next == 0.0) a_next = std::clamp(0.0, a - J * dt, a + J * dt);
+    // Steering: pure pursuit of the path shifted by the initial lateral offset, within the
+    // steering and steering-rate limits; the pose follows the bicycle model (vehicle.h).
+    const Projection pr = Project(path, {p.x, p.y});
+    const double look = std::max(4.0, 1.2 * v);
+    const double hd = HeadingAt(path, pr.s + look);
+    const Vec2 target = Interpolate(path, pr.s + look) + offset * Vec2{-std::sin(hd), std::cos(hd)};
+    const Vec2 d = target - Vec2{p.x, p.y};
+    const double alpha = WrapAngle(std::atan2(d.y, d.x) - p.heading);
+    const double kappa = 2.0 * std::sin(alpha) / std::max(Norm(d), 1.0);
+    double steer_next = std::atan(kappa * geometry.wheelbase_m);
+    steer_next = std::clamp(steer_next, steering - limits.max_steering_rate * dt,
+                            steering + limits.max_steering_rate * dt);
+    steer_next = std::clamp(steer_next, -steer_max, steer_max);
+    p.jerk = (a_next - a) / dt;
+    p.steering_rate = (steer_next - steering) / dt;
+    out.push_back(p);
+    if (i == num_steps) break;
+    const TrajectoryPoint last = p;
+    p = TrajectoryPoint{};
+    p.t = (i + 1) * dt;
+    p.x = last.x + dt * v * std::cos(last.heading);
+    p.y = last.y + dt * v * std::sin(last.heading);
+    p.heading = WrapAngle(last.heading + dt * v * std::tan(steering) / geometry.wheelbase_m);
+    p.v = v_next;
+    p.acceleration = a_next;
+    p.steering = steer_next;
+    v = v_next;
+    a = a_next;
+    steering = steer_next;
+  }
+  out.back().jerk = 0.0;
+  out.back().steering_rate = 0.0;
+  return out;
+}
+
+}  // namespace cogdrive::planner

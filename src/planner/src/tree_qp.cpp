@@ -1,0 +1,708 @@
+#include "cogdrive/planner/tree_qp.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+namespace cogdrive::planner {
+
+namespace {
+
+bool AllFinite(const Eigen::Ref<const Eigen::MatrixXd>& m) { return m.allFinite(); }
+
+bool Fail(std::string* why, const std::string& msg) {
+  if (why) *why = msg;
+  return false;
+}
+
+}  // namespace
+
+// ----------------------------------------------------------------------------- TreeQp
+
+bool TreeQp::IsValid(std::string* why) const {
+  if (nodes.empty()) return Fail(why, "nodes: empty tree");
+  if (nodes[0].parent != -1) return Fail(why, "nodes[0].parent: the root must have parent -1");
+  if (!z0.allFinite()) return Fail(why, "z0: not finite");
+  const std::vector<char> has_children = HasChildren();
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    const TreeQpNode& n = nodes[i];
+    const std::string at = "nodes[" + std::to_string(i) + "].";
+    if (i > 0 && (n.parent < 0 || n.parent >= static_cast<int>(i)))
+      return Fail(why, at + "parent: must be in [0, index)");
+    if (!AllFinite(n.Q) || !AllFinite(n.q) || !AllFinite(n.R) || !AllFinite(n.r) ||
+        !AllFinite(n.A) || !AllFinite(n.B) || !AllFinite(n.c))
+      return Fail(why, at + "Q/q/R/r/A/B/c: not finite");
+    if ((n.z_lower.array() > n.z_upper.array()).any() ||
+        (n.u_lower.array() > n.u_upper.array()).any())
+      return Fail(why, at + "bounds: lower > upper");
+    if (n.z_lower.hasNaN() || n.z_upper.hasNaN() || n.u_lower.hasNaN() || n.u_upper.hasNaN())
+      return Fail(why, at + "bounds: NaN");
+    if (has_children[i]) {
+      Eigen::LLT<InputMatrix> llt(0.5 * (n.R + n.R.transpose()));
+      if (llt.info() != Eigen::Success) return Fail(why, at + "R: not positive definite");
+    }
+    for (const SoftRow& row : n.soft)
+      if (!row.g.allFinite() || !std::isfinite(row.h) || !(row.penalty > 0) ||
+          !std::isfinite(row.penalty))
+        return Fail(why, at + "soft: g, h must be finite and penalty > 0");
+  }
+  return true;
+}
+
+std::vector<char> TreeQp::HasChildren() const {
+  std::vector<char> has(nodes.size(), 0);
+  for (size_t i = 1; i < nodes.size(); ++i)
+    if (nodes[i].parent >= 0) has[nodes[i].parent] = 1;
+  return has;
+}
+
+int TreeQp::NumSoftRows() const {
+  int m = 0;
+  for (const TreeQpNode& n : nodes) m += static_cast<int>(n.soft.size());
+  return m;
+}
+
+double Objective(const TreeQp& qp, const TreeQpSolution& x) {
+  const std::vector<char> has_children = qp.HasChildren();
+  double f = 0.0;
+  size_t k = 0;
+  for (size_t i = 0; i < qp.nodes.size(); ++i) {
+    const TreeQpNode& n = qp.nodes[i];
+    f += 0.5 * x.z[i].dot(n.Q * x.z[i]) + n.q.dot(x.z[i]);
+    if (has_children[i]) f += 0.5 * x.u[i].dot(n.R * x.u[i]) + n.r.dot(x.u[i]);
+    for (const SoftRow& row : n.soft) {
+      if (i > 0) f += row.penalty * x.slack[k];
+      ++k;
+    }
+  }
+  return f;
+}
+
+double MaxViolation(const TreeQp& qp, const TreeQpSolution& x) {
+  const std::vector<char> has_children = qp.HasChildren();
+  double v = (x.z[0] - qp.z0).lpNorm<Eigen::Infinity>();
+  size_t k = 0;
+  for (size_t i = 0; i < qp.nodes.size(); ++i) {
+    const TreeQpNode& n = qp.nodes[i];
+    if (i > 0) {
+      const int p = n.parent;
+      v = std::max(v, (x.z[i] - n.A * x.z[p] - n.B * x.u[p] - n.c).lpNorm<Eigen::Infinity>());
+      v = std::max(v, (n.z_lower - x.z[i]).maxCoeff());
+      v = std::max(v, (x.z[i] - n.z_upper).maxCoeff());
+    }
+    if (has_children[i]) {
+      v = std::max(v, (n.u_lower - x.u[i]).maxCoeff());
+      v = std::max(v, (x.u[i] - n.u_upper).maxCoeff());
+    }
+    for (const SoftRow& row : n.soft) {
+      if (i > 0) {
+        v = std::max(v, -x.slack[k]);
+        v = std::max(v, row.g.dot(x.z[i]) - row.h - x.slack[k]);
+      }
+      ++k;
+    }
+  }
+  return std::max(v, 0.0);
+}
+
+void SetOptimalSlacks(const TreeQp& qp, TreeQpSolution* x) {
+  x->slack.resize(qp.NumSoftRows());
+  size_t k = 0;
+  for (size_t i = 0; i < qp.nodes.size(); ++i)
+    for (const SoftRow& row : qp.nodes[i].soft)
+      x->slack[k++] = i > 0 ? std::max(0.0, row.g.dot(x->z[i]) - row.h) : 0.0;
+}
+
+const char* ToString(TreeQpStatus status) {
+  switch (status) {
+    case TreeQpStatus::kConverged: return "converged";
+    case TreeQpStatus::kMaxIterations: return "max_iterations";
+    case TreeQpStatus::kNumericalFailure: return "numerical_failure";
+  }
+  return "unknown";
+}
+
+std::string TreeQpSummary::BriefReport() const {
+  char buf[256];
+  std::snprintf(buf, sizeof(buf),
+                "%s after %d iterations: objective %.9g, primal %.2e, dual %.2e, mu %.2e, "
+                "%.3f ms%s%s",
+                ToString(status), iterations, objective, primal_residual, dual_residual,
+                complementarity, 1e3 * solve_time_s, message.empty() ? "" : ": ",
+                message.c_str());
+  return buf;
+}
+
+bool TreeQpOptions::IsValid(std::string* why) const {
+  if (max_iterations < 1) return Fail(why, "max_iterations: must be >= 1");
+  if (!(tolerance > 0)) return Fail(why, "tolerance: must be > 0");
+  if (!(step_fraction > 0 && step_fraction < 1)) return Fail(why, "step_fraction: in (0, 1)");
+  if (!(min_initial_slack > 0)) return Fail(why, "min_initial_slack: must be > 0");
+  if (stall_iterations < 1) return Fail(why, "stall_iterations: must be >= 1");
+  if (!(initial_mu > 0) || !std::isfinite(initial_mu))
+    return Fail(why, "initial_mu: must be finite and > 0");
+  return true;
+}
+
+// ----------------------------------------------------------------------------- solver
+
+TreeQpSolver::TreeQpSolver(TreeQpOptions options) : options_(options) {}
+
+namespace {
+
+// Columns a node's soft rows touch; returns false when more than four.
+bool CompactColumns(const TreeQpNode& node, int cols[4]) {
+  unsigned mask = 0;
+  for (const SoftRow& row : node.soft)
+    for (int j = 0; j < kNx; ++j)
+      if (row.g[j] != 0.0) mask |= 1u << j;
+  int n = 0;
+  for (int j = 0; j < kNx; ++j)
+    if (mask & (1u << j)) {
+      if (n == 4) return false;
+      cols[n++] = j;
+    }
+  // Pad with untouched columns (their entries are zero).
+  for (int j = 0; j < kNx && n < 4; ++j)
+    if (!(mask & (1u << j))) cols[n++] = j;
+  return true;
+}
+
+inline Eigen::Vector4d Pick(const StateVector& v, const int cols[4]) {
+  return {v[cols[0]], v[cols[1]], v[cols[2]], v[cols[3]]};
+}
+
+// Largest step in (0, 1] keeping x + alpha dx >= 0 (entries with dx >= 0 do not limit).
+template <typename V>
+inline double StepLimit(const V& x, const V& dx) {
+  double alpha = 1.0;
+  for (int j = 0; j < x.size(); ++j)
+    if (dx[j] < 0) alpha = std::min(alpha, -x[j] / dx[j]);
+  return alpha;
+}
+
+// Inverse of a symmetric positive definite 2x2 matrix; false when it is not.
+inline bool InvertSpd2(const InputMatrix& h, InputMatrix* inv) {
+  const double a = h(0, 0), b = 0.5 * (h(0, 1) + h(1, 0)), d = h(1, 1);
+  const double det = a * d - b * b;
+  if (!(a > 0) || !(det > 1e-300 * std::max(1.0, a * d)) || !std::isfinite(det)) return false;
+  (*inv) << d / det, -b / det, -b / det, a / det;
+  return true;
+}
+
+}  // namespace
+
+void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
+  const size_t n = qp.nodes.size();
+  work_.resize(n);
+  const std::vector<char> has_children = qp.HasChildren();
+  const bool use_initial = initial && initial->z.size() == n && initial->u.size() == n;
+  const double t0 = options_.min_initial_slack;
+  const double mu0 = options_.initial_mu;
+  num_complementarity_ = 0;
+  int soft_count = 0;
+  for (size_t i = 0; i < n; ++i) soft_count += static_cast<int>(qp.nodes[i].soft.size());
+  soft_.resize(soft_count);
+  int k = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const TreeQpNode& node = qp.nodes[i];
+    NodeWork& w = work_[i];
+    w.has_children = has_children[i];
+    w.compact = CompactColumns(node, w.cols);
+    // Primal start: the hint, else a rollout of the dynamics with zero input.
+    if (use_initial) {
+      w.z = initial->z[i];
+      w.u = w.has_children ? initial->u[i] : InputVector::Zero();
+    } else {
+      w.u.setZero();
+      w.z = i == 0 ? qp.z0
+                   : StateVector(node.A * work_[node.parent].z + node.B * work_[node.parent].u +
+                                 node.c);
+    }
+    if (i == 0) w.z = qp.z0;
+    w.lam.setZero();
+    // Boxes (ignored at the root and for the input of leaves).
+    w.lo.head<kNx>() = node.z_lower;
+    w.up.head<kNx>() = node.z_upper;
+    w.lo.tail<kNu>() = node.u_lower;
+    w.up.tail<kNu>() = node.u_upper;
+    Vec8 v;
+    v << w.z, w.u;
+    for (int j = 0; j < kNx + kNu; ++j) {
+      const bool var_exists = (j < kNx) ? i > 0 : w.has_children;
+      w.act_lo[j] = (var_exists && std::isfinite(w.lo[j])) ? 1.0 : 0.0;
+      w.act_up[j] = (var_exists && std::isfinite(w.up[j])) ? 1.0 : 0.0;
+      // Start strictly inside the box when both bounds exist.
+      if (w.act_lo[j] > 0 && w.act_up[j] > 0) {
+        const double width = w.up[j] - w.lo[j];
+        const double m = std::min(t0, 0.25 * width);
+        v[j] = std::clamp(v[j], w.lo[j] + m, w.up[j] - m);
+      }
+      w.tl[j] = w.act_lo[j] > 0 ? std::max(v[j] - w.lo[j], t0) : 1.0;
+      w.tu[j] = w.act_up[j] > 0 ? std::max(w.up[j] - v[j], t0) : 1.0;
+      // Duals on the central path of mu0 (t y = mu0), capped at 1.
+      w.yl[j] = w.act_lo[j] * std::min(1.0, mu0 / w.tl[j]);
+      w.yu[j] = w.act_up[j] * std::min(1.0, mu0 / w.tu[j]);
+      num_complementarity_ += static_cast<int>(w.act_lo[j] + w.act_up[j]);
+    }
+    w.u = v.tail<kNu>();
+    if (i > 0) w.z = v.head<kNx>();
+    w.soft_begin = k;
+    for (const SoftRow& row : node.soft) {
+      SoftWork& s = soft_[k++];
+      s.g4 = w.compact ? Eigen::Vector4d(row.g[w.cols[0]], row.g[w.cols[1]], row.g[w.cols[2]], row.g[w.cols[3]])
+                       : Eigen::Vector4d::Zero();
+      s.h = row.h;
+      s.penalty = row.penalty;
+      // Dual feasible for the slack's own row (y1 + y2 = penalty) and near the central path
+      // of mu0: a row far from active starts with a small multiplier y1 and a small slack s.
+      const double viol = row.g.dot(w.z) - row.h;
+      s.t1 = std::max(-viol, t0);
+      s.y1 = std::min(0.5 * row.penalty, mu0 / s.t1);
+      s.y2 = row.penalty - s.y1;
+      s.s = std::max(viol, 0.0) + std::max(mu0 / s.y2, 1e-3 * t0);
+      if (i > 0) num_complementarity_ += 2;
+    }
+    w.soft_end = k;
+  }
+}
+
+double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* dual) {
+  const size_t n = qp.nodes.size();
+  double rp = 0.0, rd = 0.0, comp = 0.0;
+  for (size_t i = 0; i < n; ++i) {
+    NodeWork& w = work_[i];
+    const TreeQpNode& node = qp.nodes[i];
+    // Dynamics residual res = z - A z_p - B u_p - c (root: z - z0).
+    if (i == 0) {
+      w.res = w.z - qp.z0;
+    } else {
+      const NodeWork& p = work_[node.parent];
+      w.res = w.z - node.c;
+      w.res.noalias() -= node.A * p.z;
+      w.res.noalias() -= node.B * p.u;
+    }
+    rp = std::max(rp, w.res.lpNorm<Eigen::Infinity>());
+    // Gradient without the equality multipliers.
+    w.rdz = node.q;
+    w.rdz.noalias() += node.Q * w.z;
+    if (w.has_children) {
+      w.rdu = node.r;
+      w.rdu.noalias() += node.R * w.u;
+    } else {
+      w.rdu.setZero();
+    }
+    Vec8 v;
+    v << w.z, w.u;
+    // Inactive entries: act = 0 and t = 1, y = 0 stay untouched, so the masks suffice.
+    w.rpl = (w.lo - v + w.tl).cwiseProduct(w.act_lo);
+    w.rpu = (v + w.tu - w.up).cwiseProduct(w.act_up);
+    for (int j = 0; j < kNx + kNu; ++j) {  // inf * 0 = NaN for infinite bounds
+      if (w.act_lo[j] == 0) w.rpl[j] = 0;
+      if (w.act_up[j] == 0) w.rpu[j] = 0;
+    }
+    rp = std::max({rp, w.rpl.lpNorm<Eigen::Infinity>(), w.rpu.lpNorm<Eigen::Infinity>()});
+    const Vec8 ybox = w.yu.cwiseProduct(w.act_up) - w.yl.cwiseProduct(w.act_lo);
+    w.rdz += ybox.head<kNx>();
+    w.rdu += ybox.tail<kNu>();
+    comp += w.tl.cwiseProduct(w.yl).dot(w.act_lo) + w.tu.cwiseProduct(w.yu).dot(w.act_up);
+    if (i == 0) continue;
+    if (w.compact) {
+      const Eigen::Vector4d z4 = Pick(w.z, w.cols);
+      Eigen::Vector4d grad = Eigen::Vector4d::Zero();
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        s.rp1 = s.g4.dot(z4) - s.s - s.h + s.t1;
+        rp = std::max(rp, std::abs(s.rp1));
+        grad += s.g4 * s.y1;
+        rd = std::max(rd, std::abs(s.penalty - s.y1 - s.y2));
+        comp += s.t1 * s.y1 + s.s * s.y2;
+      }
+      for (int a = 0; a < 4; ++a) w.rdz[w.cols[a]] += grad[a];
+    } else {
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        const SoftRow& row = node.soft[k - w.soft_begin];
+        s.rp1 = row.g.dot(w.z) - s.s - s.h + s.t1;
+        rp = std::max(rp, std::abs(s.rp1));
+        w.rdz += row.g.transpose() * s.y1;
+        rd = std::max(rd, std::abs(s.penalty - s.y1 - s.y2));
+        comp += s.t1 * s.y1 + s.s * s.y2;
+      }
+    }
+  }
+  // Equality multipliers eliminated: choose lam so that every z-row of the Lagrangian
+  // gradient vanishes (leaves to root: lam_i = -rdz_i + sum_children A' lam_c); what remains
+  // is the u-rows' residual rdu_i - sum_children B' lam_c (and the slack rows above).
+  for (size_t i = 0; i < n; ++i) {
+    work_[i].lam = -work_[i].rdz;
+    work_[i].gu = work_[i].rdu;  // scratch
+  }
+  for (size_t i = n - 1; i >= 1; --i) {
+    const TreeQpNode& node = qp.nodes[i];
+    NodeWork& p = work_[node.parent];
+    p.lam.noalias() += node.A.transpose() * work_[i].lam;
+    p.gu.noalias() -= node.B.transpose() * work_[i].lam;
+  }
+  for (size_t i = 0; i < n; ++i)
+    if (work_[i].has_children) rd = std::max(rd, work_[i].gu.lpNorm<Eigen::Infinity>());
+  *primal = rp;
+  *dual = rd;
+  return num_complementarity_ > 0 ? comp / num_complementarity_ : 0.0;
+}
+
+bool TreeQpSolver::Factor(const TreeQp& qp) {
+  const size_t n = qp.nodes.size();
+  for (size_t i = 0; i < n; ++i) {
+    NodeWork& w = work_[i];
+    w.Hzz.setZero();
+    w.Huz.setZero();
+    w.Huu.setZero();
+  }
+  for (size_t ii = n; ii-- > 0;) {
+    NodeWork& w = work_[ii];
+    const TreeQpNode& node = qp.nodes[ii];
+    w.wl = w.yl.cwiseQuotient(w.tl).cwiseProduct(w.act_lo);
+    w.wu = w.yu.cwiseQuotient(w.tu).cwiseProduct(w.act_up);
+    const Vec8 wbox = w.wl + w.wu;
+    w.Qt = node.Q;
+    w.Qt.diagonal() += wbox.head<kNx>();
+    if (ii > 0) {
+      if (w.compact) {
+        Eigen::Matrix4d S = Eigen::Matrix4d::Zero();
+        for (int k = w.soft_begin; k < w.soft_end; ++k) {
+          SoftWork& s = soft_[k];
+          s.w1 = s.y1 / s.t1;
+          s.w2 = s.y2 / s.s;
+          const double omega = s.w1 * s.w2 / (s.w1 + s.w2);
+          S.noalias() += (omega * s.g4) * s.g4.transpose();
+        }
+        for (int a = 0; a < 4; ++a)
+          for (int b = 0; b < 4; ++b) w.Qt(w.cols[a], w.cols[b]) += S(a, b);
+      } else {
+        for (int k = w.soft_begin; k < w.soft_end; ++k) {
+          SoftWork& s = soft_[k];
+          const SoftRow& row = node.soft[k - w.soft_begin];
+          s.w1 = s.y1 / s.t1;
+          s.w2 = s.y2 / s.s;
+          const double omega = s.w1 * s.w2 / (s.w1 + s.w2);
+          w.Qt.noalias() += omega * row.g.transpose() * row.g;
+        }
+      }
+    }
+    w.Hzz += w.Qt;
+    if (w.has_children) {
+      w.Huu += node.R;
+      w.Huu.diagonal() += wbox.tail<kNu>();
+      if (!InvertSpd2(w.Huu, &w.Huu_inv)) return false;
+      w.K.noalias() = -w.Huu_inv * w.Huz;
+      w.P = w.Hzz;
+      w.P.noalias() += w.Huz.transpose() * w.K;
+    } else {
+      w.P = w.Hzz;
+    }
+    w.P = 0.5 * (w.P + w.P.transpose()).eval();
+    if (!w.P.allFinite()) return false;
+    if (ii > 0) {
+      NodeWork& p = work_[node.parent];
+      StateMatrix PA;
+      PA.noalias() = w.P * node.A;
+      ControlMatrix PB;
+      PB.noalias() = w.P * node.B;
+      p.Hzz.noalias() += node.A.transpose() * PA;
+      p.Huz.noalias() += node.B.transpose() * PA;
+      p.Huu.noalias() += node.B.transpose() * PB;
+    }
+  }
+  return true;
+}
+
+void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector) {
+  const size_t n = qp.nodes.size();
+  // Condensed right-hand sides and backward pass.
+  for (size_t i = 0; i < n; ++i) {
+    work_[i].gz.setZero();
+    work_[i].gu.setZero();
+  }
+  for (size_t ii = n; ii-- > 0;) {
+    NodeWork& w = work_[ii];
+    const TreeQpNode& node = qp.nodes[ii];
+    // Complementarity residuals r_c = t y (+ dt_aff dy_aff) - sigma mu; beta = (y r_p - r_c)/t.
+    Vec8 rcl = w.tl.cwiseProduct(w.yl) - Vec8::Constant(sigma_mu);
+    Vec8 rcu = w.tu.cwiseProduct(w.yu) - Vec8::Constant(sigma_mu);
+    if (corrector) {
+      rcl += w.adtl.cwiseProduct(w.adyl);
+      rcu += w.adtu.cwiseProduct(w.adyu);
+    }
+    const Vec8 bl = (w.yl.cwiseProduct(w.rpl) - rcl).cwiseQuotient(w.tl).cwiseProduct(w.act_lo);
+    const Vec8 bu = (w.yu.cwiseProduct(w.rpu) - rcu).cwiseQuotient(w.tu).cwiseProduct(w.act_up);
+    // Stored for the recovery of the box steps.
+    w.dtl = bl;
+    w.dtu = bu;
+    const Vec8 box = bu - bl;
+    w.qt = w.rdz + box.head<kNx>();
+    w.rt = w.rdu + box.tail<kNu>();
+    if (ii > 0) {
+      Eigen::Vector4d acc = Eigen::Vector4d::Zero();
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        double rc1 = s.t1 * s.y1 - sigma_mu;
+        double rc2 = s.s * s.y2 - sigma_mu;
+        if (corrector) {
+          rc1 += s.adt1 * s.ady1;
+          rc2 += s.ads * s.ady2;
+        }
+        s.beta1 = (s.y1 * s.rp1 - rc1) / s.t1;
+        const double rds = s.penalty - s.y1 - s.y2;
+        s.gamma = -rds + s.beta1 - rc2 / s.s;
+        s.dy2 = rc2;  // stash r_c2 for the recovery
+        const double coef = s.beta1 - s.w1 * s.gamma / (s.w1 + s.w2);
+        if (w.compact)
+          acc += s.g4 * coef;
+        else
+          w.qt += node.soft[k - w.soft_begin].g.transpose() * coef;
+      }
+      if (w.compact)
+        for (int a = 0; a < 4; ++a) w.qt[w.cols[a]] += acc[a];
+    }
+    const StateVector gz = w.qt + w.gz;
+    if (w.has_children) {
+      const InputVector gu = w.rt + w.gu;
+      w.k.noalias() = -w.Huu_inv * gu;
+      w.p = gz;
+      w.p.noalias() += w.K.transpose() * gu;
+    } else {
+      w.p = gz;
+    }
+    if (ii > 0) {
+      NodeWork& p = work_[node.parent];
+      StateVector v = w.p;
+      v.noalias() -= w.P * w.res;
+      p.gz.noalias() += node.A.transpose() * v;
+      p.gu.noalias() += node.B.transpose() * v;
+    }
+  }
+  // Forward pass.
+  for (size_t i = 0; i < n; ++i) {
+    NodeWork& w = work_[i];
+    const TreeQpNode& node = qp.nodes[i];
+    if (i == 0) {
+      w.dz = -w.res;
+    } else {
+      const NodeWork& p = work_[node.parent];
+      w.dz = -w.res;
+      w.dz.noalias() += node.A * p.dz;
+      w.dz.noalias() += node.B * p.du;
+    }
+    if (w.has_children) {
+      w.du = w.k;
+      w.du.noalias() += w.K * w.dz;
+    } else {
+      w.du.setZero();
+    }
+    // Box steps: lower a = -e_j: dt = -r_p + dv, dy = beta - w dv; upper: dt = -r_p - dv,
+    // dy = beta + w dv.
+    Vec8 dv;
+    dv << w.dz, w.du;
+    const Vec8 bl = w.dtl, bu = w.dtu;
+    w.dtl = (-w.rpl + dv).cwiseProduct(w.act_lo);
+    w.dyl = (bl - w.wl.cwiseProduct(dv)).cwiseProduct(w.act_lo);
+    w.dtu = (-w.rpu - dv).cwiseProduct(w.act_up);
+    w.dyu = (bu + w.wu.cwiseProduct(dv)).cwiseProduct(w.act_up);
+    if (i > 0) {
+      const Eigen::Vector4d dz4 = Pick(w.dz, w.cols);
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        const double rc2 = s.dy2;
+        const double gd =
+            w.compact ? s.g4.dot(dz4) : node.soft[k - w.soft_begin].g.dot(w.dz);
+        s.ds = (s.w1 * gd + s.gamma) / (s.w1 + s.w2);
+        s.dt1 = -s.rp1 - (gd - s.ds);
+        s.dy1 = s.beta1 + s.w1 * (gd - s.ds);
+        s.dy2 = -rc2 / s.s - s.w2 * s.ds;
+      }
+    } else {
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        s.ds = s.dt1 = s.dy1 = s.dy2 = 0.0;
+      }
+    }
+  }
+}
+
+double TreeQpSolver::MaxStep() const {
+  // Inactive box entries have zero steps (masked), so they never limit the step.
+  double alpha = 1.0;
+  for (const NodeWork& w : work_)
+    alpha = std::min({alpha, StepLimit(w.tl, w.dtl), StepLimit(w.yl, w.dyl),
+                      StepLimit(w.tu, w.dtu), StepLimit(w.yu, w.dyu)});
+  for (size_t i = 1; i < work_.size(); ++i) {
+    const NodeWork& w = work_[i];
+    for (int k = w.soft_begin; k < w.soft_end; ++k) {
+      const SoftWork& s = soft_[k];
+      if (s.ds < 0) alpha = std::min(alpha, -s.s / s.ds);
+      if (s.dt1 < 0) alpha = std::min(alpha, -s.t1 / s.dt1);
+      if (s.dy1 < 0) alpha = std::min(alpha, -s.y1 / s.dy1);
+      if (s.dy2 < 0) alpha = std::min(alpha, -s.y2 / s.dy2);
+    }
+  }
+  return alpha;
+}
+
+TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
+                                  const TreeQpSolution* initial) {
+  const auto start = std::chrono::steady_clock::now();
+  TreeQpSummary summary;
+  std::string why;
+  if (!options_.IsValid(&why) || !qp.IsValid(&why)) {
+    summary.message = why;
+    return summary;
+  }
+  Initialize(qp, initial);
+  const size_t n = qp.nodes.size();
+  const double tol = options_.tolerance;
+  // Residuals are judged relative to the size of the data (as OSQP and Ipopt do).
+  double primal_scale = 1.0 + qp.z0.lpNorm<Eigen::Infinity>(), dual_scale = 1.0;
+  for (const TreeQpNode& node : qp.nodes) {
+    primal_scale = std::max(primal_scale, node.c.lpNorm<Eigen::Infinity>());
+    dual_scale = std::max({dual_scale, node.q.lpNorm<Eigen::Infinity>(),
+                           node.r.lpNorm<Eigen::Infinity>()});
+    for (const SoftRow& row : node.soft) {
+      primal_scale = std::max(primal_scale, std::abs(row.h));
+      dual_scale = std::max(dual_scale, row.penalty);
+    }
+  }
+  best_.error = kInf;
+  best_.z.resize(n);
+  best_.u.resize(n);
+  best_.s.resize(soft_.size());
+  std::vector<double>& history = stall_history_;
+  history.clear();
+  summary.status = TreeQpStatus::kMaxIterations;
+  double primal = 0, dual = 0, mu = 0;
+  int iter = 0;
+  bool stalled = false;
+  for (;; ++iter) {
+    mu = ComputeResiduals(qp, &primal, &dual);
+    if (!std::isfinite(mu) || !std::isfinite(primal) || !std::isfinite(dual)) {
+      summary.status = TreeQpStatus::kNumericalFailure;
+      summary.message = "non-finite residual";
+      break;
+    }
+    // Complementarity much tighter than the residuals: near degenerate (weakly active)
+    // rows the primal error scales like sqrt(mu).
+    if (primal <= tol * primal_scale && dual <= tol * dual_scale &&
+        mu <= 1e-3 * tol * dual_scale) {
+      summary.status = TreeQpStatus::kConverged;
+      break;
+    }
+    // Keep the best iterate by its scaled KKT error; stop when it has stalled.
+    const double error =
+        std::max({primal / primal_scale, dual / dual_scale, 1e3 * mu / dual_scale});
+    if (error < best_.error) {
+      best_.error = error;
+      best_.primal = primal;
+      best_.dual = dual;
+      best_.mu = mu;
+      best_.iteration = iter;
+      for (size_t i = 0; i < n; ++i) {
+        best_.z[i] = work_[i].z;
+        best_.u[i] = work_[i].u;
+      }
+      for (size_t k = 0; k < soft_.size(); ++k) best_.s[k] = soft_[k].s;
+    }
+    history.push_back(best_.error);
+    const int window = options_.stall_iterations;
+    if (iter >= 2 * window &&
+        !(history.back() < 0.9 * history[history.size() - 1 - window])) {
+      stalled = true;
+      break;
+    }
+    if (iter >= options_.max_iterations) break;
+    if (!Factor(qp)) {
+      summary.status = TreeQpStatus::kNumericalFailure;
+      summary.message = "Riccati factorisation failed";
+      break;
+    }
+    // Predictor (affine scaling) step.
+    SolveNewton(qp, 0.0, false);
+    const double alpha_aff = std::min(1.0, MaxStep());
+    double comp_aff = 0.0;
+    for (NodeWork& w : work_) {
+      comp_aff += (w.tl + alpha_aff * w.dtl).cwiseProduct(w.yl + alpha_aff * w.dyl).dot(w.act_lo);
+      comp_aff += (w.tu + alpha_aff * w.dtu).cwiseProduct(w.yu + alpha_aff * w.dyu).dot(w.act_up);
+      w.adtl = w.dtl;
+      w.adyl = w.dyl;
+      w.adtu = w.dtu;
+      w.adyu = w.dyu;
+    }
+    for (size_t i = 1; i < n; ++i) {
+      for (int k = work_[i].soft_begin; k < work_[i].soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        comp_aff += (s.t1 + alpha_aff * s.dt1) * (s.y1 + alpha_aff * s.dy1) +
+                    (s.s + alpha_aff * s.ds) * (s.y2 + alpha_aff * s.dy2);
+        s.ads = s.ds;
+        s.adt1 = s.dt1;
+        s.ady1 = s.dy1;
+        s.ady2 = s.dy2;
+      }
+    }
+    const double mu_aff = num_complementarity_ > 0 ? comp_aff / num_complementarity_ : 0.0;
+    const double ratio = mu > 0 ? mu_aff / mu : 0.0;
+    const double sigma = std::clamp(ratio * ratio * ratio, 0.0, 1.0);
+    // Corrector-centering step.
+    SolveNewton(qp, sigma * mu, true);
+    const double alpha = std::min(1.0, options_.step_fraction * MaxStep());
+    for (size_t i = 0; i < n; ++i) {
+      NodeWork& w = work_[i];
+      w.z += alpha * w.dz;
+      if (w.has_children) w.u += alpha * w.du;
+      w.tl += alpha * w.dtl;
+      w.yl += alpha * w.dyl;
+      w.tu += alpha * w.dtu;
+      w.yu += alpha * w.dyu;
+      if (i == 0) continue;
+      for (int k = w.soft_begin; k < w.soft_end; ++k) {
+        SoftWork& s = soft_[k];
+        s.s += alpha * s.ds;
+        s.t1 += alpha * s.dt1;
+        s.y1 += alpha * s.dy1;
+        s.y2 += alpha * s.dy2;
+      }
+    }
+  }
+  // Output: the last iterate when converged, else the best one seen.
+  const bool use_best = summary.status != TreeQpStatus::kConverged && best_.error < kInf;
+  solution->z.resize(n);
+  solution->u.resize(n);
+  solution->slack.resize(soft_.size());
+  for (size_t i = 0; i < n; ++i) {
+    const StateVector& z = use_best ? best_.z[i] : work_[i].z;
+    const InputVector& u = use_best ? best_.u[i] : work_[i].u;
+    solution->z[i] = z;
+    solution->u[i] = work_[i].has_children ? u : InputVector::Zero();
+    for (int k = work_[i].soft_begin; k < work_[i].soft_end; ++k)
+      solution->slack[k] = i > 0 ? std::max(0.0, use_best ? best_.s[k] : soft_[k].s) : 0.0;
+  }
+  solution->z[0] = qp.z0;
+  if (use_best && summary.status == TreeQpStatus::kMaxIterations) {
+    primal = best_.primal;
+    dual = best_.dual;
+    mu = best_.mu;
+    char buf[96];
+    std::snprintf(buf, sizeof(buf), "%s; best iterate %d returned",
+                  stalled ? "stalled" : "iteration limit", best_.iteration);
+    summary.message = buf;
+  }
+  summary.iterations = iter;
+  summary.primal_residual = primal;
+  summary.dual_residual = dual;
+  summary.complementarity = mu;
+  summary.objective = Objective(qp, *solution);
+  summary.solve_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
+}
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,78 @@
+#include "cogdrive/planner/vehicle.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace cogdrive::planner {
+
+namespace {
+bool Fail(std::string* why, const std::string& msg) {
+  if (why) *why = msg;
+  return false;
+}
+bool Positive(double x) { return x > 0 && std::isfinite(x); }
+}  // namespace
+
+bool VehicleLimits::IsValid(std::string* why) const {
+  if (!Positive(max_speed_mps)) return Fail(why, "limits.max_speed_mps: must be > 0");
+  if (!Positive(max_acceleration)) return Fail(why, "limits.max_acceleration: must be > 0");
+  if (!Positive(max_deceleration)) return Fail(why, "limits.max_deceleration: must be > 0");
+  if (!Positive(max_jerk)) return Fail(why, "limits.max_jerk: must be > 0");
+  if (!Positive(max_steering_rad) || max_steering_rad >= 1.5)
+    return Fail(why, "limits.max_steering_rad: must be in (0, 1.5)");
+  if (!Positive(max_steering_rate)) return Fail(why, "limits.max_steering_rate: must be > 0");
+  if (!Positive(max_curvature)) return Fail(why, "limits.max_curvature: must be > 0");
+  return true;
+}
+
+bool EgoGeometry::IsValid(std::string* why) const {
+  if (!Positive(length_m) || !Positive(width_m) || !Positive(wheelbase_m))
+    return Fail(why, "geometry: length_m, width_m, wheelbase_m must be > 0");
+  return true;
+}
+
+double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry) {
+  return std::min(limits.max_steering_rad, std::atan(limits.max_curvature * geometry.wheelbase_m));
+}
+
+CircleCover CoverBox(double length_m, double width_m) {
+  CircleCover c;
+  c.offset_m = 0.25 * length_m;
+  c.radius_m = std::hypot(0.25 * length_m, 0.5 * width_m);
+  return c;
+}
+
+StateVector ToState(const EgoState& ego) {
+  StateVector z;
+  z << ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering;
+  return z;
+}
+
+StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m) {
+  StateVector n;
+  n[0] = z[0] + dt * z[2] * std::cos(z[3]);
+  n[1] = z[1] + dt * z[2] * std::sin(z[3]);
+  n[2] = z[2] + dt * z[4];
+  n[3] = z[3] + dt * z[2] * std::tan(z[5]) / wheelbase_m;
+  n[4] = z[4] + dt * u[0];
+  n[5] = z[5] + dt * u[1];
+  return n;
+}
+
+void Linearize(const StateVector& z, const InputVector& u, double dt, double wheelbase_m,
+               StateMatrix* A, ControlMatrix* B) {
+  const double c = std::cos(z[3]), s = std::sin(z[3]), t = std::tan(z[5]);
+  A->setIdentity();
+  (*A)(0, 2) = dt * c;
+  (*A)(0, 3) = -dt * z[2] * s;
+  (*A)(1, 2) = dt * s;
+  (*A)(1, 3) = dt * z[2] * c;
+  (*A)(2, 4) = dt;
+  (*A)(3, 2) = dt * t / wheelbase_m;
+  (*A)(3, 5) = dt * z[2] * (1.0 + t * t) / wheelbase_m;
+  B->setZero();
+  (*B)(4, 0) = dt;
+  (*B)(5, 1) = dt;
+}
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,3 @@
+cogdrive_module(predict
+  SOURCES src/registry.cpp src/baseline_util.cpp src/constant_velocity.cpp src/lane_following.cpp
+  DEPS cogdrive::core cogdrive::map)

@@ -1,0 +1,49 @@
+// cogdrive/predict/predictor.h — the one interface every forecaster implements: the learned
+// CogDrive model (LibTorch, in src/model), and the built-in baselines (constant velocity,
+// lane following). Evaluation, planning and simulation only ever see this interface.
+//
+// Example:
+//   auto predictor = cogdrive::predict::MakePredictor("constant-velocity");
+//   cogdrive::predict::PredictionRequest request{&scenario, scenario.num_observed - 1, {}, 60};
+//   cogdrive::JointForecast forecast = predictor->Predict(request);
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/forecast.h"
+#include "cogdrive/core/scenario.h"
+
+namespace cogdrive::predict {
+
+struct PredictionRequest {
+  const Scenario* scenario = nullptr;
+  // The last observed step: only states at steps <= current_step may be used.
+  int current_step = 0;
+  // Tracks to forecast; empty = every track valid at current_step.
+  std::vector<std::string> track_ids;
+  int horizon_steps = 60;  // future steps to produce (at the scenario's dt)
+};
+
+class Predictor {
+ public:
+  virtual ~Predictor() = default;
+  virtual std::string Name() const = 0;
+  // Throws cogdrive::Error on malformed requests (no scenario, step out of range).
+  virtual JointForecast Predict(const PredictionRequest& request) = 0;
+};
+
+// Registry of predictors by name. Built in: "constant-velocity" (K = 1) and
+// "lane-following" (K = 6), with default options (cogdrive/predict/baselines.h).
+// Throws ConfigError("predictor", ...) listing the known names for an unknown one.
+std::unique_ptr<Predictor> MakePredictor(const std::string& name);
+// Known names, sorted.
+std::vector<std::string> PredictorNames();
+// Adds (or replaces) a named factory, e.g. the learned model's. Not thread-safe: register
+// at start-up, before predictors are made.
+using PredictorFactory = std::function<std::unique_ptr<Predictor>()>;
+void RegisterPredictor(const std::string& name, PredictorFactory factory);
+
+}  // namespace cogdrive::predict

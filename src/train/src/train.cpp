@@ -1,0 +1,415 @@
+#include "cogdrive/train/train.h"
+
+#include <torch/torch.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <ostream>
+#include <numeric>
+#include <random>
+#include <sstream>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/core/file_util.h"
+#include "cogdrive/io/dataset.h"
+#include "cogdrive/model/batch.h"
+#include "cogdrive/model/checkpoint.h"
+#include "cogdrive/model/config.h"
+#include "cogdrive/model/threads.h"
+#include "loss_plot.h"
+
+namespace cogdrive::train {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using nlohmann::ordered_json;
+
+namespace {
+
+struct DataConfig {
+  std::vector<std::string> train;
+  int max_scenes = 0;
+  bool strict = false;
+};
+struct OptimConfig {
+  double lr = 1e-3;              // peak learning rate
+  double weight_decay = 0.01;    // AdamW decoupled weight decay
+  double beta1 = 0.9, beta2 = 0.999;
+  int warmup_steps = 200;        // linear warm-up from 0
+  double min_lr_ratio = 0.05;    // cosine floor, fraction of lr
+  double grad_clip_norm = 5.0;   // global L2 norm; 0 = off
+};
+struct LoopConfig {
+  std::string out_dir = "runs/cogdrive";
+  int steps = 10000;
+  int batch_size = 8;
+  int checkpoint_every = 500;
+  int log_every = 20;
+  int64_t seed = 1;
+  int threads = 0;
+  std::string device = "cpu";
+};
+struct TrainConfig {
+  model::ModelConfig model;
+  DataConfig data;
+  OptimConfig optim;
+  LoopConfig loop;
+};
+
+TrainConfig ParseTrainConfig(const json& j) {
+  TrainConfig c;
+  model::ConfigSection root(j, "");
+  c.model = model::ParseModelConfig(j);
+  root.Raw("features");
+  root.Raw("model");
+  root.Raw("loss");
+  root.Raw("comment");
+  {
+    model::ConfigSection s(root.Child("data"), "data");
+    const json& train = s.Raw("train");
+    if (train.is_string()) {
+      c.data.train.push_back(train.get<std::string>());
+    } else if (train.is_array()) {
+      for (const auto& p : train) {
+        if (!p.is_string()) throw ConfigError("data.train", "expected a path or a list of paths, got " + p.dump());
+        c.data.train.push_back(p.get<std::string>());
+      }
+    } else {
+      throw ConfigError("data.train", train.is_null() ? "required: a path or a list of paths"
+                                                       : "expected a path or a list of paths, got " + train.dump());
+    }
+    if (c.data.train.empty()) throw ConfigError("data.train", "expected at least one path");
+    s.Get("max_scenes", &c.data.max_scenes);
+    s.Get("strict", &c.data.strict);
+    s.Finish();
+    if (c.data.max_scenes < 0) throw ConfigError("data.max_scenes", "expected >= 0");
+  }
+  {
+    model::ConfigSection s(root.Child("optim"), "optim");
+    auto& o = c.optim;
+    std::string type = "adamw";
+    s.Get("type", &type);
+    if (type != "adamw") throw ConfigError("optim.type", "unknown optimizer '" + type + "' (known: adamw)");
+    s.Get("lr", &o.lr);
+    s.Get("weight_decay", &o.weight_decay);
+    s.Get("beta1", &o.beta1);
+    s.Get("beta2", &o.beta2);
+    s.Get("warmup_steps", &o.warmup_steps);
+    s.Get("min_lr_ratio", &o.min_lr_ratio);
+    s.Get("grad_clip_norm", &o.grad_clip_norm);
+    s.Finish();
+    if (!(o.lr > 0)) throw ConfigError("optim.lr", "expected > 0");
+    if (!(o.weight_decay >= 0)) throw ConfigError("optim.weight_decay", "expected >= 0");
+    if (!(o.beta1 >= 0 && o.beta1 < 1)) throw ConfigError("optim.beta1", "expected in [0, 1)");
+    if (!(o.beta2 >= 0 && o.beta2 < 1)) throw ConfigError("optim.beta2", "expected in [0, 1)");
+    if (o.warmup_steps < 0) throw ConfigError("optim.warmup_steps", "expected >= 0");
+    if (!(o.min_lr_ratio >= 0 && o.min_lr_ratio <= 1)) throw ConfigError("optim.min_lr_ratio", "expected in [0, 1]");
+    if (!(o.grad_clip_norm >= 0)) throw ConfigError("optim.grad_clip_norm", "expected >= 0");
+  }
+  {
+    model::ConfigSection s(root.Child("train"), "train");
+    auto& l = c.loop;
+    s.Get("out_dir", &l.out_dir);
+    s.Get("steps", &l.steps);
+    s.Get("batch_size", &l.batch_size);
+    s.Get("checkpoint_every", &l.checkpoint_every);
+    s.Get("log_every", &l.log_every);
+    s.Get("seed", &l.seed);
+    s.Get("threads", &l.threads);
+    s.Get("device", &l.device);
+    s.Finish();
+    if (l.out_dir.empty()) throw ConfigError("train.out_dir", "expected a folder");
+    if (l.steps < 1) throw ConfigError("train.steps", "expected >= 1");
+    if (l.batch_size < 1) throw ConfigError("train.batch_size", "expected >= 1");
+    if (l.checkpoint_every < 1) throw ConfigError("train.checkpoint_every", "expected >= 1");
+    if (l.log_every < 1) throw ConfigError("train.log_every", "expected >= 1");
+    if (l.threads < 0) throw ConfigError("train.threads", "expected >= 0");
+  }
+  root.Finish();
+  return c;
+}
+
+ordered_json ToJson(const TrainConfig& c) {
+  ordered_json j = model::ToJson(c.model);
+  j["data"]["train"] = c.data.train;
+  j["data"]["max_scenes"] = c.data.max_scenes;
+  j["data"]["strict"] = c.data.strict;
+  const auto& o = c.optim;
+  j["optim"] = {{"type", "adamw"}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"beta1", o.beta1},
+                {"beta2", o.beta2}, {"warmup_steps", o.warmup_steps}, {"min_lr_ratio", o.min_lr_ratio},
+                {"grad_clip_norm", o.grad_clip_norm}};
+  const auto& l = c.loop;
+  j["train"] = {{"out_dir", l.out_dir}, {"steps", l.steps}, {"batch_size", l.batch_size},
+                {"checkpoint_every", l.checkpoint_every}, {"log_every", l.log_every},
+                {"seed", l.seed}, {"threads", l.threads}, {"device", l.device}};
+  return j;
+}
+
+double LearningRate(const OptimConfig& o, int step, int total) {
+  if (o.warmup_steps > 0 && step < o.warmup_steps) return o.lr * (step + 1) / o.warmup_steps;
+  const double span = std::max(1, total - o.warmup_steps);
+  const double progress = std::min(1.0, (step - o.warmup_steps) / span);
+  const double floor = o.lr * o.min_lr_ratio;
+  return floor + (o.lr - floor) * 0.5 * (1.0 + std::cos(3.14159265358979323846 * progress));
+}
+
+std::string Duration(double seconds) {
+  const long long s = static_cast<long long>(seconds + 0.5);
+  std::ostringstream out;
+  if (s >= 3600) out << s / 3600 << "h" << std::setw(2) << std::setfill('0') << (s % 3600) / 60 << "m";
+  else if (s >= 60) out << s / 60 << "m" << std::setw(2) << std::setfill('0') << s % 60 << "s";
+  else out << s << "s";
+  return out.str();
+}
+
+// The shuffling position: the engine state at the start of the current epoch and how many
+// batches of that epoch are done, so that a resumed run draws the same batches.
+struct ShuffleState {
+  std::mt19937_64 epoch_start;
+  long long epoch = 0, position = 0;
+  std::string Serialize() const {
+    std::ostringstream engine;
+    engine << epoch_start;
+    return json{{"engine", engine.str()}, {"epoch", epoch}, {"position", position}}.dump();
+  }
+  void Deserialize(const std::string& text) {
+    const json j = json::parse(text);
+    std::istringstream engine(j.at("engine").get<std::string>());
+    engine >> epoch_start;
+    epoch = j.at("epoch").get<long long>();
+    position = j.at("position").get<long long>();
+  }
+};
+
+const std::vector<std::string> kSeries = {"loss", "reg", "cls", "mode", "min_fde"};
+
+}  // namespace
+
+std::string TrainSummary::BriefReport() const {
+  std::ostringstream out;
+  out << "trained steps " << first_step << ".." << last_step << " on " << num_scenes << " scenes in "
+      << Duration(seconds) << " (" << std::fixed << std::setprecision(1) << scenes_per_second
+      << " scenes/s); loss " << std::setprecision(4) << first_loss << " -> " << last_loss
+      << "; checkpoint " << checkpoint_path;
+  if (num_skipped) out << "; " << num_skipped << " inputs skipped";
+  return out.str();
+}
+
+TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) {
+  json raw;
+  try {
+    raw = json::parse(ReadFileText(options.config_path), nullptr, true, /*ignore_comments=*/true);
+  } catch (const json::parse_error& e) {
+    throw InputError(options.config_path, "", std::string("not valid JSON: ") + e.what());
+  }
+  TrainConfig cfg = ParseTrainConfig(raw);
+  if (!options.device.empty()) cfg.loop.device = options.device;
+  if (options.threads >= 0) cfg.loop.threads = options.threads;
+  const torch::Device device = model::ResolveDevice(cfg.loop.device);
+  model::SetComputeThreads(cfg.loop.threads);
+
+  TrainSummary summary;
+  summary.run_dir = cfg.loop.out_dir;
+  fs::create_directories(cfg.loop.out_dir);
+  const std::string ckpt_path = (fs::path(cfg.loop.out_dir) / "checkpoint.pt").string();
+  const std::string log_path = (fs::path(cfg.loop.out_dir) / "log.jsonl").string();
+  const std::string png_path = (fs::path(cfg.loop.out_dir) / "loss_curves.png").string();
+  summary.checkpoint_path = ckpt_path;
+  const ordered_json resolved = ToJson(cfg);
+  const std::string resolved_text = resolved.dump(2) + "\n";
+  WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
+
+  // --- Data: features of every scene, extracted once.
+  std::vector<features::SceneFeatures> scenes;
+  io::LoadOptions load;
+  load.strict = cfg.data.strict;
+  for (const auto& path : cfg.data.train) {
+    if (cfg.data.max_scenes && static_cast<int>(scenes.size()) >= cfg.data.max_scenes) break;
+    const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
+      try {
+        if (std::abs(s.dt_s - 0.1) > 1e-3) throw Error("dt " + std::to_string(s.dt_s) + " s (the model runs at 0.1 s)");
+        features::SceneFeatures f = features::ExtractSceneFeatures(s, s.num_observed - 1, cfg.model.features);
+        if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
+          throw Error("no future states to learn from");
+        scenes.push_back(std::move(f));
+      } catch (const Error& e) {
+        ++summary.num_skipped;
+        log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
+      }
+      return !(cfg.data.max_scenes && static_cast<int>(scenes.size()) >= cfg.data.max_scenes);
+    });
+    summary.num_skipped += ls.num_skipped;
+    for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
+  }
+  if (scenes.empty()) throw ConfigError("data.train", "no usable training scene found");
+  summary.num_scenes = static_cast<int>(scenes.size());
+
+  // --- Model, optimizer, RNG; resume from the checkpoint when asked.
+  torch::manual_seed(cfg.loop.seed);
+  ShuffleState shuffle;
+  shuffle.epoch_start.seed(static_cast<uint64_t>(cfg.loop.seed));
+  model::CogDriveNet net(cfg.model.net);
+  long long step = 0;
+  std::vector<CurvePoint> curve;
+  if (options.resume) {
+    model::LoadedModel loaded = model::LoadModel(ckpt_path, torch::kCPU);
+    const json saved = json::parse(loaded.state.config_json);
+    if (saved.at("model") != json::parse(resolved.dump()).at("model") ||
+        saved.at("features") != json::parse(resolved.dump()).at("features"))
+      throw ConfigError("model", "differs from the checkpoint's config (" + ckpt_path + "); cannot resume");
+    net = loaded.net;
+    step = loaded.state.step;
+    if (!loaded.state.host_rng_state.empty()) shuffle.Deserialize(loaded.state.host_rng_state);
+    if (loaded.state.torch_rng_state.defined())
+    {
+      at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a shared handle
+      generator.set_state(loaded.state.torch_rng_state);
+    }
+    // Keep the log up to the checkpoint's step.
+    std::ifstream in(log_path);
+    std::string line, kept;
+    while (std::getline(in, line)) {
+      if (line.empty()) continue;
+      const json j = json::parse(line, nullptr, false);
+      if (j.is_discarded() || j.value("step", 0LL) > step) continue;
+      kept += line + "\n";
+      CurvePoint p;
+      p.step = j.value("step", 0LL);
+      for (const auto& name : kSeries)
+        if (j.contains(name)) p.values[name] = j[name].get<double>();
+      curve.push_back(p);
+    }
+    WriteFileAtomic(log_path, kept);
+    log << "resumed " << ckpt_path << " at step " << step << "\n";
+  } else if (fs::exists(log_path)) {
+    fs::remove(log_path);
+  }
+  net->to(device);
+  net->train();
+  torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(cfg.optim.lr)
+                                                       .weight_decay(cfg.optim.weight_decay)
+                                                       .betas({cfg.optim.beta1, cfg.optim.beta2}));
+  if (options.resume) model::LoadOptimizerState(ckpt_path, optimizer);
+  summary.first_step = summary.last_step = step;
+
+  log << "training " << model::CountParameters(*net) << " parameters on " << scenes.size()
+      << " scenes, device " << device.str() << ", " << cfg.loop.threads << " threads (0 = all), run folder "
+      << cfg.loop.out_dir << "\n";
+
+  std::ofstream jsonl(log_path, std::ios::app);
+  if (!jsonl) throw Error(log_path + ": cannot open for writing");
+  const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(scenes.size()));
+  const long long batches_per_epoch = static_cast<long long>(scenes.size()) / B;
+  std::vector<int> order(scenes.size());
+  auto make_order = [&]() {
+    std::iota(order.begin(), order.end(), 0);
+    std::mt19937_64 engine = shuffle.epoch_start;
+    std::shuffle(order.begin(), order.end(), engine);
+  };
+  make_order();
+
+  auto save = [&]() {
+    model::CheckpointState st;
+    st.step = step;
+    st.config_json = resolved.dump();
+    st.host_rng_state = shuffle.Serialize();
+    st.torch_rng_state = torch::globalContext().defaultGenerator(torch::kCPU).get_state();
+    model::SaveCheckpoint(ckpt_path, net, &optimizer, st);
+    if (curve.size() >= 1)
+      WriteLossCurves(png_path, curve, kSeries, "CogDrive training: " + cfg.loop.out_dir);
+  };
+
+  const auto t_start = std::chrono::steady_clock::now();
+  auto window_start = t_start;
+  std::map<std::string, double> window;
+  int window_steps = 0;
+  long long window_scenes = 0, total_scenes = 0;
+  bool first_window = true;
+  while (step < cfg.loop.steps) {
+    if (shuffle.position >= batches_per_epoch) {
+      // Next epoch: advance the engine deterministically from the previous epoch's start.
+      std::mt19937_64 engine = shuffle.epoch_start;
+      engine.discard(1);
+      shuffle.epoch_start.seed(engine());
+      ++shuffle.epoch;
+      shuffle.position = 0;
+      make_order();
+    }
+    std::vector<const features::SceneFeatures*> batch_scenes;
+    for (int i = 0; i < B; ++i) batch_scenes.push_back(&scenes[order[shuffle.position * B + i]]);
+    ++shuffle.position;
+    const double lr = LearningRate(cfg.optim, static_cast<int>(step), cfg.loop.steps);
+    for (auto& group : optimizer.param_groups())
+      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+
+    const model::Batch batch = model::Collate(batch_scenes).To(device);
+    const model::NetOutput out = net->forward(batch);
+    const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss);
+    optimizer.zero_grad();
+    loss.total.backward();
+    if (cfg.optim.grad_clip_norm > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.optim.grad_clip_norm);
+    optimizer.step();
+    ++step;
+    const double total = loss.total.item<double>();
+    if (!std::isfinite(total)) throw Error("training diverged at step " + std::to_string(step) + " (loss not finite)");
+    window["loss"] += total;
+    window["reg"] += loss.reg.item<double>();
+    window["cls"] += loss.cls.item<double>();
+    window["mode"] += loss.mode.item<double>();
+    window["mse"] += loss.mse.item<double>();
+    window["nll"] += loss.nll.item<double>();
+    window["yaw"] += loss.yaw.item<double>();
+    window["min_ade"] += loss.min_ade.item<double>();
+    window["min_fde"] += loss.min_fde.item<double>();
+    ++window_steps;
+    window_scenes += B;
+    total_scenes += B;
+
+    if (step % cfg.loop.log_every == 0 || step == cfg.loop.steps) {
+      const auto now = std::chrono::steady_clock::now();
+      const double dt = std::chrono::duration<double>(now - window_start).count();
+      const double rate = window_scenes / std::max(dt, 1e-9);
+      const double elapsed = std::chrono::duration<double>(now - t_start).count();
+      const double eta = (cfg.loop.steps - step) * B / std::max(rate, 1e-9);
+      ordered_json line;
+      line["step"] = step;
+      line["lr"] = lr;
+      CurvePoint p;
+      p.step = step;
+      for (auto& [name, sum] : window) {
+        line[name] = sum / window_steps;
+        p.values[name] = sum / window_steps;
+      }
+      line["scenes_per_s"] = rate;
+      line["elapsed_s"] = elapsed;
+      jsonl << line.dump() << "\n" << std::flush;
+      curve.push_back(p);
+      if (first_window) summary.first_loss = p.values["loss"], first_window = false;
+      summary.last_loss = p.values["loss"];
+      if (options.progress) {
+        log << "step " << step << "/" << cfg.loop.steps << "  " << std::fixed << std::setprecision(1) << rate
+            << " scenes/s  ETA " << Duration(eta) << "  loss " << std::setprecision(4) << p.values["loss"]
+            << " (reg " << p.values["reg"] << ", cls " << p.values["cls"] << ", mode " << p.values["mode"]
+            << ")  minADE " << std::setprecision(2) << p.values["min_ade"] << " m  minFDE " << p.values["min_fde"]
+            << " m  lr " << std::scientific << std::setprecision(2) << lr << std::defaultfloat << "\n" << std::flush;
+      }
+      window.clear();
+      window_steps = 0;
+      window_scenes = 0;
+      window_start = now;
+    }
+    if (step % cfg.loop.checkpoint_every == 0 || step == cfg.loop.steps) save();
+  }
+  if (summary.first_step == step) save();  // nothing to do: still leave a consistent folder
+  summary.last_step = step;
+  summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  summary.scenes_per_second = total_scenes / std::max(summary.seconds, 1e-9);
+  return summary;
+}
+
+}  // namespace cogdrive::train

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Coverage-guided fuzzing of the parsers with libFuzzer (clang + ASan/UBSan), seeded with
+# the real files in ../shared/data. Usage: tools/fuzz.sh [seconds per target, default 60]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+secs=${1:-60}
+data=$(realpath ../shared/data)
+CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOGDRIVE_SANITIZE=ON \
+  -DCOGDRIVE_FUZZ=ON -DCOGDRIVE_BUILD_TESTS=OFF -DCOGDRIVE_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER_LAUNCHER= >/dev/null
+cmake --build build-fuzz -j"$(nproc)" --target fuzz_parquet fuzz_av2_map fuzz_interaction_csv fuzz_lanelet2_osm
+corpus=build-fuzz/corpus
+mkdir -p $corpus/{parquet,av2_map,interaction_csv,lanelet2_osm}
+cp "$data"/av2/*/scenario_*.parquet $corpus/parquet/
+cp "$data"/av2/*/log_map_archive_*.json $corpus/av2_map/
+cp "$data"/interaction/recorded_trackfiles/*/*.csv $corpus/interaction_csv/
+cp "$data"/interaction/maps/*.osm $corpus/lanelet2_osm/
+export COGDRIVE_FUZZ_OSM="$data/interaction/maps/TestScenarioForScripts.osm"
+for t in parquet av2_map interaction_csv lanelet2_osm; do
+  echo "== fuzz_$t for ${secs}s"
+  build-fuzz/fuzz/fuzz_$t -max_total_time="$secs" -max_len=400000 -rss_limit_mb=4096 \
+    -print_final_stats=1 $corpus/$t 2>&1 | grep -E 'stat::number_of_executed_units|ERROR|SUMMARY|crash' || true
+done
