@@ -54,6 +54,28 @@ void ReportProblems(const io::LoadSummary& summary, std::ostream& err) {
     err << summary.num_skipped << " of " << summary.num_sources << " sources skipped\n";
 }
 
+// The scene of a source picked by id, or else by its index; std::nullopt (reported on
+// `err`) when there is no such scene. *skipped tells whether bad sources were skipped.
+std::optional<Scenario> SelectScene(const std::string& path, const io::LoadOptions& load,
+                                    int scene_index, const std::string& scenario_id,
+                                    std::ostream& err, bool* skipped) {
+  std::optional<Scenario> chosen;
+  int index = 0;
+  const auto summary = io::ForEachScene(path, load, [&](const Scenario& s) {
+    const bool match = scenario_id.empty() ? index == scene_index : s.id == scenario_id;
+    ++index;
+    if (match) chosen = s;
+    return !match;
+  });
+  ReportProblems(summary, err);
+  *skipped = summary.num_skipped > 0;
+  if (!chosen)
+    err << path << ": no scene "
+        << (scenario_id.empty() ? "#" + std::to_string(scene_index) : "'" + scenario_id + "'")
+        << " (found " << index << ")\n";
+  return chosen;
+}
+
 }  // namespace
 
 int Inspect(const InspectOptions& options, std::ostream& out, std::ostream& err) {
@@ -86,30 +108,17 @@ int Inspect(const InspectOptions& options, std::ostream& out, std::ostream& err)
 }
 
 int Render(const RenderOptions& options, std::ostream& out, std::ostream& err) {
-  std::optional<Scenario> chosen;
-  int index = 0;
-  const auto summary = io::ForEachScene(options.path, options.load, [&](const Scenario& s) {
-    const bool match = options.scenario_id.empty() ? index == options.scene_index
-                                                   : s.id == options.scenario_id;
-    ++index;
-    if (match) chosen = s;
-    return !match;
-  });
-  ReportProblems(summary, err);
-  if (!chosen) {
-    err << options.path << ": no scene "
-        << (options.scenario_id.empty() ? "#" + std::to_string(options.scene_index)
-                                        : "'" + options.scenario_id + "'")
-        << " (found " << index << ")\n";
-    return kExitError;
-  }
+  bool skipped = false;
+  const std::optional<Scenario> chosen =
+      SelectScene(options.path, options.load, options.scene_index, options.scenario_id, err, &skipped);
+  if (!chosen) return kExitError;
   viz::SceneRenderOptions render;
   render.step = options.step;
   render.draw_future = options.future;
   render.half_width_m = options.half_width_m;
   viz::RenderScenePng(*chosen, render, options.out_png);
   out << "wrote " << options.out_png << " (scenario " << chosen->id << ")\n";
-  return summary.num_skipped > 0 ? kExitSkipped : kExitOk;
+  return skipped ? kExitSkipped : kExitOk;
 }
 
 int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
@@ -130,6 +139,28 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
     return true;
   });
   out << drawn << " scenes drawn to " << options.out_dir << "\n";
+
+  // The Argoverse 2 scenes: the baselines scored, then one planning cycle at the last
+  // observed step over each scene's forecasts.
+  const std::string av2 = data + "/av2";
+  if (!std::filesystem::is_directory(av2)) return status;
+  for (const char* predictor : {"constant-velocity", "lane-following"}) {
+    out << "\n== eval --predictor " << predictor << " on " << av2 << "\n";
+    EvalCommandOptions eval;
+    eval.data = av2;
+    eval.predictor = predictor;
+    eval.progress = false;
+    Eval(eval, out, err);
+  }
+  for (const auto& source : io::ListSceneSources(av2)) {
+    PlanCommandOptions plan;
+    plan.path = source.path;
+    plan.predictor = "constant-velocity";
+    plan.out_png = options.out_dir + "/plan_" +
+                   std::filesystem::path(source.path).parent_path().filename().string() + ".png";
+    out << "\n== plan " << plan.path << " --t " << plan.step << "\n";
+    Plan(plan, out, err);  // a fallback (exit 3) is a result worth showing, not a failure
+  }
   return status;
 }
 
@@ -172,21 +203,10 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
 
 int Predict(const PredictCommandOptions& options, predict::Predictor& predictor, std::ostream& out,
             std::ostream& err) {
-  std::optional<Scenario> chosen;
-  int index = 0;
-  const auto summary = io::ForEachScene(options.path, options.load, [&](const Scenario& s) {
-    const bool match = options.scenario_id.empty() ? index == options.scene_index : s.id == options.scenario_id;
-    ++index;
-    if (match) chosen = s;
-    return !match;
-  });
-  ReportProblems(summary, err);
-  if (!chosen) {
-    err << options.path << ": no scene "
-        << (options.scenario_id.empty() ? "#" + std::to_string(options.scene_index) : "'" + options.scenario_id + "'")
-        << " (found " << index << ")\n";
-    return kExitError;
-  }
+  bool skipped = false;
+  const std::optional<Scenario> chosen =
+      SelectScene(options.path, options.load, options.scene_index, options.scenario_id, err, &skipped);
+  if (!chosen) return kExitError;
   const Scenario& scene = *chosen;
   const int current = scene.num_observed - 1;
   predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed};
@@ -268,7 +288,7 @@ int Predict(const PredictCommandOptions& options, predict::Predictor& predictor,
       << " agents, " << K << " joint modes, best mode p = " << forecast.mode_probabilities[best] << ")\n";
   for (const auto& label : predicted_labels)
     out << "  " << label.neighbor_id << ": predicted " << InteractionModeName(label.mode) << "\n";
-  return summary.num_skipped > 0 ? kExitSkipped : kExitOk;
+  return skipped ? kExitSkipped : kExitOk;
 }
 
 namespace {

@@ -40,7 +40,9 @@ struct RenderOptions {
 int Render(const RenderOptions& options, std::ostream& out, std::ostream& err);
 
 // What `make demo` runs until closed-loop simulation lands: every scene of the built-in data
-// folder (the shared real data) summarised and drawn to OUT/<scenario>.png.
+// folder (the shared real data) summarised and drawn to OUT/<source>_<scenario>.png; the
+// baseline predictors scored on the Argoverse 2 scenes; one planning cycle at step 49 of
+// each Argoverse 2 scene drawn to OUT/plan_<scenario>.png.
 struct DemoOptions {
   std::string data_dir;  // default: the shared data folder the build was configured with
   std::string out_dir = "out/demo";

@@ -32,7 +32,9 @@ LaneGraph::LaneGraph(std::shared_ptr<const Map> map, double cell_size_m)
 }
 
 int64_t LaneGraph::CellKey(int cx, int cy) const {
-  return (static_cast<int64_t>(cx) << 32) ^ static_cast<uint32_t>(cy);
+  // Both cell indices as 32-bit patterns side by side (no shift of a negative value).
+  return static_cast<int64_t>((static_cast<uint64_t>(static_cast<uint32_t>(cx)) << 32) |
+                              static_cast<uint32_t>(cy));
 }
 
 std::optional<int> LaneGraph::IndexOf(int64_t lane_id) const {

@@ -16,6 +16,9 @@ constexpr int kNumLaneTypes = 4;  // cogdrive::LaneType
 // Logit given to masked keys: exp(-1e9 - max) is exactly 0 in float, unlike -inf it never
 // yields NaN for a row whose keys are all masked.
 constexpr double kMaskedLogit = -1e9;
+// Attention groups with Lq * Lk * head width up to this many multiply-adds use broadcast
+// products instead of bmm (AttentionImpl::forward).
+constexpr int64_t kBroadcastAttentionLimit = 4096;
 
 // Rows [B*N, ...] of `x` [B, N, D] gathered by index [B, N, E] -> [B, N, E, D].
 torch::Tensor GatherTokens(const torch::Tensor& x, const torch::Tensor& index) {
@@ -56,7 +59,8 @@ torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
 }
 
 torch::Tensor MlpImpl::FirstLayerBlock(const torch::Tensor& x, int64_t offset, bool with_bias) {
-  const auto w = fc1->weight.narrow(1, offset, x.size(-1));  // [hidden, w]
+  // [hidden, w]; contiguous: a strided weight view sends the product off the BLAS path
+  const auto w = fc1->weight.narrow(1, offset, x.size(-1)).contiguous();
   return F::linear(x, w, with_bias ? fc1->bias : torch::Tensor());
 }
 
@@ -77,21 +81,21 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& query, const torch::Te
   const int64_t H = heads_, dh = D / H;
   // [M, L, D] -> [M, H, L, dh]
   auto qh = q(query).view({M, Lq, H, dh}).transpose(1, 2);
-  torch::Tensor kh, vh;
-  if (key.is_same(value)) {
-    // One GEMM for both projections: [M, Lk, 2D] -> two [M, H, Lk, dh] views.
-    auto kv = F::linear(key, torch::cat({k->weight, v->weight}), torch::cat({k->bias, v->bias}));
-    kh = kv.narrow(-1, 0, D).view({M, Lk, H, dh}).transpose(1, 2);
-    vh = kv.narrow(-1, D, D).view({M, Lk, H, dh}).transpose(1, 2);
-  } else {
-    kh = k(key).view({M, Lk, H, dh}).transpose(1, 2);
-    vh = v(value).view({M, Lk, H, dh}).transpose(1, 2);
-  }
-  auto logits = torch::matmul(qh, kh.transpose(2, 3)) / std::sqrt(static_cast<double>(dh));  // [M, H, Lq, Lk]
+  auto kh = k(key).view({M, Lk, H, dh}).transpose(1, 2);
+  auto vh = v(value).view({M, Lk, H, dh}).transpose(1, 2);
+  // Small groups (the encoder's single query, the decoder's K modes) take broadcast products:
+  // LibTorch's CPU bmm runs one BLAS call per (group, head) above 400 multiply-adds, which
+  // made the decoder's ~2000 tiny GEMMs per scene the largest cost.
+  const bool broadcast = Lq * Lk * dh <= kBroadcastAttentionLimit;
+  auto logits = (broadcast ? (qh.unsqueeze(3) * kh.unsqueeze(2)).sum(-1)  // [M, H, Lq, Lk]
+                            : torch::matmul(qh, kh.transpose(2, 3))) /
+                std::sqrt(static_cast<double>(dh));
   if (key_mask.defined())
     logits = logits.masked_fill(key_mask.logical_not().view({M, 1, 1, Lk}), kMaskedLogit);
   auto weights = torch::softmax(logits, -1);
-  auto o = torch::matmul(weights, vh).transpose(1, 2).reshape({M, Lq, D});  // [M, Lq, D]
+  auto oh = broadcast ? (weights.unsqueeze(-1) * vh.unsqueeze(2)).sum(3)  // [M, H, Lq, dh]
+                      : torch::matmul(weights, vh);
+  auto o = oh.transpose(1, 2).reshape({M, Lq, D});  // [M, Lq, D]
   return drop(out(o));
 }
 

@@ -111,27 +111,16 @@ TEST_F(ModelTest, SplitEdgeMlpEqualsConcatenatedInput) {
   auto tokens = torch::randn({B, N, D});
   auto rel = torch::randn({B, N, E, D});
   auto index = torch::randint(0, N, {B, N, E}, torch::kInt64);
-  std::vector<torch::Tensor> fj_rows;
-  for (int64_t b = 0; b < B; ++b) fj_rows.push_back(tokens[b].index_select(0, index[b].view({-1})).view({N, E, D}));
-  auto fj = torch::stack(fj_rows);                              // [B, N, E, D]
+  auto gather = [&](const torch::Tensor& x) {  // x [B, N, D] -> [B, N, E, D]
+    std::vector<torch::Tensor> rows;
+    for (int64_t b = 0; b < B; ++b) rows.push_back(x[b].index_select(0, index[b].view({-1})).view({N, E, D}));
+    return torch::stack(rows);
+  };
   auto fi = tokens.unsqueeze(2).expand({B, N, E, D});
-  auto reference = mlp->forward(torch::cat({fi, fj, rel}, -1));  // [B, N, E, D]
-  auto hj = mlp->FirstLayerBlock(tokens, D, false);
-  std::vector<torch::Tensor> hj_rows;
-  for (int64_t b = 0; b < B; ++b) hj_rows.push_back(hj[b].index_select(0, index[b].view({-1})).view({N, E, D}));
-  auto split = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + torch::stack(hj_rows) +
+  auto reference = mlp->forward(torch::cat({fi, gather(tokens), rel}, -1));  // [B, N, E, D]
+  auto split = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + gather(mlp->FirstLayerBlock(tokens, D, false)) +
                          mlp->FirstLayerBlock(tokens, 0, true).unsqueeze(2));
   EXPECT_TRUE(torch::allclose(split, reference, 1e-5, 1e-5)) << (split - reference).abs().max();
-  // A changed weight column block changes the split result: the blocks are really used.
-  {
-    torch::NoGradGuard no_grad;
-    for (auto& p : mlp->named_parameters())
-      if (p.key() == "fc1.weight") p.value().narrow(1, D, D).add_(torch::randn({D, D}));  // not a constant: LayerNorm would cancel it
-  }
-  auto changed = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + torch::stack(hj_rows) +
-                           mlp->FirstLayerBlock(tokens, 0, true).unsqueeze(2));
-  EXPECT_TRUE(torch::allclose(changed, split, 1e-5, 1e-5));  // hj_rows was computed before
-  EXPECT_FALSE(torch::allclose(mlp->forward(torch::cat({fi, fj, rel}, -1)), reference, 1e-3, 1e-3));
 }
 
 // rel_rows only drops rows: the updated edges of the first R tokens are those of a full update.

@@ -78,7 +78,7 @@ class AttentionImpl : public torch::nn::Module {
  public:
   AttentionImpl(int64_t dim, int64_t heads, double dropout);
   // query [M, Lq, D], key / value [M, Lk, D], key_mask [M, Lk] (true = attend) or undefined
-  // -> [M, Lq, D]. When key and value are the same tensor, k and v run as one GEMM. Masked keys get exactly zero weight; a group with no valid key attends
+  // -> [M, Lq, D]. Masked keys get exactly zero weight; a group with no valid key attends
   // uniformly (its output is then ignored by the caller), so padding never produces NaN.
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& key,
                         const torch::Tensor& value, const torch::Tensor& key_mask = {});
