@@ -15,8 +15,17 @@ cp "$data"/av2/*/log_map_archive_*.json $corpus/av2_map/
 cp "$data"/interaction/recorded_trackfiles/*/*.csv $corpus/interaction_csv/
 cp "$data"/interaction/maps/*.osm $corpus/lanelet2_osm/
 export COGDRIVE_FUZZ_OSM="$data/interaction/maps/TestScenarioForScripts.osm"
+status=0
 for t in parquet av2_map interaction_csv lanelet2_osm; do
   echo "== fuzz_$t for ${secs}s"
-  build-fuzz/fuzz/fuzz_$t -max_total_time="$secs" -max_len=400000 -rss_limit_mb=4096 \
-    -print_final_stats=1 $corpus/$t 2>&1 | grep -E 'stat::number_of_executed_units|ERROR|SUMMARY|crash' || true
+  log=build-fuzz/fuzz_$t.log
+  if build-fuzz/bin/fuzz_$t -max_total_time="$secs" -max_len=400000 -rss_limit_mb=4096 \
+      -print_final_stats=1 $corpus/$t >"$log" 2>&1; then
+    grep -E 'stat::number_of_executed_units|stat::peak_rss_mb' "$log"
+  else
+    echo "fuzz_$t FAILED (crash input saved in the current folder); log: $log"
+    grep -E 'ERROR|SUMMARY' "$log" | head -5
+    status=1
+  fi
 done
+exit $status
