@@ -111,8 +111,26 @@ JointForecast LaneFollowingPredictor::Predict(const PredictionRequest& request) 
     const double max_tau = start.gap_s + horizon * dt;
     std::vector<Candidate> candidates;
 
+    // Objects that do not move by their Argoverse 2 type (static, background, construction)
+    // stay where they are: one candidate, so no speed profile pushes a parked object along.
+    const bool stationary = track->type == ObjectType::kStatic ||
+                            track->type == ObjectType::kBackground ||
+                            track->type == ObjectType::kConstruction;
+    if (stationary) {
+      Candidate c;
+      c.states.resize(horizon);
+      for (int t = 0; t < horizon; ++t) {
+        c.states[t].x = start.position.x;
+        c.states[t].y = start.position.y;
+        c.states[t].heading = start.heading;
+        detail::SetCovariance(start.gap_s + (t + 1) * dt, start.heading, o.constant_velocity.uncertainty,
+                              &c.states[t]);
+      }
+      candidates.push_back(std::move(c));
+    }
+
     // Lane candidates: routes from the nearest lanes x speed profiles.
-    if (IsVehicleLike(track->type) && scene.map && !scene.map->Empty()) {
+    if (!stationary && IsVehicleLike(track->type) && scene.map && !scene.map->Empty()) {
       const LaneGraph& graph = GraphFor(scene.map);
       double needed = 0.0;
       for (const auto& p : o.speed_profiles)

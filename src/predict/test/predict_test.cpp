@@ -189,6 +189,22 @@ TEST(LaneFollowing, AStoppedAgentMergesDuplicatesAndPadsWithProbabilityZero) {
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(f.mode_probabilities[k], expected[k], 1e-12) << k;
 }
 
+TEST(LaneFollowing, StaticObjectsStayPut) {
+  // A `static` object with a small (noise) velocity on a lane: every mode holds its last
+  // observed position; the fallback's accelerate profile would have moved it 12.5 m in 5 s.
+  Scenario s = StraightScene({0, 0}, {0.3, 0.0}, ObjectType::kStatic);
+  s.map = ForkMap();
+  LaneFollowingPredictor lf;
+  const JointForecast f = lf.Predict(RequestFor(s));
+  const AgentState& last = s.tracks[0].states[49];
+  for (int k = 0; k < f.NumModes(); ++k)
+    for (const ForecastState& st : f.agents[0].modes[k]) {
+      EXPECT_DOUBLE_EQ(st.x, last.x);
+      EXPECT_DOUBLE_EQ(st.y, last.y);
+    }
+  EXPECT_DOUBLE_EQ(f.mode_probabilities[0], 1.0);
+}
+
 TEST(LaneFollowing, InvalidOptionsNameTheField) {
   LaneFollowingOptions o;
   o.speed_profiles[1].prior = 0.0;
