@@ -312,6 +312,20 @@ struct Planner::Impl {
   // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
   // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.
   // Linearised rows are exact at the iterate, so their residuals are the violations.
+  // Rolls u_try out (clipping it to the limits) and builds its local model into qp_try;
+  // returns the try's merit, its largest violation and its cost.
+  double EvaluateTry(double* violation, double* cost) {
+    Rollout(u_try, &z_try, &u_try);
+    return BuildModel(z_try, u_try, &qp_try, violation, cost);
+  }
+  // The evaluated try becomes the current iterate.
+  void AcceptTry(double violation) {
+    max_violation = violation;
+    std::swap(z, z_try);
+    std::swap(u, u_try);
+    std::swap(qp, qp_try);
+  }
+
   double BuildModel(const std::vector<StateVector>& zb, const std::vector<InputVector>& ub,
                     TreeQp* m, double* max_viol, double* cost_out) {
     const PlannerWeights& W = opt.weights;
@@ -774,17 +788,12 @@ struct Planner::Impl {
         for (const Candidate& c : cands) {
           for (size_t b = 0; b < branches.size(); ++b) vb[b] = c.uniform ? c.v_root : v_branch[b];
           ControllerRollout(c.v_root, vb, &z_try, &u_try);
-          Rollout(u_try, &z_try, &u_try);
-          double viol;
-          double cost_try;
-          const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+          double viol, cost_try;
+          const double mt = EvaluateTry(&viol, &cost_try);
           if (mt < merit) {
             merit = mt;
-            max_violation = viol;
             cost = cost_try;
-            std::swap(z, z_try);
-            std::swap(u, u_try);
-            std::swap(qp, qp_try);
+            AcceptTry(viol);
           }
         }
       }
@@ -872,16 +881,11 @@ struct Planner::Impl {
                                      L.max_steering_rate);
           }
         }
-        Rollout(u_try, &z_try, &u_try);
-        double viol;
-        double cost_try;
-        const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+        double viol, cost_try;
+        const double mt = EvaluateTry(&viol, &cost_try);
         merit = mt;
-        max_violation = viol;
         cost = cost_try;
-        std::swap(z, z_try);
-        std::swap(u, u_try);
-        std::swap(qp, qp_try);
+        AcceptTry(viol);
         s.warm_started = true;
       }
       if (attempt == 0) s.setup_time_s = Since(t_start);
@@ -906,10 +910,8 @@ struct Planner::Impl {
         bool accepted = false;
         for (int ls = 0; ls < 5 && !accepted; ++ls, alpha *= 0.5) {
           for (size_t i = 0; i < nodes.size(); ++i) u_try[i] = u[i] + alpha * (qp_sol.u[i] - u[i]);
-          Rollout(u_try, &z_try, &u_try);
-          double viol;
-          double cost_try;
-          const double mt = BuildModel(z_try, u_try, &qp_try, &viol, &cost_try);
+          double viol, cost_try;
+          const double mt = EvaluateTry(&viol, &cost_try);
           if (mt < merit - 1e-9 * std::abs(merit)) {
             decrease = (merit - mt) / std::max(std::abs(merit), 1e-9);
             step = 0.0;
@@ -918,11 +920,8 @@ struct Planner::Impl {
                 step = std::max({step, std::abs(u_try[i][0] - u[i][0]) / L.max_jerk,
                                  std::abs(u_try[i][1] - u[i][1]) / L.max_steering_rate});
             merit = mt;
-            max_violation = viol;
             cost = cost_try;
-            std::swap(z, z_try);
-            std::swap(u, u_try);
-            std::swap(qp, qp_try);
+            AcceptTry(viol);
             accepted = true;
           }
         }
