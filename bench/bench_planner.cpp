@@ -46,29 +46,15 @@ PlannerOptions Options(bool ipopt, int steps) {
   return o;
 }
 
-void Report(benchmark::State& state, const std::vector<double>& ms,
-            const std::vector<double>& cpu_ms, double sqp, double qp, double fallbacks,
-            double runs) {
-  state.counters["median_ms"] = Median(ms);
-  state.counters["median_cpu_ms"] = Median(cpu_ms);
-  state.counters["sqp_it"] = sqp / runs;
-  state.counters["qp_it"] = qp / runs;
-  state.counters["fallbacks"] = fallbacks;
-}
-
-void BM_PlanClosedLoop(benchmark::State& state) {
-  const bool ipopt = state.range(0) == 1;
-  const int modes = static_cast<int>(state.range(1));
-  const int steps = static_cast<int>(state.range(2));
-  Planner planner(Options(ipopt, steps));
+// Per-cycle wall and CPU times and iteration counts of a benchmark's Plan calls.
+struct PlanStats {
   std::vector<double> ms, cpu_ms;
   double sqp = 0, qp = 0, fallbacks = 0, runs = 0;
-  int cycle = 0;
-  PlanningProblem problem = BenchmarkScene(modes, steps);
-  for (auto _ : state) {
+
+  PlanSummary Plan(Planner& planner, const PlanningProblem& problem) {
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = CpuMs();
-    const PlanSummary s = planner.Plan(problem);
+    PlanSummary s = planner.Plan(problem);
     cpu_ms.push_back(CpuMs() - c0);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                      .count());
@@ -76,6 +62,27 @@ void BM_PlanClosedLoop(benchmark::State& state) {
     qp += s.qp_iterations;
     fallbacks += s.used_fallback();
     runs += 1;
+    return s;
+  }
+  void Report(benchmark::State& state) const {
+    state.counters["median_ms"] = Median(ms);
+    state.counters["median_cpu_ms"] = Median(cpu_ms);
+    state.counters["sqp_it"] = sqp / runs;
+    state.counters["qp_it"] = qp / runs;
+    state.counters["fallbacks"] = fallbacks;
+  }
+};
+
+void BM_PlanClosedLoop(benchmark::State& state) {
+  const bool ipopt = state.range(0) == 1;
+  const int modes = static_cast<int>(state.range(1));
+  const int steps = static_cast<int>(state.range(2));
+  Planner planner(Options(ipopt, steps));
+  PlanStats stats;
+  int cycle = 0;
+  PlanningProblem problem = BenchmarkScene(modes, steps);
+  for (auto _ : state) {
+    const PlanSummary s = stats.Plan(planner, problem);
     state.PauseTiming();
     if (++cycle == 20) {
       cycle = 0;
@@ -88,7 +95,7 @@ void BM_PlanClosedLoop(benchmark::State& state) {
     }
     state.ResumeTiming();
   }
-  Report(state, ms, cpu_ms, sqp, qp, fallbacks, runs);
+  stats.Report(state);
 }
 
 void BM_PlanCold(benchmark::State& state) {
@@ -97,22 +104,12 @@ void BM_PlanCold(benchmark::State& state) {
   const int steps = static_cast<int>(state.range(2));
   Planner planner(Options(ipopt, steps));
   const PlanningProblem problem = BenchmarkScene(modes, steps);
-  std::vector<double> ms, cpu_ms;
-  double sqp = 0, qp = 0, fallbacks = 0, runs = 0;
+  PlanStats stats;
   for (auto _ : state) {
     planner.Reset();
-    const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = CpuMs();
-    const PlanSummary s = planner.Plan(problem);
-    cpu_ms.push_back(CpuMs() - c0);
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count());
-    sqp += s.sqp_iterations;
-    qp += s.qp_iterations;
-    fallbacks += s.used_fallback();
-    runs += 1;
+    const PlanSummary s = stats.Plan(planner, problem);
   }
-  Report(state, ms, cpu_ms, sqp, qp, fallbacks, runs);
+  stats.Report(state);
 }
 
 void BM_QpSolve(benchmark::State& state) {

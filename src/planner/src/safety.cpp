@@ -161,4 +161,12 @@ Trajectory MaxBrakingAlongPath(const EgoState& ego, const Polyline& path, int nu
   return out;
 }
 
+bool AllFinite(const Trajectory& trajectory) {
+  for (const TrajectoryPoint& p : trajectory)
+    for (double v : {p.t, p.x, p.y, p.v, p.heading, p.acceleration, p.steering, p.jerk,
+                     p.steering_rate})
+      if (!std::isfinite(v)) return false;
+  return true;
+}
+
 }  // namespace cogdrive::planner

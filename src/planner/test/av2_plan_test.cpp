@@ -17,14 +17,6 @@
 namespace cogdrive::planner {
 namespace {
 
-bool AllFinite(const Trajectory& t) {
-  for (const TrajectoryPoint& p : t)
-    for (double v : {p.t, p.x, p.y, p.v, p.heading, p.acceleration, p.steering, p.jerk,
-                     p.steering_rate})
-      if (!std::isfinite(v)) return false;
-  return true;
-}
-
 class Av2PlanTest : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(Av2PlanTest, PlansAtStep49WithConstantVelocityForecasts) {

@@ -13,14 +13,6 @@
 namespace cogdrive::planner {
 namespace {
 
-bool AllFinite(const Trajectory& t) {
-  for (const TrajectoryPoint& p : t)
-    for (double v : {p.t, p.x, p.y, p.v, p.heading, p.acceleration, p.steering, p.jerk,
-                     p.steering_rate})
-      if (!std::isfinite(v)) return false;
-  return true;
-}
-
 // Every dynamic limit at every step, recomputed here from the raw numbers.
 void ExpectWithinLimits(const Trajectory& t, const PlannerOptions& o) {
   const VehicleLimits& L = o.limits;

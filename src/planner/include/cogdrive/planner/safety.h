@@ -53,4 +53,7 @@ LimitReport CheckLimits(const Trajectory& trajectory, const VehicleLimits& limit
 Trajectory MaxBrakingAlongPath(const EgoState& ego, const Polyline& path, int num_steps,
                                double dt, const VehicleLimits& limits, const EgoGeometry& geometry);
 
+// True when every number of every point (time, pose, speed, inputs) is finite.
+bool AllFinite(const Trajectory& trajectory);
+
 }  // namespace cogdrive::planner
