@@ -14,3 +14,8 @@ if(TARGET cogdrive_model)
   target_link_libraries(cogdrive_bench_model PRIVATE cogdrive::model benchmark::benchmark)
   target_precompile_headers(cogdrive_bench_model REUSE_FROM cogdrive_model)
 endif()
+
+# Closed loop: a 6 s run (60 cycles of predict + plan) of a real AV2 scene, time split per cycle.
+add_executable(cogdrive_bench_sim bench_sim.cpp)
+target_link_libraries(cogdrive_bench_sim PRIVATE cogdrive::sim cogdrive::io cogdrive::predict benchmark::benchmark)
+target_compile_definitions(cogdrive_bench_sim PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}")

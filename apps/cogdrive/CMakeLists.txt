@@ -1,6 +1,7 @@
 add_executable(cogdrive main.cpp commands.cpp)
-target_link_libraries(cogdrive PRIVATE cogdrive::io cogdrive::eval cogdrive::generate cogdrive::viz cogdrive::planner cogdrive::predict CLI11::CLI11 nlohmann_json::nlohmann_json)
-target_compile_definitions(cogdrive PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}")
+target_link_libraries(cogdrive PRIVATE cogdrive::io cogdrive::eval cogdrive::generate cogdrive::viz cogdrive::sim cogdrive::planner cogdrive::predict CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_compile_definitions(cogdrive PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}"
+  COGDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(TARGET cogdrive_train)
   # The learned model: `train`, `predict` and `eval --model` (torch-free headers only).
   target_link_libraries(cogdrive PRIVATE cogdrive::train cogdrive::model)

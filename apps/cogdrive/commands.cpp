@@ -1,6 +1,8 @@
 #include "commands.h"
 
 #include <algorithm>
+#include <cctype>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -17,6 +19,9 @@
 #include "cogdrive/planner/safety.h"
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/core/interaction_mode.h"
+#include "cogdrive/sim/render.h"
+#include "cogdrive/core/file_util.h"
+#include "cogdrive/predict/baselines.h"
 
 namespace cogdrive::app {
 
@@ -119,49 +124,6 @@ int Render(const RenderOptions& options, std::ostream& out, std::ostream& err) {
   viz::RenderScenePng(*chosen, render, options.out_png);
   out << "wrote " << options.out_png << " (scenario " << chosen->id << ")\n";
   return skipped ? kExitSkipped : kExitOk;
-}
-
-int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
-  const std::string data = options.data_dir.empty() ? COGDRIVE_SHARED_DATA : options.data_dir;
-  std::filesystem::create_directories(options.out_dir);
-  InspectOptions inspect;
-  inspect.path = data;
-  const int status = Inspect(inspect, out, err);
-  io::LoadOptions load;
-  int drawn = 0;
-  io::ForEachScene(data, load, [&](const Scenario& s) {
-    const std::string png = options.out_dir + "/" + s.source + "_" + s.id + ".png";
-    viz::SceneRenderOptions render;
-    render.draw_future = true;
-    viz::RenderScenePng(s, render, png);
-    out << "wrote " << png << "\n";
-    ++drawn;
-    return true;
-  });
-  out << drawn << " scenes drawn to " << options.out_dir << "\n";
-
-  // The Argoverse 2 scenes: the baselines scored, then one planning cycle at the last
-  // observed step over each scene's forecasts.
-  const std::string av2 = data + "/av2";
-  if (!std::filesystem::is_directory(av2)) return status;
-  for (const char* predictor : {"constant-velocity", "lane-following"}) {
-    out << "\n== eval --predictor " << predictor << " on " << av2 << "\n";
-    EvalCommandOptions eval;
-    eval.data = av2;
-    eval.predictor = predictor;
-    eval.progress = false;
-    Eval(eval, out, err);
-  }
-  for (const auto& source : io::ListSceneSources(av2)) {
-    PlanCommandOptions plan;
-    plan.path = source.path;
-    plan.predictor = "constant-velocity";
-    plan.out_png = options.out_dir + "/plan_" +
-                   std::filesystem::path(source.path).parent_path().filename().string() + ".png";
-    out << "\n== plan " << plan.path << " --t " << plan.step << "\n";
-    Plan(plan, out, err);  // a fallback (exit 3) is a result worth showing, not a failure
-  }
-  return status;
 }
 
 int Generate(const generate::GenerateOptions& options, std::ostream& out, std::ostream& err) {
@@ -320,44 +282,8 @@ void DrawPlan(const Scenario& scene, int step, const planner::PlanningProblem& p
   canvas_options.height_px = render.height_px;
   viz::Canvas canvas(canvas_options);
   viz::DrawScene(canvas, scene, render);
-  const viz::Color corridor{0.35, 0.45, 0.75, 0.55};
-  canvas.DrawPolyline(problem.corridor.left_boundary, corridor, 1.5);
-  canvas.DrawPolyline(problem.corridor.right_boundary, corridor, 1.5);
-  canvas.DrawPolyline(problem.corridor.centerline, corridor, 1.5, /*dashed=*/true);
-  const JointForecast& f = problem.forecast;
-  for (const AgentForecastTrack& a : f.agents) {
-    const Track* track = scene.FindTrack(a.id);
-    const viz::Color color =
-        (track ? viz::ColorForType(track->type) : viz::Color{0.5, 0.5, 0.5, 1.0}).Darker(0.75);
-    std::vector<Polyline> modes;
-    for (const auto& states : a.modes) {
-      Polyline line;
-      if (track && step < static_cast<int>(track->states.size()) && track->states[step].valid)
-        line.push_back(track->states[step].position());
-      for (const ForecastState& st : states) line.push_back({st.x, st.y});
-      modes.push_back(line);
-    }
-    canvas.DrawForecast(modes, f.mode_probabilities, color.WithAlpha(0.8));
-  }
-  std::vector<Polyline> edges;
-  std::vector<double> weights;
-  Polyline root;
-  for (const planner::TrajectoryPoint& p : plan.tree.root) root.push_back({p.x, p.y});
-  edges.push_back(root);
-  weights.push_back(1.0);
-  for (const auto& b : plan.tree.branches) {
-    Polyline line;
-    if (!root.empty()) line.push_back(root.back());
-    for (const planner::TrajectoryPoint& p : b.states) line.push_back({p.x, p.y});
-    edges.push_back(line);
-    weights.push_back(std::clamp(b.probability, 0.0, 1.0));
-  }
-  const viz::Color tree_color = viz::EgoColor().Darker(0.6);
-  canvas.DrawTrajectoryTree(edges, weights, tree_color);
-  viz::DrawSceneAnnotations(canvas, scene, render,
-                            {{"forecast (K modes)", {0.3, 0.3, 0.3, 0.8}, true},
-                             {"planned tree", tree_color, true},
-                             {"lane route", corridor, true, true}});
+  sim::DrawPlanOverlay(canvas, scene, step, problem.corridor, problem.forecast, plan.tree);
+  viz::DrawSceneAnnotations(canvas, scene, render, sim::PlanLegend());
   canvas.WritePng(png_path);
 }
 
@@ -460,6 +386,237 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
     if (!options.json) out << "wrote " << options.out_png << "\n";
   }
   return plan.used_fallback() ? kExitSkipped : kExitOk;
+}
+
+
+namespace {
+
+// Target speed of one scene from a spec "V" or "PREFIX=V,...,*=V"; -1 (auto) when no entry
+// matches. Throws ConfigError on a malformed spec.
+double TargetSpeedFor(const std::string& spec, const std::string& scenario_id) {
+  if (spec.empty()) return -1.0;
+  auto parse = [&](const std::string& text) {
+    size_t used = 0;
+    double v = -1;
+    try {
+      v = std::stod(text, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used != text.size() || !(v >= 0) || !std::isfinite(v))
+      throw ConfigError("--target-speed", "expected a speed >= 0 in m/s, got '" + text + "' in '" + spec + "'");
+    return v;
+  };
+  if (spec.find('=') == std::string::npos) return parse(spec);
+  double fallback = -1.0;
+  size_t begin = 0;
+  while (begin <= spec.size()) {
+    const size_t end = std::min(spec.find(',', begin), spec.size());
+    const std::string item = spec.substr(begin, end - begin);
+    const size_t eq = item.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw ConfigError("--target-speed", "expected PREFIX=V entries separated by commas, got '" + item + "'");
+    const std::string prefix = item.substr(0, eq);
+    const double v = parse(item.substr(eq + 1));
+    if (prefix == "*") fallback = v;
+    else if (scenario_id.rfind(prefix, 0) == 0) return v;
+    begin = end + 1;
+  }
+  return fallback;
+}
+
+nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vector<SimVariant>& variants,
+                                     const std::string& model) {
+  const sim::SimOptions& s = o.sim;
+  const planner::PlannerOptions& p = s.planner;
+  nlohmann::ordered_json j;
+  j["paths"] = o.paths;
+  j["ego"] = s.ego_id;
+  j["start_s"] = s.start_s;
+  j["duration_s"] = s.duration_s;
+  j["target_speed"] = o.target_speed.empty() ? "auto (logged speed clamped to [3, 15] m/s)" : o.target_speed;
+  j["route"] = s.route;
+  j["route_length_m"] = s.route_length_m;
+  j["agent_radius_m"] = s.agent_radius_m;
+  j["ignore_followers"] = s.ignore_followers;
+  nlohmann::ordered_json v = nlohmann::ordered_json::array();
+  for (const auto& x : variants) v.push_back({{"predictor", x.predictor == "model" ? model : x.predictor}, {"planner", sim::ToString(x.planner)}});
+  j["variants"] = v;
+  j["planner"] = {{"horizon_steps", p.horizon_steps}, {"dt_s", p.dt_s}, {"branch_time_s", p.branch_time_s},
+                  {"clearance_m", p.clearance_m}, {"risk_beta", p.risk_beta},
+                  {"min_mode_probability", p.min_mode_probability}, {"max_branches", p.max_branches},
+                  {"max_sqp_iterations", p.max_sqp_iterations}, {"max_sqp_iterations_warm", p.max_sqp_iterations_warm},
+                  {"time_budget_s", p.time_budget_s}};
+  auto limits = [](const planner::VehicleLimits& l) {
+    return nlohmann::ordered_json{{"max_speed_mps", l.max_speed_mps}, {"max_acceleration", l.max_acceleration},
+                                  {"max_deceleration", l.max_deceleration}, {"max_jerk", l.max_jerk},
+                                  {"max_steering_rad", l.max_steering_rad}, {"max_steering_rate", l.max_steering_rate},
+                                  {"max_curvature", l.max_curvature}};
+  };
+  j["planner"]["limits"] = limits(p.limits);
+  j["plant_limits"] = limits(s.plant_limits);
+  j["ego_geometry"] = {{"length_m", p.geometry.length_m}, {"width_m", p.geometry.width_m}, {"wheelbase_m", p.geometry.wheelbase_m}};
+  return j;
+}
+
+std::string SafeName(std::string s) {
+  for (char& c : s)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.' && c != '+') c = '_';
+  return s;
+}
+
+}  // namespace
+
+std::string DefaultModelPath() {
+  const std::string path = std::string(COGDRIVE_SOURCE_DIR) + "/models/cogdrive.pt";
+  return std::filesystem::exists(path) ? path : std::string();
+}
+
+int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
+  if (options.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");
+  if (!options.model.empty() && !options.predictors.empty() && !options.compare)
+    throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
+  TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
+  std::string model = options.model;
+  if (model.empty() && options.predictors.empty()) model = DefaultModelPath();
+  if (!model.empty() && !options.model_factory) throw ConfigError("--model", "no model support in this build");
+
+  std::vector<SimVariant> variants;
+  const std::string main_predictor = model.empty() ? "lane-following" : "model";
+  if (options.compare) {
+    variants.push_back({main_predictor, sim::PlannerVariant::kTree});
+    variants.push_back({model.empty() ? "constant-velocity" : "lane-following", sim::PlannerVariant::kTree});
+    variants.push_back({main_predictor, sim::PlannerVariant::kSingleMode});
+  } else {
+    std::vector<std::string> predictors = options.predictors;
+    if (predictors.empty()) predictors.push_back(main_predictor);
+    std::vector<std::string> planners = options.planners;
+    if (planners.empty()) planners.push_back("tree");
+    for (const auto& pr : predictors)
+      for (const auto& pl : planners) variants.push_back({pr, sim::ParsePlannerVariant(pl)});
+  }
+  // Predictors, made once.
+  std::map<std::string, std::unique_ptr<predict::Predictor>> predictors;
+  for (const auto& v : variants) {
+    if (predictors.count(v.predictor)) continue;
+    predictors[v.predictor] = v.predictor == "model" ? options.model_factory(model) : predict::MakePredictor(v.predictor);
+  }
+
+  std::filesystem::create_directories(options.out_dir);
+  WriteFileAtomic(options.out_dir + "/config.json", SimConfigJson(options, variants, model).dump(2) + "\n");
+
+  // The scenes, in memory (a few hundred generated scenes are ~100 MB at most).
+  std::vector<Scenario> scenes;
+  io::LoadSummary load_total;
+  bool skipped = false;
+  for (const auto& path : options.paths) {
+    const auto summary = io::ForEachScene(path, options.load, [&](const Scenario& s) {
+      scenes.push_back(s);
+      return options.max_scenes <= 0 || static_cast<int>(scenes.size()) < options.max_scenes;
+    });
+    ReportProblems(summary, err);
+    skipped = skipped || summary.num_skipped > 0;
+    if (options.max_scenes > 0 && static_cast<int>(scenes.size()) >= options.max_scenes) break;
+  }
+  if (scenes.empty()) throw Error("no scenes found under the given paths");
+
+  std::vector<sim::RunMetrics> runs;
+  const auto t0 = std::chrono::steady_clock::now();
+  const size_t total = scenes.size() * variants.size();
+  size_t done = 0;
+  for (const SimVariant& v : variants) {
+    for (size_t i = 0; i < scenes.size(); ++i) {
+      const Scenario& scene = scenes[i];
+      sim::SimOptions so = options.sim;
+      so.variant = v.planner;
+      so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
+      const bool pictures = static_cast<int>(i) < options.pictures;
+      so.keep_cycle_details = pictures;
+      try {
+        const sim::SimRun run = sim::RunClosedLoop(scene, *predictors[v.predictor], so);
+        const sim::RunMetrics m = sim::ComputeMetrics(run);
+        const std::string dir = options.out_dir + "/" + SafeName(scene.id) + "/" + SafeName(run.predictor + "+" + run.variant);
+        std::filesystem::create_directories(dir);
+        WriteFileAtomic(dir + "/metrics.json", sim::MetricsJson(m) + "\n");
+        if (pictures) {
+          sim::WriteSnapshotFigure(run, {}, dir + "/snapshots.png");
+          sim::WriteAnimation(run, {}, dir + "/run.gif");
+        }
+        out << sim::MetricsLine(m) << "\n";
+        runs.push_back(m);
+      } catch (const ConfigError&) {
+        throw;
+      } catch (const Error& e) {
+        err << "skipped: " << e.what() << "\n";
+        skipped = true;
+      }
+      ++done;
+      if (options.progress && total > 1) {
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        const double rate = done / std::max(elapsed, 1e-9);
+        char line[160];
+        std::snprintf(line, sizeof(line), "[%zu/%zu] %.2f runs/s  ETA %.0f s\n", done, total, rate, (total - done) / rate);
+        err << line;
+      }
+    }
+  }
+  const auto rows = sim::Aggregate(runs);
+  out << "\n" << sim::AggregateTable(rows);
+  WriteFileAtomic(options.out_dir + "/summary.json", sim::AggregateJson(rows, runs));
+  WriteFileAtomic(options.out_dir + "/summary.csv", sim::AggregateCsv(runs));
+  out << "wrote " << options.out_dir << "/summary.json, summary.csv and per-run metrics"
+      << (options.pictures > 0 ? ", snapshots.png, run.gif" : "") << "\n";
+  return skipped ? kExitSkipped : kExitOk;
+}
+
+int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::filesystem::create_directories(options.out_dir);
+  // Built-in generated scenes: one per layout, fixed seed, generated once and reused.
+  const std::string scenes_dir = options.out_dir + "/scenes";
+  bool have_scenes = false;
+  if (std::filesystem::is_directory(scenes_dir))
+    for (const auto& e : std::filesystem::directory_iterator(scenes_dir))
+      have_scenes = have_scenes || e.path().extension() == ".cdshard";
+  if (!have_scenes) {
+    generate::GenerateOptions g;
+    g.out_dir = scenes_dir;
+    g.num_scenes = options.num_scenes;
+    g.seed = 2026;
+    g.rare_share = 0.25;
+    g.sim_duration_s = 45.0;
+    g.progress = false;
+    out << "== generating " << g.num_scenes << " interactive scenes with SUMO into " << scenes_dir << "\n";
+    const generate::GenerateSummary summary = generate::Generate(g, nullptr);
+    out << summary.BriefReport() << "\n";
+  } else {
+    out << "== reusing the generated scenes in " << scenes_dir << "\n";
+  }
+  SimCommandOptions sim_options;
+  sim_options.paths = {scenes_dir};
+  sim_options.compare = true;
+  sim_options.out_dir = options.out_dir + "/generated";
+  sim_options.pictures = 3;
+  sim_options.progress = false;
+  sim_options.model_factory = options.model_factory;
+  out << "\n== closed loop on the generated scenes (ego = focal agent, from 4.0 s for 6 s)\n";
+  int status = Sim(sim_options, out, err);
+
+  const std::string data = options.data_dir.empty() ? COGDRIVE_SHARED_DATA : options.data_dir;
+  const std::string av2 = data + "/av2";
+  if (std::filesystem::is_directory(av2)) {
+    SimCommandOptions real = sim_options;
+    real.paths = {av2};
+    real.pictures = 4;
+    real.out_dir = options.out_dir + "/av2";
+    real.target_speed = "24520ce8=4,f4eaa49a=8,08a8b0c9=8,624a047f=8";  // ../shared/docs/DATA.md
+    out << "\n== closed loop on the real Argoverse 2 scenes (ego AV, from 4.0 s for 6 s)\n";
+    status = std::max(status, Sim(real, out, err));
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out << "\ndemo finished in " << std::fixed << std::setprecision(1) << seconds << " s; pictures under "
+      << options.out_dir << "/{generated,av2}/<scenario>/<predictor>+<planner>/\n";
+  return status;
 }
 
 }  // namespace cogdrive::app

@@ -7,12 +7,15 @@
 #include <iosfwd>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "cogdrive/generate/generator.h"
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/metrics.h"
 
 namespace cogdrive::app {
 
@@ -39,13 +42,16 @@ struct RenderOptions {
 };
 int Render(const RenderOptions& options, std::ostream& out, std::ostream& err);
 
-// What `make demo` runs until closed-loop simulation lands: every scene of the built-in data
-// folder (the shared real data) summarised and drawn to OUT/<source>_<scenario>.png; the
-// baseline predictors scored on the Argoverse 2 scenes; one planning cycle at step 49 of
-// each Argoverse 2 scene drawn to OUT/plan_<scenario>.png.
+// What `make demo` runs: closed-loop simulation on built-in generated interactive scenes
+// (SUMO, one per layout, fixed seed; generated into OUT/scenes once and reused), comparing
+// the planner variants as `cogdrive sim --compare` does, then the four real Argoverse 2
+// scenes (ego AV from 4.0 s at the target speeds of ../shared/docs/DATA.md) when the shared
+// data is there; metrics tables printed, pictures (snapshots PNG + GIF) in OUT.
 struct DemoOptions {
   std::string data_dir;  // default: the shared data folder the build was configured with
   std::string out_dir = "out/demo";
+  int num_scenes = 8;    // generated scenes (one per layout)
+  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err);
 
@@ -109,5 +115,40 @@ struct PlanCommandOptions {
   std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err);
+
+// `cogdrive sim SCENE...`: closed-loop log-replay runs (cogdrive/sim/closed_loop.h) of every
+// scene under the given paths, for every variant (predictor x planner), with metrics
+// (cogdrive/sim/metrics.h) printed per run and aggregated as a table.
+// Output folder: OUT/config.json (the resolved options), OUT/summary.json (aggregate + runs),
+// OUT/summary.csv (one row per run), and per run OUT/<scenario>/<predictor>+<planner>/
+// metrics.json, snapshots.png and run.gif (pictures for the first `pictures` scenes).
+// Exit 0; 3 when a scene could not be simulated (named on stderr) or read.
+struct SimVariant {
+  std::string predictor;  // a built-in predictor name, or "model" (the checkpoint in `model`)
+  sim::PlannerVariant planner = sim::PlannerVariant::kTree;
+};
+struct SimCommandOptions {
+  std::vector<std::string> paths;
+  sim::SimOptions sim;
+  // "V" for every scene, or "PREFIX=V,PREFIX=V,..." by scenario-id prefix ("*=V": the rest).
+  std::string target_speed;
+  std::vector<std::string> predictors;  // built-in names; empty: the model when there is one,
+                                        // else lane-following
+  std::string model;                    // --model CKPT (default: the shipped model if present)
+  std::vector<std::string> planners;    // "tree" | "single-mode"; empty: tree
+  bool compare = false;   // the three standard variants (tree+model, tree+lane-following,
+                          // single-mode+model; without a model: tree+lane-following,
+                          // single-mode+lane-following, tree+constant-velocity)
+  std::string out_dir = "out/sim";
+  int pictures = 8;       // snapshot + GIF for the first N scenes of each variant (0: none)
+  int max_scenes = 0;     // 0: all
+  bool progress = true;
+  io::LoadOptions load;
+  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
+};
+int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err);
+
+// The shipped checkpoint (models/cogdrive.pt in the source tree) when it exists, else "".
+std::string DefaultModelPath();
 
 }  // namespace cogdrive::app

@@ -45,9 +45,11 @@ int main(int argc, char** argv) {
   AddLoadOptions(render_cmd, &render.load);
 
   cogdrive::app::DemoOptions demo;
-  auto* demo_cmd = app.add_subcommand("demo", "summarise and draw the built-in scenes");
+  auto* demo_cmd = app.add_subcommand("demo", "closed-loop runs on built-in generated scenes and the real AV2 scenes");
   demo_cmd->add_option("--out", demo.out_dir, "output folder");
-  demo_cmd->add_option("--data", demo.data_dir, "data folder (default: the shared real data)");
+  demo_cmd->add_option("--data", demo.data_dir, "real data folder (default: the shared real data)");
+  demo_cmd->add_option("--scenes", demo.num_scenes, "generated scenes (default 8, one per layout)")
+      ->check(CLI::PositiveNumber);
 
   cogdrive::generate::GenerateOptions generate;
   std::vector<std::string> layouts;
@@ -105,6 +107,29 @@ int main(int argc, char** argv) {
   plan_cmd->add_flag("--json", plan.json, "one JSON object instead of the summary line");
   AddLoadOptions(plan_cmd, &plan.load);
 
+  cogdrive::app::SimCommandOptions sim;
+  auto* sim_cmd = app.add_subcommand("sim", "closed-loop log-replay simulation: predict + plan every 0.1 s, metrics, pictures");
+  sim_cmd->add_option("scenes", sim.paths, "scenario files or folders")->required();
+  sim_cmd->add_option("--ego", sim.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
+  sim_cmd->add_option("--start", sim.sim.start_s, "ego control starts at this time, s (default 4.0)")
+      ->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--duration", sim.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
+  sim_cmd->add_option("--target-speed", sim.target_speed,
+                      "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
+  sim_cmd->add_option("--route", sim.sim.route, "reference route as lane ids (default: nearest lane + successors)")
+      ->delimiter(',');
+  sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
+      ->delimiter(',');
+  sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
+  sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
+  sim_cmd->add_flag("--compare", sim.compare, "run the three standard variants (tree + learned, tree + baseline, single-mode)");
+  sim_cmd->add_option("--out", sim.out_dir, "output folder (default out/sim)");
+  sim_cmd->add_option("--pictures", sim.pictures, "snapshots + GIF for the first N scenes (default 8; 0 = none)")
+      ->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--max-scenes", sim.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_flag("!--no-progress", sim.progress, "no progress lines on stderr");
+  AddLoadOptions(sim_cmd, &sim.load);
+
 #ifdef COGDRIVE_HAVE_TORCH
   cogdrive::train::TrainCommandOptions train;
   auto* train_cmd = app.add_subcommand("train", "train the CogDrive model from a JSON config");
@@ -134,6 +159,14 @@ int main(int argc, char** argv) {
     return std::make_unique<cogdrive::model::ModelPredictor>(
         cogdrive::model::ModelPredictorOptions{checkpoint, eval_device, 0});
   };
+  // Closed loop: the model runs on the calling thread, torch and BLAS on one thread each
+  // (a 0.1 s cycle of small tensors gains nothing from a thread pool).
+  auto closed_loop_model = [](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
+    return std::make_unique<cogdrive::model::ModelPredictor>(cogdrive::model::ModelPredictorOptions{checkpoint, "cpu", 1});
+  };
+  sim.model_factory = closed_loop_model;
+  demo.model_factory = closed_loop_model;
+  plan.model_factory = closed_loop_model;
 #endif
 
   CLI11_PARSE(app, argc, argv);
@@ -154,6 +187,7 @@ int main(int argc, char** argv) {
     }
     if (*demo_cmd) return cogdrive::app::Demo(demo, std::cout, std::cerr);
     if (*plan_cmd) return cogdrive::app::Plan(plan, std::cout, std::cerr);
+    if (*sim_cmd) return cogdrive::app::Sim(sim, std::cout, std::cerr);
 #ifdef COGDRIVE_HAVE_TORCH
     if (*train_cmd) {
       const cogdrive::train::TrainSummary summary = cogdrive::train::RunTraining(train, std::cerr);

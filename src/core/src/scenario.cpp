@@ -36,6 +36,30 @@ bool IsVehicleLike(ObjectType type) {
          type == ObjectType::kMotorcyclist;
 }
 
+BoxSize AgentBoxSize(const Track& track) {
+  if (track.length_m && track.width_m && std::isfinite(*track.length_m) &&
+      std::isfinite(*track.width_m) && *track.length_m > 0 && *track.width_m > 0)
+    return {*track.length_m, *track.width_m};
+  switch (track.type) {
+    case ObjectType::kVehicle:
+      return {4.5, 2.0};
+    case ObjectType::kBus:
+      return {12.0, 2.6};
+    case ObjectType::kCyclist:
+    case ObjectType::kMotorcyclist:
+    case ObjectType::kRiderlessBicycle:
+      return {2.0, 0.7};
+    case ObjectType::kPedestrian:
+      return {0.7, 0.7};
+    case ObjectType::kStatic:
+    case ObjectType::kBackground:
+    case ObjectType::kConstruction:
+    case ObjectType::kUnknown:
+      return {1.0, 1.0};
+  }
+  return {1.0, 1.0};
+}
+
 int Track::NumValid() const {
   int n = 0;
   for (const auto& s : states) n += s.valid ? 1 : 0;

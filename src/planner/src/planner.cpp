@@ -29,6 +29,9 @@ bool NonNegative(double x) { return x >= 0 && std::isfinite(x); }
 
 // Speed rows are added only this close (m/s) to a speed bound.
 constexpr double kSpeedRowBand = 5.0;
+// Lateral offset (m) per metre travelled along the path by which an initial corridor excess
+// must be recovered (BuildModel): about a 9 deg approach; a stopped ego recovers nothing.
+constexpr double kCorridorRecoveryPerMetre = 0.15;
 // Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
 // ~8 deg) are merged into one conservative row.
 constexpr double kMergeCosine = 0.99;
@@ -334,6 +337,22 @@ struct Planner::Impl {
     const double half_w = 0.5 * opt.geometry.width_m;
     double cost = 0.0, penalty = 0.0, worst = 0.0;
     m->z0 = z_init;
+    // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a
+    // narrow lane) cannot be inside it 0.1 s later: each side's initial excess is allowed,
+    // shrinking with the distance travelled, so the rows ask for a recovery, not the impossible.
+    double excess_left = 0.0, excess_right = 0.0, s_start = 0.0;
+    {
+      const double back_off0 = half_w + opt.corridor_margin_m + opt.risk_beta * opt.ego_lateral_std_m;
+      const double cs = std::cos(z_init[kPsi]), sn = std::sin(z_init[kPsi]);
+      for (int c = 0; c < 2; ++c) {
+        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
+        int hint = 0;
+        const ReferencePath::Point pc = ref.Project({z_init[kX] + l * cs, z_init[kY] + l * sn}, &hint);
+        excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
+        if (c == 0) s_start = pc.s;
+        excess_right = std::max(excess_right, -pc.lateral + back_off0 - pc.right);
+      }
+    }
     for (size_t i = 0; i < nodes.size(); ++i) {
       TreeQpNode& q = m->nodes[i];
       const Node& node = nodes[i];
@@ -364,13 +383,15 @@ struct Planner::Impl {
       q.c = zi - q.A * zb[p] - q.B * ub[p];
       // Cost.
       const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
-      const double dv = zi[kV] - v_des;
+      // The desired speed, capped on curves (ReferencePath::SpeedCap).
+      const double v_ref = std::min(v_des, ref.SpeedCap(pr.s));
+      const double dv = zi[kV] - v_ref;
       const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
       cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +
                    W.heading * dpsi * dpsi + W.acceleration * zi[kA] * zi[kA] +
                    W.steering * zi[kDelta] * zi[kDelta]);
       q.Q(kV, kV) += 2 * w * W.speed;
-      q.q(kV) -= 2 * w * W.speed * v_des;
+      q.q(kV) -= 2 * w * W.speed * v_ref;
       const Eigen::Vector2d n(pr.normal.x, pr.normal.y);
       q.Q.block<2, 2>(kX, kX) += 2 * w * W.lateral * n * n.transpose();
       q.q.segment<2>(kX) -= 2 * w * W.lateral * (pr.normal.x * pr.point.x + pr.normal.y * pr.point.y) * n;
@@ -422,8 +443,9 @@ struct Planner::Impl {
         gl(kY) = pc.normal.y;
         gl(kPsi) = Dot(pc.normal, dc);
         const double e0 = pc.lateral - gl.dot(zi);
-        add_row(gl, pc.left - back_off - e0);
-        add_row(-gl, pc.right - back_off + e0);
+        const double recovered = kCorridorRecoveryPerMetre * std::max(0.0, pc.s - s_start);
+        add_row(gl, pc.left - back_off - e0 + std::max(0.0, excess_left - recovered));
+        add_row(-gl, pc.right - back_off + e0 + std::max(0.0, excess_right - recovered));
         // Separating hyperplanes: one row per (ego circle, agent, group of modes). The
         // normal A points from the nearest point of the agent's circle-centre segment to the
         // ego circle; with that one normal the row keeps the ego circle clear of both agent

@@ -17,8 +17,24 @@ bool Finite(const Polyline& line) {
 }
 }  // namespace
 
+namespace {
+
+// `line` moved by d metres along its left normal (per-point normal of the neighbouring chord).
+Polyline OffsetLeft(const Polyline& line, double d) {
+  Polyline out;
+  for (size_t i = 0; i < line.size(); ++i) {
+    const Vec2 dir = line[std::min(i + 1, line.size() - 1)] - line[i > 0 ? i - 1 : 0];
+    const double n = Norm(dir);
+    out.push_back(n > 1e-9 ? line[i] + (d / n) * Vec2{-dir.y, dir.x} : line[i]);
+  }
+  return out;
+}
+
+}  // namespace
+
 std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
-                                          const std::vector<int64_t>& route) {
+                                          const std::vector<int64_t>& route,
+                                          double intersection_widening_m) {
   if (route.empty()) return std::nullopt;
   Corridor c;
   auto append = [](Polyline* out, const Polyline& in) {
@@ -28,8 +44,9 @@ std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
   for (int64_t id : route) {
     const LaneSegment* lane = graph.Find(id);
     if (!lane) return std::nullopt;
-    append(&c.left_boundary, lane->left_boundary);
-    append(&c.right_boundary, lane->right_boundary);
+    const double w = lane->is_intersection ? intersection_widening_m : 0.0;
+    append(&c.left_boundary, w > 0 ? OffsetLeft(lane->left_boundary, w) : lane->left_boundary);
+    append(&c.right_boundary, w > 0 ? OffsetLeft(lane->right_boundary, -w) : lane->right_boundary);
   }
   c.centerline = graph.RouteCenterline(route);
   if (c.centerline.size() < 2 || c.left_boundary.size() < 2 || c.right_boundary.size() < 2)

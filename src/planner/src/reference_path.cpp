@@ -7,7 +7,8 @@
 
 namespace cogdrive::planner {
 
-void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_m) {
+void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_m,
+                          double max_lateral_accel, double comfort_decel) {
   const Polyline line = ResampleBySpacing(corridor.centerline, spacing_m);
   p_.clear();
   s_.clear();
@@ -35,6 +36,27 @@ void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_
     left_.push_back(cogdrive::Project(left, p_[i]).distance);
     right_.push_back(cogdrive::Project(right, p_[i]).distance);
   }
+  // Curvature over +-2 samples (smooths the polyline's corners), its speed cap, then a
+  // backward pass so the cap falls no faster than braking at comfort_decel allows.
+  const int n = static_cast<int>(p_.size());
+  speed_cap_.assign(n, 1e3);
+  for (int i = 0; i < n; ++i) {
+    const int a = std::max(0, i - 2), b = std::min(n - 1, i + 2);
+    const double ds = s_[b] - s_[a];
+    if (b - a < 2 || ds < 1e-6) continue;
+    const double kappa = std::abs(WrapAngle(heading_[std::min(b, n - 2)] - heading_[a])) / ds;
+    if (kappa > 1e-6) speed_cap_[i] = std::sqrt(max_lateral_accel / kappa);
+  }
+  for (int i = n - 2; i >= 0; --i)
+    speed_cap_[i] = std::min(speed_cap_[i], std::sqrt(speed_cap_[i + 1] * speed_cap_[i + 1] +
+                                                      2.0 * comfort_decel * (s_[i + 1] - s_[i])));
+}
+
+double ReferencePath::SpeedCap(double s) const {
+  if (speed_cap_.empty()) return 1e3;
+  const auto it = std::upper_bound(s_.begin(), s_.end(), s);
+  const int i = std::clamp(static_cast<int>(it - s_.begin()) - 1, 0, static_cast<int>(s_.size()) - 1);
+  return speed_cap_[i];
 }
 
 Vec2 ReferencePath::PointAt(double s) const {

@@ -21,17 +21,21 @@ class ReferencePath {
     double right = 0.0;      // distance from the path to the right boundary, m
   };
   // Resamples corridor.centerline (minus `origin`) every spacing_m metres.
-  void Build(const Corridor& corridor, Vec2 origin, double spacing_m);
+  void Build(const Corridor& corridor, Vec2 origin, double spacing_m,
+             double max_lateral_accel = 3.0, double comfort_decel = 2.0);
   // Projection of p; *hint is the segment to start the local search from (updated).
   Point Project(Vec2 p, int* hint) const;
   double length() const { return s_.empty() ? 0.0 : s_.back(); }
+  // Speed cap at arc length s (m/s): sqrt(max_lateral_accel / |curvature|) of the path,
+  // lowered ahead of curves so that braking at comfort_decel reaches it (set by Build).
+  double SpeedCap(double s) const;
   // Point (and heading) at arc length s, clamped.
   Vec2 PointAt(double s) const;
   int num_segments() const { return static_cast<int>(p_.size()) - 1; }
 
  private:
   std::vector<Vec2> p_;
-  std::vector<double> s_, left_, right_, heading_;
+  std::vector<double> s_, left_, right_, heading_, speed_cap_;
 };
 
 }  // namespace cogdrive::planner

@@ -787,6 +787,30 @@ void Canvas::Blit(const Canvas& panel, int x_px, int y_px) {
   cairo_restore(cr);
 }
 
+std::vector<uint8_t> Canvas::Rgb() const {
+  cairo_surface_flush(impl_->surface);
+  const int w = cairo_image_surface_get_width(impl_->surface);
+  const int h = cairo_image_surface_get_height(impl_->surface);
+  const int stride = cairo_image_surface_get_stride(impl_->surface);
+  const unsigned char* data = cairo_image_surface_get_data(impl_->surface);
+  const cairo_format_t format = cairo_image_surface_get_format(impl_->surface);
+  std::vector<uint8_t> rgb(static_cast<size_t>(w) * h * 3);
+  const Color bg = impl_->options.background;
+  for (int y = 0; y < h; ++y) {
+    const uint32_t* row = reinterpret_cast<const uint32_t*>(data + static_cast<size_t>(y) * stride);
+    for (int x = 0; x < w; ++x) {
+      const uint32_t p = row[x];  // premultiplied ARGB in native byte order
+      const double a = format == CAIRO_FORMAT_ARGB32 ? ((p >> 24) & 0xff) / 255.0 : 1.0;
+      const double c[3] = {((p >> 16) & 0xff) / 255.0, ((p >> 8) & 0xff) / 255.0, (p & 0xff) / 255.0};
+      const double b[3] = {bg.r, bg.g, bg.b};
+      uint8_t* out = &rgb[(static_cast<size_t>(y) * w + x) * 3];
+      for (int k = 0; k < 3; ++k)
+        out[k] = static_cast<uint8_t>(std::lround(255.0 * Clamp(c[k] + (1.0 - a) * b[k], 0.0, 1.0)));
+    }
+  }
+  return rgb;
+}
+
 void Canvas::WritePng(const std::string& path) const {
   const cairo_status_t draw_status = cairo_status(impl_->cr);
   if (draw_status != CAIRO_STATUS_SUCCESS)

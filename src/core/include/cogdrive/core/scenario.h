@@ -61,6 +61,17 @@ struct AgentState {
   Vec2 position() const { return {x, y}; }
 };
 
+struct Track;
+
+// Length and width (m) of an agent's box: the track's own size when it has one, else a
+// per-type default (vehicle 4.5 x 2.0, bus 12 x 2.6, cyclist / motorcyclist 2.0 x 0.7,
+// pedestrian 0.7 x 0.7, static / background / unknown 1.0 x 1.0).
+struct BoxSize {
+  double length_m = 0.0;
+  double width_m = 0.0;
+};
+BoxSize AgentBoxSize(const Track& track);
+
 struct Track {
   std::string id;
   ObjectType type = ObjectType::kUnknown;

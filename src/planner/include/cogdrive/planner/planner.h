@@ -58,7 +58,9 @@
 namespace cogdrive::planner {
 
 struct PlannerWeights {
-  double speed = 1.0;           // (v - v_des)^2, per node, (m/s)^-2
+  double speed = 1.0;           // (v - v_ref)^2, per node, (m/s)^-2; v_ref = min(v_des,
+                                // sqrt(3 m/s^2 / |path curvature|)), lowered ahead of curves
+                                // for 2 m/s^2 braking (reference_path.h)
   double lateral = 2.0;         // (lateral offset from the reference)^2, m^-2
   double heading = 4.0;         // (heading - reference heading)^2, rad^-2
   double acceleration = 0.5;    // a^2

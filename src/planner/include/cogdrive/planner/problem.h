@@ -55,9 +55,12 @@ struct Corridor {
 };
 
 // The corridor of a lane route: concatenated centrelines and boundaries of its lanes.
+// Inside intersections lane boundaries are virtual (unpainted, the whole junction is
+// drivable): intersection_widening_m moves them outward by that much on each side.
 // std::nullopt when the route is empty or names a lane absent from the map.
 std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
-                                          const std::vector<int64_t>& route);
+                                          const std::vector<int64_t>& route,
+                                          double intersection_widening_m = 0.0);
 
 struct PlanningProblem {
   EgoState ego;

@@ -29,6 +29,7 @@ struct ScenarioProblemOptions {
   double max_auto_speed_mps = 15.0;
   double lane_search_radius_m = 5.0;  // the ego's lane: nearest (with heading) within this
   double route_length_m = 150.0;      // route ahead of the ego along successors, m
+  double intersection_widening_m = 1.0;  // virtual lane boundaries in junctions moved out (CorridorFromRoute)
   double agent_radius_m = 60.0;       // agents considered: within this of the ego at the step
   // Followers are left out: agents behind the ego (their centre more than half an ego
   // length behind its centre), within follower_lateral_m of its axis and heading within

@@ -18,6 +18,7 @@
 // panels side by side onto a wider Canvas and write that.
 #pragma once
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -141,6 +142,9 @@ class Canvas {
   // Copies another canvas's image with its top-left corner at (x_px, y_px) of this one.
   void Blit(const Canvas& panel, int x_px, int y_px);
 
+  // The image as 8-bit RGB, row-major from the top-left pixel (width_px * height_px * 3
+  // bytes), composited over the background colour: the frames of animations (gif.h).
+  std::vector<uint8_t> Rgb() const;
   // Writes PNG through a temporary + rename; throws cogdrive::Error naming the path on
   // failure (missing folder, no permission, a Cairo error while drawing).
   void WritePng(const std::string& path) const;

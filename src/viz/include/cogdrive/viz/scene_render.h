@@ -30,14 +30,10 @@ struct SceneRenderOptions {
   std::string title;  // empty = "<scenario id>  t=<step> (<seconds> s)"
 };
 
-// Length and width (m) of an agent's box: the track's own size when it has one, else a
-// per-type default (vehicle 4.5 x 2.0, bus 12 x 2.6, cyclist / motorcyclist 2.0 x 0.7,
-// pedestrian 0.7 x 0.7, static / background / unknown 1.0 x 1.0).
-struct BoxSize {
-  double length_m = 0.0;
-  double width_m = 0.0;
-};
-BoxSize AgentBoxSize(const Track& track);
+// Box sizes of agents: cogdrive::AgentBoxSize (core/scenario.h), the one table every
+// picture, metric and check uses.
+using cogdrive::AgentBoxSize;
+using cogdrive::BoxSize;
 
 // The step actually drawn (options.step, or the last observed step for -1). Throws
 // cogdrive::Error naming the step, the valid range and the scenario when out of range.

@@ -1,0 +1,128 @@
+// cogdrive/sim/closed_loop.h — closed-loop log-replay simulation: the other agents replay
+// their logs, the ego predicts from what it has observed, plans, and executes the first step
+// of its plan through a kinematic bicycle plant, every 0.1 s.
+//
+// Frames and units: the scenario's map frame, metres, seconds, radians, m/s. Steps are the
+// scenario's time steps (dt = scenario.dt_s, 0.1 s in every dataset we read).
+//
+// One cycle at step t (start_step <= t < end_step):
+//   1. the observed scene: every track's states at steps <= t from the log, the ego's own
+//      states from start_step on replaced by the simulated ones; nothing later than t is
+//      visible to the predictor (later states are invalid in the copy it reads);
+//   2. forecast the agents near the ego (planner::NearbyAgents) with the predictor;
+//      the single-mode variant keeps only the most probable joint mode (probability 1);
+//   3. plan with the fixed reference route chosen at the start (nearest lane to the ego with
+//      its heading, then successors, route_length_m; or the lanes given in `route`) — never
+//      the ego's logged future;
+//   4. apply the plan's first input (jerk, steering rate) to the plant for one step; the
+//      plant clamps to its own limits (plant_limits), so a planner bug cannot make the ego
+//      do the impossible.
+// The run ends at end_step = min(start_step + duration, last step of the log).
+//
+// Example:
+//   sim::SimOptions opt;                           // ego = scenario's ego (else focal), 4.0 s
+//   auto predictor = predict::MakePredictor("lane-following");
+//   sim::SimRun run = sim::RunClosedLoop(scenario, *predictor, opt);
+//   sim::RunMetrics m = sim::ComputeMetrics(run, opt.metrics);
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/forecast.h"
+#include "cogdrive/core/scenario.h"
+#include "cogdrive/planner/planner.h"
+#include "cogdrive/planner/scenario_problem.h"
+#include "cogdrive/predict/predictor.h"
+
+namespace cogdrive::sim {
+
+enum class PlannerVariant {
+  kTree,        // the CogDrive tree over every kept mode
+  kSingleMode,  // the same planner against the most probable joint mode only
+};
+const char* ToString(PlannerVariant variant);  // "tree", "single-mode"
+// "tree" | "single-mode"; throws ConfigError naming `field` otherwise.
+PlannerVariant ParsePlannerVariant(const std::string& name, const std::string& field = "--planner");
+
+struct SimOptions {
+  std::string ego_id;           // empty: the scenario's ego track, else its focal track
+  double start_s = 4.0;         // ego control starts at this time from the log's first step
+  double duration_s = 6.0;      // closed-loop length (clipped to the end of the log)
+  double target_speed_mps = -1; // < 0: the ego's logged speed at the start, clamped to [3, 15]
+  std::vector<int64_t> route;   // lane ids of the reference route; empty: chosen at the start
+  double route_length_m = 250.0;
+  double intersection_widening_m = 1.0;  // junction lane boundaries moved out (CorridorFromRoute)
+  PlannerVariant variant = PlannerVariant::kTree;
+  // horizon_steps, limits, weights, ...; the sim's default caps acceleration at 2.0 m/s^2
+  // (inside nuPlan's 2.4 comfort bound; the planner's own default is 2.5).
+  planner::PlannerOptions planner = [] {
+    planner::PlannerOptions o;
+    o.limits.max_acceleration = 2.0;
+    return o;
+  }();
+  planner::VehicleLimits plant_limits;  // the plant's own limits (default: the planner's)
+  // Agents forecast and planned against: within this radius of the ego, followers left out
+  // (see planner::ScenarioProblemOptions).
+  double agent_radius_m = 60.0;
+  bool ignore_followers = true;
+  // Keep every cycle's forecast and plan tree in the run (pictures, animations); batch
+  // benchmarks turn it off to save memory.
+  bool keep_cycle_details = true;
+
+  // False with *why naming the field when an option is out of range.
+  bool IsValid(std::string* why) const;
+};
+
+// The simulated ego at one step (box centre, as the planner's state).
+struct EgoSample {
+  int step = 0;
+  double t_s = 0.0;   // seconds since the log's first step
+  double x = 0, y = 0, heading = 0, v = 0;
+  double acceleration = 0, steering = 0;   // plant state (m/s^2, rad)
+  double jerk = 0, steering_rate = 0;      // input applied from this step to the next
+  double yaw_rate = 0;                     // v tan(steering) / wheelbase, rad/s
+};
+
+struct CycleRecord {
+  int step = 0;
+  planner::PlanStatus status = planner::PlanStatus::kConverged;
+  planner::FallbackKind fallback = planner::FallbackKind::kNone;
+  bool verified_safe = false;
+  int num_agents = 0;       // agents forecast
+  int num_modes = 0;        // modes in the forecast the planner saw
+  int branches = 0;
+  double predict_s = 0, plan_s = 0, cycle_s = 0;  // wall time
+  // Only with keep_cycle_details:
+  JointForecast forecast;   // what the planner saw (single-mode: one mode)
+  planner::TrajectoryTree tree;
+  planner::Trajectory execute;
+};
+
+struct SimRun {
+  std::string scenario_id, ego_id, predictor, variant;
+  int start_step = 0, end_step = 0;
+  double dt_s = 0.1;
+  double target_speed_mps = 0;
+  std::vector<int64_t> route;
+  planner::Corridor corridor;      // the reference route's corridor (fixed for the run)
+  planner::EgoGeometry geometry;   // the ego's box
+  std::vector<EgoSample> ego;      // steps start_step .. end_step (inclusive)
+  std::vector<CycleRecord> cycles; // one per step start_step .. end_step - 1
+  // The log with the ego's track replaced by the simulated states from start_step to
+  // end_step (invalid after end_step): what metrics and pictures read.
+  Scenario scene;
+  Track logged_ego;  // the ego's track as logged (progress against the log)
+};
+
+// Runs one closed-loop simulation. Throws ConfigError for invalid options, cogdrive::Error
+// naming the scene when it cannot be simulated (no map, the ego missing or invalid at the
+// start, the start outside the log, no lane near the ego, a predictor failure).
+SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor,
+                     const SimOptions& options);
+
+// The ego track's id under options (options.ego_id, else the ego, else the focal track).
+std::string SimEgoId(const Scenario& scenario, const SimOptions& options);
+
+}  // namespace cogdrive::sim

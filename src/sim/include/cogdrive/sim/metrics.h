@@ -1,0 +1,156 @@
+// cogdrive/sim/metrics.h — safety, progress and comfort metrics of a closed-loop run, and
+// their aggregate over many runs (terminal table, JSON, CSV).
+//
+// Frames and units: map frame, metres, seconds, m/s, m/s^2, m/s^3, rad/s.
+//
+// Definitions (per run, over the simulated steps start_step .. end_step):
+//   collision        the ego's oriented box (planner geometry) overlaps an agent's logged box
+//                    (core AgentBoxSize) at a step; each agent counts once, at its first
+//                    contact (overlaps already present at the start step are listed as
+//                    initial_overlaps instead: the log, not the planner, put them there). At fault unless the ego was stopped (v < 0.05 m/s) or the agent
+//                    came from behind (its centre behind the ego's rear quarter point,
+//                    x_ego_frame < -L/4, and it was moving); hitting a stationary agent
+//                    (v < 0.5 m/s) or one ahead is at fault (nuPlan's classes, simplified).
+//   min_distance_m   smallest gap between the ego's box and any agent's box (0 on overlap).
+//   min_ttc_s        time-to-collision: at each step with the ego moving, ego and agents are
+//                    extrapolated at constant velocity (ego along its heading) in steps of
+//                    ttc_step_s up to ttc_horizon_s; the first time boxes overlap (agents
+//                    already overlapping are excluded: that is a collision). Minimum over the
+//                    run; +inf when never within the horizon.
+//   progress_m       arc length gained along the reference route (projection of the box
+//                    centre); logged_progress_m the same for the logged ego (when it is valid
+//                    at both ends) and progress_ratio = progress / logged progress.
+//   off_drivable_s   time with a corner of the ego's box outside the drivable surface
+//                    (drivable-area polygons, or the lane polygons when the map has none),
+//                    corners allowed off_drivable_tolerance_m outside.
+//   comfort          from the simulated motion (speed and heading samples), derivatives by
+//                    local quadratic fits over 15 samples (Savitzky-Golay order 2, as nuPlan
+//                    filters): longitudinal acceleration and jerk, yaw rate and yaw
+//                    acceleration, lateral acceleration v * yaw_rate, the jerk magnitude
+//                    |d(a_lon, a_lat)/dt|, against nuPlan's ego_is_comfortable thresholds
+//                    (ComfortThresholds); comfortable = all within.
+//   latency          planner and predictor wall time per cycle: p50, p90, p99, max.
+#pragma once
+
+#include <array>
+#include <iosfwd>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/geometry.h"
+#include "cogdrive/sim/closed_loop.h"
+
+namespace cogdrive::sim {
+
+// An oriented box: centre, heading, full length (along the heading) and width.
+struct OrientedBox {
+  Vec2 center;
+  double heading = 0.0;
+  double length_m = 0.0, width_m = 0.0;
+  std::array<Vec2, 4> Corners() const;  // front-left, rear-left, rear-right, front-right
+};
+// Separating-axis overlap test (touching counts as overlap).
+bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b);
+// Euclidean gap between two boxes; 0 when they overlap.
+double BoxDistance(const OrientedBox& a, const OrientedBox& b);
+
+// nuPlan's comfort thresholds (nuplan-devkit ego_is_comfortable).
+struct ComfortThresholds {
+  double min_lon_accel = -4.05;  // m/s^2
+  double max_lon_accel = 2.40;
+  double max_abs_lat_accel = 4.89;
+  double max_abs_yaw_rate = 0.95;   // rad/s
+  double max_abs_yaw_accel = 1.93;  // rad/s^2
+  double max_abs_lon_jerk = 4.13;   // m/s^3
+  double max_abs_jerk = 8.37;       // magnitude of the jerk vector, m/s^3
+};
+
+struct MetricsOptions {
+  ComfortThresholds comfort;
+  double ttc_horizon_s = 3.0;
+  double ttc_step_s = 0.1;
+  double ttc_threshold_s = 0.95;      // nuPlan's least acceptable TTC
+  double off_drivable_tolerance_m = 0.3;
+  double stopped_speed_mps = 0.05;    // ego below this: not at fault
+  double stationary_speed_mps = 0.5;  // agent below this: stationary
+};
+
+struct CollisionEvent {
+  int step = 0;
+  double t_s = 0.0;
+  std::string agent_id, agent_type;
+  bool at_fault = false;
+  std::string kind;  // "stopped_ego", "rear", "stationary_agent", "front", "lateral"
+  double ego_speed_mps = 0.0;
+};
+
+struct Percentiles {
+  double p50 = 0, p90 = 0, p99 = 0, max = 0, mean = 0;
+};
+Percentiles ComputePercentiles(std::vector<double> values);  // zeros for no values
+
+struct RunMetrics {
+  std::string scenario_id, layout, ego_id, predictor, variant;
+  int num_cycles = 0;
+  double duration_s = 0.0;
+  // Safety.
+  std::vector<CollisionEvent> collisions;
+  // Agents whose box already overlaps the ego's at the start (in the log, before any
+  // control): listed, not counted as collisions.
+  std::vector<std::string> initial_overlaps;
+  bool collided() const { return !collisions.empty(); }
+  bool at_fault_collision() const;
+  double min_distance_m = std::numeric_limits<double>::infinity();
+  std::string closest_agent;
+  double min_ttc_s = std::numeric_limits<double>::infinity();
+  double ttc_below_threshold_s = 0.0;  // time with TTC below ttc_threshold_s
+  double off_drivable_s = 0.0;
+  // Progress.
+  double progress_m = 0.0;
+  double logged_progress_m = std::numeric_limits<double>::quiet_NaN();  // NaN: no logged ego
+  double progress_ratio = std::numeric_limits<double>::quiet_NaN();
+  double target_speed_mps = 0.0;
+  // Speed and comfort.
+  double mean_speed_mps = 0.0, max_speed_mps = 0.0;
+  double min_lon_accel = 0.0, max_lon_accel = 0.0, max_abs_lat_accel = 0.0;
+  double max_abs_yaw_rate = 0.0, max_abs_yaw_accel = 0.0;
+  double max_abs_lon_jerk = 0.0, max_abs_jerk = 0.0;
+  bool comfortable = true;
+  std::vector<std::string> comfort_violations;  // e.g. "max_abs_lon_jerk 5.2 > 4.13"
+  // Planner.
+  int fallbacks = 0;             // cycles that returned a fallback
+  int unverified_fallbacks = 0;  // of which not verified safe
+  Percentiles plan_ms, predict_ms, cycle_ms;
+  std::vector<double> plan_times_ms, cycle_times_ms;  // per cycle (aggregate percentiles)
+};
+
+// Throws cogdrive::Error when the run holds no samples.
+RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& options = {});
+
+// One JSON object (non-finite numbers as null).
+std::string MetricsJson(const RunMetrics& m);
+// One line for the terminal.
+std::string MetricsLine(const RunMetrics& m);
+
+// Aggregates per (predictor, variant) group, in order of first appearance.
+struct AggregateRow {
+  std::string predictor, variant;
+  int runs = 0;
+  int collision_runs = 0, at_fault_runs = 0;
+  double mean_min_distance_m = 0;   // over runs (finite values)
+  double ttc_violation_rate = 0;    // runs with min TTC below the threshold
+  double mean_progress_m = 0, mean_progress_ratio = 0;  // ratio over runs that have one
+  double off_drivable_rate = 0;     // runs with any time off the drivable area
+  double comfortable_rate = 0;
+  double mean_speed_mps = 0;
+  double fallback_rate = 0;         // fallback cycles / cycles
+  double plan_p50_ms = 0, plan_p90_ms = 0, plan_max_ms = 0;  // over all cycles
+  double cycle_p50_ms = 0;
+};
+std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs);
+std::string AggregateTable(const std::vector<AggregateRow>& rows);
+std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vector<RunMetrics>& runs);
+std::string AggregateCsv(const std::vector<RunMetrics>& runs);  // one row per run
+
+}  // namespace cogdrive::sim

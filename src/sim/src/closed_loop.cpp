@@ -1,0 +1,254 @@
+#include "cogdrive/sim/closed_loop.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/map/lane_graph.h"
+#include "cogdrive/planner/vehicle.h"
+
+namespace cogdrive::sim {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+// The most probable joint mode alone, with probability 1.
+JointForecast MostLikelyMode(const JointForecast& f) {
+  if (f.NumModes() <= 1) return f;
+  const int best = static_cast<int>(std::max_element(f.mode_probabilities.begin(), f.mode_probabilities.end()) -
+                                    f.mode_probabilities.begin());
+  JointForecast one = f;
+  one.mode_probabilities = {1.0};
+  for (auto& a : one.agents) a.modes = {a.modes[best]};
+  return one;
+}
+
+// The plant: the kinematic bicycle of planner/vehicle.h integrated with two half steps
+// (not the planner's one Euler step, so plan and plant differ slightly, as on a vehicle),
+// inputs and states clamped to the plant's own limits.
+EgoSample PlantStep(const EgoSample& s, double jerk, double steering_rate, double dt,
+                    const planner::VehicleLimits& lim, const planner::EgoGeometry& geo) {
+  const double j = std::clamp(jerk, -lim.max_jerk, lim.max_jerk);
+  const double sr = std::clamp(steering_rate, -lim.max_steering_rate, lim.max_steering_rate);
+  const double steer_max = planner::SteeringBound(lim, geo);
+  EgoSample n = s;
+  const double h = 0.5 * dt;
+  for (int sub = 0; sub < 2; ++sub) {
+    n.x += h * n.v * std::cos(n.heading);
+    n.y += h * n.v * std::sin(n.heading);
+    n.heading = WrapAngle(n.heading + h * n.v * std::tan(n.steering) / geo.wheelbase_m);
+    n.v = std::clamp(n.v + h * n.acceleration, 0.0, lim.max_speed_mps);
+    n.acceleration = std::clamp(n.acceleration + h * j, -lim.max_deceleration, lim.max_acceleration);
+    n.steering = std::clamp(n.steering + h * sr, -steer_max, steer_max);
+    // At rest the brakes hold the car: no negative acceleration accumulates.
+    if (n.v <= 0.0 && n.acceleration < 0.0) n.acceleration = 0.0;
+  }
+  n.step = s.step + 1;
+  n.t_s = s.t_s + dt;
+  n.jerk = n.steering_rate = 0.0;
+  n.yaw_rate = n.v * std::tan(n.steering) / geo.wheelbase_m;
+  return n;
+}
+
+AgentState AsAgentState(const EgoSample& e) {
+  AgentState a;
+  a.valid = true;
+  a.x = e.x;
+  a.y = e.y;
+  a.heading = e.heading;
+  a.vx = e.v * std::cos(e.heading);
+  a.vy = e.v * std::sin(e.heading);
+  return a;
+}
+
+}  // namespace
+
+const char* ToString(PlannerVariant variant) {
+  return variant == PlannerVariant::kTree ? "tree" : "single-mode";
+}
+
+PlannerVariant ParsePlannerVariant(const std::string& name, const std::string& field) {
+  if (name == "tree") return PlannerVariant::kTree;
+  if (name == "single-mode") return PlannerVariant::kSingleMode;
+  throw ConfigError(field, "expected 'tree' or 'single-mode', got '" + name + "'");
+}
+
+bool SimOptions::IsValid(std::string* why) const {
+  auto fail = [why](const std::string& msg) {
+    if (why) *why = msg;
+    return false;
+  };
+  if (!(start_s >= 0) || !std::isfinite(start_s)) return fail("start_s: expected a finite value >= 0");
+  if (!(duration_s > 0) || !std::isfinite(duration_s)) return fail("duration_s: expected a finite value > 0");
+  if (!std::isfinite(target_speed_mps)) return fail("target_speed_mps: expected a finite value");
+  if (!(route_length_m > 0) || !std::isfinite(route_length_m)) return fail("route_length_m: expected > 0");
+  if (!(intersection_widening_m >= 0) || !std::isfinite(intersection_widening_m))
+    return fail("intersection_widening_m: expected >= 0");
+  if (!(agent_radius_m >= 0) || !std::isfinite(agent_radius_m)) return fail("agent_radius_m: expected >= 0");
+  std::string inner;
+  if (!planner.IsValid(&inner)) return fail("planner." + inner);
+  if (!plant_limits.IsValid(&inner)) return fail("plant_limits." + inner);
+  return true;
+}
+
+std::string SimEgoId(const Scenario& s, const SimOptions& o) {
+  if (!o.ego_id.empty()) return o.ego_id;
+  return s.ego_track_id.empty() ? s.focal_track_id : s.ego_track_id;
+}
+
+SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, const SimOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("sim options", why);
+  const std::string& id = scenario.id;
+  if (!scenario.map) throw Error("scene " + id + ": no map, cannot choose a reference route");
+  const std::string ego_id = SimEgoId(scenario, options);
+  const Track* ego_track = scenario.FindTrack(ego_id);
+  if (!ego_track) throw Error("scene " + id + ": no ego track '" + ego_id + "' (give --ego)");
+  const double dt = scenario.dt_s;
+  const int start = static_cast<int>(std::lround(options.start_s / dt));
+  if (start >= scenario.num_timesteps - 1)
+    throw Error("scene " + id + ": start " + std::to_string(options.start_s) + " s is at or beyond the log's last step (" +
+                std::to_string((scenario.num_timesteps - 1) * dt) + " s)");
+  if (!ego_track->states[start].valid)
+    throw Error("scene " + id + ": ego '" + ego_id + "' is not valid at the start step " + std::to_string(start));
+  const int end = std::min(scenario.num_timesteps - 1,
+                           start + static_cast<int>(std::lround(options.duration_s / dt)));
+
+  SimRun run;
+  run.scenario_id = id;
+  run.ego_id = ego_id;
+  run.predictor = predictor.Name();
+  run.variant = ToString(options.variant);
+  run.start_step = start;
+  run.end_step = end;
+  run.dt_s = dt;
+  run.geometry = options.planner.geometry;
+
+  // Initial ego state from the log: pose and speed (acceleration and steering not recorded).
+  const AgentState& s0 = ego_track->states[start];
+  EgoSample ego;
+  ego.step = start;
+  ego.t_s = start * dt;
+  ego.x = s0.x;
+  ego.y = s0.y;
+  ego.heading = s0.heading;
+  ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
+  run.target_speed_mps = options.target_speed_mps >= 0 ? options.target_speed_mps : std::clamp(ego.v, 3.0, 15.0);
+
+  // The reference route, fixed for the run.
+  const LaneGraph graph(scenario.map);
+  run.route = options.route;
+  if (run.route.empty()) {
+    const auto lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
+    if (!lane) throw Error("scene " + id + ": ego '" + ego_id + "' is not within 5 m of a lane at the start");
+    run.route = graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
+  }
+  const auto corridor = planner::CorridorFromRoute(graph, run.route, options.intersection_widening_m);
+  if (!corridor) throw Error("scene " + id + ": the reference route has no usable corridor (lanes missing from the map?)");
+  run.corridor = *corridor;
+
+  // The scene the predictor observes: nothing after the current step.
+  Scenario observed = scenario;
+  for (Track& t : observed.tracks)
+    for (int k = start + 1; k < static_cast<int>(t.states.size()); ++k) t.states[k].valid = false;
+  Track* observed_ego = nullptr;
+  for (Track& t : observed.tracks)
+    if (t.id == ego_id) observed_ego = &t;
+  observed_ego->length_m = run.geometry.length_m;
+  observed_ego->width_m = run.geometry.width_m;
+  observed_ego->states[start] = AsAgentState(ego);
+
+  planner::ScenarioProblemOptions nearby;
+  nearby.ego_id = ego_id;
+  nearby.agent_radius_m = options.agent_radius_m;
+  nearby.ignore_followers = options.ignore_followers;
+  nearby.ego_length_m = run.geometry.length_m;
+
+  planner::Planner planner(options.planner);
+  run.ego.push_back(ego);
+  for (int t = start; t < end; ++t) {
+    const auto c0 = Clock::now();
+    observed.num_observed = t + 1;
+    CycleRecord cycle;
+    cycle.step = t;
+    predict::PredictionRequest request;
+    request.scenario = &observed;
+    request.current_step = t;
+    request.track_ids = planner::NearbyAgents(observed, t, nearby);
+    request.horizon_steps = options.planner.horizon_steps;
+    JointForecast forecast;
+    forecast.dt_s = dt;
+    forecast.origin_step = t;
+    if (!request.track_ids.empty()) {
+      try {
+        forecast = predictor.Predict(request);
+      } catch (const Error& e) {
+        throw Error("scene " + id + " step " + std::to_string(t) + ": predictor " + predictor.Name() +
+                    " failed: " + e.what());
+      }
+    }
+    auto& agents = forecast.agents;
+    agents.erase(std::remove_if(agents.begin(), agents.end(),
+                                [&](const AgentForecastTrack& a) { return a.id == ego_id; }),
+                 agents.end());
+    if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
+    const auto c1 = Clock::now();
+
+    planner::PlanningProblem problem;
+    problem.ego = {ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering};
+    problem.corridor = run.corridor;
+    problem.desired_speed_mps = run.target_speed_mps;
+    problem.forecast = forecast;
+    const planner::PlanSummary plan = planner.Plan(problem);
+    const auto c2 = Clock::now();
+    COGDRIVE_CHECK(plan.execute.size() >= 2, "planner returned fewer than 2 points");
+
+    // Execute the first input through the plant.
+    run.ego.back().jerk = plan.execute[0].jerk;
+    run.ego.back().steering_rate = plan.execute[0].steering_rate;
+    ego = PlantStep(run.ego.back(), plan.execute[0].jerk, plan.execute[0].steering_rate, dt,
+                    options.plant_limits, run.geometry);
+    run.ego.push_back(ego);
+    // The log advances: the next step's states of everyone, the ego's from the plant.
+    for (size_t k = 0; k < observed.tracks.size(); ++k) {
+      Track& tr = observed.tracks[k];
+      if (t + 1 < static_cast<int>(tr.states.size())) tr.states[t + 1] = scenario.tracks[k].states[t + 1];
+    }
+    observed_ego->states[t + 1] = AsAgentState(ego);
+
+    cycle.status = plan.status;
+    cycle.fallback = plan.fallback;
+    cycle.verified_safe = plan.verified_safe;
+    cycle.num_agents = static_cast<int>(forecast.agents.size());
+    cycle.num_modes = forecast.NumModes();
+    cycle.branches = static_cast<int>(plan.tree.branches.size());
+    cycle.predict_s = Seconds(c0, c1);
+    cycle.plan_s = Seconds(c1, c2);
+    cycle.cycle_s = Seconds(c0, Clock::now());
+    if (options.keep_cycle_details) {
+      cycle.forecast = std::move(forecast);
+      cycle.tree = plan.tree;
+      cycle.execute = plan.execute;
+    }
+    run.cycles.push_back(std::move(cycle));
+  }
+
+  // The scene with the simulated ego: the log everywhere else.
+  run.logged_ego = *ego_track;
+  run.scene = scenario;
+  for (Track& t : run.scene.tracks) {
+    if (t.id != ego_id) continue;
+    t.length_m = run.geometry.length_m;
+    t.width_m = run.geometry.width_m;
+    for (int k = start; k < static_cast<int>(t.states.size()); ++k) t.states[k].valid = false;
+    for (const EgoSample& e : run.ego) t.states[e.step] = AsAgentState(e);
+  }
+  return run;
+}
+
+}  // namespace cogdrive::sim

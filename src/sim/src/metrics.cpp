@@ -1,0 +1,547 @@
+#include "cogdrive/sim/metrics.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/map/map.h"
+#include "cogdrive/map/polyline.h"
+
+namespace cogdrive::sim {
+
+namespace {
+
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) {
+  const Vec2 ab = b - a;
+  const double len2 = Dot(ab, ab);
+  const double t = len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
+  return Distance(p, a + t * ab);
+}
+
+OrientedBox EgoBox(const EgoSample& e, const planner::EgoGeometry& g) {
+  return {{e.x, e.y}, e.heading, g.length_m, g.width_m};
+}
+
+OrientedBox AgentBox(const Track& t, const AgentState& s) {
+  const BoxSize size = AgentBoxSize(t);
+  return {s.position(), s.heading, size.length_m, size.width_m};
+}
+
+// The drivable surface: drivable-area polygons, or lane polygons when the map has none.
+class DrivableSurface {
+ public:
+  explicit DrivableSurface(const Map* map) {
+    if (!map) return;
+    for (const auto& a : map->drivable_areas)
+      if (a.boundary.size() >= 3) Add(a.boundary);
+    if (!rings_.empty()) return;
+    for (const auto& lane : map->lane_segments) {
+      if (lane.left_boundary.size() < 2 || lane.right_boundary.size() < 2) continue;
+      Polyline ring = lane.left_boundary;
+      const Polyline right = Reversed(lane.right_boundary);
+      ring.insert(ring.end(), right.begin(), right.end());
+      Add(ring);
+    }
+  }
+  bool empty() const { return rings_.empty(); }
+  // Inside some polygon, or within `tolerance` of one's boundary.
+  bool Contains(Vec2 p, double tolerance) const {
+    for (size_t i = 0; i < rings_.size(); ++i) {
+      const Bounds& b = bounds_[i];
+      if (p.x < b.lo.x - tolerance || p.x > b.hi.x + tolerance || p.y < b.lo.y - tolerance ||
+          p.y > b.hi.y + tolerance)
+        continue;
+      const Polyline& r = rings_[i];
+      bool inside = false;
+      double d = kInfinity;
+      for (size_t k = 0, j = r.size() - 1; k < r.size(); j = k++) {
+        if ((r[k].y > p.y) != (r[j].y > p.y) &&
+            p.x < (r[j].x - r[k].x) * (p.y - r[k].y) / (r[j].y - r[k].y) + r[k].x)
+          inside = !inside;
+        d = std::min(d, PointSegmentDistance(p, r[j], r[k]));
+      }
+      if (inside || d <= tolerance) return true;
+    }
+    return false;
+  }
+
+ private:
+  struct Bounds {
+    Vec2 lo, hi;
+  };
+  void Add(const Polyline& ring) {
+    Bounds b{ring[0], ring[0]};
+    for (const Vec2& p : ring) {
+      b.lo = {std::min(b.lo.x, p.x), std::min(b.lo.y, p.y)};
+      b.hi = {std::max(b.hi.x, p.x), std::max(b.hi.y, p.y)};
+    }
+    rings_.push_back(ring);
+    bounds_.push_back(b);
+  }
+  std::vector<Polyline> rings_;
+  std::vector<Bounds> bounds_;
+};
+
+// Derivative of uniformly sampled values by local quadratic least-squares fits over up to
+// 2 * half_window + 1 samples (a Savitzky-Golay filter of order 2, the window shifted
+// inside the series at its ends, as nuPlan's comfort metrics filter with window 15).
+std::vector<double> SmoothDerivative(const std::vector<double>& v, double dt, int half_window) {
+  const int n = static_cast<int>(v.size());
+  std::vector<double> d(n, 0.0);
+  if (n < 2) return d;
+  const int w = std::min(half_window, (n - 1) / 2);
+  for (int k = 0; k < n; ++k) {
+    const int lo = std::clamp(k - w, 0, std::max(0, n - 1 - 2 * w)), hi = std::min(n - 1, lo + 2 * std::max(w, 1));
+    // Fit v ~ a + b x + c x^2 with x = (j - k) dt on [lo, hi]; the derivative at k is b.
+    double S[5] = {0, 0, 0, 0, 0}, T[3] = {0, 0, 0};
+    for (int j = lo; j <= hi; ++j) {
+      const double x = (j - k) * dt;
+      double p = 1;
+      for (int e = 0; e < 5; ++e) S[e] += p, p *= x;
+      T[0] += v[j], T[1] += v[j] * x, T[2] += v[j] * x * x;
+    }
+    if (hi - lo < 2) {  // two samples: a plain difference
+      d[k] = (v[hi] - v[lo]) / ((hi - lo) * dt);
+      continue;
+    }
+    // Normal equations [S0 S1 S2; S1 S2 S3; S2 S3 S4] [a b c]' = T (Cramer's rule for b).
+    const double A[3][3] = {{S[0], S[1], S[2]}, {S[1], S[2], S[3]}, {S[2], S[3], S[4]}};
+    auto det3 = [](const double M[3][3]) {
+      return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
+             M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
+    };
+    double B[3][3];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) B[r][c] = c == 1 ? T[r] : A[r][c];
+    const double det = det3(A);
+    d[k] = std::abs(det) > 1e-18 ? det3(B) / det : 0.0;
+  }
+  return d;
+}
+
+double PathLength(const std::vector<Vec2>& points) {
+  double s = 0;
+  for (size_t i = 1; i < points.size(); ++i) s += Distance(points[i - 1], points[i]);
+  return s;
+}
+
+nlohmann::ordered_json Num(double x) {
+  return std::isfinite(x) ? nlohmann::ordered_json(x) : nlohmann::ordered_json(nullptr);
+}
+
+nlohmann::ordered_json PercentilesJson(const Percentiles& p) {
+  return {{"p50", Num(p.p50)}, {"p90", Num(p.p90)}, {"p99", Num(p.p99)}, {"max", Num(p.max)}, {"mean", Num(p.mean)}};
+}
+
+}  // namespace
+
+std::array<Vec2, 4> OrientedBox::Corners() const {
+  const Vec2 f{std::cos(heading), std::sin(heading)}, l{-f.y, f.x};
+  const Vec2 a = 0.5 * length_m * f, b = 0.5 * width_m * l;
+  return {center + a + b, center - a + b, center - a - b, center + a - b};
+}
+
+bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b) {
+  const auto ca = a.Corners(), cb = b.Corners();
+  for (const OrientedBox* box : {&a, &b}) {
+    const Vec2 axes[2] = {{std::cos(box->heading), std::sin(box->heading)},
+                          {-std::sin(box->heading), std::cos(box->heading)}};
+    for (const Vec2& axis : axes) {
+      double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
+      for (const Vec2& p : ca) amin = std::min(amin, Dot(p, axis)), amax = std::max(amax, Dot(p, axis));
+      for (const Vec2& p : cb) bmin = std::min(bmin, Dot(p, axis)), bmax = std::max(bmax, Dot(p, axis));
+      if (amax < bmin || bmax < amin) return false;
+    }
+  }
+  return true;
+}
+
+double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
+  if (BoxesOverlap(a, b)) return 0.0;
+  const auto ca = a.Corners(), cb = b.Corners();
+  double d = kInfinity;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      d = std::min(d, PointSegmentDistance(ca[i], cb[j], cb[(j + 1) % 4]));
+      d = std::min(d, PointSegmentDistance(cb[i], ca[j], ca[(j + 1) % 4]));
+    }
+  return d;
+}
+
+Percentiles ComputePercentiles(std::vector<double> v) {
+  Percentiles p;
+  if (v.empty()) return p;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) {  // linear interpolation between order statistics
+    const double r = q * (v.size() - 1);
+    const size_t i = static_cast<size_t>(std::floor(r));
+    const size_t j = std::min(i + 1, v.size() - 1);
+    return v[i] + (r - i) * (v[j] - v[i]);
+  };
+  p.p50 = at(0.5);
+  p.p90 = at(0.9);
+  p.p99 = at(0.99);
+  p.max = v.back();
+  double s = 0;
+  for (double x : v) s += x;
+  p.mean = s / v.size();
+  return p;
+}
+
+bool RunMetrics::at_fault_collision() const {
+  return std::any_of(collisions.begin(), collisions.end(), [](const CollisionEvent& c) { return c.at_fault; });
+}
+
+RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
+  if (run.ego.empty()) throw Error("closed-loop run of " + run.scenario_id + ": no ego samples");
+  RunMetrics m;
+  m.scenario_id = run.scenario_id;
+  auto layout = run.scene.tags.find("layout");
+  m.layout = layout != run.scene.tags.end() ? layout->second : run.scene.source;
+  m.ego_id = run.ego_id;
+  m.predictor = run.predictor;
+  m.variant = run.variant;
+  m.num_cycles = static_cast<int>(run.cycles.size());
+  m.duration_s = (run.ego.size() - 1) * run.dt_s;
+  m.target_speed_mps = run.target_speed_mps;
+  const double dt = run.dt_s;
+  const DrivableSurface surface(run.scene.map.get());
+
+  std::map<std::string, bool> hit;
+  double speed_sum = 0;
+  for (const EgoSample& e : run.ego) {
+    const OrientedBox ego = EgoBox(e, run.geometry);
+    const Vec2 fwd{std::cos(e.heading), std::sin(e.heading)};
+    double step_ttc = kInfinity;
+    for (const Track& t : run.scene.tracks) {
+      if (t.id == run.ego_id || e.step >= static_cast<int>(t.states.size())) continue;
+      const AgentState& s = t.states[e.step];
+      if (!s.valid) continue;
+      const OrientedBox box = AgentBox(t, s);
+      const double gap = BoxDistance(ego, box);
+      if (gap < m.min_distance_m) m.min_distance_m = gap, m.closest_agent = t.id;
+      const double agent_speed = std::hypot(s.vx, s.vy);
+      if (gap <= 0.0) {
+        if (hit[t.id]) continue;
+        hit[t.id] = true;
+        if (e.step == run.start_step) {  // already touching in the log when control starts
+          m.initial_overlaps.push_back(t.id);
+          continue;
+        }
+        CollisionEvent c;
+        c.step = e.step;
+        c.t_s = e.t_s;
+        c.agent_id = t.id;
+        c.agent_type = ToString(t.type);
+        c.ego_speed_mps = e.v;
+        const Vec2 local = Pose2{{e.x, e.y}, e.heading}.ToLocal(s.position());
+        if (e.v < o.stopped_speed_mps) {
+          c.kind = "stopped_ego";
+        } else if (local.x < -0.25 * run.geometry.length_m && agent_speed >= o.stationary_speed_mps) {
+          c.kind = "rear";
+        } else if (agent_speed < o.stationary_speed_mps) {
+          c.kind = "stationary_agent";
+        } else if (local.x > 0.25 * run.geometry.length_m) {
+          c.kind = "front";
+        } else {
+          c.kind = "lateral";
+        }
+        c.at_fault = c.kind != "stopped_ego" && c.kind != "rear";
+        m.collisions.push_back(c);
+        continue;
+      }
+      // Time to collision under constant velocities.
+      if (e.v < o.stopped_speed_mps) continue;
+      const double reach = (e.v + agent_speed) * o.ttc_horizon_s + 0.5 * (run.geometry.length_m + box.length_m) + 1.0;
+      if (Distance(ego.center, box.center) > reach) continue;
+      for (double tau = o.ttc_step_s; tau <= o.ttc_horizon_s + 1e-9 && tau < step_ttc; tau += o.ttc_step_s) {
+        OrientedBox ea = ego, aa = box;
+        ea.center = ego.center + (e.v * tau) * fwd;
+        aa.center = box.center + tau * Vec2{s.vx, s.vy};
+        if (BoxesOverlap(ea, aa)) {
+          step_ttc = tau;
+          break;
+        }
+      }
+    }
+    m.min_ttc_s = std::min(m.min_ttc_s, step_ttc);
+    if (step_ttc < o.ttc_threshold_s) m.ttc_below_threshold_s += dt;
+    if (!surface.empty()) {
+      bool off = false;
+      for (const Vec2& c : ego.Corners()) off = off || !surface.Contains(c, o.off_drivable_tolerance_m);
+      if (off) m.off_drivable_s += dt;
+    }
+    speed_sum += e.v;
+    m.max_speed_mps = std::max(m.max_speed_mps, e.v);
+  }
+  m.mean_speed_mps = speed_sum / run.ego.size();
+
+  // Progress along the route and against the logged ego's distance over the same time.
+  const double s0 = Project(run.corridor.centerline, {run.ego.front().x, run.ego.front().y}).s;
+  const double s1 = Project(run.corridor.centerline, {run.ego.back().x, run.ego.back().y}).s;
+  m.progress_m = s1 - s0;
+  std::vector<Vec2> path, logged;
+  for (const EgoSample& e : run.ego) path.push_back({e.x, e.y});
+  bool logged_ok = true;
+  for (int k = run.start_step; k <= run.end_step; ++k) {
+    if (k >= static_cast<int>(run.logged_ego.states.size()) || !run.logged_ego.states[k].valid) {
+      logged_ok = false;
+      break;
+    }
+    logged.push_back(run.logged_ego.states[k].position());
+  }
+  if (logged_ok) {
+    m.logged_progress_m = PathLength(logged);
+    if (m.logged_progress_m > 0.5) m.progress_ratio = PathLength(path) / m.logged_progress_m;
+  }
+
+  // Comfort, from the motion itself (speed and heading samples), as nuPlan computes it:
+  // smoothed derivatives over 15 samples.
+  const auto& E = run.ego;
+  constexpr int kHalfWindow = 7;
+  std::vector<double> speed, heading;
+  for (size_t k = 0; k < E.size(); ++k) {  // heading unwrapped
+    speed.push_back(E[k].v);
+    heading.push_back(k == 0 ? E[0].heading : heading.back() + WrapAngle(E[k].heading - E[k - 1].heading));
+  }
+  const std::vector<double> lon = SmoothDerivative(speed, dt, kHalfWindow);
+  const std::vector<double> yaw_rate = SmoothDerivative(heading, dt, kHalfWindow);
+  std::vector<double> lat(E.size());
+  for (size_t k = 0; k < E.size(); ++k) lat[k] = speed[k] * yaw_rate[k];
+  const std::vector<double> lon_jerk = SmoothDerivative(lon, dt, kHalfWindow);
+  const std::vector<double> lat_jerk = SmoothDerivative(lat, dt, kHalfWindow);
+  const std::vector<double> yaw_accel = SmoothDerivative(yaw_rate, dt, kHalfWindow);
+  for (size_t k = 0; k < E.size(); ++k) {
+    m.min_lon_accel = std::min(m.min_lon_accel, lon[k]);
+    m.max_lon_accel = std::max(m.max_lon_accel, lon[k]);
+    m.max_abs_lat_accel = std::max(m.max_abs_lat_accel, std::abs(lat[k]));
+    m.max_abs_yaw_rate = std::max(m.max_abs_yaw_rate, std::abs(yaw_rate[k]));
+    m.max_abs_yaw_accel = std::max(m.max_abs_yaw_accel, std::abs(yaw_accel[k]));
+    m.max_abs_lon_jerk = std::max(m.max_abs_lon_jerk, std::abs(lon_jerk[k]));
+    m.max_abs_jerk = std::max(m.max_abs_jerk, std::hypot(lon_jerk[k], lat_jerk[k]));
+  }
+  const ComfortThresholds& c = o.comfort;
+  auto check = [&](const char* name, double value, double limit, bool below) {
+    if (below ? value < limit : value > limit) {
+      char buf[120];
+      std::snprintf(buf, sizeof(buf), "%s %.2f %s %.2f", name, value, below ? "<" : ">", limit);
+      m.comfort_violations.push_back(buf);
+    }
+  };
+  check("min_lon_accel", m.min_lon_accel, c.min_lon_accel, true);
+  check("max_lon_accel", m.max_lon_accel, c.max_lon_accel, false);
+  check("max_abs_lat_accel", m.max_abs_lat_accel, c.max_abs_lat_accel, false);
+  check("max_abs_yaw_rate", m.max_abs_yaw_rate, c.max_abs_yaw_rate, false);
+  check("max_abs_yaw_accel", m.max_abs_yaw_accel, c.max_abs_yaw_accel, false);
+  check("max_abs_lon_jerk", m.max_abs_lon_jerk, c.max_abs_lon_jerk, false);
+  check("max_abs_jerk", m.max_abs_jerk, c.max_abs_jerk, false);
+  m.comfortable = m.comfort_violations.empty();
+
+  // Planner.
+  std::vector<double> predict;
+  for (const CycleRecord& cy : run.cycles) {
+    if (cy.fallback != planner::FallbackKind::kNone) {
+      ++m.fallbacks;
+      if (!cy.verified_safe) ++m.unverified_fallbacks;
+    }
+    m.plan_times_ms.push_back(1e3 * cy.plan_s);
+    m.cycle_times_ms.push_back(1e3 * cy.cycle_s);
+    predict.push_back(1e3 * cy.predict_s);
+  }
+  m.plan_ms = ComputePercentiles(m.plan_times_ms);
+  m.cycle_ms = ComputePercentiles(m.cycle_times_ms);
+  m.predict_ms = ComputePercentiles(predict);
+  return m;
+}
+
+std::string MetricsJson(const RunMetrics& m) {
+  nlohmann::ordered_json j;
+  j["scenario_id"] = m.scenario_id;
+  j["layout"] = m.layout;
+  j["ego"] = m.ego_id;
+  j["predictor"] = m.predictor;
+  j["planner"] = m.variant;
+  j["cycles"] = m.num_cycles;
+  j["duration_s"] = m.duration_s;
+  j["collision"] = m.collided();
+  j["at_fault_collision"] = m.at_fault_collision();
+  nlohmann::ordered_json events = nlohmann::ordered_json::array();
+  for (const auto& c : m.collisions)
+    events.push_back({{"step", c.step}, {"t_s", c.t_s}, {"agent", c.agent_id}, {"type", c.agent_type},
+                      {"kind", c.kind}, {"at_fault", c.at_fault}, {"ego_speed_mps", c.ego_speed_mps}});
+  j["collisions"] = events;
+  j["initial_overlaps"] = m.initial_overlaps;
+  j["min_distance_m"] = Num(m.min_distance_m);
+  j["closest_agent"] = m.closest_agent;
+  j["min_ttc_s"] = Num(m.min_ttc_s);
+  j["ttc_below_threshold_s"] = m.ttc_below_threshold_s;
+  j["off_drivable_s"] = m.off_drivable_s;
+  j["progress_m"] = Num(m.progress_m);
+  j["logged_progress_m"] = Num(m.logged_progress_m);
+  j["progress_ratio"] = Num(m.progress_ratio);
+  j["target_speed_mps"] = m.target_speed_mps;
+  j["mean_speed_mps"] = m.mean_speed_mps;
+  j["max_speed_mps"] = m.max_speed_mps;
+  j["comfort"] = {{"comfortable", m.comfortable},
+                  {"min_lon_accel", m.min_lon_accel},
+                  {"max_lon_accel", m.max_lon_accel},
+                  {"max_abs_lat_accel", m.max_abs_lat_accel},
+                  {"max_abs_yaw_rate", m.max_abs_yaw_rate},
+                  {"max_abs_yaw_accel", m.max_abs_yaw_accel},
+                  {"max_abs_lon_jerk", m.max_abs_lon_jerk},
+                  {"max_abs_jerk", m.max_abs_jerk},
+                  {"violations", m.comfort_violations}};
+  j["fallbacks"] = m.fallbacks;
+  j["unverified_fallbacks"] = m.unverified_fallbacks;
+  j["plan_ms"] = PercentilesJson(m.plan_ms);
+  j["predict_ms"] = PercentilesJson(m.predict_ms);
+  j["cycle_ms"] = PercentilesJson(m.cycle_ms);
+  return j.dump(2);
+}
+
+std::string MetricsLine(const RunMetrics& m) {
+  char buf[400];
+  std::snprintf(buf, sizeof(buf),
+                "%-12.12s %-18.18s %-11s %s  min dist %5.2f m  min TTC %5s s  progress %5.1f m%s  "
+                "off-road %.1f s  %s  fallbacks %d/%d  plan p50 %.1f ms",
+                m.scenario_id.c_str(), m.predictor.c_str(), m.variant.c_str(),
+                m.collided() ? (m.at_fault_collision() ? "COLLISION(at fault)" : "collision(not at fault)")
+                             : "no collision",
+                m.min_distance_m,
+                std::isfinite(m.min_ttc_s) ? std::to_string(m.min_ttc_s).substr(0, 4).c_str() : "inf",
+                m.progress_m,
+                std::isfinite(m.progress_ratio) ? (" (" + std::to_string(m.progress_ratio).substr(0, 4) + " x log)").c_str() : "",
+                m.off_drivable_s, m.comfortable ? "comfortable" : "uncomfortable", m.fallbacks, m.num_cycles,
+                m.plan_ms.p50);
+  return buf;
+}
+
+std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
+  std::vector<AggregateRow> rows;
+  struct Acc {
+    double min_dist = 0, ratio = 0;
+    int dist_n = 0, ratio_n = 0, cycles = 0, fallbacks = 0;
+    std::vector<double> plan, cycle;
+  };
+  std::vector<Acc> acc;
+  for (const RunMetrics& m : runs) {
+    size_t i = 0;
+    while (i < rows.size() && !(rows[i].predictor == m.predictor && rows[i].variant == m.variant)) ++i;
+    if (i == rows.size()) {
+      rows.push_back({});
+      rows.back().predictor = m.predictor;
+      rows.back().variant = m.variant;
+      acc.push_back({});
+    }
+    AggregateRow& r = rows[i];
+    Acc& a = acc[i];
+    ++r.runs;
+    r.collision_runs += m.collided();
+    r.at_fault_runs += m.at_fault_collision();
+    if (std::isfinite(m.min_distance_m)) a.min_dist += m.min_distance_m, ++a.dist_n;
+    r.ttc_violation_rate += m.min_ttc_s < MetricsOptions{}.ttc_threshold_s;
+    r.mean_progress_m += m.progress_m;
+    if (std::isfinite(m.progress_ratio)) a.ratio += m.progress_ratio, ++a.ratio_n;
+    r.off_drivable_rate += m.off_drivable_s > 0;
+    r.comfortable_rate += m.comfortable;
+    r.mean_speed_mps += m.mean_speed_mps;
+    a.cycles += m.num_cycles;
+    a.fallbacks += m.fallbacks;
+    a.plan.insert(a.plan.end(), m.plan_times_ms.begin(), m.plan_times_ms.end());
+    a.cycle.insert(a.cycle.end(), m.cycle_times_ms.begin(), m.cycle_times_ms.end());
+  }
+  for (size_t i = 0; i < rows.size(); ++i) {
+    AggregateRow& r = rows[i];
+    const Acc& a = acc[i];
+    const double n = r.runs;
+    r.mean_min_distance_m = a.dist_n ? a.min_dist / a.dist_n : kInfinity;
+    r.ttc_violation_rate /= n;
+    r.mean_progress_m /= n;
+    r.mean_progress_ratio = a.ratio_n ? a.ratio / a.ratio_n : std::numeric_limits<double>::quiet_NaN();
+    r.off_drivable_rate /= n;
+    r.comfortable_rate /= n;
+    r.mean_speed_mps /= n;
+    r.fallback_rate = a.cycles ? static_cast<double>(a.fallbacks) / a.cycles : 0.0;
+    const Percentiles p = ComputePercentiles(a.plan);
+    r.plan_p50_ms = p.p50;
+    r.plan_p90_ms = p.p90;
+    r.plan_max_ms = p.max;
+    r.cycle_p50_ms = ComputePercentiles(a.cycle).p50;
+  }
+  return rows;
+}
+
+std::string AggregateTable(const std::vector<AggregateRow>& rows) {
+  std::ostringstream out;
+  char buf[400];
+  std::snprintf(buf, sizeof(buf), "%-20s %-11s %5s %9s %9s %8s %8s %9s %7s %8s %7s %7s %9s %9s\n", "predictor",
+                "planner", "runs", "collide", "at-fault", "mindist", "TTC<.95", "progress", "x log", "offroad",
+                "comfort", "fallbk", "plan p50", "plan p90");
+  out << buf;
+  for (const AggregateRow& r : rows) {
+    std::snprintf(buf, sizeof(buf),
+                  "%-20.20s %-11s %5d %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %6.1f%% %7.2fms %7.2fms\n",
+                  r.predictor.c_str(), r.variant.c_str(), r.runs, 100.0 * r.collision_runs / r.runs,
+                  100.0 * r.at_fault_runs / r.runs, r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
+                  r.mean_progress_m, r.mean_progress_ratio, 100.0 * r.off_drivable_rate,
+                  100.0 * r.comfortable_rate, 100.0 * r.fallback_rate, r.plan_p50_ms, r.plan_p90_ms);
+    out << buf;
+  }
+  return out.str();
+}
+
+std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vector<RunMetrics>& runs) {
+  nlohmann::ordered_json j;
+  nlohmann::ordered_json table = nlohmann::ordered_json::array();
+  for (const AggregateRow& r : rows)
+    table.push_back({{"predictor", r.predictor},
+                     {"planner", r.variant},
+                     {"runs", r.runs},
+                     {"collision_rate", static_cast<double>(r.collision_runs) / r.runs},
+                     {"at_fault_collision_rate", static_cast<double>(r.at_fault_runs) / r.runs},
+                     {"collision_runs", r.collision_runs},
+                     {"at_fault_runs", r.at_fault_runs},
+                     {"mean_min_distance_m", Num(r.mean_min_distance_m)},
+                     {"ttc_violation_rate", r.ttc_violation_rate},
+                     {"mean_progress_m", r.mean_progress_m},
+                     {"mean_progress_ratio", Num(r.mean_progress_ratio)},
+                     {"off_drivable_rate", r.off_drivable_rate},
+                     {"comfortable_rate", r.comfortable_rate},
+                     {"mean_speed_mps", r.mean_speed_mps},
+                     {"fallback_rate", r.fallback_rate},
+                     {"plan_p50_ms", r.plan_p50_ms},
+                     {"plan_p90_ms", r.plan_p90_ms},
+                     {"plan_max_ms", r.plan_max_ms},
+                     {"cycle_p50_ms", r.cycle_p50_ms}});
+  j["aggregate"] = table;
+  nlohmann::ordered_json list = nlohmann::ordered_json::array();
+  for (const RunMetrics& m : runs) list.push_back(nlohmann::ordered_json::parse(MetricsJson(m)));
+  j["runs"] = list;
+  return j.dump(2) + "\n";
+}
+
+std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
+  std::ostringstream out;
+  out << "scenario_id,layout,predictor,planner,cycles,collision,at_fault_collision,min_distance_m,min_ttc_s,"
+         "ttc_below_threshold_s,off_drivable_s,progress_m,progress_ratio,mean_speed_mps,comfortable,"
+         "max_abs_lon_jerk,max_abs_lat_accel,fallbacks,plan_p50_ms,plan_p90_ms,plan_max_ms\n";
+  auto num = [](double x) { return std::isfinite(x) ? std::to_string(x) : std::string(); };
+  for (const RunMetrics& m : runs)
+    out << m.scenario_id << "," << m.layout << "," << m.predictor << "," << m.variant << "," << m.num_cycles
+        << "," << m.collided() << "," << m.at_fault_collision() << "," << num(m.min_distance_m) << ","
+        << num(m.min_ttc_s) << "," << num(m.ttc_below_threshold_s) << "," << num(m.off_drivable_s) << ","
+        << num(m.progress_m) << "," << num(m.progress_ratio) << "," << num(m.mean_speed_mps) << ","
+        << m.comfortable << "," << num(m.max_abs_lon_jerk) << "," << num(m.max_abs_lat_accel) << ","
+        << m.fallbacks << "," << num(m.plan_ms.p50) << "," << num(m.plan_ms.p90) << "," << num(m.plan_ms.max)
+        << "\n";
+  return out.str();
+}
+
+}  // namespace cogdrive::sim

@@ -1,0 +1,368 @@
+// Closed-loop simulation: metrics against hand-computed values on constructed runs, the
+// scripted low-probability-mode scene (tree avoids, single-mode collides), every real scene
+// in ../shared/data without crash or NaN, and the GIF writer read back by giflib's decoder.
+#include <gif_lib.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <memory>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/io/dataset.h"
+#include "cogdrive/map/map.h"
+#include "cogdrive/predict/predictor.h"
+#include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/render.h"
+#include "cogdrive/viz/canvas.h"
+#include "cogdrive/viz/gif.h"
+#include "test_data.h"
+
+namespace cogdrive::sim {
+namespace {
+
+// A straight two-way road along +x: one lane (id 1) with centreline y = 0, 4 m wide, from
+// x = -100 to 300; one crossing lane (id 2) along +y at x = 30.
+std::shared_ptr<Map> StraightRoadMap() {
+  auto map = std::make_shared<Map>();
+  LaneSegment lane;
+  lane.id = 1;
+  for (double x = -100; x <= 300; x += 10) {
+    lane.centerline.push_back({x, 0.0});
+    lane.left_boundary.push_back({x, 2.0});
+    lane.right_boundary.push_back({x, -2.0});
+  }
+  map->lane_segments.push_back(lane);
+  LaneSegment cross;
+  cross.id = 2;
+  for (double y = -60; y <= 60; y += 10) {
+    cross.centerline.push_back({30.0, y});
+    cross.left_boundary.push_back({28.0, y});
+    cross.right_boundary.push_back({32.0, y});
+  }
+  map->lane_segments.push_back(cross);
+  return map;
+}
+
+Track StraightTrack(const std::string& id, int steps, double x0, double y0, double heading, double speed,
+                    double dt) {
+  Track t;
+  t.id = id;
+  t.type = ObjectType::kVehicle;
+  t.length_m = 4.5;
+  t.width_m = 2.0;
+  for (int k = 0; k < steps; ++k) {
+    AgentState s;
+    s.valid = true;
+    s.x = x0 + speed * k * dt * std::cos(heading);
+    s.y = y0 + speed * k * dt * std::sin(heading);
+    s.heading = heading;
+    s.vx = speed * std::cos(heading);
+    s.vy = speed * std::sin(heading);
+    t.states.push_back(s);
+  }
+  return t;
+}
+
+Scenario BaseScene(int steps) {
+  Scenario s;
+  s.id = "constructed";
+  s.source = "test";
+  s.dt_s = 0.1;
+  s.num_timesteps = steps;
+  s.num_observed = steps;
+  for (int k = 0; k < steps; ++k) s.timestamps_ns.push_back(k * 100000000LL);
+  s.map = StraightRoadMap();
+  return s;
+}
+
+// A hand-made run: the ego at constant speed v along y = y_of(k), 31 samples (3 s).
+SimRun ConstructedRun(double v, const std::vector<Track>& agents) {
+  SimRun run;
+  run.scenario_id = "constructed";
+  run.ego_id = "ego";
+  run.predictor = "none";
+  run.variant = "tree";
+  run.dt_s = 0.1;
+  run.start_step = 0;
+  run.end_step = 30;
+  run.corridor.centerline = {{-100, 0}, {300, 0}};
+  run.corridor.left_boundary = {{-100, 2}, {300, 2}};
+  run.corridor.right_boundary = {{-100, -2}, {300, -2}};
+  run.scene = BaseScene(31);
+  for (const Track& t : agents) run.scene.tracks.push_back(t);
+  for (int k = 0; k <= 30; ++k) {
+    EgoSample e;
+    e.step = k;
+    e.t_s = 0.1 * k;
+    e.x = v * 0.1 * k;
+    e.v = v;
+    run.ego.push_back(e);
+    if (k < 30) run.cycles.push_back({});
+  }
+  return run;
+}
+
+TEST(SimMetrics, BoxGeometry) {
+  const OrientedBox a{{0, 0}, 0.0, 4.0, 2.0};
+  EXPECT_TRUE(BoxesOverlap(a, {{3.9, 0}, 0.0, 4.0, 2.0}));
+  EXPECT_FALSE(BoxesOverlap(a, {{4.1, 0}, 0.0, 4.0, 2.0}));
+  EXPECT_NEAR(BoxDistance(a, {{7.0, 0}, 0.0, 4.0, 2.0}), 3.0, 1e-12);
+  // A box rotated by 45 deg whose corner points at a's right side: corner at x = 3 + sqrt(2).
+  EXPECT_NEAR(BoxDistance(a, {{3.0 + std::sqrt(2.0), 0}, kPi / 4, 2.0, 2.0}), 1.0, 1e-9);
+  // Diagonal gap between corners: (2, 1) and (5, 5) -> 5 m.
+  EXPECT_NEAR(BoxDistance(a, {{6, 6}, 0.0, 2.0, 2.0}), 5.0, 1e-12);
+}
+
+TEST(SimMetrics, HandComputedRunAgainstAStoppedCar) {
+  // Ego 4.8 x 1.9 at 10 m/s from x = 0 to 30; a parked car (4.5 x 2.0) centred at x = 40.
+  Track parked = StraightTrack("parked", 31, 40.0, 0.0, 0.0, 0.0, 0.1);
+  const RunMetrics m = ComputeMetrics(ConstructedRun(10.0, {parked}));
+  EXPECT_FALSE(m.collided());
+  // Last sample: ego front 30 + 2.4 = 32.4, parked rear 40 - 2.25 = 37.75.
+  EXPECT_NEAR(m.min_distance_m, 5.35, 1e-9);
+  EXPECT_EQ(m.closest_agent, "parked");
+  // TTC at the last sample: 5.35 m / 10 m/s = 0.535 s -> first 0.1 s grid point 0.6 s.
+  EXPECT_NEAR(m.min_ttc_s, 0.6, 1e-9);
+  // TTC on the 0.1 s grid is below 0.95 s (i.e. <= 0.9 s) where the gap 35.35 - k <= 9 m:
+  // samples k = 27..30.
+  EXPECT_NEAR(m.ttc_below_threshold_s, 0.4, 1e-9);
+  EXPECT_NEAR(m.progress_m, 30.0, 1e-9);
+  EXPECT_NEAR(m.mean_speed_mps, 10.0, 1e-12);
+  EXPECT_NEAR(m.max_abs_lon_jerk, 0.0, 1e-9);
+  EXPECT_TRUE(m.comfortable);
+  EXPECT_DOUBLE_EQ(m.off_drivable_s, 0.0);
+}
+
+TEST(SimMetrics, CollisionClassesOffRoadAndComfort) {
+  // A stationary car in the ego's way at x = 20: contact when the ego front reaches 17.75.
+  Track blocker = StraightTrack("blocker", 31, 20.0, 0.0, 0.0, 0.0, 0.1);
+  // A car coming from behind faster than the ego, reaching it at k = 20.
+  Track rear = StraightTrack("rear", 31, -4.65 - 20 * 0.1 * 5.0, 0.0, 0.0, 15.0, 0.1);
+  SimRun run = ConstructedRun(10.0, {blocker, rear});
+  for (int k = 10; k < 15; ++k) run.ego[k].y = 3.0;  // 5 samples with the ego off the road
+  const RunMetrics m = ComputeMetrics(run);
+  ASSERT_EQ(m.collisions.size(), 2u);
+  const CollisionEvent& first = m.collisions[0];
+  EXPECT_EQ(first.agent_id, "blocker");
+  EXPECT_EQ(first.kind, "stationary_agent");
+  EXPECT_TRUE(first.at_fault);
+  // Ego front 10 t + 2.4 >= 17.75 at t = 1.535 s -> sample 16.
+  EXPECT_EQ(first.step, 16);
+  const CollisionEvent& second = m.collisions[1];
+  EXPECT_EQ(second.agent_id, "rear");
+  EXPECT_EQ(second.kind, "rear");
+  EXPECT_FALSE(second.at_fault);
+  EXPECT_TRUE(m.at_fault_collision());
+  EXPECT_NEAR(m.off_drivable_s, 0.5, 1e-9);
+
+  // Constant acceleration 3 m/s^2 (speed linear in time) exceeds nuPlan's 2.4.
+  SimRun accel = ConstructedRun(5.0, {});
+  for (size_t k = 0; k < accel.ego.size(); ++k) accel.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+  const RunMetrics ma = ComputeMetrics(accel);
+  EXPECT_NEAR(ma.max_lon_accel, 3.0, 1e-9);
+  EXPECT_NEAR(ma.max_abs_lon_jerk, 0.0, 1e-6);
+  EXPECT_FALSE(ma.comfortable);
+  ASSERT_EQ(ma.comfort_violations.size(), 1u);
+  EXPECT_NE(ma.comfort_violations[0].find("max_lon_accel"), std::string::npos);
+}
+
+TEST(SimMetrics, Percentiles) {
+  const Percentiles p = ComputePercentiles({4, 1, 3, 2, 5});
+  EXPECT_DOUBLE_EQ(p.p50, 3.0);
+  EXPECT_DOUBLE_EQ(p.p90, 4.6);
+  EXPECT_DOUBLE_EQ(p.max, 5.0);
+  EXPECT_DOUBLE_EQ(p.mean, 3.0);
+}
+
+// The scripted crossing: a car from the right (x = 30) heading +y at 8 m/s really crosses;
+// the predictor says it yields (stops before the road) with p = 0.8 and goes on with p = 0.2.
+class ScriptedCrossingPredictor : public predict::Predictor {
+ public:
+  std::string Name() const override { return "scripted"; }
+  JointForecast Predict(const predict::PredictionRequest& r) override {
+    JointForecast f;
+    f.dt_s = r.scenario->dt_s;
+    f.origin_step = r.current_step;
+    f.mode_probabilities = {0.8, 0.2};
+    for (const std::string& id : r.track_ids) {
+      const Track* t = r.scenario->FindTrack(id);
+      const AgentState& s = t->states[r.current_step];
+      AgentForecastTrack a;
+      a.id = id;
+      a.length_m = 4.5;
+      a.width_m = 2.0;
+      const double v = std::hypot(s.vx, s.vy);
+      const double stop_y = -5.75;  // front bumper 3.5 m before the lane centre
+      const double d = stop_y - s.y;
+      const double decel = d > 0.5 ? v * v / (2 * d) : 1e9;  // already past: holds its place
+      for (int mode = 0; mode < 2; ++mode) {
+        std::vector<ForecastState> states;
+        for (int k = 1; k <= r.horizon_steps; ++k) {
+          const double tau = k * f.dt_s;
+          ForecastState st;
+          st.x = s.x;
+          st.heading = s.heading;
+          if (mode == 1) {
+            st.y = s.y + v * tau;
+          } else {
+            const double t_stop = decel < 1e8 ? v / decel : 0.0;
+            const double tt = std::min(tau, t_stop);
+            st.y = s.y + v * tt - 0.5 * decel * tt * tt * (decel < 1e8);
+          }
+          st.cov_xx = st.cov_yy = 0.01 + 0.01 * tau;
+          states.push_back(st);
+        }
+        a.modes.push_back(states);
+      }
+      f.agents.push_back(a);
+    }
+    return f;
+  }
+};
+
+Scenario CrossingScene() {
+  Scenario s = BaseScene(80);
+  // Ego from x = -10 at 10 m/s (logged constant); the crossing car starts at y = -33 so it
+  // is at y = -25 when control starts (t = 1 s) and fills the ego lane about 3 s later.
+  s.tracks.push_back(StraightTrack("ego", 80, -10.0, 0.0, 0.0, 10.0, 0.1));
+  s.tracks.push_back(StraightTrack("crosser", 80, 30.0, -33.0, kPi / 2, 8.0, 0.1));
+  s.ego_track_id = "ego";
+  s.focal_track_id = "crosser";
+  return s;
+}
+
+TEST(SimClosedLoop, TreePlannerAvoidsTheLowProbabilityCrossingSingleModeHitsIt) {
+  const Scenario scene = CrossingScene();
+  ScriptedCrossingPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 6.0;
+  o.target_speed_mps = 10.0;
+  o.planner.time_budget_s = 2.0;  // deterministic: no fallback for lack of time on a busy machine
+  o.variant = PlannerVariant::kSingleMode;
+  const SimRun single = RunClosedLoop(scene, predictor, o);
+  const RunMetrics ms = ComputeMetrics(single);
+  o.variant = PlannerVariant::kTree;
+  const SimRun tree = RunClosedLoop(scene, predictor, o);
+  const RunMetrics mt = ComputeMetrics(tree);
+  EXPECT_EQ(single.cycles.size(), 60u);
+  ASSERT_TRUE(ms.collided()) << MetricsLine(ms);
+  EXPECT_EQ(ms.collisions[0].agent_id, "crosser");
+  EXPECT_TRUE(ms.collisions[0].at_fault);
+  EXPECT_FALSE(mt.collided()) << MetricsLine(mt);
+  EXPECT_GT(mt.min_distance_m, 0.3);
+  // The tree still gets on with the drive once the crossing is clear.
+  EXPECT_GT(mt.progress_m, 25.0);
+  for (const CycleRecord& c : tree.cycles) EXPECT_GE(c.num_modes, 2);
+  for (const CycleRecord& c : single.cycles) EXPECT_LE(c.num_modes, 1);
+}
+
+TEST(SimClosedLoop, BadInputIsAClearError) {
+  const Scenario scene = CrossingScene();
+  ScriptedCrossingPredictor predictor;
+  SimOptions o;
+  o.start_s = 100.0;
+  try {
+    RunClosedLoop(scene, predictor, o);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("beyond the log"), std::string::npos) << e.what();
+  }
+  o.start_s = 1.0;
+  o.ego_id = "nobody";
+  EXPECT_THROW(RunClosedLoop(scene, predictor, o), Error);
+  o.ego_id.clear();
+  o.duration_s = -1;
+  EXPECT_THROW(RunClosedLoop(scene, predictor, o), ConfigError);
+  EXPECT_THROW(ParsePlannerVariant("greedy"), ConfigError);
+}
+
+bool Finite(const EgoSample& e) {
+  return std::isfinite(e.x) && std::isfinite(e.y) && std::isfinite(e.v) && std::isfinite(e.heading) &&
+         std::isfinite(e.acceleration) && std::isfinite(e.steering);
+}
+
+TEST(SimClosedLoop, EveryRealSceneRunsWithoutCrashOrNaN) {
+  auto predictor = predict::MakePredictor("lane-following");
+  int runs = 0;
+  io::ForEachScene(testing::SharedData(), {}, [&](const Scenario& scene) {
+    SimOptions o;
+    o.duration_s = 2.0;
+    if (scene.source == "interaction") o.start_s = 0.9;  // 1 s observed + 3 s future
+    o.planner.time_budget_s = 1.0;
+    o.keep_cycle_details = false;
+    const SimRun run = RunClosedLoop(scene, *predictor, o);
+    EXPECT_EQ(run.ego.size(), run.cycles.size() + 1);
+    EXPECT_GE(run.cycles.size(), 20u) << scene.id;
+    for (const EgoSample& e : run.ego) EXPECT_TRUE(Finite(e)) << scene.id << " step " << e.step;
+    const RunMetrics m = ComputeMetrics(run);
+    EXPECT_FALSE(std::isnan(m.min_distance_m)) << scene.id;
+    EXPECT_TRUE(std::isfinite(m.progress_m)) << scene.id;
+    EXPECT_TRUE(std::isfinite(m.max_abs_jerk)) << scene.id;
+    EXPECT_GE(m.progress_m, -0.5) << scene.id;
+    EXPECT_EQ(MetricsJson(m).find("nan"), std::string::npos) << scene.id;
+    ++runs;
+    return runs < 6;  // the four AV2 scenes and the first two INTERACTION windows
+  });
+  EXPECT_GE(runs, 5);
+}
+
+TEST(SimRender, SnapshotsAndGifAreWrittenAndReadBack) {
+  const Scenario scene = CrossingScene();
+  ScriptedCrossingPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 1.0;
+  o.planner.time_budget_s = 2.0;
+  const SimRun run = RunClosedLoop(scene, predictor, o);
+  const std::string dir = ::testing::TempDir() + "/cogdrive_sim_render";
+  std::filesystem::create_directories(dir);
+  RunPictureOptions p;
+  p.panel_px = 200;
+  p.frame_px = 160;
+  p.frame_every = 5;
+  WriteSnapshotFigure(run, p, dir + "/snap.png");
+  WriteAnimation(run, p, dir + "/run.gif");
+  EXPECT_GT(std::filesystem::file_size(dir + "/snap.png"), 1000u);
+  int err = 0;
+  GifFileType* gif = DGifOpenFileName((dir + "/run.gif").c_str(), &err);
+  ASSERT_NE(gif, nullptr) << GifErrorString(err);
+  ASSERT_EQ(DGifSlurp(gif), GIF_OK);
+  EXPECT_EQ(gif->SWidth, 160);
+  EXPECT_EQ(gif->SHeight, 160);
+  EXPECT_EQ(gif->ImageCount, 2);  // cycles 0 and 5 of 10
+  DGifCloseFile(gif, &err);
+
+  SimOptions no_details = o;
+  no_details.keep_cycle_details = false;
+  EXPECT_THROW(WriteAnimation(RunClosedLoop(scene, predictor, no_details), p, dir + "/x.gif"), ConfigError);
+}
+
+TEST(VizGif, PaletteKeepsFlatColoursExactly) {
+  viz::GifAnimation gif(4, 2);
+  std::vector<uint8_t> frame(4 * 2 * 3, 255);
+  frame[0] = 200, frame[1] = 16, frame[2] = 40;  // pixel (0, 0): a saturated red-ish colour
+  gif.AddFrame(frame, 10);
+  EXPECT_THROW(gif.AddFrame(std::vector<uint8_t>(5), 10), ConfigError);
+  const std::string path = ::testing::TempDir() + "/cogdrive_palette.gif";
+  gif.Write(path);
+  int err = 0;
+  GifFileType* g = DGifOpenFileName(path.c_str(), &err);
+  ASSERT_NE(g, nullptr);
+  ASSERT_EQ(DGifSlurp(g), GIF_OK);
+  const ColorMapObject* map = g->SColorMap;
+  const GifColorType c0 = map->Colors[g->SavedImages[0].RasterBits[0]];
+  const GifColorType c1 = map->Colors[g->SavedImages[0].RasterBits[1]];
+  EXPECT_EQ(c0.Red, 200);
+  EXPECT_EQ(c0.Green, 16);
+  EXPECT_EQ(c0.Blue, 40);
+  EXPECT_EQ(c1.Red, 255);
+  EXPECT_EQ(c1.Green, 255);
+  DGifCloseFile(g, &err);
+  EXPECT_THROW(viz::GifAnimation(0, 10), ConfigError);
+}
+
+}  // namespace
+}  // namespace cogdrive::sim
