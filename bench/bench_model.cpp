@@ -6,6 +6,7 @@
 #include <benchmark/benchmark.h>
 
 #include <torch/torch.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 
 #include <cstdlib>
 #include <memory>
@@ -80,6 +81,11 @@ struct Fixture {
   std::vector<features::SceneFeatures> scenes;
   Fixture(int agents, int lanes, int num_scenes) : config(ShippedConfig(agents, lanes)) {
     model::SetComputeThreads(EnvInt("COGDRIVE_THREADS", 2), EnvInt("COGDRIVE_BLAS_THREADS", 1));
+    // As ModelPredictor and training do; COGDRIVE_MALLOC_DEFAULTS=1 keeps glibc's malloc
+    // defaults, COGDRIVE_FTZ=0 keeps denormals.
+    model::CpuRuntimeOptions runtime;
+    runtime.flush_denormals = EnvInt("COGDRIVE_FTZ", 1) != 0;
+    model::ConfigureCpuRuntime(runtime);
     torch::manual_seed(1);
     net = model::CogDriveNet(config.net);
     for (int i = 0; i < num_scenes; ++i)
@@ -150,4 +156,24 @@ BENCHMARK(BM_TrainStep)->Args({32, 80})->Args({64, 160})->Unit(benchmark::kMilli
 
 }  // namespace
 
-BENCHMARK_MAIN();
+// COGDRIVE_PROFILE=trace.json: instead of the benchmarks, one 64-agent / 160-lane forward
+// pass (after 5 warm-up passes) under LibTorch's profiler, written as a Chrome trace
+// (tools/ or chrome://tracing to read it; one event per operator with its time).
+int main(int argc, char** argv) {
+  if (const char* trace = std::getenv("COGDRIVE_PROFILE")) {
+    Fixture f(64, 160, 1);
+    f.net->eval();
+    torch::InferenceMode guard;
+    for (int i = 0; i < 5; ++i) f.net->forward(f.MakeBatch(0, 1));
+    {
+      torch::autograd::profiler::RecordProfile profile(trace);
+      for (int i = 0; i < 10; ++i) f.net->forward(f.MakeBatch(0, 1));
+    }
+    return 0;
+  }
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

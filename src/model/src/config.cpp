@@ -122,6 +122,10 @@ ModelConfig ParseModelConfig(const json& config) {
     d = n.position_scale_m(); s.Get("position_scale_m", &d); n.position_scale_m(d);
     d = n.speed_scale_mps(); s.Get("speed_scale_mps", &d); n.speed_scale_mps(d);
     d = n.distance_scale_m(); s.Get("distance_scale_m", &d); n.distance_scale_m(d);
+    std::string str = n.history_encoder(); s.Get("history_encoder", &str); n.history_encoder(str);
+    bool flag = n.cv_residual(); s.Get("cv_residual", &flag); n.cv_residual(flag);
+    flag = n.modality_queries(); s.Get("modality_queries", &flag); n.modality_queries(flag);
+    n.history_steps(mc.features.history_steps);
     s.Finish();
     std::string why;
     if (!n.IsValid(&why)) ThrowInvalid("model", why);
@@ -144,6 +148,8 @@ ModelConfig ParseModelConfig(const json& config) {
     d = l.mode_threshold_rad(); s.Get("mode_threshold_rad", &d); l.mode_threshold_rad(d);
     d = l.mode_temperature_rad(); s.Get("mode_temperature_rad", &d); l.mode_temperature_rad(d);
     d = l.position_scale_m(); s.Get("position_scale_m", &d); l.position_scale_m(d);
+    d = l.focal_weight(); s.Get("focal_weight", &d); l.focal_weight(d);
+    d = l.winner_others_weight(); s.Get("winner_others_weight", &d); l.winner_others_weight(d);
     s.Finish();
     std::string why;
     if (!l.IsValid(&why)) ThrowInvalid("loss", why);
@@ -181,6 +187,9 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jm["position_scale_m"] = n.position_scale_m();
   jm["speed_scale_mps"] = n.speed_scale_mps();
   jm["distance_scale_m"] = n.distance_scale_m();
+  jm["history_encoder"] = n.history_encoder();
+  jm["cv_residual"] = n.cv_residual();
+  jm["modality_queries"] = n.modality_queries();
   const auto& l = c.loss;
   auto& jl = j["loss"];
   jl["cls_weight"] = l.cls_weight();
@@ -191,6 +200,8 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jl["mode_threshold_rad"] = l.mode_threshold_rad();
   jl["mode_temperature_rad"] = l.mode_temperature_rad();
   jl["position_scale_m"] = l.position_scale_m();
+  jl["focal_weight"] = l.focal_weight();
+  jl["winner_others_weight"] = l.winner_others_weight();
   return j;
 }
 

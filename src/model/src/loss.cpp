@@ -17,6 +17,9 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
   if (!(mode_temperature_rad() > 0)) return fail("mode_temperature_rad: expected > 0");
   if (!(position_scale_m() > 0)) return fail("position_scale_m: expected > 0");
+  if (!(focal_weight() >= 0)) return fail("focal_weight: expected >= 0");
+  if (!(winner_others_weight() >= 0 || winner_others_weight() == -1.0))
+    return fail("winner_others_weight: expected >= 0, or -1 (winner by the joint FDE over all agents)");
   return true;
 }
 
@@ -59,6 +62,11 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto vf = valid.to(fopt.dtype());
   auto agent_w = valid.any(-1).to(fopt.dtype());                        // [B, A]
   auto scene_w = agent_w.sum(1).gt(0).to(fopt.dtype());                 // [B]
+  // Agent 0 is the focal (centre) agent. [1, A]
+  auto is_focal = torch::zeros({1, A}, fopt);
+  is_focal.select(1, 0).fill_(1.0);
+  auto focal_w = agent_w * is_focal;                                    // [B, A]
+  auto others_w = agent_w - focal_w;                                    // [B, A]
 
   // Last valid future step of each agent. [B, A]
   auto steps = torch::arange(1, T + 1, fopt).view({1, 1, T});
@@ -67,18 +75,29 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto gt_final = gt.gather(2, last.view({B, A, 1, 1}).expand({B, A, 1, 2}));  // [B, A, 1, 2]
   auto fde = (pred_final - gt_final).norm(2, -1);                        // [B, A, K]
   auto joint_fde = (fde * agent_w.unsqueeze(-1)).sum(1) / agent_w.sum(1, true).clamp_min(1.0);  // [B, K]
+  auto focal_fde = (fde * focal_w.unsqueeze(-1)).sum(1);                 // [B, K] (0 without focal future)
+  auto others_fde = (fde * others_w.unsqueeze(-1)).sum(1) / others_w.sum(1, true).clamp_min(1.0);  // [B, K]
   LossTerms terms;
-  terms.winner = std::get<1>(joint_fde.detach().min(1));                // [B]
+  auto selection = opt.winner_others_weight() < 0 ? joint_fde
+                                                   : focal_fde + opt.winner_others_weight() * others_fde;
+  terms.winner = std::get<1>(selection.detach().min(1));                // [B]
 
   auto pw = SelectMode(pos, terms.winner);                              // [B, A, T, 2]
   auto bw = SelectMode(out.scales, terms.winner);                       // [B, A, T, 2]
   auto yw = SelectMode(out.yaw, terms.winner);                          // [B, A, T]
-  const auto count = vf.sum().clamp_min(1.0);
   auto err = pw - gt;
-  terms.mse = ((err / opt.position_scale_m()).pow(2).sum(-1) * vf).sum() / (2.0 * count);
-  terms.nll = (((2.0 * bw).log() + err.abs() / bw).sum(-1) * vf).sum() / (2.0 * count);
-  terms.yaw = ((1.0 - torch::cos(yw - gt_yaw)) * 0.5 * vf).sum() / count;
+  // Per agent-step terms [B, A, T], averaged over the steps selected by `w` [B, A, T].
+  auto mse_t = (err / opt.position_scale_m()).pow(2).sum(-1) * 0.5;
+  auto nll_t = ((2.0 * bw).log() + err.abs() / bw).sum(-1) * 0.5;
+  auto yaw_t = (1.0 - torch::cos(yw - gt_yaw)) * 0.5;
+  auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w) { return (x * w).sum() / w.sum().clamp_min(1.0); };
+  auto vf_focal = vf * is_focal.unsqueeze(-1);
+  const double fw = opt.focal_weight();
+  terms.mse = mean_over(mse_t, vf) + fw * mean_over(mse_t, vf_focal);
+  terms.nll = mean_over(nll_t, vf) + fw * mean_over(nll_t, vf_focal);
+  terms.yaw = mean_over(yaw_t, vf) + fw * mean_over(yaw_t, vf_focal);
   terms.reg = terms.mse + opt.nll_weight() * terms.nll + opt.yaw_weight() * terms.yaw;
+  const auto count = vf.sum().clamp_min(1.0);
 
   // Max-margin on the joint-mode logits.
   const auto num_scenes = scene_w.sum().clamp_min(1.0);
@@ -116,6 +135,9 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   torch::NoGradGuard no_grad;
   terms.min_ade = (err.norm(2, -1) * vf).sum() / count;
   terms.min_fde = (joint_fde.gather(1, terms.winner.view({B, 1})).squeeze(1) * scene_w).sum() / num_scenes;
+  // The evaluation's number: the focal's own best mode (minFDE_K), over scenes with a focal future.
+  auto has_focal = focal_w.select(1, 0);                                // [B]
+  terms.focal_min_fde = (std::get<0>(focal_fde.min(1)) * has_focal).sum() / has_focal.sum().clamp_min(1.0);
   return terms;
 }
 

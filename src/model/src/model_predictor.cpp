@@ -19,6 +19,7 @@ struct ModelPredictor::Impl {
 
 ModelPredictor::ModelPredictor(const ModelPredictorOptions& options) : impl_(std::make_unique<Impl>()) {
   if (options.threads > 0) SetComputeThreads(options.threads);
+  ConfigureCpuRuntime();  // malloc keeps activations' memory; denormals flushed (threads.h)
   impl_->device = ResolveDevice(options.device);
   impl_->model = LoadModel(options.checkpoint_path, impl_->device);
 }

@@ -44,6 +44,9 @@ bool CogDriveNetOptions::IsValid(std::string* why) const {
   if (!(dropout() >= 0.0 && dropout() < 1.0)) return fail("dropout: expected in [0, 1)");
   if (!(position_scale_m() > 0) || !(speed_scale_mps() > 0) || !(distance_scale_m() > 0))
     return fail("position_scale_m / speed_scale_mps / distance_scale_m: expected > 0");
+  if (history_encoder() != "flat" && history_encoder() != "maxpool")
+    return fail("history_encoder: expected \"flat\" or \"maxpool\"");
+  if (history_steps() < 1) return fail("history_steps: expected >= 1");
   return true;
 }
 
@@ -163,7 +166,9 @@ torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& queries, const torc
 // ---------------------------------------------------------------------------------------
 TokenEmbeddingImpl::TokenEmbeddingImpl(const CogDriveNetOptions& options) : options_(options) {
   const int64_t D = options.hidden();
-  agent = register_module("agent", Mlp(feat::kNumAgentHistoryChannels, D, D));
+  const int64_t channels = feat::kNumAgentHistoryChannels;
+  const int64_t agent_in = options.history_encoder() == "flat" ? options.history_steps() * channels : channels;
+  agent = register_module("agent", Mlp(agent_in, D, D));
   lane = register_module("lane", Mlp(feat::kNumLanePointChannels, D, D));
   rel = register_module("rel", Mlp(feat::kNumRelChannels, D, D));
   agent_type = register_module("agent_type", torch::nn::Embedding(kNumObjectTypes, D));
@@ -175,13 +180,20 @@ TokenEmbeddingImpl::TokenEmbeddingImpl(const CogDriveNetOptions& options) : opti
 std::pair<torch::Tensor, torch::Tensor> TokenEmbeddingImpl::forward(const Batch& batch) {
   const double ps = options_.position_scale_m(), vs = options_.speed_scale_mps(),
                ds = options_.distance_scale_m();
-  // Agents: per-step MLP, max over valid steps. [B, A, Th, C_a] -> [B, A, D]
-  const auto& h = batch.agent_history;
+  const auto& h = batch.agent_history;  // [B, A, Th, C_a]
+  const int64_t B = h.size(0), A = h.size(1), Th = h.size(2);
   auto scale = torch::tensor({1 / ps, 1 / ps, 1 / ps, 1 / ps, 1.0, 1.0, 1 / vs, 1 / vs, 1.0},
                              h.options());
   auto step_valid = h.select(-1, feat::kHistValid).gt(0.5);  // [B, A, Th]
-  auto per_step = agent(h * scale).masked_fill(step_valid.logical_not().unsqueeze(-1), kMaskedLogit);
-  auto agent_tokens = std::get<0>(per_step.max(2));
+  torch::Tensor agent_tokens;                                 // [B, A, D]
+  if (options_.history_encoder() == "flat") {
+    // One MLP over the whole history [B, A, Th * C_a] -> [B, A, D]; invalid steps are zeros.
+    agent_tokens = agent((h * scale).reshape({B, A, Th * feat::kNumAgentHistoryChannels}));
+  } else {
+    // Per-step MLP, max over valid steps. [B, A, Th, C_a] -> [B, A, D]
+    auto per_step = agent(h * scale).masked_fill(step_valid.logical_not().unsqueeze(-1), kMaskedLogit);
+    agent_tokens = std::get<0>(per_step.max(2));
+  }
   agent_tokens = agent_tokens.masked_fill(step_valid.any(2).logical_not().unsqueeze(-1), 0.0);
   agent_tokens = agent_norm(agent_tokens + agent_type(batch.agent_type));
   // Lanes: per-point MLP, max over points. [B, L, P, C_l] -> [B, L, D]
@@ -236,7 +248,8 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   // Queries: anchor_k + MLP([F_agent, F_ego]). [B, A, K, D]
   auto fa = tokens.narrow(1, 0, A);                               // [B, A, D]
   auto ego = tokens.select(1, 0).unsqueeze(1).expand({B, A, D});  // [B, A, D]
-  auto q = query_mlp(torch::cat({fa, ego}, -1)).unsqueeze(2) + anchors.view({1, 1, K, D});
+  auto q = (options_.modality_queries() ? query_mlp(torch::cat({fa, ego}, -1)) : fa).unsqueeze(2) +
+           anchors.view({1, 1, K, D});
   // Context of agent a: MLP([F_j, r_aj]) over its encoder neighbours j, the first layer
   // split as in the encoder (F_j projected per token, then gathered). [B*A, E, D]
   auto agent_edges = batch.edge_index.narrow(1, 0, A);                          // [B, A, E]
@@ -249,6 +262,13 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   NetOutput out;
   auto traj = traj_head(q).view({B, A, K, T, 4});
   out.positions = traj.narrow(-1, 0, 2) * ps;
+  if (options_.cv_residual()) {
+    // + constant velocity: v (m/s, agent frame, last observed step) * t, t = 0.1 s .. T * 0.1 s.
+    auto v = batch.agent_history.select(2, batch.agent_history.size(2) - 1)
+                 .narrow(-1, feat::kHistVx, 2);                             // [B, A, 2]
+    auto t = torch::arange(1, T + 1, v.options()).mul_(0.1).view({1, 1, 1, T, 1});
+    out.positions = out.positions + v.view({B, A, 1, 1, 2}) * t;
+  }
   out.scales = (F::softplus(traj.narrow(-1, 2, 2)) + 0.01) * ps * 0.1;  // >= 1 cm
   auto yaw = yaw_head(q).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);

@@ -186,7 +186,7 @@ struct ShuffleState {
   }
 };
 
-const std::vector<std::string> kSeries = {"loss", "reg", "cls", "mode", "min_fde"};
+const std::vector<std::string> kSeries = {"loss", "reg", "cls", "mode", "min_fde", "focal_min_fde"};
 
 }  // namespace
 
@@ -212,6 +212,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   if (options.threads >= 0) cfg.loop.threads = options.threads;
   const torch::Device device = model::ResolveDevice(cfg.loop.device);
   model::SetComputeThreads(cfg.loop.threads);
+  model::ConfigureCpuRuntime();  // ~3x faster steps than glibc's default malloc (threads.h)
 
   TrainSummary summary;
   summary.run_dir = cfg.loop.out_dir;
@@ -366,6 +367,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     window["yaw"] += loss.yaw.item<double>();
     window["min_ade"] += loss.min_ade.item<double>();
     window["min_fde"] += loss.min_fde.item<double>();
+    window["focal_min_fde"] += loss.focal_min_fde.item<double>();
     ++window_steps;
     window_scenes += B;
     total_scenes += B;
@@ -396,6 +398,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
             << " scenes/s  ETA " << Duration(eta) << "  loss " << std::setprecision(4) << p.values["loss"]
             << " (reg " << p.values["reg"] << ", cls " << p.values["cls"] << ", mode " << p.values["mode"]
             << ")  minADE " << std::setprecision(2) << p.values["min_ade"] << " m  minFDE " << p.values["min_fde"]
+            << " m  focal minFDE_K " << p.values["focal_min_fde"]
             << " m  lr " << std::scientific << std::setprecision(2) << lr << std::defaultfloat << "\n" << std::flush;
       }
       window.clear();

@@ -1,12 +1,21 @@
 // cogdrive/model/loss.h — the training objective L = Lreg + w_cls Lcls + w_mode Lmode.
 //
-// Winner: the joint mode k* of a scene minimising the mean final displacement error over the
-// scene's agents (each at its last valid future step) — winner-takes-all on a JOINT mode, so
-// mode k of every agent is trained as one joint future.
+// Winner (winner-takes-all on a JOINT mode: mode k of every agent is one joint future, and
+// the same k* is trained for every agent of the scene). Focal-centred by default:
+//   k* = argmin_k [ FDE_focal,k + winner_others_weight * mean_{a != focal} FDE_a,k ],
+// each agent's FDE at its last valid future step; the focal is agent 0 (the scene's centre).
+// Why: the evaluation scores the focal's best of K modes, and a scene holds up to 32-64
+// agents, most of them easy (parked, queued, straight). With the winner chosen by the joint
+// FDE over all agents (winner_others_weight = -1, the first design) the focal's error barely
+// moves k*, the focal's K modes were never pulled apart, and held-out focal minFDE_6 stayed
+// near constant velocity (docs/MODEL.md). The small others' term breaks ties between modes
+// with similar focal endpoints in favour of the one whose other agents fit too.
 //
-// Lreg  = position MSE of the winner (in units of position_scale_m, averaged over valid
-//         steps and both axes) + Laplace NLL of the winner's (mean, scale)
-//         + yaw term (1 - cos(yaw_pred - yaw_gt)) / 2.
+// Lreg  = R(all valid agent-steps) + focal_weight * R(the focal's valid steps), each
+//         R = position MSE of the winner (in units of position_scale_m, averaged over valid
+//         steps and both axes) + nll_weight * Laplace NLL of the winner's (mean, scale)
+//         + yaw_weight * (1 - cos(yaw_pred - yaw_gt)) / 2. Each R is a mean over its own
+//         steps, so the focal's term does not shrink as the scene grows.
 // Lcls  = max-margin on the joint-mode logits: mean over k != k* of
 //         max(0, margin + s_k - s_k*), margin epsilon = 0.2.
 // Lmode = interaction-mode surrogate (below), weight 0.01.
@@ -51,6 +60,11 @@ struct LossOptions {
   TORCH_ARG(double, mode_threshold_rad) = 0.35;  // threshold of the labels (interaction.threshold_rad)
   TORCH_ARG(double, mode_temperature_rad) = 0.1; // tau of the surrogate
   TORCH_ARG(double, position_scale_m) = 10.0;    // MSE unit
+  // Weight of the focal's own regression term on top of the all-agent mean (0 = none).
+  TORCH_ARG(double, focal_weight) = 1.0;
+  // Weight of the other agents' mean FDE in the winner selection (>= 0); -1 selects the
+  // winner by the mean FDE over all agents, focal included (the first design).
+  TORCH_ARG(double, winner_others_weight) = 0.1;
 
  public:
   bool IsValid(std::string* why) const;
@@ -61,7 +75,8 @@ struct LossTerms {
   torch::Tensor reg, cls, mode;     // scalars, differentiable
   torch::Tensor mse, nll, yaw;      // parts of reg
   torch::Tensor winner;             // [B] int64 winning joint mode
-  torch::Tensor min_ade, min_fde;   // scalars (m), of the winner, no gradient
+  torch::Tensor min_ade, min_fde;   // scalars (m), of the winner over all agents, no gradient
+  torch::Tensor focal_min_fde;      // scalar (m): the focal's best-of-K FDE (eval's minFDE_K)
 };
 
 // The surrogate's soft mode probabilities for given trajectories (exposed for tests).

@@ -1,13 +1,14 @@
 // cogdrive/model/network.h — the CogDrive prediction network (LibTorch).
 //
-//   embed.agent / embed.lane / embed.rel   three MLP embeddings; agents and lanes max-pool
-//                                          over time steps / points
+//   embed.agent / embed.lane / embed.rel   three MLP embeddings; agents over their flattened
+//                                          history (or max-pooled per step), lanes max-pool
+//                                          over points
 //   encoder.layers.{l}                     symmetric fusion layers on k-nearest-token edges:
 //                                          C_ij = MLP([F_i, F_j, r_ij]);
 //                                          F <- LN(F + MHA(F, C, C)); F <- LN(F + FFN(F));
 //                                          r <- MLP(C) + r
 //   decoder.anchors, decoder.query_mlp     K queries per agent: learned anchor_k +
-//                                          MLP([F_agent, F_ego])
+//                                          MLP([F_agent, F_ego]) (modality-guided queries)
 //   decoder.layers.{l}                     mode self-attention (the K queries of an agent),
 //                                          agent self-attention (all agents of one joint
 //                                          mode k), cross-attention to the agent's encoder
@@ -42,6 +43,19 @@ struct CogDriveNetOptions {
   TORCH_ARG(double, position_scale_m) = 10.0;
   TORCH_ARG(double, speed_scale_mps) = 10.0;
   TORCH_ARG(double, distance_scale_m) = 50.0;
+  // Agent history embedding: "flat" = one MLP over the whole history [T_h * C_a] (keeps the
+  // order of the steps, and costs one row per agent instead of one per step); "maxpool" =
+  // the first design, a per-step MLP max-pooled over the valid steps (order only through
+  // the positions).
+  TORCH_ARG(std::string, history_encoder) = "flat";
+  // Trajectory head predicts the offset from constant velocity (the last observed velocity
+  // held, in the agent frame) instead of absolute positions.
+  TORCH_ARG(bool, cv_residual) = true;
+  // Modality-guided queries: query_{a,k} = anchor_k + MLP([F_a, F_ego]). false (ablation):
+  // query_{a,k} = anchor_k + F_a, no ego-conditioned query MLP.
+  TORCH_ARG(bool, modality_queries) = true;
+  // T_h, set from features.history_steps by ParseModelConfig (the flat encoder's input).
+  TORCH_ARG(int64_t, history_steps) = 50;
 
 public:
   // False (and *why names the field) when out of range.

@@ -9,6 +9,8 @@
 // OPENBLAS_CORETYPE from the environment is left as it is.
 #pragma once
 
+#include <cstddef>
+
 namespace cogdrive::model {
 
 // Torch's pool gets n threads (n <= 0: the number of hardware threads), OpenBLAS
@@ -17,5 +19,27 @@ namespace cogdrive::model {
 void SetComputeThreads(int n, int blas_threads = 1);
 // Threads OpenBLAS uses now (1 when OpenBLAS is not linked).
 int OpenBlasThreads();
+
+// Process-wide CPU runtime settings for the model's many short-lived ~1 MB tensors.
+struct CpuRuntimeOptions {
+  // glibc malloc: blocks up to this size come from the heap instead of their own mmap, and
+  // the heap is trimmed (memory handed back to the kernel) only when this much is free at
+  // its top. glibc's defaults (128 KiB, rising to at most 32 MiB; trim at twice that) make
+  // every forward pass map, fault in and unmap its activations again: measured on the
+  // 64-agent / 160-lane bench scene, 72 ms per scene with the defaults vs 20 ms with these
+  // values (docs/MODEL.md). Costs: freed memory stays in the process (the peak of one
+  // forward / training step, tens of MB at the shipped size). 0 leaves glibc's default.
+  std::size_t malloc_mmap_threshold_bytes = std::size_t{1} << 30;   // 1 GiB
+  std::size_t malloc_trim_threshold_bytes = std::size_t{1} << 30;   // 1 GiB
+  std::size_t malloc_top_pad_bytes = std::size_t{64} << 20;         // 64 MiB grown per brk
+  // Flush denormal floats to zero (FTZ/DAZ) on the calling thread and torch's pool: tiny
+  // activations made some elementwise kernels ~20x slower (16 vs 19 ms per bench scene).
+  bool flush_denormals = true;
+};
+// Applies the options once per process (later calls do nothing). The glibc settings are
+// skipped when the environment already sets MALLOC_MMAP_THRESHOLD_ / MALLOC_TRIM_THRESHOLD_
+// (so they can be compared from outside) or COGDRIVE_MALLOC_DEFAULTS=1 is set; they are a
+// no-op without glibc. Called by ModelPredictor and the training loop.
+void ConfigureCpuRuntime(const CpuRuntimeOptions& options = {});
 
 }  // namespace cogdrive::model
