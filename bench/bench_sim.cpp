@@ -63,3 +63,4 @@ BENCHMARK(BM_ClosedLoop6s)
     ->Iterations(2);
 
 }  // namespace
+BENCHMARK_MAIN();

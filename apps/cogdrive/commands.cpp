@@ -596,7 +596,7 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
   sim_options.paths = {scenes_dir};
   sim_options.compare = true;
   sim_options.out_dir = options.out_dir + "/generated";
-  sim_options.pictures = 3;
+  sim_options.pictures = 2;
   sim_options.progress = false;
   sim_options.model_factory = options.model_factory;
   out << "\n== closed loop on the generated scenes (ego = focal agent, from 4.0 s for 6 s)\n";
@@ -607,7 +607,7 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
   if (std::filesystem::is_directory(av2)) {
     SimCommandOptions real = sim_options;
     real.paths = {av2};
-    real.pictures = 4;
+    real.pictures = 2;
     real.out_dir = options.out_dir + "/av2";
     real.target_speed = "24520ce8=4,f4eaa49a=8,08a8b0c9=8,624a047f=8";  // ../shared/docs/DATA.md
     out << "\n== closed loop on the real Argoverse 2 scenes (ego AV, from 4.0 s for 6 s)\n";

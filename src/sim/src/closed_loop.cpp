@@ -241,6 +241,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   // The scene with the simulated ego: the log everywhere else.
   run.logged_ego = *ego_track;
   run.scene = scenario;
+  run.scene.ego_track_id = ego_id;  // drawn and labelled as the ego (green "AV")
+  if (run.scene.focal_track_id == ego_id) run.scene.focal_track_id.clear();
   for (Track& t : run.scene.tracks) {
     if (t.id != ego_id) continue;
     t.length_m = run.geometry.length_m;

@@ -34,14 +34,14 @@ OrientedBox AgentBox(const Track& t, const AgentState& s) {
   return {s.position(), s.heading, size.length_m, size.width_m};
 }
 
-// The drivable surface: drivable-area polygons, or lane polygons when the map has none.
+// The drivable surface: the union of the drivable-area polygons and the lane polygons (some
+// maps have drivable areas for junctions only).
 class DrivableSurface {
  public:
   explicit DrivableSurface(const Map* map) {
     if (!map) return;
     for (const auto& a : map->drivable_areas)
       if (a.boundary.size() >= 3) Add(a.boundary);
-    if (!rings_.empty()) return;
     for (const auto& lane : map->lane_segments) {
       if (lane.left_boundary.size() < 2 || lane.right_boundary.size() < 2) continue;
       Polyline ring = lane.left_boundary;
@@ -347,6 +347,7 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   // Planner.
   std::vector<double> predict;
   for (const CycleRecord& cy : run.cycles) {
+    ++m.statuses[planner::ToString(cy.status)];
     if (cy.fallback != planner::FallbackKind::kNone) {
       ++m.fallbacks;
       if (!cy.verified_safe) ++m.unverified_fallbacks;
@@ -400,6 +401,7 @@ std::string MetricsJson(const RunMetrics& m) {
                   {"violations", m.comfort_violations}};
   j["fallbacks"] = m.fallbacks;
   j["unverified_fallbacks"] = m.unverified_fallbacks;
+  j["planner_statuses"] = m.statuses;
   j["plan_ms"] = PercentilesJson(m.plan_ms);
   j["predict_ms"] = PercentilesJson(m.predict_ms);
   j["cycle_ms"] = PercentilesJson(m.cycle_ms);

@@ -41,7 +41,7 @@ void CheckDetails(const SimRun& run, const RunPictureOptions& o) {
 }
 
 // One cycle of the run drawn on a canvas of side px.
-void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const View& view) {
+void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const View& view, bool legend) {
   const CycleRecord& c = run.cycles[cycle_index];
   viz::SceneRenderOptions render;
   render.step = c.step;
@@ -50,8 +50,9 @@ void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const
   render.width_px = canvas.width_px();
   render.height_px = canvas.height_px();
   char title[200];
-  std::snprintf(title, sizeof(title), "t=%.1f s  %s + %s: %s, %d branch%s", c.step * run.dt_s, run.predictor.c_str(),
-                run.variant.c_str(), planner::ToString(c.status), c.branches, c.branches == 1 ? "" : "es");
+  std::snprintf(title, sizeof(title), "t = %.1f s   %s + %s, %d branch%s%s", c.step * run.dt_s, run.predictor.c_str(),
+                run.variant.c_str(), c.branches, c.branches == 1 ? "" : "es",
+                c.fallback != planner::FallbackKind::kNone ? " (fallback)" : "");
   render.title = title;
   viz::DrawScene(canvas, run.scene, render);
   DrawPlanOverlay(canvas, run.scene, c.step, run.corridor, c.forecast, c.tree);
@@ -69,9 +70,14 @@ void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const
   if (c.fallback != planner::FallbackKind::kNone)
     canvas.DrawText({now.x, now.y}, std::string("fallback: ") + planner::ToString(c.fallback),
                     {0.8, 0.35, 0.0, 1.0}, 15, {0, 28});
-  auto legend = PlanLegend();
-  legend.push_back({"ego path driven", viz::EgoColor().Darker(0.45), true, true});
-  viz::DrawSceneAnnotations(canvas, run.scene, render, legend);
+  if (legend) {
+    auto entries = PlanLegend();
+    entries.push_back({"ego path driven", viz::EgoColor().Darker(0.45), true, true});
+    viz::DrawSceneAnnotations(canvas, run.scene, render, entries);
+  } else {
+    canvas.DrawTitle(render.title);
+    canvas.DrawScaleBar();
+  }
 }
 
 }  // namespace
@@ -121,17 +127,19 @@ void WriteSnapshotFigure(const SimRun& run, const RunPictureOptions& o, const st
   CheckDetails(run, o);
   const View view = RunView(run, o);
   const int n = std::min<int>(o.panels, run.cycles.size());
+  const int cols = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(n))));
+  const int rows = (n + cols - 1) / cols;
   viz::CanvasOptions figure_options;
-  figure_options.width_px = n * o.panel_px;
-  figure_options.height_px = o.panel_px;
+  figure_options.width_px = cols * o.panel_px;
+  figure_options.height_px = rows * o.panel_px;
   viz::Canvas figure(figure_options);
   for (int p = 0; p < n; ++p) {
     const size_t index = n == 1 ? 0 : static_cast<size_t>(std::lround(p * (run.cycles.size() - 1.0) / (n - 1)));
     viz::CanvasOptions panel_options;
     panel_options.width_px = panel_options.height_px = o.panel_px;
     viz::Canvas panel(panel_options);
-    DrawCycle(panel, run, index, view);
-    figure.Blit(panel, p * o.panel_px, 0);
+    DrawCycle(panel, run, index, view, /*legend=*/p == 0);
+    figure.Blit(panel, (p % cols) * o.panel_px, (p / cols) * o.panel_px);
   }
   figure.WritePng(png_path);
 }
@@ -144,7 +152,7 @@ void WriteAnimation(const SimRun& run, const RunPictureOptions& o, const std::st
     viz::CanvasOptions frame_options;
     frame_options.width_px = frame_options.height_px = o.frame_px;
     viz::Canvas frame(frame_options);
-    DrawCycle(frame, run, i, view);
+    DrawCycle(frame, run, i, view, /*legend=*/true);
     gif.AddFrame(frame.Rgb(), o.frame_delay_cs * o.frame_every);
   }
   gif.Write(gif_path);

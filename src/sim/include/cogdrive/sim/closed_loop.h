@@ -111,7 +111,8 @@ struct SimRun {
   std::vector<EgoSample> ego;      // steps start_step .. end_step (inclusive)
   std::vector<CycleRecord> cycles; // one per step start_step .. end_step - 1
   // The log with the ego's track replaced by the simulated states from start_step to
-  // end_step (invalid after end_step): what metrics and pictures read.
+  // end_step (invalid after end_step), ego_track_id set to the ego (and focal_track_id
+  // cleared when the ego was the focal): what metrics and pictures read.
   Scenario scene;
   Track logged_ego;  // the ego's track as logged (progress against the log)
 };

@@ -21,7 +21,7 @@
 //                    centre); logged_progress_m the same for the logged ego (when it is valid
 //                    at both ends) and progress_ratio = progress / logged progress.
 //   off_drivable_s   time with a corner of the ego's box outside the drivable surface
-//                    (drivable-area polygons, or the lane polygons when the map has none),
+//                    (the union of drivable-area polygons and lane polygons),
 //                    corners allowed off_drivable_tolerance_m outside.
 //   comfort          from the simulated motion (speed and heading samples), derivatives by
 //                    local quadratic fits over 15 samples (Savitzky-Golay order 2, as nuPlan
@@ -35,6 +35,7 @@
 #include <array>
 #include <iosfwd>
 #include <limits>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -121,6 +122,7 @@ struct RunMetrics {
   // Planner.
   int fallbacks = 0;             // cycles that returned a fallback
   int unverified_fallbacks = 0;  // of which not verified safe
+  std::map<std::string, int> statuses;  // cycles per planner status (planner::ToString)
   Percentiles plan_ms, predict_ms, cycle_ms;
   std::vector<double> plan_times_ms, cycle_times_ms;  // per cycle (aggregate percentiles)
 };
