@@ -33,7 +33,7 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   o.target_speed_mps = 8.0;
   o.variant = state.range(2) == 0 ? sim::PlannerVariant::kTree : sim::PlannerVariant::kSingleMode;
   o.keep_cycle_details = false;
-  double predict_s = 0, plan_s = 0, cycle_s = 0;
+  double predict_s = 0, plan_s = 0, cycle_s = 0, qp_s = 0, setup_s = 0, check_s = 0;
   int cycles = 0, fallbacks = 0;
   for (auto _ : state) {
     const sim::SimRun run = sim::RunClosedLoop(scene, *predictor, o);
@@ -41,6 +41,9 @@ void BM_ClosedLoop6s(benchmark::State& state) {
       predict_s += c.predict_s;
       plan_s += c.plan_s;
       cycle_s += c.cycle_s;
+      qp_s += c.qp_s;
+      setup_s += c.setup_s;
+      check_s += c.check_s;
       fallbacks += c.fallback != planner::FallbackKind::kNone;
     }
     cycles += run.cycles.size();
@@ -50,6 +53,9 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   state.counters["cycles"] = static_cast<double>(cycles) / state.iterations();
   state.counters["predict_ms"] = 1e3 * predict_s / cycles;
   state.counters["plan_ms"] = 1e3 * plan_s / cycles;
+  state.counters["qp_ms"] = 1e3 * qp_s / cycles;
+  state.counters["setup_ms"] = 1e3 * setup_s / cycles;
+  state.counters["check_ms"] = 1e3 * check_s / cycles;
   state.counters["other_ms"] = 1e3 * (cycle_s - predict_s - plan_s) / cycles;
   state.counters["fallback_share"] = static_cast<double>(fallbacks) / cycles;
 }

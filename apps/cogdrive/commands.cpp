@@ -539,8 +539,8 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
         std::filesystem::create_directories(dir);
         WriteFileAtomic(dir + "/metrics.json", sim::MetricsJson(m) + "\n");
         if (pictures) {
-          sim::WriteSnapshotFigure(run, {}, dir + "/snapshots.png");
-          sim::WriteAnimation(run, {}, dir + "/run.gif");
+          sim::WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");
+          sim::WriteAnimation(run, options.picture, dir + "/run.gif");
         }
         out << sim::MetricsLine(m) << "\n";
         runs.push_back(m);

@@ -16,6 +16,7 @@
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/render.h"
 
 namespace cogdrive::app {
 
@@ -141,6 +142,7 @@ struct SimCommandOptions {
                           // single-mode+lane-following, tree+constant-velocity)
   std::string out_dir = "out/sim";
   int pictures = 8;       // snapshot + GIF for the first N scenes of each variant (0: none)
+  sim::RunPictureOptions picture;  // panel / frame sizes, frame step
   int max_scenes = 0;     // 0: all
   bool progress = true;
   io::LoadOptions load;

@@ -227,6 +227,12 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     cycle.num_agents = static_cast<int>(forecast.agents.size());
     cycle.num_modes = forecast.NumModes();
     cycle.branches = static_cast<int>(plan.tree.branches.size());
+    cycle.qp_s = plan.qp_time_s;
+    cycle.setup_s = plan.setup_time_s;
+    cycle.check_s = plan.check_time_s;
+    cycle.sqp_iterations = plan.sqp_iterations;
+    cycle.qp_iterations = plan.qp_iterations;
+    cycle.warm_started = plan.warm_started;
     cycle.predict_s = Seconds(c0, c1);
     cycle.plan_s = Seconds(c1, c2);
     cycle.cycle_s = Seconds(c0, Clock::now());

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <filesystem>
 #include <numeric>
 
 #include "cogdrive/core/error.h"
@@ -138,6 +139,9 @@ void GifAnimation::Write(const std::string& path) const {
   closer.gif = nullptr;
   if (EGifCloseFile(gif, &err) != GIF_OK)
     throw Error(path + ": cannot write GIF (close): " + GifErrorString(err));
+  // giflib creates the file owner-only (0600); give it the usual rw-r--r-- like our PNGs.
+  std::error_code ec;
+  std::filesystem::permissions(file.temp_path(), std::filesystem::perms(0644), ec);
   file.Commit();
 }
 

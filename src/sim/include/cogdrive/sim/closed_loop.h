@@ -94,6 +94,10 @@ struct CycleRecord {
   int num_modes = 0;        // modes in the forecast the planner saw
   int branches = 0;
   double predict_s = 0, plan_s = 0, cycle_s = 0;  // wall time
+  // Inside plan_s (planner::PlanSummary): QP solves, model building, checks; iterations.
+  double qp_s = 0, setup_s = 0, check_s = 0;
+  int sqp_iterations = 0, qp_iterations = 0;
+  bool warm_started = false;
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)
   planner::TrajectoryTree tree;
