@@ -8,6 +8,7 @@
 #include <torch/torch.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <random>
@@ -163,6 +164,9 @@ int main(int argc, char** argv) {
   if (const char* trace = std::getenv("COGDRIVE_PROFILE")) {
     Fixture f(64, 160, 1);
     f.net->eval();
+    volatile float tiny = 1e-39f;
+    const float product = tiny * 1.0f;
+    std::fprintf(stderr, "denormals flushed on this thread: %s\n", product == 0.0f ? "yes" : "no");
     torch::InferenceMode guard;
     for (int i = 0; i < 5; ++i) f.net->forward(f.MakeBatch(0, 1));
     {

@@ -82,23 +82,42 @@ torch::Tensor AttentionImpl::forward(const torch::Tensor& query, const torch::Te
                                      const torch::Tensor& value, const torch::Tensor& key_mask) {
   const int64_t M = query.size(0), Lq = query.size(1), Lk = key.size(1), D = query.size(2);
   const int64_t H = heads_, dh = D / H;
-  // [M, L, D] -> [M, H, L, dh]
-  auto qh = q(query).view({M, Lq, H, dh}).transpose(1, 2);
-  auto kh = k(key).view({M, Lk, H, dh}).transpose(1, 2);
-  auto vh = v(value).view({M, Lk, H, dh}).transpose(1, 2);
-  // Small groups (the encoder's single query, the decoder's K modes) take broadcast products:
+  const double inv_sqrt_dh = 1.0 / std::sqrt(static_cast<double>(dh));
+  // Projections [M, L, D] (head h = columns [h dh, (h+1) dh)); inputs shared between q / k / v
+  // (self-attention; keys = values everywhere here) go through one GEMM with stacked weights.
+  torch::Tensor qp, kp, vp;
+  if (query.is_same(key) && key.is_same(value)) {
+    auto qkv = F::linear(query, torch::cat({q->weight, k->weight, v->weight}), torch::cat({q->bias, k->bias, v->bias}));
+    qp = qkv.narrow(-1, 0, D), kp = qkv.narrow(-1, D, D), vp = qkv.narrow(-1, 2 * D, D);
+  } else if (key.is_same(value)) {
+    qp = q(query);
+    auto kv = F::linear(key, torch::cat({k->weight, v->weight}), torch::cat({k->bias, v->bias}));
+    kp = kv.narrow(-1, 0, D), vp = kv.narrow(-1, D, D);
+  } else {
+    qp = q(query), kp = k(key), vp = v(value);
+  }
+  // Small groups (the encoder's single query, the decoder's K modes) take broadcast products
+  // on the projections' own memory layout, [M, Lq, Lk, H, dh], with no transposed copies:
   // LibTorch's CPU bmm runs one BLAS call per (group, head) above 400 multiply-adds, which
-  // made the decoder's ~2000 tiny GEMMs per scene the largest cost.
-  const bool broadcast = Lq * Lk * dh <= kBroadcastAttentionLimit;
-  auto logits = (broadcast ? (qh.unsqueeze(3) * kh.unsqueeze(2)).sum(-1)  // [M, H, Lq, Lk]
-                            : torch::matmul(qh, kh.transpose(2, 3))) /
-                std::sqrt(static_cast<double>(dh));
+  // made the decoder's ~2000 tiny GEMMs per scene the largest cost, and broadcasting over
+  // transposed [M, H, L, dh] views ran ~50x slower than over contiguous rows.
+  if (Lq * Lk * dh <= kBroadcastAttentionLimit) {
+    auto logits = (qp.view({M, Lq, 1, H, dh}) * kp.view({M, 1, Lk, H, dh})).sum(-1).mul_(inv_sqrt_dh);  // [M, Lq, Lk, H]
+    if (key_mask.defined())
+      logits.masked_fill_(key_mask.logical_not().view({M, 1, Lk, 1}), kMaskedLogit);
+    auto weights = torch::softmax(logits, 2);                                          // [M, Lq, Lk, H]
+    auto o = (weights.unsqueeze(-1) * vp.view({M, 1, Lk, H, dh})).sum(2);              // [M, Lq, H, dh]
+    return drop(out(o.view({M, Lq, D})));
+  }
+  // [M, L, D] -> [M, H, L, dh]
+  auto qh = qp.view({M, Lq, H, dh}).transpose(1, 2);
+  auto kh = kp.view({M, Lk, H, dh}).transpose(1, 2);
+  auto vh = vp.view({M, Lk, H, dh}).transpose(1, 2);
+  auto logits = torch::matmul(qh, kh.transpose(2, 3)).mul_(inv_sqrt_dh);  // [M, H, Lq, Lk]
   if (key_mask.defined())
-    logits = logits.masked_fill(key_mask.logical_not().view({M, 1, 1, Lk}), kMaskedLogit);
+    logits.masked_fill_(key_mask.logical_not().view({M, 1, 1, Lk}), kMaskedLogit);
   auto weights = torch::softmax(logits, -1);
-  auto oh = broadcast ? (weights.unsqueeze(-1) * vh.unsqueeze(2)).sum(3)  // [M, H, Lq, dh]
-                      : torch::matmul(weights, vh);
-  auto o = oh.transpose(1, 2).reshape({M, Lq, D});  // [M, Lq, D]
+  auto o = torch::matmul(weights, vh).transpose(1, 2).reshape({M, Lq, D});  // [M, Lq, D]
   return drop(out(o));
 }
 
