@@ -173,13 +173,8 @@ int Predict(const PredictCommandOptions& options, predict::Predictor& predictor,
   const int current = scene.num_observed - 1;
   predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed};
   if (request.horizon_steps < 1) request.horizon_steps = 60;
-  JointForecast forecast;
-  try {
-    forecast = predictor.Predict(request);
-  } catch (const Error&) {
-    request.horizon_steps = std::min(request.horizon_steps, 60);  // the model's horizon
-    forecast = predictor.Predict(request);
-  }
+  if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
+  const JointForecast forecast = predictor.Predict(request);
   const int K = forecast.NumModes();
   int best = 0;
   for (int k = 1; k < K; ++k)
@@ -318,6 +313,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   request.current_step = options.step;
   request.track_ids = planner::NearbyAgents(scene, options.step, problem_options);
   request.horizon_steps = planner_options.horizon_steps;
+  if (predictor->MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor->MaxHorizonSteps());
   JointForecast forecast;
   if (!request.track_ids.empty()) {
     forecast = predictor->Predict(request);

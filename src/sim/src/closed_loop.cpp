@@ -181,6 +181,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     request.current_step = t;
     request.track_ids = planner::NearbyAgents(observed, t, nearby);
     request.horizon_steps = options.planner.horizon_steps;
+    if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
     JointForecast forecast;
     forecast.dt_s = dt;
     forecast.origin_step = t;

@@ -126,6 +126,30 @@ std::vector<double> SmoothDerivative(const std::vector<double>& v, double dt, in
   return d;
 }
 
+// Arc length gained along `route` by the samples, tracked locally (each projection searched
+// from the previous one, within [s - 5 m, s + 50 m]), so a route that loops or passes near
+// itself (a roundabout) is not short-cut to a later lap.
+double RouteProgress(const Polyline& route, const std::vector<EgoSample>& samples) {
+  if (route.size() < 2 || samples.empty()) return 0.0;
+  const std::vector<double> cum = CumulativeLength(route);
+  auto project = [&](Vec2 p, double s_lo, double s_hi) {
+    double best_d = kInfinity, best_s = 0;
+    for (size_t i = 0; i + 1 < route.size(); ++i) {
+      if (cum[i + 1] < s_lo || cum[i] > s_hi) continue;
+      const Vec2 a = route[i], ab = route[i + 1] - a;
+      const double len2 = Dot(ab, ab);
+      const double u = len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
+      const double d = Distance(p, a + u * ab);
+      if (d < best_d) best_d = d, best_s = cum[i] + u * (cum[i + 1] - cum[i]);
+    }
+    return best_s;
+  };
+  const double s0 = Project(route, {samples.front().x, samples.front().y}).s;
+  double s = s0;
+  for (size_t k = 1; k < samples.size(); ++k) s = project({samples[k].x, samples[k].y}, s - 5.0, s + 50.0);
+  return s - s0;
+}
+
 double PathLength(const std::vector<Vec2>& points) {
   double s = 0;
   for (size_t i = 1; i < points.size(); ++i) s += Distance(points[i - 1], points[i]);
@@ -284,9 +308,7 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.mean_speed_mps = speed_sum / run.ego.size();
 
   // Progress along the route and against the logged ego's distance over the same time.
-  const double s0 = Project(run.corridor.centerline, {run.ego.front().x, run.ego.front().y}).s;
-  const double s1 = Project(run.corridor.centerline, {run.ego.back().x, run.ego.back().y}).s;
-  m.progress_m = s1 - s0;
+  m.progress_m = RouteProgress(run.corridor.centerline, run.ego);
   std::vector<Vec2> path, logged;
   for (const EgoSample& e : run.ego) path.push_back({e.x, e.y});
   bool logged_ok = true;

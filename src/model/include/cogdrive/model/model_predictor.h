@@ -41,6 +41,7 @@ class ModelPredictor : public predict::Predictor {
   std::vector<JointForecast> PredictBatch(const std::vector<predict::PredictionRequest>& requests);
 
   int future_steps() const;
+  int MaxHorizonSteps() const override { return future_steps(); }
   int num_modes() const;
   int64_t num_parameters() const;
 

@@ -33,6 +33,10 @@ class Predictor {
   virtual std::string Name() const = 0;
   // Throws cogdrive::Error on malformed requests (no scenario, step out of range).
   virtual JointForecast Predict(const PredictionRequest& request) = 0;
+  // The longest horizon this predictor produces (steps); 0 = any. A learned model predicts a
+  // fixed number of steps: consumers that want more (a planner) ask for this many and hold
+  // the last predicted state (JointForecast::At does).
+  virtual int MaxHorizonSteps() const { return 0; }
 };
 
 // Registry of predictors by name. Built in: "constant-velocity" (K = 1) and

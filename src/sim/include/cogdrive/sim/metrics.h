@@ -18,7 +18,7 @@
 //                    already overlapping are excluded: that is a collision). Minimum over the
 //                    run; +inf when never within the horizon.
 //   progress_m       arc length gained along the reference route (projection of the box
-//                    centre); logged_progress_m the same for the logged ego (when it is valid
+//                    centre, tracked from sample to sample so loops are not short-cut); logged_progress_m the same for the logged ego (when it is valid
 //                    at both ends) and progress_ratio = progress / logged progress.
 //   off_drivable_s   time with a corner of the ego's box outside the drivable surface
 //                    (the union of drivable-area polygons and lane polygons),
