@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/sim/metrics.h"
 #include "cogdrive/viz/gif.h"
 #include "cogdrive/viz/scene_render.h"
 
@@ -29,6 +30,20 @@ View RunView(const SimRun& run, const RunPictureOptions& o) {
   }
   const double half = o.half_width_m > 0 ? o.half_width_m : std::max(30.0, 0.5 * std::max(hi.x - lo.x, hi.y - lo.y) + 20.0);
   return {0.5 * (lo + hi), half};
+}
+
+// Ids of the agents whose boxes overlap the ego's at sample `index` of the run.
+std::vector<std::string> Contacts(const SimRun& run, size_t index) {
+  std::vector<std::string> ids;
+  const EgoSample& e = run.ego[index];
+  const OrientedBox ego{{e.x, e.y}, e.heading, run.geometry.length_m, run.geometry.width_m};
+  for (const Track& t : run.scene.tracks) {
+    if (t.id == run.ego_id || e.step >= static_cast<int>(t.states.size()) || !t.states[e.step].valid) continue;
+    const AgentState& s = t.states[e.step];
+    const BoxSize size = AgentBoxSize(t);
+    if (BoxesOverlap(ego, {s.position(), s.heading, size.length_m, size.width_m})) ids.push_back(t.id);
+  }
+  return ids;
 }
 
 void CheckDetails(const SimRun& run, const RunPictureOptions& o) {
@@ -70,6 +85,13 @@ void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const
   if (c.fallback != planner::FallbackKind::kNone)
     canvas.DrawText({now.x, now.y}, std::string("fallback: ") + planner::ToString(c.fallback),
                     {0.8, 0.35, 0.0, 1.0}, 15, {0, 28});
+  const std::vector<std::string> contacts = Contacts(run, std::min(cycle_index, run.ego.size() - 1));
+  if (!contacts.empty()) {
+    const OrientedBox box{{now.x, now.y}, now.heading, run.geometry.length_m, run.geometry.width_m};
+    const auto corners = box.Corners();
+    canvas.DrawPolygon(Polyline(corners.begin(), corners.end()), {0.9, 0.1, 0.1, 0.35}, {0.8, 0.0, 0.0, 1.0}, 3.0);
+    canvas.DrawText({now.x, now.y}, "COLLISION with " + contacts.front(), {0.8, 0.0, 0.0, 1.0}, 17, {0, -30});
+  }
   if (legend) {
     auto entries = PlanLegend();
     entries.push_back({"ego path driven", viz::EgoColor().Darker(0.45), true, true});
@@ -133,8 +155,23 @@ void WriteSnapshotFigure(const SimRun& run, const RunPictureOptions& o, const st
   figure_options.width_px = cols * o.panel_px;
   figure_options.height_px = rows * o.panel_px;
   viz::Canvas figure(figure_options);
+  // Evenly spaced snapshots; the first new contact (if any) replaces the nearest of them.
+  std::vector<size_t> indices;
+  for (int p = 0; p < n; ++p)
+    indices.push_back(n == 1 ? 0 : static_cast<size_t>(std::lround(p * (run.cycles.size() - 1.0) / (n - 1))));
+  const std::vector<std::string> initial = Contacts(run, 0);
+  for (size_t i = 1; i < run.cycles.size(); ++i) {
+    bool fresh = false;
+    for (const auto& id : Contacts(run, i)) fresh = fresh || std::find(initial.begin(), initial.end(), id) == initial.end();
+    if (!fresh) continue;
+    size_t nearest = 0;
+    for (size_t p = 1; p < indices.size(); ++p)
+      if (std::abs(static_cast<double>(indices[p]) - i) < std::abs(static_cast<double>(indices[nearest]) - i)) nearest = p;
+    indices[nearest] = i;
+    break;
+  }
   for (int p = 0; p < n; ++p) {
-    const size_t index = n == 1 ? 0 : static_cast<size_t>(std::lround(p * (run.cycles.size() - 1.0) / (n - 1)));
+    const size_t index = indices[p];
     viz::CanvasOptions panel_options;
     panel_options.width_px = panel_options.height_px = o.panel_px;
     viz::Canvas panel(panel_options);
