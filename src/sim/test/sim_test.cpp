@@ -2,11 +2,17 @@
 // scripted low-probability-mode scene (tree avoids, single-mode collides), every real scene
 // in ../shared/data without crash or NaN, and the GIF writer read back by giflib's decoder.
 #include <gif_lib.h>
+#include <sys/wait.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <memory>
+
+#include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/dataset.h"
@@ -362,6 +368,69 @@ TEST(VizGif, PaletteKeepsFlatColoursExactly) {
   EXPECT_EQ(c1.Green, 255);
   DGifCloseFile(g, &err);
   EXPECT_THROW(viz::GifAnimation(0, 10), ConfigError);
+}
+
+int RunCli(const std::string& args, std::string* output) {
+  const std::string out = testing::TempDir("sim_cli") + "/out.txt";
+  const int status = std::system((std::string(COGDRIVE_CLI) + " " + args + " > " + out + " 2>&1").c_str());
+  std::ifstream in(out);
+  output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(SimCli, RealSceneRunWritesMetricsConfigAndPictures) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("sim_cli_run");
+  std::string text;
+  ASSERT_EQ(RunCli("sim " + testing::Av2Dir(testing::kAv2Ids[3]) + " --predictor constant-velocity --duration 1 " +
+                       "--target-speed 24520ce8=4,*=7.5 --frame-every 5 --out " + dir + " --no-progress",
+                   &text),
+            0)
+      << text;
+  std::ifstream summary_file(dir + "/summary.json");
+  const auto summary = nlohmann::json::parse(summary_file);
+  ASSERT_EQ(summary["runs"].size(), 1u);
+  EXPECT_EQ(summary["runs"][0]["cycles"].get<int>(), 10);
+  EXPECT_DOUBLE_EQ(summary["runs"][0]["target_speed_mps"].get<double>(), 7.5);
+  EXPECT_EQ(summary["aggregate"][0]["planner"], "tree");
+  std::ifstream config_file(dir + "/config.json");
+  const auto config = nlohmann::json::parse(config_file);
+  EXPECT_EQ(config["target_speed"], "24520ce8=4,*=7.5");
+  EXPECT_EQ(config["variants"][0]["predictor"], "constant-velocity");
+  const std::string run_dir = dir + "/" + testing::kAv2Ids[3] + "/constant-velocity+tree";
+  EXPECT_TRUE(std::filesystem::exists(run_dir + "/metrics.json"));
+  EXPECT_TRUE(std::filesystem::exists(run_dir + "/snapshots.png"));
+  EXPECT_TRUE(std::filesystem::exists(run_dir + "/run.gif"));
+  EXPECT_TRUE(std::filesystem::exists(dir + "/summary.csv"));
+}
+
+TEST(SimCli, BadOptionsNameTheOption) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  std::string text;
+  EXPECT_EQ(RunCli("sim " + testing::Av2Dir(testing::kAv2Ids[3]) + " --target-speed fast --out " +
+                       testing::TempDir("sim_cli_bad"),
+                   &text),
+            1);
+  EXPECT_NE(text.find("--target-speed"), std::string::npos) << text;
+  EXPECT_NE(text.find("fast"), std::string::npos) << text;
+  EXPECT_EQ(RunCli("sim " + testing::Av2Dir(testing::kAv2Ids[3]) + " --planner greedy --out " +
+                       testing::TempDir("sim_cli_bad"),
+                   &text),
+            1);
+  EXPECT_NE(text.find("--planner"), std::string::npos) << text;
+}
+
+// What `make demo` runs, at its smallest: one generated scene, no real data folder.
+TEST(SimCli, DemoRunsClosedLoopOnGeneratedScenes) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("sim_cli_demo");
+  std::string text;
+  ASSERT_EQ(RunCli("demo --scenes 1 --data " + dir + "/no_real_data --out " + dir, &text), 0) << text;
+  EXPECT_NE(text.find("predictor"), std::string::npos) << text;  // the aggregate table
+  std::ifstream summary_file(dir + "/generated/summary.json");
+  const auto summary = nlohmann::json::parse(summary_file);
+  EXPECT_EQ(summary["aggregate"].size(), 3u);  // three variants
+  EXPECT_EQ(summary["runs"].size(), 3u);
 }
 
 }  // namespace
