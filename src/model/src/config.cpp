@@ -125,6 +125,7 @@ ModelConfig ParseModelConfig(const json& config) {
     std::string str = n.history_encoder(); s.Get("history_encoder", &str); n.history_encoder(str);
     bool flag = n.cv_residual(); s.Get("cv_residual", &flag); n.cv_residual(flag);
     flag = n.modality_queries(); s.Get("modality_queries", &flag); n.modality_queries(flag);
+    str = n.mode_score(); s.Get("mode_score", &str); n.mode_score(str);
     n.history_steps(mc.features.history_steps);
     s.Finish();
     std::string why;
@@ -190,6 +191,7 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jm["history_encoder"] = n.history_encoder();
   jm["cv_residual"] = n.cv_residual();
   jm["modality_queries"] = n.modality_queries();
+  jm["mode_score"] = n.mode_score();
   const auto& l = c.loss;
   auto& jl = j["loss"];
   jl["cls_weight"] = l.cls_weight();

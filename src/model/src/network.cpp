@@ -47,6 +47,7 @@ bool CogDriveNetOptions::IsValid(std::string* why) const {
   if (history_encoder() != "flat" && history_encoder() != "maxpool")
     return fail("history_encoder: expected \"flat\" or \"maxpool\"");
   if (history_steps() < 1) return fail("history_steps: expected >= 1");
+  if (mode_score() != "focal" && mode_score() != "mean") return fail("mode_score: expected \"focal\" or \"mean\"");
   return true;
 }
 
@@ -291,9 +292,13 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   out.scales = (F::softplus(traj.narrow(-1, 2, 2)) + 0.01) * ps * 0.1;  // >= 1 cm
   auto yaw = yaw_head(q).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
-  auto scores = score_head(q).squeeze(-1);                     // [B, A, K]
-  auto w = batch.agent_mask.to(scores.dtype()).unsqueeze(-1);  // [B, A, 1]
-  out.mode_logits = (scores * w).sum(1) / w.sum(1).clamp_min(1.0);  // [B, K]
+  if (options_.mode_score() == "focal") {
+    out.mode_logits = score_head(q.select(1, 0)).squeeze(-1);   // [B, K]
+  } else {
+    auto scores = score_head(q).squeeze(-1);                     // [B, A, K]
+    auto w = batch.agent_mask.to(scores.dtype()).unsqueeze(-1);  // [B, A, 1]
+    out.mode_logits = (scores * w).sum(1) / w.sum(1).clamp_min(1.0);  // [B, K]
+  }
   return out;
 }
 

@@ -61,7 +61,7 @@ struct LossOptions {
   TORCH_ARG(double, mode_temperature_rad) = 0.1; // tau of the surrogate
   TORCH_ARG(double, position_scale_m) = 10.0;    // MSE unit
   // Weight of the focal's own regression term on top of the all-agent mean (0 = none).
-  TORCH_ARG(double, focal_weight) = 1.0;
+  TORCH_ARG(double, focal_weight) = 4.0;
   // Weight of the other agents' mean FDE in the winner selection (>= 0); -1 selects the
   // winner by the mean FDE over all agents, focal included (the first design).
   TORCH_ARG(double, winner_others_weight) = 0.1;

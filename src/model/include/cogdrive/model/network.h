@@ -18,7 +18,8 @@
 //                                          step, one score per joint mode
 //
 // Joint modes: mode k of every agent of a scene is one joint future; the score of mode k is
-// the mean over the scene's agents of their per-agent scores, so `mode_logits` is [B, K].
+// the focal's score for it (or the mean over the scene's agents, model.mode_score), so
+// `mode_logits` is [B, K].
 // Frames: every agent's outputs are in that agent's own frame (features/scene_features.h).
 // Device: everything follows the module's device (Batch::To moves the inputs).
 #pragma once
@@ -54,6 +55,10 @@ struct CogDriveNetOptions {
   // Modality-guided queries: query_{a,k} = anchor_k + MLP([F_a, F_ego]). false (ablation):
   // query_{a,k} = anchor_k + F_a, no ego-conditioned query MLP.
   TORCH_ARG(bool, modality_queries) = true;
+  // Joint-mode score: "focal" = the score of the focal's (agent 0's) query for mode k, which
+  // has attended to every agent of joint mode k in the decoder; "mean" = the mean of every
+  // agent's score (the first design: the focal's say shrinks as the scene grows).
+  TORCH_ARG(std::string, mode_score) = "focal";
   // T_h, set from features.history_steps by ParseModelConfig (the flat encoder's input).
   TORCH_ARG(int64_t, history_steps) = 50;
 
