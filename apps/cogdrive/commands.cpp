@@ -507,6 +507,9 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   bool skipped = false;
   for (const auto& path : options.paths) {
     const auto summary = io::ForEachScene(path, options.load, [&](const Scenario& s) {
+      if (!options.scenario_ids.empty() &&
+          std::find(options.scenario_ids.begin(), options.scenario_ids.end(), s.id) == options.scenario_ids.end())
+        return true;
       scenes.push_back(s);
       return options.max_scenes <= 0 || static_cast<int>(scenes.size()) < options.max_scenes;
     });
@@ -558,6 +561,9 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   }
   const auto rows = sim::Aggregate(runs);
   out << "\n" << sim::AggregateTable(rows);
+  const std::vector<sim::RunMetrics> rare = sim::RareRuns(runs);
+  if (!rare.empty()) out << "\nscenes with a rare behaviour only (" << rare.size() / variants.size() << "):\n"
+                         << sim::AggregateTable(sim::Aggregate(rare));
   WriteFileAtomic(options.out_dir + "/summary.json", sim::AggregateJson(rows, runs));
   WriteFileAtomic(options.out_dir + "/summary.csv", sim::AggregateCsv(runs));
   out << "wrote " << options.out_dir << "/summary.json, summary.csv and per-run metrics"

@@ -144,6 +144,7 @@ struct SimCommandOptions {
   int pictures = 8;       // snapshot + GIF for the first N scenes of each variant (0: none)
   sim::RunPictureOptions picture;  // panel / frame sizes, frame step
   int max_scenes = 0;     // 0: all
+  std::vector<std::string> scenario_ids;  // only these scenes (empty: all)
   bool progress = true;
   io::LoadOptions load;
   std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;

@@ -229,6 +229,8 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.scenario_id = run.scenario_id;
   auto layout = run.scene.tags.find("layout");
   m.layout = layout != run.scene.tags.end() ? layout->second : run.scene.source;
+  auto rare = run.scene.tags.find("rare");
+  m.rare = rare != run.scene.tags.end() ? rare->second : (run.scene.source == "generated" ? "none" : "");
   m.ego_id = run.ego_id;
   m.predictor = run.predictor;
   m.variant = run.variant;
@@ -388,6 +390,7 @@ std::string MetricsJson(const RunMetrics& m) {
   nlohmann::ordered_json j;
   j["scenario_id"] = m.scenario_id;
   j["layout"] = m.layout;
+  j["rare"] = m.rare;
   j["ego"] = m.ego_id;
   j["predictor"] = m.predictor;
   j["planner"] = m.variant;
@@ -521,8 +524,16 @@ std::string AggregateTable(const std::vector<AggregateRow>& rows) {
   return out.str();
 }
 
-std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vector<RunMetrics>& runs) {
-  nlohmann::ordered_json j;
+std::vector<RunMetrics> RareRuns(const std::vector<RunMetrics>& runs) {
+  std::vector<RunMetrics> rare;
+  for (const RunMetrics& m : runs)
+    if (!m.rare.empty() && m.rare != "none") rare.push_back(m);
+  return rare;
+}
+
+namespace {
+
+nlohmann::ordered_json RowsJson(const std::vector<AggregateRow>& rows) {
   nlohmann::ordered_json table = nlohmann::ordered_json::array();
   for (const AggregateRow& r : rows)
     table.push_back({{"predictor", r.predictor},
@@ -544,7 +555,16 @@ std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vect
                      {"plan_p90_ms", r.plan_p90_ms},
                      {"plan_max_ms", r.plan_max_ms},
                      {"cycle_p50_ms", r.cycle_p50_ms}});
-  j["aggregate"] = table;
+  return table;
+}
+
+}  // namespace
+
+std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vector<RunMetrics>& runs) {
+  nlohmann::ordered_json j;
+  j["aggregate"] = RowsJson(rows);
+  const std::vector<RunMetrics> rare = RareRuns(runs);
+  if (!rare.empty()) j["aggregate_rare"] = RowsJson(Aggregate(rare));
   nlohmann::ordered_json list = nlohmann::ordered_json::array();
   for (const RunMetrics& m : runs) list.push_back(nlohmann::ordered_json::parse(MetricsJson(m)));
   j["runs"] = list;
@@ -553,12 +573,12 @@ std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vect
 
 std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
   std::ostringstream out;
-  out << "scenario_id,layout,predictor,planner,cycles,collision,at_fault_collision,min_distance_m,min_ttc_s,"
+  out << "scenario_id,layout,rare,predictor,planner,cycles,collision,at_fault_collision,min_distance_m,min_ttc_s,"
          "ttc_below_threshold_s,off_drivable_s,progress_m,progress_ratio,mean_speed_mps,comfortable,"
          "max_abs_lon_jerk,max_abs_lat_accel,fallbacks,plan_p50_ms,plan_p90_ms,plan_max_ms\n";
   auto num = [](double x) { return std::isfinite(x) ? std::to_string(x) : std::string(); };
   for (const RunMetrics& m : runs)
-    out << m.scenario_id << "," << m.layout << "," << m.predictor << "," << m.variant << "," << m.num_cycles
+    out << m.scenario_id << "," << m.layout << "," << m.rare << "," << m.predictor << "," << m.variant << "," << m.num_cycles
         << "," << m.collided() << "," << m.at_fault_collision() << "," << num(m.min_distance_m) << ","
         << num(m.min_ttc_s) << "," << num(m.ttc_below_threshold_s) << "," << num(m.off_drivable_s) << ","
         << num(m.progress_m) << "," << num(m.progress_ratio) << "," << num(m.mean_speed_mps) << ","

@@ -93,6 +93,7 @@ Percentiles ComputePercentiles(std::vector<double> values);  // zeros for no val
 
 struct RunMetrics {
   std::string scenario_id, layout, ego_id, predictor, variant;
+  std::string rare;  // generated scenes: the rare behaviour involved ("none"); real data: ""
   int num_cycles = 0;
   double duration_s = 0.0;
   // Safety.
@@ -152,6 +153,9 @@ struct AggregateRow {
 };
 std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs);
 std::string AggregateTable(const std::vector<AggregateRow>& rows);
+// The runs on scenes with a rare behaviour (rare not empty and not "none").
+std::vector<RunMetrics> RareRuns(const std::vector<RunMetrics>& runs);
+// {"aggregate": rows, "aggregate_rare": rows of RareRuns (when there are any), "runs": [...]}.
 std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vector<RunMetrics>& runs);
 std::string AggregateCsv(const std::vector<RunMetrics>& runs);  // one row per run
 
