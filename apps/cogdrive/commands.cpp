@@ -6,6 +6,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <iomanip>
 #include <map>
 #include <ostream>
@@ -531,6 +533,16 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
       const bool pictures = static_cast<int>(i) < options.pictures;
       so.keep_cycle_details = pictures;
+      const std::string name = v.predictor == "model" ? predictors[v.predictor]->Name() : v.predictor;
+      const std::string done_path = options.out_dir + "/" + SafeName(scene.id) + "/" +
+                                    SafeName(name + "+" + sim::ToString(v.planner)) + "/metrics.json";
+      if (options.resume && std::filesystem::exists(done_path)) {
+        std::ifstream in(done_path);
+        const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        runs.push_back(sim::MetricsFromJson(text, done_path));
+        ++done;
+        continue;
+      }
       try {
         const sim::SimRun run = sim::RunClosedLoop(scene, *predictors[v.predictor], so);
         const sim::RunMetrics m = sim::ComputeMetrics(run);

@@ -145,6 +145,9 @@ struct SimCommandOptions {
   sim::RunPictureOptions picture;  // panel / frame sizes, frame step
   int max_scenes = 0;     // 0: all
   std::vector<std::string> scenario_ids;  // only these scenes (empty: all)
+  // Reuse the runs whose metrics.json is already in the output folder (a killed batch goes
+  // on where it stopped); their pictures are not redrawn.
+  bool resume = false;
   bool progress = true;
   io::LoadOptions load;
   std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;

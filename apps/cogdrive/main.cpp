@@ -129,6 +129,7 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--panels", sim.picture.panels, "snapshots in the figure (default 4)")->check(CLI::Range(1, 12));
   sim_cmd->add_option("--frame-px", sim.picture.frame_px, "animation frame side, px (default 640)")->check(CLI::Range(100, 4000));
   sim_cmd->add_option("--frame-every", sim.picture.frame_every, "animate every n-th cycle (default 1)")->check(CLI::PositiveNumber);
+  sim_cmd->add_flag("--resume", sim.resume, "reuse the runs already in --out (metrics.json), run the rest");
   sim_cmd->add_option("--scenario", sim.scenario_ids, "only these scene ids (comma list)")->delimiter(',');
   sim_cmd->add_option("--max-scenes", sim.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
   sim_cmd->add_flag("!--no-progress", sim.progress, "no progress lines on stderr");

@@ -430,7 +430,102 @@ std::string MetricsJson(const RunMetrics& m) {
   j["plan_ms"] = PercentilesJson(m.plan_ms);
   j["predict_ms"] = PercentilesJson(m.predict_ms);
   j["cycle_ms"] = PercentilesJson(m.cycle_ms);
+  j["plan_times_ms"] = m.plan_times_ms;
+  j["cycle_times_ms"] = m.cycle_times_ms;
   return j.dump(2);
+}
+
+RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    throw Error(source + ": not JSON: " + e.what());
+  }
+  auto field = [&](const nlohmann::json& obj, const char* key) -> const nlohmann::json& {
+    if (!obj.is_object() || !obj.contains(key)) throw Error(source + ": missing field '" + key + "'");
+    return obj.at(key);
+  };
+  auto num = [&](const nlohmann::json& obj, const char* key, double null_value) {
+    const nlohmann::json& v = field(obj, key);
+    if (v.is_null()) return null_value;
+    if (!v.is_number()) throw Error(source + ": field '" + key + "': expected a number");
+    return v.get<double>();
+  };
+  auto str = [&](const nlohmann::json& obj, const char* key) {
+    const nlohmann::json& v = field(obj, key);
+    if (!v.is_string()) throw Error(source + ": field '" + key + "': expected a string");
+    return v.get<std::string>();
+  };
+  auto boolean = [&](const nlohmann::json& obj, const char* key) {
+    const nlohmann::json& v = field(obj, key);
+    if (!v.is_boolean()) throw Error(source + ": field '" + key + "': expected true or false");
+    return v.get<bool>();
+  };
+  auto percentiles = [&](const char* key) {
+    const nlohmann::json& p = field(j, key);
+    return Percentiles{num(p, "p50", 0), num(p, "p90", 0), num(p, "p99", 0), num(p, "max", 0), num(p, "mean", 0)};
+  };
+  auto numbers = [&](const char* key) {
+    std::vector<double> out;
+    if (!j.contains(key)) return out;
+    for (const auto& v : j.at(key)) {
+      if (!v.is_number()) throw Error(source + ": field '" + key + "': expected numbers");
+      out.push_back(v.get<double>());
+    }
+    return out;
+  };
+  RunMetrics m;
+  m.scenario_id = str(j, "scenario_id");
+  m.layout = str(j, "layout");
+  m.rare = j.contains("rare") ? str(j, "rare") : "";
+  m.ego_id = str(j, "ego");
+  m.predictor = str(j, "predictor");
+  m.variant = str(j, "planner");
+  m.num_cycles = static_cast<int>(num(j, "cycles", 0));
+  m.duration_s = num(j, "duration_s", 0);
+  for (const auto& c : field(j, "collisions")) {
+    CollisionEvent e;
+    e.step = static_cast<int>(num(c, "step", 0));
+    e.t_s = num(c, "t_s", 0);
+    e.agent_id = str(c, "agent");
+    e.agent_type = str(c, "type");
+    e.kind = str(c, "kind");
+    e.at_fault = boolean(c, "at_fault");
+    e.ego_speed_mps = num(c, "ego_speed_mps", 0);
+    m.collisions.push_back(e);
+  }
+  if (j.contains("initial_overlaps")) m.initial_overlaps = j.at("initial_overlaps").get<std::vector<std::string>>();
+  m.min_distance_m = num(j, "min_distance_m", kInfinity);
+  m.closest_agent = str(j, "closest_agent");
+  m.min_ttc_s = num(j, "min_ttc_s", kInfinity);
+  m.ttc_below_threshold_s = num(j, "ttc_below_threshold_s", 0);
+  m.off_drivable_s = num(j, "off_drivable_s", 0);
+  m.progress_m = num(j, "progress_m", 0);
+  m.logged_progress_m = num(j, "logged_progress_m", std::numeric_limits<double>::quiet_NaN());
+  m.progress_ratio = num(j, "progress_ratio", std::numeric_limits<double>::quiet_NaN());
+  m.target_speed_mps = num(j, "target_speed_mps", 0);
+  m.mean_speed_mps = num(j, "mean_speed_mps", 0);
+  m.max_speed_mps = num(j, "max_speed_mps", 0);
+  const nlohmann::json& c = field(j, "comfort");
+  m.comfortable = boolean(c, "comfortable");
+  m.min_lon_accel = num(c, "min_lon_accel", 0);
+  m.max_lon_accel = num(c, "max_lon_accel", 0);
+  m.max_abs_lat_accel = num(c, "max_abs_lat_accel", 0);
+  m.max_abs_yaw_rate = num(c, "max_abs_yaw_rate", 0);
+  m.max_abs_yaw_accel = num(c, "max_abs_yaw_accel", 0);
+  m.max_abs_lon_jerk = num(c, "max_abs_lon_jerk", 0);
+  m.max_abs_jerk = num(c, "max_abs_jerk", 0);
+  m.comfort_violations = field(c, "violations").get<std::vector<std::string>>();
+  m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
+  m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
+  if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
+  m.plan_ms = percentiles("plan_ms");
+  m.predict_ms = percentiles("predict_ms");
+  m.cycle_ms = percentiles("cycle_ms");
+  m.plan_times_ms = numbers("plan_times_ms");
+  m.cycle_times_ms = numbers("cycle_times_ms");
+  return m;
 }
 
 std::string MetricsLine(const RunMetrics& m) {

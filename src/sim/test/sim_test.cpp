@@ -404,6 +404,38 @@ TEST(SimCli, RealSceneRunWritesMetricsConfigAndPictures) {
   EXPECT_TRUE(std::filesystem::exists(dir + "/summary.csv"));
 }
 
+TEST(SimCli, ResumeReusesFinishedRuns) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("sim_cli_resume");
+  const std::string args = "sim " + testing::Av2Dir(testing::kAv2Ids[3]) + " " + testing::Av2Dir(testing::kAv2Ids[2]) +
+                           " --predictor constant-velocity --duration 0.5 --pictures 0 --no-progress --out " + dir;
+  std::string text;
+  ASSERT_EQ(RunCli(args, &text), 0) << text;
+  // Mark one finished run: a resumed batch must take it from the file, not simulate it again.
+  const std::string path = dir + "/" + testing::kAv2Ids[3] + "/constant-velocity+tree/metrics.json";
+  nlohmann::json m;
+  {
+    std::ifstream in(path);
+    m = nlohmann::json::parse(in);
+  }
+  m["min_distance_m"] = 123.25;
+  std::ofstream(path) << m.dump();
+  std::filesystem::remove_all(dir + "/" + testing::kAv2Ids[2]);  // this one is run again
+  ASSERT_EQ(RunCli(args + " --resume", &text), 0) << text;
+  std::ifstream summary_file(dir + "/summary.json");
+  const auto summary = nlohmann::json::parse(summary_file);
+  ASSERT_EQ(summary["runs"].size(), 2u);
+  bool marked = false;
+  for (const auto& r : summary["runs"]) marked = marked || r["min_distance_m"] == 123.25;
+  EXPECT_TRUE(marked);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/" + testing::kAv2Ids[2] + "/constant-velocity+tree/metrics.json"));
+  // A damaged file is an error naming it.
+  std::ofstream(path) << "{\"scenario_id\": 3}";
+  EXPECT_EQ(RunCli(args + " --resume", &text), 1);
+  EXPECT_NE(text.find("metrics.json"), std::string::npos) << text;
+  EXPECT_NE(text.find("scenario_id"), std::string::npos) << text;
+}
+
 TEST(SimCli, BadOptionsNameTheOption) {
   if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
   std::string text;

@@ -133,6 +133,9 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& options = {})
 
 // One JSON object (non-finite numbers as null).
 std::string MetricsJson(const RunMetrics& m);
+// Reads MetricsJson's output back (how `cogdrive sim --resume` reuses finished runs). Throws
+// cogdrive::Error naming `source` and the field when a field is missing or mistyped.
+RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // One line for the terminal.
 std::string MetricsLine(const RunMetrics& m);
 
