@@ -7,6 +7,13 @@
 // and OpenBLAS ONE: the model's GEMMs are small (width 64-128), and measured on 2 cores a
 // 2 + 2 split made a tiny training step ~20x slower (busy-waiting pools) than 2 + 1.
 // OPENBLAS_CORETYPE from the environment is left as it is.
+//
+// Shared machines: libgomp's default wait policy spins, so with torch threads = 2 on cores
+// that other processes also use, every parallel region waits for a descheduled thread. Measured
+// on the 64-agent / 160-lane bench scene with another job on one core: 513 ms per scene with
+// the default policy, 17.4 ms with OMP_WAIT_POLICY=PASSIVE, 18.3 ms with 1 thread
+// (docs/MODEL.md). libgomp reads the policy when it loads, so it can only be set in the
+// environment: export OMP_WAIT_POLICY=PASSIVE, or use 1 thread.
 #pragma once
 
 #include <cstddef>
