@@ -12,6 +12,7 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(cls_weight() >= 0)) return fail("cls_weight: expected >= 0");
   if (!(mode_weight() >= 0)) return fail("mode_weight: expected >= 0");
   if (!(margin() >= 0)) return fail("margin: expected >= 0");
+  if (!(cls_ce_weight() >= 0)) return fail("cls_ce_weight: expected >= 0");
   if (!(nll_weight() >= 0)) return fail("nll_weight: expected >= 0");
   if (!(yaw_weight() >= 0)) return fail("yaw_weight: expected >= 0");
   if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
@@ -105,7 +106,11 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
     auto s_star = out.mode_logits.gather(1, terms.winner.view({B, 1}));  // [B, 1]
     auto hinge = torch::relu(opt.margin() + out.mode_logits - s_star);
     auto not_winner = torch::ones({B, K}, fopt).scatter(1, terms.winner.view({B, 1}), 0.0);
-    terms.cls = ((hinge * not_winner).sum(1) / static_cast<double>(K - 1) * scene_w).sum() / num_scenes;
+    auto per_scene = (hinge * not_winner).sum(1) / static_cast<double>(K - 1);  // [B]
+    if (opt.cls_ce_weight() > 0)
+      per_scene = per_scene - opt.cls_ce_weight() *
+                                  torch::log_softmax(out.mode_logits, 1).gather(1, terms.winner.view({B, 1})).squeeze(1);
+    terms.cls = (per_scene * scene_w).sum() / num_scenes;
   } else {
     terms.cls = torch::zeros({}, fopt);
   }

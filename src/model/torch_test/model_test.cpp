@@ -243,6 +243,45 @@ TEST_F(ModelTest, SoftInteractionModesMatchLabels) {
   EXPECT_GT(n.grad().abs().sum().item<double>(), 0.0);
 }
 
+// Winner-takes-all is focal-centred: three agents, two joint modes, all at rest in their
+// own frames with ground-truth endpoints (10, 0). Mode 0 ends the focal 4 m off and both
+// others exactly; mode 1 ends the focal exactly and both others 3 m off. The joint-mean
+// winner (-1) picks mode 0 (mean FDE 1.33 vs 2 m); the focal-centred one picks mode 1
+// (4 + w * 0 = 4 vs 0 + w * 3 = 0.3 with w = 0.1), and so does w = 1 (4 vs 3).
+TEST_F(ModelTest, WinnerIsFocalCentred) {
+  const int64_t B = 1, A = 3, K = 2, T = 5;
+  Batch b;
+  b.agent_mask = torch::ones({B, A}, torch::kBool);
+  b.agent_pose = torch::zeros({B, A, 3});
+  b.future = torch::zeros({B, A, T, 3});
+  for (int t = 0; t < T; ++t) b.future.select(2, t).select(-1, 0).fill_(2.0 * (t + 1));  // ends at x = 10
+  b.future_valid = torch::ones({B, A, T}, torch::kBool);
+  b.neighbor_index = torch::zeros({B, 0}, torch::kInt64);
+  b.neighbor_mode = torch::zeros({B, 0}, torch::kInt64);
+  b.neighbor_side = torch::zeros({B, 0});
+  b.neighbor_mask = torch::zeros({B, 0}, torch::kBool);
+  NetOutput out;
+  out.positions = b.future.narrow(-1, 0, 2).unsqueeze(2).repeat({1, 1, K, 1, 1}).clone();  // [B, A, K, T, 2]
+  out.positions.select(2, 0).select(1, 0).select(-1, 1).add_(4.0);   // mode 0: focal 4 m off
+  out.positions.select(2, 1).narrow(1, 1, 2).select(-1, 1).add_(3.0);  // mode 1: others 3 m off
+  out.scales = torch::ones({B, A, K, T, 2});
+  out.yaw = torch::zeros({B, A, K, T});
+  out.mode_logits = torch::zeros({B, K});
+  LossOptions opt;
+  EXPECT_EQ(ComputeLoss(out, b, opt.winner_others_weight(0.1)).winner.item<int64_t>(), 1);
+  EXPECT_EQ(ComputeLoss(out, b, opt.winner_others_weight(1.0)).winner.item<int64_t>(), 1);
+  const LossTerms joint = ComputeLoss(out, b, opt.winner_others_weight(-1.0));
+  EXPECT_EQ(joint.winner.item<int64_t>(), 0);
+  // The focal's best-of-K FDE is the focal's own minimum (0 m, mode 1), not the winner's.
+  EXPECT_NEAR(joint.focal_min_fde.item<double>(), 0.0, 1e-6);
+  // focal_weight adds the focal's own term: its MSE (4 m off at every step, in units of
+  // 10 m, over 2 axes: 0.16 / 2 = 0.08) on top of the all-agent mean (0.08 / 3).
+  const LossTerms f0 = ComputeLoss(out, b, opt.winner_others_weight(-1.0).focal_weight(0.0));
+  const LossTerms f2 = ComputeLoss(out, b, opt.winner_others_weight(-1.0).focal_weight(2.0));
+  EXPECT_NEAR(f0.mse.item<double>(), 0.08 / 3, 1e-6);
+  EXPECT_NEAR(f2.mse.item<double>(), 0.08 / 3 + 2.0 * 0.08, 1e-6);
+}
+
 TEST_F(ModelTest, ConfigErrorNamesTheKey) {
   auto message = [](const nlohmann::json& j) -> std::string {
     try {

@@ -18,6 +18,8 @@
 //         steps, so the focal's term does not shrink as the scene grows.
 // Lcls  = max-margin on the joint-mode logits: mean over k != k* of
 //         max(0, margin + s_k - s_k*), margin epsilon = 0.2.
+//         + cls_ce_weight * cross-entropy -log softmax(s)_k* (calibrates the probabilities:
+//         the hinge alone is satisfied by logit gaps of epsilon, i.e. near-uniform softmax).
 // Lmode = interaction-mode surrogate (below), weight 0.01.
 //
 // The Lmode surrogate. The label function (core/interaction_mode.h) is
@@ -55,6 +57,7 @@ struct LossOptions {
   TORCH_ARG(double, cls_weight) = 0.2;     // weight of Lcls
   TORCH_ARG(double, mode_weight) = 0.01;   // weight of Lmode
   TORCH_ARG(double, margin) = 0.2;         // epsilon of the max-margin Lcls
+  TORCH_ARG(double, cls_ce_weight) = 0.0;  // weight of the winner cross-entropy inside Lcls
   TORCH_ARG(double, nll_weight) = 1.0;     // weight of the Laplace NLL inside Lreg
   TORCH_ARG(double, yaw_weight) = 1.0;     // weight of (1 - cos) / 2 inside Lreg
   TORCH_ARG(double, mode_threshold_rad) = 0.35;  // threshold of the labels (interaction.threshold_rad)
