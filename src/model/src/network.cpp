@@ -289,7 +289,10 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
     auto t = torch::arange(1, T + 1, v.options()).mul_(0.1).view({1, 1, 1, T, 1});
     out.positions = out.positions + v.view({B, A, 1, 1, 2}) * t;
   }
-  out.scales = (F::softplus(traj.narrow(-1, 2, 2)) + 0.01) * ps * 0.1;  // >= 1 cm
+  // softplus(x) = max(x, 0) + log1p(exp(-|x|)), written out: LibTorch 1.13's CPU softplus
+  // calls scalar log1pf / expf per element (~4 % of a forward pass), these ops vectorise.
+  auto raw = traj.narrow(-1, 2, 2);
+  out.scales = (torch::relu(raw) + torch::log1p(torch::exp(-raw.abs())) + 0.01) * (ps * 0.1);  // >= 1 cm
   auto yaw = yaw_head(q).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
   if (options_.mode_score() == "focal") {
