@@ -75,6 +75,15 @@ LoadedModel LoadModel(const std::string& path, const torch::Device& device) {
   } catch (const nlohmann::json::exception& e) {
     throw Error(path + ": checkpoint config is not JSON: " + e.what());
   }
+  // Checkpoints written before a model key existed were trained with that key's first-design
+  // value (docs/MODEL.md), not today's default.
+  if (config.contains("model") && config["model"].is_object()) {
+    auto& m = config["model"];
+    if (!m.contains("history_encoder")) m["history_encoder"] = "maxpool";
+    if (!m.contains("cv_residual")) m["cv_residual"] = false;
+    if (!m.contains("mode_score")) m["mode_score"] = "mean";
+    if (!m.contains("modality_queries")) m["modality_queries"] = true;
+  }
   out.config = ParseModelConfig(config);
   out.net = CogDriveNet(out.config.net);
   try {
