@@ -371,7 +371,10 @@ TEST(VizGif, PaletteKeepsFlatColoursExactly) {
 }
 
 int RunCli(const std::string& args, std::string* output) {
-  const std::string out = testing::TempDir("sim_cli") + "/out.txt";
+  // One file per test: ctest runs the tests of this binary in parallel processes.
+  const std::string out = testing::TempDir(std::string("sim_cli_") +
+                                           ::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+                          "/out.txt";
   const int status = std::system((std::string(COGDRIVE_CLI) + " " + args + " > " + out + " 2>&1").c_str());
   std::ifstream in(out);
   output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
