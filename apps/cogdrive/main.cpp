@@ -121,6 +121,8 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
       ->delimiter(',');
   sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
+  sim_cmd->add_option("--horizon", sim.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
+      ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
   sim_cmd->add_flag("--compare", sim.compare, "run the three standard variants (tree + learned, tree + baseline, single-mode)");
   sim_cmd->add_option("--out", sim.out_dir, "output folder (default out/sim)");
