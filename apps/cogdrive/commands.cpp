@@ -533,9 +533,10 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
       const bool pictures = static_cast<int>(i) < options.pictures;
       so.keep_cycle_details = pictures;
-      const std::string name = v.predictor == "model" ? predictors[v.predictor]->Name() : v.predictor;
-      const std::string done_path = options.out_dir + "/" + SafeName(scene.id) + "/" +
-                                    SafeName(name + "+" + sim::ToString(v.planner)) + "/metrics.json";
+      // The run's folder: OUT/<scenario>/<predictor>+<planner> (run.predictor is the Name()).
+      const std::string dir = options.out_dir + "/" + SafeName(scene.id) + "/" +
+                              SafeName(predictors[v.predictor]->Name() + "+" + sim::ToString(v.planner));
+      const std::string done_path = dir + "/metrics.json";
       if (options.resume && std::filesystem::exists(done_path)) {
         std::ifstream in(done_path);
         const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -546,9 +547,8 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       try {
         const sim::SimRun run = sim::RunClosedLoop(scene, *predictors[v.predictor], so);
         const sim::RunMetrics m = sim::ComputeMetrics(run);
-        const std::string dir = options.out_dir + "/" + SafeName(scene.id) + "/" + SafeName(run.predictor + "+" + run.variant);
         std::filesystem::create_directories(dir);
-        WriteFileAtomic(dir + "/metrics.json", sim::MetricsJson(m) + "\n");
+        WriteFileAtomic(done_path, sim::MetricsJson(m) + "\n");
         if (pictures) {
           sim::WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");
           sim::WriteAnimation(run, options.picture, dir + "/run.gif");

@@ -18,21 +18,14 @@ namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) {
+// Fraction u in [0, 1] of the point of segment [a, b] closest to p.
+double ClosestFraction(Vec2 p, Vec2 a, Vec2 b) {
   const Vec2 ab = b - a;
   const double len2 = Dot(ab, ab);
-  const double t = len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
-  return Distance(p, a + t * ab);
+  return len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
 }
 
-OrientedBox EgoBox(const EgoSample& e, const planner::EgoGeometry& g) {
-  return {{e.x, e.y}, e.heading, g.length_m, g.width_m};
-}
-
-OrientedBox AgentBox(const Track& t, const AgentState& s) {
-  const BoxSize size = AgentBoxSize(t);
-  return {s.position(), s.heading, size.length_m, size.width_m};
-}
+double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) { return Distance(p, a + ClosestFraction(p, a, b) * (b - a)); }
 
 // The drivable surface: the union of the drivable-area polygons and the lane polygons (some
 // maps have drivable areas for junctions only).
@@ -136,10 +129,8 @@ double RouteProgress(const Polyline& route, const std::vector<EgoSample>& sample
     double best_d = kInfinity, best_s = 0;
     for (size_t i = 0; i + 1 < route.size(); ++i) {
       if (cum[i + 1] < s_lo || cum[i] > s_hi) continue;
-      const Vec2 a = route[i], ab = route[i + 1] - a;
-      const double len2 = Dot(ab, ab);
-      const double u = len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
-      const double d = Distance(p, a + u * ab);
+      const double u = ClosestFraction(p, route[i], route[i + 1]);
+      const double d = Distance(p, route[i] + u * (route[i + 1] - route[i]));
       if (d < best_d) best_d = d, best_s = cum[i] + u * (cum[i + 1] - cum[i]);
     }
     return best_s;
@@ -165,6 +156,15 @@ nlohmann::ordered_json PercentilesJson(const Percentiles& p) {
 }
 
 }  // namespace
+
+OrientedBox EgoBox(const EgoSample& e, const planner::EgoGeometry& g) {
+  return {{e.x, e.y}, e.heading, g.length_m, g.width_m};
+}
+
+OrientedBox AgentBox(const Track& t, const AgentState& s) {
+  const BoxSize size = AgentBoxSize(t);
+  return {s.position(), s.heading, size.length_m, size.width_m};
+}
 
 std::array<Vec2, 4> OrientedBox::Corners() const {
   const Vec2 f{std::cos(heading), std::sin(heading)}, l{-f.y, f.x};
@@ -568,7 +568,7 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
     r.collision_runs += m.collided();
     r.at_fault_runs += m.at_fault_collision();
     if (std::isfinite(m.min_distance_m)) a.min_dist += m.min_distance_m, ++a.dist_n;
-    r.ttc_violation_rate += m.min_ttc_s < MetricsOptions{}.ttc_threshold_s;
+    r.ttc_violation_rate += m.ttc_below_threshold_s > 0;  // TTC fell below the run's threshold
     r.mean_progress_m += m.progress_m;
     if (std::isfinite(m.progress_ratio)) a.ratio += m.progress_ratio, ++a.ratio_n;
     r.off_drivable_rate += m.off_drivable_s > 0;

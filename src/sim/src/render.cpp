@@ -36,12 +36,10 @@ View RunView(const SimRun& run, const RunPictureOptions& o) {
 std::vector<std::string> Contacts(const SimRun& run, size_t index) {
   std::vector<std::string> ids;
   const EgoSample& e = run.ego[index];
-  const OrientedBox ego{{e.x, e.y}, e.heading, run.geometry.length_m, run.geometry.width_m};
+  const OrientedBox ego = EgoBox(e, run.geometry);
   for (const Track& t : run.scene.tracks) {
     if (t.id == run.ego_id || e.step >= static_cast<int>(t.states.size()) || !t.states[e.step].valid) continue;
-    const AgentState& s = t.states[e.step];
-    const BoxSize size = AgentBoxSize(t);
-    if (BoxesOverlap(ego, {s.position(), s.heading, size.length_m, size.width_m})) ids.push_back(t.id);
+    if (BoxesOverlap(ego, AgentBox(t, t.states[e.step]))) ids.push_back(t.id);
   }
   return ids;
 }
@@ -87,8 +85,7 @@ void DrawCycle(viz::Canvas& canvas, const SimRun& run, size_t cycle_index, const
                     {0.8, 0.35, 0.0, 1.0}, 15, {0, 28});
   const std::vector<std::string> contacts = Contacts(run, std::min(cycle_index, run.ego.size() - 1));
   if (!contacts.empty()) {
-    const OrientedBox box{{now.x, now.y}, now.heading, run.geometry.length_m, run.geometry.width_m};
-    const auto corners = box.Corners();
+    const auto corners = EgoBox(now, run.geometry).Corners();
     canvas.DrawPolygon(Polyline(corners.begin(), corners.end()), {0.9, 0.1, 0.1, 0.35}, {0.8, 0.0, 0.0, 1.0}, 3.0);
     canvas.DrawText({now.x, now.y}, "COLLISION with " + contacts.front(), {0.8, 0.0, 0.0, 1.0}, 17, {0, -30});
   }

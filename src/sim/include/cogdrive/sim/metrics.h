@@ -51,6 +51,10 @@ struct OrientedBox {
   double length_m = 0.0, width_m = 0.0;
   std::array<Vec2, 4> Corners() const;  // front-left, rear-left, rear-right, front-right
 };
+// The boxes metrics and pictures test: the simulated ego (planner geometry) and an agent's
+// logged state (core AgentBoxSize).
+OrientedBox EgoBox(const EgoSample& ego, const planner::EgoGeometry& geometry);
+OrientedBox AgentBox(const Track& track, const AgentState& state);
 // Separating-axis overlap test (touching counts as overlap).
 bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b);
 // Euclidean gap between two boxes; 0 when they overlap.
