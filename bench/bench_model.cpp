@@ -29,10 +29,15 @@ int EnvInt(const char* name, int fallback) {
   return v ? std::atoi(v) : fallback;
 }
 
+// The shipped config's network and features (configs/cogdrive_cpu.json: the defaults plus 8
+// route lane edges per agent) at the given scene size; COGDRIVE_WIDTH=N benchmarks another
+// width (the sizes compared in docs/MODEL.md).
 model::ModelConfig ShippedConfig(int agents, int lanes) {
   model::ModelConfig c = model::ParseModelConfig(nlohmann::json::object());
   c.features.max_agents = agents;
   c.features.max_lanes = lanes;
+  c.features.route_lane_neighbors = EnvInt("COGDRIVE_ROUTE_LANES", 8);
+  c.net.hidden(EnvInt("COGDRIVE_WIDTH", 64));
   return c;
 }
 

@@ -4,15 +4,19 @@
 # out/exp/NAME and the dotted-key overrides (e.g. '{"loss.focal_weight": 4.0,
 # "model.mode_score": "focal"}'), trained on 1 thread, then the held-out focal metrics.
 # Data: out/quick_train and out/quick_heldout (commands in configs/quick_interaction.json).
+# BASE=CONFIG and HELDOUT=PATH run the same on another config and held-out set (e.g.
+# BASE=configs/cogdrive_cpu.json HELDOUT=out/shipped/heldout/scenes-00000.cdshard).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 NAME=$1 STEPS=$2 OVERRIDES=${3:-"{}"}
-BIN=${COGDRIVE_BIN:-build-model/bin/cogdrive}
+BIN=${COGDRIVE_BIN:-build/bin/cogdrive}
+BASE=${BASE:-configs/quick_interaction.json}
+HELDOUT=${HELDOUT:-out/quick_heldout}
 mkdir -p out/exp
-python3 - "$NAME" "$STEPS" "$OVERRIDES" <<'PY'
+python3 - "$NAME" "$STEPS" "$OVERRIDES" "$BASE" <<'PY'
 import json, sys
 name, steps, over = sys.argv[1], int(sys.argv[2]), json.loads(sys.argv[3])
-c = json.load(open("configs/quick_interaction.json"))
+c = json.load(open(sys.argv[4]))
 c["train"].update(steps=steps, out_dir="out/exp/" + name, checkpoint_every=steps)
 for key, value in over.items():
     section, field = key.split(".", 1)
@@ -22,7 +26,7 @@ PY
 t0=$(date +%s)
 "$BIN" train "out/exp/$NAME.json" --threads 1 > "out/exp/$NAME.train.log" 2>&1
 t1=$(date +%s)
-"$BIN" eval --data out/quick_heldout --model "out/exp/$NAME/checkpoint.pt" --json --no-progress > "out/exp/$NAME.eval.json"
+"$BIN" eval --data "$HELDOUT" --model "out/exp/$NAME/checkpoint.pt" --json --no-progress > "out/exp/$NAME.eval.json"
 python3 - "$NAME" $((t1 - t0)) <<'PY'
 import json, sys
 d = json.load(open(f"out/exp/{sys.argv[1]}.eval.json"))

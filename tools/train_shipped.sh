@@ -15,16 +15,19 @@
 #   3. Training: `cogdrive train configs/cogdrive_cpu.json`, with --resume whenever
 #      OUT_DIR/checkpoint.pt exists (checkpoints every train.checkpoint_every steps; a run at
 #      its last step resumes to a no-op). 1 thread, nice -n 10.
-#   4. Held-out evaluation of the model and both baselines into OUT_DIR/eval_*.json.
-#   5. With ABLATIONS=1 (default), the three ablation configs the same way.
-# The binary is copied to out/shipped/bin/cogdrive at each start, so rebuilding build-model
+#   4. tools/ship_model.sh OUT_DIR: `cogdrive eval` of the model and both baselines on the
+#      held-out set and the real AV2 scenarios into OUT_DIR/eval/, then (SHIP=1, default)
+#      the checkpoint copied to models/cogdrive.pt with its card models/cogdrive.card.md.
+#   5. With STUDY=1 (default), tools/train_study.sh: the ablations, the features choice and
+#      two other sizes, each retrained for a fraction of the steps on the same data.
+# The binary is copied to out/shipped/bin/cogdrive at each start, so rebuilding build/
 # while this runs does not change the program under a running step.
 # Defaults: 12 x 2000 = 24000 training scenes (~30-60 min of generation on 2 busy cores),
 # 2000 held-out scenes; training time: see docs/MODEL.md.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-BIN_SRC=${COGDRIVE_BIN:-build-model/bin/cogdrive}
+BIN_SRC=${COGDRIVE_BIN:-build/bin/cogdrive}
 CONFIG=${CONFIG:-configs/cogdrive_cpu.json}
 DATA=${DATA:-out/shipped}
 TRAIN_CHUNKS=${TRAIN_CHUNKS:-12}
@@ -34,7 +37,8 @@ HELDOUT_SCENES=${HELDOUT_SCENES:-2000}
 HELDOUT_SEED=${HELDOUT_SEED:-9001}
 RARE_SHARE=${RARE_SHARE:-0.1}
 GEN_THREADS=${GEN_THREADS:-2}
-ABLATIONS=${ABLATIONS:-1}
+SHIP=${SHIP:-1}
+STUDY=${STUDY:-1}
 NICE="nice -n 10"
 
 mkdir -p "$DATA/bin"
@@ -42,7 +46,7 @@ exec 9> "$DATA/.lock"
 if ! flock -n 9; then echo "train_shipped: another instance holds $DATA/.lock" >&2; exit 1; fi
 
 log() { echo "[$(date '+%F %T')] $*"; }
-[ -x "$BIN_SRC" ] || { echo "train_shipped: no binary $BIN_SRC (build: cmake --build build-model --target cogdrive)" >&2; exit 1; }
+[ -x "$BIN_SRC" ] || { echo "train_shipped: no binary $BIN_SRC (make build)" >&2; exit 1; }
 cp -f "$BIN_SRC" "$DATA/bin/cogdrive.new" && mv -f "$DATA/bin/cogdrive.new" "$DATA/bin/cogdrive"
 BIN="$DATA/bin/cogdrive"
 export COGDRIVE_THREADS=1 OMP_NUM_THREADS=1
@@ -64,28 +68,20 @@ generate "$DATA/heldout" "$HELDOUT_SCENES" "$HELDOUT_SEED"
 
 out_dir_of() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['train']['out_dir'])" "$1"; }
 
-train_and_eval() {  # train_and_eval CONFIG
+train() {  # train CONFIG
   local config=$1 out
   out=$(out_dir_of "$config")
   local resume=()
   [ -f "$out/checkpoint.pt" ] && resume=(--resume)
   log "training $config -> $out ${resume[*]}"
   $NICE "$BIN" train "$config" "${resume[@]}" --threads 1
-  log "evaluating $out on $DATA/heldout"
-  $NICE "$BIN" eval --data "$DATA/heldout" --model "$out/checkpoint.pt" --json > "$out/eval_heldout.json.tmp"
-  mv -f "$out/eval_heldout.json.tmp" "$out/eval_heldout.json"
-  for p in constant-velocity lane-following; do
-    [ -f "$DATA/eval_$p.json" ] && continue
-    $NICE "$BIN" eval --data "$DATA/heldout" --predictor "$p" --json > "$DATA/eval_$p.json.tmp"
-    mv -f "$DATA/eval_$p.json.tmp" "$DATA/eval_$p.json"
-  done
 }
 
-train_and_eval "$CONFIG"
-if [ "$ABLATIONS" = 1 ]; then
-  for c in configs/cogdrive_cpu_no_modality_queries.json configs/cogdrive_cpu_no_lmode.json \
-           configs/cogdrive_cpu_no_modality_queries_no_lmode.json; do
-    train_and_eval "$c"
-  done
+train "$CONFIG"
+log "evaluating $(out_dir_of "$CONFIG") (SHIP=$SHIP)"
+COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" bash tools/ship_model.sh "$(out_dir_of "$CONFIG")"
+if [ "$STUDY" = 1 ]; then
+  log "matched-budget study (tools/train_study.sh)"
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" bash tools/train_study.sh
 fi
 log "done"

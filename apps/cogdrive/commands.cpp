@@ -304,11 +304,15 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   planner_options.max_sqp_iterations = 20;
   planner_options.time_budget_s = 0.5;
   std::unique_ptr<predict::Predictor> predictor;
-  if (!options.model.empty()) {
+  std::string model = options.model;
+  if (model.empty() && options.predictor.empty() && options.model_factory) model = DefaultModelPath();
+  if (!model.empty() && !options.predictor.empty())
+    throw ConfigError("--model", "give --model or --predictor, not both");
+  if (!model.empty()) {
     if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
-    predictor = options.model_factory(options.model);
+    predictor = options.model_factory(model);
   } else {
-    predictor = predict::MakePredictor(options.predictor);
+    predictor = predict::MakePredictor(options.predictor.empty() ? "lane-following" : options.predictor);
   }
   predict::PredictionRequest request;
   request.scenario = &scene;

@@ -106,8 +106,10 @@ struct PlanCommandOptions {
   std::string path;
   int step = 49;                  // observed step planned from (AV2: 49 = last observed)
   std::string ego_id;             // empty: the scene's ego track
-  std::string predictor = "lane-following";
-  std::string model;              // --model CKPT, made by model_factory (for later)
+  // --predictor NAME; both empty: the shipped model (DefaultModelPath) when present and the
+  // build has model support, else lane-following.
+  std::string predictor;
+  std::string model;              // --model CKPT, made by model_factory
   std::string out_png;            // empty: no picture
   bool json = false;
   double target_speed_mps = -1.0; // < 0: the ego's current speed clamped to [3, 15] m/s

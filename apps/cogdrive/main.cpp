@@ -97,8 +97,8 @@ int main(int argc, char** argv) {
   plan_cmd->add_option("scene", plan.path, "scenario file or folder (AV2: the scenario folder)")->required();
   plan_cmd->add_option("--t", plan.step, "observed step to plan from (default 49)")->check(CLI::NonNegativeNumber);
   plan_cmd->add_option("--ego", plan.ego_id, "ego track id (default: the scene's ego, AV2 \"AV\")");
-  plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following (default)");
-  plan_cmd->add_option("--model", plan.model, "learned model checkpoint (instead of --predictor)");
+  plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following");
+  plan_cmd->add_option("--model", plan.model, "learned model checkpoint (default: the shipped one when present, else --predictor lane-following)");
   plan_cmd->add_option("--target-speed", plan.target_speed_mps,
                        "desired speed, m/s (default: the ego's speed clamped to [3, 15])")
       ->check(CLI::NonNegativeNumber);
@@ -152,7 +152,7 @@ int main(int argc, char** argv) {
   model_options.threads = 1;
   auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
   predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
-  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train`")->required();
+  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train` (default: the shipped models/cogdrive.pt)");
   predict_cmd->add_option("--out", predict.out_png, "output PNG")->required();
   predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
@@ -206,6 +206,9 @@ int main(int argc, char** argv) {
       return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
     }
     if (*predict_cmd) {
+      if (model_options.checkpoint_path.empty()) model_options.checkpoint_path = cogdrive::app::DefaultModelPath();
+      if (model_options.checkpoint_path.empty())
+        throw cogdrive::ConfigError("--model", "no shipped checkpoint (models/cogdrive.pt); give one");
       cogdrive::model::ModelPredictor predictor(model_options);
       return cogdrive::app::Predict(predict, predictor, std::cout, std::cerr);
     }

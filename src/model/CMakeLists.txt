@@ -15,13 +15,14 @@ endif()
 
 # Torch-using tests: their own binary (the main test binary stays torch-free).
 if(COGDRIVE_BUILD_TESTS)
-  add_executable(cogdrive_model_tests torch_test/model_test.cpp ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
-  target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train GTest::gtest)
+  add_executable(cogdrive_model_tests torch_test/model_test.cpp torch_test/shipped_model_test.cpp
+                 ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
+  target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train cogdrive::eval GTest::gtest)
   target_precompile_headers(cogdrive_model_tests REUSE_FROM cogdrive_model)
-  # The data folder comes through the environment: a compile definition would make the
-  # shared precompiled header unusable for this target.
+  # The data and source folders come through the environment: a compile definition would
+  # make the shared precompiled header unusable for this target.
   enable_testing()  # this folder is configured before the top level's enable_testing()
   include(GoogleTest)
   gtest_discover_tests(cogdrive_model_tests DISCOVERY_TIMEOUT 60
-                       PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}")
+                       PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA};COGDRIVE_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
 endif()

@@ -234,9 +234,11 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
   report.source = source.Name();
   report.k = options.k;
   report.load = io::ForEachScene(data_path, load, [&](const Scenario& scene) {
-    if (scene.source_path != last_source) {
+    // A shard's scenes are "SHARD#index": one source.
+    const std::string source_file = scene.source_path.substr(0, scene.source_path.rfind('#'));
+    if (source_file != last_source) {
       ++sources_seen;
-      last_source = scene.source_path;
+      last_source = source_file;
     }
     ++scenes_seen;
     SceneResult r;

@@ -6,6 +6,7 @@
 #include <unordered_map>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/map/polyline.h"
 
@@ -35,6 +36,10 @@ bool FeatureOptions::IsValid(std::string* why) const {
   if (!(lane_segment_length_m > 0.5)) return fail("lane_segment_length_m: expected > 0.5");
   if (lane_points < 2) return fail("lane_points: expected >= 2");
   if (num_neighbors < 0) return fail("num_neighbors: expected >= 0");
+  if (route_lane_neighbors < 0 || route_lane_neighbors > num_neighbors)
+    return fail("route_lane_neighbors: expected in [0, num_neighbors]");
+  if (!(route_reach_s >= 0.0) || !(route_reach_min_m >= 0.0))
+    return fail("route_reach_s / route_reach_min_m: expected >= 0");
   std::string inner;
   if (!interaction.IsValid(&inner)) return fail("interaction." + inner);
   return true;
@@ -57,6 +62,7 @@ struct LanePiece {
   int64_t lane_id;
   LaneType type;
   bool intersection;
+  double s0, s1;  // arc length of the piece on its lane, m
   Polyline points;
   Pose2 pose;
   double distance;
@@ -75,7 +81,7 @@ std::vector<LanePiece> CutLanes(const Map& map, Vec2 center, const FeatureOption
     const int n = std::max(1, static_cast<int>(std::ceil(length / opt.lane_segment_length_m - 1e-9)));
     for (int p = 0; p < n; ++p) {
       const double s0 = length * p / n, s1 = length * (p + 1) / n;
-      LanePiece piece{lane.id, lane.lane_type, lane.is_intersection, {}, {}, 0.0};
+      LanePiece piece{lane.id, lane.lane_type, lane.is_intersection, s0, s1, {}, {}, 0.0};
       piece.points.reserve(opt.lane_points);
       Vec2 sum;
       for (int k = 0; k < opt.lane_points; ++k) {
@@ -94,6 +100,54 @@ std::vector<LanePiece> CutLanes(const Map& map, Vec2 center, const FeatureOption
                    [](const LanePiece& a, const LanePiece& b) { return a.distance < b.distance; });
   if (static_cast<int>(pieces.size()) > opt.max_lanes) pieces.resize(opt.max_lanes);
   return pieces;
+}
+
+// Lane pieces (indices into `pieces`) on the lane routes ahead of an agent at `pose` moving
+// at `speed`, nearest along the route first: Dijkstra over successors from the lanes it is
+// on, route distance = from the agent's projection to the start of the piece.
+std::vector<int> RoutePieces(const LaneGraph& graph, const std::vector<LanePiece>& pieces,
+                             const std::unordered_multimap<int64_t, int>& pieces_of_lane,
+                             const Pose2& pose, double speed, const FeatureOptions& opt) {
+  constexpr double kOnLaneRadiusM = 4.0, kMaxHeadingErrorRad = 1.5707963267948966;
+  constexpr int kMaxStartLanes = 3;
+  const double reach = opt.route_reach_min_m + opt.route_reach_s * std::max(0.0, speed);
+  // distance along the route from the agent to the start of each reached lane (may be < 0)
+  std::unordered_map<int64_t, double> start_of;
+  std::vector<std::pair<double, int64_t>> frontier;
+  int starts = 0;
+  for (const LaneMatch& m : graph.NearestLanes(pose.position, kOnLaneRadiusM, pose.heading)) {
+    if (std::abs(m.heading_error) > kMaxHeadingErrorRad) continue;
+    if (start_of.emplace(m.lane_id, -m.s).second) frontier.push_back({-m.s, m.lane_id});
+    if (++starts >= kMaxStartLanes) break;
+  }
+  while (!frontier.empty()) {
+    auto best = std::min_element(frontier.begin(), frontier.end());
+    const auto [d, id] = *best;
+    frontier.erase(best);
+    if (d > start_of[id]) continue;  // a shorter way was found after this entry
+    const LaneSegment* lane = graph.Find(id);
+    const double end = d + (lane ? Length(lane->centerline) : 0.0);
+    if (end >= reach) continue;
+    for (int64_t next : graph.Successors(id)) {
+      auto [it, fresh] = start_of.emplace(next, end);
+      if (!fresh && it->second <= end) continue;
+      it->second = end;
+      frontier.push_back({end, next});
+    }
+  }
+  std::vector<std::pair<double, int>> ranked;
+  for (const auto& [id, d] : start_of) {
+    auto range = pieces_of_lane.equal_range(id);
+    for (auto it = range.first; it != range.second; ++it) {
+      const LanePiece& piece = pieces[it->second];
+      if (d + piece.s1 <= 0.0 || d + piece.s0 >= reach) continue;  // behind, or too far
+      ranked.push_back({std::max(0.0, d + piece.s0), it->second});
+    }
+  }
+  std::sort(ranked.begin(), ranked.end());
+  std::vector<int> out;
+  for (const auto& r : ranked) out.push_back(r.second);
+  return out;
 }
 
 }  // namespace
@@ -192,8 +246,9 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
   }
 
   // --- Lane segments around the centre agent.
+  std::vector<LanePiece> pieces;
   if (s.map && opt.max_lanes > 0) {
-    std::vector<LanePiece> pieces = CutLanes(*s.map, c, opt);
+    pieces = CutLanes(*s.map, c, opt);
     f.num_lanes = static_cast<int>(pieces.size());
     f.lane_features.assign(static_cast<size_t>(f.num_lanes) * opt.lane_points * kNumLanePointChannels, 0.0f);
     for (int l = 0; l < f.num_lanes; ++l) {
@@ -229,16 +284,44 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
   f.edge_rel.assign(static_cast<size_t>(N) * f.edges_per_token * kNumRelChannels, 0.0f);
   std::vector<int> order(N);
   std::vector<double> dist(N);
+  // Route lanes ahead of each agent (route_lane_neighbors > 0): lane token numbers.
+  std::vector<std::vector<int>> route_tokens(A);
+  if (opt.route_lane_neighbors > 0 && !pieces.empty()) {
+    const LaneGraph graph(s.map);
+    std::unordered_multimap<int64_t, int> pieces_of_lane;
+    for (int l = 0; l < static_cast<int>(pieces.size()); ++l) pieces_of_lane.emplace(pieces[l].lane_id, l);
+    for (int a = 0; a < A; ++a) {
+      const AgentState& now = agents[a]->states[t0];
+      for (int l : RoutePieces(graph, pieces, pieces_of_lane, f.agent_poses[a], std::hypot(now.vx, now.vy), opt)) {
+        route_tokens[a].push_back(A + l);
+        if (static_cast<int>(route_tokens[a].size()) >= opt.route_lane_neighbors) break;
+      }
+    }
+  }
+  std::vector<int> chosen;
   for (int i = 0; i < N; ++i) {
     for (int j = 0; j < N; ++j) dist[j] = Distance(poses[i].position, poses[j].position);
     order.resize(N);
     std::iota(order.begin(), order.end(), 0);
     order.erase(order.begin() + i);
-    std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](int a, int b) {
+    // sorted far enough for the fill-up below (at most |route| of them are route lanes)
+    const int sorted = std::min<int>(order.size(), 2 * k);
+    std::partial_sort(order.begin(), order.begin() + sorted, order.end(), [&](int a, int b) {
       return dist[a] < dist[b] || (dist[a] == dist[b] && a < b);
     });
+    // Edges: the k - |route| nearest, then the route lanes not already among them, then the
+    // next nearest when the route has fewer (k edges in all).
+    chosen.clear();
+    const std::vector<int> no_route;
+    const std::vector<int>& route = i < A ? route_tokens[i] : no_route;
+    const int nearest = k - std::min<int>(k, route.size());
+    chosen.assign(order.begin(), order.begin() + nearest);
+    for (int j : route)
+      if (std::find(chosen.begin(), chosen.end(), j) == chosen.end()) chosen.push_back(j);
+    for (int e = nearest; static_cast<int>(chosen.size()) < k && e < static_cast<int>(order.size()); ++e)
+      if (std::find(chosen.begin(), chosen.end(), order[e]) == chosen.end()) chosen.push_back(order[e]);
     for (int e = 0; e <= k; ++e) {
-      const int j = e == 0 ? i : order[e - 1];
+      const int j = e == 0 ? i : chosen[e - 1];
       f.edge_index[f.EdgeOffset(i, e)] = j;
       const auto r = RelativePose(poses[i], poses[j]);
       std::copy(r.begin(), r.end(), &f.edge_rel[f.EdgeOffset(i, e) * kNumRelChannels]);

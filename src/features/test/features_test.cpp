@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <memory>
+#include <set>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/features/scene_features.h"
@@ -184,6 +185,64 @@ TEST(SceneFeatures, InteractionModeLabelsYieldAndAggressive) {
     const auto labels = ComputeInteractionLabels(s, Small().interaction);
     EXPECT_NEAR(labels[0].cumulative_bearing_change_rad, (aggressive ? 1 : -1) * 3 * kPi / 4, 1e-6);
   }
+}
+
+// A road east along y = 0: lane 0 (x 0..30) -> lane 1 (30..60) -> fork into lane 2 (straight,
+// 60..90) and lane 3 (a left turn to (70, 10)); lane 9 runs back west along y = 3.5.
+std::shared_ptr<Map> ForkMap() {
+  auto map = std::make_shared<Map>();
+  auto add = [&](int64_t id, Polyline line, std::vector<int64_t> successors) {
+    LaneSegment lane;
+    lane.id = id;
+    lane.centerline = std::move(line);
+    lane.successors = std::move(successors);
+    map->lane_segments.push_back(lane);
+  };
+  add(0, {{0, 0}, {30, 0}}, {1});
+  add(1, {{30, 0}, {60, 0}}, {2, 3});
+  add(2, {{60, 0}, {90, 0}}, {});
+  add(3, {{60, 0}, {70, 10}}, {});
+  add(9, {{60, 3.5}, {0, 3.5}}, {});
+  return map;
+}
+
+// Source lanes of an agent's edges (self excluded).
+std::multiset<int64_t> EdgeLanes(const SceneFeatures& f, int agent) {
+  std::multiset<int64_t> lanes;
+  for (int e = 1; e < f.edges_per_token; ++e) {
+    const int j = f.edge_index[f.EdgeOffset(agent, e)];
+    if (j >= f.num_agents) lanes.insert(f.lane_ids[j - f.num_agents]);
+  }
+  return lanes;
+}
+
+TEST(SceneFeatures, RouteLaneNeighborsFollowSuccessorsAhead) {
+  FeatureOptions o = Small();
+  o.num_neighbors = 6;
+  // Focal at (5, 0) heading east at 5 m/s: reach 30 m + 6 s * 5 m/s = 60 m along the route.
+  // 15 m pieces starting within it: lane 0 at 0 and 10 m, lane 1 at 25 and 40 m, the first
+  // pieces of lanes 2 and 3 at 55 m (lane 2's second one starts at 70 m: too far).
+  Scenario s = Scene({Straight("a", 0.5, 0, 5, 0, 20, 0.1)}, 20, 10);
+  s.map = ForkMap();
+  auto nearest = ExtractSceneFeatures(s, 9, o);
+  EXPECT_EQ(EdgeLanes(nearest, 0).count(9), 3u);  // without routes: the opposite lane is near
+  o.route_lane_neighbors = 6;
+  auto routed = ExtractSceneFeatures(s, 9, o);
+  EXPECT_EQ(EdgeLanes(routed, 0), (std::multiset<int64_t>{0, 0, 1, 1, 2, 3}));
+  // Lane tokens keep their k nearest tokens.
+  for (int t = routed.num_agents; t < routed.num_tokens(); ++t)
+    for (int e = 0; e < routed.edges_per_token; ++e)
+      EXPECT_EQ(routed.edge_index[routed.EdgeOffset(t, e)], nearest.edge_index[nearest.EdgeOffset(t, e)]);
+
+  // Stopped: reach 30 m, route pieces at 0, 10 and 25 m (lanes 0, 0, 1). The 3 nearest tokens
+  // are two of them and lane 9's nearest piece; lane 1's piece is added, then the next
+  // nearest fill up the 6: lane 9's next two pieces.
+  Scenario stopped = Scene({Straight("a", 5, 0, 0, 0, 20, 0.1)}, 20, 10);
+  stopped.map = ForkMap();
+  EXPECT_EQ(EdgeLanes(ExtractSceneFeatures(stopped, 9, o), 0), (std::multiset<int64_t>{0, 0, 1, 9, 9, 9}));
+
+  o.route_lane_neighbors = 7;
+  EXPECT_THROW(ExtractSceneFeatures(s, 9, o), ConfigError);
 }
 
 TEST(SceneFeatures, InvalidOptionNamesTheKey) {

@@ -91,6 +91,9 @@ ModelConfig ParseModelConfig(const json& config) {
     s.Get("lane_segment_length_m", &f.lane_segment_length_m);
     s.Get("lane_points", &f.lane_points);
     s.Get("num_neighbors", &f.num_neighbors);
+    s.Get("route_lane_neighbors", &f.route_lane_neighbors);
+    s.Get("route_reach_s", &f.route_reach_s);
+    s.Get("route_reach_min_m", &f.route_reach_min_m);
     {
       ConfigSection i(s.Child("interaction"), "features.interaction");
       i.Get("threshold_rad", &f.interaction.threshold_rad);
@@ -172,6 +175,9 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jf["lane_segment_length_m"] = f.lane_segment_length_m;
   jf["lane_points"] = f.lane_points;
   jf["num_neighbors"] = f.num_neighbors;
+  jf["route_lane_neighbors"] = f.route_lane_neighbors;
+  jf["route_reach_s"] = f.route_reach_s;
+  jf["route_reach_min_m"] = f.route_reach_min_m;
   jf["interaction"]["threshold_rad"] = f.interaction.threshold_rad;
   jf["interaction"]["num_neighbors"] = f.interaction.num_neighbors;
   if (std::isfinite(f.interaction.max_neighbor_distance_m))

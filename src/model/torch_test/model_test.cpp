@@ -393,5 +393,45 @@ TEST_F(ModelTest, TrainWritesRunFolderAndResumes) {
   EXPECT_EQ(LoadModel(s.checkpoint_path, torch::kCPU).state.step, 3);
 }
 
+// Fine-tuning from a checkpoint: the weights are the checkpoint's (with lr 1e-20 and no weight
+// decay they stay so within 1e-12), the step count restarts; another network is an error naming
+// the key.
+TEST_F(ModelTest, TrainInitCheckpointStartsFromItsWeights) {
+  const char* shared = std::getenv("COGDRIVE_SHARED_DATA");
+  const std::string data = std::string(shared ? shared : "../shared/data") + "/av2";
+  if (!fs::exists(data)) GTEST_SKIP() << "no shared data at " << data;
+  auto write = [&](const std::string& name, int hidden, const std::string& extra) {
+    const std::string config = (dir_ / (name + ".json")).string();
+    std::ofstream(config) << R"({"features": {"max_agents": 8, "max_lanes": 16, "num_neighbors": 4},
+      "model": {"hidden": )" << hidden << R"(, "heads": 2, "encoder_layers": 1, "decoder_layers": 1},
+      "data": {"train": ")" << data << R"("}, "optim": {"warmup_steps": 1)" << extra << R"(},
+      "train": {"out_dir": ")" << (dir_ / name).string() << R"(", "steps": 2, "batch_size": 2, "seed": 5)"
+                          << (name == "base" ? std::string() : R"(, "init_checkpoint": ")" + (dir_ / "base/checkpoint.pt").string() + '"')
+                          << "}}";
+    return config;
+  };
+  train::TrainCommandOptions opt;
+  opt.threads = 1;
+  std::ostringstream log;
+  opt.config_path = write("base", 16, "");
+  train::RunTraining(opt, log);
+  opt.config_path = write("tuned", 16, R"(, "lr": 1e-20, "weight_decay": 0.0)");
+  const train::TrainSummary tuned = train::RunTraining(opt, log);
+  EXPECT_EQ(tuned.first_step, 0);
+  EXPECT_NE(log.str().find("initialised from"), std::string::npos) << log.str();
+  auto a = LoadModel((dir_ / "base/checkpoint.pt").string(), torch::kCPU).net->parameters();
+  auto b = LoadModel(tuned.checkpoint_path, torch::kCPU).net->parameters();
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 0.0, 1e-12)) << "parameter " << i;
+
+  opt.config_path = write("wider", 32, "");
+  try {
+    train::RunTraining(opt, log);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("train.init_checkpoint"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace cogdrive::model

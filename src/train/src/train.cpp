@@ -53,6 +53,10 @@ struct LoopConfig {
   int64_t seed = 1;
   int threads = 0;
   std::string device = "cpu";
+  // Fine-tuning: the weights of this checkpoint instead of a random initialisation (fresh
+  // optimizer, schedule from step 0); its model section and history / future lengths must
+  // equal this config's. Empty = random initialisation. Ignored by --resume.
+  std::string init_checkpoint;
 };
 struct TrainConfig {
   model::ModelConfig model;
@@ -122,6 +126,7 @@ TrainConfig ParseTrainConfig(const json& j) {
     s.Get("seed", &l.seed);
     s.Get("threads", &l.threads);
     s.Get("device", &l.device);
+    s.Get("init_checkpoint", &l.init_checkpoint);
     s.Finish();
     if (l.out_dir.empty()) throw ConfigError("train.out_dir", "expected a folder");
     if (l.steps < 1) throw ConfigError("train.steps", "expected >= 1");
@@ -146,7 +151,8 @@ ordered_json ToJson(const TrainConfig& c) {
   const auto& l = c.loop;
   j["train"] = {{"out_dir", l.out_dir}, {"steps", l.steps}, {"batch_size", l.batch_size},
                 {"checkpoint_every", l.checkpoint_every}, {"log_every", l.log_every},
-                {"seed", l.seed}, {"threads", l.threads}, {"device", l.device}};
+                {"seed", l.seed}, {"threads", l.threads}, {"device", l.device},
+                {"init_checkpoint", l.init_checkpoint}};
   return j;
 }
 
@@ -287,8 +293,23 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     }
     WriteFileAtomic(log_path, kept);
     log << "resumed " << ckpt_path << " at step " << step << "\n";
-  } else if (fs::exists(log_path)) {
-    fs::remove(log_path);
+  } else {
+    if (fs::exists(log_path)) fs::remove(log_path);
+    if (!cfg.loop.init_checkpoint.empty()) {
+      const std::string& init = cfg.loop.init_checkpoint;
+      model::LoadedModel loaded = model::LoadModel(init, torch::kCPU);
+      const json saved = json::parse(loaded.state.config_json);
+      const json mine = json::parse(resolved.dump());
+      for (const char* key : {"history_steps", "future_steps"})
+        if (saved.at("features").at(key) != mine.at("features").at(key))
+          throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
+                                                         ", this config " + mine.at("features").at(key).dump());
+      if (saved.at("model") != mine.at("model"))
+        throw ConfigError("train.init_checkpoint", init + ": its model section differs from this config's (" +
+                                                       saved.at("model").dump() + ")");
+      net = loaded.net;
+      log << "initialised from " << init << " (trained " << loaded.state.step << " steps)\n";
+    }
   }
   net->to(device);
   net->train();

@@ -79,6 +79,15 @@ struct FeatureOptions {
   int lane_points = 10;
   // Each token attends to itself and its k nearest tokens (agents and lanes alike).
   int num_neighbors = 16;
+  // Of an agent's k edges, up to this many go to lane segments on the lane routes ahead of
+  // it instead of the nearest tokens: the pieces of the lanes reachable along successors
+  // from the lanes it is on (within 4 m, heading within 90 degrees), at most
+  // route_reach_s * speed + route_reach_min_m ahead, nearest along the route first. Without
+  // them an agent sees lanes only within ~20 m, less than a 6 s future needs. 0 = off (k
+  // nearest tokens only, the first design).
+  int route_lane_neighbors = 0;
+  double route_reach_s = 6.0;
+  double route_reach_min_m = 30.0;
   // Interaction-mode labels of the focal with its nearest neighbours (targets of Lmode).
   InteractionModeOptions interaction;
 

@@ -10,7 +10,9 @@
 //          warmup_steps then cosine decay to lr * min_lr_ratio at the last step;
 //          grad_clip_norm (global L2 norm; 0 = off)
 //   train  out_dir (the run folder), steps, batch_size (scenes per step), checkpoint_every,
-//          log_every, seed, threads (0 = all cores), device ("cpu" | "cuda")
+//          log_every, seed, threads (0 = all cores), device ("cpu" | "cuda"),
+//          init_checkpoint (fine-tuning: start from a checkpoint's weights, e.g. the shipped
+//          models/cogdrive.pt; same model section required; "" = random initialisation)
 // Unknown keys, wrong types and out-of-range values throw ConfigError naming the dotted key.
 //
 // The run folder receives: config.resolved.json (every key, resolved), checkpoint.pt

@@ -1,0 +1,73 @@
+// The shipped checkpoint against its model card (issue 7): `cogdrive eval` on the real
+// Argoverse 2 scenarios in ../shared/data must give exactly the card's numbers, for the model
+// and both baselines. The card (models/cogdrive.card.json) is written by tools/model_card.py
+// from `cogdrive eval --json` outputs; this test recomputes that slice through the same
+// library path (EvaluateDataset + ReportJson, the model on 1 thread, as eval runs it).
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "cogdrive/eval/evaluate.h"
+#include "cogdrive/model/model_predictor.h"
+#include "cogdrive/predict/predictor.h"
+
+namespace cogdrive {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string Env(const char* name, const char* fallback) {
+  const char* v = std::getenv(name);
+  return v && *v ? v : fallback;
+}
+
+json Evaluate(eval::PredictionSource& source, const std::string& data) {
+  eval::EvalReport report = eval::EvaluateDataset(data, {}, eval::EvalOptions{}, source);
+  return json::parse(eval::ReportJson(report));
+}
+
+// Every number the card and a fresh eval share, compared at the printed precision.
+void ExpectSameMetrics(const json& card, const json& fresh, const std::string& where) {
+  static const char* kKeys[] = {"num_scenes", "minADE_1", "minFDE_1", "MR_1", "brier_minFDE_1",
+                                "minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6"};
+  for (const char* key : kKeys) {
+    ASSERT_TRUE(card.contains(key)) << where << ": card has no " << key;
+    ASSERT_TRUE(fresh.contains(key)) << where << ": eval has no " << key;
+    EXPECT_NEAR(fresh[key].get<double>(), card[key].get<double>(), 1e-6) << where << " " << key;
+  }
+}
+
+TEST(ShippedModel, ReproducesTheCardOnArgoverse2) {
+  const fs::path source_dir = Env("COGDRIVE_SOURCE_DIR", ".");
+  const fs::path checkpoint = source_dir / "models/cogdrive.pt";
+  const fs::path card_path = source_dir / "models/cogdrive.card.json";
+  if (!fs::exists(checkpoint) && !fs::exists(card_path)) GTEST_SKIP() << "no shipped model in " << source_dir;
+  ASSERT_TRUE(fs::exists(checkpoint)) << "card without checkpoint: " << checkpoint;
+  ASSERT_TRUE(fs::exists(card_path)) << "checkpoint without card: " << card_path;
+  const std::string data = Env("COGDRIVE_SHARED_DATA", "../shared/data") + "/av2";
+  ASSERT_TRUE(fs::exists(data)) << "no shared data at " << data;
+
+  std::ifstream in(card_path);
+  const json card = json::parse(in);
+  const json& av2 = card.at("eval").at("av2");
+
+  model::ModelPredictor model({checkpoint.string(), "cpu", 1});
+  eval::PredictorSource model_source(model);
+  const json fresh = Evaluate(model_source, data);
+  ExpectSameMetrics(av2.at("model"), fresh, "model");
+  for (const auto& [mode, metrics] : av2.at("model").at("by_interaction_mode").items())
+    ExpectSameMetrics(metrics, fresh.at("by_interaction_mode").at(mode), "model, mode " + mode);
+
+  for (const char* name : {"constant-velocity", "lane-following"}) {
+    auto baseline = predict::MakePredictor(name);
+    eval::PredictorSource baseline_source(*baseline);
+    ExpectSameMetrics(av2.at(name), Evaluate(baseline_source, data), name);
+  }
+}
+
+}  // namespace
+}  // namespace cogdrive

@@ -1,0 +1,219 @@
+#!/usr/bin/env python3
+"""tools/model_card.py — writes the shipped model's card (models/cogdrive.card.md) and its
+machine-readable numbers (models/cogdrive.card.json) from what the run and `cogdrive eval`
+wrote; nothing in the card is typed by hand.
+
+  python3 tools/model_card.py --run out/runs/cogdrive_cpu --evals out/card \
+      --checkpoint models/cogdrive.pt --out models/cogdrive.card
+
+Inputs:
+  RUN/config.resolved.json, RUN/log.jsonl      the training run (steps, seed, wall time)
+  EVALS/heldout_{model,constant-velocity,lane-following}.json
+  EVALS/av2_{model,constant-velocity,lane-following}.json
+                                               `cogdrive eval ... --json` outputs
+  EVALS/commands.txt                           the commands that made them (one per line)
+  DATA/train/part-*/generate_config.json, DATA/heldout/generate_config.json
+                                               the generated data's settings (DATA from the
+                                               resolved config's data.train)
+"""
+import argparse
+import glob
+import hashlib
+import json
+import os
+import sys
+
+SOURCES = [("model", "CogDrive (this checkpoint)"), ("constant-velocity", "constant velocity"),
+           ("lane-following", "lane-following (K = 6)")]
+COLUMNS = ["minADE_1", "minFDE_1", "MR_1", "minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6"]
+
+
+def load(path):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except (OSError, ValueError) as e:
+        sys.exit(f"model_card: {path}: {e}")
+
+
+def wall_time_s(log_path):
+    """Sum over the run's segments (each resume restarts elapsed_s) of each segment's last
+    elapsed_s: the training time spent, including steps lost after a segment's last
+    checkpoint."""
+    total, last_elapsed, last_step, segments = 0.0, 0.0, -1, 0
+    with open(log_path) as f:
+        for line in f:
+            row = json.loads(line)
+            if row["step"] <= last_step or row["elapsed_s"] < last_elapsed:
+                total += last_elapsed
+                segments += 1
+            last_elapsed, last_step = row["elapsed_s"], row["step"]
+    return total + last_elapsed, segments + 1, last_step
+
+
+def fmt(v, key):
+    if v is None:
+        return "–"
+    return f"{v:.3f}" if key.startswith("MR") else f"{v:.2f}"
+
+
+def table(rows, first="predictor"):
+    """rows: [(label, metrics dict)] -> Markdown table over COLUMNS plus the scene count."""
+    out = [f"| {first} | scenes | " + " | ".join(COLUMNS) + " |",
+           "|---|---|" + "---|" * len(COLUMNS)]
+    for label, m in rows:
+        out.append(f"| {label} | {m.get('num_scenes', 0)} | " +
+                   " | ".join(fmt(m.get(c), c) for c in COLUMNS) + " |")
+    return "\n".join(out)
+
+
+def subsets(report):
+    """(name, metrics) of every breakdown of one eval report, in a fixed order."""
+    yield "all", report
+    for k, v in sorted(report.get("by_layout", {}).items()):
+        yield f"layout {k}", v
+    for k, v in sorted(report.get("by_interaction_mode", {}).items()):
+        yield f"interaction mode {k}", v
+    rare = report.get("rare", {})
+    if "yield_or_aggressive" in rare:
+        yield "yield or aggressive", rare["yield_or_aggressive"]
+    if "tagged" in rare:
+        yield "rare behaviour (any tag)", rare["tagged"]
+    for k, v in sorted(rare.get("by_tag", {}).items()):
+        yield f"rare behaviour {k}", v
+
+
+def summary(reports):
+    """One row per subset: minFDE_6 / MR_6 of the model and both baselines, the better of
+    the model and the best baseline in bold."""
+    by_source = {s: dict(subsets(r)) for s, r in reports.items()}
+    head = ("| subset | scenes | " + " | ".join(f"{label} minFDE_6 / MR_6" for _, label in SOURCES) +
+            " |\n|---|---|" + "---|" * len(SOURCES))
+    rows = [head]
+    for name, m in subsets(reports["model"]):
+        cells = []
+        best_fde = min(by_source[s].get(name, {}).get("minFDE_6", 1e9) for s, _ in SOURCES)
+        best_mr = min(by_source[s].get(name, {}).get("MR_6", 1e9) for s, _ in SOURCES)
+        for s, _ in SOURCES:
+            x = by_source[s].get(name, {})
+            fde, mr = fmt(x.get("minFDE_6"), "minFDE"), fmt(x.get("MR_6"), "MR")
+            if x.get("minFDE_6") == best_fde: fde = f"**{fde}**"
+            if x.get("MR_6") == best_mr: mr = f"**{mr}**"
+            cells.append(f"{fde} / {mr}")
+        rows.append(f"| {name} | {m.get('num_scenes', 0)} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
+def comparison(reports):
+    """One table per subset, each with the model and both baselines."""
+    names = [n for n, _ in subsets(reports["model"])]
+    by_source = {s: dict(subsets(r)) for s, r in reports.items()}
+    parts = []
+    for name in names:
+        rows = [(label, by_source[s].get(name, {})) for s, label in SOURCES if s in by_source]
+        parts.append(f"**{name}**\n\n" + table(rows))
+    return "\n\n".join(parts)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", required=True)
+    ap.add_argument("--evals", required=True)
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--out", required=True, help="path prefix: writes PREFIX.md and PREFIX.json")
+    ap.add_argument("--notes", default="", help="Markdown file appended as the card's last section")
+    ap.add_argument("--config-path", default="configs/cogdrive_cpu.json", help="the config file the run was started with")
+    a = ap.parse_args()
+
+    config = load(os.path.join(a.run, "config.resolved.json"))
+    wall, segments, last_step = wall_time_s(os.path.join(a.run, "log.jsonl"))
+    reports = {ds: {s: load(os.path.join(a.evals, f"{ds}_{s}.json")) for s, _ in SOURCES}
+               for ds in ("heldout", "av2")}
+    commands = open(os.path.join(a.evals, "commands.txt")).read().strip()
+    with open(a.checkpoint, "rb") as f:
+        digest = hashlib.sha256(f.read()).hexdigest()
+    size_mb = os.path.getsize(a.checkpoint) / 1e6
+
+    data_root = os.path.dirname(config["data"]["train"][0].rstrip("/"))
+    train_cfgs = [load(p) for p in sorted(glob.glob(os.path.join(config["data"]["train"][0], "*", "generate_config.json")))]
+    held_cfg = load(os.path.join(data_root, "heldout", "generate_config.json"))
+    n_train = sum(c["num_scenes"] for c in train_cfgs)
+    parts = sorted(glob.glob(os.path.join(config["data"]["train"][0], "*", "generate_config.json")))
+
+    def generate_command(out_dir, g):
+        return (f"cogdrive generate --out {out_dir} --scenes {g['num_scenes']} --seed {g['seed']} "
+                f"--timing {g['timing']} --rare-share {g['rare_share']}")
+    data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
+    data_commands.append(generate_command(os.path.join(data_root, "heldout"), load(os.path.join(data_root, "heldout", "generate_config.json"))))
+    commands = ("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" +
+                "\n".join(data_commands) +
+                f"\ncogdrive train {a.config_path} --threads 1   # [--resume]; resolved config below\n" +
+                "# evaluation: `bash tools/ship_model.sh RUN_DIR` runs these\n" + commands)
+    seeds = sorted(c["seed"] for c in train_cfgs)
+
+    card = {
+        "checkpoint": os.path.basename(a.checkpoint),
+        "sha256": digest,
+        "steps": last_step,
+        "seed": config["train"]["seed"],
+        "wall_time_s": wall,
+        "run_segments": segments,
+        "config": config,
+        "data": {"train_scenes": n_train, "train_seeds": seeds, "heldout": held_cfg},
+        "eval": reports,
+    }
+    tmp = a.out + ".json.tmp"
+    with open(tmp, "w") as f:
+        json.dump(card, f, indent=1)
+    os.replace(tmp, a.out + ".json")
+
+    t, net = config["train"], config["model"]
+    md = f"""# Model card: `{os.path.basename(a.checkpoint)}`
+
+Generated by `tools/model_card.py` from the run folder and `cogdrive eval --json` outputs;
+the same numbers are in `{os.path.basename(a.out)}.json` (a `make test` check re-runs the
+Argoverse 2 part and compares).
+
+| | |
+|---|---|
+| file | `{os.path.basename(a.checkpoint)}`, {size_mb:.1f} MB, sha256 `{digest[:16]}…` |
+| network | CogDrive, width {net['hidden']}, {net['heads']} heads, {net['encoder_layers']} encoder + {net['decoder_layers']} decoder layers, K = {net['modes']}, {config['features']['history_steps']} history / {net['future_steps']} future steps at 10 Hz |
+| training | {last_step} steps, batch {t['batch_size']}, seed {t['seed']}, {t['threads']} thread, {wall / 3600:.2f} h wall in {segments} segment(s) (resumed runs) |
+| data | {n_train} generated scenes (seeds {seeds[0]}–{seeds[-1]}, {len(train_cfgs)} chunks, timing {train_cfgs[0]['timing']}, rare share {train_cfgs[0]['rare_share']}, layouts {', '.join(train_cfgs[0]['layouts'])}) |
+| held-out | {held_cfg['num_scenes']} generated scenes, seed {held_cfg['seed']} (other seed: other simulations and other random geometry) |
+
+## Commands
+
+```
+{commands}
+```
+
+## Held-out generated scenes (focal track)
+
+Summary (best of each column pair in bold; full metric sets per subset below):
+
+{summary(reports['heldout'])}
+
+{comparison(reports['heldout'])}
+
+## The four real Argoverse 2 scenarios in ../shared/data (focal track)
+
+{table([(label, reports['av2'][s]) for s, label in SOURCES])}
+
+## Resolved config
+
+```json
+{json.dumps(config, indent=1)}
+```
+"""
+    if a.notes:
+        md += "\n" + open(a.notes).read()
+    tmp = a.out + ".md.tmp"
+    with open(tmp, "w") as f:
+        f.write(md)
+    os.replace(tmp, a.out + ".md")
+    print(f"model_card: wrote {a.out}.md and {a.out}.json")
+
+
+if __name__ == "__main__":
+    main()

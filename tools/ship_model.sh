@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# tools/ship_model.sh RUN_DIR — evaluates a training run's checkpoint and ships it (issue 7):
+#   1. `cogdrive eval --json` of RUN_DIR/checkpoint.pt and of both baselines on the held-out
+#      generated set (HELDOUT, default out/shipped/heldout) and on the real Argoverse 2
+#      scenarios (AV2, default ../shared/data/av2) into RUN_DIR/eval/{heldout,av2}_*.json,
+#      with the exact commands in RUN_DIR/eval/commands.txt (each eval is skipped when its
+#      JSON exists: a killed run resumes);
+#   2. unless SHIP=0: copies the checkpoint to models/cogdrive.pt and writes the model card
+#      models/cogdrive.card.{md,json} (tools/model_card.py) from the run folder and those
+#      JSONs.
+# The model runs on 1 thread (eval's default), so the numbers do not depend on the core count.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUN=${1:?usage: tools/ship_model.sh RUN_DIR}
+BIN=${COGDRIVE_BIN:-build/bin/cogdrive}
+HELDOUT=${HELDOUT:-out/shipped/heldout}
+AV2=${AV2:-../shared/data/av2}
+SHIP=${SHIP:-1}
+[ -f "$RUN/checkpoint.pt" ] || { echo "ship_model: no checkpoint $RUN/checkpoint.pt" >&2; exit 1; }
+[ -x "$BIN" ] || { echo "ship_model: no binary $BIN (make build, or set COGDRIVE_BIN)" >&2; exit 1; }
+E="$RUN/eval"
+mkdir -p "$E"
+: > "$E/commands.txt.tmp"
+run_eval() {  # run_eval OUT_JSON ARGS...
+  local out=$1; shift
+  echo "cogdrive eval $* --json --no-progress > $(basename "$out")" >> "$E/commands.txt.tmp"
+  [ -f "$out" ] && return
+  echo "ship_model: cogdrive eval $*" >&2
+  nice -n 10 "$BIN" eval "$@" --json --no-progress > "$out.tmp"
+  mv -f "$out.tmp" "$out"
+}
+CKPT="$RUN/checkpoint.pt"
+[ "$SHIP" = 1 ] && CKPT=models/cogdrive.pt
+for ds in heldout av2; do
+  data=$HELDOUT; [ "$ds" = av2 ] && data=$AV2
+  run_eval "$E/${ds}_model.json" --data "$data" --model "$RUN/checkpoint.pt"
+  run_eval "$E/${ds}_constant-velocity.json" --data "$data" --predictor constant-velocity
+  run_eval "$E/${ds}_lane-following.json" --data "$data" --predictor lane-following
+done
+# the card lists the shipped path of the checkpoint
+sed -i "s#--model $RUN/checkpoint.pt#--model $CKPT#" "$E/commands.txt.tmp"
+mv -f "$E/commands.txt.tmp" "$E/commands.txt"
+[ "$SHIP" = 1 ] || exit 0
+mkdir -p models
+cp -f "$RUN/checkpoint.pt" models/cogdrive.pt.tmp && mv -f models/cogdrive.pt.tmp models/cogdrive.pt
+python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card

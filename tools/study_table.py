@@ -1,0 +1,63 @@
+#!/usr/bin/env python3
+"""tools/study_table.py — the Markdown table of tools/train_study.sh's rows (docs/MODEL.md,
+README): held-out focal metrics of every finished row out/exp/study_*.eval.json, overall, on
+the yield-or-aggressive scenes and on the rare-behaviour scenes, with the parameter count
+and training time from the row's training log.
+
+  python3 tools/study_table.py [ROW ...]      # default: every finished row
+"""
+import glob
+import json
+import os
+import re
+import sys
+
+WHAT = {
+    "full": "shipped config",
+    "no_modality_queries": "without modality-guided queries (query = anchor_k + F_a)",
+    "no_lmode": "without Lmode (loss.mode_weight 0)",
+    "no_modality_queries_no_lmode": "without both",
+    "width32": "width 32",
+    "width96": "width 96",
+    "no_route": "k nearest tokens only (no route lane edges)",
+}
+
+
+def train_info(name):
+    params, wall = "–", "–"
+    try:
+        text = open(f"out/exp/{name}.train.log").read()
+    except OSError:
+        return params, wall
+    m = re.search(r"training (\d+) parameters", text)
+    if m:
+        params = f"{int(m.group(1)) / 1e3:.0f} k"
+    m = re.search(r"in (\S+) \(([\d.]+) scenes/s\)", text)
+    if m:
+        wall = f"{m.group(1)} ({m.group(2)}/s)"
+    return params, wall
+
+
+def main():
+    rows = sys.argv[1:] or [os.path.basename(p)[len("study_"):-len(".eval.json")]
+                            for p in sorted(glob.glob("out/exp/study_*.eval.json"))]
+    order = list(WHAT)
+    rows.sort(key=lambda r: order.index(r) if r in order else len(order))
+    print("| row | what | params | train wall (scenes/s) | minFDE_6 | MR_6 | minADE_6 | minFDE_1 | brier_6 "
+          "| yield/aggr. minFDE_6 / MR_6 | rare behaviour minFDE_6 / MR_6 |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for row in rows:
+        path = f"out/exp/study_{row}.eval.json"
+        if not os.path.exists(path):
+            print(f"| {row} | {WHAT.get(row, '')} | not run | | | | | | | | |")
+            continue
+        d = json.load(open(path))
+        ya, tag = d["rare"]["yield_or_aggressive"], d["rare"]["tagged"]
+        params, wall = train_info(f"study_{row}")
+        print(f"| {row} | {WHAT.get(row, '')} | {params} | {wall} | {d['minFDE_6']:.2f} | {d['MR_6']:.3f} | "
+              f"{d['minADE_6']:.2f} | {d['minFDE_1']:.2f} | {d['brier_minFDE_6']:.2f} | "
+              f"{ya['minFDE_6']:.2f} / {ya['MR_6']:.3f} | {tag['minFDE_6']:.2f} / {tag['MR_6']:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
