@@ -4,7 +4,7 @@ README): held-out focal metrics of every finished row out/exp/study_*.eval.json,
 the yield-or-aggressive scenes and on the rare-behaviour scenes, with the parameter count
 and training time from the row's training log.
 
-  python3 tools/study_table.py [ROW ...]      # default: every finished row
+  python3 tools/study_table.py [--prefix studyN] [ROW ...]   # default: every finished row
 """
 import glob
 import json
@@ -14,6 +14,7 @@ import sys
 
 WHAT = {
     "full": "shipped config",
+    "full_seed2": "shipped config, train.seed 2 (row-to-row noise)",
     "no_modality_queries": "without modality-guided queries (query = anchor_k + F_a)",
     "no_lmode": "without Lmode (loss.mode_weight 0)",
     "no_modality_queries_no_lmode": "without both",
@@ -39,21 +40,25 @@ def train_info(name):
 
 
 def main():
-    rows = sys.argv[1:] or [os.path.basename(p)[len("study_"):-len(".eval.json")]
-                            for p in sorted(glob.glob("out/exp/study_*.eval.json"))]
+    args = sys.argv[1:]
+    prefix = "study"
+    if args[:1] == ["--prefix"]:
+        prefix, args = args[1], args[2:]
+    rows = args or [os.path.basename(p)[len(prefix) + 1:-len(".eval.json")]
+                    for p in sorted(glob.glob(f"out/exp/{prefix}_*.eval.json"))]
     order = list(WHAT)
     rows.sort(key=lambda r: order.index(r) if r in order else len(order))
     print("| row | what | params | train wall (scenes/s) | minFDE_6 | MR_6 | minADE_6 | minFDE_1 | brier_6 "
           "| yield/aggr. minFDE_6 / MR_6 | rare behaviour minFDE_6 / MR_6 |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     for row in rows:
-        path = f"out/exp/study_{row}.eval.json"
+        path = f"out/exp/{prefix}_{row}.eval.json"
         if not os.path.exists(path):
             print(f"| {row} | {WHAT.get(row, '')} | not run | | | | | | | | |")
             continue
         d = json.load(open(path))
         ya, tag = d["rare"]["yield_or_aggressive"], d["rare"]["tagged"]
-        params, wall = train_info(f"study_{row}")
+        params, wall = train_info(f"{prefix}_{row}")
         print(f"| {row} | {WHAT.get(row, '')} | {params} | {wall} | {d['minFDE_6']:.2f} | {d['MR_6']:.3f} | "
               f"{d['minADE_6']:.2f} | {d['minFDE_1']:.2f} | {d['brier_minFDE_6']:.2f} | "
               f"{ya['minFDE_6']:.2f} / {ya['MR_6']:.3f} | {tag['minFDE_6']:.2f} / {tag['MR_6']:.3f} |")

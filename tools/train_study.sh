@@ -8,16 +8,20 @@
 #                                        # out/exp/study_NAME.eval.json exists)
 #   ROWS="full no_lmode" bash tools/train_study.sh
 #
-# Rows: full (the shipped config), ablations no_modality_queries / no_lmode / both, the
+# Rows: full (the shipped config) and full_seed2 (the same with another seed: the noise of
+# one row), ablations no_modality_queries / no_lmode / both, the
 # features choice no_route (k nearest tokens only), and the sizes width32 / width96.
-# Data: `bash tools/train_shipped.sh` makes out/shipped. Results: out/exp/study_*.eval.json,
-# summarised by `python3 tools/study_table.py`.
+# Data: `bash tools/train_shipped.sh` makes out/shipped. Results: out/exp/study_*.eval.json
+# (STEPS=N: out/exp/studyN_*), summarised by `python3 tools/study_table.py [--prefix studyN]`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 STEPS=${STEPS:-3000}
+# rows of another budget get their own names: study_NAME at 3000 steps, studySTEPS_NAME else
+PREFIX=study; [ "$STEPS" = 3000 ] || PREFIX=study$STEPS
 export BASE=configs/cogdrive_cpu.json HELDOUT=${HELDOUT:-out/shipped/heldout}
 declare -A OVERRIDES=(
   [full]='{}'
+  [full_seed2]='{"train.seed": 2}'
   [no_modality_queries]='{"model.modality_queries": false}'
   [no_lmode]='{"loss.mode_weight": 0.0}'
   [no_modality_queries_no_lmode]='{"model.modality_queries": false, "loss.mode_weight": 0.0}'
@@ -28,6 +32,6 @@ declare -A OVERRIDES=(
 ROWS=${ROWS:-"full no_modality_queries no_lmode no_modality_queries_no_lmode width32 width96 no_route"}
 for row in $ROWS; do
   [ -n "${OVERRIDES[$row]+x}" ] || { echo "train_study: unknown row $row (rows: ${!OVERRIDES[*]})" >&2; exit 1; }
-  if [ -f "out/exp/study_$row.eval.json" ]; then echo "train_study: have study_$row"; continue; fi
-  nice -n 10 bash tools/train_quick_experiment.sh "study_$row" "$STEPS" "${OVERRIDES[$row]}"
+  if [ -f "out/exp/${PREFIX}_$row.eval.json" ]; then echo "train_study: have ${PREFIX}_$row"; continue; fi
+  nice -n 10 bash tools/train_quick_experiment.sh "${PREFIX}_$row" "$STEPS" "${OVERRIDES[$row]}"
 done

@@ -738,7 +738,8 @@ void Canvas::DrawLegend(const std::vector<LegendEntry>& entries) {
   }
   const double box_w = 2.0 * pad + sample_w + gap + text_w;
   const double box_h = 2.0 * pad + row * entries.size() - (row - size);
-  const double x0 = im.options.width_px - 18.0 * im.ui - box_w, y0 = 18.0 * im.ui;
+  // below the title line (DrawTitle: 14 px + a 24 px font), which it would otherwise cover
+  const double x0 = im.options.width_px - 18.0 * im.ui - box_w, y0 = 56.0 * im.ui;
   cairo_rectangle(cr, x0, y0, box_w, box_h);
   cairo_set_source_rgba(cr, 1.0, 1.0, 1.0, 0.92);
   cairo_fill_preserve(cr);

@@ -137,7 +137,7 @@ class Canvas {
   // Screen-space decorations (sizes scale with the image: reference 1200 px).
   void DrawTitle(const std::string& text);                   // top-left
   void DrawScaleBar();                                       // bottom-left, a round length in m
-  void DrawLegend(const std::vector<LegendEntry>& entries);  // top-right
+  void DrawLegend(const std::vector<LegendEntry>& entries);  // top-right, below the title
 
   // Copies another canvas's image with its top-left corner at (x_px, y_px) of this one.
   void Blit(const Canvas& panel, int x_px, int y_px);
