@@ -19,10 +19,13 @@ if(COGDRIVE_BUILD_TESTS)
                  ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
   target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train cogdrive::eval GTest::gtest)
   target_precompile_headers(cogdrive_model_tests REUSE_FROM cogdrive_model)
-  # The data and source folders come through the environment: a compile definition would
-  # make the shared precompiled header unusable for this target.
+  set_source_files_properties(torch_test/shipped_model_test.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON
+                              COMPILE_DEFINITIONS "COGDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
+  # The data folder comes through the environment: a compile definition would make the
+  # shared precompiled header unusable for this target. The shipped-model test includes no
+  # torch header: it skips the PCH and gets the source folder (models/) compiled in.
   enable_testing()  # this folder is configured before the top level's enable_testing()
   include(GoogleTest)
   gtest_discover_tests(cogdrive_model_tests DISCOVERY_TIMEOUT 60
-                       PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA};COGDRIVE_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+                       PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}")
 endif()

@@ -42,7 +42,7 @@ void ExpectSameMetrics(const json& card, const json& fresh, const std::string& w
 }
 
 TEST(ShippedModel, ReproducesTheCardOnArgoverse2) {
-  const fs::path source_dir = Env("COGDRIVE_SOURCE_DIR", ".");
+  const fs::path source_dir = COGDRIVE_SOURCE_DIR;  // compile definition (src/model/CMakeLists.txt)
   const fs::path checkpoint = source_dir / "models/cogdrive.pt";
   const fs::path card_path = source_dir / "models/cogdrive.card.json";
   if (!fs::exists(checkpoint) && !fs::exists(card_path)) GTEST_SKIP() << "no shipped model in " << source_dir;
