@@ -3,8 +3,8 @@
 machine-readable numbers (models/cogdrive.card.json) from what the run and `cogdrive eval`
 wrote; nothing in the card is typed by hand.
 
-  python3 tools/model_card.py --run out/runs/cogdrive_cpu --evals out/card \
-      --checkpoint models/cogdrive.pt --out models/cogdrive.card
+  python3 tools/model_card.py --run out/runs/cogdrive_route8 --evals out/runs/cogdrive_route8/eval \
+      --checkpoint models/cogdrive.pt --out models/cogdrive.card      # tools/ship_model.sh runs this
 
 Inputs:
   RUN/config.resolved.json, RUN/log.jsonl      the training run (steps, seed, wall time)
@@ -84,8 +84,8 @@ def subsets(report):
 
 
 def summary(reports):
-    """One row per subset: minFDE_6 / MR_6 of the model and both baselines, the better of
-    the model and the best baseline in bold."""
+    """One row per subset: minFDE_6 / MR_6 of the model and both baselines, the best of the
+    three in bold."""
     by_source = {s: dict(subsets(r)) for s, r in reports.items()}
     head = ("| subset | scenes | " + " | ".join(f"{label} minFDE_6 / MR_6" for _, label in SOURCES) +
             " |\n|---|---|" + "---|" * len(SOURCES))
@@ -134,22 +134,23 @@ def main():
         digest = hashlib.sha256(f.read()).hexdigest()
     size_mb = os.path.getsize(a.checkpoint) / 1e6
 
-    data_root = os.path.dirname(config["data"]["train"][0].rstrip("/"))
-    train_cfgs = [load(p) for p in sorted(glob.glob(os.path.join(config["data"]["train"][0], "*", "generate_config.json")))]
+    train_dir = config["data"]["train"][0].rstrip("/")
+    data_root = os.path.dirname(train_dir)
+    parts = sorted(glob.glob(os.path.join(train_dir, "*", "generate_config.json")))
+    train_cfgs = [load(p) for p in parts]
     held_cfg = load(os.path.join(data_root, "heldout", "generate_config.json"))
     n_train = sum(c["num_scenes"] for c in train_cfgs)
-    parts = sorted(glob.glob(os.path.join(config["data"]["train"][0], "*", "generate_config.json")))
+    seeds = sorted(c["seed"] for c in train_cfgs)
 
     def generate_command(out_dir, g):
         return (f"cogdrive generate --out {out_dir} --scenes {g['num_scenes']} --seed {g['seed']} "
                 f"--timing {g['timing']} --rare-share {g['rare_share']}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
-    data_commands.append(generate_command(os.path.join(data_root, "heldout"), load(os.path.join(data_root, "heldout", "generate_config.json"))))
+    data_commands.append(generate_command(os.path.join(data_root, "heldout"), held_cfg))
     commands = ("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" +
                 "\n".join(data_commands) +
                 f"\ncogdrive train {a.config_path} --threads 1   # [--resume]; resolved config below\n" +
                 "# evaluation: `bash tools/ship_model.sh RUN_DIR` runs these\n" + commands)
-    seeds = sorted(c["seed"] for c in train_cfgs)
 
     card = {
         "checkpoint": os.path.basename(a.checkpoint),

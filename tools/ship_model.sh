@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # tools/ship_model.sh RUN_DIR — evaluates a training run's checkpoint and ships it (issue 7):
-#   1. `cogdrive eval --json` of RUN_DIR/checkpoint.pt and of both baselines on the held-out
+#   1. `cogdrive eval --json` of the checkpoint and of both baselines on the held-out
 #      generated set (HELDOUT, default out/shipped/heldout) and on the real Argoverse 2
 #      scenarios (AV2, default ../shared/data/av2) into RUN_DIR/eval/{heldout,av2}_*.json,
 #      with the exact commands in RUN_DIR/eval/commands.txt (each eval is skipped when its
 #      JSON exists: a killed run resumes);
-#   2. unless SHIP=0: copies the checkpoint to models/cogdrive.pt and writes the model card
-#      models/cogdrive.card.{md,json} (tools/model_card.py) from the run folder and those
-#      JSONs.
+#   2. unless SHIP=0: the checkpoint is first copied to models/cogdrive.pt (and evaluated
+#      there), then the model card models/cogdrive.card.{md,json} is written
+#      (tools/model_card.py) from the run folder and those JSONs.
 # The model runs on 1 thread (eval's default), so the numbers do not depend on the core count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,18 +29,19 @@ run_eval() {  # run_eval OUT_JSON ARGS...
   nice -n 10 "$BIN" eval "$@" --json --no-progress > "$out.tmp"
   mv -f "$out.tmp" "$out"
 }
+# The model is evaluated at the path the card names: the shipped copy, or the run's own file.
 CKPT="$RUN/checkpoint.pt"
-[ "$SHIP" = 1 ] && CKPT=models/cogdrive.pt
+if [ "$SHIP" = 1 ]; then
+  mkdir -p models
+  cp -f "$RUN/checkpoint.pt" models/cogdrive.pt.tmp && mv -f models/cogdrive.pt.tmp models/cogdrive.pt
+  CKPT=models/cogdrive.pt
+fi
 for ds in heldout av2; do
   data=$HELDOUT; [ "$ds" = av2 ] && data=$AV2
-  run_eval "$E/${ds}_model.json" --data "$data" --model "$RUN/checkpoint.pt"
+  run_eval "$E/${ds}_model.json" --data "$data" --model "$CKPT"
   run_eval "$E/${ds}_constant-velocity.json" --data "$data" --predictor constant-velocity
   run_eval "$E/${ds}_lane-following.json" --data "$data" --predictor lane-following
 done
-# the card lists the shipped path of the checkpoint
-sed -i "s#--model $RUN/checkpoint.pt#--model $CKPT#" "$E/commands.txt.tmp"
 mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 [ "$SHIP" = 1 ] || exit 0
-mkdir -p models
-cp -f "$RUN/checkpoint.pt" models/cogdrive.pt.tmp && mv -f models/cogdrive.pt.tmp models/cogdrive.pt
 python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card

@@ -194,6 +194,10 @@ struct ShuffleState {
 
 const std::vector<std::string> kSeries = {"loss", "reg", "cls", "mode", "min_fde", "focal_min_fde"};
 
+// A loaded checkpoint's model config as resolved by LoadModel (keys it predates filled in
+// with the values it was trained with), in the run config's JSON form.
+json ResolvedModelJson(const model::LoadedModel& loaded) { return json::parse(model::ToJson(loaded.config).dump()); }
+
 }  // namespace
 
 std::string TrainSummary::BriefReport() const {
@@ -261,13 +265,13 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   ShuffleState shuffle;
   shuffle.epoch_start.seed(static_cast<uint64_t>(cfg.loop.seed));
   model::CogDriveNet net(cfg.model.net);
+  const json mine = json::parse(resolved.dump());  // this run's config, compared with checkpoints'
   long long step = 0;
   std::vector<CurvePoint> curve;
   if (options.resume) {
     model::LoadedModel loaded = model::LoadModel(ckpt_path, torch::kCPU);
-    const json saved = json::parse(loaded.state.config_json);
-    if (saved.at("model") != json::parse(resolved.dump()).at("model") ||
-        saved.at("features") != json::parse(resolved.dump()).at("features"))
+    const json saved = ResolvedModelJson(loaded);
+    if (saved.at("model") != mine.at("model") || saved.at("features") != mine.at("features"))
       throw ConfigError("model", "differs from the checkpoint's config (" + ckpt_path + "); cannot resume");
     net = loaded.net;
     step = loaded.state.step;
@@ -298,8 +302,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     if (!cfg.loop.init_checkpoint.empty()) {
       const std::string& init = cfg.loop.init_checkpoint;
       model::LoadedModel loaded = model::LoadModel(init, torch::kCPU);
-      const json saved = json::parse(loaded.state.config_json);
-      const json mine = json::parse(resolved.dump());
+      const json saved = ResolvedModelJson(loaded);
       for (const char* key : {"history_steps", "future_steps"})
         if (saved.at("features").at(key) != mine.at("features").at(key))
           throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
