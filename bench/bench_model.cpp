@@ -94,6 +94,7 @@ struct Fixture {
     model::ConfigureCpuRuntime(runtime);
     torch::manual_seed(1);
     net = model::CogDriveNet(config.net);
+    net->SetCpuWorkers(EnvInt("COGDRIVE_WORKERS", 1));
     for (int i = 0; i < num_scenes; ++i)
       scenes.push_back(features::ExtractSceneFeatures(SyntheticScene(agents, lanes, i + 1), 49, config.features));
   }

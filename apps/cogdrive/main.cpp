@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
 
   cogdrive::app::PredictCommandOptions predict;
   cogdrive::model::ModelPredictorOptions model_options;
-  model_options.threads = 1;
+  model_options.threads = 2;
   auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
   predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
   predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train` (default: the shipped models/cogdrive.pt)");
@@ -158,22 +158,22 @@ int main(int argc, char** argv) {
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
   predict_cmd->add_option("--half-width", predict.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--device", model_options.device, "cpu | cuda");
-  predict_cmd->add_option("--threads", model_options.threads, "CPU threads (default 1; 0 = leave)")->check(CLI::NonNegativeNumber);
+  predict_cmd->add_option("--threads", model_options.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
   AddLoadOptions(predict_cmd, &predict.load);
 
   std::string eval_device = "cpu";
-  int eval_threads = 1;  // 2 torch threads collapse on a shared machine (docs/MODEL.md)
+  int eval_threads = 2;  // row blocks of a forward pass, torch's pool at 1 thread (model_predictor.h)
   eval_cmd->add_option("--device", eval_device, "--model: cpu | cuda");
-  eval_cmd->add_option("--threads", eval_threads, "--model: CPU threads (default 1; 0 = torch's default)")
+  eval_cmd->add_option("--threads", eval_threads, "--model: CPU threads of a forward pass (default 2; 0 = torch's default)")
       ->check(CLI::NonNegativeNumber);
   eval.model_factory = [&eval_device, &eval_threads](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
     return std::make_unique<cogdrive::model::ModelPredictor>(
         cogdrive::model::ModelPredictorOptions{checkpoint, eval_device, eval_threads});
   };
-  // Closed loop: the model runs on the calling thread, torch and BLAS on one thread each
-  // (a 0.1 s cycle of small tensors gains nothing from a thread pool).
+  // Closed loop: each forward pass in 2 row blocks (the calling thread and one inter-op
+  // worker), torch's intra-op pool and BLAS on one thread each.
   auto closed_loop_model = [](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
-    return std::make_unique<cogdrive::model::ModelPredictor>(cogdrive::model::ModelPredictorOptions{checkpoint, "cpu", 1});
+    return std::make_unique<cogdrive::model::ModelPredictor>(cogdrive::model::ModelPredictorOptions{checkpoint, "cpu", 2});
   };
   sim.model_factory = closed_loop_model;
   demo.model_factory = closed_loop_model;

@@ -283,7 +283,7 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
   f.edge_index.assign(static_cast<size_t>(N) * f.edges_per_token, -1);
   f.edge_rel.assign(static_cast<size_t>(N) * f.edges_per_token * kNumRelChannels, 0.0f);
   std::vector<int> order(N);
-  std::vector<double> dist(N);
+  std::vector<double> dist2(N);  // squared distances: the same order as distances, no hypot
   // Route lanes ahead of each agent (route_lane_neighbors > 0): lane token numbers.
   std::vector<std::vector<int>> route_tokens(A);
   if (opt.route_lane_neighbors > 0 && !pieces.empty()) {
@@ -300,15 +300,21 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
   }
   std::vector<int> chosen;
   for (int i = 0; i < N; ++i) {
-    for (int j = 0; j < N; ++j) dist[j] = Distance(poses[i].position, poses[j].position);
+    const Vec2 pi = poses[i].position;
+    for (int j = 0; j < N; ++j) {
+      const double dx = poses[j].position.x - pi.x, dy = poses[j].position.y - pi.y;
+      dist2[j] = dx * dx + dy * dy;
+    }
     order.resize(N);
     std::iota(order.begin(), order.end(), 0);
     order.erase(order.begin() + i);
-    // sorted far enough for the fill-up below (at most |route| of them are route lanes)
+    // sorted far enough for the fill-up below (at most |route| of them are route lanes); the
+    // index breaks ties, so the order is total and the selection deterministic
     const int sorted = std::min<int>(order.size(), 2 * k);
-    std::partial_sort(order.begin(), order.begin() + sorted, order.end(), [&](int a, int b) {
-      return dist[a] < dist[b] || (dist[a] == dist[b] && a < b);
-    });
+    const auto closer = [&](int a, int b) { return dist2[a] < dist2[b] || (dist2[a] == dist2[b] && a < b); };
+    if (sorted < static_cast<int>(order.size()))
+      std::nth_element(order.begin(), order.begin() + sorted, order.end(), closer);
+    std::sort(order.begin(), order.begin() + sorted, closer);
     // Edges: the k - |route| nearest, then the route lanes not already among them, then the
     // next nearest when the route has fewer (k edges in all).
     chosen.clear();

@@ -18,10 +18,11 @@ struct ModelPredictor::Impl {
 };
 
 ModelPredictor::ModelPredictor(const ModelPredictorOptions& options) : impl_(std::make_unique<Impl>()) {
-  if (options.threads > 0) SetComputeThreads(options.threads);
+  if (options.threads > 0) SetComputeThreads(1);
   ConfigureCpuRuntime();  // malloc keeps activations' memory; denormals flushed (threads.h)
   impl_->device = ResolveDevice(options.device);
   impl_->model = LoadModel(options.checkpoint_path, impl_->device);
+  if (options.threads > 0) impl_->model.net->SetCpuWorkers(options.threads);
 }
 
 ModelPredictor::~ModelPredictor() = default;

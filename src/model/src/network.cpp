@@ -1,6 +1,17 @@
 #include "cogdrive/model/network.h"
 
+#include <ATen/Parallel.h>
+
+#include <algorithm>
 #include <cmath>
+#include <exception>
+#include <future>
+#include <type_traits>
+#include <vector>
+
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
 
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/features/scene_features.h"
@@ -26,6 +37,67 @@ torch::Tensor GatherTokens(const torch::Tensor& x, const torch::Tensor& index) {
   const auto offset = torch::arange(B, index.options()).mul_(N).view({B, 1, 1});
   const auto flat = (index + offset).view({-1});
   return x.reshape({B * N, D}).index_select(0, flat).view({B, index.size(1), index.size(2), D});
+}
+
+// fn(block, begin, end) on `workers` contiguous, near-equal row blocks of [0, n) at once (the
+// same blocks for the same n and workers): block 0 on
+// the calling thread, the others as tasks on LibTorch's inter-op pool (at::launch carries the
+// grad / inference mode along; the FTZ/DAZ flags, per thread, are copied here). Results in
+// block order; waits for every block before returning or rethrowing the first exception.
+template <class Fn>
+auto RunRowBlocks(int64_t n, int workers, const Fn& fn)
+    -> std::vector<std::invoke_result_t<Fn, int64_t, int64_t, int64_t>> {
+  using Result = std::invoke_result_t<Fn, int64_t, int64_t, int64_t>;
+  const int64_t w = std::max<int64_t>(1, std::min<int64_t>(workers, n));
+  std::vector<Result> out(w);
+  std::vector<std::promise<void>> done(w);
+  std::vector<std::future<void>> pending;
+#if defined(__SSE__)
+  const unsigned int csr = _mm_getcsr();
+#endif
+  for (int64_t i = 1; i < w; ++i) {
+    pending.push_back(done[i].get_future());
+    at::launch([&, i]() {
+#if defined(__SSE__)
+      _mm_setcsr(csr);
+#endif
+      try {
+        out[i] = fn(i, n * i / w, n * (i + 1) / w);
+        done[i].set_value();
+      } catch (...) {
+        done[i].set_exception(std::current_exception());
+      }
+    });
+  }
+  std::exception_ptr first;
+  try {
+    out[0] = fn(0, 0, n / w);
+  } catch (...) {
+    first = std::current_exception();
+  }
+  for (auto& f : pending) {
+    try {
+      f.get();
+    } catch (...) {
+      if (!first) first = std::current_exception();
+    }
+  }
+  if (first) std::rethrow_exception(first);
+  return out;
+}
+
+// Row blocks of a CPU inference pass (no autograd), else the whole range on this thread.
+int BlocksFor(int workers, const torch::Tensor& like) {
+  return workers > 1 && like.device().is_cpu() && !torch::GradMode::is_enabled() ? workers : 1;
+}
+
+// The blocks' tensors concatenated along `dim` (empty blocks skipped).
+torch::Tensor CatRows(const std::vector<torch::Tensor>& blocks, int64_t dim = 1) {
+  if (blocks.size() == 1) return blocks.front();
+  std::vector<torch::Tensor> nonempty;
+  for (const auto& b : blocks)
+    if (b.size(dim) > 0) nonempty.push_back(b);
+  return nonempty.size() == 1 ? nonempty.front() : torch::cat(nonempty, dim);
 }
 
 }  // namespace
@@ -68,7 +140,13 @@ torch::Tensor MlpImpl::FirstLayerBlock(const torch::Tensor& x, int64_t offset, b
   return F::linear(x, w, with_bias ? fc1->bias : torch::Tensor());
 }
 
-torch::Tensor MlpImpl::Tail(const torch::Tensor& h) { return fc2(torch::relu(norm(h))); }
+torch::Tensor MlpImpl::Tail(const torch::Tensor& h) { return fc2(Hidden(h)); }
+
+torch::Tensor MlpImpl::Hidden(const torch::Tensor& h) { return torch::relu(norm(h)); }
+
+torch::Tensor MlpImpl::FoldedLinear(const torch::Tensor& u, const torch::Tensor& weight, const torch::Tensor& bias) {
+  return F::linear(u, weight.mm(fc2->weight), torch::addmv(bias, weight, fc2->bias));
+}
 
 // ---------------------------------------------------------------------------------------
 AttentionImpl::AttentionImpl(int64_t dim, int64_t heads, double dropout) : heads_(heads) {
@@ -81,22 +159,35 @@ AttentionImpl::AttentionImpl(int64_t dim, int64_t heads, double dropout) : heads
 
 torch::Tensor AttentionImpl::forward(const torch::Tensor& query, const torch::Tensor& key,
                                      const torch::Tensor& value, const torch::Tensor& key_mask) {
-  const int64_t M = query.size(0), Lq = query.size(1), Lk = key.size(1), D = query.size(2);
-  const int64_t H = heads_, dh = D / H;
-  const double inv_sqrt_dh = 1.0 / std::sqrt(static_cast<double>(dh));
   // Projections [M, L, D] (head h = columns [h dh, (h+1) dh)); inputs shared between q / k / v
   // (self-attention; keys = values everywhere here) go through one GEMM with stacked weights.
+  const int64_t D = query.size(2);
   torch::Tensor qp, kp, vp;
   if (query.is_same(key) && key.is_same(value)) {
     auto qkv = F::linear(query, torch::cat({q->weight, k->weight, v->weight}), torch::cat({q->bias, k->bias, v->bias}));
     qp = qkv.narrow(-1, 0, D), kp = qkv.narrow(-1, D, D), vp = qkv.narrow(-1, 2 * D, D);
   } else if (key.is_same(value)) {
     qp = q(query);
-    auto kv = F::linear(key, torch::cat({k->weight, v->weight}), torch::cat({k->bias, v->bias}));
+    const auto [w, b] = KeyValueWeights();
+    auto kv = F::linear(key, w, b);
     kp = kv.narrow(-1, 0, D), vp = kv.narrow(-1, D, D);
   } else {
     qp = q(query), kp = k(key), vp = v(value);
   }
+  return Attend(qp, kp, vp, key_mask);
+}
+
+std::pair<torch::Tensor, torch::Tensor> AttentionImpl::KeyValueWeights() const {
+  return {torch::cat({k->weight, v->weight}), torch::cat({k->bias, v->bias})};
+}
+
+torch::Tensor AttentionImpl::Query(const torch::Tensor& query) { return q(query); }
+
+torch::Tensor AttentionImpl::Attend(const torch::Tensor& qp, const torch::Tensor& kp, const torch::Tensor& vp,
+                                    const torch::Tensor& key_mask) {
+  const int64_t M = qp.size(0), Lq = qp.size(1), Lk = kp.size(1), D = qp.size(2);
+  const int64_t H = heads_, dh = D / H;
+  const double inv_sqrt_dh = 1.0 / std::sqrt(static_cast<double>(dh));
   // Small groups (the encoder's single query, the decoder's K modes) take broadcast products
   // on the projections' own memory layout, [M, Lq, Lk, H, dh], with no transposed copies:
   // LibTorch's CPU bmm runs one BLAS call per (group, head) above 400 multiply-adds, which
@@ -137,20 +228,46 @@ std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::forward(const torch::Te
                                                                  const torch::Tensor& edge_index,
                                                                  const torch::Tensor& edge_mask,
                                                                  int64_t rel_rows) {
+  return ForwardRows(tokens, NeighbourProjection(tokens), rel, edge_index, edge_mask, 0, tokens.size(1), rel_rows);
+}
+
+torch::Tensor FusionLayerImpl::NeighbourProjection(const torch::Tensor& tokens) {
+  return edge_mlp->FirstLayerBlock(tokens, tokens.size(2), /*with_bias=*/false);  // [B, N, D]
+}
+
+std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::ForwardRows(
+    const torch::Tensor& tokens, const torch::Tensor& neighbour_projection, const torch::Tensor& rel,
+    const torch::Tensor& edge_index, const torch::Tensor& edge_mask, int64_t begin, int64_t end, int64_t rel_rows) {
   const int64_t B = tokens.size(0), N = tokens.size(1), D = tokens.size(2), E = edge_index.size(2);
+  const int64_t n = end - begin;
+  const bool whole = begin == 0 && end == N;
+  const auto t = whole ? tokens : tokens.narrow(1, begin, n);  // [B, n, D]
+  const auto r = whole ? rel : rel.narrow(1, begin, n);        // [B, n, E, D]
+  const auto index = whole ? edge_index : edge_index.narrow(1, begin, n);
+  const auto mask = (whole ? edge_mask : edge_mask.narrow(1, begin, n)).reshape({B * n, E});
   // C_ij = MLP([F_i, F_j, r_ij]) with the first layer split (MlpImpl): F_i and F_j are
-  // projected once per token [B, N, D], the F_j projection is gathered along the edges.
-  auto hi = edge_mlp->FirstLayerBlock(tokens, 0, /*with_bias=*/true);      // [B, N, D]
-  auto hj = edge_mlp->FirstLayerBlock(tokens, D, /*with_bias=*/false);     // [B, N, D]
-  auto h = edge_mlp->FirstLayerBlock(rel, 2 * D, /*with_bias=*/false);     // [B, N, E, D]
-  h = h + GatherTokens(hj, edge_index) + hi.unsqueeze(2);
-  auto c = edge_mlp->Tail(h);                                             // C_ij [B, N, E, D]
-  auto ctx = c.view({B * N, E, D});
-  auto a = attn(tokens.view({B * N, 1, D}), ctx, ctx, edge_mask.view({B * N, E}));  // [B*N, 1, D]
-  auto x = norm1(tokens + a.view({B, N, D}));
+  // projected once per token, the F_j projection (of all N tokens) gathered along the edges.
+  auto hi = edge_mlp->FirstLayerBlock(t, 0, /*with_bias=*/true);   // [B, n, D]
+  auto h = edge_mlp->FirstLayerBlock(r, 2 * D, /*with_bias=*/false);  // [B, n, E, D]
+  h = h + GatherTokens(neighbour_projection, index) + hi.unsqueeze(2);
+  // C_ij = fc2(u) only feeds linear maps: the attention's key / value projections and, for
+  // the rows whose edges are updated, rel_mlp's first layer. fc2 is folded into them
+  // (MlpImpl::FoldedLinear), so C is never formed: one GEMM instead of two per edge row.
+  auto u = edge_mlp->Hidden(h);                                    // [B, n, E, D]
+  const auto [w, b] = attn->KeyValueWeights();                     // [2D, D], [2D]
+  auto kv = edge_mlp->FoldedLinear(u, w, b);                       // [B, n, E, 2D]
+  auto kp = kv.narrow(-1, 0, D).view({B * n, E, D});
+  auto vp = kv.narrow(-1, D, D).view({B * n, E, D});
+  auto a = attn->Attend(attn->Query(t.reshape({B * n, 1, D})), kp, vp, mask);  // [B*n, 1, D]
+  auto x = norm1(t + a.view({B, n, D}));
   x = norm2(x + ffn(x));
-  if (rel_rows < 0 || rel_rows >= N) return {x, rel + rel_mlp(c)};
-  return {x, rel.narrow(1, 0, rel_rows) + rel_mlp(c.narrow(1, 0, rel_rows))};  // [B, R, E, D]
+  // Edges updated: rows [begin, end) that are below rel_rows (all when rel_rows < 0).
+  const int64_t rows = rel_rows < 0 ? N : std::min(rel_rows, N);
+  const int64_t R = std::clamp<int64_t>(rows - begin, 0, n);
+  if (R == 0) return {x, r.narrow(1, 0, 0)};
+  auto rel_h = edge_mlp->FoldedLinear(R == n ? u : u.narrow(1, 0, R), rel_mlp->FirstLayerWeight(),
+                                      rel_mlp->FirstLayerBias());  // [B, R, E, D]
+  return {x, (R == n ? r : r.narrow(1, 0, R)) + rel_mlp->Tail(rel_h)};
 }
 
 // ---------------------------------------------------------------------------------------
@@ -168,16 +285,28 @@ DecoderLayerImpl::DecoderLayerImpl(int64_t dim, int64_t heads, double dropout) {
 torch::Tensor DecoderLayerImpl::forward(const torch::Tensor& queries, const torch::Tensor& agent_mask,
                                         const torch::Tensor& context,
                                         const torch::Tensor& context_mask) {
+  return ContextStep(AgentStep(ModeStep(queries), agent_mask), context, context_mask);
+}
+
+torch::Tensor DecoderLayerImpl::ModeStep(const torch::Tensor& queries) {
   const int64_t B = queries.size(0), A = queries.size(1), K = queries.size(2), D = queries.size(3);
-  // The K modes of one agent look at each other (diversity).
   auto x = queries.reshape({B * A, K, D});
   x = norm1(x + mode_attn(x, x, x));
-  // Within one joint mode k, every agent looks at every (real) agent (consistency).
-  auto y = x.view({B, A, K, D}).transpose(1, 2).reshape({B * K, A, D});
+  return x.view({B, A, K, D});
+}
+
+torch::Tensor DecoderLayerImpl::AgentStep(const torch::Tensor& queries, const torch::Tensor& agent_mask) {
+  const int64_t B = queries.size(0), A = queries.size(1), K = queries.size(2), D = queries.size(3);
+  auto y = queries.transpose(1, 2).reshape({B * K, A, D});
   auto mask = agent_mask.unsqueeze(1).expand({B, K, A}).reshape({B * K, A});
   y = norm2(y + agent_attn(y, y, y, mask));
-  // Each agent's queries read its encoder neighbourhood.
-  auto z = y.view({B, K, A, D}).transpose(1, 2).reshape({B * A, K, D});
+  return y.view({B, K, A, D}).transpose(1, 2);  // [B, A, K, D], strided
+}
+
+torch::Tensor DecoderLayerImpl::ContextStep(const torch::Tensor& queries, const torch::Tensor& context,
+                                            const torch::Tensor& context_mask) {
+  const int64_t B = queries.size(0), A = queries.size(1), K = queries.size(2), D = queries.size(3);
+  auto z = queries.reshape({B * A, K, D});
   z = norm3(z + cross_attn(z, context, context, context_mask));
   z = norm4(z + ffn(z));
   return z.view({B, A, K, D});
@@ -227,7 +356,12 @@ std::pair<torch::Tensor, torch::Tensor> TokenEmbeddingImpl::forward(const Batch&
   tokens = tokens.masked_fill(token_mask.logical_not().unsqueeze(-1), 0.0);
   // Relative poses [B, N, E, 5] -> [B, N, E, D]
   auto rscale = torch::tensor({1.0, 1.0, 1.0, 1.0, 1 / ds}, lf.options());
-  return {tokens, rel(batch.edge_rel * rscale)};
+  const int blocks = BlocksFor(cpu_workers_, tokens);
+  if (blocks == 1) return {tokens, rel(batch.edge_rel * rscale)};
+  const auto parts = RunRowBlocks(batch.edge_rel.size(1), blocks, [&](int64_t, int64_t b, int64_t e) {
+    return rel(batch.edge_rel.narrow(1, b, e - b) * rscale);
+  });
+  return {tokens, CatRows(parts)};
 }
 
 // ---------------------------------------------------------------------------------------
@@ -239,11 +373,19 @@ EncoderImpl::EncoderImpl(const CogDriveNetOptions& o) {
 
 std::pair<torch::Tensor, torch::Tensor> EncoderImpl::forward(torch::Tensor tokens, torch::Tensor rel,
                                                              const Batch& batch) {
-  const int64_t A = batch.agent_mask.size(1);
+  const int64_t A = batch.agent_mask.size(1), N = tokens.size(1);
+  const int blocks = BlocksFor(cpu_workers_, tokens);
   for (size_t l = 0; l < layers->size(); ++l) {
     const int64_t rel_rows = l + 1 == layers->size() ? A : -1;  // the decoder reads agents' edges only
-    std::tie(tokens, rel) =
-        layers->ptr(l)->as<FusionLayer>()->forward(tokens, rel, batch.edge_index, batch.edge_mask, rel_rows);
+    auto* layer = layers->ptr(l)->as<FusionLayer>();
+    // Token rows depend on each other only through the gathered F_j projection.
+    const auto hj = layer->NeighbourProjection(tokens);
+    const auto parts = RunRowBlocks(N, blocks, [&](int64_t, int64_t b, int64_t e) {
+      return layer->ForwardRows(tokens, hj, rel, batch.edge_index, batch.edge_mask, b, e, rel_rows);
+    });
+    std::vector<torch::Tensor> x, r;
+    for (const auto& [xp, rp] : parts) x.push_back(xp), r.push_back(rp);
+    tokens = CatRows(x), rel = CatRows(r);
   }
   return {tokens, rel};
 }
@@ -265,22 +407,46 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   const int64_t B = tokens.size(0), A = batch.agent_mask.size(1), E = batch.edge_index.size(2);
   const int64_t D = options_.hidden(), K = options_.modes(), T = options_.future_steps();
   const double ps = options_.position_scale_m();
-  // Queries: anchor_k + MLP([F_agent, F_ego]). [B, A, K, D]
-  auto fa = tokens.narrow(1, 0, A);                               // [B, A, D]
-  auto ego = tokens.select(1, 0).unsqueeze(1).expand({B, A, D});  // [B, A, D]
-  auto q = (options_.modality_queries() ? query_mlp(torch::cat({fa, ego}, -1)) : fa).unsqueeze(2) +
-           anchors.view({1, 1, K, D});
-  // Context of agent a: MLP([F_j, r_aj]) over its encoder neighbours j, the first layer
-  // split as in the encoder (F_j projected per token, then gathered). [B*A, E, D]
-  auto agent_edges = batch.edge_index.narrow(1, 0, A);                          // [B, A, E]
-  auto hj = context_mlp->FirstLayerBlock(tokens, 0, /*with_bias=*/true);        // [B, N, D]
-  auto h = context_mlp->FirstLayerBlock(rel.narrow(1, 0, A), D, /*with_bias=*/false);  // [B, A, E, D]
-  auto ctx = context_mlp->Tail(h + GatherTokens(hj, agent_edges)).reshape({B * A, E, D});
-  auto ctx_mask = batch.edge_mask.narrow(1, 0, A).reshape({B * A, E});
-  for (const auto& layer : *layers) q = layer->as<DecoderLayer>()->forward(q, batch.agent_mask, ctx, ctx_mask);
+  const int blocks = BlocksFor(cpu_workers_, tokens);
+  const auto ego = tokens.select(1, 0).unsqueeze(1);                     // [B, 1, D]
+  const auto hj = context_mlp->FirstLayerBlock(tokens, 0, /*with_bias=*/true);  // [B, N, D]
+  std::vector<DecoderLayerImpl*> steps;
+  for (const auto& layer : *layers) steps.push_back(layer->as<DecoderLayer>());
+  const size_t L = steps.size();
+  // Work on agent rows [b, e) (or on mode columns for the agent step) is split into CPU row
+  // blocks; block i keeps its agents' context between the layers.
+  std::vector<torch::Tensor> ctx(blocks), ctx_mask(blocks);
+  auto q = CatRows(RunRowBlocks(A, blocks, [&](int64_t i, int64_t b, int64_t e) {
+    const int64_t n = e - b;
+    // Queries: anchor_k + MLP([F_agent, F_ego]). [B, n, K, D]
+    const auto fa = tokens.narrow(1, b, n);
+    auto qi = (options_.modality_queries() ? query_mlp(torch::cat({fa, ego.expand({B, n, D})}, -1)) : fa).unsqueeze(2) +
+              anchors.view({1, 1, K, D});
+    // Context of agent a: MLP([F_j, r_aj]) over its encoder neighbours j, the first layer
+    // split as in the encoder (F_j projected per token, then gathered). [B*n, E, D]
+    const auto h = context_mlp->FirstLayerBlock(rel.narrow(1, b, n), D, /*with_bias=*/false);  // [B, n, E, D]
+    ctx[i] = context_mlp->Tail(h + GatherTokens(hj, batch.edge_index.narrow(1, b, n))).reshape({B * n, E, D});
+    ctx_mask[i] = batch.edge_mask.narrow(1, b, n).reshape({B * n, E});
+    return L > 0 ? steps[0]->ModeStep(qi) : qi;
+  }));
+  for (size_t l = 0; l < L; ++l) {
+    q = CatRows(RunRowBlocks(K, blocks, [&](int64_t, int64_t b, int64_t e) {
+          return steps[l]->AgentStep(q.narrow(2, b, e - b), batch.agent_mask);
+        }), 2);
+    q = CatRows(RunRowBlocks(A, blocks, [&](int64_t i, int64_t b, int64_t e) {
+      auto qi = steps[l]->ContextStep(q.narrow(1, b, e - b), ctx[i], ctx_mask[i]);
+      return l + 1 < L ? steps[l + 1]->ModeStep(qi) : qi;
+    }));
+  }
 
   NetOutput out;
-  auto traj = traj_head(q).view({B, A, K, T, 4});
+  const auto heads = RunRowBlocks(A, blocks, [&](int64_t, int64_t b, int64_t e) {
+    const auto qi = q.narrow(1, b, e - b);
+    return std::pair{traj_head(qi), yaw_head(qi)};
+  });
+  std::vector<torch::Tensor> traj_blocks, yaw_blocks;
+  for (const auto& [t, y] : heads) traj_blocks.push_back(t), yaw_blocks.push_back(y);
+  auto traj = CatRows(traj_blocks).view({B, A, K, T, 4});
   out.positions = traj.narrow(-1, 0, 2) * ps;
   if (options_.cv_residual()) {
     // + constant velocity: v (m/s, agent frame, last observed step) * t, t = 0.1 s .. T * 0.1 s.
@@ -293,7 +459,7 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   // calls scalar log1pf / expf per element (~4 % of a forward pass), these ops vectorise.
   auto raw = traj.narrow(-1, 2, 2);
   out.scales = (torch::relu(raw) + torch::log1p(torch::exp(-raw.abs())) + 0.01) * (ps * 0.1);  // >= 1 cm
-  auto yaw = yaw_head(q).view({B, A, K, T, 2});
+  auto yaw = CatRows(yaw_blocks).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
   if (options_.mode_score() == "focal") {
     out.mode_logits = score_head(q.select(1, 0)).squeeze(-1);   // [B, K]
@@ -310,6 +476,11 @@ CogDriveNetImpl::CogDriveNetImpl(const CogDriveNetOptions& options) : options_(o
   embed = register_module("embed", TokenEmbedding(options));
   encoder = register_module("encoder", Encoder(options));
   decoder = register_module("decoder", Decoder(options));
+}
+
+void CogDriveNetImpl::SetCpuWorkers(int workers) {
+  cpu_workers_ = std::max(1, workers);
+  embed->cpu_workers_ = encoder->cpu_workers_ = decoder->cpu_workers_ = cpu_workers_;
 }
 
 NetOutput CogDriveNetImpl::forward(const Batch& batch) {

@@ -121,6 +121,13 @@ TEST_F(ModelTest, SplitEdgeMlpEqualsConcatenatedInput) {
   auto split = mlp->Tail(mlp->FirstLayerBlock(rel, 2 * D, false) + gather(mlp->FirstLayerBlock(tokens, D, false)) +
                          mlp->FirstLayerBlock(tokens, 0, true).unsqueeze(2));
   EXPECT_TRUE(torch::allclose(split, reference, 1e-5, 1e-5)) << (split - reference).abs().max();
+  // A linear map folded into fc2 (how the encoder feeds C_ij to the key / value projections
+  // and the rel MLP) is that map applied to the MLP's output.
+  auto w = torch::randn({5, D}), b = torch::randn({5});
+  auto h = mlp->FirstLayerBlock(torch::cat({fi, gather(tokens), rel}, -1), 0, true);
+  auto folded = mlp->FoldedLinear(mlp->Hidden(h), w, b);
+  auto direct = torch::nn::functional::linear(reference, w, b);
+  EXPECT_TRUE(torch::allclose(folded, direct, 1e-4, 1e-4)) << (folded - direct).abs().max();
 }
 
 // rel_rows only drops rows: the updated edges of the first R tokens are those of a full update.
@@ -176,6 +183,32 @@ TEST_F(ModelTest, TinyModelOverfitsFewScenes) {
   std::cout << "overfit: mse " << first_mse << " -> " << last_mse << ", total " << first_total << " -> "
             << last_total << ", minFDE " << last_fde << " m\n";
   EXPECT_LT(last_total, first_total - 1.0) << first_total << " -> " << last_total;
+}
+
+// Row-parallel CPU inference (SetCpuWorkers) computes the same function: two scenes of
+// different sizes (padding), 2 + 2 layers, block counts that do and do not divide the rows
+// (and one above the number of agents of the smaller scene).
+TEST_F(ModelTest, RowParallelInferenceEqualsOneBlock) {
+  ModelConfig c = TinyConfig();
+  c.net.encoder_layers(2).decoder_layers(2);
+  CogDriveNet net(c.net);
+  net->eval();
+  auto f = Features({Crossing(10, 5, 3), Crossing(8, 6, 0, 0.02)}, c);
+  const Batch b = MakeBatch(f);
+  torch::NoGradGuard no_grad;
+  const NetOutput serial = net->forward(b);
+  for (int workers : {2, 3, 7}) {
+    net->SetCpuWorkers(workers);
+    const NetOutput o = net->forward(b);
+    EXPECT_TRUE(torch::allclose(o.positions, serial.positions, 1e-5, 1e-5)) << workers << " workers";
+    EXPECT_TRUE(torch::allclose(o.scales, serial.scales, 1e-5, 1e-5)) << workers << " workers";
+    // yaw = atan2: compared as an angle (a heading near pi may come out as -pi)
+    const auto dyaw = torch::atan2(torch::sin(o.yaw - serial.yaw), torch::cos(o.yaw - serial.yaw)).abs().max();
+    EXPECT_LT(dyaw.item<double>(), 1e-4) << workers << " workers";
+    EXPECT_TRUE(torch::allclose(o.mode_logits, serial.mode_logits, 1e-5, 1e-5)) << workers << " workers";
+  }
+  net->SetCpuWorkers(1);
+  EXPECT_TRUE(torch::equal(net->forward(b).positions, serial.positions));
 }
 
 TEST_F(ModelTest, SaveLoadGivesIdenticalOutputs) {

@@ -5,6 +5,7 @@
 // library path (EvaluateDataset + ReportJson, the model on 1 thread, as eval runs it).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -30,14 +31,17 @@ json Evaluate(eval::PredictionSource& source, const std::string& data) {
   return json::parse(eval::ReportJson(report));
 }
 
-// Every number the card and a fresh eval share, compared at the printed precision.
+// Every number the card and a fresh eval share, equal up to float32 rounding: a mathematically
+// equivalent change of the network code or another BLAS kernel moves a metric by ~1e-7 of
+// its value (measured: 3e-6 m of 16.4 m); a different model, data or metric moves it by far more.
 void ExpectSameMetrics(const json& card, const json& fresh, const std::string& where) {
   static const char* kKeys[] = {"num_scenes", "minADE_1", "minFDE_1", "MR_1", "brier_minFDE_1",
                                 "minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6"};
   for (const char* key : kKeys) {
     ASSERT_TRUE(card.contains(key)) << where << ": card has no " << key;
     ASSERT_TRUE(fresh.contains(key)) << where << ": eval has no " << key;
-    EXPECT_NEAR(fresh[key].get<double>(), card[key].get<double>(), 1e-6) << where << " " << key;
+    const double expected = card[key].get<double>();
+    EXPECT_NEAR(fresh[key].get<double>(), expected, 1e-5 + 1e-6 * std::abs(expected)) << where << " " << key;
   }
 }
 

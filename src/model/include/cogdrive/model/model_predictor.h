@@ -26,7 +26,10 @@ namespace cogdrive::model {
 struct ModelPredictorOptions {
   std::string checkpoint_path;  // a checkpoint written by `cogdrive train`
   std::string device = "cpu";   // "cpu" or "cuda[:N]"
-  int threads = 0;              // CPU threads (torch + OpenBLAS); 0 = leave as they are
+  // CPU threads of one forward pass: the network's row blocks (CogDriveNet::SetCpuWorkers),
+  // with torch's intra-op pool and OpenBLAS at 1 thread each (model/threads.h). 0 = leave the
+  // pools as they are and run one block.
+  int threads = 0;
 };
 
 class ModelPredictor : public predict::Predictor {

@@ -83,8 +83,18 @@ class MlpImpl : public torch::nn::Module {
   // x [..., w] times the input columns [offset, offset + w) of fc1, plus fc1's bias when
   // with_bias -> [..., hidden].
   torch::Tensor FirstLayerBlock(const torch::Tensor& x, int64_t offset, bool with_bias);
+  const torch::Tensor& FirstLayerWeight() const { return fc1->weight; }  // [hidden, in]
+  const torch::Tensor& FirstLayerBias() const { return fc1->bias; }      // [hidden]
   // LayerNorm -> ReLU -> fc2 on the first layer's output h [..., hidden] -> [..., out].
   torch::Tensor Tail(const torch::Tensor& h);
+  // LayerNorm -> ReLU only: the activation u [..., hidden] that fc2 reads.
+  torch::Tensor Hidden(const torch::Tensor& h);
+  // A linear map (weight [n, out], bias [n]) applied to this MLP's output without forming
+  // it: linear(fc2(u), weight, bias) == linear(u, weight fc2.W, weight fc2.b + bias), one
+  // GEMM of width n on u [..., hidden] -> [..., n]. Used where the output only feeds linear
+  // maps (the encoder's edge features C_ij feed the attention's key / value projections and
+  // the rel MLP's first layer).
+  torch::Tensor FoldedLinear(const torch::Tensor& u, const torch::Tensor& weight, const torch::Tensor& bias);
 
  private:
   torch::nn::Linear fc1{nullptr}, fc2{nullptr};
@@ -101,6 +111,14 @@ class AttentionImpl : public torch::nn::Module {
   // uniformly (its output is then ignored by the caller), so padding never produces NaN.
   torch::Tensor forward(const torch::Tensor& query, const torch::Tensor& key,
                         const torch::Tensor& value, const torch::Tensor& key_mask = {});
+  // The same in two steps, for callers that make the key / value projections themselves:
+  // the stacked [2D, D] weight and [2D] bias of the key and value projections (rows
+  // [0, D) = key), the query projection, and attention on projections qp [M, Lq, D],
+  // kp / vp [M, Lk, D] (as q / k / v produce them) -> [M, Lq, D].
+  std::pair<torch::Tensor, torch::Tensor> KeyValueWeights() const;
+  torch::Tensor Query(const torch::Tensor& query);
+  torch::Tensor Attend(const torch::Tensor& qp, const torch::Tensor& kp, const torch::Tensor& vp,
+                       const torch::Tensor& key_mask = {});
 
  private:
   int64_t heads_;
@@ -122,6 +140,17 @@ class FusionLayerImpl : public torch::nn::Module {
                                                   const torch::Tensor& edge_index,
                                                   const torch::Tensor& edge_mask,
                                                   int64_t rel_rows = -1);
+  // forward() in row blocks: the projection of every token that the edges gather
+  // (tokens [B, N, D] -> [B, N, D]), then token rows [begin, end) given it -> (tokens
+  // [B, end - begin, D], rel of those rows below rel_rows). Rows depend on each other only
+  // through that projection, so blocks can run concurrently (EncoderImpl).
+  torch::Tensor NeighbourProjection(const torch::Tensor& tokens);
+  std::pair<torch::Tensor, torch::Tensor> ForwardRows(const torch::Tensor& tokens,
+                                                      const torch::Tensor& neighbour_projection,
+                                                      const torch::Tensor& rel,
+                                                      const torch::Tensor& edge_index,
+                                                      const torch::Tensor& edge_mask, int64_t begin,
+                                                      int64_t end, int64_t rel_rows);
 
  private:
   Mlp edge_mlp{nullptr}, rel_mlp{nullptr}, ffn{nullptr};
@@ -137,6 +166,14 @@ class DecoderLayerImpl : public torch::nn::Module {
   // encoder neighbourhood with context_mask [B*A, E] -> queries [B, A, K, D].
   torch::Tensor forward(const torch::Tensor& queries, const torch::Tensor& agent_mask,
                         const torch::Tensor& context, const torch::Tensor& context_mask);
+  // forward() = ContextStep(AgentStep(ModeStep(q))). ModeStep and ContextStep work per agent
+  // (queries [B, a, K, D] of any agent subset, with that subset's context rows [B*a, E, D]),
+  // AgentStep per joint mode (queries [B, A, k, D] of any mode subset, all agents): the
+  // pieces the decoder splits over CPU row blocks.
+  torch::Tensor ModeStep(const torch::Tensor& queries);
+  torch::Tensor AgentStep(const torch::Tensor& queries, const torch::Tensor& agent_mask);
+  torch::Tensor ContextStep(const torch::Tensor& queries, const torch::Tensor& context,
+                            const torch::Tensor& context_mask);
 
  private:
   Attention mode_attn{nullptr}, agent_attn{nullptr}, cross_attn{nullptr};
@@ -160,6 +197,8 @@ class TokenEmbeddingImpl : public torch::nn::Module {
   std::pair<torch::Tensor, torch::Tensor> forward(const Batch& batch);
 
  private:
+  friend class CogDriveNetImpl;
+  int cpu_workers_ = 1;  // CogDriveNetImpl::SetCpuWorkers
   CogDriveNetOptions options_;
   Mlp agent{nullptr}, lane{nullptr}, rel{nullptr};
   torch::nn::Embedding agent_type{nullptr}, lane_type{nullptr};
@@ -175,6 +214,8 @@ class EncoderImpl : public torch::nn::Module {
                                                   const Batch& batch);
 
  private:
+  friend class CogDriveNetImpl;
+  int cpu_workers_ = 1;  // CogDriveNetImpl::SetCpuWorkers
   torch::nn::ModuleList layers;
 };
 TORCH_MODULE(Encoder);
@@ -187,6 +228,8 @@ class DecoderImpl : public torch::nn::Module {
   NetOutput forward(const torch::Tensor& tokens, const torch::Tensor& rel, const Batch& batch);
 
  private:
+  friend class CogDriveNetImpl;
+  int cpu_workers_ = 1;  // CogDriveNetImpl::SetCpuWorkers
   CogDriveNetOptions options_;
   torch::Tensor anchors;  // [K, D]
   Mlp query_mlp{nullptr}, context_mlp{nullptr};
@@ -200,9 +243,19 @@ class CogDriveNetImpl : public torch::nn::Module {
   explicit CogDriveNetImpl(const CogDriveNetOptions& options);
   NetOutput forward(const Batch& batch);
   const CogDriveNetOptions& options() const { return options_; }
+  // CPU inference (no autograd) in this many concurrent row blocks: the rel embedding, each
+  // encoder layer and the decoder's per-agent and per-mode steps split their rows, block 0
+  // on the calling thread and the rest on LibTorch's inter-op pool. The network function is
+  // unchanged (outputs equal within float rounding); training and other devices run one
+  // block. Meant for a process whose torch intra-op pool has 1 thread (model/threads.h):
+  // measured on 2 cores, ops of this size gain less from OpenMP's per-op splitting than
+  // they lose to its synchronisation.
+  void SetCpuWorkers(int workers);
+  int cpu_workers() const { return cpu_workers_; }
 
  private:
   CogDriveNetOptions options_;
+  int cpu_workers_ = 1;
   TokenEmbedding embed{nullptr};
   Encoder encoder{nullptr};
   Decoder decoder{nullptr};
