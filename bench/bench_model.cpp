@@ -1,8 +1,12 @@
 // Inference and training throughput of the CogDrive model at the shipped size
 // (configs/cogdrive_cpu.json: width 64, 4 heads, L_e = L_d = 2, k = 16, K = 6, 6 s at 10 Hz)
 // on synthetic scenes of A agents and L lane segments. Untrained weights: the cost does not
-// depend on them. Threads: torch COGDRIVE_THREADS (default 2), OpenBLAS COGDRIVE_BLAS_THREADS
-// (default 1; model/threads.h).
+// depend on them. Threads: torch's intra-op pool COGDRIVE_THREADS (default 1), OpenBLAS
+// COGDRIVE_BLAS_THREADS (default 1; model/threads.h), row blocks of an inference pass
+// COGDRIVE_WORKERS (default 2; CogDriveNet::SetCpuWorkers; training runs one block). The
+// defaults are what ModelPredictor with threads = 2 (the CLI's default) runs, the fastest
+// setting measured on 2 cores; BM_PredictScene goes through ModelPredictor itself, and
+// BM_TrainStep runs like the shipped training (one thread).
 #include <benchmark/benchmark.h>
 
 #include <torch/torch.h>
@@ -10,13 +14,16 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <unistd.h>
 #include <memory>
 #include <random>
 
 #include "cogdrive/map/map.h"
 #include "cogdrive/model/batch.h"
 #include "cogdrive/model/config.h"
+#include "cogdrive/model/checkpoint.h"
 #include "cogdrive/model/loss.h"
+#include "cogdrive/model/model_predictor.h"
 #include "cogdrive/model/network.h"
 #include "cogdrive/model/threads.h"
 
@@ -86,7 +93,7 @@ struct Fixture {
   model::CogDriveNet net{nullptr};
   std::vector<features::SceneFeatures> scenes;
   Fixture(int agents, int lanes, int num_scenes) : config(ShippedConfig(agents, lanes)) {
-    model::SetComputeThreads(EnvInt("COGDRIVE_THREADS", 2), EnvInt("COGDRIVE_BLAS_THREADS", 1));
+    model::SetComputeThreads(EnvInt("COGDRIVE_THREADS", 1), EnvInt("COGDRIVE_BLAS_THREADS", 1));
     // As ModelPredictor and training do; COGDRIVE_MALLOC_DEFAULTS=1 keeps glibc's malloc
     // defaults, COGDRIVE_FTZ=0 keeps denormals.
     model::CpuRuntimeOptions runtime;
@@ -94,7 +101,7 @@ struct Fixture {
     model::ConfigureCpuRuntime(runtime);
     torch::manual_seed(1);
     net = model::CogDriveNet(config.net);
-    net->SetCpuWorkers(EnvInt("COGDRIVE_WORKERS", 1));
+    net->SetCpuWorkers(EnvInt("COGDRIVE_WORKERS", 2));
     for (int i = 0; i < num_scenes; ++i)
       scenes.push_back(features::ExtractSceneFeatures(SyntheticScene(agents, lanes, i + 1), 49, config.features));
   }
@@ -141,6 +148,25 @@ void BM_Features(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_Features)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Unit(benchmark::kMillisecond);
+
+// End to end through ModelPredictor (threads = COGDRIVE_WORKERS, default 2): features,
+// collate, forward and the forecast in the map frame, for one scene of A agents / L lanes.
+void BM_PredictScene(benchmark::State& state) {
+  const model::ModelConfig c = ShippedConfig(state.range(0), state.range(1));
+  torch::manual_seed(1);
+  model::CogDriveNet net(c.net);
+  model::CheckpointState st;
+  st.config_json = model::ToJson(c).dump();
+  const std::string path = "/tmp/cogdrive_bench_predict_" + std::to_string(::getpid()) + ".pt";
+  model::SaveCheckpoint(path, net, nullptr, st);
+  model::ModelPredictor predictor({.checkpoint_path = path, .device = "cpu", .threads = EnvInt("COGDRIVE_WORKERS", 2)});
+  std::remove(path.c_str());
+  const Scenario s = SyntheticScene(state.range(0), state.range(1), 1);
+  const predict::PredictionRequest request{&s, s.num_observed - 1, {}, 60};
+  for (auto _ : state) benchmark::DoNotOptimize(predictor.Predict(request).agents.size());
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_PredictScene)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // Training: forward + loss + backward + AdamW step on batches of 4 scenes; items/s = scenes/s.
 void BM_TrainStep(benchmark::State& state) {

@@ -14,6 +14,11 @@
 // the default policy, 17.4 ms with OMP_WAIT_POLICY=PASSIVE, 18.3 ms with 1 thread
 // (docs/MODEL.md). libgomp reads the policy when it loads, so it can only be set in the
 // environment: export OMP_WAIT_POLICY=PASSIVE, or use 1 thread.
+//
+// Inference uses the second core differently: ModelPredictor with threads = n keeps torch's
+// pool at 1 thread and runs each forward pass in n concurrent row blocks
+// (CogDriveNet::SetCpuWorkers), which wait on futures instead of spinning: 9.0 ms per 64/160
+// scene on 2 cores vs 12.9 ms with 2 OpenMP threads (docs/BENCHMARKS.md).
 #pragma once
 
 #include <cstddef>
