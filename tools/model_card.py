@@ -5,6 +5,7 @@ wrote; nothing in the card is typed by hand.
 
   python3 tools/model_card.py --run out/runs/cogdrive_route8 --evals out/runs/cogdrive_route8/eval \
       --checkpoint models/cogdrive.pt --out models/cogdrive.card      # tools/ship_model.sh runs this
+      [--config-path CONFIG] [--parent-run RUN --parent-config-path CONFIG]   # a two-stage model
 
 Inputs:
   RUN/config.resolved.json, RUN/log.jsonl      the training run (steps, seed, wall time)
@@ -123,10 +124,25 @@ def main():
     ap.add_argument("--out", required=True, help="path prefix: writes PREFIX.md and PREFIX.json")
     ap.add_argument("--notes", default="", help="Markdown file appended as the card's last section")
     ap.add_argument("--config-path", default="configs/cogdrive_cpu.json", help="the config file the run was started with")
+    ap.add_argument("--parent-run", default="", help="the run whose checkpoint this run started from (train.init_checkpoint)")
+    ap.add_argument("--parent-config-path", default="configs/cogdrive_cpu.json", help="the config file of --parent-run")
     a = ap.parse_args()
 
     config = load(os.path.join(a.run, "config.resolved.json"))
     wall, segments, last_step = wall_time_s(os.path.join(a.run, "log.jsonl"))
+    # Training stages: the parent run (if any), then this one.
+    stages = []
+    if a.parent_run:
+        p_config = load(os.path.join(a.parent_run, "config.resolved.json"))
+        p_wall, p_segments, p_step = wall_time_s(os.path.join(a.parent_run, "log.jsonl"))
+        p_ckpt = os.path.join(a.parent_run, "checkpoint.pt")
+        p_digest = hashlib.sha256(open(p_ckpt, "rb").read()).hexdigest() if os.path.exists(p_ckpt) else None
+        stages.append({"run": a.parent_run, "config_path": a.parent_config_path, "steps": p_step,
+                       "seed": p_config["train"]["seed"], "wall_time_s": p_wall, "run_segments": p_segments,
+                       "checkpoint_sha256": p_digest, "config": p_config})
+    stages.append({"run": a.run, "config_path": a.config_path, "steps": last_step, "seed": config["train"]["seed"],
+                   "wall_time_s": wall, "run_segments": segments,
+                   "init_checkpoint": config["train"].get("init_checkpoint", "")})
     reports = {ds: {s: load(os.path.join(a.evals, f"{ds}_{s}.json")) for s, _ in SOURCES}
                for ds in ("heldout", "av2")}
     commands = open(os.path.join(a.evals, "commands.txt")).read().strip()
@@ -147,10 +163,14 @@ def main():
                 f"--timing {g['timing']} --rare-share {g['rare_share']}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
     data_commands.append(generate_command(os.path.join(data_root, "heldout"), held_cfg))
+    train_commands = "".join(
+        f"\ncogdrive train {st['config_path']} --threads 1   # [--resume]; stage {i + 1} of {len(stages)}, {st['steps']} steps"
+        + (", from stage 1's checkpoint" if i > 0 else "") for i, st in enumerate(stages))
     commands = ("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" +
-                "\n".join(data_commands) +
-                f"\ncogdrive train {a.config_path} --threads 1   # [--resume]; resolved config below\n" +
+                "\n".join(data_commands) + train_commands + "   (resolved config below)\n" +
                 "# evaluation: `bash tools/ship_model.sh RUN_DIR` runs these\n" + commands)
+    total_steps = sum(st["steps"] for st in stages)
+    total_wall = sum(st["wall_time_s"] for st in stages)
 
     card = {
         "checkpoint": os.path.basename(a.checkpoint),
@@ -159,7 +179,11 @@ def main():
         "seed": config["train"]["seed"],
         "wall_time_s": wall,
         "run_segments": segments,
+        "steps_total": total_steps,
+        "wall_time_total_s": total_wall,
+        "stages": [{k: v for k, v in st.items() if k != "config"} for st in stages],
         "config": config,
+        "parent_config": stages[0]["config"] if len(stages) > 1 else None,
         "data": {"train_scenes": n_train, "train_seeds": seeds, "heldout": held_cfg},
         "eval": reports,
     }
@@ -169,6 +193,15 @@ def main():
     os.replace(tmp, a.out + ".json")
 
     t, net = config["train"], config["model"]
+    def stage_text(st):
+        return (f"{st['steps']} steps, batch {t['batch_size']}, seed {st['seed']}, {t['threads']} thread, "
+                f"{st['wall_time_s'] / 3600:.2f} h wall in {st['run_segments']} segment(s) (`{st['config_path']}`)")
+    if len(stages) == 1:
+        training_row = stage_text(stages[0])
+    else:
+        training_row = (f"{total_steps} steps in {len(stages)} stages, {total_wall / 3600:.2f} h wall: " +
+                        "; then ".join(f"stage {i + 1}: {stage_text(st)}" for i, st in enumerate(stages)) +
+                        f" (from stage 1's checkpoint, sha256 `{(stages[0]['checkpoint_sha256'] or '?')[:16]}…`)")
     md = f"""# Model card: `{os.path.basename(a.checkpoint)}`
 
 Generated by `tools/model_card.py` from the run folder and `cogdrive eval --json` outputs;
@@ -179,7 +212,7 @@ Argoverse 2 part and compares).
 |---|---|
 | file | `{os.path.basename(a.checkpoint)}`, {size_mb:.1f} MB, sha256 `{digest[:16]}…` |
 | network | CogDrive, width {net['hidden']}, {net['heads']} heads, {net['encoder_layers']} encoder + {net['decoder_layers']} decoder layers, K = {net['modes']}, {config['features']['history_steps']} history / {net['future_steps']} future steps at 10 Hz |
-| training | {last_step} steps, batch {t['batch_size']}, seed {t['seed']}, {t['threads']} thread, {wall / 3600:.2f} h wall in {segments} segment(s) (resumed runs) |
+| training | {training_row} |
 | data | {n_train} generated scenes (seeds {seeds[0]}–{seeds[-1]}, {len(train_cfgs)} chunks, timing {train_cfgs[0]['timing']}, rare share {train_cfgs[0]['rare_share']}, layouts {', '.join(train_cfgs[0]['layouts'])}) |
 | held-out | {held_cfg['num_scenes']} generated scenes, seed {held_cfg['seed']} (other seed: other simulations and other random geometry) |
 
@@ -205,6 +238,14 @@ Summary (best of each column pair in bold; full metric sets per subset below):
 
 ```json
 {json.dumps(config, indent=1)}
+```
+"""
+    if len(stages) > 1:
+        md += f"""
+Stage 1's resolved config (`{stages[0]['config_path']}`):
+
+```json
+{json.dumps(stages[0]['config'], indent=1)}
 ```
 """
     if a.notes:

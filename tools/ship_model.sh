@@ -8,7 +8,11 @@
 #   2. unless SHIP=0: the checkpoint is first copied to models/cogdrive.pt (and evaluated
 #      there), then the model card models/cogdrive.card.{md,json} is written
 #      (tools/model_card.py) from the run folder and those JSONs.
-# The model runs on 1 thread (eval's default), so the numbers do not depend on the core count.
+# CONFIG_PATH names the config the run was started with (default configs/cogdrive_cpu.json);
+# for a run started from another run's checkpoint (train.init_checkpoint), PARENT_RUN and
+# PARENT_CONFIG_PATH name that run and its config, and the card lists both stages.
+# The model runs in eval's default 2 row blocks; outputs equal one block's within float
+# rounding, so the numbers do not depend on the core count.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 RUN=${1:?usage: tools/ship_model.sh RUN_DIR}
@@ -44,4 +48,6 @@ for ds in heldout av2; do
 done
 mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 [ "$SHIP" = 1 ] || exit 0
-python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card
+card_args=(--config-path "${CONFIG_PATH:-configs/cogdrive_cpu.json}")
+[ -n "${PARENT_RUN:-}" ] && card_args+=(--parent-run "$PARENT_RUN" --parent-config-path "${PARENT_CONFIG_PATH:-configs/cogdrive_cpu.json}")
+python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card "${card_args[@]}"

@@ -12,12 +12,15 @@
 #      counts as done when its .done marker exists; an unfinished chunk is regenerated.
 #   2. Held-out set: HELDOUT_SCENES scenes with seed HELDOUT_SEED into out/shipped/heldout
 #      (other seeds give other simulations and other random geometry).
-#   3. Training: `cogdrive train configs/cogdrive_cpu.json`, with --resume whenever
-#      OUT_DIR/checkpoint.pt exists (checkpoints every train.checkpoint_every steps; a run at
-#      its last step resumes to a no-op). 1 thread, nice -n 10.
-#   4. tools/ship_model.sh OUT_DIR: `cogdrive eval` of the model and both baselines on the
-#      held-out set and the real AV2 scenarios into OUT_DIR/eval/, then (SHIP=1, default)
-#      the checkpoint copied to models/cogdrive.pt with its card models/cogdrive.card.md.
+#   3. Training, stage 1: `cogdrive train configs/cogdrive_cpu.json` (CONFIG), with --resume
+#      whenever OUT_DIR/checkpoint.pt exists (checkpoints every train.checkpoint_every steps;
+#      a run at its last step resumes to a no-op). 1 thread, nice -n 10.
+#      Stage 2 (CONTINUE_CONFIG, default configs/cogdrive_cpu_continue.json; empty = none):
+#      the same from stage 1's checkpoint (its train.init_checkpoint).
+#   4. tools/ship_model.sh on the last stage's OUT_DIR: `cogdrive eval` of the model and both
+#      baselines on the held-out set and the real AV2 scenarios into OUT_DIR/eval/, then
+#      (SHIP=1, default) the checkpoint copied to models/cogdrive.pt with its card
+#      models/cogdrive.card.md (which lists both stages).
 #   5. With STUDY=1 (default), tools/train_study.sh: the ablations, the features choice and
 #      two other sizes, each retrained for a fraction of the steps on the same data.
 # The binary is copied to out/shipped/bin/cogdrive at each start, so rebuilding build/
@@ -29,6 +32,7 @@ cd "$(dirname "$0")/.."
 
 BIN_SRC=${COGDRIVE_BIN:-build/bin/cogdrive}
 CONFIG=${CONFIG:-configs/cogdrive_cpu.json}
+CONTINUE_CONFIG=${CONTINUE_CONFIG-configs/cogdrive_cpu_continue.json}
 DATA=${DATA:-out/shipped}
 TRAIN_CHUNKS=${TRAIN_CHUNKS:-12}
 CHUNK_SCENES=${CHUNK_SCENES:-2000}
@@ -78,8 +82,15 @@ train() {  # train CONFIG
 }
 
 train "$CONFIG"
-log "evaluating $(out_dir_of "$CONFIG") (SHIP=$SHIP)"
-COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" bash tools/ship_model.sh "$(out_dir_of "$CONFIG")"
+if [ -n "$CONTINUE_CONFIG" ]; then
+  train "$CONTINUE_CONFIG"
+  log "evaluating $(out_dir_of "$CONTINUE_CONFIG") (SHIP=$SHIP)"
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONTINUE_CONFIG" \
+    PARENT_RUN="$(out_dir_of "$CONFIG")" PARENT_CONFIG_PATH="$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONTINUE_CONFIG")"
+else
+  log "evaluating $(out_dir_of "$CONFIG") (SHIP=$SHIP)"
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONFIG")"
+fi
 if [ "$STUDY" = 1 ]; then
   log "matched-budget study (tools/train_study.sh)"
   COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" bash tools/train_study.sh
