@@ -158,6 +158,10 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
     eval::WritePredictions(options.save_predictions, saved);
     err << "wrote " << options.save_predictions << " (" << saved.size() << " scenes)\n";
   }
+  if (!options.per_scene.empty()) {
+    WriteFileAtomic(options.per_scene, eval::SceneResultsJsonl(report));
+    err << "wrote " << options.per_scene << " (" << report.scenes.size() << " scenes)\n";
+  }
   out << (options.json ? eval::ReportJson(report) + "\n" : eval::ReportTable(report));
   ReportProblems(report.load, err);
   if (options.json)

@@ -70,6 +70,7 @@ struct EvalCommandOptions {
   std::string predictions;       // --predictions FILE (cogdrive/eval/predictions.h)
   std::string model;             // --model CKPT, made by model_factory
   std::string save_predictions;  // --save-predictions FILE: what was scored, written atomically
+  std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   bool json = false;
   bool progress = true;
   eval::EvalOptions eval;

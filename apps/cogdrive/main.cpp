@@ -88,6 +88,7 @@ int main(int argc, char** argv) {
   eval_from->require_option(1);
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the scored predictions as JSON");
+  eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
   eval_cmd->add_flag("--json", eval.json, "one JSON object instead of a table");
   eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
   AddLoadOptions(eval_cmd, &eval.load);

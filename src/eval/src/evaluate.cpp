@@ -140,8 +140,7 @@ SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& predicti
   SceneResult r;
   r.scenario_id = scene.id;
   r.layout = LayoutOf(scene);
-  if (auto it = scene.tags.find("rare"); it != scene.tags.end() && !it->second.empty() && it->second != "none")
-    r.rare_tag = it->second;
+  r.rare_tag = scene.RareBehaviour();
   r.excluded = ExclusionReason(scene);
   if (r.excluded) return r;
   r.interaction_mode = InteractionModeOf(scene, options);
@@ -208,6 +207,7 @@ void EvalReport::Add(const SceneResult& r) {
     return;
   }
   overall.Add(r);
+  scenes.push_back(r);
   by_layout[r.layout].Add(r);
   by_interaction_mode[r.interaction_mode].Add(r);
   if (r.interaction_mode == "yield" || r.interaction_mode == "aggressive") yield_or_aggressive.Add(r);

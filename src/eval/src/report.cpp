@@ -50,6 +50,32 @@ ojson GroupObject(const std::map<std::string, MetricSums>& groups, int k) {
 
 }  // namespace
 
+std::string SceneResultsJsonl(const EvalReport& r) {
+  const std::string ks = std::to_string(r.k);
+  std::string out;
+  for (const SceneResult& s : r.scenes) {
+    ojson j;
+    j["scenario_id"] = s.scenario_id;
+    j["layout"] = s.layout;
+    j["interaction_mode"] = s.interaction_mode;
+    j["rare_tag"] = s.rare_tag;
+    j["minADE_1"] = s.k1.min_ade;
+    j["minFDE_1"] = s.k1.min_fde;
+    j["MR_1"] = s.k1.missed ? 1 : 0;
+    j["minADE_" + ks] = s.kk.min_ade;
+    j["minFDE_" + ks] = s.kk.min_fde;
+    j["MR_" + ks] = s.kk.missed ? 1 : 0;
+    j["brier_minFDE_" + ks] = s.kk.brier_min_fde;
+    j["best_mode_" + ks] = s.kk.best_mode;
+    if (s.jointk) {
+      j["minJointADE_" + ks] = s.jointk->min_joint_ade;
+      j["minJointFDE_" + ks] = s.jointk->min_joint_fde;
+    }
+    out += j.dump() + "\n";
+  }
+  return out;
+}
+
 std::string ReportJson(const EvalReport& r) {
   ojson j;
   j["source"] = r.source;

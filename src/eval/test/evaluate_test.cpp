@@ -167,6 +167,25 @@ TEST(EvaluateAv2, LaneFollowingMultimodalIsNoWorseThanItsTopMode) {
   EXPECT_LE(j["minFDE_6"].get<double>(), j["minFDE_1"].get<double>());
   EXPECT_LE(j["MR_6"].get<double>(), j["MR_1"].get<double>());
   EXPECT_GT(j["minFDE_6"].get<double>(), 0.0);
+  // Per-scene lines: one per scored scene, their means are the report's numbers.
+  std::istringstream lines(SceneResultsJsonl(r));
+  std::string line;
+  int n = 0, missed = 0;
+  double fde = 0.0, ade1 = 0.0;
+  while (std::getline(lines, line)) {
+    const auto s = nlohmann::json::parse(line);
+    ++n;
+    fde += s["minFDE_6"].get<double>();
+    ade1 += s["minADE_1"].get<double>();
+    missed += s["MR_6"].get<int>();
+    EXPECT_FALSE(s["scenario_id"].get<std::string>().empty());
+    EXPECT_GE(s["best_mode_6"].get<int>(), 0);
+    EXPECT_LT(s["best_mode_6"].get<int>(), 6);
+  }
+  EXPECT_EQ(n, 4);
+  EXPECT_NEAR(fde / n, j["minFDE_6"].get<double>(), 1e-9);
+  EXPECT_NEAR(ade1 / n, j["minADE_1"].get<double>(), 1e-9);
+  EXPECT_NEAR(static_cast<double>(missed) / n, j["MR_6"].get<double>(), 1e-12);
   // Saved predictions score identically when read back from a file.
   const std::string path = testing::TempDir("eval_saved") + "/lf.json";
   WritePredictions(path, saved);
@@ -203,8 +222,16 @@ int RunCli(const std::string& args, std::string* output) {
 TEST(EvalCli, JsonOnRealScenes) {
   if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
   std::string text;
-  ASSERT_EQ(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor constant-velocity --json --no-progress",
+  const std::string per_scene = testing::TempDir("eval_cli") + "/scenes.jsonl";
+  ASSERT_EQ(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor constant-velocity --json --no-progress"
+                   " --per-scene " + per_scene,
                    &text), 0) << text;
+  ASSERT_NE(text.find('{'), std::string::npos) << text;
+  text = text.substr(text.find('{'));  // after the "wrote FILE" line on stderr
+  std::ifstream scenes(per_scene);
+  int lines = 0;
+  for (std::string line; std::getline(scenes, line);) ++lines;
+  EXPECT_EQ(lines, 4);
   const auto j = nlohmann::json::parse(text);
   EXPECT_EQ(j["num_scenes"].get<int>(), 4);
   EXPECT_GT(j["minFDE_1"].get<double>(), 0.0);

@@ -349,7 +349,7 @@ SceneCounts CountScenes(const std::vector<Scenario>& scenes) {
   SceneCounts c;
   for (const Scenario& s : scenes) {
     const bool collision = s.tags.count("collision") && s.tags.at("collision") == "1";
-    const bool rare = s.tags.count("rare") && s.tags.at("rare") != "none";
+    const bool rare = !s.RareBehaviour().empty();
     (collision ? c.collision : rare ? c.rare : c.normal) += 1;
   }
   return c;
@@ -361,7 +361,7 @@ std::vector<Scenario> SelectScenes(std::vector<Scenario> candidates, const Scene
   for (size_t k = 0; k < candidates.size(); ++k) {
     const Scenario& s = candidates[k];
     const bool collision = s.tags.count("collision") && s.tags.at("collision") == "1";
-    const bool rare = s.tags.count("rare") && s.tags.at("rare") != "none";
+    const bool rare = !s.RareBehaviour().empty();
     pools[collision ? 0 : rare ? 1 : 2].push_back(k);
   }
   const int wanted[3] = {take.collision, take.rare, take.normal};

@@ -349,6 +349,13 @@ TEST_F(ModelTest, ConfigErrorNamesTheKey) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(std::string(e.what()).rfind("trian: unknown key", 0), 0u) << e.what();
   }
+  std::ofstream(path) << R"({"data": {"train": "nowhere", "rare_repeat": 0}})";
+  try {
+    train::RunTraining(opt, log);
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("data.rare_repeat:", 0), 0u) << e.what();
+  }
 }
 
 TEST_F(ModelTest, DeviceCudaFailsClearlyWithoutCuda) {

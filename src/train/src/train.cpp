@@ -35,6 +35,9 @@ struct DataConfig {
   std::vector<std::string> train;
   int max_scenes = 0;
   bool strict = false;
+  // Each epoch lists a scene with a rare behaviour (Scenario::RareBehaviour(), the
+  // generator's tag) this many times, every other scene once: oversampling of the long tail.
+  int rare_repeat = 1;
 };
 struct OptimConfig {
   double lr = 1e-3;              // peak learning rate
@@ -90,8 +93,10 @@ TrainConfig ParseTrainConfig(const json& j) {
     if (c.data.train.empty()) throw ConfigError("data.train", "expected at least one path");
     s.Get("max_scenes", &c.data.max_scenes);
     s.Get("strict", &c.data.strict);
+    s.Get("rare_repeat", &c.data.rare_repeat);
     s.Finish();
     if (c.data.max_scenes < 0) throw ConfigError("data.max_scenes", "expected >= 0");
+    if (c.data.rare_repeat < 1) throw ConfigError("data.rare_repeat", "expected >= 1 (1 = no oversampling)");
   }
   {
     model::ConfigSection s(root.Child("optim"), "optim");
@@ -144,6 +149,7 @@ ordered_json ToJson(const TrainConfig& c) {
   j["data"]["train"] = c.data.train;
   j["data"]["max_scenes"] = c.data.max_scenes;
   j["data"]["strict"] = c.data.strict;
+  j["data"]["rare_repeat"] = c.data.rare_repeat;
   const auto& o = c.optim;
   j["optim"] = {{"type", "adamw"}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"beta1", o.beta1},
                 {"beta2", o.beta2}, {"warmup_steps", o.warmup_steps}, {"min_lr_ratio", o.min_lr_ratio},
@@ -237,6 +243,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
 
   // --- Data: features of every scene, extracted once.
   std::vector<features::SceneFeatures> scenes;
+  std::vector<uint8_t> rare;  // per scene: tagged rare
   io::LoadOptions load;
   load.strict = cfg.data.strict;
   for (const auto& path : cfg.data.train) {
@@ -248,6 +255,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
         if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
           throw Error("no future states to learn from");
         scenes.push_back(std::move(f));
+        rare.push_back(s.RareBehaviour().empty() ? 0 : 1);
       } catch (const Error& e) {
         ++summary.num_skipped;
         log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
@@ -328,11 +336,18 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
 
   std::ofstream jsonl(log_path, std::ios::app);
   if (!jsonl) throw Error(log_path + ": cannot open for writing");
-  const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(scenes.size()));
-  const long long batches_per_epoch = static_cast<long long>(scenes.size()) / B;
-  std::vector<int> order(scenes.size());
+  // An epoch: every scene once, rare-tagged ones data.rare_repeat times, shuffled.
+  std::vector<int> epoch;
+  for (int i = 0; i < static_cast<int>(scenes.size()); ++i)
+    for (int r = 0; r < (rare[i] ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
+  if (cfg.data.rare_repeat > 1)
+    log << "epoch of " << epoch.size() << " scenes: " << std::count(rare.begin(), rare.end(), 1)
+        << " rare-tagged scenes " << cfg.data.rare_repeat << " times each\n";
+  const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(epoch.size()));
+  const long long batches_per_epoch = static_cast<long long>(epoch.size()) / B;
+  std::vector<int> order;
   auto make_order = [&]() {
-    std::iota(order.begin(), order.end(), 0);
+    order = epoch;
     std::mt19937_64 engine = shuffle.epoch_start;
     std::shuffle(order.begin(), order.end(), engine);
   };

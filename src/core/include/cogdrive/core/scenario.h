@@ -118,6 +118,12 @@ struct Scenario {
   const Track* FindTrack(const std::string& track_id) const;  // nullptr when absent
   const Track* Focal() const { return FindTrack(focal_track_id); }
   const Track* Ego() const { return FindTrack(ego_track_id); }
+  // The rare behaviour a generated scene involves: tags["rare"] when it is neither empty nor
+  // "none" (the generator's tag for ordinary scenes), else "" (also for real data).
+  std::string RareBehaviour() const {
+    const auto it = tags.find("rare");
+    return it == tags.end() || it->second == "none" ? std::string() : it->second;
+  }
 };
 
 // Throws cogdrive::Error naming the scene when an invariant of the model is broken:

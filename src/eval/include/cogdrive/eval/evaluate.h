@@ -145,6 +145,7 @@ struct EvalReport {
   MetricSums yield_or_aggressive, tagged_rare;
   int num_joint_incomplete = 0;
   std::vector<std::pair<std::string, std::string>> excluded;  // (scenario id, reason)
+  std::vector<SceneResult> scenes;                             // every scored scene, in order
   io::LoadSummary load;                                        // sources, skipped sources
   double seconds = 0.0;
 
@@ -168,5 +169,11 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
 std::string ReportJson(const EvalReport& report);
 // A readable table of the same.
 std::string ReportTable(const EvalReport& report);
+// One JSON object per scored scene and line (the report's scenes, in order): scenario_id,
+// layout, interaction_mode, rare_tag, minADE_1, minFDE_1, MR_1, minADE_<k>, minFDE_<k>,
+// MR_<k>, brier_minFDE_<k>, best_mode_<k> (index of the endpoint-best mode among the given
+// ones), and minJointADE_<k> / minJointFDE_<k> where the scene has joint metrics. Their
+// means over the lines are the report's overall numbers.
+std::string SceneResultsJsonl(const EvalReport& report);
 
 }  // namespace cogdrive::eval
