@@ -5,7 +5,7 @@ wrote; nothing in the card is typed by hand.
 
   python3 tools/model_card.py --run out/runs/cogdrive_route8 --evals out/runs/cogdrive_route8/eval \
       --checkpoint models/cogdrive.pt --out models/cogdrive.card      # tools/ship_model.sh runs this
-      [--config-path CONFIG] [--parent-run RUN --parent-config-path CONFIG]   # a two-stage model
+      [--config-path CONFIG] [--stage RUN,CONFIG[,UNTIL_STEP,CHECKPOINT]]...   # earlier training stages
 
 Inputs:
   RUN/config.resolved.json, RUN/log.jsonl      the training run (steps, seed, wall time)
@@ -37,14 +37,16 @@ def load(path):
         sys.exit(f"model_card: {path}: {e}")
 
 
-def wall_time_s(log_path):
+def wall_time_s(log_path, until_step=None):
     """Sum over the run's segments (each resume restarts elapsed_s) of each segment's last
     elapsed_s: the training time spent, including steps lost after a segment's last
-    checkpoint."""
+    checkpoint. With until_step, only log rows up to that step count."""
     total, last_elapsed, last_step, segments = 0.0, 0.0, -1, 0
     with open(log_path) as f:
         for line in f:
             row = json.loads(line)
+            if until_step is not None and row["step"] > until_step:
+                continue
             if row["step"] <= last_step or row["elapsed_s"] < last_elapsed:
                 total += last_elapsed
                 segments += 1
@@ -124,22 +126,30 @@ def main():
     ap.add_argument("--out", required=True, help="path prefix: writes PREFIX.md and PREFIX.json")
     ap.add_argument("--notes", default="", help="Markdown file appended as the card's last section")
     ap.add_argument("--config-path", default="configs/cogdrive_cpu.json", help="the config file the run was started with")
-    ap.add_argument("--parent-run", default="", help="the run whose checkpoint this run started from (train.init_checkpoint)")
-    ap.add_argument("--parent-config-path", default="configs/cogdrive_cpu.json", help="the config file of --parent-run")
+    ap.add_argument("--stage", action="append", default=[], metavar="RUN,CONFIG[,UNTIL_STEP,CHECKPOINT]",
+                    help="an earlier training stage, first stage first: its run folder and config; UNTIL_STEP "
+                         "and CHECKPOINT when the next stage started from that run's checkpoint at that step, "
+                         "kept as CHECKPOINT (train --until-step)")
     a = ap.parse_args()
 
     config = load(os.path.join(a.run, "config.resolved.json"))
     wall, segments, last_step = wall_time_s(os.path.join(a.run, "log.jsonl"))
-    # Training stages: the parent run (if any), then this one.
+    # Training stages: the earlier ones (--stage), then this run.
     stages = []
-    if a.parent_run:
-        p_config = load(os.path.join(a.parent_run, "config.resolved.json"))
-        p_wall, p_segments, p_step = wall_time_s(os.path.join(a.parent_run, "log.jsonl"))
-        p_ckpt = os.path.join(a.parent_run, "checkpoint.pt")
-        p_digest = hashlib.sha256(open(p_ckpt, "rb").read()).hexdigest() if os.path.exists(p_ckpt) else None
-        stages.append({"run": a.parent_run, "config_path": a.parent_config_path, "steps": p_step,
-                       "seed": p_config["train"]["seed"], "wall_time_s": p_wall, "run_segments": p_segments,
-                       "checkpoint_sha256": p_digest, "config": p_config})
+    for spec in a.stage:
+        fields = spec.split(",")
+        if len(fields) not in (2, 4):
+            sys.exit(f"model_card: --stage {spec}: expected RUN,CONFIG or RUN,CONFIG,UNTIL_STEP,CHECKPOINT")
+        run, config_path = fields[0], fields[1]
+        until = int(fields[2]) if len(fields) == 4 else None
+        ckpt = fields[3] if len(fields) == 4 else os.path.join(run, "checkpoint.pt")
+        s_config = load(os.path.join(run, "config.resolved.json"))
+        s_wall, s_segments, s_step = wall_time_s(os.path.join(run, "log.jsonl"), until)
+        digest_s = hashlib.sha256(open(ckpt, "rb").read()).hexdigest() if os.path.exists(ckpt) else None
+        stages.append({"run": run, "config_path": config_path, "steps": s_step, "until_step": until,
+                       "kept_checkpoint": ckpt if until is not None else None,
+                       "seed": s_config["train"]["seed"], "wall_time_s": s_wall, "run_segments": s_segments,
+                       "checkpoint_sha256": digest_s, "config": s_config})
     stages.append({"run": a.run, "config_path": a.config_path, "steps": last_step, "seed": config["train"]["seed"],
                    "wall_time_s": wall, "run_segments": segments,
                    "init_checkpoint": config["train"].get("init_checkpoint", "")})
@@ -163,9 +173,14 @@ def main():
                 f"--timing {g['timing']} --rare-share {g['rare_share']}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
     data_commands.append(generate_command(os.path.join(data_root, "heldout"), held_cfg))
-    train_commands = "".join(
-        f"\ncogdrive train {st['config_path']} --threads 1   # [--resume]; stage {i + 1} of {len(stages)}, {st['steps']} steps"
-        + (", from stage 1's checkpoint" if i > 0 else "") for i, st in enumerate(stages))
+    train_commands = ""
+    for i, st in enumerate(stages):
+        train_commands += (f"\ncogdrive train {st['config_path']} --threads 1" +
+                           (f" --until-step {st['until_step']}" if st.get("until_step") else "") +
+                           f"   # [--resume]; stage {i + 1} of {len(stages)}, {st['steps']} steps" +
+                           (", from the previous stage's checkpoint" if i > 0 else ""))
+        if st.get("kept_checkpoint"):
+            train_commands += f"\ncp {st['run']}/checkpoint.pt {st['kept_checkpoint']}   # the next stage's init_checkpoint"
     commands = ("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" +
                 "\n".join(data_commands) + train_commands + "   (resolved config below)\n" +
                 "# evaluation: `bash tools/ship_model.sh RUN_DIR` runs these\n" + commands)
@@ -183,7 +198,7 @@ def main():
         "wall_time_total_s": total_wall,
         "stages": [{k: v for k, v in st.items() if k != "config"} for st in stages],
         "config": config,
-        "parent_config": stages[0]["config"] if len(stages) > 1 else None,
+        "stage_configs": [st["config"] for st in stages[:-1]],
         "data": {"train_scenes": n_train, "train_seeds": seeds, "heldout": held_cfg},
         "eval": reports,
     }
@@ -200,8 +215,11 @@ def main():
         training_row = stage_text(stages[0])
     else:
         training_row = (f"{total_steps} steps in {len(stages)} stages, {total_wall / 3600:.2f} h wall: " +
-                        "; then ".join(f"stage {i + 1}: {stage_text(st)}" for i, st in enumerate(stages)) +
-                        f" (from stage 1's checkpoint, sha256 `{(stages[0]['checkpoint_sha256'] or '?')[:16]}…`)")
+                        "; then ".join(f"stage {i + 1}: {stage_text(st)}" +
+                                       (f", its checkpoint sha256 `{(st['checkpoint_sha256'] or '?')[:16]}…`"
+                                        if i + 1 < len(stages) else "")
+                                       for i, st in enumerate(stages)) +
+                        "; each stage starts from the previous stage's checkpoint (train.init_checkpoint)")
     md = f"""# Model card: `{os.path.basename(a.checkpoint)}`
 
 Generated by `tools/model_card.py` from the run folder and `cogdrive eval --json` outputs;
@@ -240,12 +258,12 @@ Summary (best of each column pair in bold; full metric sets per subset below):
 {json.dumps(config, indent=1)}
 ```
 """
-    if len(stages) > 1:
+    for i, st in enumerate(stages[:-1]):
         md += f"""
-Stage 1's resolved config (`{stages[0]['config_path']}`):
+Stage {i + 1}'s resolved config (`{st['config_path']}`):
 
 ```json
-{json.dumps(stages[0]['config'], indent=1)}
+{json.dumps(st['config'], indent=1)}
 ```
 """
     if a.notes:

@@ -9,8 +9,9 @@
 #      there), then the model card models/cogdrive.card.{md,json} is written
 #      (tools/model_card.py) from the run folder and those JSONs.
 # CONFIG_PATH names the config the run was started with (default configs/cogdrive_cpu.json);
-# for a run started from another run's checkpoint (train.init_checkpoint), PARENT_RUN and
-# PARENT_CONFIG_PATH name that run and its config, and the card lists both stages.
+# for a run started from another run's checkpoint (train.init_checkpoint), STAGES lists the
+# earlier stages, first first, space-separated, each RUN,CONFIG[,UNTIL_STEP,CHECKPOINT]
+# (tools/model_card.py --stage), and the card lists every stage.
 # The model runs in eval's default 2 row blocks; outputs equal one block's within float
 # rounding, so the numbers do not depend on the core count.
 set -euo pipefail
@@ -49,5 +50,5 @@ done
 mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 [ "$SHIP" = 1 ] || exit 0
 card_args=(--config-path "${CONFIG_PATH:-configs/cogdrive_cpu.json}")
-[ -n "${PARENT_RUN:-}" ] && card_args+=(--parent-run "$PARENT_RUN" --parent-config-path "${PARENT_CONFIG_PATH:-configs/cogdrive_cpu.json}")
+for stage in ${STAGES:-}; do card_args+=(--stage "$stage"); done
 python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card "${card_args[@]}"

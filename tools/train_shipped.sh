@@ -86,7 +86,7 @@ if [ -n "$CONTINUE_CONFIG" ]; then
   train "$CONTINUE_CONFIG"
   log "evaluating $(out_dir_of "$CONTINUE_CONFIG") (SHIP=$SHIP)"
   COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONTINUE_CONFIG" \
-    PARENT_RUN="$(out_dir_of "$CONFIG")" PARENT_CONFIG_PATH="$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONTINUE_CONFIG")"
+    STAGES="$(out_dir_of "$CONFIG"),$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONTINUE_CONFIG")"
 else
   log "evaluating $(out_dir_of "$CONFIG") (SHIP=$SHIP)"
   COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONFIG")"

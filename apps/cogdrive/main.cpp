@@ -147,6 +147,9 @@ int main(int argc, char** argv) {
   train_cmd->add_option("--threads", train.threads, "CPU threads (overrides train.threads; 0 = all)")
       ->check(CLI::NonNegativeNumber);
   train_cmd->add_flag("!--no-progress", train.progress, "no progress lines on stderr");
+  train_cmd->add_option("--until-step", train.until_step,
+                        "stop after this step (checkpoint written; the schedule still spans train.steps)")
+      ->check(CLI::NonNegativeNumber);
 
   cogdrive::app::PredictCommandOptions predict;
   cogdrive::model::ModelPredictorOptions model_options;

@@ -431,6 +431,16 @@ TEST_F(ModelTest, TrainWritesRunFolderAndResumes) {
   for (std::string line; std::getline(in, line);) ++lines;
   EXPECT_EQ(lines, 3) << log.str();
   EXPECT_EQ(LoadModel(s.checkpoint_path, torch::kCPU).state.step, 3);
+  // --until-step stops inside the schedule (with a checkpoint there); a resume finishes it.
+  write(6);
+  opt.until_step = 4;
+  s = train::RunTraining(opt, log);
+  EXPECT_EQ(s.last_step, 4);
+  EXPECT_EQ(LoadModel(s.checkpoint_path, torch::kCPU).state.step, 4);
+  opt.until_step = 0;
+  s = train::RunTraining(opt, log);
+  EXPECT_EQ(s.first_step, 4);
+  EXPECT_EQ(s.last_step, 6);
 }
 
 // Fine-tuning from a checkpoint: the weights are the checkpoint's (with lr 1e-20 and no weight

@@ -370,7 +370,8 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   int window_steps = 0;
   long long window_scenes = 0, total_scenes = 0;
   bool first_window = true;
-  while (step < cfg.loop.steps) {
+  const long long last = options.until_step > 0 ? std::min<long long>(options.until_step, cfg.loop.steps) : cfg.loop.steps;
+  while (step < last) {
     if (shuffle.position >= batches_per_epoch) {
       // Next epoch: advance the engine deterministically from the previous epoch's start.
       std::mt19937_64 engine = shuffle.epoch_start;
@@ -445,7 +446,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       window_scenes = 0;
       window_start = now;
     }
-    if (step % cfg.loop.checkpoint_every == 0 || step == cfg.loop.steps) save();
+    if (step % cfg.loop.checkpoint_every == 0 || step == cfg.loop.steps || step == last) save();
   }
   if (summary.first_step == step) save();  // nothing to do: still leave a consistent folder
   summary.last_step = step;

@@ -34,6 +34,10 @@ struct TrainCommandOptions {
   std::string device;    // overrides train.device when not empty
   int threads = -1;      // overrides train.threads when >= 0
   bool progress = true;  // progress lines on the log stream
+  // Stop once this step is done (0 = run to train.steps): the checkpoint is written there and
+  // the schedule still spans train.steps, so a later --resume continues the same run. How a
+  // model started from an intermediate checkpoint of another run is reproduced.
+  long long until_step = 0;
 };
 
 struct TrainSummary {
