@@ -11,7 +11,8 @@
 # CONFIG_PATH names the config the run was started with (default configs/cogdrive_cpu.json);
 # for a run started from another run's checkpoint (train.init_checkpoint), STAGES lists the
 # earlier stages, first first, space-separated, each RUN,CONFIG[,UNTIL_STEP,CHECKPOINT]
-# (tools/model_card.py --stage), and the card lists every stage.
+# (tools/model_card.py --stage), and the card lists every stage. NOTES: a Markdown file
+# appended to the card (the validation-set selection table).
 # The model runs in eval's default 2 row blocks; outputs equal one block's within float
 # rounding, so the numbers do not depend on the core count.
 set -euo pipefail
@@ -51,4 +52,5 @@ mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 [ "$SHIP" = 1 ] || exit 0
 card_args=(--config-path "${CONFIG_PATH:-configs/cogdrive_cpu.json}")
 for stage in ${STAGES:-}; do card_args+=(--stage "$stage"); done
+[ -n "${NOTES:-}" ] && card_args+=(--notes "$NOTES")
 python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card "${card_args[@]}"

@@ -12,16 +12,21 @@
 #      counts as done when its .done marker exists; an unfinished chunk is regenerated.
 #   2. Held-out set: HELDOUT_SCENES scenes with seed HELDOUT_SEED into out/shipped/heldout
 #      (other seeds give other simulations and other random geometry).
-#   3. Training, stage 1: `cogdrive train configs/cogdrive_cpu.json` (CONFIG), with --resume
-#      whenever OUT_DIR/checkpoint.pt exists (checkpoints every train.checkpoint_every steps;
-#      a run at its last step resumes to a no-op). 1 thread, nice -n 10.
-#      Stage 2 (CONTINUE_CONFIG, default configs/cogdrive_cpu_continue.json; empty = none):
-#      the same from stage 1's checkpoint (its train.init_checkpoint).
-#   4. tools/ship_model.sh on the last stage's OUT_DIR: `cogdrive eval` of the model and both
-#      baselines on the held-out set and the real AV2 scenarios into OUT_DIR/eval/, then
-#      (SHIP=1, default) the checkpoint copied to models/cogdrive.pt with its card
-#      models/cogdrive.card.md (which lists both stages).
-#   5. With STUDY=1 (default), tools/train_study.sh: the ablations, the features choice and
+#   3. Training, in stages, each from the previous one's checkpoint (train.init_checkpoint),
+#      each with --resume whenever its OUT_DIR/checkpoint.pt exists (checkpoints every
+#      train.checkpoint_every steps; a finished stage resumes to a no-op). 1 thread, nice -n 10.
+#        stage 1  configs/cogdrive_cpu.json           20 000 steps
+#        stage 2  configs/cogdrive_cpu_continue.json  40 000 more steps; at BRANCH_STEP (22 500)
+#                 it stops once (--until-step) and its checkpoint is kept as stage 3's init
+#        stage 3  configs/cogdrive_cpu_rare.json      10 000 steps with rare behaviours 4x per epoch
+#   4. Validation set: VAL_SCENES scenes with seed VAL_SEED into out/shipped/val, and
+#      tools/select_on_validation.sh between stage 2's and stage 3's final checkpoints (the
+#      held-out set is not used for the choice).
+#   5. tools/ship_model.sh on the chosen run: `cogdrive eval` of the model and both baselines
+#      on the held-out set and the real AV2 scenarios into its eval/, then (SHIP=1, default)
+#      the checkpoint copied to models/cogdrive.pt with its card models/cogdrive.card.md
+#      (every stage listed, the selection table appended).
+#   6. With STUDY=1 (default), tools/train_study.sh: the ablations, the features choice and
 #      two other sizes, each retrained for a fraction of the steps on the same data.
 # The binary is copied to out/shipped/bin/cogdrive at each start, so rebuilding build/
 # while this runs does not change the program under a running step.
@@ -32,7 +37,11 @@ cd "$(dirname "$0")/.."
 
 BIN_SRC=${COGDRIVE_BIN:-build/bin/cogdrive}
 CONFIG=${CONFIG:-configs/cogdrive_cpu.json}
-CONTINUE_CONFIG=${CONTINUE_CONFIG-configs/cogdrive_cpu_continue.json}
+CONTINUE_CONFIG=configs/cogdrive_cpu_continue.json
+RARE_CONFIG=configs/cogdrive_cpu_rare.json
+BRANCH_STEP=22500
+VAL_SCENES=${VAL_SCENES:-2000}
+VAL_SEED=${VAL_SEED:-9101}
 DATA=${DATA:-out/shipped}
 TRAIN_CHUNKS=${TRAIN_CHUNKS:-12}
 CHUNK_SCENES=${CHUNK_SCENES:-2000}
@@ -69,27 +78,43 @@ for ((i = 0; i < TRAIN_CHUNKS; ++i)); do
   generate "$DATA/train/part-$(printf %02d "$i")" "$CHUNK_SCENES" $((TRAIN_SEED + i))
 done
 generate "$DATA/heldout" "$HELDOUT_SCENES" "$HELDOUT_SEED"
+generate "$DATA/val" "$VAL_SCENES" "$VAL_SEED"
 
 out_dir_of() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['train']['out_dir'])" "$1"; }
 
-train() {  # train CONFIG
+init_of() { python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['train'].get('init_checkpoint', ''))" "$1"; }
+
+train() {  # train CONFIG [ARGS...]
   local config=$1 out
+  shift
   out=$(out_dir_of "$config")
   local resume=()
   [ -f "$out/checkpoint.pt" ] && resume=(--resume)
-  log "training $config -> $out ${resume[*]}"
-  $NICE "$BIN" train "$config" "${resume[@]}" --threads 1
+  log "training $config -> $out ${resume[*]} $*"
+  $NICE "$BIN" train "$config" "${resume[@]}" --threads 1 "$@"
 }
 
+STAGE1=$(out_dir_of "$CONFIG") STAGE2=$(out_dir_of "$CONTINUE_CONFIG") STAGE3=$(out_dir_of "$RARE_CONFIG")
+BRANCH=$(init_of "$RARE_CONFIG")
 train "$CONFIG"
-if [ -n "$CONTINUE_CONFIG" ]; then
-  train "$CONTINUE_CONFIG"
-  log "evaluating $(out_dir_of "$CONTINUE_CONFIG") (SHIP=$SHIP)"
-  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONTINUE_CONFIG" \
-    STAGES="$(out_dir_of "$CONFIG"),$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONTINUE_CONFIG")"
+if [ ! -f "$BRANCH" ]; then
+  train "$CONTINUE_CONFIG" --until-step "$BRANCH_STEP"
+  step=$(python3 -c "import json; print(json.loads(open('$STAGE2/log.jsonl').readlines()[-1])['step'])")
+  [ "$step" = "$BRANCH_STEP" ] || { echo "train_shipped: $STAGE2 is at step $step, past $BRANCH_STEP: $BRANCH cannot be made" >&2; exit 1; }
+  cp -f "$STAGE2/checkpoint.pt" "$BRANCH.tmp" && mv -f "$BRANCH.tmp" "$BRANCH"
+fi
+train "$CONTINUE_CONFIG"
+train "$RARE_CONFIG"
+log "choosing between $STAGE2 and $STAGE3 on $DATA/val"
+chosen=$(COGDRIVE_BIN="$BIN" bash tools/select_on_validation.sh "$DATA/select" "$DATA/val" \
+           stage2="$STAGE2/checkpoint.pt" stage3="$STAGE3/checkpoint.pt")
+log "chosen: $chosen (SHIP=$SHIP)"
+if [ "$chosen" = stage3 ]; then
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$RARE_CONFIG" NOTES="$DATA/select/selection.md" \
+    STAGES="$STAGE1,$CONFIG $STAGE2,$CONTINUE_CONFIG,$BRANCH_STEP,$BRANCH" bash tools/ship_model.sh "$STAGE3"
 else
-  log "evaluating $(out_dir_of "$CONFIG") (SHIP=$SHIP)"
-  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONFIG" bash tools/ship_model.sh "$(out_dir_of "$CONFIG")"
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONTINUE_CONFIG" NOTES="$DATA/select/selection.md" \
+    STAGES="$STAGE1,$CONFIG" bash tools/ship_model.sh "$STAGE2"
 fi
 if [ "$STUDY" = 1 ]; then
   log "matched-budget study (tools/train_study.sh)"
