@@ -173,6 +173,10 @@ def main():
                 f"--timing {g['timing']} --rare-share {g['rare_share']}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
     data_commands.append(generate_command(os.path.join(data_root, "heldout"), held_cfg))
+    val_path = os.path.join(data_root, "val", "generate_config.json")  # model selection, if one was made
+    val_cfg = load(val_path) if os.path.exists(val_path) else None
+    if val_cfg:
+        data_commands.append(generate_command(os.path.join(data_root, "val"), val_cfg) + "   # validation (selection)")
     train_commands = ""
     for i, st in enumerate(stages):
         train_commands += (f"\ncogdrive train {st['config_path']} --threads 1" +
@@ -199,7 +203,7 @@ def main():
         "stages": [{k: v for k, v in st.items() if k != "config"} for st in stages],
         "config": config,
         "stage_configs": [st["config"] for st in stages[:-1]],
-        "data": {"train_scenes": n_train, "train_seeds": seeds, "heldout": held_cfg},
+        "data": {"train_scenes": n_train, "train_seeds": seeds, "heldout": held_cfg, "validation": val_cfg},
         "eval": reports,
     }
     tmp = a.out + ".json.tmp"
@@ -208,6 +212,8 @@ def main():
     os.replace(tmp, a.out + ".json")
 
     t, net = config["train"], config["model"]
+    val_row = (f"\n| validation | {val_cfg['num_scenes']} generated scenes, seed {val_cfg['seed']}: the choice "
+               f"among candidate checkpoints (last section), never the held-out set |" if val_cfg else "")
     def stage_text(st):
         return (f"{st['steps']} steps, batch {t['batch_size']}, seed {st['seed']}, {t['threads']} thread, "
                 f"{st['wall_time_s'] / 3600:.2f} h wall in {st['run_segments']} segment(s) (`{st['config_path']}`)")
@@ -232,7 +238,7 @@ Argoverse 2 part and compares).
 | network | CogDrive, width {net['hidden']}, {net['heads']} heads, {net['encoder_layers']} encoder + {net['decoder_layers']} decoder layers, K = {net['modes']}, {config['features']['history_steps']} history / {net['future_steps']} future steps at 10 Hz |
 | training | {training_row} |
 | data | {n_train} generated scenes (seeds {seeds[0]}–{seeds[-1]}, {len(train_cfgs)} chunks, timing {train_cfgs[0]['timing']}, rare share {train_cfgs[0]['rare_share']}, layouts {', '.join(train_cfgs[0]['layouts'])}) |
-| held-out | {held_cfg['num_scenes']} generated scenes, seed {held_cfg['seed']} (other seed: other simulations and other random geometry) |
+| held-out | {held_cfg['num_scenes']} generated scenes, seed {held_cfg['seed']} (other seed: other simulations and other random geometry) |{val_row}
 
 ## Commands
 

@@ -107,9 +107,9 @@ train "$CONTINUE_CONFIG"
 train "$RARE_CONFIG"
 log "choosing between $STAGE2 and $STAGE3 on $DATA/val"
 chosen=$(COGDRIVE_BIN="$BIN" bash tools/select_on_validation.sh "$DATA/select" "$DATA/val" \
-           stage2="$STAGE2/checkpoint.pt" stage3="$STAGE3/checkpoint.pt")
+           stage2_to_40000="$STAGE2/checkpoint.pt" stage3_rare="$STAGE3/checkpoint.pt")
 log "chosen: $chosen (SHIP=$SHIP)"
-if [ "$chosen" = stage3 ]; then
+if [ "$chosen" = stage3_rare ]; then
   COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$RARE_CONFIG" NOTES="$DATA/select/selection.md" \
     STAGES="$STAGE1,$CONFIG $STAGE2,$CONTINUE_CONFIG,$BRANCH_STEP,$BRANCH" bash tools/ship_model.sh "$STAGE3"
 else
