@@ -332,29 +332,24 @@ TEST_F(ModelTest, ConfigErrorNamesTheKey) {
   EXPECT_EQ(message({{"model", {{"future_steps", 30}}}}).rfind("model.future_steps:", 0), 0u);
   // The training config: its own sections.
   const std::string path = (dir_ / "bad.json").string();
-  std::ofstream(path) << R"({"data": {"train": "nowhere"}, "optim": {"lr": -1.0}})";
   train::TrainCommandOptions opt;
   opt.config_path = path;
-  std::ostringstream log;
-  try {
-    train::RunTraining(opt, log);
-    FAIL() << "expected ConfigError";
-  } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("optim.lr:", 0), 0u) << e.what();
-  }
-  std::ofstream(path) << R"({"data": {"train": "nowhere"}, "trian": {}})";
-  try {
-    train::RunTraining(opt, log);
-    FAIL() << "expected ConfigError";
-  } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("trian: unknown key", 0), 0u) << e.what();
-  }
-  std::ofstream(path) << R"({"data": {"train": "nowhere", "rare_repeat": 0}})";
-  try {
-    train::RunTraining(opt, log);
-    FAIL() << "expected ConfigError";
-  } catch (const ConfigError& e) {
-    EXPECT_EQ(std::string(e.what()).rfind("data.rare_repeat:", 0), 0u) << e.what();
+  auto train_message = [&](const char* config) -> std::string {
+    std::ofstream(path) << config;
+    std::ostringstream log;
+    try {
+      train::RunTraining(opt, log);
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  for (const auto& [config, key] : std::vector<std::pair<const char*, const char*>>{
+           {R"({"data": {"train": "nowhere"}, "optim": {"lr": -1.0}})", "optim.lr:"},
+           {R"({"data": {"train": "nowhere"}, "trian": {}})", "trian: unknown key"},
+           {R"({"data": {"train": "nowhere", "rare_repeat": 0}})", "data.rare_repeat:"}}) {
+    const std::string m = train_message(config);
+    EXPECT_EQ(m.rfind(key, 0), 0u) << m;
   }
 }
 
