@@ -6,6 +6,7 @@
 #include <ostream>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/io/shard.h"
 
 namespace cogdrive::eval {
 
@@ -234,12 +235,7 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
   report.source = source.Name();
   report.k = options.k;
   report.load = io::ForEachScene(data_path, load, [&](const Scenario& scene) {
-    // A shard's scenes are "SHARD#index" (io/shard.cpp): one source.
-    const std::string& path = scene.source_path;
-    const size_t hash = path.rfind('#');
-    const bool indexed = hash != std::string::npos && hash + 1 < path.size() &&
-                         path.find_first_not_of("0123456789", hash + 1) == std::string::npos;
-    const std::string source_file = indexed ? path.substr(0, hash) : path;
+    const std::string source_file = io::SourceFileOf(scene.source_path);  // a shard is one source
     if (source_file != last_source) {
       ++sources_seen;
       last_source = source_file;

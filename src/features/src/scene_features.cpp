@@ -299,6 +299,7 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
     }
   }
   std::vector<int> chosen;
+  const std::vector<int> no_route;  // lane tokens: k nearest only
   for (int i = 0; i < N; ++i) {
     const Vec2 pi = poses[i].position;
     for (int j = 0; j < N; ++j) {
@@ -318,7 +319,6 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
     // Edges: the k - |route| nearest, then the route lanes not already among them, then the
     // next nearest when the route has fewer (k edges in all).
     chosen.clear();
-    const std::vector<int> no_route;
     const std::vector<int>& route = i < A ? route_tokens[i] : no_route;
     const int nearest = k - std::min<int>(k, route.size());
     chosen.assign(order.begin(), order.begin() + nearest);

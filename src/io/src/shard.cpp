@@ -14,6 +14,18 @@
 
 namespace cogdrive::io {
 
+std::string ShardScenePath(const std::string& shard_path, int index) {
+  return shard_path + "#" + std::to_string(index);
+}
+
+std::string SourceFileOf(const std::string& source_path) {
+  const size_t hash = source_path.rfind('#');
+  const bool indexed = hash != std::string::npos && hash + 1 < source_path.size() &&
+                       source_path.find_first_not_of("0123456789", hash + 1) == std::string::npos;
+  return indexed ? source_path.substr(0, hash) : source_path;
+}
+
+
 namespace {
 
 constexpr char kMagic[8] = {'C', 'D', 'S', 'H', 'A', 'R', 'D', '\0'};
@@ -466,7 +478,7 @@ Scenario ShardReader::ReadScene(int index) const {
   s.source = d.Str();
   s.city = d.Str();
   d.Str();  // the stored source_path; the shard location replaces it
-  s.source_path = path_ + "#" + std::to_string(index);
+  s.source_path = ShardScenePath(path_, index);
   s.dt_s = d.F64();
   s.num_timesteps = d.I32();
   s.num_observed = d.I32();

@@ -115,12 +115,20 @@ TEST(Shard, RoundTripsScenesAndSharesMaps) {
   for (int i = 4; i >= 0; --i) {  // random access, any order
     const Scenario s = r.ReadScene(i);
     EXPECT_EQ(s.source_path, path + "#" + std::to_string(i));
+    EXPECT_EQ(SourceFileOf(s.source_path), path);
     ExpectSameScene(scenes[i], s);
   }
   EXPECT_EQ(r.ReadScene(0).map.get(), r.ReadScene(2).map.get());  // shared on read
   EXPECT_FALSE(r.ReadScene(1).tracks[1].states[0].valid);
   EXPECT_EQ(r.ReadScene(1).tracks[1].width_m, std::nullopt);
   EXPECT_THROW(r.ReadScene(5), std::out_of_range);
+}
+
+TEST(Shard, SourceFileOfLeavesOtherPathsAlone) {
+  EXPECT_EQ(SourceFileOf("data/av2/x/scenario_x.parquet"), "data/av2/x/scenario_x.parquet");
+  EXPECT_EQ(SourceFileOf("maps/odd#name.osm"), "maps/odd#name.osm");  // not an index
+  EXPECT_EQ(SourceFileOf("s.cdshard#"), "s.cdshard#");
+  EXPECT_EQ(SourceFileOf("s.cdshard#12"), "s.cdshard");
 }
 
 TEST(Shard, SameScenesGiveByteIdenticalFiles) {

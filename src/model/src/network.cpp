@@ -145,7 +145,12 @@ torch::Tensor MlpImpl::Tail(const torch::Tensor& h) { return fc2(Hidden(h)); }
 torch::Tensor MlpImpl::Hidden(const torch::Tensor& h) { return torch::relu(norm(h)); }
 
 torch::Tensor MlpImpl::FoldedLinear(const torch::Tensor& u, const torch::Tensor& weight, const torch::Tensor& bias) {
-  return F::linear(u, weight.mm(fc2->weight), torch::addmv(bias, weight, fc2->bias));
+  const auto [w, b] = Fold(weight, bias);
+  return F::linear(u, w, b);
+}
+
+std::pair<torch::Tensor, torch::Tensor> MlpImpl::Fold(const torch::Tensor& weight, const torch::Tensor& bias) {
+  return {weight.mm(fc2->weight), torch::addmv(bias, weight, fc2->bias)};
 }
 
 // ---------------------------------------------------------------------------------------
@@ -228,15 +233,23 @@ std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::forward(const torch::Te
                                                                  const torch::Tensor& edge_index,
                                                                  const torch::Tensor& edge_mask,
                                                                  int64_t rel_rows) {
-  return ForwardRows(tokens, NeighbourProjection(tokens), rel, edge_index, edge_mask, 0, tokens.size(1), rel_rows);
+  return ForwardRows(tokens, Prepare(tokens), rel, edge_index, edge_mask, 0, tokens.size(1), rel_rows);
 }
 
-torch::Tensor FusionLayerImpl::NeighbourProjection(const torch::Tensor& tokens) {
-  return edge_mlp->FirstLayerBlock(tokens, tokens.size(2), /*with_bias=*/false);  // [B, N, D]
+FusionLayerImpl::Shared FusionLayerImpl::Prepare(const torch::Tensor& tokens) {
+  Shared s;
+  s.neighbour_projection = edge_mlp->FirstLayerBlock(tokens, tokens.size(2), /*with_bias=*/false);
+  // C_ij = fc2(u) only feeds linear maps: the attention's key / value projections and, for
+  // the rows whose edges are updated, rel_mlp's first layer. fc2 is folded into them
+  // (MlpImpl::Fold), so C is never formed: one GEMM instead of two per edge row.
+  const auto [w, b] = attn->KeyValueWeights();
+  std::tie(s.kv_weight, s.kv_bias) = edge_mlp->Fold(w, b);
+  std::tie(s.rel_weight, s.rel_bias) = edge_mlp->Fold(rel_mlp->FirstLayerWeight(), rel_mlp->FirstLayerBias());
+  return s;
 }
 
 std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::ForwardRows(
-    const torch::Tensor& tokens, const torch::Tensor& neighbour_projection, const torch::Tensor& rel,
+    const torch::Tensor& tokens, const Shared& shared, const torch::Tensor& rel,
     const torch::Tensor& edge_index, const torch::Tensor& edge_mask, int64_t begin, int64_t end, int64_t rel_rows) {
   const int64_t B = tokens.size(0), N = tokens.size(1), D = tokens.size(2), E = edge_index.size(2);
   const int64_t n = end - begin;
@@ -249,13 +262,9 @@ std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::ForwardRows(
   // projected once per token, the F_j projection (of all N tokens) gathered along the edges.
   auto hi = edge_mlp->FirstLayerBlock(t, 0, /*with_bias=*/true);   // [B, n, D]
   auto h = edge_mlp->FirstLayerBlock(r, 2 * D, /*with_bias=*/false);  // [B, n, E, D]
-  h = h + GatherTokens(neighbour_projection, index) + hi.unsqueeze(2);
-  // C_ij = fc2(u) only feeds linear maps: the attention's key / value projections and, for
-  // the rows whose edges are updated, rel_mlp's first layer. fc2 is folded into them
-  // (MlpImpl::FoldedLinear), so C is never formed: one GEMM instead of two per edge row.
-  auto u = edge_mlp->Hidden(h);                                    // [B, n, E, D]
-  const auto [w, b] = attn->KeyValueWeights();                     // [2D, D], [2D]
-  auto kv = edge_mlp->FoldedLinear(u, w, b);                       // [B, n, E, 2D]
+  h = h + GatherTokens(shared.neighbour_projection, index) + hi.unsqueeze(2);
+  auto u = edge_mlp->Hidden(h);                                                   // [B, n, E, D]
+  auto kv = F::linear(u, shared.kv_weight, shared.kv_bias);                       // [B, n, E, 2D]
   auto kp = kv.narrow(-1, 0, D).view({B * n, E, D});
   auto vp = kv.narrow(-1, D, D).view({B * n, E, D});
   auto a = attn->Attend(attn->Query(t.reshape({B * n, 1, D})), kp, vp, mask);  // [B*n, 1, D]
@@ -265,8 +274,7 @@ std::pair<torch::Tensor, torch::Tensor> FusionLayerImpl::ForwardRows(
   const int64_t rows = rel_rows < 0 ? N : std::min(rel_rows, N);
   const int64_t R = std::clamp<int64_t>(rows - begin, 0, n);
   if (R == 0) return {x, r.narrow(1, 0, 0)};
-  auto rel_h = edge_mlp->FoldedLinear(R == n ? u : u.narrow(1, 0, R), rel_mlp->FirstLayerWeight(),
-                                      rel_mlp->FirstLayerBias());  // [B, R, E, D]
+  auto rel_h = F::linear(R == n ? u : u.narrow(1, 0, R), shared.rel_weight, shared.rel_bias);  // [B, R, E, D]
   return {x, (R == n ? r : r.narrow(1, 0, R)) + rel_mlp->Tail(rel_h)};
 }
 
@@ -379,9 +387,9 @@ std::pair<torch::Tensor, torch::Tensor> EncoderImpl::forward(torch::Tensor token
     const int64_t rel_rows = l + 1 == layers->size() ? A : -1;  // the decoder reads agents' edges only
     auto* layer = layers->ptr(l)->as<FusionLayer>();
     // Token rows depend on each other only through the gathered F_j projection.
-    const auto hj = layer->NeighbourProjection(tokens);
+    const auto shared = layer->Prepare(tokens);
     const auto parts = RunRowBlocks(N, blocks, [&](int64_t, int64_t b, int64_t e) {
-      return layer->ForwardRows(tokens, hj, rel, batch.edge_index, batch.edge_mask, b, e, rel_rows);
+      return layer->ForwardRows(tokens, shared, rel, batch.edge_index, batch.edge_mask, b, e, rel_rows);
     });
     std::vector<torch::Tensor> x, r;
     for (const auto& [xp, rp] : parts) x.push_back(xp), r.push_back(rp);

@@ -44,6 +44,11 @@ namespace cogdrive::io {
 inline constexpr uint32_t kShardVersion = 1;
 inline constexpr const char* kShardExtension = ".cdshard";
 
+// A shard's scenes carry source_path "FILE#INDEX" (ShardReader::ReadScene). The file a
+// scene's source_path names: FILE for such a path, the path itself for any other.
+std::string ShardScenePath(const std::string& shard_path, int index);
+std::string SourceFileOf(const std::string& source_path);
+
 // Binary encodings of one record (uncompressed), exposed for tests and tools.
 std::string EncodeMap(const Map& map);
 std::string EncodeScenario(const Scenario& scenario, uint32_t map_index);

@@ -95,6 +95,9 @@ class MlpImpl : public torch::nn::Module {
   // maps (the encoder's edge features C_ij feed the attention's key / value projections and
   // the rel MLP's first layer).
   torch::Tensor FoldedLinear(const torch::Tensor& u, const torch::Tensor& weight, const torch::Tensor& bias);
+  // The folded map itself, (weight fc2.W [n, hidden], weight fc2.b + bias [n]), for callers
+  // that apply it to several row blocks.
+  std::pair<torch::Tensor, torch::Tensor> Fold(const torch::Tensor& weight, const torch::Tensor& bias);
 
  private:
   torch::nn::Linear fc1{nullptr}, fc2{nullptr};
@@ -140,13 +143,17 @@ class FusionLayerImpl : public torch::nn::Module {
                                                   const torch::Tensor& edge_index,
                                                   const torch::Tensor& edge_mask,
                                                   int64_t rel_rows = -1);
-  // forward() in row blocks: the projection of every token that the edges gather
-  // (tokens [B, N, D] -> [B, N, D]), then token rows [begin, end) given it -> (tokens
-  // [B, end - begin, D], rel of those rows below rel_rows). Rows depend on each other only
-  // through that projection, so blocks can run concurrently (EncoderImpl).
-  torch::Tensor NeighbourProjection(const torch::Tensor& tokens);
-  std::pair<torch::Tensor, torch::Tensor> ForwardRows(const torch::Tensor& tokens,
-                                                      const torch::Tensor& neighbour_projection,
+  // forward() in row blocks: what every block shares (Shared: the projection of every token
+  // that the edges gather, and the folded edge weights), then token rows [begin, end) given
+  // it -> (tokens [B, end - begin, D], rel of those rows below rel_rows). Rows depend on each
+  // other only through the shared projection, so blocks can run concurrently (EncoderImpl).
+  struct Shared {
+    torch::Tensor neighbour_projection;  // [B, N, D]
+    torch::Tensor kv_weight, kv_bias;    // edge hidden u -> attention keys / values, [2D, D], [2D]
+    torch::Tensor rel_weight, rel_bias;  // edge hidden u -> rel_mlp's first layer, [D, D], [D]
+  };
+  Shared Prepare(const torch::Tensor& tokens);
+  std::pair<torch::Tensor, torch::Tensor> ForwardRows(const torch::Tensor& tokens, const Shared& shared,
                                                       const torch::Tensor& rel,
                                                       const torch::Tensor& edge_index,
                                                       const torch::Tensor& edge_mask, int64_t begin,
