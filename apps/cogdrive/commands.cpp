@@ -304,9 +304,12 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
     throw ConfigError("--ego", "scene " + scene.id + " has no ego track; name one");
   // One cold-started cycle, not a real-time loop: more SQP iterations and time than a
   // warm-started tick needs.
+  // A deterministic work budget, no wall clock: the same command gives the same plan on any
+  // machine.
   planner::PlannerOptions planner_options;
   planner_options.max_sqp_iterations = 20;
-  planner_options.time_budget_s = 0.5;
+  planner_options.time_budget_s = 0.0;
+  planner_options.work_budget_qp_iterations = 2000;
   std::unique_ptr<predict::Predictor> predictor;
   std::string model = options.model;
   if (model.empty() && options.predictor.empty() && options.model_factory) model = DefaultModelPath();
@@ -321,7 +324,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   predict::PredictionRequest request;
   request.scenario = &scene;
   request.current_step = options.step;
-  request.track_ids = planner::NearbyAgents(scene, options.step, problem_options);
+  request.track_ids = planner::ForecastTracks(scene, options.step, problem_options);
   request.horizon_steps = planner_options.horizon_steps;
   if (predictor->MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor->MaxHorizonSteps());
   JointForecast forecast;
@@ -336,13 +339,14 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
       planner::ProblemFromScenario(scene, options.step, forecast, problem_options, &why);
   if (!problem) {
     err << scene.id << " step " << options.step << ": no planning problem: " << why << "\n";
-    return kExitError;
+    return kExitSkipped;
   }
   planner::Planner planner(planner_options);
   const planner::PlanSummary plan = planner.Plan(*problem);
   // The agent that comes closest to the returned trajectory (what blocks a fallback).
   const planner::SafetyReport closest =
-      planner::SafetyCheck(plan.execute, problem->forecast, planner_options.geometry);
+      planner::SafetyCheck(plan.execute, problem->forecast, planner_options.geometry, {}, 0.0,
+                           planner::kInf, planner_options.responsibility);
   const std::string closest_id =
       closest.worst_agent >= 0 ? problem->forecast.agents[closest.worst_agent].id : "";
   if (options.json) {
@@ -377,12 +381,24 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
       c["clearance_m"] = Finite(closest.min_clearance_m);
       j["closest_agent"] = c;
     }
+    j["ego_forecast_modes"] = problem->ego_forecast.modes.size();
+    if (!plan.blocker.kind.empty()) {
+      nlohmann::ordered_json b;
+      b["kind"] = plan.blocker.kind;
+      if (!plan.blocker.agent_id.empty()) b["agent"] = plan.blocker.agent_id;
+      if (plan.blocker.mode >= 0) b["mode"] = plan.blocker.mode;
+      b["t_s"] = plan.blocker.t_s;
+      b["amount"] = Finite(plan.blocker.amount);
+      if (!plan.blocker.detail.empty()) b["detail"] = plan.blocker.detail;
+      j["blocker"] = b;
+    }
     j["message"] = plan.message;
     out << j.dump() << "\n";
   } else {
     out << scene.id << " step " << options.step << " ego " << ego_id << ", "
         << problem->forecast.agents.size() << " agents x " << problem->forecast.NumModes()
         << " modes (" << predictor->Name() << "): " << plan.BriefReport() << "\n";
+    if (!plan.blocker.kind.empty()) out << "blocked by: " << plan.blocker.Describe() << "\n";
     if (!closest_id.empty())
       out << "closest agent " << closest_id << " (mode " << closest.worst_mode << ", t="
           << closest.worst_time_s << " s): clearance " << closest.min_clearance_m << " m\n";
@@ -391,7 +407,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
     DrawPlan(scene, options.step, *problem, plan, options.half_width_m, options.out_png);
     if (!options.json) out << "wrote " << options.out_png << "\n";
   }
-  return plan.used_fallback() ? kExitSkipped : kExitOk;
+  return kExitOk;  // a verified or unverified fallback is an outcome: its status is printed
 }
 
 
@@ -452,7 +468,11 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
                   {"clearance_m", p.clearance_m}, {"risk_beta", p.risk_beta},
                   {"min_mode_probability", p.min_mode_probability}, {"max_branches", p.max_branches},
                   {"max_sqp_iterations", p.max_sqp_iterations}, {"max_sqp_iterations_warm", p.max_sqp_iterations_warm},
-                  {"time_budget_s", p.time_budget_s}};
+                  {"time_budget_s", p.time_budget_s}, {"work_budget_qp_iterations", p.work_budget_qp_iterations},
+                  {"budget", sim::BudgetDescription(p)}, {"max_back_off_m", p.max_back_off_m},
+                  {"max_ego_lateral_std_m", p.max_ego_lateral_std_m}, {"nominal_weight", p.weights.nominal},
+                  {"excuse_followers", p.responsibility.excuse_followers},
+                  {"excuse_stopped_ego", p.responsibility.excuse_stopped_ego}};
   auto limits = [](const planner::VehicleLimits& l) {
     return nlohmann::ordered_json{{"max_speed_mps", l.max_speed_mps}, {"max_acceleration", l.max_acceleration},
                                   {"max_deceleration", l.max_deceleration}, {"max_jerk", l.max_jerk},

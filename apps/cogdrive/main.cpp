@@ -95,6 +95,11 @@ int main(int argc, char** argv) {
 
   cogdrive::app::PlanCommandOptions plan;
   auto* plan_cmd = app.add_subcommand("plan", "plan a trajectory tree for the ego at one step and draw it");
+  plan_cmd->footer(
+      "Exit status: 0 the planner ran: a plan, or a fallback (its status, verified or not, and\n"
+      "what blocked the plan are printed); 3 no planning problem for this scene (the ego is not\n"
+      "on a lane of the map, or its route has no corridor; named on stderr); 1 bad input or\n"
+      "options (named on stderr); 2 command-line usage.");
   plan_cmd->add_option("scene", plan.path, "scenario file or folder (AV2: the scenario folder)")->required();
   plan_cmd->add_option("--t", plan.step, "observed step to plan from (default 49)")->check(CLI::NonNegativeNumber);
   plan_cmd->add_option("--ego", plan.ego_id, "ego track id (default: the scene's ego, AV2 \"AV\")");
@@ -125,6 +130,12 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--horizon", sim.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
       ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
+  sim_cmd->add_option("--work-budget", sim.sim.planner.work_budget_qp_iterations,
+                      "planner budget per cycle in QP iterations: deterministic (default 400; 0 = none)")
+      ->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--wall-budget", sim.sim.planner.time_budget_s,
+                      "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")
+      ->check(CLI::NonNegativeNumber);
   sim_cmd->add_flag("--compare", sim.compare, "run the three standard variants (tree + learned, tree + baseline, single-mode)");
   sim_cmd->add_option("--out", sim.out_dir, "output folder (default out/sim)");
   sim_cmd->add_option("--pictures", sim.pictures, "snapshots + GIF for the first N scenes (default 8; 0 = none)")

@@ -5,8 +5,10 @@
 #include <cmath>
 #include <cstdio>
 #include <numeric>
+#include <array>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/map/polyline.h"
 #include "reference_path.h"
 
 namespace cogdrive::planner {
@@ -40,14 +42,30 @@ constexpr double kMergeCosine = 0.99;
 struct Plane {
   Vec2 normal;
   double bound;
+  int mode;  // the mode whose bound is the plane's
 };
 
-// One agent circle at one step, in the planner's local frame.
-struct AgentCircle {
-  Vec2 c;
-  double radius;
+// One agent's box at one step of one mode, in the planner's local frame.
+struct AgentBox {
+  OrientedBox box;
+  std::array<Vec2, 4> corners;
+  double reach;  // half diagonal, m (quick rejection)
+  double speed;  // m/s, from the forecast
   double cov_xx, cov_xy, cov_yy;
 };
+
+// Row tags: what a soft row constrains (why a cycle failed).
+enum class RowKind : unsigned char { kNone, kCollision, kCorridor, kSpeed };
+struct RowTag {
+  RowKind kind = RowKind::kNone;
+  int agent = -1, mode = -1, step = 0;
+};
+
+// The ego's box corners in its body frame, in OrientedBox::Corners() order.
+std::array<Vec2, 4> BodyCorners(double length, double width) {
+  const double a = 0.5 * length, b = 0.5 * width;
+  return {Vec2{a, b}, Vec2{-a, b}, Vec2{-a, -b}, Vec2{a, -b}};
+}
 
 }  // namespace
 
@@ -60,6 +78,7 @@ bool PlannerWeights::IsValid(std::string* why) const {
   if (!Positive(jerk) || !Positive(steering_rate))
     return Fail(why, "weights.jerk/steering_rate: must be > 0 (strict convexity of the QP)");
   if (!Positive(constraint_penalty)) return Fail(why, "weights.constraint_penalty: must be > 0");
+  if (!NonNegative(nominal)) return Fail(why, "weights.nominal: must be >= 0");
   return true;
 }
 
@@ -75,8 +94,11 @@ bool PlannerOptions::IsValid(std::string* why) const {
     return Fail(why, "branch_time_s: must be at least dt_s and shorter than the horizon");
   if (!limits.IsValid(why) || !geometry.IsValid(why) || !weights.IsValid(why)) return false;
   if (!NonNegative(clearance_m) || !NonNegative(corridor_margin_m) || !NonNegative(risk_beta) ||
-      !NonNegative(ego_lateral_std_m) || !NonNegative(ego_lateral_std_rate))
-    return Fail(why, "clearance_m/corridor_margin_m/risk_beta/ego_lateral_std*: must be >= 0");
+      !NonNegative(ego_lateral_std_m) || !NonNegative(ego_lateral_std_rate) ||
+      !NonNegative(max_back_off_m) || !NonNegative(max_ego_lateral_std_m))
+    return Fail(why, "clearance_m/corridor_margin_m/risk_beta/max_back_off_m/*ego_lateral_std*: must be >= 0");
+  if (!NonNegative(responsibility.stopped_speed_mps) || !NonNegative(responsibility.moving_speed_mps))
+    return Fail(why, "responsibility.*: must be >= 0");
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -88,7 +110,9 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!Positive(sqp_tolerance)) return Fail(why, "sqp_tolerance: must be > 0");
   if (!NonNegative(sqp_merit_tolerance)) return Fail(why, "sqp_merit_tolerance: must be >= 0");
   if (!Positive(constraint_tolerance)) return Fail(why, "constraint_tolerance: must be > 0");
-  if (!Positive(time_budget_s)) return Fail(why, "time_budget_s: must be > 0");
+  if (!NonNegative(time_budget_s)) return Fail(why, "time_budget_s: must be >= 0 (0: no wall-clock budget)");
+  if (work_budget_qp_iterations < 0)
+    return Fail(why, "work_budget_qp_iterations: must be >= 0 (0: no work budget)");
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
   if (!tree_qp.IsValid(why) || !ipopt_qp.IsValid(why)) return false;
   return true;
@@ -136,6 +160,21 @@ std::string PlanSummary::BriefReport() const {
   return buf;
 }
 
+std::string Blocker::Describe() const {
+  if (kind.empty()) return "";
+  char buf[240];
+  if (kind == "collision")
+    std::snprintf(buf, sizeof(buf), "collision with %s (mode %d) at %.1f s by %.2f m",
+                  agent_id.c_str(), mode, t_s, amount);
+  else if (kind == "corridor" || kind == "speed")
+    std::snprintf(buf, sizeof(buf), "%s at %.1f s by %.2f %s", kind.c_str(), t_s, amount,
+                  kind == "speed" ? "m/s" : "m");
+  else
+    std::snprintf(buf, sizeof(buf), "%s%s%s", kind.c_str(), detail.empty() ? "" : ": ",
+                  detail.c_str());
+  return buf;
+}
+
 // ----------------------------------------------------------------------------- planner
 
 struct Planner::Impl {
@@ -162,8 +201,23 @@ struct Planner::Impl {
   double v_des = 0.0;
   int N = 0, nb = 0, K = 0, M = 0;
   double steer_max = 0.0;
-  CircleCover ego_cover;
-  std::vector<AgentCircle> agent_circles;  // [M][K][N+1][2]
+  std::array<Vec2, 4> ego_corners;       // body frame
+  double ego_reach = 0.0;                // half diagonal, m
+  std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
+  const JointForecast* forecast = nullptr;
+  // Nominal (ego forecast): per node, the speed of the nominal into the node's children (the
+  // initial guesses' timing) and which nominal path it tracks (-1: none); the paths X̄ (local
+  // frame, steps 0..N), for the root (all modes) and per branch. has_nominal false without an
+  // ego forecast.
+  bool has_nominal = false;
+  std::vector<double> nominal_speed;
+  std::vector<int> nominal_path_of;
+  std::vector<Polyline> nominal_paths;
+  std::vector<int> nominal_hint;
+  std::vector<double> ego_sigma;         // per node: ego's predicted lateral-std source
+  const EgoForecast* ego_forecast = nullptr;
+  RowTag worst_tag, worst_tag_try, build_tag;
+  TrajectoryTree initial_guess;
   std::vector<BranchInfo> branches;
   std::vector<int> all_modes;
   std::vector<Node> nodes;
@@ -184,32 +238,134 @@ struct Planner::Impl {
   Trajectory previous;          // what was executed (fallback source)
   TrajectoryTree previous_tree; // the whole previous tree (warm-start source)
 
-  const AgentCircle& Circle(int a, int k, int n, int c) const {
-    return agent_circles[((static_cast<size_t>(a) * K + k) * (N + 1) + n) * 2 + c];
+  const AgentBox& Agent(int a, int k, int n) const {
+    return agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
   }
 
   // --- setup ----------------------------------------------------------------------------
   void PrepareForecast(const JointForecast& f) {
+    forecast = &f;
     M = static_cast<int>(f.agents.size());
     K = M > 0 ? f.NumModes() : 0;
-    agent_circles.resize(static_cast<size_t>(M) * K * (N + 1) * 2);
+    agent_boxes.resize(static_cast<size_t>(M) * K * (N + 1));
     for (int a = 0; a < M; ++a) {
-      const CircleCover cover = CoverBox(f.agents[a].length_m, f.agents[a].width_m);
+      const AgentForecastTrack& track = f.agents[a];
       for (int k = 0; k < K; ++k)
         for (int n = 0; n <= N; ++n) {
           const ForecastState s = f.At(a, k, n * opt.dt_s);
-          const Vec2 h{std::cos(s.heading), std::sin(s.heading)};
-          const Vec2 centre = Vec2{s.x, s.y} - origin;
-          for (int c = 0; c < 2; ++c) {
-            AgentCircle& ac = agent_circles[((static_cast<size_t>(a) * K + k) * (N + 1) + n) * 2 + c];
-            ac.c = centre + (c == 0 ? cover.offset_m : -cover.offset_m) * h;
-            ac.radius = cover.radius_m;
-            ac.cov_xx = s.cov_xx;
-            ac.cov_xy = s.cov_xy;
-            ac.cov_yy = s.cov_yy;
-          }
+          AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
+          ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
+          ab.corners = ab.box.Corners();
+          ab.reach = 0.5 * std::hypot(track.length_m, track.width_m);
+          ab.speed = ForecastSpeed(f, a, k, n * opt.dt_s);
+          ab.cov_xx = s.cov_xx;
+          ab.cov_xy = s.cov_xy;
+          ab.cov_yy = s.cov_yy;
         }
     }
+  }
+
+  // Whether the ego at iterate state zi (at step `step`) must keep clear of agent box ab:
+  // followers excused; a standing ego excused after the branching time, or throughout when
+  // it is at rest now (Responsibility in safety.h).
+  bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
+    const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps;
+    return EgoResponsible({zi[kX], zi[kY]}, zi[kPsi], zi[kV], opt.geometry.length_m, ab.box.center,
+                          ab.box.heading, ab.speed, opt.responsibility, stopped_excuse);
+  }
+
+  // Gap between the ego's box at (x, y, psi) and agent box ab, or +inf when the centres are
+  // farther apart than `beyond` plus both half diagonals.
+  double Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const {
+    if (Distance(c, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
+    const OrientedBox ego{c, psi, opt.geometry.length_m, opt.geometry.width_m};
+    return SeparateBoxes(ego, ab.box).distance;
+  }
+
+  // The nominal from the ego's forecast: the root follows the mean over all modes, a branch
+  // the mean over its own modes when the ego forecast's modes are the joint modes. A path is
+  // tracked only when it moves (>= 2 m) and stays inside the corridor: a forecast of the ego
+  // that leaves the route (another turn, a model's stray mode) leaves the lane reference alone.
+  void PrepareNominal(const EgoForecast& ef) {
+    ego_forecast = ef.empty() ? nullptr : &ef;
+    has_nominal = ego_forecast != nullptr;
+    const size_t count = nodes.size();
+    nominal_speed.assign(count, v_des);
+    nominal_path_of.assign(count, -1);
+    nominal_hint.assign(count, 0);
+    nominal_paths.clear();
+    if (!ego_forecast) return;
+    const bool joint = static_cast<int>(ef.modes.size()) == K && K > 0;
+    static const std::vector<int> kAll;
+    auto subset_of = [&](int path) -> const std::vector<int>& {
+      return path > 0 && joint ? branches[path - 1].modes : kAll;
+    };
+    const int num_paths = 1 + (joint ? static_cast<int>(branches.size()) : 0);
+    std::vector<char> usable(num_paths, 0);
+    for (int path = 0; path < num_paths; ++path) {
+      Polyline line = {Vec2{0.0, 0.0}};
+      double length = 0.0;
+      bool inside = true;
+      int hint = 0;
+      for (int n = 1; n <= N; ++n) {
+        const ForecastState m = ef.Mean(n * opt.dt_s, subset_of(path));
+        const Vec2 q = Vec2{m.x, m.y} - origin;
+        length += Distance(q, line.back());
+        line.push_back(q);
+        const ReferencePath::Point pr = ref.Project(q, &hint);
+        inside = inside && pr.lateral <= pr.left && -pr.lateral <= pr.right;
+      }
+      usable[path] = inside && length >= 2.0;
+      nominal_paths.push_back(std::move(line));
+    }
+    for (size_t i = 0; i < count; ++i) {
+      const Node& node = nodes[i];
+      const int path = node.branch >= 0 && joint ? node.branch + 1 : 0;
+      if (usable[path]) nominal_path_of[i] = path;
+      const Polyline& line = nominal_paths[path];
+      const int n = std::min(node.step, N - 1);
+      nominal_speed[i] = std::min(Distance(line[n + 1], line[n]) / opt.dt_s, opt.limits.max_speed_mps);
+    }
+  }
+
+  // Foot of p on nominal path `path` (local search from *hint): false when p projects
+  // beyond either end of the path.
+  bool ProjectOnNominal(int path, Vec2 p, int* hint, Vec2* foot, Vec2* normal) const {
+    const Polyline& line = nominal_paths[path];
+    const int segments = static_cast<int>(line.size()) - 1;
+    int best = std::clamp(*hint, 0, segments - 1);
+    double best_d = kInf, best_u = 0.0;
+    auto at = [&](int j, double* u) {
+      const Vec2 ab = line[j + 1] - line[j];
+      const double len2 = Dot(ab, ab);
+      *u = len2 > 1e-12 ? Dot(p - line[j], ab) / len2 : 0.0;
+      const double uc = std::clamp(*u, 0.0, 1.0);
+      return Distance(p, line[j] + uc * ab);
+    };
+    for (int j = std::max(0, best - 3); j <= std::min(segments - 1, best + 8); ++j) {
+      double u;
+      const double d = at(j, &u);
+      if (d < best_d) best_d = d, best = j, best_u = u;
+    }
+    *hint = best;
+    if ((best == 0 && best_u < 0.0) || (best == segments - 1 && best_u > 1.0)) return false;
+    const Vec2 ab = line[best + 1] - line[best];
+    const double len = Norm(ab);
+    if (len < 1e-6) return false;
+    *foot = line[best] + std::clamp(best_u, 0.0, 1.0) * ab;
+    *normal = Vec2{-ab.y / len, ab.x / len};
+    return true;
+  }
+
+  // The ego's lateral standard deviation at node i across the unit normal n (corridor
+  // back-off): the predicted covariance when there is an ego forecast, else the hand-set one.
+  double EgoLateralStd(int i, Vec2 n) const {
+    const double t = nodes[i].step * opt.dt_s;
+    if (!ego_forecast) return opt.ego_lateral_std_m + opt.ego_lateral_std_rate * t;
+    if (nodes[i].step == 0) return 0.0;
+    const ForecastState m = ego_forecast->Mean(t);
+    const double var = n.x * n.x * m.cov_xx + 2 * n.x * n.y * m.cov_xy + n.y * n.y * m.cov_yy;
+    return std::min(std::sqrt(std::max(var, 0.0)), opt.max_ego_lateral_std_m);
   }
 
   // Prune / merge rule (see planner.h).
@@ -235,9 +391,9 @@ struct Planner::Impl {
         double worst = 0.0;
         for (int a = 0; a < M && worst <= opt.merge_distance_m; ++a)
           for (int n = 1; n <= N; ++n) {
-            const Vec2 d = Circle(a, k, n, 0).c - Circle(a, r, n, 0).c;
-            const Vec2 e = Circle(a, k, n, 1).c - Circle(a, r, n, 1).c;
-            worst = std::max({worst, Norm(d), Norm(e)});
+            const AgentBox &bk = Agent(a, k, n), &br = Agent(a, r, n);
+            const double dh = std::abs(WrapAngle(bk.box.heading - br.box.heading));
+            worst = std::max({worst, Distance(bk.box.center, br.box.center) + 0.5 * bk.box.length_m * dh});
             if (worst > opt.merge_distance_m) break;
           }
         if (worst <= opt.merge_distance_m) {
@@ -308,6 +464,7 @@ struct Planner::Impl {
       StateVector zn = Step((*zout)[p], (*uout)[p], dt, opt.geometry.wheelbase_m);
       zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
       zn[kDelta] = std::clamp(zn[kDelta], -steer_max, steer_max);
+      zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
       (*zout)[i] = zn;
     }
   }
@@ -319,11 +476,14 @@ struct Planner::Impl {
   // returns the try's merit, its largest violation and its cost.
   double EvaluateTry(double* violation, double* cost) {
     Rollout(u_try, &z_try, &u_try);
-    return BuildModel(z_try, u_try, &qp_try, violation, cost);
+    const double merit = BuildModel(z_try, u_try, &qp_try, violation, cost);
+    worst_tag_try = build_tag;
+    return merit;
   }
   // The evaluated try becomes the current iterate.
   void AcceptTry(double violation) {
     max_violation = violation;
+    worst_tag = worst_tag_try;
     std::swap(z, z_try);
     std::swap(u, u_try);
     std::swap(qp, qp_try);
@@ -334,23 +494,35 @@ struct Planner::Impl {
     const PlannerWeights& W = opt.weights;
     const VehicleLimits& L = opt.limits;
     const double rho = W.constraint_penalty;
-    const double half_w = 0.5 * opt.geometry.width_m;
     double cost = 0.0, penalty = 0.0, worst = 0.0;
+    build_tag = RowTag{};
     m->z0 = z_init;
     // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a
-    // narrow lane) cannot be inside it 0.1 s later: each side's initial excess is allowed,
-    // shrinking with the distance travelled, so the rows ask for a recovery, not the impossible.
-    double excess_left = 0.0, excess_right = 0.0, s_start = 0.0;
+    // narrow lane), or pointing out of it (a logged pose at an angle to the route), cannot be
+    // inside it 0.1 s later: each side's initial excess, plus the outward excursion of
+    // straightening a heading error d at half the curvature limit (d^2 / (2 kappa), over d /
+    // kappa metres), is allowed, then shrinks with the distance travelled, so the rows ask
+    // for a recovery, not the impossible.
+    double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
+    double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
     {
-      const double back_off0 = half_w + opt.corridor_margin_m + opt.risk_beta * opt.ego_lateral_std_m;
+      const double kappa = 0.5 * opt.limits.max_curvature;
+      int hint0 = 0;
+      const double dpsi = WrapAngle(z_init[kPsi] - ref.Project({z_init[kX], z_init[kY]}, &hint0).heading);
+      swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+      s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
+      swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+      s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
       const double cs = std::cos(z_init[kPsi]), sn = std::sin(z_init[kPsi]);
-      for (int c = 0; c < 2; ++c) {
-        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
+      for (int j = 0; j < 4; ++j) {
+        const Vec2 o = ego_corners[j];
         int hint = 0;
-        const ReferencePath::Point pc = ref.Project({z_init[kX] + l * cs, z_init[kY] + l * sn}, &hint);
-        excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
-        if (c == 0) s_start = pc.s;
-        excess_right = std::max(excess_right, -pc.lateral + back_off0 - pc.right);
+        const ReferencePath::Point pc =
+            ref.Project({z_init[kX] + cs * o.x - sn * o.y, z_init[kY] + sn * o.x + cs * o.y}, &hint);
+        const double back_off0 = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(0, pc.normal);
+        if (j == 0) s_start = pc.s;
+        if (o.y > 0) excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
+        else excess_right = std::max(excess_right, -pc.lateral + back_off0 - pc.right);
       }
     }
     for (size_t i = 0; i < nodes.size(); ++i) {
@@ -399,99 +571,127 @@ struct Planner::Impl {
       q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
       q.Q(kA, kA) += 2 * w * W.acceleration;
       q.Q(kDelta, kDelta) += 2 * w * W.steering;
+      // Tracking of the nominal's path (the ego's own forecast): its lateral offset.
+      Vec2 foot, nn;
+      if (W.nominal > 0 && nominal_path_of[i] >= 0 &&
+          ProjectOnNominal(nominal_path_of[i], {zi[kX], zi[kY]}, &nominal_hint[i], &foot, &nn)) {
+        const double e = Dot(nn, Vec2{zi[kX], zi[kY]} - foot);
+        cost += w * W.nominal * e * e;
+        const Eigen::Vector2d ne(nn.x, nn.y);
+        q.Q.block<2, 2>(kX, kX) += 2 * w * W.nominal * ne * ne.transpose();
+        q.q.segment<2>(kX) -= 2 * w * W.nominal * Dot(nn, foot) * ne;
+      }
       // Soft rows; each adds its violation at the iterate to the merit.
-      auto add_row = [&](const StateRow& g, double h) {
-        q.soft.push_back({g, h, rho});
-        const double viol = std::max(0.0, g.dot(zi) - h);
+      // The merit counts every violation; acceptance (max_violation) counts a corridor row's
+      // only beyond corridor_margin_m: the margin is a preference, the lane boundary (less the
+      // ego's predicted back-off) the limit.
+      auto note = [&](double viol, RowKind kind, int agent, int mode) {
         penalty += rho * viol;
-        worst = std::max(worst, viol);
+        if (kind == RowKind::kCorridor) viol = std::max(0.0, viol - opt.corridor_margin_m);
+        if (viol > worst) {
+          worst = viol;
+          build_tag = {kind, agent, mode, node.step};
+        }
+      };
+      auto add_row = [&](const StateRow& g, double h, RowKind kind, int agent = -1, int mode = -1) {
+        q.soft.push_back({g, h, rho});
+        note(std::max(0.0, g.dot(zi) - h), kind, agent, mode);
       };
       // Speed 0 <= v <= max_speed: rows only within kSpeedRowBand of a bound (a single SQP
       // step does not move the speed of a node that far); the merit counts every violation.
       StateRow g = StateRow::Zero();
       if (zi[kV] > L.max_speed_mps - kSpeedRowBand) {
         g(kV) = 1.0;
-        add_row(g, L.max_speed_mps);
+        add_row(g, L.max_speed_mps, RowKind::kSpeed);
       } else {
-        const double viol = std::max(0.0, zi[kV] - L.max_speed_mps);
-        penalty += rho * viol;
-        worst = std::max(worst, viol);
+        note(std::max(0.0, zi[kV] - L.max_speed_mps), RowKind::kSpeed, -1, -1);
       }
       if (zi[kV] < kSpeedRowBand) {
         g(kV) = -1.0;
-        add_row(g, 0.0);
+        add_row(g, 0.0, RowKind::kSpeed);
       } else {
-        const double viol = std::max(0.0, -zi[kV]);
-        penalty += rho * viol;
-        worst = std::max(worst, viol);
+        note(std::max(0.0, -zi[kV]), RowKind::kSpeed, -1, -1);
       }
-      // Ego circles: centre c(z) = (x, y) + l (cos psi, sin psi), linearised in psi.
-      const double t = node.step * opt.dt_s;
+      // Ego corners: c_j(z) = (x, y) + R(psi) o_j, linearised in psi.
       const double cs = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);
-      const double sigma = opt.ego_lateral_std_m + opt.ego_lateral_std_rate * t;
-      const double back_off = half_w + opt.corridor_margin_m + opt.risk_beta * sigma;
-      for (int c = 0; c < 2; ++c) {
-        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
-        const Vec2 ec{zi[kX] + l * cs, zi[kY] + l * sn};
-        // d c / d psi = l (-sin, cos).
-        const Vec2 dc{-l * sn, l * cs};
+      std::array<Vec2, 4> ec, dc;
+      std::array<StateRow, 4> gx, gy;
+      std::array<Vec2, 4> p0;
+      for (int j = 0; j < 4; ++j) {
+        const Vec2 o = ego_corners[j];
+        ec[j] = {zi[kX] + cs * o.x - sn * o.y, zi[kY] + sn * o.x + cs * o.y};
+        dc[j] = {-sn * o.x - cs * o.y, cs * o.x - sn * o.y};  // d c_j / d psi
+        gx[j] = StateRow::Zero();
+        gx[j](kX) = 1.0;
+        gx[j](kPsi) = dc[j].x;
+        gy[j] = StateRow::Zero();
+        gy[j](kY) = 1.0;
+        gy[j](kPsi) = dc[j].y;
+        p0[j] = {ec[j].x - gx[j].dot(zi), ec[j].y - gy[j].dot(zi)};
+      }
+      // Corridor: the left corners' lateral offset e(z) = n'(c(z) - p_ref) <= left - back-off,
+      // the right corners' >= -(right - back-off).
+      for (int j = 0; j < 4; ++j) {
         int hint = hints[i];
-        const ReferencePath::Point pc = ref.Project(ec, &hint);
-        // Corridor: lateral e(z) = n'(c(z) - p_ref) = gl z + e0, within [-right, left].
-        StateRow gl = StateRow::Zero();
-        gl(kX) = pc.normal.x;
-        gl(kY) = pc.normal.y;
-        gl(kPsi) = Dot(pc.normal, dc);
+        const ReferencePath::Point pc = ref.Project(ec[j], &hint);
+        const double back_off = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(static_cast<int>(i), pc.normal);
+        const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
         const double e0 = pc.lateral - gl.dot(zi);
-        const double recovered = kCorridorRecoveryPerMetre * std::max(0.0, pc.s - s_start);
-        add_row(gl, pc.left - back_off - e0 + std::max(0.0, excess_left - recovered));
-        add_row(-gl, pc.right - back_off + e0 + std::max(0.0, excess_right - recovered));
-        // Separating hyperplanes: one row per (ego circle, agent, group of modes). The
-        // normal A points from the nearest point of the agent's circle-centre segment to the
-        // ego circle; with that one normal the row keeps the ego circle clear of both agent
-        // circles: A (c(z) - c_agent_j) >= need for j = 0, 1. On a node safe against several
-        // modes (the root), a mode whose normal is within ~8 deg of an earlier row's joins
-        // that row (its bound becomes the larger of the two): one conservative row instead
-        // of near-duplicates.
-        StateRow gc_x = StateRow::Zero(), gc_y = StateRow::Zero();
-        gc_x(kX) = 1.0;
-        gc_x(kPsi) = dc.x;
-        gc_y(kY) = 1.0;
-        gc_y(kPsi) = dc.y;
-        const Vec2 p0{ec.x - gc_x.dot(zi), ec.y - gc_y.dot(zi)};
-        for (int a = 0; a < M; ++a) {
-          plane_buffer.clear();
-          for (int k : ModesOf(static_cast<int>(i))) {
-            const AgentCircle& c0 = Circle(a, k, node.step, 0);
-            const AgentCircle& c1 = Circle(a, k, node.step, 1);
-            const double rsum = ego_cover.radius_m + c0.radius + opt.clearance_m;
-            // Nearest point of the segment c0-c1 to the ego circle's centre.
-            const Vec2 seg = c1.c - c0.c;
-            const double len2 = Dot(seg, seg);
-            const double u = len2 > 0 ? std::clamp(Dot(ec - c0.c, seg) / len2, 0.0, 1.0) : 0.0;
-            Vec2 d = ec - (c0.c + u * seg);
-            double dist = Norm(d);
-            if (dist - rsum > opt.activation_distance_m) continue;
-            if (dist < 1e-6) d = Vec2{cs, sn}, dist = 1.0;
-            const Vec2 A{d.x / dist, d.y / dist};
-            auto bound = [&](Vec2 n) {
-              const double var = n.x * n.x * c0.cov_xx + 2 * n.x * n.y * c0.cov_xy +
-                                 n.y * n.y * c0.cov_yy;
-              return std::max(Dot(n, c0.c), Dot(n, c1.c)) + rsum +
-                     opt.risk_beta * std::sqrt(std::max(var, 0.0));
-            };
-            bool merged = false;
-            for (Plane& pl : plane_buffer)
-              if (Dot(pl.normal, A) > kMergeCosine) {
-                pl.bound = std::max(pl.bound, bound(pl.normal));
-                merged = true;
-                break;
-              }
-            if (!merged) plane_buffer.push_back({A, bound(A)});
-          }
-          // A (G z + p0) >= bound  <=>  -(A G) z <= A p0 - bound.
-          for (const Plane& pl : plane_buffer)
-            add_row(-(pl.normal.x * gc_x + pl.normal.y * gc_y), Dot(pl.normal, p0) - pl.bound);
+        const double ds = std::max(0.0, pc.s - s_start);
+        if (ego_corners[j].y > 0) {
+          const double allowed = std::max(
+              0.0, excess_left + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
+          add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor);
+        } else {
+          const double allowed = std::max(
+              0.0, excess_right + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
+          add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor);
+        }
+      }
+      // Separating hyperplanes between the ego's box and each agent's box, per group of modes.
+      // The normal A points from the agent's closest point to the ego's at the iterate; the
+      // row for ego corner j: A c_j(z) >= max_i A corner_i + clearance + back-off. On a node
+      // safe against several modes (the root), a mode whose normal is within ~8 deg of an
+      // earlier row's joins that row (its bound becomes the larger of the two).
+      const Vec2 centre{zi[kX], zi[kY]};
+      const OrientedBox ego_box{centre, zi[kPsi], opt.geometry.length_m, opt.geometry.width_m};
+      for (int a = 0; a < M; ++a) {
+        plane_buffer.clear();
+        for (int k : ModesOf(static_cast<int>(i))) {
+          const AgentBox& ab = Agent(a, k, node.step);
+          if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m >
+              opt.activation_distance_m)
+            continue;
+          if (!Responsible(zi, ab, node.step)) continue;
+          const BoxSeparation sep = SeparateBoxes(ego_box, ab.box);
+          if (sep.distance - opt.clearance_m > opt.activation_distance_m) continue;
+          const Vec2 A = sep.normal;
+          auto bound = [&](Vec2 nn) {
+            const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
+            double mx = -kInf;
+            for (const Vec2& c : ab.corners) mx = std::max(mx, Dot(nn, c));
+            return mx + opt.clearance_m +
+                   std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
+          };
+          bool merged = false;
+          for (Plane& pl : plane_buffer)
+            if (Dot(pl.normal, A) > kMergeCosine) {
+              const double b = bound(pl.normal);
+              if (b > pl.bound) pl.bound = b, pl.mode = k;
+              merged = true;
+              break;
+            }
+          if (!merged) plane_buffer.push_back({A, bound(A), k});
+        }
+        // A (G_j z + p0_j) >= bound  <=>  -(A G_j) z <= A p0_j - bound, for the corners on
+        // the agent's side (within 1 m of the nearest along A).
+        for (const Plane& pl : plane_buffer) {
+          double lo = kInf;
+          for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, ec[j]));
+          for (int j = 0; j < 4; ++j)
+            if (Dot(pl.normal, ec[j]) <= lo + 1.0)
+              add_row(-(pl.normal.x * gx[j] + pl.normal.y * gy[j]), Dot(pl.normal, p0[j]) - pl.bound,
+                      RowKind::kCollision, a, pl.mode);
         }
       }
     }
@@ -513,11 +713,18 @@ struct Planner::Impl {
   }
 
 
-  InputVector Controller(const StateVector& zi, double v_target, int* hint) const {
+  // Pure pursuit of the lane reference (or, with path >= 0, of that nominal path while it
+  // lasts) at speed v_target.
+  InputVector Controller(const StateVector& zi, double v_target, int* hint, int path = -1) const {
     const VehicleLimits& L = opt.limits;
     const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, hint);
     const double look = std::max(4.0, 1.2 * std::max(zi[kV], 0.0));
-    const Vec2 target = ref.PointAt(pr.s + look);
+    Vec2 target = ref.PointAt(pr.s + look);
+    if (path >= 0) {
+      const Polyline& line = nominal_paths[path];
+      const Projection pn = Project(line, {zi[kX], zi[kY]});
+      if (pn.s + look <= Length(line)) target = Interpolate(line, pn.s + look);
+    }
     const Vec2 d = target - Vec2{zi[kX], zi[kY]};
     const double alpha = WrapAngle(std::atan2(d.y, d.x) - zi[kPsi]);
     const double kappa = 2.0 * std::sin(alpha) / std::max(Norm(d), 1.0);
@@ -531,9 +738,9 @@ struct Planner::Impl {
     return ui;
   }
 
-  // Rolls the tracking controller out over the tree: root target v_root, branch b target
-  // v_branch[b].
-  void ControllerRollout(double v_root, const std::vector<double>& v_branch,
+  // Rolls the tracking controller out over the tree; the input at node i aims at speed
+  // v_node[i], along the nominal paths when follow_nominal.
+  void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
                          std::vector<StateVector>* zo, std::vector<InputVector>* uo) {
     std::vector<int> h(nodes.size(), 0);
     (*zo)[0] = z_init;
@@ -544,16 +751,15 @@ struct Planner::Impl {
         h[i] = h[p];
       }
       if (has_children[i]) {
-        // The input at node i drives its children: use the children's target.
-        const double vt = nodes[i].branch >= 0 ? v_branch[nodes[i].branch] : v_root;
-        (*uo)[i] = Controller((*zo)[i], vt, &h[i]);
+        (*uo)[i] = Controller((*zo)[i], v_node[i], &h[i], follow_nominal ? nominal_path_of[i] : -1);
       } else {
         (*uo)[i].setZero();
       }
     }
   }
 
-  // Smallest clearance of a single controller chain at target speed v against `modes`.
+  // Smallest clearance (box gap less the clearance) of a single controller chain at target
+  // speed v against `modes`, over the agents the ego is responsible for.
   double ChainClearance(double v, const std::vector<int>& modes) {
     StateVector zc = z_init;
     int h = 0;
@@ -561,18 +767,12 @@ struct Planner::Impl {
     for (int n = 1; n <= N; ++n) {
       const InputVector uc = Controller(zc, v, &h);
       zc = Step(zc, uc, opt.dt_s, opt.geometry.wheelbase_m);
-      const double cs = std::cos(zc[kPsi]), sn = std::sin(zc[kPsi]);
-      for (int c = 0; c < 2; ++c) {
-        const double l = c == 0 ? ego_cover.offset_m : -ego_cover.offset_m;
-        const Vec2 ec{zc[kX] + l * cs, zc[kY] + l * sn};
-        for (int k : modes)
-          for (int a = 0; a < M; ++a)
-            for (int ci = 0; ci < 2; ++ci) {
-              const AgentCircle& ac = Circle(a, k, n, ci);
-              best = std::min(best, Distance(ec, ac.c) - ego_cover.radius_m - ac.radius -
-                                        opt.clearance_m);
-            }
-      }
+      for (int k : modes)
+        for (int a = 0; a < M; ++a) {
+          const AgentBox& ab = Agent(a, k, n);
+          const double gap = Gap({zc[kX], zc[kY]}, zc[kPsi], ab, std::min(best, 1.0) + opt.clearance_m);
+          if (gap - opt.clearance_m < best && Responsible(zc, ab, n)) best = gap - opt.clearance_m;
+        }
     }
     return best;
   }
@@ -610,13 +810,13 @@ struct Planner::Impl {
   double CorridorMargin(const Trajectory& traj, const Corridor& corridor) const {
     double worst = kInf;
     int hint = 0;
-    const double half_w = 0.5 * opt.geometry.width_m;
+    (void)corridor;  // ref was built from it
     for (const TrajectoryPoint& p : traj) {
-      const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
-      for (int c = 0; c < 2; ++c) {
-        const Vec2 ec = Vec2{p.x, p.y} - origin + (c == 0 ? 1.0 : -1.0) * ego_cover.offset_m * h;
+      const double cs = std::cos(p.heading), sn = std::sin(p.heading);
+      for (const Vec2& o : ego_corners) {
+        const Vec2 ec = Vec2{p.x + cs * o.x - sn * o.y, p.y + sn * o.x + cs * o.y} - origin;
         const ReferencePath::Point pr = ref.Project(ec, &hint);
-        worst = std::min({worst, pr.left - half_w - pr.lateral, pr.right - half_w + pr.lateral});
+        worst = std::min(worst, o.y > 0 ? pr.left - pr.lateral : pr.right + pr.lateral);
       }
     }
     return worst;
@@ -631,27 +831,41 @@ struct Planner::Impl {
 
   // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
   bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f,
-                  const Corridor& corridor, ConstraintMargins* margins) const {
+                  const Corridor& corridor, ConstraintMargins* margins, Blocker* failed) const {
     const double tb = nb * opt.dt_s;
     bool ok = true;
-    const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb);
+    auto note = [&](const SafetyReport& r) {
+      if (r.collision_free || !failed->kind.empty()) return;
+      failed->kind = "collision";
+      failed->agent_id = f.agents[r.worst_agent].id;
+      failed->mode = r.worst_mode;
+      failed->t_s = r.worst_time_s;
+      failed->amount = -r.min_clearance_m;
+    };
+    const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb, opt.responsibility);
     margins->collision_m = root.min_clearance_m;
     ok = ok && root.collision_free;
+    note(root);
     margins->corridor_m = CorridorMargin(tree.root, corridor);
     margins->limits = LimitReport{};
     for (size_t b = 0; b < tree.branches.size(); ++b) {
       const Trajectory path = tree.Path(static_cast<int>(b));
       if (!tree.branches[b].modes.empty()) {
-        const SafetyReport r =
-            SafetyCheck(path, f, opt.geometry, tree.branches[b].modes, tb + 1e-6, kInf);
+        const SafetyReport r = SafetyCheck(path, f, opt.geometry, tree.branches[b].modes,
+                                           tb + 1e-6, kInf, opt.responsibility);
         margins->collision_m = std::min(margins->collision_m, r.min_clearance_m);
         ok = ok && r.collision_free;
+        note(r);
       }
       margins->corridor_m = std::min(margins->corridor_m,
                                      CorridorMargin(tree.branches[b].states, corridor));
       const LimitReport lr = CheckLimits(path, opt.limits, opt.geometry, 1e-6);
       Merge(lr, &margins->limits);
       ok = ok && lr.within_limits;
+      if (!lr.within_limits && failed->kind.empty()) {
+        failed->kind = "limits";
+        failed->detail = lr.first_violation;
+      }
     }
     return ok;
   }
@@ -675,7 +889,7 @@ struct Planner::Impl {
     s->message = why;
     const JointForecast& f = problem.forecast;
     auto check = [&](const Trajectory& traj, ConstraintMargins* m) {
-      const SafetyReport r = SafetyCheck(traj, f, opt.geometry);
+      const SafetyReport r = SafetyCheck(traj, f, opt.geometry, {}, 0.0, kInf, opt.responsibility);
       m->collision_m = r.min_clearance_m;
       m->corridor_m = CorridorMargin(traj, problem.corridor);
       m->limits = CheckLimits(traj, opt.limits, opt.geometry, 1e-6);
@@ -755,7 +969,8 @@ struct Planner::Impl {
     N = opt.horizon_steps;
     nb = static_cast<int>(std::lround(opt.branch_time_s / opt.dt_s));
     steer_max = SteeringBound(L, opt.geometry);
-    ego_cover = CoverBox(opt.geometry.length_m, opt.geometry.width_m);
+    ego_corners = BodyCorners(opt.geometry.length_m, opt.geometry.width_m);
+    ego_reach = 0.5 * std::hypot(opt.geometry.length_m, opt.geometry.width_m);
     origin = {problem.ego.x, problem.ego.y};
     v_des = std::clamp(problem.desired_speed_mps, 0.0, L.max_speed_mps);
     z_init = ToState(problem.ego);
@@ -768,7 +983,22 @@ struct Planner::Impl {
     PrepareForecast(problem.forecast);
     SelectBranches(problem.forecast);
     BuildTree();
+    PrepareNominal(problem.ego_forecast);
     s.num_modes_kept = static_cast<int>(branches.size());
+    auto over_budget = [&] {
+      return (opt.time_budget_s > 0 && Since(t_start) > opt.time_budget_s) ||
+             (opt.work_budget_qp_iterations > 0 && s.qp_iterations > opt.work_budget_qp_iterations);
+    };
+    auto budget_fallback = [&] {
+      s.blocker = Blocker{};
+      s.blocker.kind = "budget";
+      char buf[120];
+      std::snprintf(buf, sizeof(buf), "%d QP iterations, %.1f ms", s.qp_iterations, 1e3 * Since(t_start));
+      s.blocker.detail = buf;
+      Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the budget", &s);
+      s.total_time_s = Since(t_start);
+      return s;
+    };
 
     // Initial guess. Warm (real-time iteration): the previous tree shifted by the replanning
     // period, whenever the ego is where that plan put it; it is the SQP's starting point even
@@ -786,6 +1016,14 @@ struct Planner::Impl {
     for (int attempt = 0;; ++attempt) {
       merit = kInf;
       if (!warm) {
+        // Nominal and perturbations first (the ego's own forecast), then the lane-based ones.
+        std::vector<std::vector<double>> speeds;
+        if (has_nominal) {
+          speeds.push_back(nominal_speed);
+          std::vector<double> half = nominal_speed;
+          for (double& v : half) v *= 0.5;
+          speeds.push_back(half);
+        }
         std::vector<double> v_branch(branches.size(), v_des);
         for (size_t b = 0; b < branches.size(); ++b) {
           if (branches[b].modes.empty()) continue;
@@ -806,10 +1044,16 @@ struct Planner::Impl {
         const Candidate extra[4] = {{v_des, true}, {0.0, true}, {0.5 * v_root, false},
                                     {0.5 * (v_root + v_des), true}};
         for (int c = 0; c < opt.num_candidates; ++c) cands.push_back(extra[c]);
-        std::vector<double> vb(branches.size());
         for (const Candidate& c : cands) {
-          for (size_t b = 0; b < branches.size(); ++b) vb[b] = c.uniform ? c.v_root : v_branch[b];
-          ControllerRollout(c.v_root, vb, &z_try, &u_try);
+          std::vector<double> vn(nodes.size());
+          for (size_t i = 0; i < nodes.size(); ++i)
+            vn[i] = nodes[i].branch < 0 || c.uniform ? c.v_root : v_branch[nodes[i].branch];
+          // A root node's children include the first node of every branch: the root target.
+          speeds.push_back(std::move(vn));
+        }
+        for (size_t c = 0; c < speeds.size(); ++c) {
+          // The nominal and its half-speed perturbation follow the nominal's paths.
+          ControllerRollout(speeds[c], has_nominal && c < 2, &z_try, &u_try);
           double viol, cost_try;
           const double mt = EvaluateTry(&viol, &cost_try);
           if (mt < merit) {
@@ -842,18 +1086,10 @@ struct Planner::Impl {
               const int n = prev_root + j - shift;  // step in the new tree
               if (n < 0 || n > N) continue;
               const TrajectoryPoint& p = states[j];
-              const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
-              for (int c = 0; c < 2; ++c) {
-                const Vec2 ec = Vec2{p.x, p.y} - origin +
-                                (c == 0 ? ego_cover.offset_m : -ego_cover.offset_m) * h;
-                for (int k = 0; k < K; ++k)
-                  for (int a = 0; a < M; ++a)
-                    for (int ci = 0; ci < 2; ++ci) {
-                      const AgentCircle& ac = Circle(a, k, n, ci);
-                      clearance = std::min(clearance, Distance(ec, ac.c) - ego_cover.radius_m -
-                                                          ac.radius);
-                    }
-              }
+              for (int k = 0; k < K; ++k)
+                for (int a = 0; a < M; ++a)
+                  clearance = std::min(clearance, Gap(Vec2{p.x, p.y} - origin, p.heading,
+                                                      Agent(a, k, n), std::min(clearance, 2.0)));
             }
             if (clearance > best_clearance + 1e-9) {
               best_clearance = clearance;
@@ -911,6 +1147,7 @@ struct Planner::Impl {
         s.warm_started = true;
       }
       if (attempt == 0) s.setup_time_s = Since(t_start);
+      initial_guess = MakeTree();
 
       status = PlanStatus::kIterationLimit;
       for (int it = 0; it < opt.max_sqp_iterations; ++it) {
@@ -922,6 +1159,8 @@ struct Planner::Impl {
         s.qp_time_s += qs.solve_time_s;
         if (qs.status == TreeQpStatus::kNumericalFailure || qp_sol.u.size() != nodes.size()) {
           s.total_time_s = Since(t_start);
+          s.blocker.kind = "solver";
+          s.blocker.detail = qs.BriefReport();
           Fallback(problem, PlanStatus::kFallbackSolverFailure,
                    std::string("QP solver: ") + qs.BriefReport(), &s);
           s.total_time_s = Since(t_start);
@@ -956,12 +1195,7 @@ struct Planner::Impl {
         if (warm && it + 1 >= opt.max_sqp_iterations_warm &&
             max_violation <= opt.constraint_tolerance)
           break;
-        if (Since(t_start) > opt.time_budget_s) {
-          s.total_time_s = Since(t_start);
-          Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the time budget", &s);
-          s.total_time_s = Since(t_start);
-          return s;
-        }
+        if (over_budget()) return budget_fallback();
       }
       // A warm start whose SQP ends infeasible (the shifted plan led it into a poor local
       // point, e.g. when an agent enters the horizon's end): once more from the cold
@@ -973,24 +1207,23 @@ struct Planner::Impl {
       }
       break;
     }
-    if (Since(t_start) > opt.time_budget_s) {
-      Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the time budget", &s);
-      s.total_time_s = Since(t_start);
-      return s;
-    }
+    if (over_budget()) return budget_fallback();
 
     // Verification: model feasibility, then independent geometric and limit checks.
     const auto t_check = Clock::now();
     bool finite = true;
     for (size_t i = 0; i < nodes.size(); ++i) finite = finite && z[i].allFinite() && u[i].allFinite();
     if (!finite) {
+      s.blocker.kind = "solver";
+      s.blocker.detail = "non-finite iterate";
       Fallback(problem, PlanStatus::kFallbackSolverFailure, "non-finite iterate", &s);
       s.total_time_s = Since(t_start);
       return s;
     }
     TrajectoryTree tree = MakeTree();
     ConstraintMargins margins;
-    const bool checks = VerifyTree(tree, problem.forecast, problem.corridor, &margins);
+    Blocker failed_check;
+    const bool checks = VerifyTree(tree, problem.forecast, problem.corridor, &margins, &failed_check);
     margins.max_slack = max_violation;
     s.check_time_s = Since(t_check);
     if (max_violation > opt.constraint_tolerance || !checks) {
@@ -1000,6 +1233,18 @@ struct Planner::Impl {
                     max_violation, margins.collision_m,
                     margins.limits.first_violation.empty() ? "" : ", ",
                     margins.limits.first_violation.c_str());
+      if (max_violation > opt.constraint_tolerance) {
+        const RowTag& tag = worst_tag;
+        s.blocker.kind = tag.kind == RowKind::kCollision ? "collision"
+                         : tag.kind == RowKind::kCorridor ? "corridor"
+                                                          : "speed";
+        if (tag.agent >= 0) s.blocker.agent_id = problem.forecast.agents[tag.agent].id;
+        s.blocker.mode = tag.mode;
+        s.blocker.t_s = tag.step * opt.dt_s;
+        s.blocker.amount = max_violation;
+      } else {
+        s.blocker = failed_check;
+      }
       Fallback(problem, PlanStatus::kFallbackInfeasible, buf, &s);
       s.total_time_s = Since(t_start);
       return s;
@@ -1036,5 +1281,6 @@ void Planner::Reset() {
 }
 const PlannerOptions& Planner::options() const { return impl_->opt; }
 const TreeQp& Planner::last_qp() const { return impl_->qp; }
+const TrajectoryTree& Planner::last_initial_guess() const { return impl_->initial_guess; }
 
 }  // namespace cogdrive::planner

@@ -68,7 +68,97 @@ bool PlanningProblem::IsValid(std::string* why) const {
     return Fail(why, "desired_speed_mps: must be finite and >= 0");
   std::string forecast_why;
   if (!forecast.IsValid(&forecast_why)) return Fail(why, "forecast." + forecast_why);
+  if (!ego_forecast.IsValid(&forecast_why)) return Fail(why, "ego_forecast." + forecast_why);
   return true;
+}
+
+ForecastState EgoForecast::Mean(double t_s, const std::vector<int>& subset) const {
+  ForecastState m;
+  m.heading = 0.0;
+  double total = 0.0, hx = 0.0, hy = 0.0;
+  const int K = static_cast<int>(modes.size());
+  auto add = [&](int k) {
+    const std::vector<ForecastState>& states = modes[k];
+    const double f = t_s / dt_s - 1.0;
+    ForecastState s;
+    if (f <= 0.0) {
+      s = states.front();
+    } else if (static_cast<size_t>(f) + 1 >= states.size()) {
+      s = states.back();
+    } else {
+      const size_t i = static_cast<size_t>(f);
+      const double u = f - static_cast<double>(i);
+      const ForecastState &a = states[i], &b = states[i + 1];
+      s.x = a.x + u * (b.x - a.x);
+      s.y = a.y + u * (b.y - a.y);
+      s.heading = WrapAngle(a.heading + u * WrapAngle(b.heading - a.heading));
+      s.cov_xx = a.cov_xx + u * (b.cov_xx - a.cov_xx);
+      s.cov_xy = a.cov_xy + u * (b.cov_xy - a.cov_xy);
+      s.cov_yy = a.cov_yy + u * (b.cov_yy - a.cov_yy);
+    }
+    const double p = probabilities[k];
+    total += p;
+    m.x += p * s.x;
+    m.y += p * s.y;
+    hx += p * std::cos(s.heading);
+    hy += p * std::sin(s.heading);
+    m.cov_xx += p * s.cov_xx;
+    m.cov_xy += p * s.cov_xy;
+    m.cov_yy += p * s.cov_yy;
+  };
+  if (subset.empty()) {
+    for (int k = 0; k < K; ++k) add(k);
+  } else {
+    for (int k : subset)
+      if (k >= 0 && k < K) add(k);
+  }
+  if (total <= 0.0) return modes.empty() ? m : modes[0].front();
+  m.x /= total;
+  m.y /= total;
+  m.cov_xx /= total;
+  m.cov_xy /= total;
+  m.cov_yy /= total;
+  m.heading = std::atan2(hy, hx);
+  return m;
+}
+
+bool EgoForecast::IsValid(std::string* why) const {
+  if (modes.empty()) return true;
+  if (!(dt_s > 0) || !std::isfinite(dt_s)) return Fail(why, "dt_s: must be finite and > 0");
+  if (probabilities.size() != modes.size())
+    return Fail(why, "probabilities: one per mode expected (" + std::to_string(modes.size()) +
+                         " modes, " + std::to_string(probabilities.size()) + " probabilities)");
+  double sum = 0.0;
+  for (double p : probabilities) {
+    if (!(p >= 0) || !std::isfinite(p)) return Fail(why, "probabilities: must be finite and >= 0");
+    sum += p;
+  }
+  if (std::abs(sum - 1.0) > 1e-6) return Fail(why, "probabilities: must sum to 1 (within 1e-6)");
+  const size_t T = modes[0].size();
+  for (size_t k = 0; k < modes.size(); ++k) {
+    if (modes[k].empty() || modes[k].size() != T)
+      return Fail(why, "modes[" + std::to_string(k) + "]: every mode needs the same T > 0 steps");
+    for (const ForecastState& s : modes[k])
+      if (!std::isfinite(s.x) || !std::isfinite(s.y) || !std::isfinite(s.heading) ||
+          !std::isfinite(s.cov_xx) || !std::isfinite(s.cov_xy) || !std::isfinite(s.cov_yy) ||
+          s.cov_xx < 0 || s.cov_yy < 0 || s.cov_xx * s.cov_yy - s.cov_xy * s.cov_xy < -1e-9)
+        return Fail(why, "modes[" + std::to_string(k) +
+                             "]: states must be finite with positive semidefinite covariances");
+  }
+  return true;
+}
+
+EgoForecast TakeEgoForecast(JointForecast* forecast, const std::string& ego_id) {
+  EgoForecast ego;
+  auto& agents = forecast->agents;
+  auto it = std::find_if(agents.begin(), agents.end(),
+                         [&](const AgentForecastTrack& a) { return a.id == ego_id; });
+  if (it == agents.end()) return ego;
+  ego.dt_s = forecast->dt_s;
+  ego.probabilities = forecast->mode_probabilities;
+  ego.modes = std::move(it->modes);
+  agents.erase(it);
+  return ego;
 }
 
 }  // namespace cogdrive::planner

@@ -8,39 +8,58 @@
 
 namespace cogdrive::planner {
 
+bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
+                    Vec2 agent_center, double /*agent_heading*/, double agent_speed_mps,
+                    const Responsibility& rule, bool stopped_excuse) {
+  if (agent_speed_mps < rule.moving_speed_mps) return true;
+  if (stopped_excuse && rule.excuse_stopped_ego && ego_v < rule.stopped_speed_mps) return false;
+  if (!rule.excuse_followers) return true;
+  const Vec2 d = agent_center - ego_center;
+  const double along = d.x * std::cos(ego_heading) + d.y * std::sin(ego_heading);
+  return along >= -0.25 * ego_length_m;
+}
+
+OrientedBox ForecastBox(const AgentForecastTrack& agent, const ForecastState& s) {
+  return {{s.x, s.y}, s.heading, agent.length_m, agent.width_m};
+}
+
+double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s) {
+  const double h = 0.5 * f.dt_s;
+  const double t0 = std::max(t_s - h, f.dt_s), t1 = std::max(t_s + h, t0 + f.dt_s);
+  const ForecastState a = f.At(agent, mode, t0), b = f.At(agent, mode, t1);
+  return std::hypot(b.x - a.x, b.y - a.y) / (t1 - t0);
+}
+
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes,
-                         double t_begin, double t_end) {
+                         double t_begin, double t_end, const Responsibility& rule) {
   SafetyReport report;
-  const CircleCover ego = CoverBox(geometry.length_m, geometry.width_m);
   std::vector<int> all;
   const std::vector<int>* list = &modes;
   if (modes.empty()) {
     for (int k = 0; k < forecast.NumModes(); ++k) all.push_back(k);
     list = &all;
   }
+  const double reach = 0.5 * std::hypot(geometry.length_m, geometry.width_m);
   for (const TrajectoryPoint& p : trajectory) {
     if (p.t < t_begin - 1e-9 || p.t > t_end + 1e-9) continue;
-    const Vec2 h{std::cos(p.heading), std::sin(p.heading)};
-    const Vec2 e[2] = {Vec2{p.x, p.y} + ego.offset_m * h, Vec2{p.x, p.y} - ego.offset_m * h};
+    const OrientedBox ego{{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m};
     for (size_t a = 0; a < forecast.agents.size(); ++a) {
       const AgentForecastTrack& agent = forecast.agents[a];
-      const CircleCover cover = CoverBox(agent.length_m, agent.width_m);
+      const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
       for (int k : *list) {
         const ForecastState s = forecast.At(static_cast<int>(a), k, p.t);
-        const Vec2 ha{std::cos(s.heading), std::sin(s.heading)};
-        const Vec2 c[2] = {Vec2{s.x, s.y} + cover.offset_m * ha,
-                           Vec2{s.x, s.y} - cover.offset_m * ha};
-        for (const Vec2& ec : e)
-          for (const Vec2& ac : c) {
-            const double clearance = Distance(ec, ac) - ego.radius_m - cover.radius_m;
-            if (clearance < report.min_clearance_m) {
-              report.min_clearance_m = clearance;
-              report.worst_agent = static_cast<int>(a);
-              report.worst_mode = k;
-              report.worst_time_s = p.t;
-            }
-          }
+        const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
+        if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
+        const double gap = SeparateBoxes(ego, ForecastBox(agent, s)).distance;
+        if (gap >= report.min_clearance_m) continue;
+        if (!EgoResponsible(ego.center, p.heading, p.v, geometry.length_m, {s.x, s.y}, s.heading,
+                            ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule, true))
+          continue;
+        report.min_clearance_m = gap;
+        report.worst_agent = static_cast<int>(a);
+        report.worst_mode = k;
+        report.worst_time_s = p.t;
       }
     }
   }

@@ -76,6 +76,13 @@ std::vector<std::string> NearbyAgents(const Scenario& scenario, int step,
   return ids;
 }
 
+std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
+                                        const ScenarioProblemOptions& options) {
+  std::vector<std::string> ids = NearbyAgents(scenario, step, options);
+  ids.insert(ids.begin(), EgoId(scenario, options));
+  return ids;
+}
+
 std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int step,
                                                    const JointForecast& forecast,
                                                    const ScenarioProblemOptions& options,
@@ -117,10 +124,7 @@ std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int
           : std::clamp(problem.ego.v, options.min_auto_speed_mps, options.max_auto_speed_mps);
 
   problem.forecast = forecast;
-  auto& agents = problem.forecast.agents;
-  agents.erase(std::remove_if(agents.begin(), agents.end(),
-                              [&](const AgentForecastTrack& a) { return a.id == ego_id; }),
-               agents.end());
+  problem.ego_forecast = TakeEgoForecast(&problem.forecast, ego_id);
   return problem;
 }
 

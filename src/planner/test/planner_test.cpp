@@ -286,9 +286,8 @@ TEST(Planner, InvalidInputThrowsNamingTheField) {
   }
 }
 
-TEST(Safety, CircleClearanceByHand) {
-  // Ego 4.8 x 1.9 at the origin heading +x; an identical box 10 m ahead. Closest circles:
-  // ego front (1.2, 0) and agent rear (8.8, 0): 7.6 - 2 * hypot(1.2, 0.95) = 4.5765 m.
+TEST(Safety, BoxClearanceByHand) {
+  // Ego 4.8 x 1.9 at the origin heading +x; an identical box 10 m ahead: gap 10 - 4.8 = 5.2 m.
   JointForecast f;
   f.mode_probabilities = {1.0};
   AgentForecastTrack a;
@@ -297,11 +296,188 @@ TEST(Safety, CircleClearanceByHand) {
   a.modes = {{ForecastState{10.0, 0.0, 0.0}}};
   f.agents = {a};
   Trajectory t = {TrajectoryPoint{}};
-  const SafetyReport r = SafetyCheck(t, f, EgoGeometry{});
-  EXPECT_NEAR(r.min_clearance_m, 7.6 - 2 * std::hypot(1.2, 0.95), 1e-12);
+  t[0].v = 5.0;
+  SafetyReport r = SafetyCheck(t, f, EgoGeometry{});
+  EXPECT_NEAR(r.min_clearance_m, 5.2, 1e-12);
   EXPECT_TRUE(r.collision_free);
-  f.agents[0].modes[0][0].x = 4.0;  // 2.8 - 3.06 < 0
+  // Beside it, 2.4 m to the left: 2.4 - 1.9 = 0.5 m (two circles per box would say -0.66 m).
+  f.agents[0].modes[0][0] = ForecastState{0.0, 2.4, 0.0};
+  EXPECT_NEAR(SafetyCheck(t, f, EgoGeometry{}).min_clearance_m, 0.5, 1e-12);
+  // Turned 90 deg, 10 m ahead: its half width 0.95 along x, so 10 - 0.95 - 2.4 = 6.65 m.
+  f.agents[0].modes[0][0] = ForecastState{10.0, 0.0, kPi / 2};
+  EXPECT_NEAR(SafetyCheck(t, f, EgoGeometry{}).min_clearance_m, 6.65, 1e-12);
+  // Overlapping by 0.8 m along x: penetration depth 0.8.
+  f.agents[0].modes[0][0] = ForecastState{4.0, 0.0, 0.0};
+  r = SafetyCheck(t, f, EgoGeometry{});
+  EXPECT_NEAR(r.min_clearance_m, -0.8, 1e-12);
+  EXPECT_FALSE(r.collision_free);
+}
+
+TEST(Safety, ResponsibilityExcusesFollowersAndAStoppedEgoOnly) {
+  // An agent 4.0 m behind the ego's centre doing 10 m/s: its box (x in [-6.4, -1.6]) overlaps
+  // the ego's ([-2.4, 2.4]) by 0.8 m, but a rear-end is the follower's fault.
+  JointForecast f;
+  f.mode_probabilities = {1.0};
+  AgentForecastTrack a;
+  a.length_m = 4.8;
+  a.width_m = 1.9;
+  a.modes = {{ForecastState{-4.0, 0.0, 0.0}, ForecastState{-3.0, 0.0, 0.0}, ForecastState{-2.0, 0.0, 0.0}}};
+  f.agents = {a};
+  Trajectory t(1);
+  t[0].t = 0.1;
+  t[0].v = 5.0;
+  EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+  Responsibility strict;
+  strict.excuse_followers = false;
+  strict.excuse_stopped_ego = false;
+  EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}, {}, 0.0, kInf, strict).collision_free);
+  // An agent crossing level with the ego's centre (x = 0, heading 90 deg, moving) is not
+  // behind it: the ego must clear it.
+  f.agents[0].modes[0] = {ForecastState{0.0, -1.0, kPi / 2}, ForecastState{0.0, 0.0, kPi / 2},
+                          ForecastState{0.0, 1.0, kPi / 2}};
   EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+  // ... unless the ego stands: then the moving agent drives into it.
+  t[0].v = 0.0;
+  EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+  // A parked (not moving) agent is never excused, behind or not.
+  f.agents[0].modes[0] = {ForecastState{-4.0, 0.0, 0.0}, ForecastState{-4.0, 0.0, 0.0}};
+  EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+}
+
+// A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap
+// beside them is 0.5 m at the lane centre, wide enough with boxes, not with two circles per box.
+PlanningProblem ParkedCarsScene(double ego_v) {
+  PlanningProblem p;
+  p.ego.v = ego_v;
+  p.corridor = StraightCorridor(-10.0, 150.0, 3.6);
+  p.desired_speed_mps = 8.0;
+  p.forecast.dt_s = 0.1;
+  p.forecast.mode_probabilities = {1.0 / 3, 1.0 / 3, 1.0 / 3};
+  for (int c = 0; c < 5; ++c) {
+    AgentForecastTrack a;
+    a.id = "parked" + std::to_string(c);
+    a.length_m = 4.5;
+    a.width_m = 1.9;
+    const double x = 12.0 + 6.5 * c, y = -1.8 - 0.95 + 0.3;
+    for (int k = 0; k < 3; ++k)
+      a.modes.push_back(AgentAlongPath({{x, y}, {x + 1.0, y}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0));
+    p.forecast.agents.push_back(a);
+  }
+  return p;
+}
+
+TEST(Planner, PassesParkedCarsInANarrowLane) {
+  PlanningProblem problem = ParkedCarsScene(8.0);
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(problem);
+  ASSERT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+  EXPECT_TRUE(s.verified_safe);
+  EXPECT_GE(s.margins.collision_m, 0.0);
+  // It drives past them, not to a stop: about 8 m/s for 5 s.
+  EXPECT_GT(s.execute.back().x, 35.0);
+  EXPECT_GT(s.execute.back().v, 6.0);
+  // Closed loop through the row: every cycle a plan.
+  Planner loop(o);
+  PlanningProblem q = problem;
+  for (int cycle = 0; cycle < 30; ++cycle) {
+    const PlanSummary c = loop.Plan(q);
+    ASSERT_FALSE(c.used_fallback()) << "cycle " << cycle << ": " << c.BriefReport() << " " << c.blocker.Describe();
+    const TrajectoryPoint& n = c.execute[1];
+    q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+  }
+  EXPECT_GT(q.ego.x, 20.0);
+}
+
+// The ego's own forecast: one mode along the lane at speed v, covariance sigma^2.
+EgoForecast StraightEgoForecast(double v, double sigma0, double sigma_rate = 0.0, int steps = 50) {
+  EgoForecast e;
+  e.probabilities = {1.0};
+  e.modes = {AgentAlongPath({{0.0, 0.0}, {200.0, 0.0}}, 0.0, v, 0.0, 30.0, steps, 0.1, 0.0, sigma0, sigma_rate)};
+  return e;
+}
+
+TEST(Planner, TheEgosForecastSetsTheNominal) {
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  // Two forecasts of the ego on an empty lane, one along its centre, one 0.6 m left of it:
+  // two initial guesses (the nominal, followed by the cold start's controller; it wins the
+  // merit comparison with the lane-based candidates when the lane's own lateral pull is off).
+  PlanningProblem problem;
+  problem.ego.v = 8.0;
+  problem.corridor = StraightCorridor(-10.0, 150.0, 3.6);
+  problem.desired_speed_mps = 8.0;
+  auto guess = [&](double y) {
+    problem.ego_forecast = StraightEgoForecast(8.0, 0.05);
+    for (auto& st : problem.ego_forecast.modes[0]) st.y = y;
+    PlannerOptions no_lane_pull = o;
+    no_lane_pull.weights.lateral = 0.0;
+    Planner p(no_lane_pull);
+    p.Plan(problem);
+    return p.last_initial_guess();
+  };
+  const TrajectoryTree centre = guess(0.0), left = guess(0.6);
+  ASSERT_FALSE(centre.branches.empty());
+  ASSERT_FALSE(left.branches.empty());
+  EXPECT_NEAR(centre.branches[0].states.back().y, 0.0, 0.05);
+  EXPECT_GT(left.branches[0].states.back().y - centre.branches[0].states.back().y, 0.25);
+  // The QP tracks the nominal's path: at the horizon the plan sits where the lateral costs
+  // balance, 0.6 w_nominal / (w_nominal + w_lateral) = 0.6 * 1 / 3 = 0.2 m left.
+  auto end_y = [&](double y) {
+    problem.ego_forecast = StraightEgoForecast(8.0, 0.05);
+    for (auto& st : problem.ego_forecast.modes[0]) st.y = y;
+    Planner p(o);
+    const PlanSummary s = p.Plan(problem);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    return s.execute.back().y;
+  };
+  EXPECT_NEAR(end_y(0.0), 0.0, 0.02);
+  EXPECT_NEAR(end_y(0.6), 0.6 * o.weights.nominal / (o.weights.nominal + o.weights.lateral), 0.03);
+  // A forecast that leaves the corridor (3 m left, in the next lane) is not tracked.
+  EXPECT_NEAR(end_y(3.0), 0.0, 0.02);
+  // Without an ego forecast: the lane reference alone.
+  problem.ego_forecast = EgoForecast{};
+  Planner lane(o);
+  EXPECT_NEAR(lane.Plan(problem).execute.back().y, 0.0, 0.02);
+  // The mean of two modes weighted by their probabilities: X̄ = 0.25 * 4 t + 0.75 * 10 t.
+  EgoForecast two = StraightEgoForecast(4.0, 0.1);
+  two.modes.push_back(StraightEgoForecast(10.0, 0.1).modes[0]);
+  two.probabilities = {0.25, 0.75};
+  EXPECT_NEAR(two.Mean(2.0).x, 0.25 * 8.0 + 0.75 * 20.0, 1e-9);
+  EXPECT_NEAR(two.Mean(2.0, {0}).x, 8.0, 1e-9);
+}
+
+TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
+  // An empty straight lane 3.5 m wide; the ego 0.6 m left of its centre and nothing pulling
+  // it to the centre: only the corridor's back-off (risk_beta times the ego's predicted
+  // lateral std) moves it.
+  PlanningProblem problem;
+  problem.ego.y = 0.6;
+  problem.ego.v = 8.0;
+  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
+  problem.desired_speed_mps = 8.0;
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  o.weights.lateral = 0.0;
+  o.weights.nominal = 0.0;
+  auto plan = [&](double sigma_rate) {  // std growing from 0 by sigma_rate per second
+    problem.ego_forecast = StraightEgoForecast(8.0, 0.0, sigma_rate);
+    for (auto& st : problem.ego_forecast.modes[0]) st.y = 0.6;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(problem);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    return s;
+  };
+  const PlanSummary narrow = plan(0.15), wide = plan(0.01);
+  // Left corner allowed up to 1.75 - 0.1 - sigma: 1.20 m once sigma reaches 0.45 (3 s), so
+  // the ego (left side at 0.6 + 0.95 = 1.55 m) moves right by ~0.35 m; with sigma <= 0.05
+  // it need not move.
+  EXPECT_LT(narrow.execute.back().y, 1.75 - 0.1 - 0.45 - 0.95 + 0.05);
+  EXPECT_GT(wide.execute.back().y, 0.6 - 0.05);
 }
 
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {

@@ -68,6 +68,16 @@ AgentState AsAgentState(const EgoSample& e) {
 
 }  // namespace
 
+std::string BudgetDescription(const planner::PlannerOptions& o) {
+  std::string out;
+  if (o.work_budget_qp_iterations > 0) out = "work: " + std::to_string(o.work_budget_qp_iterations) + " QP iterations";
+  if (o.time_budget_s > 0) {
+    if (!out.empty()) out += " + ";
+    out += "wall: " + std::to_string(static_cast<int>(std::lround(1e3 * o.time_budget_s))) + " ms";
+  }
+  return out.empty() ? "none" : out;
+}
+
 const char* ToString(PlannerVariant variant) {
   return variant == PlannerVariant::kTree ? "tree" : "single-mode";
 }
@@ -128,6 +138,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   run.end_step = end;
   run.dt_s = dt;
   run.geometry = options.planner.geometry;
+  run.budget = BudgetDescription(options.planner);
 
   // Initial ego state from the log: pose and speed (acceleration and steering not recorded).
   const AgentState& s0 = ego_track->states[start];
@@ -179,7 +190,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     predict::PredictionRequest request;
     request.scenario = &observed;
     request.current_step = t;
-    request.track_ids = planner::NearbyAgents(observed, t, nearby);
+    request.track_ids = planner::ForecastTracks(observed, t, nearby);
     request.horizon_steps = options.planner.horizon_steps;
     if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
     JointForecast forecast;
@@ -193,11 +204,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
                     " failed: " + e.what());
       }
     }
-    auto& agents = forecast.agents;
-    agents.erase(std::remove_if(agents.begin(), agents.end(),
-                                [&](const AgentForecastTrack& a) { return a.id == ego_id; }),
-                 agents.end());
     if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
+    planner::EgoForecast ego_forecast = planner::TakeEgoForecast(&forecast, ego_id);
     const auto c1 = Clock::now();
 
     planner::PlanningProblem problem;
@@ -205,6 +213,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     problem.corridor = run.corridor;
     problem.desired_speed_mps = run.target_speed_mps;
     problem.forecast = forecast;
+    problem.ego_forecast = std::move(ego_forecast);
     const planner::PlanSummary plan = planner.Plan(problem);
     const auto c2 = Clock::now();
     COGDRIVE_CHECK(plan.execute.size() >= 2, "planner returned fewer than 2 points");
@@ -234,6 +243,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     cycle.sqp_iterations = plan.sqp_iterations;
     cycle.qp_iterations = plan.qp_iterations;
     cycle.warm_started = plan.warm_started;
+    cycle.blocker = plan.blocker;
     cycle.predict_s = Seconds(c0, c1);
     cycle.plan_s = Seconds(c1, c2);
     cycle.cycle_s = Seconds(c0, Clock::now());

@@ -25,7 +25,6 @@ double ClosestFraction(Vec2 p, Vec2 a, Vec2 b) {
   return len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
 }
 
-double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) { return Distance(p, a + ClosestFraction(p, a, b) * (b - a)); }
 
 // The drivable surface: the union of the drivable-area polygons and the lane polygons (some
 // maps have drivable areas for junctions only).
@@ -164,39 +163,6 @@ OrientedBox EgoBox(const EgoSample& e, const planner::EgoGeometry& g) {
 OrientedBox AgentBox(const Track& t, const AgentState& s) {
   const BoxSize size = AgentBoxSize(t);
   return {s.position(), s.heading, size.length_m, size.width_m};
-}
-
-std::array<Vec2, 4> OrientedBox::Corners() const {
-  const Vec2 f{std::cos(heading), std::sin(heading)}, l{-f.y, f.x};
-  const Vec2 a = 0.5 * length_m * f, b = 0.5 * width_m * l;
-  return {center + a + b, center - a + b, center - a - b, center + a - b};
-}
-
-bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b) {
-  const auto ca = a.Corners(), cb = b.Corners();
-  for (const OrientedBox* box : {&a, &b}) {
-    const Vec2 axes[2] = {{std::cos(box->heading), std::sin(box->heading)},
-                          {-std::sin(box->heading), std::cos(box->heading)}};
-    for (const Vec2& axis : axes) {
-      double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
-      for (const Vec2& p : ca) amin = std::min(amin, Dot(p, axis)), amax = std::max(amax, Dot(p, axis));
-      for (const Vec2& p : cb) bmin = std::min(bmin, Dot(p, axis)), bmax = std::max(bmax, Dot(p, axis));
-      if (amax < bmin || bmax < amin) return false;
-    }
-  }
-  return true;
-}
-
-double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
-  if (BoxesOverlap(a, b)) return 0.0;
-  const auto ca = a.Corners(), cb = b.Corners();
-  double d = kInfinity;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) {
-      d = std::min(d, PointSegmentDistance(ca[i], cb[j], cb[(j + 1) % 4]));
-      d = std::min(d, PointSegmentDistance(cb[i], ca[j], ca[(j + 1) % 4]));
-    }
-  return d;
 }
 
 Percentiles ComputePercentiles(std::vector<double> v) {
@@ -375,6 +341,9 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
     if (cy.fallback != planner::FallbackKind::kNone) {
       ++m.fallbacks;
       if (!cy.verified_safe) ++m.unverified_fallbacks;
+      m.blocked_cycles.push_back({cy.step, planner::ToString(cy.status), cy.blocker});
+      ++m.blocker_kinds[cy.blocker.kind.empty() ? "unknown" : cy.blocker.kind];
+      if (!cy.blocker.agent_id.empty()) ++m.blocking_agents[cy.blocker.agent_id];
     }
     m.plan_times_ms.push_back(1e3 * cy.plan_s);
     m.cycle_times_ms.push_back(1e3 * cy.cycle_s);
@@ -383,6 +352,7 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.plan_ms = ComputePercentiles(m.plan_times_ms);
   m.cycle_ms = ComputePercentiles(m.cycle_times_ms);
   m.predict_ms = ComputePercentiles(predict);
+  m.budget = run.budget;
   return m;
 }
 
@@ -427,6 +397,20 @@ std::string MetricsJson(const RunMetrics& m) {
   j["fallbacks"] = m.fallbacks;
   j["unverified_fallbacks"] = m.unverified_fallbacks;
   j["planner_statuses"] = m.statuses;
+  j["budget"] = m.budget;
+  j["blocker_kinds"] = m.blocker_kinds;
+  j["blocking_agents"] = m.blocking_agents;
+  nlohmann::ordered_json blocked = nlohmann::ordered_json::array();
+  for (const auto& b : m.blocked_cycles)
+    blocked.push_back({{"step", b.step},
+                       {"status", b.status},
+                       {"kind", b.blocker.kind},
+                       {"agent", b.blocker.agent_id},
+                       {"mode", b.blocker.mode},
+                       {"t_s", b.blocker.t_s},
+                       {"amount", Num(b.blocker.amount)},
+                       {"detail", b.blocker.detail}});
+  j["blocked_cycles"] = blocked;
   j["plan_ms"] = PercentilesJson(m.plan_ms);
   j["predict_ms"] = PercentilesJson(m.predict_ms);
   j["cycle_ms"] = PercentilesJson(m.cycle_ms);
@@ -520,6 +504,22 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
   if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
+  if (j.contains("budget") && j.at("budget").is_string()) m.budget = j.at("budget").get<std::string>();
+  if (j.contains("blocker_kinds")) m.blocker_kinds = j.at("blocker_kinds").get<std::map<std::string, int>>();
+  if (j.contains("blocking_agents")) m.blocking_agents = j.at("blocking_agents").get<std::map<std::string, int>>();
+  if (j.contains("blocked_cycles"))
+    for (const auto& b : j.at("blocked_cycles")) {
+      RunMetrics::BlockedCycle c;
+      c.step = static_cast<int>(num(b, "step", 0));
+      c.status = b.value("status", "");
+      c.blocker.kind = b.value("kind", "");
+      c.blocker.agent_id = b.value("agent", "");
+      c.blocker.mode = static_cast<int>(num(b, "mode", -1));
+      c.blocker.t_s = num(b, "t_s", 0);
+      c.blocker.amount = num(b, "amount", 0);
+      c.blocker.detail = b.value("detail", "");
+      m.blocked_cycles.push_back(c);
+    }
   m.plan_ms = percentiles("plan_ms");
   m.predict_ms = percentiles("predict_ms");
   m.cycle_ms = percentiles("cycle_ms");

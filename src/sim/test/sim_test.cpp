@@ -210,7 +210,10 @@ class ScriptedCrossingPredictor : public predict::Predictor {
           ForecastState st;
           st.x = s.x;
           st.heading = s.heading;
-          if (mode == 1) {
+          if (id != "crosser") {  // the ego (forecast too: the planner's nominal) keeps its speed
+            st.x = s.x + v * tau * std::cos(s.heading);
+            st.y = s.y + v * tau * std::sin(s.heading);
+          } else if (mode == 1) {
             st.y = s.y + v * tau;
           } else {
             const double t_stop = decel < 1e8 ? v / decel : 0.0;

@@ -14,15 +14,23 @@
 // convergence continues over the following cycles); otherwise the best by merit of a
 // mode-weighted nominal guess and a few perturbed candidates (cold start).
 //
+// Nominal (the fusion): with the ego's own forecast (PlanningProblem::ego_forecast), the
+// root tracks the path of X̄(t) = sum_k p_k Y^k_ego(t) and branch b that of the mean over its
+// modes (weights.nominal, on the lateral offset; a path that leaves the corridor or does not
+// move is not tracked), and the cold initial guesses follow their timing (the nominal, then
+// perturbations: half its speed, the lane-based speeds, a stop); without one, the lane
+// reference alone. The speed reference stays the desired speed: tracking the forecast's
+// timing in closed loop is self-fulfilling (a stopped ego is forecast to stay stopped).
 // Constraints (soft rows with an exact L1 penalty, so every QP is feasible):
-//   separating hyperplanes per (ego circle, agent, group of modes), rebuilt at every
-//     iterate: a = d'/|d| with d = c_ego(iterate) - p, p the nearest point of the agent's
-//     circle-centre segment;  a c_ego(z) >= max_j a c_agent_j + r_e + r_a + clearance +
-//     beta * sqrt(a Sigma a')  (Sigma: the agent's predicted covariance), so one row keeps
-//     the ego circle clear of both agent circles; on nodes safe against several modes, modes
+//   separating hyperplanes between the ego's box and each agent's box, per (agent, group of
+//     modes), rebuilt at every iterate: the normal a is the direction between the boxes'
+//     closest points at the iterate; every ego corner j near the agent's side gets
+//     a c_j(z) >= max_i a corner_i(agent) + clearance + min(beta sqrt(a Sigma a'), max_back_off)
+//     (Sigma: the agent's predicted covariance); on nodes safe against several modes, modes
 //     whose normals agree within ~8 deg share one row with the larger bound (conservative);
-//   corridor: the lateral offset of both ego circles within the lane boundaries, less half
-//     the ego width, a margin and beta times the ego's predicted lateral std (growing in t);
+//     agents the ego is not responsible for (followers, Responsibility in safety.h) get none;
+//   corridor: the lateral offset of the ego's four corners within the lane boundaries, less a
+//     margin and beta times the ego's lateral std (its predicted covariance, see options);
 //   speed 0 <= v <= max_speed (a row only within 5 m/s of a bound; the merit counts all).
 // Hard boxes: |jerk|, |steering rate|, acceleration in [-max_dec, max_acc], |steering|.
 // A plan whose nonlinear rollout violates a constraint by more than the tolerance, or fails
@@ -67,6 +75,8 @@ struct PlannerWeights {
   double steering = 10.0;       // steering^2
   double jerk = 0.05;           // jerk^2 (must be > 0: keeps the QP strictly convex)
   double steering_rate = 5.0;   // steering_rate^2 (must be > 0)
+  double nominal = 1.0;         // (lateral offset from the nominal's path)^2, m^-2: tracking
+                                // of the ego's own forecast X̄ (EgoForecast; none without one)
   double constraint_penalty = 1000.0;  // exact L1 penalty per unit violation (m or m/s)
   bool IsValid(std::string* why) const;
 };
@@ -85,8 +95,16 @@ struct PlannerOptions {
   double clearance_m = 0.3;        // extra clearance in the hyperplane constraints
   double corridor_margin_m = 0.1;  // extra margin inside the lane boundaries
   double risk_beta = 1.0;          // standard deviations of back-off (covariance tightening)
-  double ego_lateral_std_m = 0.05; // ego's lateral uncertainty at t = 0 ...
-  double ego_lateral_std_rate = 0.02;  // ... growing by this per second
+  double max_back_off_m = 1.0;     // cap of an agent's back-off risk_beta sqrt(n' Sigma n), m
+                                   // (a 5 s forecast's Sigma would otherwise close the road)
+  // The ego's lateral standard deviation for the corridor back-off: from the ego's predicted
+  // covariance (PlanningProblem::ego_forecast, sqrt(n' Sigma n) across the path), capped at
+  // max_ego_lateral_std_m; without an ego forecast the hand-set
+  // ego_lateral_std_m + ego_lateral_std_rate * t.
+  double max_ego_lateral_std_m = 0.5;
+  double ego_lateral_std_m = 0.05;
+  double ego_lateral_std_rate = 0.02;
+  Responsibility responsibility;   // which agents the ego must keep clear of (safety.h)
   double activation_distance_m = 10.0; // hyperplane rows only for pairs whose clearance at
                                        // the iterate is below this (m); re-selected every iterate
   // Modes.
@@ -102,7 +120,11 @@ struct PlannerOptions {
                                      // scaled by the limits falls below this ...
   double sqp_merit_tolerance = 1e-4; // ... or the merit decreases by less than this fraction
   double constraint_tolerance = 1e-2; // accepted violation of a soft row after SQP, m
-  double time_budget_s = 0.08;        // beyond it: fallback (kFallbackTimeBudget)
+  // Budgets; beyond either: fallback (kFallbackTimeBudget). The wall-clock guard is for
+  // deployment; a work budget (QP iterations summed over the cycle) gives the same result on
+  // any machine, at any load (benchmarks, tests and `cogdrive sim` use it). 0: no such budget.
+  double time_budget_s = 0.08;        // wall clock, s
+  int work_budget_qp_iterations = 0;  // interior-point iterations per cycle
   int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
   QpBackendType backend = QpBackendType::kTree;
   TreeQpOptions tree_qp = [] {
@@ -146,14 +168,28 @@ struct TrajectoryTree {
 
 // Per-constraint margins of the returned trajectory (>= 0 means satisfied).
 struct ConstraintMargins {
-  double collision_m = kInf;   // min circle clearance: root vs all modes, branch vs its own
+  double collision_m = kInf;   // min box gap the ego is responsible for: root vs all modes, branch vs its own
   double corridor_m = kInf;    // min distance of the ego's sides inside the lane boundaries
   double max_slack = 0.0;      // largest soft-row violation in the last QP model (m)
   LimitReport limits;
 };
 
+// Why a cycle fell back: the constraint that blocked the plan (the largest violation at the
+// last SQP iterate, or the failed independent check).
+struct Blocker {
+  std::string kind;      // "collision", "corridor", "speed", "limits", "budget", "solver";
+                         // empty when the cycle returned a plan
+  std::string agent_id;  // collision: the agent's track id
+  int mode = -1;         // collision: the forecast mode
+  double t_s = 0.0;      // when, s from the planning instant
+  double amount = 0.0;   // violation (m, m/s) or, for a failed check, minus the clearance
+  std::string detail;    // e.g. "jerk at t=1.30 s (by 0.2)"
+  std::string Describe() const;  // "collision with 1234 (mode 2) at 1.3 s by 0.41"
+};
+
 struct PlanSummary {
   PlanStatus status = PlanStatus::kFallbackSolverFailure;
+  Blocker blocker;             // filled when a fallback is returned
   FallbackKind fallback = FallbackKind::kNone;
   bool verified_safe = false;  // passed SafetyCheck (+ CheckLimits) on what is returned
   std::string message;
@@ -188,6 +224,9 @@ class Planner {
   // The tree QP built at the final SQP iterate of the last Plan() call (local frame centred
   // on the ego's position), for diagnostics, backend comparisons and benchmarks.
   const TreeQp& last_qp() const;
+  // The initial guess of the last Plan() call (warm: the shifted previous tree; cold: the
+  // best of the nominal and its perturbations), as a tree in the map frame.
+  const TrajectoryTree& last_initial_guess() const;
 
  private:
   struct Impl;

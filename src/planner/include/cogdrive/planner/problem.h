@@ -62,11 +62,35 @@ std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
                                           const std::vector<int64_t>& route,
                                           double intersection_widening_m = 0.0);
 
+// The ego's own multimodal forecast: what the predictor expects the ego to do (the paper's
+// Y^k_ego). Mode k with probability probabilities[k]; step t of a mode is the ego's predicted
+// state at (t + 1) * dt_s after the planning instant, map frame, covariance in m^2. When its
+// K equals the agents' forecast's K, mode k is the ego's part of joint mode k.
+// The planner builds from it the nominal trajectory X̄(t) = sum_k p_k Y^k(t) (the initial
+// guess and the QP's tracking reference; a branch tracks the mean over its own modes) and
+// the corridor back-off (the ego's predicted lateral standard deviation). Empty (no modes):
+// the lane reference and the hand-set ego_lateral_std_* of PlannerOptions instead.
+struct EgoForecast {
+  double dt_s = 0.1;
+  std::vector<double> probabilities;             // [K], >= 0, summing to 1
+  std::vector<std::vector<ForecastState>> modes; // [K][T]
+  bool empty() const { return modes.empty(); }
+  // Probability-weighted mean over `modes` (all when empty) at t_s (linear interpolation,
+  // held at the ends; t_s <= 0 gives the first step), and the mean of their covariances.
+  ForecastState Mean(double t_s, const std::vector<int>& modes_subset = {}) const;
+  bool IsValid(std::string* why) const;
+};
+
+// The ego's part of a joint forecast (the track `ego_id`, removed from *forecast), as an
+// EgoForecast; empty when the forecast has no such track.
+EgoForecast TakeEgoForecast(JointForecast* forecast, const std::string& ego_id);
+
 struct PlanningProblem {
   EgoState ego;
   Corridor corridor;
   double desired_speed_mps = 10.0;
-  JointForecast forecast;  // origin = the planning instant (its origin_step is not read)
+  JointForecast forecast;  // the other agents; origin = the planning instant (origin_step not read)
+  EgoForecast ego_forecast;  // optional: the ego's own predicted modes (see EgoForecast)
 
   // Malformed input (non-finite numbers, a path of fewer than 2 points, an inconsistent
   // forecast) — the planner throws cogdrive::ConfigError naming the field.

@@ -1,23 +1,52 @@
 // cogdrive/planner/safety.h — independent checks of any trajectory (planned, fallback or
 // logged) against a multimodal forecast and the vehicle limits, and the braking fallback.
 //
-// Collision model: the ego and every agent are covered by two circles each (vehicle.h,
-// CoverBox); the clearance of a pair is |c_ego - c_agent| - r_ego - r_agent. A trajectory is
-// collision-free against a mode when every clearance at every point is >= 0 (the agent's
-// mean position at the point's time; covariance is not used here — it tightens the
-// planner's own constraints, this check is the plain geometric one).
+// Collision model: the ego and every agent are oriented boxes (core/box.h; the agent's box at
+// its forecast mean pose, the forecast's length and width); the clearance of a pair is the
+// exact gap between the boxes, negative (minus the penetration depth) when they overlap. A
+// trajectory is collision-free against a mode when every clearance the ego is responsible
+// for (Responsibility below) is >= 0 at every point. Covariance is not used here — it
+// tightens the planner's own constraints; this check is the plain geometric one.
+//
+// Responsibility: the at-fault rule of the closed-loop metrics (sim/metrics.h). The ego is
+// not held to keep clear of a moving agent (>= moving_speed_mps)
+//   - from behind: its centre more than a quarter of the ego's length behind the ego's
+//     centre (a rear-end by it is the agent's fault);
+//   - when the ego stands (v < stopped_speed_mps): the agent drives into a stopped car.
+// The planner's rows apply the second excuse only after the branching time, and on the root
+// only when the ego is already at rest: it never plans to stop in an agent's way now because
+// a standing ego would not be to blame.
 #pragma once
 
 #include <vector>
 
+#include "cogdrive/core/box.h"
 #include "cogdrive/planner/problem.h"
 #include "cogdrive/planner/vehicle.h"
 
 namespace cogdrive::planner {
 
+struct Responsibility {
+  bool excuse_followers = true;
+  bool excuse_stopped_ego = true;
+  double stopped_speed_mps = 0.05;  // as sim::MetricsOptions::stopped_speed_mps
+  double moving_speed_mps = 0.5;    // as sim::MetricsOptions::stationary_speed_mps
+};
+
+// True when the ego (pose, speed v, box length) must keep clear of an agent at `agent`
+// (centre, heading) moving at agent_speed_mps; stopped_excuse applies the stopped-ego excuse.
+bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
+                    Vec2 agent_center, double agent_heading, double agent_speed_mps,
+                    const Responsibility& rule, bool stopped_excuse);
+
+// The agent's box of a forecast state and its speed there (finite difference over the
+// forecast's neighbouring steps), m/s.
+OrientedBox ForecastBox(const AgentForecastTrack& agent, const ForecastState& s);
+double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s);
+
 struct SafetyReport {
   bool collision_free = true;
-  double min_clearance_m = kInf;  // smallest circle clearance seen (kInf without agents)
+  double min_clearance_m = kInf;  // smallest box gap the ego is responsible for (kInf: none)
   int worst_agent = -1, worst_mode = -1;
   double worst_time_s = 0.0;
 };
@@ -26,7 +55,8 @@ struct SafetyReport {
 // (all modes when `modes` is empty). The ego footprint comes from `geometry`.
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes = {},
-                         double t_begin = 0.0, double t_end = kInf);
+                         double t_begin = 0.0, double t_end = kInf,
+                         const Responsibility& rule = {});
 
 struct LimitReport {
   bool within_limits = true;

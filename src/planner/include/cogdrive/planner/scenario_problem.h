@@ -47,11 +47,16 @@ struct ScenarioProblemOptions {
 std::vector<std::string> NearbyAgents(const Scenario& scenario, int step,
                                       const ScenarioProblemOptions& options);
 
+// The tracks to forecast for planning: the ego itself first (its own predicted modes are the
+// planner's nominal, PlanningProblem::ego_forecast), then NearbyAgents.
+std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
+                                        const ScenarioProblemOptions& options);
+
 // The ego track's id under `options` (options.ego_id or the scenario's ego track).
 std::string EgoId(const Scenario& scenario, const ScenarioProblemOptions& options);
 
-// The problem at observed step `step`; `forecast` (origin = step) is copied in without the
-// ego's own track. std::nullopt with *why when there is no answer: the ego is not on a lane
+// The problem at observed step `step`; `forecast` (origin = step) is copied in, the ego's own
+// track moved out of it into problem.ego_forecast. std::nullopt with *why when there is no answer: the ego is not on a lane
 // of the map, or the route has no usable corridor. Throws cogdrive::Error for malformed
 // input (invalid options, a step out of range, no map, the ego missing or invalid there).
 std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int step,

@@ -9,8 +9,9 @@
 //   1. the observed scene: every track's states at steps <= t from the log, the ego's own
 //      states from start_step on replaced by the simulated ones; nothing later than t is
 //      visible to the predictor (later states are invalid in the copy it reads);
-//   2. forecast the agents near the ego (planner::NearbyAgents) with the predictor;
-//      the single-mode variant keeps only the most probable joint mode (probability 1);
+//   2. forecast the ego and the agents near it (planner::ForecastTracks) with the predictor;
+//      the single-mode variant keeps only the most probable joint mode (probability 1); the
+//      ego's own modes become the planner's nominal (PlanningProblem::ego_forecast);
 //   3. plan with the fixed reference route chosen at the start (nearest lane to the ego with
 //      its heading, then successors, route_length_m; or the lanes given in `route`) — never
 //      the ego's logged future;
@@ -46,6 +47,11 @@ const char* ToString(PlannerVariant variant);  // "tree", "single-mode"
 // "tree" | "single-mode"; throws ConfigError naming `field` otherwise.
 PlannerVariant ParsePlannerVariant(const std::string& name, const std::string& field = "--planner");
 
+// QP iterations per cycle (planner::PlannerOptions::work_budget_qp_iterations) for sim.
+constexpr int kDefaultWorkBudget = 400;
+// "work: 400 QP iterations", "wall: 80 ms", or both joined by " + ".
+std::string BudgetDescription(const planner::PlannerOptions& options);
+
 struct SimOptions {
   std::string ego_id;           // empty: the scenario's ego track, else its focal track
   double start_s = 4.0;         // ego control starts at this time from the log's first step
@@ -57,9 +63,14 @@ struct SimOptions {
   PlannerVariant variant = PlannerVariant::kTree;
   // horizon_steps, limits, weights, ...; the sim's default caps acceleration at 2.0 m/s^2
   // (inside nuPlan's 2.4 comfort bound; the planner's own default is 2.5).
+  // The budget is deterministic (work_budget_qp_iterations, no wall clock), so a run gives
+  // the same metrics on any machine at any load; set planner.time_budget_s for a wall-clock
+  // guard as deployed.
   planner::PlannerOptions planner = [] {
     planner::PlannerOptions o;
     o.limits.max_acceleration = 2.0;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = kDefaultWorkBudget;
     return o;
   }();
   planner::VehicleLimits plant_limits;  // the plant's own limits (default: the planner's)
@@ -98,6 +109,7 @@ struct CycleRecord {
   double qp_s = 0, setup_s = 0, check_s = 0;
   int sqp_iterations = 0, qp_iterations = 0;
   bool warm_started = false;
+  planner::Blocker blocker;  // what blocked the plan (fallback cycles)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)
   planner::TrajectoryTree tree;
@@ -112,6 +124,7 @@ struct SimRun {
   std::vector<int64_t> route;
   planner::Corridor corridor;      // the reference route's corridor (fixed for the run)
   planner::EgoGeometry geometry;   // the ego's box
+  std::string budget;              // the planner's budget, e.g. "work: 400 QP iterations"
   std::vector<EgoSample> ego;      // steps start_step .. end_step (inclusive)
   std::vector<CycleRecord> cycles; // one per step start_step .. end_step - 1
   // The log with the ego's track replaced by the simulated states from start_step to

@@ -39,26 +39,16 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/box.h"  // OrientedBox, BoxesOverlap, BoxDistance
 #include "cogdrive/core/geometry.h"
 #include "cogdrive/sim/closed_loop.h"
 
 namespace cogdrive::sim {
 
-// An oriented box: centre, heading, full length (along the heading) and width.
-struct OrientedBox {
-  Vec2 center;
-  double heading = 0.0;
-  double length_m = 0.0, width_m = 0.0;
-  std::array<Vec2, 4> Corners() const;  // front-left, rear-left, rear-right, front-right
-};
 // The boxes metrics and pictures test: the simulated ego (planner geometry) and an agent's
 // logged state (core AgentBoxSize).
 OrientedBox EgoBox(const EgoSample& ego, const planner::EgoGeometry& geometry);
 OrientedBox AgentBox(const Track& track, const AgentState& state);
-// Separating-axis overlap test (touching counts as overlap).
-bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b);
-// Euclidean gap between two boxes; 0 when they overlap.
-double BoxDistance(const OrientedBox& a, const OrientedBox& b);
 
 // nuPlan's comfort thresholds (nuplan-devkit ego_is_comfortable).
 struct ComfortThresholds {
@@ -128,6 +118,17 @@ struct RunMetrics {
   int fallbacks = 0;             // cycles that returned a fallback
   int unverified_fallbacks = 0;  // of which not verified safe
   std::map<std::string, int> statuses;  // cycles per planner status (planner::ToString)
+  // Why the ego fell back: one entry per fallback cycle (planner::Blocker), and counts per
+  // kind ("collision", "corridor", "speed", "limits", "budget", "solver") and per blocking
+  // agent ("agent 1234": cycles).
+  struct BlockedCycle {
+    int step = 0;
+    std::string status;
+    planner::Blocker blocker;
+  };
+  std::vector<BlockedCycle> blocked_cycles;
+  std::map<std::string, int> blocker_kinds, blocking_agents;
+  std::string budget;  // the planner budget the run used (SimRun::budget)
   Percentiles plan_ms, predict_ms, cycle_ms;
   std::vector<double> plan_times_ms, cycle_times_ms;  // per cycle (aggregate percentiles)
 };
