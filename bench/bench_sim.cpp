@@ -35,6 +35,7 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   o.keep_cycle_details = false;
   double predict_s = 0, plan_s = 0, cycle_s = 0, qp_s = 0, setup_s = 0, check_s = 0;
   int cycles = 0, fallbacks = 0;
+  double qp_iterations = 0, sqp_iterations = 0;
   for (auto _ : state) {
     const sim::SimRun run = sim::RunClosedLoop(scene, *predictor, o);
     for (const auto& c : run.cycles) {
@@ -45,6 +46,8 @@ void BM_ClosedLoop6s(benchmark::State& state) {
       setup_s += c.setup_s;
       check_s += c.check_s;
       fallbacks += c.fallback != planner::FallbackKind::kNone;
+      qp_iterations += c.qp_iterations;
+      sqp_iterations += c.sqp_iterations;
     }
     cycles += run.cycles.size();
   }
@@ -58,6 +61,8 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   state.counters["check_ms"] = 1e3 * check_s / cycles;
   state.counters["other_ms"] = 1e3 * (cycle_s - predict_s - plan_s) / cycles;
   state.counters["fallback_share"] = static_cast<double>(fallbacks) / cycles;
+  state.counters["qp_it"] = qp_iterations / cycles;
+  state.counters["sqp_it"] = sqp_iterations / cycles;
 }
 BENCHMARK(BM_ClosedLoop6s)
     ->Args({0, 0, 0})

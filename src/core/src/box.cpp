@@ -26,19 +26,45 @@ std::array<Vec2, 4> OrientedBox::Corners() const {
   return {center + a + b, center - a + b, center - a - b, center + a - b};
 }
 
-bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b) {
-  const auto ca = a.Corners(), cb = b.Corners();
-  for (const OrientedBox* box : {&a, &b}) {
-    const Vec2 axes[2] = {{std::cos(box->heading), std::sin(box->heading)},
-                          {-std::sin(box->heading), std::cos(box->heading)}};
-    for (const Vec2& axis : axes) {
+namespace {
+// A box's corners and its two unit axes, computed once.
+struct Frame {
+  std::array<Vec2, 4> corners;
+  Vec2 axes[2];
+};
+Frame FrameOf(const OrientedBox& box) {
+  const Vec2 f{std::cos(box.heading), std::sin(box.heading)}, l{-f.y, f.x};
+  const Vec2 a = 0.5 * box.length_m * f, b = 0.5 * box.width_m * l;
+  return {{box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}};
+}
+// Separating-axis test; with `depth`, the least overlap (push a along +normal to separate).
+bool Overlap(const Frame& fa, const Frame& fb, double* depth, Vec2* normal) {
+  double best = kInfinity;
+  for (const Frame* frame : {&fa, &fb})
+    for (const Vec2& axis : frame->axes) {
       double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
-      for (const Vec2& p : ca) amin = std::min(amin, Dot(p, axis)), amax = std::max(amax, Dot(p, axis));
-      for (const Vec2& p : cb) bmin = std::min(bmin, Dot(p, axis)), bmax = std::max(bmax, Dot(p, axis));
+      for (const Vec2& p : fa.corners) {
+        const double d = Dot(p, axis);
+        amin = std::min(amin, d), amax = std::max(amax, d);
+      }
+      for (const Vec2& p : fb.corners) {
+        const double d = Dot(p, axis);
+        bmin = std::min(bmin, d), bmax = std::max(bmax, d);
+      }
       if (amax < bmin || bmax < amin) return false;
+      if (depth) {
+        const double push_pos = bmax - amin, push_neg = amax - bmin;
+        if (push_pos < best) best = push_pos, *normal = axis;
+        if (push_neg < best) best = push_neg, *normal = -1.0 * axis;
+      }
     }
-  }
+  if (depth) *depth = best;
   return true;
+}
+}  // namespace
+
+bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b) {
+  return Overlap(FrameOf(a), FrameOf(b), nullptr, nullptr);
 }
 
 double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
@@ -47,39 +73,28 @@ double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
 }
 
 BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b) {
-  const auto ca = a.Corners(), cb = b.Corners();
+  const Frame fa = FrameOf(a), fb = FrameOf(b);
+  const auto &ca = fa.corners, &cb = fb.corners;
   BoxSeparation out;
-  if (BoxesOverlap(a, b)) {
-    // Least-overlap axis of the four box axes; oriented from b to a.
-    double best = kInfinity;
-    for (const OrientedBox* box : {&a, &b}) {
-      const Vec2 axes[2] = {{std::cos(box->heading), std::sin(box->heading)},
-                            {-std::sin(box->heading), std::cos(box->heading)}};
-      for (Vec2 axis : axes) {
-        double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
-        for (const Vec2& p : ca) amin = std::min(amin, Dot(p, axis)), amax = std::max(amax, Dot(p, axis));
-        for (const Vec2& p : cb) bmin = std::min(bmin, Dot(p, axis)), bmax = std::max(bmax, Dot(p, axis));
-        const double push_pos = bmax - amin;  // move a along +axis to separate
-        const double push_neg = amax - bmin;  // move a along -axis
-        if (push_pos < best) best = push_pos, out.normal = axis;
-        if (push_neg < best) best = push_neg, out.normal = -1.0 * axis;
-      }
-    }
-    out.distance = -best;
+  double depth = 0.0;
+  if (Overlap(fa, fb, &depth, &out.normal)) {
+    out.distance = -depth;
     return out;
   }
-  double d = kInfinity;
+  double d2 = kInfinity;
   Vec2 pa, pb;
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j) {
       const Vec2 qb = ClosestOnSegment(ca[i], cb[j], cb[(j + 1) % 4]);
-      const double d1 = Distance(ca[i], qb);
-      if (d1 < d) d = d1, pa = ca[i], pb = qb;
+      const Vec2 e1 = ca[i] - qb;
+      const double d1 = Dot(e1, e1);
+      if (d1 < d2) d2 = d1, pa = ca[i], pb = qb;
       const Vec2 qa = ClosestOnSegment(cb[i], ca[j], ca[(j + 1) % 4]);
-      const double d2 = Distance(cb[i], qa);
-      if (d2 < d) d = d2, pa = qa, pb = cb[i];
+      const Vec2 e2 = qa - cb[i];
+      const double dd = Dot(e2, e2);
+      if (dd < d2) d2 = dd, pa = qa, pb = cb[i];
     }
-  out.distance = d;
+  out.distance = std::sqrt(d2);
   const Vec2 n = pa - pb;
   const double len = Norm(n);
   out.normal = len > 1e-12 ? (1.0 / len) * n : (1.0 / std::max(Norm(a.center - b.center), 1e-12)) * (a.center - b.center);

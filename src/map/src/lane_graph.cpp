@@ -144,6 +144,52 @@ std::vector<int64_t> LaneGraph::RouteAlongSuccessors(int64_t lane_id, double min
   return route;
 }
 
+std::vector<int64_t> LaneGraph::RouteAlongPath(int64_t lane_id, const Polyline& path,
+                                               double min_length_m, double start_s) const {
+  std::vector<int64_t> route;
+  auto index = IndexOf(lane_id);
+  if (!index) return route;
+  std::unordered_set<int64_t> visited;
+  double covered = LaneLength(cumulative_[*index]) - start_s;
+  route.push_back(lane_id);
+  visited.insert(lane_id);
+  size_t next_point = 0;  // path points before this one lie on the route so far
+  while (covered < min_length_m) {
+    const LaneSegment& lane = map_->lane_segments[*IndexOf(route.back())];
+    const double lane_length = Length(lane.centerline);
+    // The path's points beyond this lane's end.
+    std::vector<Vec2> beyond;
+    for (size_t i = next_point; i < path.size() && beyond.size() < 10; ++i) {
+      const Projection pr = Project(lane.centerline, path[i]);
+      if (pr.s >= lane_length - 1e-6) beyond.push_back(path[i]);
+      else next_point = i + 1;
+    }
+    const double end_heading = HeadingAt(lane.centerline, lane_length);
+    std::optional<int64_t> best;
+    double best_score = 0.0;
+    for (int64_t succ : Successors(lane.id)) {
+      if (visited.count(succ)) continue;
+      const LaneSegment* next = Find(succ);
+      double score = 0.0;
+      if (!beyond.empty()) {
+        for (const Vec2& p : beyond) score += Project(next->centerline, p).distance;
+        score /= static_cast<double>(beyond.size());
+      } else {
+        score = std::abs(WrapAngle(HeadingAt(next->centerline, 0.0) - end_heading));
+      }
+      if (!best || score < best_score || (score == best_score && succ < *best)) {
+        best = succ;
+        best_score = score;
+      }
+    }
+    if (!best) break;
+    route.push_back(*best);
+    visited.insert(*best);
+    covered += LaneLength(cumulative_[*IndexOf(*best)]);
+  }
+  return route;
+}
+
 std::vector<std::vector<int64_t>> LaneGraph::AllRoutes(int64_t lane_id, double min_length_m,
                                                        int max_routes, double start_s) const {
   std::vector<std::vector<int64_t>> routes;

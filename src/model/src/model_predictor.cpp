@@ -116,6 +116,16 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
       const Pose2& pose = f.agent_poses[a];
       const double c = std::cos(pose.heading), s = std::sin(pose.heading);
       at.modes.resize(K);
+      if (IsStationaryType(track->type)) {
+        // Objects that do not move by their type stay where they are, as the baselines hold
+        // them (the model was trained on generated scenes, which have none).
+        const AgentState& now = track->states[r.current_step];
+        for (auto& mode : at.modes) {
+          mode.assign(r.horizon_steps, ForecastState{now.x, now.y, now.heading, 0.04, 0.0, 0.04});
+        }
+        jf.agents.push_back(std::move(at));
+        continue;
+      }
       for (int64_t k = 0; k < K; ++k) {
         auto& mode = at.modes[k];
         mode.resize(r.horizon_steps);

@@ -34,6 +34,9 @@ constexpr double kSpeedRowBand = 5.0;
 // Lateral offset (m) per metre travelled along the path by which an initial corridor excess
 // must be recovered (BuildModel): about a 9 deg approach; a stopped ego recovers nothing.
 constexpr double kCorridorRecoveryPerMetre = 0.15;
+// The comfortable braking fallback: inside nuPlan's comfort bounds (-4.05 m/s^2, 4.13 m/s^3).
+constexpr double kComfortableDeceleration = 3.5;
+constexpr double kComfortableJerk = 4.0;
 // Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
 // ~8 deg) are merged into one conservative row.
 constexpr double kMergeCosine = 0.99;
@@ -100,6 +103,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!NonNegative(responsibility.stopped_speed_mps) || !NonNegative(responsibility.moving_speed_mps))
     return Fail(why, "responsibility.*: must be >= 0");
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
+  if (!NonNegative(relevance_margin_m)) return Fail(why, "relevance_margin_m: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
   if (!NonNegative(merge_distance_m)) return Fail(why, "merge_distance_m: must be >= 0");
@@ -133,6 +137,7 @@ const char* ToString(FallbackKind kind) {
   switch (kind) {
     case FallbackKind::kNone: return "none";
     case FallbackKind::kPreviousPlan: return "previous_plan";
+    case FallbackKind::kComfortableBraking: return "comfortable_braking";
     case FallbackKind::kMaxBraking: return "max_braking";
   }
   return "unknown";
@@ -204,6 +209,7 @@ struct Planner::Impl {
   std::array<Vec2, 4> ego_corners;       // body frame
   double ego_reach = 0.0;                // half diagonal, m
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
+  std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
   const JointForecast* forecast = nullptr;
   // Nominal (ego forecast): per node, the speed of the nominal into the node's children (the
   // initial guesses' timing) and which nominal path it tracks (-1: none); the paths X̄ (local
@@ -262,6 +268,31 @@ struct Planner::Impl {
           ab.cov_xy = s.cov_xy;
           ab.cov_yy = s.cov_yy;
         }
+    }
+    // Relevance: an agent matters when some mode brings its box, at some step, within
+    // relevance_margin_m of the corridor (across the path) and of the stretch of it the ego
+    // can reach by then (along the path: from behind the ego to v0 t + a_max t^2 / 2 ahead).
+    // Irrelevant agents get no rows and do not keep modes apart; the independent check still
+    // covers every agent.
+    relevant.assign(M, 0);
+    int hint0 = 0;
+    const double s0 = ref.Project({0.0, 0.0}, &hint0).s;
+    const double v0 = std::max(0.0, z_init[kV]);
+    for (int a = 0; a < M; ++a) {
+      for (int k = 0; k < K && !relevant[a]; ++k) {
+        int hint = 0;
+        for (int n = 0; n <= N && !relevant[a]; n += 2) {
+          const AgentBox& ab = Agent(a, k, n);
+          const double t = n * opt.dt_s;
+          const double reach = std::min(v0 * t + 0.5 * opt.limits.max_acceleration * t * t,
+                                        opt.limits.max_speed_mps * t);
+          const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
+          const double margin = opt.relevance_margin_m + ab.reach + ego_reach;
+          const bool across = pr.lateral <= pr.left + margin && -pr.lateral <= pr.right + margin;
+          const bool along = pr.s >= s0 - margin && pr.s <= s0 + reach + margin;
+          relevant[a] = across && along;
+        }
+      }
     }
   }
 
@@ -390,7 +421,7 @@ struct Planner::Impl {
         const int r = representative[b];
         double worst = 0.0;
         for (int a = 0; a < M && worst <= opt.merge_distance_m; ++a)
-          for (int n = 1; n <= N; ++n) {
+          for (int n = 1; n <= N && relevant[a]; ++n) {
             const AgentBox &bk = Agent(a, k, n), &br = Agent(a, r, n);
             const double dh = std::abs(WrapAngle(bk.box.heading - br.box.heading));
             worst = std::max({worst, Distance(bk.box.center, br.box.center) + 0.5 * bk.box.length_m * dh});
@@ -656,6 +687,7 @@ struct Planner::Impl {
       const Vec2 centre{zi[kX], zi[kY]};
       const OrientedBox ego_box{centre, zi[kPsi], opt.geometry.length_m, opt.geometry.width_m};
       for (int a = 0; a < M; ++a) {
+        if (!relevant[a]) continue;
         plane_buffer.clear();
         for (int k : ModesOf(static_cast<int>(i))) {
           const AgentBox& ab = Agent(a, k, node.step);
@@ -935,7 +967,19 @@ struct Planner::Impl {
         }
       }
     }
-    // 2. Maximum braking along the path.
+    // 2. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
+    // 3. else maximum braking.
+    if (!safe) {
+      VehicleLimits gentle = opt.limits;
+      gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);
+      gentle.max_jerk = std::min(opt.limits.max_jerk, kComfortableJerk);
+      chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle,
+                                   opt.geometry);
+      ConstraintMargins m;
+      safe = check(chosen, &m);
+      s->margins = m;
+      s->fallback = FallbackKind::kComfortableBraking;
+    }
     if (!safe) {
       chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
                                    opt.limits, opt.geometry);

@@ -155,7 +155,8 @@ TEST(Planner, TimeBudgetFallsBackToShiftedPreviousPlan) {
   Planner planner(o);
   const PlanSummary s0 = planner.Plan(CrossingScene());
   EXPECT_EQ(s0.status, PlanStatus::kFallbackTimeBudget);
-  EXPECT_EQ(s0.fallback, FallbackKind::kMaxBraking);  // no previous plan yet
+  // No previous plan yet: braking within the comfort bounds stops it well before the crossing.
+  EXPECT_EQ(s0.fallback, FallbackKind::kComfortableBraking);
   EXPECT_TRUE(s0.verified_safe) << s0.BriefReport();
   // Next cycle, 0.1 s later, the ego where the fallback put it: the previous trajectory,
   // shifted, is re-checked against the new forecast and reused.

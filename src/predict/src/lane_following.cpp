@@ -113,9 +113,7 @@ JointForecast LaneFollowingPredictor::Predict(const PredictionRequest& request) 
 
     // Objects that do not move by their Argoverse 2 type (static, background, construction)
     // stay where they are: one candidate, so no speed profile pushes a parked object along.
-    const bool stationary = track->type == ObjectType::kStatic ||
-                            track->type == ObjectType::kBackground ||
-                            track->type == ObjectType::kConstruction;
+    const bool stationary = IsStationaryType(track->type);
     if (stationary) {
       Candidate c;
       c.states.resize(horizon);

@@ -78,6 +78,12 @@ std::string BudgetDescription(const planner::PlannerOptions& o) {
   return out.empty() ? "none" : out;
 }
 
+RouteSource ParseRouteSource(const std::string& name, const std::string& field) {
+  if (name == "log") return RouteSource::kLog;
+  if (name == "map") return RouteSource::kMap;
+  throw ConfigError(field, "expected 'log' or 'map', got '" + name + "'");
+}
+
 const char* ToString(PlannerVariant variant) {
   return variant == PlannerVariant::kTree ? "tree" : "single-mode";
 }
@@ -157,7 +163,16 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   if (run.route.empty()) {
     const auto lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
     if (!lane) throw Error("scene " + id + ": ego '" + ego_id + "' is not within 5 m of a lane at the start");
-    run.route = graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
+    Polyline logged_path;
+    if (options.route_source == RouteSource::kLog)
+      for (int k = start; k < static_cast<int>(ego_track->states.size()); ++k)
+        if (ego_track->states[k].valid) logged_path.push_back(ego_track->states[k].position());
+    run.route = logged_path.size() >= 2
+                    ? graph.RouteAlongPath(lane->lane_id, logged_path, options.route_length_m, lane->s)
+                    : graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
+    run.route_source = logged_path.size() >= 2 ? "log" : "map";
+  } else {
+    run.route_source = "given";
   }
   const auto corridor = planner::CorridorFromRoute(graph, run.route, options.intersection_widening_m);
   if (!corridor) throw Error("scene " + id + ": the reference route has no usable corridor (lanes missing from the map?)");

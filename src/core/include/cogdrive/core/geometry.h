@@ -22,7 +22,9 @@ inline Vec2 operator*(double s, Vec2 a) { return {s * a.x, s * a.y}; }
 inline Vec2 operator*(Vec2 a, double s) { return {s * a.x, s * a.y}; }
 inline double Dot(Vec2 a, Vec2 b) { return a.x * b.x + a.y * b.y; }
 inline double Cross(Vec2 a, Vec2 b) { return a.x * b.y - a.y * b.x; }
-inline double Norm(Vec2 a) { return std::hypot(a.x, a.y); }
+// sqrt(x^2 + y^2): no overflow guard (std::hypot's costs a third of a planning cycle);
+// metric coordinates are far from overflow.
+inline double Norm(Vec2 a) { return std::sqrt(a.x * a.x + a.y * a.y); }
 inline double Distance(Vec2 a, Vec2 b) { return Norm(a - b); }
 
 // Wraps an angle to [-pi, pi).

@@ -51,6 +51,11 @@ inline constexpr int kNumObjectTypes = 10;
 
 // True for the types that move on lanes (vehicle, bus, motorcyclist).
 bool IsVehicleLike(ObjectType type);
+// True for the types that do not move by definition (static, background, construction):
+// every predictor holds them where they are.
+inline bool IsStationaryType(ObjectType type) {
+  return type == ObjectType::kStatic || type == ObjectType::kBackground || type == ObjectType::kConstruction;
+}
 
 // One agent's state at one time step, map frame.
 struct AgentState {

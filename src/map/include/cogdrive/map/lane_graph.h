@@ -60,6 +60,13 @@ class LaneGraph {
   // fork it takes the successor whose initial heading deviates least (the "straightest").
   std::vector<int64_t> RouteAlongSuccessors(int64_t lane_id, double min_length_m,
                                             double start_s = 0.0) const;
+  // Like RouteAlongSuccessors, but at a fork it takes the successor that `path` (a driven
+  // or intended path, map frame) follows: the one closest on average to the path's points
+  // beyond the current lane's end (up to 10 of them); the straightest once the path ends.
+  // How a mission route is matched to the lanes a logged driver took (nuPlan gives its
+  // planners the expert's route the same way).
+  std::vector<int64_t> RouteAlongPath(int64_t lane_id, const Polyline& path, double min_length_m,
+                                      double start_s = 0.0) const;
   // Every route from lane_id by depth-first search over successors up to min_length_m,
   // at most max_routes of them (used for multimodal lane-following).
   std::vector<std::vector<int64_t>> AllRoutes(int64_t lane_id, double min_length_m,

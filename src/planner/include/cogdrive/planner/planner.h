@@ -44,8 +44,9 @@
 //
 // Fallback (status kFallback*): the previous plan's executed trajectory shifted by the
 // elapsed time and continued with maximum braking, if it passes the checks against the new
-// forecast; otherwise maximum braking along the path. Both are checked; the Summary says
-// which was used and whether it passed.
+// forecast; otherwise braking along the path within nuPlan's comfort bounds (3.5 m/s^2,
+// 4 m/s^3) if that passes; otherwise maximum braking along the path. Each is checked; the
+// Summary says which was used and whether it passed.
 //
 // Example:
 //   Planner planner(PlannerOptions{});           // set up once
@@ -105,6 +106,9 @@ struct PlannerOptions {
   double ego_lateral_std_m = 0.05;
   double ego_lateral_std_rate = 0.02;
   Responsibility responsibility;   // which agents the ego must keep clear of (safety.h)
+  double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
+                                       // corridor stretch the ego can reach: no rows, no say in
+                                       // mode merging (the independent check still covers them)
   double activation_distance_m = 10.0; // hyperplane rows only for pairs whose clearance at
                                        // the iterate is below this (m); re-selected every iterate
   // Modes.
@@ -151,7 +155,7 @@ enum class PlanStatus {
 };
 const char* ToString(PlanStatus status);
 
-enum class FallbackKind { kNone, kPreviousPlan, kMaxBraking };
+enum class FallbackKind { kNone, kPreviousPlan, kComfortableBraking, kMaxBraking };
 const char* ToString(FallbackKind kind);
 
 struct TrajectoryTree {

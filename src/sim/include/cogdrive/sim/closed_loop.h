@@ -13,8 +13,9 @@
 //      the single-mode variant keeps only the most probable joint mode (probability 1); the
 //      ego's own modes become the planner's nominal (PlanningProblem::ego_forecast);
 //   3. plan with the fixed reference route chosen at the start (nearest lane to the ego with
-//      its heading, then successors, route_length_m; or the lanes given in `route`) — never
-//      the ego's logged future;
+//      its heading, then successors — at forks those the logged ego took, its mission, or the
+//      straightest (route_source) —, route_length_m; or the lanes given in `route`); the
+//      logged trajectory itself is never used;
 //   4. apply the plan's first input (jerk, steering rate) to the plant for one step; the
 //      plant clamps to its own limits (plant_limits), so a planner bug cannot make the ego
 //      do the impossible.
@@ -52,12 +53,21 @@ constexpr int kDefaultWorkBudget = 400;
 // "work: 400 QP iterations", "wall: 80 ms", or both joined by " + ".
 std::string BudgetDescription(const planner::PlannerOptions& options);
 
+enum class RouteSource { kLog, kMap };
+// "log" | "map"; throws ConfigError naming `field` otherwise.
+RouteSource ParseRouteSource(const std::string& name, const std::string& field = "--route-source");
+
 struct SimOptions {
   std::string ego_id;           // empty: the scenario's ego track, else its focal track
   double start_s = 4.0;         // ego control starts at this time from the log's first step
   double duration_s = 6.0;      // closed-loop length (clipped to the end of the log)
   double target_speed_mps = -1; // < 0: the ego's logged speed at the start, clamped to [3, 15]
   std::vector<int64_t> route;   // lane ids of the reference route; empty: chosen at the start
+  // How the route is chosen when `route` is empty: kLog, the mission route of the logged ego
+  // (from its nearest lane, at every fork the successor its logged path takes, as nuPlan
+  // hands its planners the expert's route; only lane ids, never its trajectory), else kMap,
+  // the straightest successors. kLog falls back to kMap when the ego has no logged future.
+  RouteSource route_source = RouteSource::kLog;
   double route_length_m = 250.0;
   double intersection_widening_m = 1.0;  // junction lane boundaries moved out (CorridorFromRoute)
   PlannerVariant variant = PlannerVariant::kTree;
@@ -122,6 +132,7 @@ struct SimRun {
   double dt_s = 0.1;
   double target_speed_mps = 0;
   std::vector<int64_t> route;
+  std::string route_source;        // "log", "map" or "given"
   planner::Corridor corridor;      // the reference route's corridor (fixed for the run)
   planner::EgoGeometry geometry;   // the ego's box
   std::string budget;              // the planner's budget, e.g. "work: 400 QP iterations"
