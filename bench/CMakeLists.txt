@@ -18,4 +18,10 @@ endif()
 # Closed loop: a 6 s run (60 cycles of predict + plan) of a real AV2 scene, time split per cycle.
 add_executable(cogdrive_bench_sim bench_sim.cpp)
 target_link_libraries(cogdrive_bench_sim PRIVATE cogdrive::sim cogdrive::io cogdrive::predict benchmark::benchmark)
-target_compile_definitions(cogdrive_bench_sim PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}")
+target_compile_definitions(cogdrive_bench_sim PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}"
+                                                    COGDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# The real-scene table runs the shipped model when the build has model support.
+if(TARGET cogdrive_model)
+  target_link_libraries(cogdrive_bench_sim PRIVATE cogdrive::model)
+  target_compile_definitions(cogdrive_bench_sim PRIVATE COGDRIVE_HAVE_TORCH=1)
+endif()

@@ -1,5 +1,12 @@
-// Closed loop: one 6 s run of a real Argoverse 2 scene (60 cycles of predict + plan, ego AV
-// from 4.0 s), per predictor and planner variant; counters give the per-cycle time split.
+// Closed loop on the real Argoverse 2 scenes.
+//   BM_ClosedLoop6s: one 6 s run (60 cycles of predict + plan, ego AV from 4.0 s), per
+//     predictor and planner variant; counters give the per-cycle time split.
+//   BM_RealSceneTable: every scene x start time (3.0, 4.0, 5.0 s) x variant (tree + model,
+//     tree + lane-following, single-mode + model; without model support: lane-following and
+//     constant velocity), the deterministic work budget of `cogdrive sim`; counters give
+//     progress against the logged AV, at-fault collisions, fallback share and the whole
+//     cycle's p99 (predict + plan + checks). The metrics do not depend on machine load; the
+//     times do.
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -8,6 +15,10 @@
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/metrics.h"
+#ifdef COGDRIVE_HAVE_TORCH
+#include "cogdrive/model/model_predictor.h"
+#endif
 
 namespace {
 
@@ -72,6 +83,71 @@ BENCHMARK(BM_ClosedLoop6s)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);
+
+// The four scenes with DATA.md's target speeds.
+struct RealScene {
+  const char* id;
+  double target_mps;
+};
+constexpr RealScene kRealScenes[] = {{"24520ce8-038f-4e5e-a455-8c06877504ab", 4.0},
+                                     {"f4eaa49a-74a1-4829-81b2-052a650878c3", 8.0},
+                                     {"08a8b0c9-f93f-4ade-bcaa-e5348aeca381", 8.0},
+                                     {"624a047f-598b-4d2f-ba4b-27e6699896dc", 8.0}};
+
+std::unique_ptr<predict::Predictor> VariantPredictor(int variant) {
+#ifdef COGDRIVE_HAVE_TORCH
+  if (variant != 1)
+    return std::make_unique<model::ModelPredictor>(
+        model::ModelPredictorOptions{std::string(COGDRIVE_SOURCE_DIR) + "/models/cogdrive.pt", "cpu", 2});
+  return predict::MakePredictor("lane-following");
+#else
+  return predict::MakePredictor(variant == 0 ? "lane-following" : variant == 1 ? "constant-velocity" : "lane-following");
+#endif
+}
+
+// args: start time x10 (30, 40, 50), variant (0 tree + model, 1 tree + lane-following,
+// 2 single-mode + model).
+void BM_RealSceneTable(benchmark::State& state) {
+  const double start_s = 0.1 * static_cast<double>(state.range(0));
+  const int variant = static_cast<int>(state.range(1));
+  auto predictor = VariantPredictor(variant);
+  double ratio_sum = 0, worst_ratio = 1e9;
+  int at_fault = 0, fallbacks = 0, unverified = 0, cycles = 0, runs = 0;
+  std::vector<double> cycle_ms;
+  for (auto _ : state) {
+    for (const RealScene& rs : kRealScenes) {
+      sim::SimOptions o;
+      o.start_s = start_s;
+      o.target_speed_mps = rs.target_mps;
+      o.variant = variant == 2 ? sim::PlannerVariant::kSingleMode : sim::PlannerVariant::kTree;
+      o.keep_cycle_details = false;
+      const sim::SimRun run = sim::RunClosedLoop(Scene(rs.id), *predictor, o);
+      const sim::RunMetrics m = sim::ComputeMetrics(run);
+      ratio_sum += m.progress_ratio;
+      worst_ratio = std::min(worst_ratio, m.progress_ratio);
+      at_fault += m.at_fault_collision();
+      fallbacks += m.fallbacks;
+      unverified += m.unverified_fallbacks;
+      cycles += m.num_cycles;
+      ++runs;
+      cycle_ms.insert(cycle_ms.end(), m.cycle_times_ms.begin(), m.cycle_times_ms.end());
+    }
+  }
+  state.SetLabel(std::string("start ") + std::to_string(start_s).substr(0, 3) + " s, " + predictor->Name() + " " +
+                 (variant == 2 ? "single-mode" : "tree"));
+  state.counters["progress_x_log"] = ratio_sum / runs;
+  state.counters["worst_x_log"] = worst_ratio;
+  state.counters["at_fault_runs"] = static_cast<double>(at_fault) / state.iterations();
+  state.counters["fallback_share"] = static_cast<double>(fallbacks) / cycles;
+  state.counters["unverified"] = static_cast<double>(unverified) / state.iterations();
+  state.counters["cycle_p99_ms"] = sim::ComputePercentiles(cycle_ms).p99;
+  state.counters["cycle_p50_ms"] = sim::ComputePercentiles(cycle_ms).p50;
+}
+BENCHMARK(BM_RealSceneTable)
+    ->ArgsProduct({{30, 40, 50}, {0, 1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
 
 }  // namespace
 BENCHMARK_MAIN();

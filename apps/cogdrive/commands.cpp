@@ -458,6 +458,7 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
   j["duration_s"] = s.duration_s;
   j["target_speed"] = o.target_speed.empty() ? "auto (logged speed clamped to [3, 15] m/s)" : o.target_speed;
   j["route"] = s.route;
+  j["route_source"] = o.route_source;
   j["route_length_m"] = s.route_length_m;
   j["agent_radius_m"] = s.agent_radius_m;
   j["ignore_followers"] = s.ignore_followers;
@@ -557,6 +558,7 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
     for (size_t i = 0; i < scenes.size(); ++i) {
       const Scenario& scene = scenes[i];
       sim::SimOptions so = options.sim;
+      so.route_source = sim::ParseRouteSource(options.route_source);
       so.variant = v.planner;
       so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
       const bool pictures = static_cast<int>(i) < options.pictures;

@@ -122,6 +122,8 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--duration", sim.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
   sim_cmd->add_option("--target-speed", sim.target_speed,
                       "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
+  sim_cmd->add_option("--route-source", sim.route_source,
+                      "route when --route is not given: log (the logged ego's lanes at forks, its mission; default) | map (straightest successors)");
   sim_cmd->add_option("--route", sim.sim.route, "reference route as lane ids (default: nearest lane + successors)")
       ->delimiter(',');
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
@@ -131,7 +133,7 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
   sim_cmd->add_option("--work-budget", sim.sim.planner.work_budget_qp_iterations,
-                      "planner budget per cycle in QP iterations: deterministic (default 400; 0 = none)")
+                      "planner budget per cycle in QP iterations: deterministic (default 200; 0 = none)")
       ->check(CLI::NonNegativeNumber);
   sim_cmd->add_option("--wall-budget", sim.sim.planner.time_budget_s,
                       "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")

@@ -49,7 +49,7 @@ const char* ToString(PlannerVariant variant);  // "tree", "single-mode"
 PlannerVariant ParsePlannerVariant(const std::string& name, const std::string& field = "--planner");
 
 // QP iterations per cycle (planner::PlannerOptions::work_budget_qp_iterations) for sim.
-constexpr int kDefaultWorkBudget = 400;
+constexpr int kDefaultWorkBudget = 200;
 // "work: 400 QP iterations", "wall: 80 ms", or both joined by " + ".
 std::string BudgetDescription(const planner::PlannerOptions& options);
 
