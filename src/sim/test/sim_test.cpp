@@ -268,6 +268,34 @@ TEST(SimClosedLoop, TreePlannerAvoidsTheLowProbabilityCrossingSingleModeHitsIt) 
   for (const CycleRecord& c : single.cycles) EXPECT_LE(c.num_modes, 1);
 }
 
+TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
+  // The default budget counts QP iterations, not seconds: two runs give the same ego, cycle
+  // by cycle, whatever else the machine does (the wall clock enters only the timings).
+  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
+  const Scenario scene = io::ReadScene(dir);
+  auto predictor = predict::MakePredictor("lane-following");
+  SimOptions o;
+  o.duration_s = 2.0;
+  o.target_speed_mps = 8.0;
+  o.keep_cycle_details = false;
+  EXPECT_EQ(o.planner.time_budget_s, 0.0);
+  EXPECT_GT(o.planner.work_budget_qp_iterations, 0);
+  const SimRun a = RunClosedLoop(scene, *predictor, o);
+  const SimRun b = RunClosedLoop(scene, *predictor, o);
+  ASSERT_EQ(a.ego.size(), b.ego.size());
+  for (size_t i = 0; i < a.ego.size(); ++i) {
+    EXPECT_EQ(a.ego[i].x, b.ego[i].x) << i;
+    EXPECT_EQ(a.ego[i].v, b.ego[i].v) << i;
+  }
+  for (size_t i = 0; i < a.cycles.size(); ++i) {
+    EXPECT_EQ(a.cycles[i].status, b.cycles[i].status) << i;
+    EXPECT_EQ(a.cycles[i].qp_iterations, b.cycles[i].qp_iterations) << i;
+    EXPECT_EQ(a.cycles[i].blocker.kind, b.cycles[i].blocker.kind) << i;
+  }
+  EXPECT_EQ(ComputeMetrics(a).budget, "work: 200 QP iterations");
+}
+
 TEST(SimClosedLoop, BadInputIsAClearError) {
   const Scenario scene = CrossingScene();
   ScriptedCrossingPredictor predictor;
@@ -408,6 +436,46 @@ TEST(SimCli, RealSceneRunWritesMetricsConfigAndPictures) {
   EXPECT_TRUE(std::filesystem::exists(run_dir + "/snapshots.png"));
   EXPECT_TRUE(std::filesystem::exists(run_dir + "/run.gif"));
   EXPECT_TRUE(std::filesystem::exists(dir + "/summary.csv"));
+}
+
+TEST(SimCli, PlanExitsZeroOnAFallbackAndSaysWhatBlockedIt) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  for (const char* id : testing::kAv2Ids) {
+    std::string text;
+    ASSERT_EQ(RunCli("plan " + testing::Av2Dir(id) + " --t 49 --predictor lane-following --json", &text), 0) << text;
+    const auto j = nlohmann::json::parse(text.substr(text.find('{')));
+    EXPECT_GE(j["ego_forecast_modes"].get<int>(), 1) << id;  // the ego's own forecast reached the planner
+    if (j["fallback"] == "none") {
+      EXPECT_FALSE(j.contains("blocker")) << text;
+    } else {
+      ASSERT_TRUE(j.contains("blocker")) << text;
+      EXPECT_FALSE(j["blocker"]["kind"].get<std::string>().empty()) << text;
+    }
+  }
+}
+
+TEST(SimCli, MetricsRecordTheBudgetAndEveryFallbackCycle) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("sim_cli_budget");
+  std::string text;
+  ASSERT_EQ(RunCli("sim " + testing::Av2Dir(testing::kAv2Ids[0]) + " --predictor lane-following --duration 2 " +
+                       "--target-speed 4 --pictures 0 --out " + dir + " --no-progress",
+                   &text),
+            0)
+      << text;
+  std::ifstream in(dir + "/" + testing::kAv2Ids[0] + "/lane-following+tree/metrics.json");
+  const auto m = nlohmann::json::parse(in);
+  EXPECT_EQ(m["budget"], "work: 200 QP iterations");
+  ASSERT_EQ(m["blocked_cycles"].size(), m["fallbacks"].get<size_t>());
+  int counted = 0;
+  for (const auto& [kind, n] : m["blocker_kinds"].items()) counted += n.get<int>();
+  EXPECT_EQ(counted, m["fallbacks"].get<int>());
+  for (const auto& b : m["blocked_cycles"]) {
+    EXPECT_FALSE(b["kind"].get<std::string>().empty());
+    if (b["kind"] == "collision") {
+      EXPECT_FALSE(b["agent"].get<std::string>().empty());
+    }
+  }
 }
 
 TEST(SimCli, ResumeReusesFinishedRuns) {

@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""tools/real_scene_table.py — the Markdown table of `cogdrive sim` runs on real scenes:
+one row per (scene, start, variant) from OUT/*/*/metrics.json, then one per variant.
+Times (cycle p50 / p99) depend on the machine; every other column does not.
+
+  python3 tools/real_scene_table.py DIR [DIR ...]   # DIR: a `cogdrive sim --out` folder
+"""
+import glob
+import json
+import os
+import sys
+
+
+def start_of(directory):
+    cfg = json.load(open(os.path.join(directory, "config.json")))
+    return cfg.get("start_s")
+
+
+def main(dirs):
+    rows = []
+    for d in dirs:
+        start = start_of(d)
+        for f in sorted(glob.glob(os.path.join(d, "*", "*", "metrics.json"))):
+            m = json.load(open(f))
+            rows.append((m, start))
+    print("| scene | start (s) | forecasts + planner | progress × log | at-fault | collisions (not at fault) "
+          "| fallback cycles | unverified | comfortable | cycle p50 / p99 (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for m, start in rows:
+        faults = sum(c["at_fault"] for c in m["collisions"])
+        other = len(m["collisions"]) - faults
+        ratio = m["progress_ratio"]
+        print(f"| {m['scenario_id'][:8]} | {start:.1f} | {m['predictor']} + {m['planner']} | "
+              f"{ratio:.2f} ({m['progress_m']:.1f} / {m['logged_progress_m']:.1f} m) | {faults} | {other} | "
+              f"{m['fallbacks']}/{m['cycles']} | {m['unverified_fallbacks']} | "
+              f"{'yes' if m['comfort']['comfortable'] else 'no'} | "
+              f"{m['cycle_ms']['p50']:.1f} / {m['cycle_ms']['p99']:.1f} |")
+    print()
+    print("| forecasts + planner | runs | runs ≥ 0.8 × log | median × log | at-fault runs | fallback cycles "
+          "| unverified | comfortable | cycle p99 (ms, all cycles) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    groups = {}
+    for m, _ in rows:
+        groups.setdefault(f"{m['predictor']} + {m['planner']}", []).append(m)
+    for name, ms in groups.items():
+        ratios = sorted(m["progress_ratio"] for m in ms)
+        median = ratios[len(ratios) // 2] if len(ratios) % 2 else 0.5 * (ratios[len(ratios) // 2 - 1] + ratios[len(ratios) // 2])
+        cycles = sum(m["cycles"] for m in ms)
+        fb = sum(m["fallbacks"] for m in ms)
+        times = sorted(t for m in ms for t in m["cycle_times_ms"])
+        p99 = times[min(len(times) - 1, int(round(0.99 * (len(times) - 1))))] if times else float("nan")
+        print(f"| {name} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
+              f"{sum(m['at_fault_collision'] for m in ms)} | {100.0 * fb / cycles:.1f} % | "
+              f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | {p99:.1f} |")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) < 2:
+        sys.exit(__doc__)
+    main(sys.argv[1:])
