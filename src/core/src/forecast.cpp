@@ -14,8 +14,7 @@ bool Fail(std::string* why, const std::string& msg) {
 }
 }  // namespace
 
-ForecastState JointForecast::At(int agent, int mode, double t_s) const {
-  const std::vector<ForecastState>& states = agents[agent].modes[mode];
+ForecastState InterpolateSteps(const std::vector<ForecastState>& states, double dt_s, double t_s) {
   const double f = t_s / dt_s - 1.0;  // fractional step index
   if (f <= 0.0) return states.front();
   const size_t i = static_cast<size_t>(f);
@@ -31,6 +30,10 @@ ForecastState JointForecast::At(int agent, int mode, double t_s) const {
   s.cov_xy = a.cov_xy + u * (b.cov_xy - a.cov_xy);
   s.cov_yy = a.cov_yy + u * (b.cov_yy - a.cov_yy);
   return s;
+}
+
+ForecastState JointForecast::At(int agent, int mode, double t_s) const {
+  return InterpolateSteps(agents[agent].modes[mode], dt_s, t_s);
 }
 
 bool JointForecast::IsValid(std::string* why) const {

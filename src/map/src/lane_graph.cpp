@@ -116,32 +116,7 @@ double LaneLength(const std::vector<double>& cum) { return cum.empty() ? 0.0 : c
 
 std::vector<int64_t> LaneGraph::RouteAlongSuccessors(int64_t lane_id, double min_length_m,
                                                      double start_s) const {
-  std::vector<int64_t> route;
-  auto index = IndexOf(lane_id);
-  if (!index) return route;
-  std::unordered_set<int64_t> visited;
-  double covered = LaneLength(cumulative_[*index]) - start_s;
-  route.push_back(lane_id);
-  visited.insert(lane_id);
-  while (covered < min_length_m) {
-    const LaneSegment& lane = map_->lane_segments[*IndexOf(route.back())];
-    const double end_heading = HeadingAt(lane.centerline, Length(lane.centerline));
-    std::optional<int64_t> best;
-    double best_dev = 0.0;
-    for (int64_t succ : Successors(lane.id)) {
-      if (visited.count(succ)) continue;
-      const double dev = std::abs(WrapAngle(HeadingAt(Find(succ)->centerline, 0.0) - end_heading));
-      if (!best || dev < best_dev || (dev == best_dev && succ < *best)) {
-        best = succ;
-        best_dev = dev;
-      }
-    }
-    if (!best) break;
-    route.push_back(*best);
-    visited.insert(*best);
-    covered += LaneLength(cumulative_[*IndexOf(*best)]);
-  }
-  return route;
+  return RouteAlongPath(lane_id, {}, min_length_m, start_s);  // no path: the straightest
 }
 
 std::vector<int64_t> LaneGraph::RouteAlongPath(int64_t lane_id, const Polyline& path,

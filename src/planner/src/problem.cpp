@@ -78,24 +78,7 @@ ForecastState EgoForecast::Mean(double t_s, const std::vector<int>& subset) cons
   double total = 0.0, hx = 0.0, hy = 0.0;
   const int K = static_cast<int>(modes.size());
   auto add = [&](int k) {
-    const std::vector<ForecastState>& states = modes[k];
-    const double f = t_s / dt_s - 1.0;
-    ForecastState s;
-    if (f <= 0.0) {
-      s = states.front();
-    } else if (static_cast<size_t>(f) + 1 >= states.size()) {
-      s = states.back();
-    } else {
-      const size_t i = static_cast<size_t>(f);
-      const double u = f - static_cast<double>(i);
-      const ForecastState &a = states[i], &b = states[i + 1];
-      s.x = a.x + u * (b.x - a.x);
-      s.y = a.y + u * (b.y - a.y);
-      s.heading = WrapAngle(a.heading + u * WrapAngle(b.heading - a.heading));
-      s.cov_xx = a.cov_xx + u * (b.cov_xx - a.cov_xx);
-      s.cov_xy = a.cov_xy + u * (b.cov_xy - a.cov_xy);
-      s.cov_yy = a.cov_yy + u * (b.cov_yy - a.cov_yy);
-    }
+    const ForecastState s = InterpolateSteps(modes[k], dt_s, t_s);
     const double p = probabilities[k];
     total += p;
     m.x += p * s.x;

@@ -26,6 +26,11 @@ struct AgentForecastTrack {
   std::vector<std::vector<ForecastState>> modes;  // [K][T]
 };
 
+// The state of one mode's steps (step t at (t + 1) * dt_s) at t_s: linear interpolation,
+// heading along the shorter arc, the nearest step held before the first and after the last.
+// `states` must not be empty.
+ForecastState InterpolateSteps(const std::vector<ForecastState>& states, double dt_s, double t_s);
+
 struct JointForecast {
   double dt_s = 0.1;
   int origin_step = 0;                     // scenario step the forecast starts from
