@@ -35,13 +35,6 @@ double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry) {
   return std::min(limits.max_steering_rad, std::atan(limits.max_curvature * geometry.wheelbase_m));
 }
 
-CircleCover CoverBox(double length_m, double width_m) {
-  CircleCover c;
-  c.offset_m = 0.25 * length_m;
-  c.radius_m = std::hypot(0.25 * length_m, 0.5 * width_m);
-  return c;
-}
-
 StateVector ToState(const EgoState& ego) {
   StateVector z;
   z << ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering;

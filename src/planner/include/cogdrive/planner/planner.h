@@ -150,7 +150,7 @@ enum class PlanStatus {
   kIterationLimit,       // SQP stopped at max_sqp_iterations (or, warm-started, at
                          // max_sqp_iterations_warm); the plan passed every check
   kFallbackInfeasible,   // no plan met the constraints: fallback returned
-  kFallbackTimeBudget,   // time budget exceeded: fallback returned
+  kFallbackTimeBudget,   // budget exceeded (wall clock or work, see the options): fallback returned
   kFallbackSolverFailure // the QP solver failed: fallback returned
 };
 const char* ToString(PlanStatus status);

@@ -1,7 +1,7 @@
 // cogdrive/planner/problem.h — what the planner consumes: the ego state, a reference path
 // with its corridor (from the lane graph, never the ego's logged future), the desired speed,
-// and a joint multimodal forecast of the other agents (cogdrive::JointForecast, produced by
-// any predictor; plain C++).
+// the ego's own multimodal forecast (optional: the nominal) and a joint multimodal forecast
+// of the other agents (cogdrive::JointForecast, produced by any predictor; plain C++).
 //
 // Frame and units everywhere: the map frame, metres, seconds, radians (CCW from +x), m/s.
 // Time t = 0 is the planning instant (the ego state's time).
@@ -15,6 +15,7 @@
 //   problem.corridor = *CorridorFromRoute(graph, route);
 //   problem.desired_speed_mps = 12.0;
 //   problem.forecast = predictor->Predict({&scenario, step, {}, 60});  // cogdrive::JointForecast
+//   problem.ego_forecast = TakeEgoForecast(&problem.forecast, ego_id);  // the ego's own modes
 //   PlanSummary plan = planner.Plan(problem);
 #pragma once
 

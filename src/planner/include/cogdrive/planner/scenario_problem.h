@@ -1,11 +1,11 @@
 // cogdrive/planner/scenario_problem.h — a PlanningProblem from a recorded scene at one step:
 // the ego's state from its track, the reference path and corridor from a lane route of the
-// map (never the ego's logged future), the desired speed, and the forecast of the agents
-// near the ego. What `cogdrive plan` and the real-data tests use.
+// map (never the ego's logged future), the desired speed, the forecast of the agents near
+// the ego and the ego's own forecast (the planner's nominal). What `cogdrive plan` and the real-data tests use.
 //
 // Example:
 //   ScenarioProblemOptions o;                               // ego = scenario.ego_track_id
-//   auto ids = NearbyAgents(scenario, 49, o);
+//   auto ids = ForecastTracks(scenario, 49, o);                   // the ego first, then its neighbours
 //   JointForecast f = predictor->Predict({&scenario, 49, ids, 50});
 //   std::string why;
 //   auto problem = ProblemFromScenario(scenario, 49, f, o, &why);  // nullopt: why says

@@ -1,5 +1,5 @@
 // cogdrive/planner/vehicle.h — the ego's kinematic bicycle model, its limits and its
-// two-circle footprint.
+// box (footprint: an oriented box, cogdrive/core/box.h).
 //
 // State z = (x, y, v, heading, acceleration, steering), input u = (jerk, steering rate);
 // map frame, SI units. Discretised by forward Euler at dt:
@@ -37,14 +37,6 @@ struct EgoGeometry {
 
 // The steering bound implied by max_steering_rad and max_curvature.
 double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry);
-
-// Two circles covering a box of length l and width w: centres at +-l/4 along the heading,
-// radius sqrt((l/4)^2 + (w/2)^2).
-struct CircleCover {
-  double offset_m = 0.0;  // centre distance from the box centre along the heading
-  double radius_m = 0.0;
-};
-CircleCover CoverBox(double length_m, double width_m);
 
 StateVector ToState(const EgoState& ego);
 // z' = f(z, u) as above.
