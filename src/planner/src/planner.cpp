@@ -82,6 +82,7 @@ bool PlannerWeights::IsValid(std::string* why) const {
     return Fail(why, "weights.jerk/steering_rate: must be > 0 (strict convexity of the QP)");
   if (!Positive(constraint_penalty)) return Fail(why, "weights.constraint_penalty: must be > 0");
   if (!NonNegative(nominal)) return Fail(why, "weights.nominal: must be >= 0");
+  if (!NonNegative(comfort)) return Fail(why, "weights.comfort: must be >= 0");
   return true;
 }
 
@@ -104,6 +105,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
     return Fail(why, "responsibility.*: must be >= 0");
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
   if (!NonNegative(relevance_margin_m)) return Fail(why, "relevance_margin_m: must be >= 0");
+  if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
   if (!NonNegative(merge_distance_m)) return Fail(why, "merge_distance_m: must be >= 0");
@@ -642,6 +644,15 @@ struct Planner::Impl {
         add_row(g, 0.0, RowKind::kSpeed);
       } else {
         note(std::max(0.0, -zi[kV]), RowKind::kSpeed, -1, -1);
+      }
+      // Comfort: braking beyond comfort_deceleration costs weights.comfort (a - a_c)^2 (a
+      // one-sided quadratic, taken where the iterate is beyond it; a preference, never a
+      // constraint, so it never makes a cycle fall back).
+      if (opt.comfort_deceleration > 0 && W.comfort > 0 && zi[kA] < -opt.comfort_deceleration) {
+        const double e = zi[kA] + opt.comfort_deceleration;
+        cost += w * W.comfort * e * e;
+        q.Q(kA, kA) += 2 * w * W.comfort;
+        q.q(kA) += 2 * w * W.comfort * opt.comfort_deceleration;
       }
       // Ego corners: c_j(z) = (x, y) + R(psi) o_j, linearised in psi.
       const double cs = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);

@@ -451,6 +451,37 @@ TEST(Planner, TheEgosForecastSetsTheNominal) {
   EXPECT_NEAR(two.Mean(2.0, {0}).x, 8.0, 1e-9);
 }
 
+TEST(Planner, TheComfortCostSoftensBraking) {
+  // A car stands in the lane 27 m ahead of an ego doing 12 m/s: it must stop within ~22 m
+  // (3.3 m/s^2 on average, more at the peak with the jerk limit). With weights.comfort the
+  // braking beyond 3.5 m/s^2 costs, so the peak is gentler; the stop is still safe.
+  PlanningProblem problem;
+  problem.ego.v = 12.0;
+  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
+  problem.desired_speed_mps = 12.0;
+  problem.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack car;
+  car.id = "stopped";
+  car.modes = {AgentAlongPath({{27.0, 0.0}, {28.0, 0.0}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
+  problem.forecast.agents = {car};
+  auto hardest = [&](double comfort) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.weights.comfort = comfort;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(problem);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    double a_min = 0.0;
+    for (const auto& b : s.tree.branches)
+      for (const auto& p : s.tree.Path(static_cast<int>(&b - s.tree.branches.data()))) a_min = std::min(a_min, p.acceleration);
+    return a_min;
+  };
+  const double plain = hardest(0.0), soft = hardest(50.0);
+  EXPECT_LT(plain, -3.5);  // the scene needs hard braking somewhere in the tree
+  EXPECT_GT(soft, plain + 0.2) << "plain " << plain << " soft " << soft;
+}
+
 TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
   // An empty straight lane 3.5 m wide; the ego 0.6 m left of its centre and nothing pulling
   // it to the centre: only the corridor's back-off (risk_beta times the ego's predicted

@@ -76,6 +76,11 @@ struct PlannerWeights {
   double steering = 10.0;       // steering^2
   double jerk = 0.05;           // jerk^2 (must be > 0: keeps the QP strictly convex)
   double steering_rate = 5.0;   // steering_rate^2 (must be > 0)
+  double comfort = 0.0;         // (a + comfort_deceleration)^2 where a < -comfort_deceleration,
+                                // (m/s^2)^-2 per node: braking harder than comfortable costs.
+                                // Off by default: 5 raised comfortable generated runs from
+                                // 69.6 % to 75.8 % but added an at-fault front contact
+                                // (docs/PLANNER.md)
   double nominal = 1.0;         // (lateral offset from the nominal's path)^2, m^-2: tracking
                                 // of the ego's own forecast X̄ (EgoForecast; none without one)
   double constraint_penalty = 1000.0;  // exact L1 penalty per unit violation (m or m/s)
@@ -106,6 +111,8 @@ struct PlannerOptions {
   double ego_lateral_std_m = 0.05;
   double ego_lateral_std_rate = 0.02;
   Responsibility responsibility;   // which agents the ego must keep clear of (safety.h)
+  double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
+                                       // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
                                        // corridor stretch the ego can reach: no rows, no say in
                                        // mode merging (the independent check still covers them)
