@@ -521,7 +521,7 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
     throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
   TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
   std::string model = options.model;
-  if (model.empty() && options.predictors.empty()) model = DefaultModelPath();
+  if (model.empty() && options.predictors.empty() && options.model_factory) model = DefaultModelPath();  // none: lane-following
   if (!model.empty() && !options.model_factory) throw ConfigError("--model", "no model support in this build");
 
   std::vector<SimVariant> variants;
