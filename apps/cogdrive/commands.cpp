@@ -343,26 +343,8 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   }
   planner::Planner planner(planner_options);
   const planner::PlanSummary plan = planner.Plan(*problem);
-  // The agent that comes closest to the returned trajectory, against the modes it answers
-  // for: every mode up to the branching time, then the executed branch's own modes (a
-  // fallback: every mode throughout).
-  const double tb = planner_options.branch_time_s;
-  const bool is_tree = !plan.used_fallback() && !plan.tree.branches.empty();
-  planner::SafetyReport closest =
-      planner::SafetyCheck(plan.execute, problem->forecast, planner_options.geometry, {}, 0.0,
-                           is_tree ? tb : planner::kInf, planner_options.responsibility);
-  if (is_tree) {
-    // The executed path is the root + the most probable branch (planner.h).
-    const auto best = std::max_element(plan.tree.branches.begin(), plan.tree.branches.end(),
-                                       [](const auto& a, const auto& b) { return a.probability < b.probability; });
-    const std::vector<int> modes = best->modes;
-    if (!modes.empty()) {
-      const planner::SafetyReport branch = planner::SafetyCheck(
-          plan.execute, problem->forecast, planner_options.geometry, modes, tb + 1e-6, planner::kInf,
-          planner_options.responsibility);
-      if (branch.min_clearance_m < closest.min_clearance_m) closest = branch;
-    }
-  }
+  // The agent that comes closest to the executed trajectory, against the modes it answers for.
+  const planner::SafetyReport closest = planner::ExecutedClearance(plan, problem->forecast, planner_options);
   const std::string closest_id =
       closest.worst_agent >= 0 ? problem->forecast.agents[closest.worst_agent].id : "";
   if (options.json) {

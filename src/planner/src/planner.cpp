@@ -8,7 +8,6 @@
 #include <array>
 
 #include "cogdrive/core/error.h"
-#include "cogdrive/map/polyline.h"
 #include "reference_path.h"
 
 namespace cogdrive::planner {
@@ -63,12 +62,6 @@ struct RowTag {
   RowKind kind = RowKind::kNone;
   int agent = -1, mode = -1, step = 0;
 };
-
-// The ego's box corners in its body frame, in OrientedBox::Corners() order.
-std::array<Vec2, 4> BodyCorners(double length, double width) {
-  const double a = 0.5 * length, b = 0.5 * width;
-  return {Vec2{a, b}, Vec2{-a, b}, Vec2{-a, -b}, Vec2{a, -b}};
-}
 
 }  // namespace
 
@@ -212,18 +205,14 @@ struct Planner::Impl {
   double ego_reach = 0.0;                // half diagonal, m
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
-  const JointForecast* forecast = nullptr;
-  // Nominal (ego forecast): per node, the speed of the nominal into the node's children (the
-  // initial guesses' timing) and which nominal path it tracks (-1: none); the paths X̄ (local
-  // frame, steps 0..N), for the root (all modes) and per branch. has_nominal false without an
-  // ego forecast.
-  bool has_nominal = false;
+  // Nominal (the ego's forecast; null without one): per node, the speed of the nominal into
+  // the node's children (the initial guesses' timing) and which nominal path it tracks (-1:
+  // none); the paths X̄ (local frame, steps 0..N) for the root (all modes) and per branch.
+  const EgoForecast* ego_forecast = nullptr;
   std::vector<double> nominal_speed;
   std::vector<int> nominal_path_of;
-  std::vector<Polyline> nominal_paths;
+  std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
-  std::vector<double> ego_sigma;         // per node: ego's predicted lateral-std source
-  const EgoForecast* ego_forecast = nullptr;
   RowTag worst_tag, worst_tag_try, build_tag;
   TrajectoryTree initial_guess;
   std::vector<BranchInfo> branches;
@@ -252,7 +241,6 @@ struct Planner::Impl {
 
   // --- setup ----------------------------------------------------------------------------
   void PrepareForecast(const JointForecast& f) {
-    forecast = &f;
     M = static_cast<int>(f.agents.size());
     K = M > 0 ? f.NumModes() : 0;
     agent_boxes.resize(static_cast<size_t>(M) * K * (N + 1));
@@ -321,7 +309,6 @@ struct Planner::Impl {
   // that leaves the route (another turn, a model's stray mode) leaves the lane reference alone.
   void PrepareNominal(const EgoForecast& ef) {
     ego_forecast = ef.empty() ? nullptr : &ef;
-    has_nominal = ego_forecast != nullptr;
     const size_t count = nodes.size();
     nominal_speed.assign(count, v_des);
     nominal_path_of.assign(count, -1);
@@ -335,6 +322,7 @@ struct Planner::Impl {
     };
     const int num_paths = 1 + (joint ? static_cast<int>(branches.size()) : 0);
     std::vector<char> usable(num_paths, 0);
+    std::vector<std::vector<double>> nominal_speed_of;
     for (int path = 0; path < num_paths; ++path) {
       Polyline line = {Vec2{0.0, 0.0}};
       double length = 0.0;
@@ -349,45 +337,24 @@ struct Planner::Impl {
         inside = inside && pr.lateral <= pr.left && -pr.lateral <= pr.right;
       }
       usable[path] = inside && length >= 2.0;
-      nominal_paths.push_back(std::move(line));
+      nominal_speed_of.push_back(SpeedsAlong(line));
+      nominal_paths.emplace_back();
+      nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5);
     }
     for (size_t i = 0; i < count; ++i) {
       const Node& node = nodes[i];
       const int path = node.branch >= 0 && joint ? node.branch + 1 : 0;
       if (usable[path]) nominal_path_of[i] = path;
-      const Polyline& line = nominal_paths[path];
-      const int n = std::min(node.step, N - 1);
-      nominal_speed[i] = std::min(Distance(line[n + 1], line[n]) / opt.dt_s, opt.limits.max_speed_mps);
+      nominal_speed[i] = nominal_speed_of[path][std::min(node.step, N - 1)];
     }
   }
 
-  // Foot of p on nominal path `path` (local search from *hint): false when p projects
-  // beyond either end of the path.
-  bool ProjectOnNominal(int path, Vec2 p, int* hint, Vec2* foot, Vec2* normal) const {
-    const Polyline& line = nominal_paths[path];
-    const int segments = static_cast<int>(line.size()) - 1;
-    int best = std::clamp(*hint, 0, segments - 1);
-    double best_d = kInf, best_u = 0.0;
-    auto at = [&](int j, double* u) {
-      const Vec2 ab = line[j + 1] - line[j];
-      const double len2 = Dot(ab, ab);
-      *u = len2 > 1e-12 ? Dot(p - line[j], ab) / len2 : 0.0;
-      const double uc = std::clamp(*u, 0.0, 1.0);
-      return Distance(p, line[j] + uc * ab);
-    };
-    for (int j = std::max(0, best - 3); j <= std::min(segments - 1, best + 8); ++j) {
-      double u;
-      const double d = at(j, &u);
-      if (d < best_d) best_d = d, best = j, best_u = u;
-    }
-    *hint = best;
-    if ((best == 0 && best_u < 0.0) || (best == segments - 1 && best_u > 1.0)) return false;
-    const Vec2 ab = line[best + 1] - line[best];
-    const double len = Norm(ab);
-    if (len < 1e-6) return false;
-    *foot = line[best] + std::clamp(best_u, 0.0, 1.0) * ab;
-    *normal = Vec2{-ab.y / len, ab.x / len};
-    return true;
+  // Speed from step n to n + 1 of a path sampled at dt, capped at the speed limit.
+  std::vector<double> SpeedsAlong(const Polyline& line) const {
+    std::vector<double> v;
+    for (size_t n = 0; n + 1 < line.size(); ++n)
+      v.push_back(std::min(Distance(line[n + 1], line[n]) / opt.dt_s, opt.limits.max_speed_mps));
+    return v;
   }
 
   // The ego's lateral standard deviation at node i across the unit normal n (corridor
@@ -546,12 +513,11 @@ struct Planner::Impl {
       s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
       swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
       s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
-      const double cs = std::cos(z_init[kPsi]), sn = std::sin(z_init[kPsi]);
+      const Pose2 pose0{{z_init[kX], z_init[kY]}, z_init[kPsi]};
       for (int j = 0; j < 4; ++j) {
         const Vec2 o = ego_corners[j];
         int hint = 0;
-        const ReferencePath::Point pc =
-            ref.Project({z_init[kX] + cs * o.x - sn * o.y, z_init[kY] + sn * o.x + cs * o.y}, &hint);
+        const ReferencePath::Point pc = ref.Project(pose0.ToParent(o), &hint);
         const double back_off0 = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(0, pc.normal);
         if (j == 0) s_start = pc.s;
         if (o.y > 0) excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
@@ -604,15 +570,17 @@ struct Planner::Impl {
       q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
       q.Q(kA, kA) += 2 * w * W.acceleration;
       q.Q(kDelta, kDelta) += 2 * w * W.steering;
-      // Tracking of the nominal's path (the ego's own forecast): its lateral offset.
-      Vec2 foot, nn;
-      if (W.nominal > 0 && nominal_path_of[i] >= 0 &&
-          ProjectOnNominal(nominal_path_of[i], {zi[kX], zi[kY]}, &nominal_hint[i], &foot, &nn)) {
-        const double e = Dot(nn, Vec2{zi[kX], zi[kY]} - foot);
-        cost += w * W.nominal * e * e;
-        const Eigen::Vector2d ne(nn.x, nn.y);
-        q.Q.block<2, 2>(kX, kX) += 2 * w * W.nominal * ne * ne.transpose();
-        q.q.segment<2>(kX) -= 2 * w * W.nominal * Dot(nn, foot) * ne;
+      // Tracking of the nominal's path (the ego's own forecast): its lateral offset, where
+      // the node projects inside the path.
+      if (W.nominal > 0 && nominal_path_of[i] >= 0) {
+        const ReferencePath& path = nominal_paths[nominal_path_of[i]];
+        const ReferencePath::Point pn = path.Project({zi[kX], zi[kY]}, &nominal_hint[i]);
+        if (pn.s > 0.0 && pn.s < path.length()) {
+          cost += w * W.nominal * pn.lateral * pn.lateral;
+          const Eigen::Vector2d ne(pn.normal.x, pn.normal.y);
+          q.Q.block<2, 2>(kX, kX) += 2 * w * W.nominal * ne * ne.transpose();
+          q.q.segment<2>(kX) -= 2 * w * W.nominal * Dot(pn.normal, pn.point) * ne;
+        }
       }
       // Soft rows; each adds its violation at the iterate to the merit.
       // The merit counts every violation; acceptance (max_violation) counts a corridor row's
@@ -659,9 +627,10 @@ struct Planner::Impl {
       std::array<Vec2, 4> ec, dc;
       std::array<StateRow, 4> gx, gy;
       std::array<Vec2, 4> p0;
+      const Pose2 pose{{zi[kX], zi[kY]}, zi[kPsi]};
       for (int j = 0; j < 4; ++j) {
         const Vec2 o = ego_corners[j];
-        ec[j] = {zi[kX] + cs * o.x - sn * o.y, zi[kY] + sn * o.x + cs * o.y};
+        ec[j] = pose.ToParent(o);
         dc[j] = {-sn * o.x - cs * o.y, cs * o.x - sn * o.y};  // d c_j / d psi
         gx[j] = StateRow::Zero();
         gx[j](kX) = 1.0;
@@ -764,9 +733,10 @@ struct Planner::Impl {
     const double look = std::max(4.0, 1.2 * std::max(zi[kV], 0.0));
     Vec2 target = ref.PointAt(pr.s + look);
     if (path >= 0) {
-      const Polyline& line = nominal_paths[path];
-      const Projection pn = Project(line, {zi[kX], zi[kY]});
-      if (pn.s + look <= Length(line)) target = Interpolate(line, pn.s + look);
+      const ReferencePath& line = nominal_paths[path];
+      int path_hint = 0;
+      const double s = line.Project({zi[kX], zi[kY]}, &path_hint).s;
+      if (s + look <= line.length()) target = line.PointAt(s + look);
     }
     const Vec2 d = target - Vec2{zi[kX], zi[kY]};
     const double alpha = WrapAngle(std::atan2(d.y, d.x) - zi[kPsi]);
@@ -850,14 +820,13 @@ struct Planner::Impl {
     return tree;
   }
 
-  double CorridorMargin(const Trajectory& traj, const Corridor& corridor) const {
+  double CorridorMargin(const Trajectory& traj) const {  // against ref (built from the corridor)
     double worst = kInf;
     int hint = 0;
-    (void)corridor;  // ref was built from it
     for (const TrajectoryPoint& p : traj) {
-      const double cs = std::cos(p.heading), sn = std::sin(p.heading);
+      const Pose2 pose{Vec2{p.x, p.y} - origin, p.heading};
       for (const Vec2& o : ego_corners) {
-        const Vec2 ec = Vec2{p.x + cs * o.x - sn * o.y, p.y + sn * o.x + cs * o.y} - origin;
+        const Vec2 ec = pose.ToParent(o);
         const ReferencePath::Point pr = ref.Project(ec, &hint);
         worst = std::min(worst, o.y > 0 ? pr.left - pr.lateral : pr.right + pr.lateral);
       }
@@ -873,8 +842,8 @@ struct Planner::Impl {
   }
 
   // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
-  bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f,
-                  const Corridor& corridor, ConstraintMargins* margins, Blocker* failed) const {
+  bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f, ConstraintMargins* margins,
+                  Blocker* failed) const {
     const double tb = nb * opt.dt_s;
     bool ok = true;
     auto note = [&](const SafetyReport& r) {
@@ -889,7 +858,7 @@ struct Planner::Impl {
     margins->collision_m = root.min_clearance_m;
     ok = ok && root.collision_free;
     note(root);
-    margins->corridor_m = CorridorMargin(tree.root, corridor);
+    margins->corridor_m = CorridorMargin(tree.root);
     margins->limits = LimitReport{};
     for (size_t b = 0; b < tree.branches.size(); ++b) {
       const Trajectory path = tree.Path(static_cast<int>(b));
@@ -901,7 +870,7 @@ struct Planner::Impl {
         note(r);
       }
       margins->corridor_m = std::min(margins->corridor_m,
-                                     CorridorMargin(tree.branches[b].states, corridor));
+                                     CorridorMargin(tree.branches[b].states));
       const LimitReport lr = CheckLimits(path, opt.limits, opt.geometry, 1e-6);
       Merge(lr, &margins->limits);
       ok = ok && lr.within_limits;
@@ -934,7 +903,7 @@ struct Planner::Impl {
     auto check = [&](const Trajectory& traj, ConstraintMargins* m) {
       const SafetyReport r = SafetyCheck(traj, f, opt.geometry, {}, 0.0, kInf, opt.responsibility);
       m->collision_m = r.min_clearance_m;
-      m->corridor_m = CorridorMargin(traj, problem.corridor);
+      m->corridor_m = CorridorMargin(traj);
       m->limits = CheckLimits(traj, opt.limits, opt.geometry, 1e-6);
       m->max_slack = max_violation;
       return r.collision_free && m->limits.within_limits;
@@ -1024,7 +993,7 @@ struct Planner::Impl {
     N = opt.horizon_steps;
     nb = static_cast<int>(std::lround(opt.branch_time_s / opt.dt_s));
     steer_max = SteeringBound(L, opt.geometry);
-    ego_corners = BodyCorners(opt.geometry.length_m, opt.geometry.width_m);
+    ego_corners = OrientedBox{{0.0, 0.0}, 0.0, opt.geometry.length_m, opt.geometry.width_m}.Corners();
     ego_reach = 0.5 * std::hypot(opt.geometry.length_m, opt.geometry.width_m);
     origin = {problem.ego.x, problem.ego.y};
     v_des = std::clamp(problem.desired_speed_mps, 0.0, L.max_speed_mps);
@@ -1073,7 +1042,7 @@ struct Planner::Impl {
       if (!warm) {
         // Nominal and perturbations first (the ego's own forecast), then the lane-based ones.
         std::vector<std::vector<double>> speeds;
-        if (has_nominal) {
+        if (ego_forecast) {
           speeds.push_back(nominal_speed);
           std::vector<double> half = nominal_speed;
           for (double& v : half) v *= 0.5;
@@ -1108,7 +1077,7 @@ struct Planner::Impl {
         }
         for (size_t c = 0; c < speeds.size(); ++c) {
           // The nominal and its half-speed perturbation follow the nominal's paths.
-          ControllerRollout(speeds[c], has_nominal && c < 2, &z_try, &u_try);
+          ControllerRollout(speeds[c], ego_forecast && c < 2, &z_try, &u_try);
           double viol, cost_try;
           const double mt = EvaluateTry(&viol, &cost_try);
           if (mt < merit) {
@@ -1278,7 +1247,7 @@ struct Planner::Impl {
     TrajectoryTree tree = MakeTree();
     ConstraintMargins margins;
     Blocker failed_check;
-    const bool checks = VerifyTree(tree, problem.forecast, problem.corridor, &margins, &failed_check);
+    const bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
     margins.max_slack = max_violation;
     s.check_time_s = Since(t_check);
     if (max_violation > opt.constraint_tolerance || !checks) {
@@ -1318,6 +1287,22 @@ struct Planner::Impl {
     return s;
   }
 };
+
+SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
+                               const PlannerOptions& o) {
+  const bool tree = !plan.used_fallback() && !plan.tree.branches.empty();
+  const double tb = o.branch_time_s;
+  SafetyReport r = SafetyCheck(plan.execute, forecast, o.geometry, {}, 0.0, tree ? tb : kInf,
+                               o.responsibility);
+  if (!tree) return r;
+  // The executed branch is the most probable one (the first, on ties; Impl::BestBranch).
+  const auto best = std::max_element(plan.tree.branches.begin(), plan.tree.branches.end(),
+                                     [](const auto& a, const auto& b) { return a.probability < b.probability; });
+  if (best->modes.empty()) return r;
+  const SafetyReport b = SafetyCheck(plan.execute, forecast, o.geometry, best->modes, tb + 1e-6, kInf,
+                                     o.responsibility);
+  return b.min_clearance_m < r.min_clearance_m ? b : r;
+}
 
 Planner::Planner(PlannerOptions options) {
   std::string why;

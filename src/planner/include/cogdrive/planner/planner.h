@@ -218,6 +218,13 @@ struct PlanSummary {
   std::string BriefReport() const;
 };
 
+// The independent check of what a Summary executes, against the modes it answers for: a
+// tree's executed path (root + most probable branch) against every mode up to the branching
+// time, then that branch's own modes; a fallback against every mode. Its worst agent is
+// what came closest.
+SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
+                               const PlannerOptions& options);
+
 class Planner {
  public:
   // Throws ConfigError when options are invalid.
