@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The real-scene closed-loop table (issue 13; README "Planning" and docs/PLANNER.md): every
+# The real-scene closed-loop table (issue 13; docs/PLANNER.md): every
 # Argoverse 2 scene in DATA (default ../shared/data/av2) from each start time, the three
 # standard variants (`cogdrive sim --compare`), DATA.md's target speeds, the deterministic
 # work budget; per run progress against the logged AV, at-fault collisions, fallbacks and the
