@@ -162,7 +162,7 @@ void BM_PredictScene(benchmark::State& state) {
   model::ModelPredictor predictor({.checkpoint_path = path, .device = "cpu", .threads = EnvInt("COGDRIVE_WORKERS", 2)});
   std::remove(path.c_str());
   const Scenario s = SyntheticScene(state.range(0), state.range(1), 1);
-  const predict::PredictionRequest request{&s, s.num_observed - 1, {}, 60};
+  const predict::PredictionRequest request{&s, s.num_observed - 1, {}, 60, {}};
   for (auto _ : state) benchmark::DoNotOptimize(predictor.Predict(request).agents.size());
   state.SetItemsProcessed(state.iterations());
 }

@@ -130,12 +130,24 @@ def main():
                     help="an earlier training stage, first stage first: its run folder and config; UNTIL_STEP "
                          "and CHECKPOINT when the next stage started from that run's checkpoint at that step, "
                          "kept as CHECKPOINT (train --until-step)")
+    ap.add_argument("--prior-card", default="",
+                    help="a previous card's JSON: its stages come first (their run folders need not exist here); "
+                         "its checkpoint is the next stage's init_checkpoint")
     a = ap.parse_args()
 
     config = load(os.path.join(a.run, "config.resolved.json"))
     wall, segments, last_step = wall_time_s(os.path.join(a.run, "log.jsonl"))
     # Training stages: the earlier ones (--stage), then this run.
     stages = []
+    if a.prior_card:
+        prior = load(a.prior_card)
+        for st, c in zip(prior["stages"], prior["stage_configs"] + [prior["config"]]):
+            st = dict(st, config=c)
+            st.setdefault("checkpoint_sha256", None)
+            stages.append(st)
+        stages[-1]["checkpoint_sha256"] = prior["sha256"]
+        stages[-1]["kept_checkpoint"] = config["train"].get("init_checkpoint") or None
+        stages[-1].pop("init_checkpoint", None)
     for spec in a.stage:
         fields = spec.split(",")
         if len(fields) not in (2, 4):

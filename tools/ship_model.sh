@@ -12,7 +12,9 @@
 # for a run started from another run's checkpoint (train.init_checkpoint), STAGES lists the
 # earlier stages, first first, space-separated, each RUN,CONFIG[,UNTIL_STEP,CHECKPOINT]
 # (tools/model_card.py --stage), and the card lists every stage. NOTES: a Markdown file
-# appended to the card (the validation-set selection table).
+# appended to the card (the validation-set selection table). PRIOR_CARD: a copy of the card
+# JSON of the checkpoint the run started from, when its run folders are gone: its stages are
+# listed first (tools/model_card.py --prior-card).
 # The model runs in eval's default 2 row blocks; outputs equal one block's within float
 # rounding, so the numbers do not depend on the core count.
 set -euo pipefail
@@ -53,4 +55,5 @@ mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 card_args=(--config-path "${CONFIG_PATH:-configs/cogdrive_cpu.json}")
 for stage in ${STAGES:-}; do card_args+=(--stage "$stage"); done
 [ -n "${NOTES:-}" ] && card_args+=(--notes "$NOTES")
+[ -n "${PRIOR_CARD:-}" ] && card_args+=(--prior-card "$PRIOR_CARD")
 python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card "${card_args[@]}"

@@ -147,7 +147,7 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   }
   std::unique_ptr<eval::PredictionSource> source;
   if (predictor)
-    source = std::make_unique<eval::PredictorSource>(*predictor);
+    source = std::make_unique<eval::PredictorSource>(*predictor, options.eval.targets);
   else
     source = std::make_unique<eval::FileSource>(options.predictions);
   eval::PredictionSet saved;
@@ -161,6 +161,12 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   if (!options.per_scene.empty()) {
     WriteFileAtomic(options.per_scene, eval::SceneResultsJsonl(report));
     err << "wrote " << options.per_scene << " (" << report.scenes.size() << " scenes)\n";
+  }
+  if (!options.plot_dir.empty()) {
+    std::filesystem::create_directories(options.plot_dir);
+    const std::string png = (std::filesystem::path(options.plot_dir) / "calibration.png").string();
+    eval::WriteCalibrationPlot(png, report);
+    err << "wrote " << png << "\n";
   }
   out << (options.json ? eval::ReportJson(report) + "\n" : eval::ReportTable(report));
   ReportProblems(report.load, err);
@@ -177,7 +183,11 @@ int Predict(const PredictCommandOptions& options, predict::Predictor& predictor,
   if (!chosen) return kExitError;
   const Scenario& scene = *chosen;
   const int current = scene.num_observed - 1;
-  predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed};
+  predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed, {}};
+  request.ego_id = options.ego_id;
+  if (request.ego_id.empty())
+    if (const Track* ego = scene.Ego(); ego && current < static_cast<int>(ego->states.size()) && ego->states[current].valid)
+      request.ego_id = ego->id;
   if (request.horizon_steps < 1) request.horizon_steps = 60;
   if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
   const JointForecast forecast = predictor.Predict(request);
@@ -248,7 +258,9 @@ int Predict(const PredictCommandOptions& options, predict::Predictor& predictor,
                             {{"forecast (darker = more probable)", {0.3, 0.3, 0.3, 1}, true, false}});
   canvas.WritePng(options.out_png);
   out << "wrote " << options.out_png << " (scenario " << scene.id << ", " << forecast.agents.size()
-      << " agents, " << K << " joint modes, best mode p = " << forecast.mode_probabilities[best] << ")\n";
+      << " agents, " << K << " joint modes, best mode p = " << forecast.mode_probabilities[best]
+      << ", conditioned on " << (request.ego_id.empty() ? "the focal " + scene.focal_track_id : "the ego " + request.ego_id)
+      << ")\n";
   for (const auto& label : predicted_labels)
     out << "  " << label.neighbor_id << ": predicted " << InteractionModeName(label.mode) << "\n";
   return skipped ? kExitSkipped : kExitOk;
@@ -326,6 +338,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   request.current_step = options.step;
   request.track_ids = planner::ForecastTracks(scene, options.step, problem_options);
   request.horizon_steps = planner_options.horizon_steps;
+  request.ego_id = ego_id;
   if (predictor->MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor->MaxHorizonSteps());
   JointForecast forecast;
   if (!request.track_ids.empty()) {

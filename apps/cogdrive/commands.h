@@ -71,6 +71,7 @@ struct EvalCommandOptions {
   std::string model;             // --model CKPT, made by model_factory
   std::string save_predictions;  // --save-predictions FILE: what was scored, written atomically
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
+  std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
   bool json = false;
   bool progress = true;
   eval::EvalOptions eval;
@@ -92,6 +93,9 @@ struct PredictCommandOptions {
   int scene_index = 0;      // which scene of a multi-scene source
   std::string scenario_id;  // alternatively, pick the scene by id
   double half_width_m = 0.0;
+  // The planning ego the forecast is conditioned on; empty: the scene's ego track (AV2 "AV")
+  // when it is valid at the current step, else the focal.
+  std::string ego_id;
   InteractionModeOptions interaction;  // neighbours and threshold of the labels
   io::LoadOptions load;
 };

@@ -79,6 +79,7 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"interaction"}));
 
   cogdrive::app::EvalCommandOptions eval;
+  std::string eval_targets = "focal";
   auto* eval_cmd = app.add_subcommand("eval", "score forecasts: minADE/minFDE/MR/brier-minFDE, joint metrics, breakdowns");
   eval_cmd->add_option("--data", eval.data, "scenario file or folder")->required();
   auto* eval_from = eval_cmd->add_option_group("forecasts", "where the forecasts come from");
@@ -89,6 +90,9 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the scored predictions as JSON");
   eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
+  eval_cmd->add_option("--plot", eval.plot_dir, "also write DIR/calibration.png (reliability diagram, covariance coverage)");
+  eval_cmd->add_option("--targets", eval_targets, "tracks scored on their own: focal (the benchmark) | scored | all")
+      ->check(CLI::IsMember({"focal", "scored", "all"}));
   eval_cmd->add_flag("--json", eval.json, "one JSON object instead of a table");
   eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
   AddLoadOptions(eval_cmd, &eval.load);
@@ -174,6 +178,7 @@ int main(int argc, char** argv) {
   predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
   predict_cmd->add_option("--half-width", predict.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
+  predict_cmd->add_option("--ego", predict.ego_id, "track the forecast is conditioned on (default: the scene's ego, AV2 AV; else the focal)");
   predict_cmd->add_option("--device", model_options.device, "cpu | cuda");
   predict_cmd->add_option("--threads", model_options.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
   AddLoadOptions(predict_cmd, &predict.load);
@@ -201,7 +206,10 @@ int main(int argc, char** argv) {
   try {
     if (*inspect_cmd) return cogdrive::app::Inspect(inspect, std::cout, std::cerr);
     if (*render_cmd) return cogdrive::app::Render(render, std::cout, std::cerr);
-    if (*eval_cmd) return cogdrive::app::Eval(eval, std::cout, std::cerr);
+    if (*eval_cmd) {
+      eval.eval.targets = *cogdrive::eval::ParseEvalTargets(eval_targets);  // checked by IsMember
+      return cogdrive::app::Eval(eval, std::cout, std::cerr);
+    }
     if (*generate_cmd) {
       if (!layouts.empty()) generate.layouts.clear();
       for (const auto& name : layouts) {

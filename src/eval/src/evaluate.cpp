@@ -1,5 +1,6 @@
 #include "cogdrive/eval/evaluate.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <iomanip>
@@ -51,6 +52,38 @@ void CheckTrackPrediction(const TrackPrediction& p, const Scenario& scene, const
   }
 }
 
+// Squared Mahalanobis distance of error e under the covariance (xx, xy, yy); NaN when the
+// covariance is not positive definite.
+double Mahalanobis2(Vec2 e, const std::array<double, 3>& c) {
+  const double det = c[0] * c[2] - c[1] * c[1];
+  if (!(c[0] > 0 && c[2] > 0 && det > 1e-12 * c[0] * c[2])) return std::nan("");
+  return (c[2] * e.x * e.x - 2.0 * c[1] * e.x * e.y + c[0] * e.y * e.y) / det;
+}
+
+TargetResult ScoreTarget(const TrackPrediction& p, const FutureTruth& truth, const std::string& id,
+                         const EvalOptions& options) {
+  TargetResult t;
+  t.track_id = id;
+  t.k1 = ScoreAgent(p.trajectories, p.probabilities, truth, 1, options.miss_threshold_m);
+  t.kk = ScoreAgent(p.trajectories, p.probabilities, truth, options.k, options.miss_threshold_m);
+  const std::vector<int> kept = TopModes(p.probabilities, options.k);
+  std::vector<double> kept_p;
+  for (int k : kept) kept_p.push_back(p.probabilities[k]);
+  kept_p = NormalizeProbabilities(kept_p);
+  for (size_t i = 0; i < kept.size(); ++i)
+    if (kept[i] == t.kk.best_mode) t.p_best = kept_p[i];
+  t.p_top = kept_p.front();
+  t.top_is_best = kept.front() == t.kk.best_mode;
+  const int best = t.kk.best_mode;
+  if (static_cast<size_t>(best) < p.covariances.size()) {
+    const auto& cov = p.covariances[best];
+    t.mahalanobis2.assign(truth.NumSteps(), std::nan(""));
+    for (int s = 0; s < truth.NumSteps() && s < static_cast<int>(cov.size()); ++s)
+      if (truth.valid[s]) t.mahalanobis2[s] = Mahalanobis2(truth.positions[s] - p.trajectories[best][s], cov[s]);
+  }
+  return t;
+}
+
 // A focal with a valid observed state and at least one future step to forecast.
 bool Predictable(const Scenario& scene) {
   const Track* focal = scene.Focal();
@@ -74,12 +107,48 @@ bool EvalOptions::IsValid(std::string* why) const {
   return true;
 }
 
-std::vector<std::string> TracksToScore(const Scenario& scene) {
+const char* ToString(EvalTargets targets) {
+  switch (targets) {
+    case EvalTargets::kFocal: return "focal";
+    case EvalTargets::kScored: return "scored";
+    case EvalTargets::kAll: return "all";
+  }
+  return "focal";
+}
+
+std::optional<EvalTargets> ParseEvalTargets(const std::string& name) {
+  for (EvalTargets t : {EvalTargets::kFocal, EvalTargets::kScored, EvalTargets::kAll})
+    if (name == ToString(t)) return t;
+  return std::nullopt;
+}
+
+std::vector<std::string> TargetTracks(const Scenario& scene, EvalTargets targets) {
   std::vector<std::string> ids;
   if (scene.Focal()) ids.push_back(scene.focal_track_id);
+  if (targets == EvalTargets::kFocal) return ids;
+  const int last_observed = scene.num_observed - 1, final_step = scene.num_timesteps - 1;
+  const bool av2 = scene.source == "av2";
+  for (const Track& t : scene.tracks) {
+    if (t.id == scene.focal_track_id || !ValidAt(t, last_observed) || !ValidAt(t, final_step)) continue;
+    bool take = targets == EvalTargets::kAll;
+    if (targets == EvalTargets::kScored) {
+      if (av2) {
+        take = t.category == TrackCategory::kScored;
+      } else {
+        take = true;
+        for (int s = 0; s < scene.num_timesteps && take; ++s) take = ValidAt(t, s);
+      }
+    }
+    if (take) ids.push_back(t.id);
+  }
+  return ids;
+}
+
+std::vector<std::string> TracksToScore(const Scenario& scene, EvalTargets targets) {
+  std::vector<std::string> ids = TargetTracks(scene, targets);
   for (const Track& t : scene.tracks)
-    if (t.category == TrackCategory::kScored && t.id != scene.focal_track_id &&
-        ValidAt(t, scene.num_observed - 1))
+    if (t.category == TrackCategory::kScored && ValidAt(t, scene.num_observed - 1) &&
+        std::find(ids.begin(), ids.end(), t.id) == ids.end())
       ids.push_back(t.id);
   return ids;
 }
@@ -88,7 +157,7 @@ std::optional<ScenePrediction> PredictorSource::Predict(const Scenario& scene) {
   predict::PredictionRequest request;
   request.scenario = &scene;
   request.current_step = scene.num_observed - 1;
-  request.track_ids = TracksToScore(scene);
+  request.track_ids = TracksToScore(scene, targets_);
   request.horizon_steps = scene.num_timesteps - scene.num_observed;
   return FromForecast(predictor_.Predict(request));
 }
@@ -153,8 +222,17 @@ SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& predicti
   const TrackPrediction& focal = focal_it->second;
   CheckTrackPrediction(focal, scene, scene.focal_track_id, source_name);
   const FutureTruth focal_truth = TruthOf(scene, *scene.Focal());
-  r.k1 = ScoreAgent(focal.trajectories, focal.probabilities, focal_truth, 1, options.miss_threshold_m);
-  r.kk = ScoreAgent(focal.trajectories, focal.probabilities, focal_truth, options.k, options.miss_threshold_m);
+  for (const std::string& id : TargetTracks(scene, options.targets)) {
+    auto it = prediction.find(id);
+    if (it == prediction.end())
+      throw InputError(source_name, "scenario " + scene.id + ", track " + id,
+                       std::string("no prediction for this target track (--targets ") + ToString(options.targets) +
+                           " scores it)");
+    CheckTrackPrediction(it->second, scene, id, source_name);
+    r.targets.push_back(ScoreTarget(it->second, TruthOf(scene, *scene.FindTrack(id)), id, options));
+  }
+  r.k1 = r.targets.front().k1;
+  r.kk = r.targets.front().kk;
 
   // Joint: the focal and the scored tracks valid at the last observed and final steps.
   std::vector<std::vector<Trajectory>> modes{focal.trajectories};
@@ -185,14 +263,35 @@ SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& predicti
 void MetricSums::Add(const SceneResult& r) {
   if (r.excluded) return;
   ++num_scenes;
-  ade_1 += r.k1.min_ade;
-  fde_1 += r.k1.min_fde;
-  brier_1 += r.k1.brier_min_fde;
-  missed_1 += r.k1.missed;
-  ade_k += r.kk.min_ade;
-  fde_k += r.kk.min_fde;
-  brier_k += r.kk.brier_min_fde;
-  missed_k += r.kk.missed;
+  for (const TargetResult& t : r.targets) {
+    ++num_targets;
+    ade_1 += t.k1.min_ade;
+    fde_1 += t.k1.min_fde;
+    brier_1 += t.k1.brier_min_fde;
+    missed_1 += t.k1.missed;
+    ade_k += t.kk.min_ade;
+    fde_k += t.kk.min_fde;
+    brier_k += t.kk.brier_min_fde;
+    missed_k += t.kk.missed;
+    p_best += t.p_best;
+    const int bin = std::clamp(static_cast<int>(t.p_top * kCalibrationBins), 0, kCalibrationBins - 1);
+    ++bin_count[bin];
+    bin_confidence[bin] += t.p_top;
+    bin_correct[bin] += t.top_is_best;
+    const size_t T = t.mahalanobis2.size();
+    if (coverage_count.size() < T) {
+      coverage_count.resize(T, 0);
+      coverage_1sigma.resize(T, 0);
+      coverage_2sigma.resize(T, 0);
+    }
+    for (size_t s = 0; s < T; ++s) {
+      const double d2 = t.mahalanobis2[s];
+      if (!std::isfinite(d2)) continue;
+      ++coverage_count[s];
+      coverage_1sigma[s] += d2 <= 1.0;
+      coverage_2sigma[s] += d2 <= 4.0;
+    }
+  }
   if (r.joint1 && r.jointk) {
     ++num_joint;
     joint_ade_1 += r.joint1->min_joint_ade;
@@ -200,6 +299,14 @@ void MetricSums::Add(const SceneResult& r) {
     joint_ade_k += r.jointk->min_joint_ade;
     joint_fde_k += r.jointk->min_joint_fde;
   }
+}
+
+double MetricSums::Ece() const {
+  if (num_targets == 0) return 0.0;
+  double ece = 0.0;
+  for (int b = 0; b < kCalibrationBins; ++b)
+    if (bin_count[b] > 0) ece += std::abs(bin_correct[b] - bin_confidence[b]) / num_targets;
+  return ece;
 }
 
 void EvalReport::Add(const SceneResult& r) {
@@ -234,6 +341,8 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
   EvalReport report;
   report.source = source.Name();
   report.k = options.k;
+  report.targets = options.targets;
+  bool have_dt = false;
   report.load = io::ForEachScene(data_path, load, [&](const Scenario& scene) {
     const std::string source_file = io::SourceFileOf(scene.source_path);  // a shard is one source
     if (source_file != last_source) {
@@ -250,7 +359,10 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
       if (!prediction) {
         r.excluded = "no prediction in " + source.Name();
       } else {
-        if (!r.excluded) r = EvaluateScene(scene, *prediction, options, source.Name());
+        if (!r.excluded) {
+          r = EvaluateScene(scene, *prediction, options, source.Name());
+          if (!have_dt) report.dt_s = scene.dt_s, have_dt = true;
+        }
         if (save) (*save)[scene.id] = std::move(*prediction);
       }
     }

@@ -143,12 +143,21 @@ ScenePrediction FromForecast(const JointForecast& forecast) {
   for (const auto& agent : forecast.agents) {
     TrackPrediction tp;
     tp.probabilities = forecast.mode_probabilities;
+    bool any_covariance = false;
     for (const auto& mode : agent.modes) {
       Trajectory t;
+      std::vector<std::array<double, 3>> c;
       t.reserve(mode.size());
-      for (const auto& s : mode) t.push_back({s.x, s.y});
+      c.reserve(mode.size());
+      for (const auto& s : mode) {
+        t.push_back({s.x, s.y});
+        c.push_back({s.cov_xx, s.cov_xy, s.cov_yy});
+        any_covariance = any_covariance || s.cov_xx != 0.0 || s.cov_yy != 0.0;
+      }
       tp.trajectories.push_back(std::move(t));
+      tp.covariances.push_back(std::move(c));
     }
+    if (!any_covariance) tp.covariances.clear();
     out.emplace(agent.id, std::move(tp));
   }
   return out;

@@ -1,3 +1,5 @@
+#include <algorithm>
+#include <cmath>
 #include <iomanip>
 #include <sstream>
 #include <vector>
@@ -12,11 +14,19 @@ namespace {
 
 using ojson = nlohmann::ordered_json;
 
+// Share of the counted points inside, over the steps [0, T), -1 when nothing was counted.
+double CoverageShare(const std::vector<int>& count, const std::vector<int>& inside) {
+  long n = 0, in = 0;
+  for (size_t s = 0; s < count.size(); ++s) n += count[s], in += inside[s];
+  return n > 0 ? static_cast<double>(in) / n : -1.0;
+}
+
 void PutMetrics(const MetricSums& m, int k, ojson* j) {
   const std::string ks = std::to_string(k);
   (*j)["num_scenes"] = m.num_scenes;
-  if (m.num_scenes > 0) {
-    const double n = m.num_scenes;
+  (*j)["num_targets"] = m.num_targets;
+  if (m.num_targets > 0) {
+    const double n = m.num_targets;
     (*j)["minADE_1"] = m.ade_1 / n;
     (*j)["minFDE_1"] = m.fde_1 / n;
     (*j)["MR_1"] = m.missed_1 / n;
@@ -25,6 +35,13 @@ void PutMetrics(const MetricSums& m, int k, ojson* j) {
     (*j)["minFDE_" + ks] = m.fde_k / n;
     (*j)["MR_" + ks] = m.missed_k / n;
     (*j)["brier_minFDE_" + ks] = m.brier_k / n;
+    (*j)["ece_" + ks] = m.Ece();
+    (*j)["mean_p_best_" + ks] = m.p_best / n;
+    const double c1 = CoverageShare(m.coverage_count, m.coverage_1sigma);
+    if (c1 >= 0) {
+      (*j)["coverage_1sigma"] = c1;
+      (*j)["coverage_2sigma"] = CoverageShare(m.coverage_count, m.coverage_2sigma);
+    }
   }
   if (m.num_joint > 0) {
     const double n = m.num_joint;
@@ -67,6 +84,7 @@ std::string SceneResultsJsonl(const EvalReport& r) {
     j["MR_" + ks] = s.kk.missed ? 1 : 0;
     j["brier_minFDE_" + ks] = s.kk.brier_min_fde;
     j["best_mode_" + ks] = s.kk.best_mode;
+    if (!s.targets.empty()) j["p_best_" + ks] = s.targets.front().p_best;
     if (s.jointk) {
       j["minJointADE_" + ks] = s.jointk->min_joint_ade;
       j["minJointFDE_" + ks] = s.jointk->min_joint_fde;
@@ -80,7 +98,32 @@ std::string ReportJson(const EvalReport& r) {
   ojson j;
   j["source"] = r.source;
   j["k"] = r.k;
+  j["targets"] = ToString(r.targets);
   PutMetrics(r.overall, r.k, &j);
+  const MetricSums& m = r.overall;
+  ojson bins = ojson::array();
+  for (int b = 0; b < MetricSums::kCalibrationBins; ++b) {
+    const int n = m.bin_count[b];
+    ojson bin = {{"lo", static_cast<double>(b) / MetricSums::kCalibrationBins},
+                 {"hi", static_cast<double>(b + 1) / MetricSums::kCalibrationBins},
+                 {"n", n}};
+    if (n > 0) {  // empty bins have no confidence or accuracy
+      bin["confidence"] = m.bin_confidence[b] / n;
+      bin["accuracy"] = m.bin_correct[b] / n;
+    }
+    bins.push_back(std::move(bin));
+  }
+  j["reliability_" + std::to_string(r.k)] = std::move(bins);
+  if (!m.coverage_count.empty()) {
+    ojson c1 = ojson::array(), c2 = ojson::array();
+    for (size_t s = 0; s < m.coverage_count.size(); ++s) {
+      const int n = std::max(m.coverage_count[s], 1);  // 0 where nothing was counted (count 0)
+      c1.push_back(static_cast<double>(m.coverage_1sigma[s]) / n);
+      c2.push_back(static_cast<double>(m.coverage_2sigma[s]) / n);
+    }
+    j["coverage_by_step"] = {{"dt_s", r.dt_s}, {"count", m.coverage_count}, {"1sigma", std::move(c1)},
+                             {"2sigma", std::move(c2)}};
+  }
   j["num_skipped"] = r.NumSkipped();
   j["num_excluded"] = r.excluded.size();
   j["num_skipped_sources"] = r.load.num_skipped;
@@ -103,20 +146,21 @@ std::string ReportJson(const EvalReport& r) {
 std::string ReportTable(const EvalReport& r) {
   std::ostringstream out;
   const std::string ks = std::to_string(r.k);
-  out << "predictions: " << r.source << "   K = " << r.k << "   scenes scored: " << r.overall.num_scenes
+  out << "predictions: " << r.source << "   K = " << r.k << "   targets: " << ToString(r.targets)
+      << "   scenes scored: " << r.overall.num_scenes << " (" << r.overall.num_targets << " tracks)"
       << "   skipped: " << r.NumSkipped() << " (" << r.excluded.size() << " excluded, " << r.load.num_skipped
       << " unreadable sources)\n\n";
   const int name_w = 30;
-  out << std::left << std::setw(name_w) << "group" << std::right << std::setw(7) << "scenes";
+  out << std::left << std::setw(name_w) << "group" << std::right << std::setw(7) << "tracks";
   for (const std::string& h : std::vector<std::string>{"minADE_1", "minFDE_1", "MR_1", "minADE_" + ks, "minFDE_" + ks, "MR_" + ks,
                                "brierFDE_" + ks, "jointADE_" + ks, "jointFDE_" + ks})
     out << std::setw(12) << h;
   out << "\n";
   auto row = [&](const std::string& name, const MetricSums& m) {
-    out << std::left << std::setw(name_w) << name << std::right << std::setw(7) << m.num_scenes << std::fixed
+    out << std::left << std::setw(name_w) << name << std::right << std::setw(7) << m.num_targets << std::fixed
         << std::setprecision(3);
-    if (m.num_scenes > 0) {
-      const double n = m.num_scenes;
+    if (m.num_targets > 0) {
+      const double n = m.num_targets;
       for (double v : {m.ade_1 / n, m.fde_1 / n, m.missed_1 / n, m.ade_k / n, m.fde_k / n, m.missed_k / n,
                        m.brier_k / n})
         out << std::setw(12) << v;
@@ -135,6 +179,24 @@ std::string ReportTable(const EvalReport& r) {
   row("rare: yield or aggressive", r.yield_or_aggressive);
   row("rare: tagged", r.tagged_rare);
   for (const auto& [name, m] : r.by_rare_tag) row("rare " + name, m);
+  const MetricSums& m = r.overall;
+  if (m.num_targets > 0) {
+    out << "\ncalibration at K = " << ks << ": ece " << std::fixed << std::setprecision(3) << m.Ece()
+        << ", mean p of the best mode " << m.p_best / m.num_targets;
+    const double c1 = CoverageShare(m.coverage_count, m.coverage_1sigma);
+    if (c1 >= 0) {
+      out << "; covariance coverage 1/2 sigma (Gaussian 0.393 / 0.865): all steps " << c1 << " / "
+          << CoverageShare(m.coverage_count, m.coverage_2sigma);
+      for (double s : {1.0, 3.0, 6.0}) {
+        const size_t step = static_cast<size_t>(std::lround(s / r.dt_s)) - 1;
+        if (step < m.coverage_count.size() && m.coverage_count[step] > 0)
+          out << ", " << std::setprecision(0) << s << " s " << std::setprecision(3)
+              << static_cast<double>(m.coverage_1sigma[step]) / m.coverage_count[step] << " / "
+              << static_cast<double>(m.coverage_2sigma[step]) / m.coverage_count[step];
+      }
+    }
+    out << std::defaultfloat << "\n";
+  }
   if (r.overall.num_joint > 0)
     out << "\njoint metrics over " << r.overall.num_joint << " scenes with scored agents"
         << (r.num_joint_incomplete ? ", " + std::to_string(r.num_joint_incomplete) + " left out (incomplete)" : "")

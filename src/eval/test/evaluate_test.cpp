@@ -72,6 +72,94 @@ TEST(EvaluateScene, ScoresTheFocalAndTheJointModes) {
   EXPECT_EQ(r.rare_tag, "late_yield");
 }
 
+// Targets. TinyScene is a generated scene: "scored" = every track valid at every step (all
+// three here); once "u" has a gap in its history, only "f" and "s". On an AV2 scene "scored"
+// follows the categories (f, s); "all" takes every track valid at the last observed and the
+// final step.
+TEST(EvaluateScene, TargetsFollowTheRulesOfEachSource) {
+  Scenario s = TinyScene();
+  using V = std::vector<std::string>;
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kFocal), (V{"f"}));
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kScored), (V{"f", "s", "u"}));
+  s.tracks[2].states[0].valid = false;
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kScored), (V{"f", "s"}));
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kAll), (V{"f", "s", "u"}));
+  s.source = "av2";
+  s.tracks[2].states[0].valid = true;
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kScored), (V{"f", "s"}));
+  s.tracks[1].states[4].valid = false;  // no final step: not a target
+  EXPECT_EQ(TargetTracks(s, EvalTargets::kAll), (V{"f", "u"}));
+  EXPECT_EQ(ParseEvalTargets("scored"), EvalTargets::kScored);
+  EXPECT_FALSE(ParseEvalTargets("every"));
+}
+
+// Means over targets, and a target without a prediction is an error naming it.
+TEST(EvaluateScene, ScoredTargetsAreAveragedOverTracks) {
+  const Scenario s = TinyScene();
+  ScenePrediction pred;
+  pred["f"] = Offsets(0, {1, 3}, {0.75, 0.25});
+  pred["s"] = Offsets(10, {5, 2}, {0.75, 0.25});
+  pred["u"] = Offsets(-10, {0, 4}, {0.75, 0.25});
+  EvalOptions o;
+  o.targets = EvalTargets::kScored;
+  EvalReport report;
+  report.Add(EvaluateScene(s, pred, o));
+  EXPECT_EQ(report.overall.num_scenes, 1);
+  EXPECT_EQ(report.overall.num_targets, 3);
+  EXPECT_NEAR(report.overall.fde_k / report.overall.num_targets, (1.0 + 2.0 + 0.0) / 3, 1e-12);
+  pred.erase("u");
+  try {
+    EvaluateScene(s, pred, o, "preds.json");
+    FAIL() << "expected InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("track u"), std::string::npos) << e.what();
+  }
+}
+
+// Calibration by hand over four focal targets (K = 2): top probabilities 0.75, 0.75, 0.95,
+// 0.55, the top mode best in the first, third and fourth. Bins: [0.7, 0.8) holds two with
+// confidence 0.75 and accuracy 0.5 (gap 0.25), [0.9, 1) one (0.95 vs 1: gap 0.05), [0.5, 0.6)
+// one (0.55 vs 1: gap 0.45): ece = (2 * 0.25 + 0.05 + 0.45) / 4 = 0.25. p of the best mode:
+// 0.75, 0.25, 0.95, 0.55: mean 0.625.
+// Coverage with the identity covariance (1 m^2 per axis): errors 1 m at both future steps
+// (d^2 = 1: inside 1 sigma, boundary included) in the first scene, 3 m in the second (d^2 = 9:
+// outside both), 1.5 m in the third (d^2 = 2.25: only 2 sigma), none in the fourth.
+TEST(EvaluateScene, CalibrationAndCoverageByHand) {
+  const Scenario s = TinyScene();
+  auto with_cov = [](TrackPrediction tp) {
+    for (size_t k = 0; k < tp.trajectories.size(); ++k) tp.covariances.push_back({{1, 0, 1}, {1, 0, 1}});
+    return tp;
+  };
+  EvalReport report;
+  for (auto [dy, p] : std::vector<std::pair<std::vector<double>, std::vector<double>>>{
+           {{1, 3}, {0.75, 0.25}}, {{5, 3}, {0.75, 0.25}}, {{1.5, 4}, {0.95, 0.05}}, {{0, 4}, {0.55, 0.45}}}) {
+    ScenePrediction pred;
+    pred["f"] = with_cov(Offsets(0, dy, p));
+    pred["s"] = Offsets(10, {0, 0}, p);
+    report.Add(EvaluateScene(s, pred, EvalOptions{}));
+  }
+  const MetricSums& m = report.overall;
+  EXPECT_NEAR(m.Ece(), 0.25, 1e-12);
+  EXPECT_NEAR(m.p_best / m.num_targets, 0.625, 1e-12);
+  ASSERT_EQ(m.coverage_count.size(), 2u);
+  EXPECT_EQ(m.coverage_count[1], 4);
+  EXPECT_EQ(m.coverage_1sigma[1], 2);  // d^2 = 1 and 0
+  EXPECT_EQ(m.coverage_2sigma[1], 3);  // + d^2 = 2.25
+  const auto j = nlohmann::json::parse(ReportJson(report));
+  EXPECT_NEAR(j["ece_6"].get<double>(), 0.25, 1e-12);
+  EXPECT_NEAR(j["mean_p_best_6"].get<double>(), 0.625, 1e-12);
+  EXPECT_NEAR(j["coverage_1sigma"].get<double>(), 0.5, 1e-12);
+  EXPECT_NEAR(j["coverage_2sigma"].get<double>(), 0.75, 1e-12);
+  EXPECT_EQ(j["reliability_6"][7]["n"].get<int>(), 2);
+  EXPECT_NEAR(j["reliability_6"][7]["accuracy"].get<double>(), 0.5, 1e-12);
+  const std::string png = testing::TempDir("calibration_plot") + "/calibration.png";
+  WriteCalibrationPlot(png, report);
+  std::ifstream in(png, std::ios::binary);
+  char magic[4] = {};
+  in.read(magic, 4);
+  EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+}
+
 TEST(EvaluateScene, MissingScoredAgentLeavesTheJointOut) {
   const Scenario s = TinyScene();
   ScenePrediction pred;

@@ -153,13 +153,21 @@ std::vector<int> RoutePieces(const LaneGraph& graph, const std::vector<LanePiece
 }  // namespace
 
 SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptions& opt,
-                                   const std::vector<std::string>& required_ids) {
+                                   const std::vector<std::string>& required_ids,
+                                   const std::string& center_request) {
   std::string why;
   if (!opt.IsValid(&why)) throw ConfigError("features." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
   if (t0 < 0 || t0 >= s.num_timesteps)
     throw Error("scene " + s.id + ": current step " + std::to_string(t0) + " outside [0, " +
                 std::to_string(s.num_timesteps) + ")");
-  const std::string center_id = CenterTrackId(s, t0);
+  if (!center_request.empty()) {
+    const Track* tr = s.FindTrack(center_request);
+    if (!tr) throw Error("scene " + s.id + ": no track '" + center_request + "' to centre the features on (the ego)");
+    if (t0 >= static_cast<int>(tr->states.size()) || !tr->states[t0].valid)
+      throw Error("scene " + s.id + ": track '" + center_request + "' (the ego) is not valid at step " +
+                  std::to_string(t0) + ", the features cannot be centred on it");
+  }
+  const std::string center_id = center_request.empty() ? CenterTrackId(s, t0) : center_request;
   if (center_id.empty())
     throw Error("scene " + s.id + ": no track is valid at step " + std::to_string(t0));
 

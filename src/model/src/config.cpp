@@ -148,6 +148,7 @@ ModelConfig ParseModelConfig(const json& config) {
     d = l.mode_weight(); s.Get("mode_weight", &d); l.mode_weight(d);
     d = l.margin(); s.Get("margin", &d); l.margin(d);
     d = l.cls_ce_weight(); s.Get("cls_ce_weight", &d); l.cls_ce_weight(d);
+    std::string hinge = l.cls_hinge(); s.Get("cls_hinge", &hinge); l.cls_hinge(hinge);
     d = l.nll_weight(); s.Get("nll_weight", &d); l.nll_weight(d);
     d = l.yaw_weight(); s.Get("yaw_weight", &d); l.yaw_weight(d);
     d = l.mode_threshold_rad(); s.Get("mode_threshold_rad", &d); l.mode_threshold_rad(d);
@@ -205,6 +206,7 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jl["mode_weight"] = l.mode_weight();
   jl["margin"] = l.margin();
   jl["cls_ce_weight"] = l.cls_ce_weight();
+  jl["cls_hinge"] = l.cls_hinge();
   jl["nll_weight"] = l.nll_weight();
   jl["yaw_weight"] = l.yaw_weight();
   jl["mode_threshold_rad"] = l.mode_threshold_rad();

@@ -15,6 +15,8 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(cls_ce_weight() >= 0)) return fail("cls_ce_weight: expected >= 0");
   if (!(nll_weight() >= 0)) return fail("nll_weight: expected >= 0");
   if (!(yaw_weight() >= 0)) return fail("yaw_weight: expected >= 0");
+  if (cls_hinge() != "probability" && cls_hinge() != "logit")
+    return fail("cls_hinge: expected \"probability\" or \"logit\"");
   if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
   if (!(mode_temperature_rad() > 0)) return fail("mode_temperature_rad: expected > 0");
   if (!(position_scale_m() > 0)) return fail("position_scale_m: expected > 0");
@@ -100,11 +102,12 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   terms.reg = terms.mse + opt.nll_weight() * terms.nll + opt.yaw_weight() * terms.yaw;
   const auto count = vf.sum().clamp_min(1.0);
 
-  // Max-margin on the joint-mode logits.
+  // Max-margin on the joint-mode probabilities (the paper's), or on the logits (first design).
   const auto num_scenes = scene_w.sum().clamp_min(1.0);
   if (K > 1) {
-    auto s_star = out.mode_logits.gather(1, terms.winner.view({B, 1}));  // [B, 1]
-    auto hinge = torch::relu(opt.margin() + out.mode_logits - s_star);
+    const auto scores = opt.cls_hinge() == "logit" ? out.mode_logits : torch::softmax(out.mode_logits, 1);
+    auto s_star = scores.gather(1, terms.winner.view({B, 1}));  // [B, 1]
+    auto hinge = torch::relu(opt.margin() + scores - s_star);
     auto not_winner = torch::ones({B, K}, fopt).scatter(1, terms.winner.view({B, 1}), 0.0);
     auto per_scene = (hinge * not_winner).sum(1) / static_cast<double>(K - 1);  // [B]
     if (opt.cls_ce_weight() > 0)

@@ -66,7 +66,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
       for (const auto& t : r.scenario->tracks)
         if (r.current_step < static_cast<int>(t.states.size()) && t.states[r.current_step].valid)
           required.push_back(t.id);
-    feats.push_back(features::ExtractSceneFeatures(*r.scenario, r.current_step, cfg.features, required));
+    feats.push_back(features::ExtractSceneFeatures(*r.scenario, r.current_step, cfg.features, required, r.ego_id));
   }
   std::vector<const features::SceneFeatures*> ptrs;
   for (const auto& f : feats) ptrs.push_back(&f);

@@ -315,6 +315,110 @@ TEST_F(ModelTest, WinnerIsFocalCentred) {
   EXPECT_NEAR(f2.mse.item<double>(), 0.08 / 3 + 2.0 * 0.08, 1e-6);
 }
 
+// A batch of one scene with A agents, every future step valid, no labelled neighbours.
+Batch HandBatch(int64_t A, int64_t T) {
+  Batch b;
+  b.agent_mask = torch::ones({1, A}, torch::kBool);
+  b.agent_pose = torch::zeros({1, A, 3});
+  b.future = torch::zeros({1, A, T, 3});
+  b.future_valid = torch::ones({1, A, T}, torch::kBool);
+  b.neighbor_index = torch::zeros({1, 0}, torch::kInt64);
+  b.neighbor_mode = torch::zeros({1, 0}, torch::kInt64);
+  b.neighbor_side = torch::zeros({1, 0});
+  b.neighbor_mask = torch::zeros({1, 0}, torch::kBool);
+  return b;
+}
+
+// Lcls by hand. K = 3 modes with probabilities (0.5, 0.3, 0.2); mode 1 is the only exact one,
+// so it wins. On probabilities (margin 0.2): hinge terms max(0, 0.2 + 0.5 - 0.3) = 0.4 and
+// max(0, 0.2 + 0.2 - 0.3) = 0.1, mean over the K - 1 = 2 losers 0.25; + the cross-entropy
+// -ln 0.3 = 1.203973 at weight 1. On logits s = ln p: 0.2 + ln(0.5/0.3) = 0.710826 and
+// max(0, 0.2 + ln(0.2/0.3)) = 0, mean 0.355413.
+TEST_F(ModelTest, ClsLossMatchesHandComputedValues) {
+  const int64_t K = 3, T = 4;
+  Batch b = HandBatch(1, T);
+  NetOutput out;
+  out.positions = torch::ones({1, 1, K, T, 2});
+  out.positions.select(2, 1).zero_();  // mode 1 = the ground truth (0, 0)
+  out.scales = torch::ones({1, 1, K, T, 2});
+  out.yaw = torch::zeros({1, 1, K, T});
+  out.mode_logits = torch::tensor({0.5, 0.3, 0.2}).log().view({1, K});
+  LossOptions opt;
+  const LossTerms p = ComputeLoss(out, b, opt);
+  EXPECT_EQ(p.winner.item<int64_t>(), 1);
+  EXPECT_NEAR(p.cls.item<double>(), 0.25, 1e-6);
+  EXPECT_NEAR(ComputeLoss(out, b, LossOptions().cls_ce_weight(1.0)).cls.item<double>(), 0.25 + 1.203973, 1e-5);
+  EXPECT_NEAR(ComputeLoss(out, b, LossOptions().cls_hinge("logit")).cls.item<double>(), 0.355413, 1e-5);
+  // total = reg + 0.2 cls + 0.01 mode (no labelled neighbours: mode = 0).
+  EXPECT_NEAR(p.total.item<double>(), p.reg.item<double>() + 0.2 * 0.25, 1e-6);
+  std::string why;
+  EXPECT_FALSE(LossOptions().cls_hinge("softmax").IsValid(&why));
+  EXPECT_NE(why.find("cls_hinge"), std::string::npos);
+}
+
+// Lreg's parts by hand, one agent, one mode, T = 2, focal_weight 0 so that R is the plain
+// mean over steps. Errors (1, 0) m and (0, 2) m, Laplace scales b = 1 and b = 2 m, predicted
+// yaw pi/3 and 0 against 0:
+//   MSE = mean_t 0.5 * |e / 10 m|^2 = (0.005 + 0.02) / 2 = 0.0125
+//   NLL = mean_t 0.5 * sum_axes (ln 2b + |e| / b) = (0.5 (2 ln 2 + 1) + 0.5 (2 ln 4 + 1)) / 2
+//       = 0.5 (ln 2 + ln 4 + 1) = 1.539721
+//   yaw = mean_t (1 - cos dyaw) / 2 = (0.25 + 0) / 2 = 0.125
+TEST_F(ModelTest, RegressionTermsMatchHandComputedValues) {
+  const int64_t T = 2;
+  Batch b = HandBatch(1, T);
+  NetOutput out;
+  out.positions = torch::zeros({1, 1, 1, T, 2});
+  out.positions[0][0][0][0][0] = 1.0;
+  out.positions[0][0][0][1][1] = 2.0;
+  out.scales = torch::ones({1, 1, 1, T, 2});
+  out.scales.select(3, 1).fill_(2.0);
+  out.yaw = torch::zeros({1, 1, 1, T});
+  out.yaw[0][0][0][0] = M_PI / 3;
+  out.mode_logits = torch::zeros({1, 1});
+  const LossTerms l = ComputeLoss(out, b, LossOptions().focal_weight(0.0));
+  EXPECT_NEAR(l.mse.item<double>(), 0.0125, 1e-6);
+  EXPECT_NEAR(l.nll.item<double>(), 1.539721, 1e-5);
+  EXPECT_NEAR(l.yaw.item<double>(), 0.125, 1e-6);
+  EXPECT_NEAR(l.reg.item<double>(), 0.0125 + 1.539721 + 0.125, 1e-5);
+  // The focal's own term doubles each part at focal_weight 1 (the focal is the only agent).
+  EXPECT_NEAR(ComputeLoss(out, b, LossOptions().focal_weight(1.0)).yaw.item<double>(), 0.25, 1e-6);
+}
+
+// Lmode by hand. The focal stays at the origin; the neighbour (pose (10, 0), heading pi/2)
+// drives along the circle of radius 10: the bearing focal -> neighbour turns by 0.2 rad per
+// step, dtheta = 0.4 rad over T = 2 steps. Side +1, threshold 0.35, tau 0.1:
+//   P(+1) = sigmoid((0.4 - 0.35) / 0.1) = sigmoid(0.5) = 0.622459
+//   P(-1) = sigmoid((-0.4 - 0.35) / 0.1) = sigmoid(-7.5) = 0.000553
+//   P(0) = 1 - P(+1) - P(-1) = 0.376988
+// Label +1: Lmode = -ln 0.622459 = 0.474077; label 0: -ln 0.376988 = 0.975542.
+TEST_F(ModelTest, ModeLossMatchesHandComputedValues) {
+  const int64_t T = 2;
+  Batch b = HandBatch(2, T);
+  b.agent_pose[0][1][0] = 10.0;
+  b.agent_pose[0][1][2] = M_PI / 2;
+  b.neighbor_index = torch::ones({1, 1}, torch::kInt64);
+  b.neighbor_mode = torch::ones({1, 1}, torch::kInt64);
+  b.neighbor_side = torch::ones({1, 1});
+  b.neighbor_mask = torch::ones({1, 1}, torch::kBool);
+  NetOutput out;
+  out.positions = torch::zeros({1, 2, 1, T, 2});
+  for (int t = 0; t < T; ++t) {
+    // World (10 cos a, 10 sin a) in the neighbour's frame (origin (10, 0), x axis north):
+    // local = (y_w, 10 - x_w).
+    const double a = 0.2 * (t + 1);
+    out.positions[0][1][0][t][0] = 10.0 * std::sin(a);
+    out.positions[0][1][0][t][1] = 10.0 - 10.0 * std::cos(a);
+  }
+  out.scales = torch::ones({1, 2, 1, T, 2});
+  out.yaw = torch::zeros({1, 2, 1, T});
+  out.mode_logits = torch::zeros({1, 1});
+  LossOptions opt;
+  opt.mode_threshold_rad(0.35).mode_temperature_rad(0.1);
+  EXPECT_NEAR(ComputeLoss(out, b, opt).mode.item<double>(), 0.474077, 1e-5);
+  b.neighbor_mode.fill_(0);
+  EXPECT_NEAR(ComputeLoss(out, b, opt).mode.item<double>(), 0.975542, 1e-5);
+}
+
 TEST_F(ModelTest, ConfigErrorNamesTheKey) {
   auto message = [](const nlohmann::json& j) -> std::string {
     try {
@@ -391,6 +495,91 @@ TEST_F(ModelTest, PredictorGivesJointForecastInMapFrame) {
   EXPECT_EQ(f.agents[1].modes.size(), 6u);
   req.horizon_steps = 21;
   EXPECT_THROW(predictor.Predict(req), Error);
+}
+
+// A checkpoint of an untrained tiny network (modality queries on or off).
+std::string TinyCheckpoint(const fs::path& dir, bool modality_queries) {
+  ModelConfig c = TinyConfig();
+  c.net.modality_queries(modality_queries);
+  torch::manual_seed(3);
+  CogDriveNet net(c.net);
+  CheckpointState st;
+  st.config_json = ToJson(c).dump();
+  const std::string path = (dir / (modality_queries ? "q.pt" : "noq.pt")).string();
+  SaveCheckpoint(path, net, nullptr, st);
+  return path;
+}
+
+// The whole forward pass is invariant to where the scene lies: the same scene rotated by
+// 0.7 rad and moved by (123, -45) m gives the same forecasts, rotated and moved alike, and the
+// same probabilities.
+TEST_F(ModelTest, ForwardPassIsInvariantToRotationAndTranslation) {
+  ModelPredictor predictor({TinyCheckpoint(dir_, true), "cpu", 0});
+  const Scenario a = Crossing(10, 5, 2, 0.02);
+  const double th = 0.7, c = std::cos(th), s = std::sin(th);
+  const Vec2 shift{123.0, -45.0};
+  auto move = [&](Vec2 p) { return Vec2{c * p.x - s * p.y + shift.x, s * p.x + c * p.y + shift.y}; };
+  Scenario b = a;
+  for (auto& track : b.tracks)
+    for (auto& st : track.states) {
+      const Vec2 p = move({st.x, st.y});
+      st.x = p.x, st.y = p.y;
+      st.heading = WrapAngle(st.heading + th);
+      const double vx = st.vx, vy = st.vy;
+      st.vx = c * vx - s * vy, st.vy = s * vx + c * vy;
+    }
+  auto map = std::make_shared<Map>(*a.map);
+  for (auto& lane : map->lane_segments)
+    for (auto& p : lane.centerline) p = move(p);
+  b.map = map;
+  const JointForecast fa = predictor.Predict({&a, 9, {}, 20});
+  const JointForecast fb = predictor.Predict({&b, 9, {}, 20});
+  ASSERT_EQ(fa.agents.size(), fb.agents.size());
+  for (int k = 0; k < fa.NumModes(); ++k) EXPECT_NEAR(fa.mode_probabilities[k], fb.mode_probabilities[k], 1e-4);
+  double worst = 0;
+  for (size_t i = 0; i < fa.agents.size(); ++i)
+    for (int k = 0; k < fa.NumModes(); ++k)
+      for (int t = 0; t < fa.NumSteps(); ++t) {
+        const auto& x = fa.agents[i].modes[k][t];
+        const auto& y = fb.agents[i].modes[k][t];
+        worst = std::max(worst, Distance(move({x.x, x.y}), {y.x, y.y}));
+        EXPECT_NEAR(x.cov_xx + x.cov_yy, y.cov_xx + y.cov_yy, 1e-3 * (1 + x.cov_xx + x.cov_yy));  // trace is invariant
+      }
+  EXPECT_LT(worst, 2e-3) << "m";
+}
+
+// The modality queries are conditioned on the planning ego: the same scene forecast for two
+// different egos gives different futures of a neighbour of both. Without modality queries
+// (the ablation) the neighbour's futures do not depend on the ego: the difference comes
+// from the conditioning, not from the crop or the token order.
+TEST_F(ModelTest, TwoEgosGiveDifferentNeighbourForecasts) {
+  const Scenario s = Crossing(10, 5, 1);
+  auto neighbour_gap = [&](const std::string& checkpoint) {
+    ModelPredictor predictor({checkpoint, "cpu", 0});
+    predict::PredictionRequest r{&s, 9, {"f0"}, 20};
+    r.ego_id = "focal";
+    const JointForecast x = predictor.Predict(r);
+    r.ego_id = "other";
+    const JointForecast y = predictor.Predict(r);
+    double gap = 0;
+    for (int k = 0; k < x.NumModes(); ++k)
+      for (int t = 0; t < x.NumSteps(); ++t)
+        gap = std::max(gap, std::hypot(x.agents[0].modes[k][t].x - y.agents[0].modes[k][t].x,
+                                       x.agents[0].modes[k][t].y - y.agents[0].modes[k][t].y));
+    return gap;
+  };
+  EXPECT_GT(neighbour_gap(TinyCheckpoint(dir_, true)), 0.05);
+  EXPECT_LT(neighbour_gap(TinyCheckpoint(dir_, false)), 2e-3);
+  // An ego that is not in the scene is an error naming it.
+  ModelPredictor predictor({TinyCheckpoint(dir_, true), "cpu", 0});
+  predict::PredictionRequest r{&s, 9, {}, 20};
+  r.ego_id = "nobody";
+  try {
+    predictor.Predict(r);
+    FAIL() << "expected Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("nobody"), std::string::npos) << e.what();
+  }
 }
 
 // `cogdrive train` end to end on the shared AV2 scenes: checkpoints, log, picture, resume.

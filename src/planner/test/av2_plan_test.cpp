@@ -33,7 +33,7 @@ TEST_P(Av2PlanTest, PlansAtStep49WithConstantVelocityForecasts) {
   o.time_budget_s = 10.0;  // deterministic: no time-budget fallback in tests
   o.max_sqp_iterations = 20;
   JointForecast forecast;
-  if (!ids.empty()) forecast = predictor->Predict({&scene, step, ids, o.horizon_steps});
+  if (!ids.empty()) forecast = predictor->Predict({&scene, step, ids, o.horizon_steps, {}});
   std::string why;
   const auto problem = ProblemFromScenario(scene, step, forecast, po, &why);
   ASSERT_TRUE(problem.has_value()) << why;

@@ -207,6 +207,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     request.current_step = t;
     request.track_ids = planner::ForecastTracks(observed, t, nearby);
     request.horizon_steps = options.planner.horizon_steps;
+    request.ego_id = ego_id;
     if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
     JointForecast forecast;
     forecast.dt_s = dt;

@@ -2,9 +2,27 @@
 // or a whole dataset, with breakdowns; the library behind `cogdrive eval`.
 //
 // What is scored (metric definitions: cogdrive/eval/metrics.h):
-//   - single-agent (Argoverse 2 benchmark): the focal track only; minADE, minFDE, MR (2 m),
-//     brier-minFDE at K = 1 and K = options.k (default 6). A forecast with fewer than k
-//     modes is scored with the modes it has.
+//   - single-agent (Argoverse 2 benchmark): the target tracks (options.targets, below), each
+//     on its own; minADE, minFDE, MR (2 m), brier-minFDE at K = 1 and K = options.k (default
+//     6), averaged over targets. A forecast with fewer than k modes is scored with the modes
+//     it has. Targets:
+//       focal  — the focal track only (the benchmark; the default);
+//       scored — the focal and, on Argoverse 2 scenes (source "av2"), the tracks of category
+//                SCORED; on other scenes (INTERACTION, generated) every track valid at every
+//                step of the scene;
+//       all    — the focal and every track valid at the last observed and the final step.
+//     Every target needs a valid state at the last observed step and at the final step.
+//   - calibration of the single-agent forecasts at K (over targets):
+//       mean_p_best — mean probability (top K, normalised) of the endpoint-best mode;
+//       ece — expected calibration error of the top mode: targets binned by the top mode's
+//             probability into 10 bins of [0, 1]; ece = sum_b (n_b / N) |acc_b - conf_b|,
+//             acc_b = share of the bin whose top mode is the endpoint-best one, conf_b = the
+//             bin's mean top probability (Guo et al. 2017);
+//       coverage — where the prediction carries covariances (a predictor does; files do
+//             not): the share of true future points inside the 1-sigma / 2-sigma ellipse of
+//             the endpoint-best mode, d^2 = e^T Sigma^-1 e <= 1 / <= 4 (a 2-D Gaussian puts
+//             39.3 % / 86.5 % inside), per future step and over all steps; steps whose
+//             covariance is not positive definite are not counted.
 //   - joint (INTERACTION / M2I): the focal plus every scored track (category "scored") that
 //     is valid at the last observed step and at the final future step, one shared mode index;
 //     minJointADE / minJointFDE at K = 1 and K = k. Only scenes with at least one such scored
@@ -32,6 +50,7 @@
 //   std::cout << ReportTable(report);
 #pragma once
 
+#include <array>
 #include <iosfwd>
 #include <map>
 #include <optional>
@@ -47,8 +66,15 @@
 
 namespace cogdrive::eval {
 
+// Which tracks are scored on their own (top of the file).
+enum class EvalTargets { kFocal, kScored, kAll };
+const char* ToString(EvalTargets targets);  // "focal", "scored", "all"
+// std::nullopt for another name.
+std::optional<EvalTargets> ParseEvalTargets(const std::string& name);
+
 struct EvalOptions {
   int k = 6;                                // the multimodal K (the benchmark's 6)
+  EvalTargets targets = EvalTargets::kFocal;  // the tracks scored on their own
   double miss_threshold_m = kMissThresholdM;  // MR threshold, m (benchmark: 2.0)
   // Label scenes that carry no interaction labels (real data) from their ground truth, so
   // the interaction-mode breakdown also covers them.
@@ -73,20 +99,24 @@ class PredictionSource {
   virtual std::optional<ScenePrediction> Predict(const Scenario& scene) = 0;
 };
 
-// The tracks a scene is scored on: the focal first, then the scored tracks valid at the last
-// observed step (those are what a predictor is asked for).
-std::vector<std::string> TracksToScore(const Scenario& scene);
+// The tracks scored on their own under `targets` (the focal first; rules at the top).
+std::vector<std::string> TargetTracks(const Scenario& scene, EvalTargets targets);
+// The tracks a predictor is asked for: TargetTracks, then the scored tracks valid at the
+// last observed step (for the joint metrics).
+std::vector<std::string> TracksToScore(const Scenario& scene, EvalTargets targets = EvalTargets::kFocal);
 
-// A Predictor asked for TracksToScore(scene) from the last observed step over every future
-// step. The predictor must outlive the source.
+// A Predictor asked for TracksToScore(scene, targets) from the last observed step over every
+// future step. The predictor must outlive the source.
 class PredictorSource : public PredictionSource {
  public:
-  explicit PredictorSource(predict::Predictor& predictor) : predictor_(predictor) {}
+  explicit PredictorSource(predict::Predictor& predictor, EvalTargets targets = EvalTargets::kFocal)
+      : predictor_(predictor), targets_(targets) {}
   std::string Name() const override { return predictor_.Name(); }
   std::optional<ScenePrediction> Predict(const Scenario& scene) override;
 
  private:
   predict::Predictor& predictor_;
+  EvalTargets targets_;
 };
 
 // Predictions read from a file (predictions.h); a scene absent from the file has none.
@@ -104,10 +134,23 @@ class FileSource : public PredictionSource {
   PredictionSet predictions_;
 };
 
+// One target track of a scene.
+struct TargetResult {
+  std::string track_id;
+  AgentMetrics k1, kk;       // at K = 1 and K = options.k
+  double p_best = 0.0;       // probability of kk.best_mode among the top K, normalised
+  double p_top = 0.0;        // probability of the most probable mode (the same normalisation)
+  bool top_is_best = false;  // the most probable mode is the endpoint-best one
+  // d^2 = e^T Sigma^-1 e of the endpoint-best mode per future step; NaN where the truth is
+  // invalid or there is no positive-definite covariance. Empty without covariances.
+  std::vector<double> mahalanobis2;
+};
+
 struct SceneResult {
   std::string scenario_id;
   std::optional<std::string> excluded;  // the reason, when the scene is not scored
   AgentMetrics k1, kk;                  // focal, at K = 1 and K = options.k
+  std::vector<TargetResult> targets;    // the focal first
   std::optional<JointMetrics> joint1, jointk;
   bool joint_incomplete = false;        // scored agents exist but some lack a prediction
   std::string layout;
@@ -127,11 +170,18 @@ std::optional<std::string> ExclusionReason(const Scenario& scene);
 SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& prediction,
                           const EvalOptions& options, const std::string& source_name = "predictions");
 
-// Sums of one metric set; means are taken when reported.
+// Sums of one metric set; means (over targets) are taken when reported.
 struct MetricSums {
+  static constexpr int kCalibrationBins = 10;
   int num_scenes = 0;
+  int num_targets = 0;
   double ade_1 = 0, fde_1 = 0, brier_1 = 0, ade_k = 0, fde_k = 0, brier_k = 0;
   int missed_1 = 0, missed_k = 0;
+  double p_best = 0;
+  std::array<int, kCalibrationBins> bin_count{};
+  std::array<double, kCalibrationBins> bin_confidence{}, bin_correct{};
+  std::vector<int> coverage_count, coverage_1sigma, coverage_2sigma;  // per future step
+  double Ece() const;  // 0 without targets
   int num_joint = 0;
   double joint_ade_1 = 0, joint_fde_1 = 0, joint_ade_k = 0, joint_fde_k = 0;
   void Add(const SceneResult& r);
@@ -140,6 +190,8 @@ struct MetricSums {
 struct EvalReport {
   std::string source;  // predictor name or predictions file
   int k = 6;
+  EvalTargets targets = EvalTargets::kFocal;
+  double dt_s = 0.1;   // the scenes' step (the first scored scene's), for the coverage horizons
   MetricSums overall;
   std::map<std::string, MetricSums> by_layout, by_interaction_mode, by_rare_tag;
   MetricSums yield_or_aggressive, tagged_rare;
@@ -162,8 +214,11 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
                            const EvalOptions& options, PredictionSource& source,
                            PredictionSet* save = nullptr, std::ostream* progress = nullptr);
 
-// One JSON object: minADE_1, minFDE_1, MR_1, brier_minFDE_1, minADE_<k>, minFDE_<k>, MR_<k>,
-// brier_minFDE_<k>, num_scenes, num_skipped (+ num_excluded, num_skipped_sources),
+// One JSON object: targets, minADE_1, minFDE_1, MR_1, brier_minFDE_1, minADE_<k>, minFDE_<k>,
+// MR_<k>, brier_minFDE_<k>, ece_<k>, mean_p_best_<k>, coverage_1sigma, coverage_2sigma (with
+// covariances), num_scenes, num_targets, num_skipped (+ num_excluded, num_skipped_sources),
+// reliability_<k> (the bins: lo, hi, n, and confidence, accuracy where n > 0),
+// coverage_by_step {dt_s, count, 1sigma, 2sigma} (per future step; 0 where count is 0),
 // minJointADE_<1,k>, minJointFDE_<1,k>, num_joint_scenes (when a scene had scored agents),
 // by_layout, by_interaction_mode, rare {yield_or_aggressive, tagged, by_tag}, excluded.
 std::string ReportJson(const EvalReport& report);
@@ -175,5 +230,10 @@ std::string ReportTable(const EvalReport& report);
 // ones), and minJointADE_<k> / minJointFDE_<k> where the scene has joint metrics. Their
 // means over the lines are the report's overall numbers.
 std::string SceneResultsJsonl(const EvalReport& report);
+
+// The reliability diagram of the top mode (the ece bins: accuracy against confidence, bar
+// widths by count) and the coverage per horizon as a PNG, written atomically. Throws Error
+// on I/O failure.
+void WriteCalibrationPlot(const std::string& png_path, const EvalReport& report);
 
 }  // namespace cogdrive::eval

@@ -28,6 +28,7 @@
 //   WritePredictions("copy.json", set);  // atomic; numbers round-trip exactly
 #pragma once
 
+#include <array>
 #include <map>
 #include <string>
 #include <vector>
@@ -40,6 +41,9 @@ namespace cogdrive::eval {
 struct TrackPrediction {
   std::vector<double> probabilities;     // [K]
   std::vector<Trajectory> trajectories;  // [K][T]
+  // [K][T] position covariance (xx, xy, yy), m^2, map frame; empty = none. Only in memory
+  // (FromForecast): the file format above carries no covariances.
+  std::vector<std::vector<std::array<double, 3>>> covariances{};
 };
 using ScenePrediction = std::map<std::string, TrackPrediction>;  // track id -> prediction
 using PredictionSet = std::map<std::string, ScenePrediction>;    // scenario id -> scene
@@ -53,8 +57,8 @@ PredictionSet ParsePredictions(const std::string& text, const std::string& path)
 void WritePredictions(const std::string& path, const PredictionSet& predictions);
 std::string PredictionsToJson(const PredictionSet& predictions);
 
-// A forecast as predictions: every agent's modes (positions only) with the forecast's joint
-// mode probabilities.
+// A forecast as predictions: every agent's modes (positions, and covariances where any is
+// non-zero) with the forecast's joint mode probabilities.
 ScenePrediction FromForecast(const JointForecast& forecast);
 
 }  // namespace cogdrive::eval

@@ -1,8 +1,8 @@
 // cogdrive/features/scene_features.h — the model's input and targets extracted from a
 // Scenario, in plain C++ (no LibTorch): the model module turns these arrays into tensors.
 //
-// Tokens: the agents present at the current step (token 0 .. A-1, the focal first), then the
-// lane segments around the focal (token A .. A+L-1). Every token has its own frame:
+// Tokens: the agents present at the current step (token 0 .. A-1, the centre first: the
+// focal, or the planning ego), then the lane segments around the centre (token A .. A+L-1). Every token has its own frame:
 //   agent:  origin = the agent's position at the current step, +x = its heading there;
 //   lane:   origin = the centroid of the segment's resampled points, +x = the segment's
 //           direction (first to last point).
@@ -148,14 +148,17 @@ struct SceneFeatures {
 std::string CenterTrackId(const Scenario& scenario, int current_step);
 
 // Extracts the features at `current_step` (only states at steps <= current_step enter the
-// inputs; later steps only enter the targets). `required_ids` are always included as agents
-// (after the focal), whatever their distance and max_agents; unknown or invalid ids are
-// ignored. Labels come from ComputeInteractionLabels (they need current_step ==
+// inputs; later steps only enter the targets). `center` names the agent the scene is centred
+// on (token 0: the conditioning ego of the modality queries, the crop centre); empty =
+// CenterTrackId. A `center` that is unknown or not valid at current_step is an Error.
+// `required_ids` are always included as agents (after the centre), whatever their distance
+// and max_agents; unknown or invalid ids are ignored. Labels come from ComputeInteractionLabels (they need current_step ==
 // num_observed - 1; otherwise there are none).
 // Throws ConfigError on invalid options and cogdrive::Error naming the scene when no track
 // is valid at current_step or current_step is out of range.
 SceneFeatures ExtractSceneFeatures(const Scenario& scenario, int current_step,
                                    const FeatureOptions& options,
-                                   const std::vector<std::string>& required_ids = {});
+                                   const std::vector<std::string>& required_ids = {},
+                                   const std::string& center = {});
 
 }  // namespace cogdrive::features

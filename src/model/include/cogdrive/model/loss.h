@@ -16,10 +16,11 @@
 //         steps and both axes) + nll_weight * Laplace NLL of the winner's (mean, scale)
 //         + yaw_weight * (1 - cos(yaw_pred - yaw_gt)) / 2. Each R is a mean over its own
 //         steps, so the focal's term does not shrink as the scene grows.
-// Lcls  = max-margin on the joint-mode logits: mean over k != k* of
-//         max(0, margin + s_k - s_k*), margin epsilon = 0.2.
-//         + cls_ce_weight * cross-entropy -log softmax(s)_k* (calibrates the probabilities:
-//         the hinge alone is satisfied by logit gaps of epsilon, i.e. near-uniform softmax).
+// Lcls  = max-margin on the joint-mode probabilities p = softmax(s) (the paper's): mean over
+//         k != k* of max(0, margin + p_k - p_k*), margin epsilon = 0.2
+//         + cls_ce_weight * cross-entropy -log p_k* (a proper score: it calibrates p).
+//         cls_hinge = "logit" puts the hinge on the logits s instead (the first design; that
+//         hinge is satisfied by logit gaps of epsilon, i.e. p* ~ 0.2 with K = 6: issue 14).
 // Lmode = interaction-mode surrogate (below), weight 0.01.
 //
 // The Lmode surrogate. The label function (core/interaction_mode.h) is
@@ -58,6 +59,7 @@ struct LossOptions {
   TORCH_ARG(double, mode_weight) = 0.01;   // weight of Lmode
   TORCH_ARG(double, margin) = 0.2;         // epsilon of the max-margin Lcls
   TORCH_ARG(double, cls_ce_weight) = 0.0;  // weight of the winner cross-entropy inside Lcls
+  TORCH_ARG(std::string, cls_hinge) = "probability";  // "probability" (paper) or "logit"
   TORCH_ARG(double, nll_weight) = 1.0;     // weight of the Laplace NLL inside Lreg
   TORCH_ARG(double, yaw_weight) = 1.0;     // weight of (1 - cos) / 2 inside Lreg
   TORCH_ARG(double, mode_threshold_rad) = 0.35;  // threshold of the labels (interaction.threshold_rad)

@@ -4,7 +4,7 @@
 //
 // Example:
 //   auto predictor = cogdrive::predict::MakePredictor("constant-velocity");
-//   cogdrive::predict::PredictionRequest request{&scenario, scenario.num_observed - 1, {}, 60};
+//   cogdrive::predict::PredictionRequest request{&scenario, scenario.num_observed - 1, {}, 60, {}};
 //   cogdrive::JointForecast forecast = predictor->Predict(request);
 #pragma once
 
@@ -25,6 +25,10 @@ struct PredictionRequest {
   // Tracks to forecast; empty = every track valid at current_step.
   std::vector<std::string> track_ids;
   int horizon_steps = 60;  // future steps to produce (at the scenario's dt)
+  // The planning ego the forecast is conditioned on: a learned model centres the scene on it
+  // and builds its modality queries from it and each neighbour. Empty = the scene's focal
+  // track (else its ego). The baselines ignore it.
+  std::string ego_id{};
 };
 
 class Predictor {
