@@ -5,8 +5,11 @@
 # was made on).
 #   1. `cogdrive eval --json` of every candidate and of the lane-following baseline on
 #      VAL_DIR into OUT_DIR/NAME.json (skipped when the JSON exists);
-#   2. the rule, fixed before looking: the lowest mean of MR_6 overall and MR_6 on the
-#      rare-behaviour scenes (the two numbers the issue's bar is on), ties broken by minFDE_6;
+#   2. the rule, fixed before looking: RULE=mr (default; issue 7) the lowest mean of MR_6
+#      overall and MR_6 on the rare-behaviour scenes, ties broken by minFDE_6; RULE=brier
+#      (issue 14, where the probabilities are what changed) the lowest brier-minFDE_6 (AV2's
+#      ranking metric: the best mode's error plus (1 - its probability)^2) among the
+#      candidates whose minFDE_6 and MR_6 beat lane-following's, ece_6 and mean_p_best_6 shown;
 #   3. OUT_DIR/selection.md (a table of every candidate and the choice; tools/model_card.py
 #      --notes appends it to the card) and the chosen NAME on stdout.
 # Example:
@@ -35,31 +38,42 @@ for spec in "$@"; do
   names+=("$name=$ckpt")
 done
 run_eval "$OUT/lane-following.json" --data "$VAL" --predictor lane-following
-python3 - "$OUT" "$VAL" "${names[@]}" <<'PY'
+python3 - "$OUT" "$VAL" "${RULE:-mr}" "${names[@]}" <<'PY'
 import json, os, sys
-out, val, specs = sys.argv[1], sys.argv[2], sys.argv[3:]
+out, val, rule, specs = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
+if rule not in ("mr", "brier"):
+    sys.exit(f"select_on_validation: RULE={rule}: expected mr or brier")
 def metrics(path):
     d = json.load(open(path))
     r = d["rare"]["tagged"]
     return {"n": d["num_scenes"], "fde": d["minFDE_6"], "mr": d["MR_6"], "rare_n": r["num_scenes"],
-            "rare_fde": r["minFDE_6"], "rare_mr": r["MR_6"]}
+            "rare_fde": r["minFDE_6"], "rare_mr": r["MR_6"], "brier": d["brier_minFDE_6"],
+            "ece": d.get("ece_6", float("nan")), "p_best": d.get("mean_p_best_6", float("nan"))}
 rows = []
 for spec in specs:
     name, ckpt = spec.split("=", 1)
     m = metrics(os.path.join(out, name + ".json"))
     rows.append((name, ckpt, m))
 lf = metrics(os.path.join(out, "lane-following.json"))
-score = lambda m: ((m["mr"] + m["rare_mr"]) / 2, m["fde"])
-chosen = min(rows, key=lambda r: score(r[2]))
+if rule == "mr":
+    text = ("the lowest mean of MR_6 overall and MR_6 on the rare-behaviour scenes, ties by minFDE_6")
+    chosen = min(rows, key=lambda r: ((r[2]["mr"] + r[2]["rare_mr"]) / 2, r[2]["fde"]))
+else:
+    text = ("the lowest brier-minFDE_6 among the candidates whose minFDE_6 and MR_6 beat lane-following's "
+            "(all candidates when none does)")
+    ok = [r for r in rows if r[2]["fde"] < lf["fde"] and r[2]["mr"] < lf["mr"]] or rows
+    chosen = min(ok, key=lambda r: r[2]["brier"])
 lines = [f"## Model selection (validation set `{val}`, {lf['n']} scenes, {lf['rare_n']} with a rare behaviour)", "",
-         "Written by `tools/select_on_validation.sh`. Rule, fixed before the candidates were scored: the lowest "
-         "mean of MR_6 overall and MR_6 on the rare-behaviour scenes, ties by minFDE_6. The held-out numbers "
-         "above were not used for the choice.", "",
-         "| candidate | checkpoint | minFDE_6 | MR_6 | rare minFDE_6 | rare MR_6 | chosen |", "|---|---|---|---|---|---|---|"]
+         f"Written by `tools/select_on_validation.sh`. Rule, fixed before the candidates were scored: {text}. "
+         "The held-out numbers above were not used for the choice.", "",
+         "| candidate | checkpoint | minFDE_6 | MR_6 | brier-minFDE_6 | ece_6 | mean p best | rare minFDE_6 | rare MR_6 | chosen |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
+def row(name, ckpt, m, mark):
+    return (f"| {name} | {ckpt} | {m['fde']:.2f} | {m['mr']:.3f} | {m['brier']:.2f} | {m['ece']:.3f} | {m['p_best']:.3f} | "
+            f"{m['rare_fde']:.2f} | {m['rare_mr']:.3f} | {mark} |")
 for name, ckpt, m in rows:
-    lines.append(f"| {name} | `{ckpt}` | {m['fde']:.2f} | {m['mr']:.3f} | {m['rare_fde']:.2f} | {m['rare_mr']:.3f} | "
-                 f"{'**yes**' if name == chosen[0] else ''} |")
-lines.append(f"| lane-following (baseline) | | {lf['fde']:.2f} | {lf['mr']:.3f} | {lf['rare_fde']:.2f} | {lf['rare_mr']:.3f} | |")
+    lines.append(row(name, f"`{ckpt}`", m, "**yes**" if name == chosen[0] else ""))
+lines.append(row("lane-following (baseline)", "", lf, ""))
 tmp = os.path.join(out, "selection.md.tmp")
 open(tmp, "w").write("\n".join(lines) + "\n")
 os.replace(tmp, os.path.join(out, "selection.md"))

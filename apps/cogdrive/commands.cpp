@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <sstream>
 #include <fstream>
 #include <iterator>
 #include <iomanip>
@@ -169,6 +170,9 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
     err << "wrote " << png << "\n";
   }
   out << (options.json ? eval::ReportJson(report) + "\n" : eval::ReportTable(report));
+  if (report.num_timing_mismatch > 0)
+    err << "warning: " << report.num_timing_mismatch << " scene(s) do not fit the predictor's timing, e.g. "
+        << report.timing_mismatch << "\n";
   ReportProblems(report.load, err);
   if (options.json)
     for (const auto& [id, reason] : report.excluded) err << "excluded: " << id << ": " << reason << "\n";
@@ -470,6 +474,17 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
   j["target_speed"] = o.target_speed.empty() ? "auto (logged speed clamped to [3, 15] m/s)" : o.target_speed;
   j["route"] = s.route;
   j["route_source"] = o.route_source;
+  j["agents"] = o.agents;
+  j["idm"] = {{"max_accel_mps2", s.idm.max_accel_mps2}, {"comfortable_decel_mps2", s.idm.comfortable_decel_mps2},
+              {"max_decel_mps2", s.idm.max_decel_mps2}, {"max_tracking_accel_mps2", s.idm.max_tracking_accel_mps2},
+              {"default_headway_s", s.idm.default_headway_s},
+              {"min_headway_s", s.idm.min_headway_s}, {"default_min_gap_m", s.idm.default_min_gap_m},
+              {"min_min_gap_m", s.idm.min_min_gap_m}, {"speed_gain_per_s", s.idm.speed_gain_per_s},
+              {"position_gain_per_s2", s.idm.position_gain_per_s2}, {"catch_up_m", s.idm.catch_up_m},
+              {"match_distance_m", s.idm.match_distance_m}, {"lateral_margin_m", s.idm.lateral_margin_m},
+              {"look_ahead_m", s.idm.look_ahead_m}, {"yield_horizon_s", s.idm.yield_horizon_s},
+              {"yield_margin_s", s.idm.yield_margin_s}, {"pedestrian_clearance_m", s.idm.pedestrian_clearance_m},
+              {"pedestrian_lookahead_s", s.idm.pedestrian_lookahead_s}};
   j["route_length_m"] = s.route_length_m;
   j["agent_radius_m"] = s.agent_radius_m;
   j["ignore_followers"] = s.ignore_followers;
@@ -508,6 +523,21 @@ std::string SafeName(std::string s) {
 std::string DefaultModelPath() {
   const std::string path = std::string(COGDRIVE_SOURCE_DIR) + "/models/cogdrive.pt";
   return std::filesystem::exists(path) ? path : std::string();
+}
+
+std::string DefaultModelPathFor(int observed_steps) {
+  constexpr int kAv2ModelHistorySteps = 50;
+  const std::string interaction = std::string(COGDRIVE_SOURCE_DIR) + "/models/cogdrive_interaction.pt";
+  if (observed_steps < kAv2ModelHistorySteps && std::filesystem::exists(interaction)) return interaction;
+  return DefaultModelPath();
+}
+
+std::string DefaultModelPathFor(const PredictCommandOptions& options) {
+  std::ostringstream quiet;
+  bool skipped = false;
+  const std::optional<Scenario> scene =
+      SelectScene(options.path, options.load, options.scene_index, options.scenario_id, quiet, &skipped);
+  return scene ? DefaultModelPathFor(scene->num_observed) : DefaultModelPath();
 }
 
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
@@ -570,13 +600,15 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       const Scenario& scene = scenes[i];
       sim::SimOptions so = options.sim;
       so.route_source = sim::ParseRouteSource(options.route_source);
+      so.agents = sim::ParseAgentPolicy(options.agents);
       so.variant = v.planner;
       so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
       const bool pictures = static_cast<int>(i) < options.pictures;
       so.keep_cycle_details = pictures;
       // The run's folder: OUT/<scenario>/<predictor>+<planner> (run.predictor is the Name()).
       const std::string dir = options.out_dir + "/" + SafeName(scene.id) + "/" +
-                              SafeName(predictors[v.predictor]->Name() + "+" + sim::ToString(v.planner));
+                              SafeName(predictors[v.predictor]->Name() + "+" + sim::ToString(v.planner) +
+                                       (options.agents == "log" ? "" : "+" + options.agents));
       const std::string done_path = dir + "/metrics.json";
       if (options.resume && std::filesystem::exists(done_path)) {
         std::ifstream in(done_path);

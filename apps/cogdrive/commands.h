@@ -129,7 +129,8 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
 // (cogdrive/sim/metrics.h) printed per run and aggregated as a table.
 // Output folder: OUT/config.json (the resolved options), OUT/summary.json (aggregate + runs),
 // OUT/summary.csv (one row per run), and per run OUT/<scenario>/<predictor>+<planner>/
-// metrics.json, snapshots.png and run.gif (pictures for the first `pictures` scenes).
+// metrics.json, snapshots.png and run.gif (pictures for the first `pictures` scenes); with
+// reactive agents the run folder is <predictor>+<planner>+<agents>.
 // Exit 0; 3 when a scene could not be simulated (named on stderr) or read.
 struct SimVariant {
   std::string predictor;  // a built-in predictor name, or "model" (the checkpoint in `model`)
@@ -141,6 +142,7 @@ struct SimCommandOptions {
   // "V" for every scene, or "PREFIX=V,PREFIX=V,..." by scenario-id prefix ("*=V": the rest).
   std::string target_speed;
   std::string route_source = "log";     // "log" | "map" (sim::RouteSource)
+  std::string agents = "log";           // "log" | "idm" (sim::AgentPolicy)
   std::vector<std::string> predictors;  // built-in names; empty: the model when there is one,
                                         // else lane-following
   std::string model;                    // --model CKPT (default: the shipped model if present)
@@ -164,5 +166,11 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err);
 
 // The shipped checkpoint (models/cogdrive.pt in the source tree) when it exists, else "".
 std::string DefaultModelPath();
+// The shipped checkpoint whose timing fits a scene observed for `observed_steps` steps: the
+// INTERACTION-timed models/cogdrive_interaction.pt (10 observed steps) when the scene has
+// fewer than the AV2 model's 50 and that file exists, else DefaultModelPath().
+std::string DefaultModelPathFor(int observed_steps);
+// The same for the scene `options` names (read once to learn its timing).
+std::string DefaultModelPathFor(const PredictCommandOptions& options);
 
 }  // namespace cogdrive::app

@@ -128,6 +128,9 @@ int main(int argc, char** argv) {
                       "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
   sim_cmd->add_option("--route-source", sim.route_source,
                       "route when --route is not given: log (the logged ego's lanes at forks, its mission; default) | map (straightest successors)");
+  sim_cmd->add_option("--agents", sim.agents,
+                      "the other agents: log (replay; default) | idm (react to the ego: IDM+ along their lanes, pedestrians wait)")
+      ->check(CLI::IsMember({"log", "idm"}));
   sim_cmd->add_option("--route", sim.sim.route, "reference route as lane ids (default: nearest lane + successors)")
       ->delimiter(',');
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
@@ -173,7 +176,7 @@ int main(int argc, char** argv) {
   model_options.threads = 2;
   auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
   predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
-  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train` (default: the shipped models/cogdrive.pt)");
+  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train` (default: the shipped model whose timing fits the scene: models/cogdrive.pt for AV2's 5 s + 6 s, models/cogdrive_interaction.pt for INTERACTION's 1 s + 3 s)");
   predict_cmd->add_option("--out", predict.out_png, "output PNG")->required();
   predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
@@ -231,7 +234,7 @@ int main(int argc, char** argv) {
       return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
     }
     if (*predict_cmd) {
-      if (model_options.checkpoint_path.empty()) model_options.checkpoint_path = cogdrive::app::DefaultModelPath();
+      if (model_options.checkpoint_path.empty()) model_options.checkpoint_path = cogdrive::app::DefaultModelPathFor(predict);
       if (model_options.checkpoint_path.empty())
         throw cogdrive::ConfigError("--model", "no shipped checkpoint (models/cogdrive.pt); give one");
       cogdrive::model::ModelPredictor predictor(model_options);

@@ -355,6 +355,9 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
     r.excluded = ExclusionReason(scene);
     // Predict whenever the focal can be predicted (saved even when not scorable).
     if (Predictable(scene)) {
+      if (std::string why = source.TimingMismatch(scene); !why.empty()) {
+        if (report.num_timing_mismatch++ == 0) report.timing_mismatch = why;
+      }
       std::optional<ScenePrediction> prediction = source.Predict(scene);
       if (!prediction) {
         r.excluded = "no prediction in " + source.Name();

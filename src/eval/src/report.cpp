@@ -128,6 +128,8 @@ std::string ReportJson(const EvalReport& r) {
   j["num_excluded"] = r.excluded.size();
   j["num_skipped_sources"] = r.load.num_skipped;
   j["num_joint_incomplete"] = r.num_joint_incomplete;
+  j["num_timing_mismatch"] = r.num_timing_mismatch;
+  if (r.num_timing_mismatch > 0) j["timing_mismatch"] = r.timing_mismatch;
   j["by_layout"] = GroupObject(r.by_layout, r.k);
   j["by_interaction_mode"] = GroupObject(r.by_interaction_mode, r.k);
   j["rare"] = {{"yield_or_aggressive", MetricsObject(r.yield_or_aggressive, r.k)},

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/model/batch.h"
@@ -30,6 +31,17 @@ ModelPredictor::~ModelPredictor() = default;
 int ModelPredictor::future_steps() const { return impl_->model.config.features.future_steps; }
 int ModelPredictor::num_modes() const { return static_cast<int>(impl_->model.config.net.modes()); }
 int64_t ModelPredictor::num_parameters() const { return CountParameters(*impl_->model.net); }
+
+std::string ModelPredictor::TimingMismatch(const Scenario& s) const {
+  const auto& f = impl_->model.config.features;
+  const int future = s.num_timesteps - s.num_observed;
+  if (s.num_observed >= f.history_steps && future >= f.future_steps && std::abs(s.dt_s - 0.1) <= 1e-3) return {};
+  std::ostringstream m;
+  m << "the model was trained on " << f.history_steps << " observed + " << f.future_steps
+    << " future steps at 0.1 s; scene " << s.id << " has " << s.num_observed << " + " << future << " at "
+    << s.dt_s << " s: its forecasts are outside the training distribution";
+  return m.str();
+}
 
 JointForecast ModelPredictor::Predict(const predict::PredictionRequest& request) {
   return PredictBatch({request}).front();

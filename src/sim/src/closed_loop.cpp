@@ -109,6 +109,7 @@ bool SimOptions::IsValid(std::string* why) const {
   std::string inner;
   if (!planner.IsValid(&inner)) return fail("planner." + inner);
   if (!plant_limits.IsValid(&inner)) return fail("plant_limits." + inner);
+  if (!idm.IsValid(&inner)) return fail("idm." + inner);
   return true;
 }
 
@@ -196,6 +197,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   nearby.ego_length_m = run.geometry.length_m;
 
   planner::Planner planner(options.planner);
+  Agents agents(scenario, ego_id, start, options.agents, options.idm);
+  run.agents = agents.summary();
   run.ego.push_back(ego);
   for (int t = start; t < end; ++t) {
     const auto c0 = Clock::now();
@@ -240,11 +243,11 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     ego = PlantStep(run.ego.back(), plan.execute[0].jerk, plan.execute[0].steering_rate, dt,
                     options.plant_limits, run.geometry);
     run.ego.push_back(ego);
-    // The log advances: the next step's states of everyone, the ego's from the plant.
-    for (size_t k = 0; k < observed.tracks.size(); ++k) {
-      Track& tr = observed.tracks[k];
-      if (t + 1 < static_cast<int>(tr.states.size())) tr.states[t + 1] = scenario.tracks[k].states[t + 1];
-    }
+    // The agents advance (log or reaction to the ego at t), the ego from the plant.
+    const EgoSample& before = run.ego[run.ego.size() - 2];
+    const EgoView view{{{before.x, before.y}, before.heading, run.geometry.length_m, run.geometry.width_m},
+                       before.v * std::cos(before.heading), before.v * std::sin(before.heading)};
+    agents.Step(t, &view, &observed);
     observed_ego->states[t + 1] = AsAgentState(ego);
 
     cycle.status = plan.status;
@@ -276,6 +279,13 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   run.scene = scenario;
   run.scene.ego_track_id = ego_id;  // drawn and labelled as the ego (green "AV")
   if (run.scene.focal_track_id == ego_id) run.scene.focal_track_id.clear();
+  if (options.agents != AgentPolicy::kLog)
+    for (size_t k = 0; k < run.scene.tracks.size(); ++k) {
+      Track& t = run.scene.tracks[k];
+      if (t.id == ego_id) continue;
+      for (int s = start; s < static_cast<int>(t.states.size()); ++s)
+        t.states[s] = s <= end ? observed.tracks[k].states[s] : AgentState{};
+    }
   for (Track& t : run.scene.tracks) {
     if (t.id != ego_id) continue;
     t.length_m = run.geometry.length_m;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
@@ -185,6 +186,11 @@ Percentiles ComputePercentiles(std::vector<double> v) {
   return p;
 }
 
+int RunMetrics::agent_fault_collisions() const {
+  return static_cast<int>(std::count_if(collisions.begin(), collisions.end(),
+                                        [](const CollisionEvent& c) { return c.agent_fault; }));
+}
+
 bool RunMetrics::at_fault_collision() const {
   return std::any_of(collisions.begin(), collisions.end(), [](const CollisionEvent& c) { return c.at_fault; });
 }
@@ -200,6 +206,12 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.ego_id = run.ego_id;
   m.predictor = run.predictor;
   m.variant = run.variant;
+  m.agents = run.agents.policy;
+  m.reactive_agents = run.agents.reactive + run.agents.waiting_pedestrians;
+  m.replay_agents = run.agents.replay;
+  m.replay_reasons = run.agents.replay_reasons;
+  m.replayed_ids = run.agents.replayed_ids;
+  const std::set<std::string> reactive(run.agents.reactive_ids.begin(), run.agents.reactive_ids.end());
   m.num_cycles = static_cast<int>(run.cycles.size());
   m.duration_s = (run.ego.size() - 1) * run.dt_s;
   m.target_speed_mps = run.target_speed_mps;
@@ -246,6 +258,7 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
           c.kind = "lateral";
         }
         c.at_fault = c.kind != "stopped_ego" && c.kind != "rear";
+        c.agent_fault = !c.at_fault && reactive.count(t.id) > 0;
         m.collisions.push_back(c);
         continue;
       }
@@ -364,6 +377,12 @@ std::string MetricsJson(const RunMetrics& m) {
   j["ego"] = m.ego_id;
   j["predictor"] = m.predictor;
   j["planner"] = m.variant;
+  j["agents"] = m.agents;
+  j["reactive_agents"] = m.reactive_agents;
+  j["replay_agents"] = m.replay_agents;
+  j["replay_reasons"] = m.replay_reasons;
+  j["replayed_agents"] = m.replayed_ids;
+  j["agent_fault_collisions"] = m.agent_fault_collisions();
   j["cycles"] = m.num_cycles;
   j["duration_s"] = m.duration_s;
   j["collision"] = m.collided();
@@ -371,7 +390,8 @@ std::string MetricsJson(const RunMetrics& m) {
   nlohmann::ordered_json events = nlohmann::ordered_json::array();
   for (const auto& c : m.collisions)
     events.push_back({{"step", c.step}, {"t_s", c.t_s}, {"agent", c.agent_id}, {"type", c.agent_type},
-                      {"kind", c.kind}, {"at_fault", c.at_fault}, {"ego_speed_mps", c.ego_speed_mps}});
+                      {"kind", c.kind}, {"at_fault", c.at_fault}, {"agent_fault", c.agent_fault},
+                      {"ego_speed_mps", c.ego_speed_mps}});
   j["collisions"] = events;
   j["initial_overlaps"] = m.initial_overlaps;
   j["min_distance_m"] = Num(m.min_distance_m);
@@ -466,6 +486,12 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.ego_id = str(j, "ego");
   m.predictor = str(j, "predictor");
   m.variant = str(j, "planner");
+  m.agents = j.contains("agents") ? str(j, "agents") : "log";  // runs written before issue 15
+  m.reactive_agents = j.contains("reactive_agents") ? static_cast<int>(num(j, "reactive_agents", 0)) : 0;
+  m.replay_agents = j.contains("replay_agents") ? static_cast<int>(num(j, "replay_agents", 0)) : 0;
+  if (j.contains("replay_reasons")) m.replay_reasons = j.at("replay_reasons").get<std::map<std::string, int>>();
+  if (j.contains("replayed_agents"))
+    m.replayed_ids = j.at("replayed_agents").get<std::map<std::string, std::string>>();
   m.num_cycles = static_cast<int>(num(j, "cycles", 0));
   m.duration_s = num(j, "duration_s", 0);
   for (const auto& c : field(j, "collisions")) {
@@ -476,6 +502,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
     e.agent_type = str(c, "type");
     e.kind = str(c, "kind");
     e.at_fault = boolean(c, "at_fault");
+    e.agent_fault = c.contains("agent_fault") && boolean(c, "agent_fault");
     e.ego_speed_mps = num(c, "ego_speed_mps", 0);
     m.collisions.push_back(e);
   }
@@ -555,11 +582,14 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
   std::vector<Acc> acc;
   for (const RunMetrics& m : runs) {
     size_t i = 0;
-    while (i < rows.size() && !(rows[i].predictor == m.predictor && rows[i].variant == m.variant)) ++i;
+    while (i < rows.size() &&
+           !(rows[i].predictor == m.predictor && rows[i].variant == m.variant && rows[i].agents == m.agents))
+      ++i;
     if (i == rows.size()) {
       rows.push_back({});
       rows.back().predictor = m.predictor;
       rows.back().variant = m.variant;
+      rows.back().agents = m.agents;
       acc.push_back({});
     }
     AggregateRow& r = rows[i];
@@ -567,6 +597,7 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
     ++r.runs;
     r.collision_runs += m.collided();
     r.at_fault_runs += m.at_fault_collision();
+    r.agent_fault_runs += m.agent_fault_collisions() > 0;
     if (std::isfinite(m.min_distance_m)) a.min_dist += m.min_distance_m, ++a.dist_n;
     r.ttc_violation_rate += m.ttc_below_threshold_s > 0;  // TTC fell below the run's threshold
     r.mean_progress_m += m.progress_m;
@@ -603,15 +634,16 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
 std::string AggregateTable(const std::vector<AggregateRow>& rows) {
   std::ostringstream out;
   char buf[400];
-  std::snprintf(buf, sizeof(buf), "%-20s %-11s %5s %9s %9s %8s %8s %9s %7s %8s %7s %7s %9s %9s\n", "predictor",
-                "planner", "runs", "collide", "at-fault", "mindist", "TTC<.95", "progress", "x log", "offroad",
-                "comfort", "fallbk", "plan p50", "plan p90");
+  std::snprintf(buf, sizeof(buf), "%-20s %-11s %-6s %5s %9s %9s %9s %8s %8s %9s %7s %8s %7s %7s %9s %9s\n",
+                "predictor", "planner", "agents", "runs", "collide", "at-fault", "agent-flt", "mindist", "TTC<.95",
+                "progress", "x log", "offroad", "comfort", "fallbk", "plan p50", "plan p90");
   out << buf;
   for (const AggregateRow& r : rows) {
     std::snprintf(buf, sizeof(buf),
-                  "%-20.20s %-11s %5d %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %6.1f%% %7.2fms %7.2fms\n",
-                  r.predictor.c_str(), r.variant.c_str(), r.runs, 100.0 * r.collision_runs / r.runs,
-                  100.0 * r.at_fault_runs / r.runs, r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
+                  "%-20.20s %-11s %-6s %5d %8.1f%% %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %6.1f%% "
+                  "%7.2fms %7.2fms\n",
+                  r.predictor.c_str(), r.variant.c_str(), r.agents.c_str(), r.runs, 100.0 * r.collision_runs / r.runs,
+                  100.0 * r.at_fault_runs / r.runs, 100.0 * r.agent_fault_runs / r.runs, r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
                   r.mean_progress_m, r.mean_progress_ratio, 100.0 * r.off_drivable_rate,
                   100.0 * r.comfortable_rate, 100.0 * r.fallback_rate, r.plan_p50_ms, r.plan_p90_ms);
     out << buf;
@@ -633,11 +665,13 @@ nlohmann::ordered_json RowsJson(const std::vector<AggregateRow>& rows) {
   for (const AggregateRow& r : rows)
     table.push_back({{"predictor", r.predictor},
                      {"planner", r.variant},
+                     {"agents", r.agents},
                      {"runs", r.runs},
                      {"collision_rate", static_cast<double>(r.collision_runs) / r.runs},
                      {"at_fault_collision_rate", static_cast<double>(r.at_fault_runs) / r.runs},
                      {"collision_runs", r.collision_runs},
                      {"at_fault_runs", r.at_fault_runs},
+                     {"agent_fault_runs", r.agent_fault_runs},
                      {"mean_min_distance_m", Num(r.mean_min_distance_m)},
                      {"ttc_violation_rate", r.ttc_violation_rate},
                      {"mean_progress_m", r.mean_progress_m},
@@ -668,13 +702,15 @@ std::string AggregateJson(const std::vector<AggregateRow>& rows, const std::vect
 
 std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
   std::ostringstream out;
-  out << "scenario_id,layout,rare,predictor,planner,cycles,collision,at_fault_collision,min_distance_m,min_ttc_s,"
+  out << "scenario_id,layout,rare,predictor,planner,agents,cycles,collision,at_fault_collision,agent_fault_collisions,"
+         "min_distance_m,min_ttc_s,"
          "ttc_below_threshold_s,off_drivable_s,progress_m,progress_ratio,mean_speed_mps,comfortable,"
          "max_abs_lon_jerk,max_abs_lat_accel,fallbacks,plan_p50_ms,plan_p90_ms,plan_max_ms\n";
   auto num = [](double x) { return std::isfinite(x) ? std::to_string(x) : std::string(); };
   for (const RunMetrics& m : runs)
-    out << m.scenario_id << "," << m.layout << "," << m.rare << "," << m.predictor << "," << m.variant << "," << m.num_cycles
-        << "," << m.collided() << "," << m.at_fault_collision() << "," << num(m.min_distance_m) << ","
+    out << m.scenario_id << "," << m.layout << "," << m.rare << "," << m.predictor << "," << m.variant << ","
+        << m.agents << "," << m.num_cycles << "," << m.collided() << "," << m.at_fault_collision() << ","
+        << m.agent_fault_collisions() << "," << num(m.min_distance_m) << ","
         << num(m.min_ttc_s) << "," << num(m.ttc_below_threshold_s) << "," << num(m.off_drivable_s) << ","
         << num(m.progress_m) << "," << num(m.progress_ratio) << "," << num(m.mean_speed_mps) << ","
         << m.comfortable << "," << num(m.max_abs_lon_jerk) << "," << num(m.max_abs_lat_accel) << ","

@@ -97,6 +97,9 @@ class PredictionSource {
   // The predictions for `scene` (its future steps), or std::nullopt when the source has none
   // (the scene is then excluded and counted). Throws Error on bad input.
   virtual std::optional<ScenePrediction> Predict(const Scenario& scene) = 0;
+  // Why the scene's timing does not fit the source (predict::Predictor::TimingMismatch),
+  // empty when it fits or the source cannot tell (a file).
+  virtual std::string TimingMismatch(const Scenario& /*scene*/) const { return {}; }
 };
 
 // The tracks scored on their own under `targets` (the focal first; rules at the top).
@@ -113,6 +116,7 @@ class PredictorSource : public PredictionSource {
       : predictor_(predictor), targets_(targets) {}
   std::string Name() const override { return predictor_.Name(); }
   std::optional<ScenePrediction> Predict(const Scenario& scene) override;
+  std::string TimingMismatch(const Scenario& scene) const override { return predictor_.TimingMismatch(scene); }
 
  private:
   predict::Predictor& predictor_;
@@ -199,6 +203,8 @@ struct EvalReport {
   std::vector<std::pair<std::string, std::string>> excluded;  // (scenario id, reason)
   std::vector<SceneResult> scenes;                             // every scored scene, in order
   io::LoadSummary load;                                        // sources, skipped sources
+  int num_timing_mismatch = 0;        // scenes whose timing does not fit the source
+  std::string timing_mismatch;        // the first such scene's message
   double seconds = 0.0;
 
   void Add(const SceneResult& r);
@@ -220,6 +226,7 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
 // reliability_<k> (the bins: lo, hi, n, and confidence, accuracy where n > 0),
 // coverage_by_step {dt_s, count, 1sigma, 2sigma} (per future step; 0 where count is 0),
 // minJointADE_<1,k>, minJointFDE_<1,k>, num_joint_scenes (when a scene had scored agents),
+// num_timing_mismatch (+ timing_mismatch, the first message, when > 0),
 // by_layout, by_interaction_mode, rare {yield_or_aggressive, tagged, by_tag}, excluded.
 std::string ReportJson(const EvalReport& report);
 // A readable table of the same.

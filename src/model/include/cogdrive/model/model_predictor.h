@@ -45,6 +45,10 @@ class ModelPredictor : public predict::Predictor {
 
   int future_steps() const;
   int MaxHorizonSteps() const override { return future_steps(); }
+  // The model was trained on history_steps observed + future_steps future steps at 0.1 s: a
+  // scene observed for fewer steps, or with a shorter future, does not fit (an AV2-timed model
+  // on INTERACTION's 1 s + 3 s).
+  std::string TimingMismatch(const Scenario& scenario) const override;
   int num_modes() const;
   int64_t num_parameters() const;
 

@@ -41,6 +41,10 @@ class Predictor {
   // fixed number of steps: consumers that want more (a planner) ask for this many and hold
   // the last predicted state (JointForecast::At does).
   virtual int MaxHorizonSteps() const { return 0; }
+  // Why `scenario`'s timing does not fit this predictor (a learned model trained on another
+  // observed window, horizon or step), empty when it fits. The forecasts are still made;
+  // callers warn (eval counts such scenes).
+  virtual std::string TimingMismatch(const Scenario& /*scenario*/) const { return {}; }
 };
 
 // Registry of predictors by name. Built in: "constant-velocity" (K = 1) and

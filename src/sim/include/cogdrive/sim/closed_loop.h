@@ -1,6 +1,7 @@
-// cogdrive/sim/closed_loop.h — closed-loop log-replay simulation: the other agents replay
-// their logs, the ego predicts from what it has observed, plans, and executes the first step
-// of its plan through a kinematic bicycle plant, every 0.1 s.
+// cogdrive/sim/closed_loop.h — closed-loop simulation: the other agents replay their logs
+// (agents = log) or react to the ego (agents = idm, cogdrive/sim/agents.h), the ego predicts
+// from what it has observed, plans, and executes the first step of its plan through a
+// kinematic bicycle plant, every 0.1 s.
 //
 // Frames and units: the scenario's map frame, metres, seconds, radians, m/s. Steps are the
 // scenario's time steps (dt = scenario.dt_s, 0.1 s in every dataset we read).
@@ -18,7 +19,9 @@
 //      logged trajectory itself is never used;
 //   4. apply the plan's first input (jerk, steering rate) to the plant for one step; the
 //      plant clamps to its own limits (plant_limits), so a planner bug cannot make the ego
-//      do the impossible.
+//      do the impossible;
+//   5. the agents advance to t + 1: their logged states (log), or their reaction to the
+//      ego's state at t (idm).
 // The run ends at end_step = min(start_step + duration, last step of the log).
 //
 // Example:
@@ -37,6 +40,7 @@
 #include "cogdrive/planner/planner.h"
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/sim/agents.h"
 
 namespace cogdrive::sim {
 
@@ -71,6 +75,8 @@ struct SimOptions {
   double route_length_m = 250.0;
   double intersection_widening_m = 1.0;  // junction lane boundaries moved out (CorridorFromRoute)
   PlannerVariant variant = PlannerVariant::kTree;
+  AgentPolicy agents = AgentPolicy::kLog;  // the other agents: log replay or reactive (agents.h)
+  IdmOptions idm;                           // the reactive agents' model
   // horizon_steps, limits, weights, ...; the sim's default caps acceleration at 2.0 m/s^2
   // (inside nuPlan's 2.4 comfort bound; the planner's own default is 2.5).
   // The budget is deterministic (work_budget_qp_iterations, no wall clock), so a run gives
@@ -138,9 +144,11 @@ struct SimRun {
   std::string budget;              // the planner's budget, e.g. "work: 400 QP iterations"
   std::vector<EgoSample> ego;      // steps start_step .. end_step (inclusive)
   std::vector<CycleRecord> cycles; // one per step start_step .. end_step - 1
+  AgentsSummary agents;            // the agent policy, reactive and replayed agents
   // The log with the ego's track replaced by the simulated states from start_step to
   // end_step (invalid after end_step), ego_track_id set to the ego (and focal_track_id
-  // cleared when the ego was the focal): what metrics and pictures read.
+  // cleared when the ego was the focal), and with reactive agents their simulated states
+  // (invalid after end_step): what metrics and pictures read.
   Scenario scene;
   Track logged_ego;  // the ego's track as logged (progress against the log)
 };

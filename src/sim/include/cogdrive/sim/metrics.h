@@ -11,6 +11,10 @@
 //                    came from behind (its centre behind the ego's rear quarter point,
 //                    x_ego_frame < -L/4, and it was moving); hitting a stationary agent
 //                    (v < 0.5 m/s) or one ahead is at fault (nuPlan's classes, simplified).
+//                    With reactive agents (SimOptions::agents = idm), a "rear" or
+//                    "stopped_ego" contact by a reactive agent is that agent model's fault:
+//                    agent_fault = true, counted in agent_fault_collisions, so a defect in
+//                    the agent model shows up instead of hiding.
 //   min_distance_m   smallest gap between the ego's box and any agent's box (0 on overlap).
 //   min_ttc_s        time-to-collision: at each step with the ego moving, ego and agents are
 //                    extrapolated at constant velocity (ego along its heading) in steps of
@@ -77,6 +81,7 @@ struct CollisionEvent {
   std::string agent_id, agent_type;
   bool at_fault = false;
   std::string kind;  // "stopped_ego", "rear", "stationary_agent", "front", "lateral"
+  bool agent_fault = false;  // a reactive agent drove into the ego ("rear", "stopped_ego")
   double ego_speed_mps = 0.0;
 };
 
@@ -87,6 +92,11 @@ Percentiles ComputePercentiles(std::vector<double> values);  // zeros for no val
 
 struct RunMetrics {
   std::string scenario_id, layout, ego_id, predictor, variant;
+  std::string agents = "log";  // the agent policy (AgentPolicy)
+  int reactive_agents = 0, replay_agents = 0;  // SimRun::agents
+  std::map<std::string, int> replay_reasons;
+  std::map<std::string, std::string> replayed_ids;  // replayed agent -> reason (idm)
+  int agent_fault_collisions() const;
   std::string rare;  // generated scenes: the rare behaviour involved ("none"); real data: ""
   int num_cycles = 0;
   double duration_s = 0.0;
@@ -144,11 +154,12 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // One line for the terminal.
 std::string MetricsLine(const RunMetrics& m);
 
-// Aggregates per (predictor, variant) group, in order of first appearance.
+// Aggregates per (predictor, variant, agents) group, in order of first appearance.
 struct AggregateRow {
-  std::string predictor, variant;
+  std::string predictor, variant, agents;
   int runs = 0;
   int collision_runs = 0, at_fault_runs = 0;
+  int agent_fault_runs = 0;  // runs with a collision caused by a reactive agent
   double mean_min_distance_m = 0;   // over runs (finite values)
   double ttc_violation_rate = 0;    // runs with min TTC below the threshold
   double mean_progress_m = 0, mean_progress_ratio = 0;  // ratio over runs that have one

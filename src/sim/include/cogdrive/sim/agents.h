@@ -1,0 +1,130 @@
+// cogdrive/sim/agents.h — the other agents of a closed-loop run: log replay, or reactive
+// agents that respond to the simulated ego (issue 15).
+//
+// Frames and units: the scenario's map frame, metres, seconds, m/s, m/s^2.
+//
+// Policies:
+//   log  every agent replays its log (the ego's behaviour changes nothing).
+//   idm  vehicles, buses, motorcyclists and cyclists present at the start step drive along a
+//        lane path matched to their logged trajectory, longitudinally by IDM+ (Treiber's
+//        min-form of the Intelligent Driver Model):
+//          a = max(min(clamp(a_free, -max_decel, max_tracking_accel), a_int), -max_decel)
+//          a_free = a_log(t) + k_v (v_log(t) - v) + k_s clamp(s_log(t) - s, +-catch_up_m)
+//                   (the desired speed is the logged speed profile: with nothing in the way
+//                   the agent re-drives its log, and after a delay it catches up gently;
+//                   v_log and a_log are differences of the logged positions over +-0.3 s and
+//                   +-0.2 s, as some logs leave their velocity fields at zero)
+//          a_int  = max_accel (1 - (s* / gap)^2),  s* = s0 + v T + v dv / (2 sqrt(ab)),
+//        the leader being the nearest of the ego and the other agents ahead on its path
+//        (their box centre within (w_agent + w_other) / 2 + lateral_margin_m of the path,
+//        beyond the agent's front), gap = bumper to bumper along the path, dv = v - v_leader
+//        along the path. Per-agent fit from the log: s0 and T are lowered (never raised) from
+//        the defaults so that the logged gaps to logged leaders would not have made the agent
+//        brake (s0 <= 0.8 min gap, s0 + v T <= 0.8 gap at every logged step); an agent its log
+//        drives alongside or through (a negative gap: a cyclist filtering past cars, an
+//        overtake) is never its leader.
+//        Crossing rule (yield to the ego): the ego's box, extrapolated at constant velocity
+//        for 0.5 .. yield_horizon_s, enters the agent's path corridor ahead at arc length s_c
+//        at time tau_ego; the agent, at max(v, 1 m/s), would get there at tau_agent. If
+//        tau_ego <= tau_agent + yield_margin_s the ego is first and the agent treats the
+//        conflict point as a stopped leader. Agents do not yield to each other at crossings
+//        (their logs already resolve those), only to one in their path.
+//        The path: the lane route from the lane nearest the agent's start pose along the
+//        successors its logged path takes (LaneGraph::RouteAlongPath), its centreline with
+//        the logged lateral offset added (interpolated by arc length), cut where the log's
+//        last position projects. An agent exists over the steps its log does.
+//        Pedestrians replay their log, but wait (their log time stops) while the moving ego's
+//        box (v > 0.5 m/s) is within pedestrian_clearance_m of where their log takes them in
+//        the next pedestrian_lookahead_s, or while their next logged step would come within
+//        0.2 m of a standing ego (which is yielding to them: they walk on otherwise).
+//        Agents that appear after the start step enter as logged and react from then on.
+//        A vehicle with no lane within match_distance_m of its first pose, or whose logged
+//        path leaves the matched lanes by more than match_distance_m (parking lots, U-turns,
+//        lanes missing from the map), drives by the same IDM+ along its own logged path
+//        instead (counted in on_logged_path).
+//        Replayed (counted, with the reason): agents not in the log at or after the start,
+//        static and unknown types, parked agents (logged speed below 0.5 m/s throughout),
+//        reversing ones (their logged motion is against their heading),
+//        vehicles whose logged path is shorter than 1 m, every vehicle when the scene has no
+//        map.
+#pragma once
+
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/box.h"
+#include "cogdrive/core/scenario.h"
+
+namespace cogdrive::sim {
+
+enum class AgentPolicy { kLog, kIdm };
+const char* ToString(AgentPolicy policy);  // "log", "idm"
+// "log" | "idm"; throws ConfigError naming `field` otherwise.
+AgentPolicy ParseAgentPolicy(const std::string& name, const std::string& field = "--agents");
+
+struct IdmOptions {
+  double max_accel_mps2 = 1.5;          // a
+  double comfortable_decel_mps2 = 2.0;  // b
+  double max_decel_mps2 = 6.0;          // hard braking limit
+  double max_tracking_accel_mps2 = 4.0; // a_free at most (the log's own accelerations)
+  double default_headway_s = 1.2;       // T before the fit
+  double min_headway_s = 0.3;           // the fit's floor
+  double default_min_gap_m = 2.0;       // s0 before the fit
+  double min_min_gap_m = 0.5;           // the fit's floor
+  double speed_gain_per_s = 1.0;        // k_v of a_free
+  double position_gain_per_s2 = 0.3;    // k_s of a_free
+  double catch_up_m = 5.0;              // the position error a_free acts on, at most
+  double match_distance_m = 2.5;        // logged positions within this of the matched path
+  double lateral_margin_m = 0.3;        // corridor of the path beyond the half widths
+  double look_ahead_m = 80.0;           // leaders farther ahead are ignored
+  double yield_horizon_s = 4.0;
+  double yield_margin_s = 1.0;
+  double pedestrian_clearance_m = 1.0;
+  double pedestrian_lookahead_s = 1.5;
+  // False with *why naming the field when a value is out of range.
+  bool IsValid(std::string* why) const;
+};
+
+struct AgentsSummary {
+  std::string policy = "log";
+  int reactive = 0;   // IDM agents
+  int on_logged_path = 0;  // of which without a lane match, along their own logged path
+  int waiting_pedestrians = 0;  // pedestrians that replay with waiting (idm)
+  int replay = 0;     // replayed agents (all of them under log)
+  std::map<std::string, int> replay_reasons;  // idm: why agents replay
+  std::map<std::string, std::string> replayed_ids;  // idm: track id -> reason
+  std::vector<std::string> reactive_ids;      // IDM agents and waiting pedestrians
+};
+
+// The simulated ego as the agents see it at a step.
+struct EgoView {
+  OrientedBox box;
+  double vx = 0.0, vy = 0.0;  // m/s
+};
+
+class Agents {
+ public:
+  // Prepares the agents of `scenario` (every track but `ego_id`) for a run from start_step.
+  // Throws ConfigError for invalid options.
+  Agents(const Scenario& scenario, const std::string& ego_id, int start_step, AgentPolicy policy,
+         const IdmOptions& options = {});
+  ~Agents();
+  Agents(Agents&&) noexcept;
+  Agents& operator=(Agents&&) noexcept;
+
+  // Every agent's state at step t + 1 into `scene` (the run's live copy of the scenario,
+  // states at steps <= t as simulated so far), given the ego at step t (nullptr: no ego,
+  // e.g. to measure the agents against their logs). The ego's own track is not touched.
+  void Step(int t, const EgoView* ego, Scenario* scene);
+
+  const AgentsSummary& summary() const;
+  bool IsReactive(const std::string& track_id) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cogdrive::sim
