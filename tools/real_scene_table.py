@@ -36,12 +36,13 @@ def main(dirs):
               f"{'yes' if m['comfort']['comfortable'] else 'no'} | "
               f"{m['cycle_ms']['p50']:.1f} / {m['cycle_ms']['p99']:.1f} |")
     print()
-    print("| forecasts + planner | runs | runs ≥ 0.8 × log | median × log | at-fault runs | fallback cycles "
+    print("| forecasts + planner | agents | runs | runs ≥ 0.8 × log | median × log | at-fault runs "
+          "| stopped_ego / rear collisions | of which by a reactive agent | min TTC < 0.95 s | fallback cycles "
           "| unverified | comfortable | cycle p99 (ms, all cycles) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     groups = {}
     for m, _ in rows:
-        groups.setdefault(f"{m['predictor']} + {m['planner']}", []).append(m)
+        groups.setdefault((f"{m['predictor']} + {m['planner']}", m.get("agents", "log")), []).append(m)
     for name, ms in groups.items():
         ratios = sorted(m["progress_ratio"] for m in ms)
         median = ratios[len(ratios) // 2] if len(ratios) % 2 else 0.5 * (ratios[len(ratios) // 2 - 1] + ratios[len(ratios) // 2])
@@ -49,8 +50,11 @@ def main(dirs):
         fb = sum(m["fallbacks"] for m in ms)
         times = sorted(t for m in ms for t in m["cycle_times_ms"])
         p99 = times[min(len(times) - 1, int(round(0.99 * (len(times) - 1))))] if times else float("nan")
-        print(f"| {name} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
-              f"{sum(m['at_fault_collision'] for m in ms)} | {100.0 * fb / cycles:.1f} % | "
+        behind = sum(c["kind"] in ("stopped_ego", "rear") for m in ms for c in m["collisions"])
+        by_agent = sum(c.get("agent_fault", False) for m in ms for c in m["collisions"])
+        ttc = sum(m["ttc_below_threshold_s"] > 0 for m in ms)
+        print(f"| {name[0]} | {name[1]} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
+              f"{sum(m['at_fault_collision'] for m in ms)} | {behind} | {by_agent} | {ttc} | {100.0 * fb / cycles:.1f} % | "
               f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | {p99:.1f} |")
 
 

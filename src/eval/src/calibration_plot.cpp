@@ -19,7 +19,7 @@ void WriteCalibrationPlot(const std::string& png_path, const EvalReport& report)
   const viz::Color axis{0.2, 0.2, 0.2, 1}, grid{0.85, 0.85, 0.85, 1}, bar{0.12, 0.47, 0.71, 0.8},
       gap{0.84, 0.15, 0.16, 0.35}, one{0.17, 0.63, 0.17, 1}, two{1.0, 0.5, 0.05, 1};
   const MetricSums& m = report.overall;
-  auto frame = [&](double x0, const std::string& xlabel, const std::string& ylabel) {
+  auto frame = [&](double x0, const std::string& xlabel, const std::string& ylabel, double ylabel_x) {
     for (int i = 0; i <= 10; i += 2) {
       canvas.DrawPolyline({{x0, i * 10.0}, {x0 + 100, i * 10.0}}, grid, 1);
       canvas.DrawText({x0 - 5, i * 10.0}, std::to_string(i / 10) + "." + std::to_string(i % 10), axis, 13);
@@ -27,16 +27,17 @@ void WriteCalibrationPlot(const std::string& png_path, const EvalReport& report)
     canvas.DrawPolyline({{x0, 0}, {x0 + 100, 0}}, axis, 1.5);
     canvas.DrawPolyline({{x0, 0}, {x0, 100}}, axis, 1.5);
     canvas.DrawText({x0 + 50, -9}, xlabel, axis, 14);
-    canvas.DrawText({x0 + 50, 104}, ylabel, axis, 14);
+    canvas.DrawText({x0 + ylabel_x, 104}, ylabel, axis, 14);
   };
 
   // Reliability: per bin, accuracy (bar) against the bin's mean confidence (the gap in red).
-  frame(0, "probability of the most probable mode", "share whose most probable mode is the best (bars)");
+  frame(0, "probability of the most probable mode", "share whose most probable mode is the best (bars)", 50);
   canvas.DrawPolyline({{0, 0}, {100, 100}}, axis, 1, /*dashed=*/true);
   constexpr int kBins = MetricSums::kCalibrationBins;
+  canvas.DrawText({100, -4}, "1.0", axis, 11);
   for (int b = 0; b < kBins; ++b) {
     const double lo = 100.0 * b / kBins, hi = 100.0 * (b + 1) / kBins;
-    canvas.DrawText({(lo + hi) / 2, -4}, std::to_string(b * 10 / kBins) + "." + std::to_string(b * 10 % kBins), axis, 11);
+    canvas.DrawText({lo, -4}, "0." + std::to_string(b), axis, 11);
     const int n = m.bin_count[b];
     if (n == 0) continue;
     const double acc = 100.0 * m.bin_correct[b] / n, conf = 100.0 * m.bin_confidence[b] / n;
@@ -48,9 +49,13 @@ void WriteCalibrationPlot(const std::string& png_path, const EvalReport& report)
   // Coverage of the best mode's covariance per horizon step, against the Gaussian shares.
   const double x0 = 130;
   const size_t T = m.coverage_count.size();
-  frame(x0, "horizon (s)", "share of true points inside the ellipse");
+  frame(x0, "horizon (s)", "share of true points inside the 1 / 2 sigma ellipse", 30);
   canvas.DrawPolyline({{x0, 39.3}, {x0 + 100, 39.3}}, one, 1, true);
   canvas.DrawPolyline({{x0, 86.5}, {x0 + 100, 86.5}}, two, 1, true);
+  // The same ellipses under independent Laplace axes (the model's outputs): 52.4 % / 86.2 %.
+  const viz::Color laplace{0.5, 0.5, 0.5, 1};
+  canvas.DrawPolyline({{x0, 52.4}, {x0 + 100, 52.4}}, laplace, 1, true);
+  canvas.DrawText({x0 + 88, 55.5}, "Laplace 52.4 %", laplace, 11);
   if (T > 0) {
     const double horizon_s = T * report.dt_s;
     for (int i = 0; i <= 4; ++i) {
