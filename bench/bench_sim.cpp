@@ -1,6 +1,10 @@
 // Closed loop on the real Argoverse 2 scenes.
 //   BM_ClosedLoop6s: one 6 s run (60 cycles of predict + plan, ego AV from 4.0 s), per
-//     predictor and planner variant; counters give the per-cycle time split.
+//     predictor, planner variant and agent policy (log replay or reactive IDM); counters give
+//     the per-cycle time split.
+//   BM_Agents6s: the agents alone over the same 6 s (construction: lane matching and the
+//     per-agent fit, then 60 steps against the logged AV as the ego), log vs idm: what the
+//     reactive agents add to a run, without the planner's different answers to them.
 //   BM_RealSceneTable: every scene x start time (3.0, 4.0, 5.0 s) x variant (tree + model,
 //     tree + lane-following, single-mode + model; without model support: lane-following and
 //     constant velocity), the deterministic work budget of `cogdrive sim`; counters give
@@ -35,7 +39,7 @@ const Scenario& Scene(const std::string& id) {
 }
 
 // args: scene (0: 624a047f, target 8 m/s; 1: 08a8b0c9, 8 m/s), predictor (0 CV, 1 LF),
-// planner (0 tree, 1 single-mode).
+// planner (0 tree, 1 single-mode), agents (0 log, 1 idm).
 void BM_ClosedLoop6s(benchmark::State& state) {
   const char* ids[] = {"624a047f-598b-4d2f-ba4b-27e6699896dc", "08a8b0c9-f93f-4ade-bcaa-e5348aeca381"};
   const Scenario& scene = Scene(ids[state.range(0)]);
@@ -43,6 +47,7 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   sim::SimOptions o;
   o.target_speed_mps = 8.0;
   o.variant = state.range(2) == 0 ? sim::PlannerVariant::kTree : sim::PlannerVariant::kSingleMode;
+  o.agents = state.range(3) == 0 ? sim::AgentPolicy::kLog : sim::AgentPolicy::kIdm;
   o.keep_cycle_details = false;
   double predict_s = 0, plan_s = 0, cycle_s = 0, qp_s = 0, setup_s = 0, check_s = 0;
   int cycles = 0, fallbacks = 0;
@@ -63,7 +68,7 @@ void BM_ClosedLoop6s(benchmark::State& state) {
     cycles += run.cycles.size();
   }
   state.SetLabel(std::string(ids[state.range(0)]).substr(0, 8) + " " + predictor->Name() + " " +
-                 sim::ToString(o.variant));
+                 sim::ToString(o.variant) + " " + sim::ToString(o.agents));
   state.counters["cycles"] = static_cast<double>(cycles) / state.iterations();
   state.counters["predict_ms"] = 1e3 * predict_s / cycles;
   state.counters["plan_ms"] = 1e3 * plan_s / cycles;
@@ -76,13 +81,39 @@ void BM_ClosedLoop6s(benchmark::State& state) {
   state.counters["sqp_it"] = sqp_iterations / cycles;
 }
 BENCHMARK(BM_ClosedLoop6s)
-    ->Args({0, 0, 0})
-    ->Args({0, 1, 0})
-    ->Args({0, 1, 1})
-    ->Args({1, 1, 0})
+    ->Args({0, 0, 0, 0})
+    ->Args({0, 1, 0, 0})
+    ->Args({0, 1, 0, 1})
+    ->Args({0, 1, 1, 0})
+    ->Args({1, 1, 0, 0})
+    ->Args({1, 1, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(2);
+
+// args: scene (as above), agents (0 log, 1 idm).
+void BM_Agents6s(benchmark::State& state) {
+  const char* ids[] = {"624a047f-598b-4d2f-ba4b-27e6699896dc", "08a8b0c9-f93f-4ade-bcaa-e5348aeca381"};
+  const Scenario& scene = Scene(ids[state.range(0)]);
+  const sim::AgentPolicy policy = state.range(1) == 0 ? sim::AgentPolicy::kLog : sim::AgentPolicy::kIdm;
+  const Track* av = scene.Ego();
+  const int start = 40, end = 100;
+  int reactive = 0;
+  for (auto _ : state) {
+    Scenario live = scene;
+    sim::Agents agents(scene, scene.ego_track_id, start, policy);
+    for (int t = start; t < end; ++t) {
+      const AgentState& e = av->states[t];
+      const sim::EgoView ego{{e.position(), e.heading, 4.5, 2.0}, e.vx, e.vy};
+      agents.Step(t, &ego, &live);
+    }
+    reactive = agents.summary().reactive + agents.summary().waiting_pedestrians;
+    benchmark::DoNotOptimize(live.tracks.data());
+  }
+  state.SetLabel(std::string(ids[state.range(0)]).substr(0, 8) + " " + sim::ToString(policy));
+  state.counters["reactive_agents"] = reactive;
+}
+BENCHMARK(BM_Agents6s)->ArgsProduct({{0, 1}, {0, 1}})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The four scenes with DATA.md's target speeds.
 struct RealScene {

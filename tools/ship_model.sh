@@ -15,6 +15,9 @@
 # appended to the card (the validation-set selection table). PRIOR_CARD: a copy of the card
 # JSON of the checkpoint the run started from, when its run folders are gone: its stages are
 # listed first (tools/model_card.py --prior-card).
+# MODEL_NAME (default cogdrive): ships models/MODEL_NAME.pt and its card; REAL (default
+# ../shared/data/av2) with REAL_KEY (default av2) and REAL_TITLE name the real-data evals
+# (the INTERACTION-timed model: REAL=../shared/data/interaction REAL_KEY=interaction).
 # The model runs in eval's default 2 row blocks; outputs equal one block's within float
 # rounding, so the numbers do not depend on the core count.
 set -euo pipefail
@@ -22,7 +25,9 @@ cd "$(dirname "$0")/.."
 RUN=${1:?usage: tools/ship_model.sh RUN_DIR}
 BIN=${COGDRIVE_BIN:-build/bin/cogdrive}
 HELDOUT=${HELDOUT:-out/shipped/heldout}
-AV2=${AV2:-../shared/data/av2}
+AV2=${REAL:-${AV2:-../shared/data/av2}}
+REAL_KEY=${REAL_KEY:-av2}
+NAME=${MODEL_NAME:-cogdrive}
 SHIP=${SHIP:-1}
 [ -f "$RUN/checkpoint.pt" ] || { echo "ship_model: no checkpoint $RUN/checkpoint.pt" >&2; exit 1; }
 [ -x "$BIN" ] || { echo "ship_model: no binary $BIN (make build, or set COGDRIVE_BIN)" >&2; exit 1; }
@@ -41,11 +46,11 @@ run_eval() {  # run_eval OUT_JSON ARGS...
 CKPT="$RUN/checkpoint.pt"
 if [ "$SHIP" = 1 ]; then
   mkdir -p models
-  cp -f "$RUN/checkpoint.pt" models/cogdrive.pt.tmp && mv -f models/cogdrive.pt.tmp models/cogdrive.pt
-  CKPT=models/cogdrive.pt
+  cp -f "$RUN/checkpoint.pt" "models/$NAME.pt.tmp" && mv -f "models/$NAME.pt.tmp" "models/$NAME.pt"
+  CKPT=models/$NAME.pt
 fi
-for ds in heldout av2; do
-  data=$HELDOUT; [ "$ds" = av2 ] && data=$AV2
+for ds in heldout "$REAL_KEY"; do
+  data=$HELDOUT; [ "$ds" = "$REAL_KEY" ] && data=$AV2
   run_eval "$E/${ds}_model.json" --data "$data" --model "$CKPT"
   run_eval "$E/${ds}_constant-velocity.json" --data "$data" --predictor constant-velocity
   run_eval "$E/${ds}_lane-following.json" --data "$data" --predictor lane-following
@@ -56,4 +61,6 @@ card_args=(--config-path "${CONFIG_PATH:-configs/cogdrive_cpu.json}")
 for stage in ${STAGES:-}; do card_args+=(--stage "$stage"); done
 [ -n "${NOTES:-}" ] && card_args+=(--notes "$NOTES")
 [ -n "${PRIOR_CARD:-}" ] && card_args+=(--prior-card "$PRIOR_CARD")
-python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint models/cogdrive.pt --out models/cogdrive.card "${card_args[@]}"
+card_args+=(--real-key "$REAL_KEY")
+[ -n "${REAL_TITLE:-}" ] && card_args+=(--real-title "$REAL_TITLE")
+python3 tools/model_card.py --run "$RUN" --evals "$E" --checkpoint "models/$NAME.pt" --out "models/$NAME.card" "${card_args[@]}"

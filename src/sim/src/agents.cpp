@@ -150,17 +150,21 @@ struct Agents::Impl {
     double speed = 0.0;
   };
 
-  // Whether p (an object of half width half_width_other) is in veh's path corridor ahead of
-  // arc length s_from: the path heading there (and its arc length in *s_out), else nullopt.
-  std::optional<double> AlongPath(const Vehicle& veh, double s_from, Vec2 p, double half_width_other,
-                                  double* s_out) const {
+  // Whether a box (centre p, heading, length x width) is in veh's path corridor ahead of arc
+  // length s_from, its extent across the path included (a crossing car reaches in by half
+  // its length): the path heading there (and its arc length in *s_out), else nullopt.
+  std::optional<double> AlongPath(const Vehicle& veh, double s_from, Vec2 p, double heading, double length,
+                                  double width, double* s_out) const {
     const Projection proj = Project(veh.path, p);
     if (proj.s <= s_from || proj.s - s_from > options.look_ahead_m) return std::nullopt;
     if (proj.s >= veh.path_length - 1e-6 && proj.distance > std::abs(proj.lateral) + 0.5) return std::nullopt;
-    if (std::abs(proj.lateral - veh.Offset(proj.s)) > 0.5 * veh.width + half_width_other + options.lateral_margin_m)
+    const double h = HeadingAt(veh.path, proj.s);
+    const double dh = heading - h;
+    const double half_across = 0.5 * (length * std::abs(std::sin(dh)) + width * std::abs(std::cos(dh)));
+    if (std::abs(proj.lateral - veh.Offset(proj.s)) > 0.5 * veh.width + half_across + options.lateral_margin_m)
       return std::nullopt;
     *s_out = proj.s;
-    return HeadingAt(veh.path, proj.s);
+    return h;
   }
 
   Lead FindLead(const Vehicle& veh, const std::vector<Obstacle>& obstacles, const EgoView* ego) const {
@@ -170,9 +174,12 @@ struct Agents::Impl {
       if (o.track == veh.track || veh.passes.count(o.track)) continue;
       if (Distance(o.box.center, here) > options.look_ahead_m + 15.0) continue;
       double s_other = 0.0;
-      const auto h = AlongPath(veh, veh.s, o.box.center, 0.5 * o.box.width_m, &s_other);
+      const auto h = AlongPath(veh, veh.s, o.box.center, o.box.heading, o.box.length_m, o.box.width_m, &s_other);
       if (!h) continue;
       const double dh = o.box.heading - *h;
+      // Another agent crossing the path: their logs resolve who goes first (only the ego,
+      // whom the logs do not know, is yielded to across the path).
+      if (o.track >= 0 && std::abs(std::cos(dh)) < 0.5) continue;
       const double half_along = 0.5 * (o.box.length_m * std::abs(std::cos(dh)) + o.box.width_m * std::abs(std::sin(dh)));
       const double gap = s_other - veh.s - 0.5 * veh.length - half_along;
       if (gap < lead.gap) {
@@ -189,7 +196,7 @@ struct Agents::Impl {
       if (!follower) {
         for (double tau = 0.5; tau <= options.yield_horizon_s + 1e-9; tau += 0.5) {
           const Vec2 p{ego->box.center.x + ego->vx * tau, ego->box.center.y + ego->vy * tau};
-          const auto h = AlongPath(veh, veh.s, p, 0.5 * ego->box.width_m, &s_now);
+          const auto h = AlongPath(veh, veh.s, p, ego->box.heading, ego->box.length_m, ego->box.width_m, &s_now);
           if (!h) continue;
           const double dh = WrapAngle(ego->box.heading - *h);
           if (std::abs(dh) < 0.5) continue;  // same direction: a leader or a follower, not a crossing
@@ -224,9 +231,10 @@ struct Agents::Impl {
         if (Distance(o.position(), me.position()) > options.look_ahead_m) continue;
         const BoxSize size = AgentBoxSize(s.tracks[j]);
         double s_other = 0.0;
-        const auto h = AlongPath(*veh, s_at, o.position(), 0.5 * size.width_m, &s_other);
+        const auto h = AlongPath(*veh, s_at, o.position(), o.heading, size.length_m, size.width_m, &s_other);
         if (!h) continue;
         const double dh = o.heading - *h;
+        if (std::abs(std::cos(dh)) < 0.5) continue;  // crossing: never a leader (FindLead)
         const double half_along =
             0.5 * (size.length_m * std::abs(std::cos(dh)) + size.width_m * std::abs(std::sin(dh)));
         const double gap = s_other - s_at - 0.5 * veh->length - half_along;
@@ -505,15 +513,9 @@ void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
     auto gap_at = [&](int k) {
       return BoxDistance(ego->box, {tr.states[k].position(), tr.states[k].heading, size.length_m, size.width_m});
     };
-    if (ego && ego_moving) {
+    if (ego && ego_moving)
       for (int k = now + 1; k <= std::min(now + lookahead, ped.last) && !wait; ++k)
         if (tr.states[k].valid) wait = gap_at(k) < o.pedestrian_clearance_m;
-    } else if (ego && now + 1 <= ped.last && ValidAt(tr, now + 1) && ValidAt(scene->tracks[ped.track], t)) {
-      const AgentState& here = scene->tracks[ped.track].states[t];
-      const double gap_now = BoxDistance(ego->box, {here.position(), here.heading, size.length_m, size.width_m});
-      const double gap_next = gap_at(now + 1);
-      wait = gap_next < 0.2 && gap_next < gap_now;  // approaching a standing ego
-    }
     if (!wait) ped.log_step += 1.0;
     const int k = static_cast<int>(std::lround(ped.log_step));
     AgentState st;
@@ -522,6 +524,18 @@ void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
       if (wait) st.vx = st.vy = 0.0;
     } else if (k <= ped.last && ValidAt(scene->tracks[ped.track], t)) {
       st = scene->tracks[ped.track].states[t];  // a gap in its log: hold
+    }
+    // Never into the ego: where the log would come within 0.3 m of its box, the pedestrian is
+    // put 0.3 m out along the separating direction (it walks around the car; each step
+    // starts again from its log, so the offset is only as large as the log's intrusion).
+    if (st.valid && ego) {
+      const BoxSeparation sep = SeparateBoxes({st.position(), st.heading, size.length_m, size.width_m}, ego->box);
+      constexpr double kKeep = 0.3;
+      if (sep.distance < kKeep) {
+        const Vec2 p = st.position() + (kKeep - sep.distance) * sep.normal;
+        st.x = p.x;
+        st.y = p.y;
+      }
     }
     set(ped.track, t + 1, st);
   }

@@ -16,8 +16,8 @@
 //                   +-0.2 s, as some logs leave their velocity fields at zero)
 //          a_int  = max_accel (1 - (s* / gap)^2),  s* = s0 + v T + v dv / (2 sqrt(ab)),
 //        the leader being the nearest of the ego and the other agents ahead on its path
-//        (their box centre within (w_agent + w_other) / 2 + lateral_margin_m of the path,
-//        beyond the agent's front), gap = bumper to bumper along the path, dv = v - v_leader
+//        (their box centre ahead, within w_agent / 2 + lateral_margin_m + the box's half
+//        extent across the path of the path: a crossing car reaches in by half its length), gap = bumper to bumper along the path, dv = v - v_leader
 //        along the path. Per-agent fit from the log: s0 and T are lowered (never raised) from
 //        the defaults so that the logged gaps to logged leaders would not have made the agent
 //        brake (s0 <= 0.8 min gap, s0 + v T <= 0.8 gap at every logged step); an agent its log
@@ -27,16 +27,19 @@
 //        for 0.5 .. yield_horizon_s, enters the agent's path corridor ahead at arc length s_c
 //        at time tau_ego; the agent, at max(v, 1 m/s), would get there at tau_agent. If
 //        tau_ego <= tau_agent + yield_margin_s the ego is first and the agent treats the
-//        conflict point as a stopped leader. Agents do not yield to each other at crossings
-//        (their logs already resolve those), only to one in their path.
+//        conflict point as a stopped leader; an ego standing across the path is a leader.
+//        Agents do not yield to each other at crossings (another agent heading more than
+//        60 degrees off the path is not a leader: their logs resolve who goes first), only
+//        to one ahead in their path.
 //        The path: the lane route from the lane nearest the agent's start pose along the
 //        successors its logged path takes (LaneGraph::RouteAlongPath), its centreline with
 //        the logged lateral offset added (interpolated by arc length), cut where the log's
 //        last position projects. An agent exists over the steps its log does.
 //        Pedestrians replay their log, but wait (their log time stops) while the moving ego's
 //        box (v > 0.5 m/s) is within pedestrian_clearance_m of where their log takes them in
-//        the next pedestrian_lookahead_s, or while their next logged step would come within
-//        0.2 m of a standing ego (which is yielding to them: they walk on otherwise).
+//        the next pedestrian_lookahead_s; otherwise they walk on, and never into the ego:
+//        where their log would come within 0.3 m of its box they are put 0.3 m out along the
+//        separating direction, as people walk around a car.
 //        Agents that appear after the start step enter as logged and react from then on.
 //        A vehicle with no lane within match_distance_m of its first pose, or whose logged
 //        path leaves the matched lanes by more than match_distance_m (parking lots, U-turns,
