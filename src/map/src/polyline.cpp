@@ -84,6 +84,10 @@ Polyline ResampleBySpacing(const Polyline& line, double spacing_m) {
 }
 
 Projection Project(const Polyline& line, Vec2 p) {
+  return ProjectWithin(line, p, -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
+}
+
+Projection ProjectWithin(const Polyline& line, Vec2 p, double s_lo, double s_hi) {
   Projection best;
   if (line.empty()) return best;
   if (line.size() == 1) {
@@ -96,6 +100,10 @@ Projection Project(const Polyline& line, Vec2 p) {
   for (size_t i = 0; i + 1 < line.size(); ++i) {
     const Vec2 a = line[i], d = line[i + 1] - line[i];
     const double len2 = Dot(d, d), len = std::sqrt(len2);
+    if (s0 + len < s_lo || s0 > s_hi) {
+      s0 += len;
+      continue;
+    }
     const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
     const Vec2 q = a + u * d;
     const double dist = Distance(p, q);

@@ -64,29 +64,6 @@ double InterpolateBy(const std::vector<double>& xs, const std::vector<double>& y
   return ys[i - 1] + w * (ys[i] - ys[i - 1]);
 }
 
-// The projection of p onto the part of `line` (cumulative lengths `cum`) between arc lengths
-// lo and hi: along a path that comes back near itself the global closest point can jump.
-Projection ProjectWithin(const Polyline& line, const std::vector<double>& cum, Vec2 p, double lo, double hi) {
-  Projection best;
-  best.distance = std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i + 1 < line.size(); ++i) {
-    if (cum[i + 1] < lo || cum[i] > hi) continue;
-    const Vec2 a = line[i], b = line[i + 1], ab = b - a;
-    const double len2 = Dot(ab, ab);
-    const double u = len2 > 0 ? std::clamp(Dot(p - a, ab) / len2, 0.0, 1.0) : 0.0;
-    const Vec2 q = a + u * ab;
-    const double d = Distance(p, q);
-    if (d < best.distance) {
-      best.distance = d;
-      best.point = q;
-      best.segment = static_cast<int>(i);
-      best.s = cum[i] + u * std::sqrt(len2);
-      best.lateral = len2 > 0 ? Cross(ab, p - a) / std::sqrt(len2) : 0.0;
-    }
-  }
-  return best;
-}
-
 // A reactive vehicle on its lane path.
 struct Vehicle {
   int track = 0;
@@ -299,14 +276,13 @@ struct Agents::Impl {
     const Track& t = scenario->tracks[veh->track];
     // The log along the path: arc length (monotone), lateral offset; each point projected
     // near the previous one.
-    const std::vector<double> cum = CumulativeLength(veh->path);
     double s_prev = -std::numeric_limits<double>::infinity();
     for (int k = veh->first; k <= veh->last; ++k) {
       const AgentState& st = t.states[k];
       double s_k = s_prev, d_k = veh->offset_d.empty() ? 0.0 : veh->offset_d.back();
       if (st.valid) {
         const Projection p = std::isfinite(s_prev)
-                                 ? ProjectWithin(veh->path, cum, st.position(), s_prev - 2.0, s_prev + 15.0)
+                                 ? ProjectWithin(veh->path, st.position(), s_prev - 2.0, s_prev + 15.0)
                                  : Project(veh->path, st.position());
         if (p.distance > options.match_distance_m && std::abs(p.lateral) > options.match_distance_m)
           return false;
@@ -332,6 +308,7 @@ struct Agents::Impl {
     // Cut the path a little beyond where the log ends.
     const double end_s = std::min(veh->path_length, veh->s_log.back() + 5.0);
     Polyline cut;
+    const std::vector<double> cum = CumulativeLength(veh->path);
     for (size_t i = 0; i < veh->path.size() && cum[i] < end_s; ++i) cut.push_back(veh->path[i]);
     cut.push_back(Interpolate(veh->path, end_s));
     if (cut.size() >= 2 && Length(cut) > 0.5) veh->path = cut, veh->path_length = Length(cut);

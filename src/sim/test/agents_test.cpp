@@ -15,51 +15,14 @@
 #include "cogdrive/sim/agents.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
+#include "sim_scenes.h"
 #include "test_data.h"
 
 namespace cogdrive::sim {
 namespace {
 
-// One straight lane along +x (y = 0, 4 m wide, x in [-100, 400]).
-std::shared_ptr<Map> OneLaneMap() {
-  auto map = std::make_shared<Map>();
-  LaneSegment lane;
-  lane.id = 1;
-  for (double x = -100; x <= 400; x += 10) {
-    lane.centerline.push_back({x, 0.0});
-    lane.left_boundary.push_back({x, 2.0});
-    lane.right_boundary.push_back({x, -2.0});
-  }
-  map->lane_segments.push_back(lane);
-  return map;
-}
-
 Track Straight(const std::string& id, int steps, double x0, double y0, double speed) {
-  Track t;
-  t.id = id;
-  t.type = ObjectType::kVehicle;
-  t.length_m = 4.5;
-  t.width_m = 2.0;
-  for (int k = 0; k < steps; ++k) {
-    AgentState s;
-    s.valid = true;
-    s.x = x0 + speed * 0.1 * k;
-    s.y = y0;
-    s.vx = speed;
-    t.states.push_back(s);
-  }
-  return t;
-}
-
-Scenario Road(int steps) {
-  Scenario s;
-  s.id = "road";
-  s.source = "test";
-  s.dt_s = 0.1;
-  s.num_timesteps = s.num_observed = steps;
-  for (int k = 0; k < steps; ++k) s.timestamps_ns.push_back(k * 100000000LL);
-  s.map = OneLaneMap();
-  return s;
+  return StraightTrack(id, steps, x0, y0, 0.0, speed, 0.1);
 }
 
 OrientedBox BoxOf(const AgentState& s) { return {s.position(), s.heading, 4.5, 2.0}; }
@@ -67,7 +30,7 @@ OrientedBox BoxOf(const AgentState& s) { return {s.position(), s.heading, 4.5, 2
 // The agent model alone: the ego stands at x = 50; the follower's log drives through it at
 // 10 m/s. Replayed, it overlaps the ego; under IDM+ it stops behind, 0.5 .. 5 m back.
 TEST(ReactiveAgents, FollowerStopsBehindAStandingEgoWhereReplayHitsIt) {
-  Scenario s = Road(100);
+  Scenario s = BaseScene(100);
   s.tracks.push_back(Straight("ego", 100, 50.0, 0.0, 0.0));
   s.tracks.push_back(Straight("f", 100, 0.0, 0.0, 10.0));
   s.ego_track_id = "ego";
@@ -100,7 +63,7 @@ TEST(ReactiveAgents, FollowerStopsBehindAStandingEgoWhereReplayHitsIt) {
 // follower's log keeps 10 m/s. Replayed, the follower drives into the stopped ego (not the
 // ego's fault); reactive, it stops behind it and nothing collides.
 TEST(ReactiveAgents, ClosedLoopFollowerStopsBehindTheStoppedEgo) {
-  Scenario s = Road(100);
+  Scenario s = BaseScene(100);
   s.tracks.push_back(Straight("ego", 100, 0.0, 0.0, 10.0));
   s.tracks.push_back(Straight("parked", 100, 60.0, 0.0, 0.0));
   s.tracks.push_back(Straight("follower", 100, -15.0, 0.0, 10.0));
@@ -169,7 +132,7 @@ TEST(ReactiveAgents, WithoutTheEgoIdmAgentsStayNearTheirLogs) {
 // Bad input: no map (every vehicle replays, counted), a car far from every lane (drives its
 // own logged path), an unknown policy name.
 TEST(ReactiveAgents, BadInputIsCountedNeverACrash) {
-  Scenario s = Road(60);
+  Scenario s = BaseScene(60);
   s.tracks.push_back(Straight("ego", 60, 0.0, 0.0, 10.0));
   s.tracks.push_back(Straight("on_lane", 60, 20.0, 0.0, 8.0));
   s.tracks.push_back(Straight("off_lane", 60, 20.0, 40.0, 8.0));

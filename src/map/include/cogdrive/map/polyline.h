@@ -35,6 +35,10 @@ struct Projection {
 };
 // Closest point on the polyline to p.
 Projection Project(const Polyline& line, Vec2 p);
+// Closest point among the segments that overlap arc lengths [s_lo, s_hi] (tracking a moving
+// point along a path that comes back near itself, where the global closest point can jump);
+// distance is +inf when no segment overlaps.
+Projection ProjectWithin(const Polyline& line, Vec2 p, double s_lo, double s_hi);
 
 Polyline Reversed(const Polyline& line);
 
