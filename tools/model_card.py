@@ -201,7 +201,8 @@ def main():
                            (", from the previous stage's checkpoint" if i > 0 else ""))
         if st.get("kept_checkpoint"):
             train_commands += f"\ncp {st['run']}/checkpoint.pt {st['kept_checkpoint']}   # the next stage's init_checkpoint"
-    commands = ("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" +
+    commands = (("# data and training: `bash tools/train_shipped.sh` runs all of these (resumable)\n" if a.real_key == "av2"
+                 else "# data and training (each step resumable)\n") +
                 "\n".join(data_commands) + train_commands + "   (resolved config below)\n" +
                 "# evaluation: `bash tools/ship_model.sh RUN_DIR` runs these\n" + commands)
     total_steps = sum(st["steps"] for st in stages)
