@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -324,6 +325,29 @@ TEST(EvalCli, JsonOnRealScenes) {
   EXPECT_EQ(j["num_scenes"].get<int>(), 4);
   EXPECT_GT(j["minFDE_1"].get<double>(), 0.0);
   EXPECT_EQ(j["num_skipped"].get<int>(), 0);
+}
+
+// --targets scored on the real AV2 scenes: the SCORED tracks join the focal ones, the
+// calibration keys and the picture are there.
+TEST(EvalCli, ScoredTargetsCalibrationAndPlot) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("eval_cli_scored");
+  std::string text;
+  ASSERT_EQ(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor lane-following --json --no-progress"
+                   " --targets scored --plot " + dir,
+                   &text), 0) << text;
+  text = text.substr(text.find('{'));
+  const auto j = nlohmann::json::parse(text);
+  EXPECT_EQ(j["targets"].get<std::string>(), "scored");
+  EXPECT_EQ(j["num_scenes"].get<int>(), 4);
+  EXPECT_GT(j["num_targets"].get<int>(), 4);
+  for (const char* key : {"ece_6", "mean_p_best_6", "coverage_1sigma", "coverage_2sigma"}) {
+    ASSERT_TRUE(j.contains(key)) << key;
+    EXPECT_GE(j[key].get<double>(), 0.0) << key;
+    EXPECT_LE(j[key].get<double>(), 1.0) << key;
+  }
+  EXPECT_TRUE(std::filesystem::exists(dir + "/calibration.png"));
+  EXPECT_NE(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor lane-following --targets every", &text), 0);
 }
 
 }  // namespace

@@ -73,5 +73,32 @@ TEST(ShippedModel, ReproducesTheCardOnArgoverse2) {
   }
 }
 
+// The INTERACTION-timed model reproduces its card on the INTERACTION test scenario, with no
+// timing mismatch; the AV2-timed model on the same windows is counted as a mismatch.
+TEST(ShippedModel, InteractionModelFitsInteractionTiming) {
+  const fs::path source_dir = COGDRIVE_SOURCE_DIR;
+  const fs::path checkpoint = source_dir / "models/cogdrive_interaction.pt";
+  const fs::path card_path = source_dir / "models/cogdrive_interaction.card.json";
+  if (!fs::exists(checkpoint)) GTEST_SKIP() << "no INTERACTION-timed model in " << source_dir;
+  ASSERT_TRUE(fs::exists(card_path)) << "checkpoint without card: " << card_path;
+  const std::string data = Env("COGDRIVE_SHARED_DATA", "../shared/data") + "/interaction";
+  ASSERT_TRUE(fs::exists(data)) << "no shared data at " << data;
+  std::ifstream in(card_path);
+  const json card = json::parse(in);
+
+  model::ModelPredictor model({checkpoint.string(), "cpu", 1});
+  eval::PredictorSource source(model);
+  const json fresh = Evaluate(source, data);
+  ExpectSameMetrics(card.at("eval").at("interaction").at("model"), fresh, "interaction model");
+  EXPECT_EQ(fresh.at("num_timing_mismatch").get<int>(), 0);
+
+  model::ModelPredictor av2_model({(source_dir / "models/cogdrive.pt").string(), "cpu", 1});
+  eval::PredictorSource av2_source(av2_model);
+  const json mismatch = Evaluate(av2_source, data);
+  EXPECT_EQ(mismatch.at("num_timing_mismatch").get<int>(), mismatch.at("num_scenes").get<int>());
+  EXPECT_NE(mismatch.at("timing_mismatch").get<std::string>().find("50 observed + 60 future"), std::string::npos)
+      << mismatch.at("timing_mismatch");
+}
+
 }  // namespace
 }  // namespace cogdrive
