@@ -475,16 +475,7 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
   j["route"] = s.route;
   j["route_source"] = o.route_source;
   j["agents"] = o.agents;
-  j["idm"] = {{"max_accel_mps2", s.idm.max_accel_mps2}, {"comfortable_decel_mps2", s.idm.comfortable_decel_mps2},
-              {"max_decel_mps2", s.idm.max_decel_mps2}, {"max_tracking_accel_mps2", s.idm.max_tracking_accel_mps2},
-              {"default_headway_s", s.idm.default_headway_s},
-              {"min_headway_s", s.idm.min_headway_s}, {"default_min_gap_m", s.idm.default_min_gap_m},
-              {"min_min_gap_m", s.idm.min_min_gap_m}, {"speed_gain_per_s", s.idm.speed_gain_per_s},
-              {"position_gain_per_s2", s.idm.position_gain_per_s2}, {"catch_up_m", s.idm.catch_up_m},
-              {"match_distance_m", s.idm.match_distance_m}, {"lateral_margin_m", s.idm.lateral_margin_m},
-              {"look_ahead_m", s.idm.look_ahead_m}, {"yield_horizon_s", s.idm.yield_horizon_s},
-              {"yield_margin_s", s.idm.yield_margin_s}, {"pedestrian_clearance_m", s.idm.pedestrian_clearance_m},
-              {"pedestrian_lookahead_s", s.idm.pedestrian_lookahead_s}};
+  s.idm.ForEachField([&](const char* name, double value) { j["idm"][name] = value; });
   j["route_length_m"] = s.route_length_m;
   j["agent_radius_m"] = s.agent_radius_m;
   j["ignore_followers"] = s.ignore_followers;

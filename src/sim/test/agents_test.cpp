@@ -152,6 +152,14 @@ TEST(ReactiveAgents, BadInputIsCountedNeverACrash) {
   agents.Step(0, nullptr, &live);
   EXPECT_DOUBLE_EQ(live.tracks[1].states[1].x, s.tracks[1].states[1].x);
   EXPECT_THROW(ParseAgentPolicy("sumo"), ConfigError);
+  int fields = 0;
+  IdmOptions().ForEachField([&](const char* name, double value) {
+    ++fields;
+    if (std::string(name) == "max_accel_mps2") {
+      EXPECT_EQ(value, 1.5);
+    }
+  });
+  EXPECT_EQ(fields, 18);
   IdmOptions bad;
   bad.min_headway_s = 2.0;  // above the default headway
   EXPECT_THROW(Agents(s, "ego", 0, AgentPolicy::kIdm, bad), ConfigError);

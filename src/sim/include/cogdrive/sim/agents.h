@@ -67,25 +67,38 @@ const char* ToString(AgentPolicy policy);  // "log", "idm"
 // "log" | "idm"; throws ConfigError naming `field` otherwise.
 AgentPolicy ParseAgentPolicy(const std::string& name, const std::string& field = "--agents");
 
+// The one field list of IdmOptions: X(name, default) per field (every field a double).
+#define COGDRIVE_IDM_OPTION_FIELDS(X)                                                          \
+  X(max_accel_mps2, 1.5)          /* a */                                                      \
+  X(comfortable_decel_mps2, 2.0)  /* b */                                                      \
+  X(max_decel_mps2, 6.0)          /* hard braking limit */                                     \
+  X(max_tracking_accel_mps2, 4.0) /* a_free at most (the log's own accelerations) */           \
+  X(default_headway_s, 1.2)       /* T before the fit */                                       \
+  X(min_headway_s, 0.3)           /* the fit's floor */                                        \
+  X(default_min_gap_m, 2.0)       /* s0 before the fit */                                      \
+  X(min_min_gap_m, 0.5)           /* the fit's floor */                                        \
+  X(speed_gain_per_s, 1.0)        /* k_v of a_free */                                          \
+  X(position_gain_per_s2, 0.3)    /* k_s of a_free */                                          \
+  X(catch_up_m, 5.0)              /* the position error a_free acts on, at most */             \
+  X(match_distance_m, 2.5)        /* logged positions within this of the matched path */       \
+  X(lateral_margin_m, 0.3)        /* corridor of the path beyond the half widths */            \
+  X(look_ahead_m, 80.0)           /* leaders farther ahead are ignored */                      \
+  X(yield_horizon_s, 4.0)         /* the crossing rule's look-ahead */                         \
+  X(yield_margin_s, 1.0)          /* the ego counts as first up to this much after the agent */ \
+  X(pedestrian_clearance_m, 1.0)  /* pedestrians wait for a moving ego this close */           \
+  X(pedestrian_lookahead_s, 1.5)  /* ... to where their log goes within this time */
+
 struct IdmOptions {
-  double max_accel_mps2 = 1.5;          // a
-  double comfortable_decel_mps2 = 2.0;  // b
-  double max_decel_mps2 = 6.0;          // hard braking limit
-  double max_tracking_accel_mps2 = 4.0; // a_free at most (the log's own accelerations)
-  double default_headway_s = 1.2;       // T before the fit
-  double min_headway_s = 0.3;           // the fit's floor
-  double default_min_gap_m = 2.0;       // s0 before the fit
-  double min_min_gap_m = 0.5;           // the fit's floor
-  double speed_gain_per_s = 1.0;        // k_v of a_free
-  double position_gain_per_s2 = 0.3;    // k_s of a_free
-  double catch_up_m = 5.0;              // the position error a_free acts on, at most
-  double match_distance_m = 2.5;        // logged positions within this of the matched path
-  double lateral_margin_m = 0.3;        // corridor of the path beyond the half widths
-  double look_ahead_m = 80.0;           // leaders farther ahead are ignored
-  double yield_horizon_s = 4.0;
-  double yield_margin_s = 1.0;
-  double pedestrian_clearance_m = 1.0;
-  double pedestrian_lookahead_s = 1.5;
+#define COGDRIVE_IDM_FIELD(name, value) double name = value;
+  COGDRIVE_IDM_OPTION_FIELDS(COGDRIVE_IDM_FIELD)
+#undef COGDRIVE_IDM_FIELD
+  // f(name, value) for every field, in order (the resolved config, tests).
+  template <class F>
+  void ForEachField(F&& f) const {
+#define COGDRIVE_IDM_FIELD(name, value) f(#name, name);
+    COGDRIVE_IDM_OPTION_FIELDS(COGDRIVE_IDM_FIELD)
+#undef COGDRIVE_IDM_FIELD
+  }
   // False with *why naming the field when a value is out of range.
   bool IsValid(std::string* why) const;
 };
