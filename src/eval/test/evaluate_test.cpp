@@ -10,6 +10,7 @@
 #include <iterator>
 #include <sstream>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -301,7 +302,11 @@ TEST(EvaluateAv2, ScenesMissingFromAPredictionsFileAreCounted) {
 
 int RunCli(const std::string& args, std::string* output) {
   const std::string cli = COGDRIVE_CLI;
-  const std::string out = testing::TempDir("eval_cli") + "/out.txt";
+  // A folder of its own per call: the CLI tests run in parallel (ctest -j) and TempDir empties
+  // the folder it returns.
+  static int calls = 0;
+  const std::string out =
+      testing::TempDir("eval_cli_run_" + std::to_string(::getpid()) + "_" + std::to_string(++calls)) + "/out.txt";
   const int status = std::system((cli + " " + args + " > " + out + " 2>&1").c_str());
   std::ifstream in(out);
   output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
