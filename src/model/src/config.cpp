@@ -129,6 +129,7 @@ ModelConfig ParseModelConfig(const json& config) {
     bool flag = n.cv_residual(); s.Get("cv_residual", &flag); n.cv_residual(flag);
     flag = n.modality_queries(); s.Get("modality_queries", &flag); n.modality_queries(flag);
     str = n.mode_score(); s.Get("mode_score", &str); n.mode_score(str);
+    str = n.output_distribution(); s.Get("output_distribution", &str); n.output_distribution(str);
     n.history_steps(mc.features.history_steps);
     s.Finish();
     std::string why;
@@ -143,6 +144,7 @@ ModelConfig ParseModelConfig(const json& config) {
     auto& l = mc.loss;
     l.mode_threshold_rad(mc.features.interaction.threshold_rad);
     l.position_scale_m(mc.net.position_scale_m());
+    l.nll(mc.net.output_distribution());
     double d;
     d = l.cls_weight(); s.Get("cls_weight", &d); l.cls_weight(d);
     d = l.mode_weight(); s.Get("mode_weight", &d); l.mode_weight(d);
@@ -200,6 +202,7 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jm["cv_residual"] = n.cv_residual();
   jm["modality_queries"] = n.modality_queries();
   jm["mode_score"] = n.mode_score();
+  jm["output_distribution"] = n.output_distribution();
   const auto& l = c.loss;
   auto& jl = j["loss"];
   jl["cls_weight"] = l.cls_weight();

@@ -15,6 +15,7 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(cls_ce_weight() >= 0)) return fail("cls_ce_weight: expected >= 0");
   if (!(nll_weight() >= 0)) return fail("nll_weight: expected >= 0");
   if (!(yaw_weight() >= 0)) return fail("yaw_weight: expected >= 0");
+  if (nll() != "laplace" && nll() != "gaussian") return fail("nll: expected \"laplace\" or \"gaussian\"");
   if (cls_hinge() != "probability" && cls_hinge() != "logit")
     return fail("cls_hinge: expected \"probability\" or \"logit\"");
   if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
@@ -91,7 +92,10 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto err = pw - gt;
   // Per agent-step terms [B, A, T], averaged over the steps selected by `w` [B, A, T].
   auto mse_t = (err / opt.position_scale_m()).pow(2).sum(-1) * 0.5;
-  auto nll_t = ((2.0 * bw).log() + err.abs() / bw).sum(-1) * 0.5;
+  // Laplace: ln 2b + |e| / b; Gaussian: ln sigma + e^2 / (2 sigma^2) (+ ln sqrt(2 pi)), per axis.
+  auto nll_t = (opt.nll() == "gaussian" ? (bw.log() + 0.5 * (err / bw).pow(2) + 0.9189385332046727)
+                                        : ((2.0 * bw).log() + err.abs() / bw))
+                   .sum(-1) * 0.5;
   auto yaw_t = (1.0 - torch::cos(yw - gt_yaw)) * 0.5;
   auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w) { return (x * w).sum() / w.sum().clamp_min(1.0); };
   auto vf_focal = vf * is_focal.unsqueeze(-1);

@@ -95,6 +95,8 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
   const int64_t A = positions.size(1), K = positions.size(2), T = positions.size(3);
   const float* pp = positions.data_ptr<float>();
   const float* sp = scales.data_ptr<float>();
+  // Variance per axis: 2 b^2 (Laplace) or sigma^2 (Gaussian).
+  const double var_factor = cfg.net.output_distribution() == "gaussian" ? 1.0 : 2.0;
   const float* yp = yaw.data_ptr<float>();
 
   std::vector<JointForecast> result;
@@ -144,7 +146,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
         for (int t = 0; t < r.horizon_steps; ++t) {
           const int64_t i = ((b * A + a) * K + k) * T + t;
           const Vec2 p = pose.ToParent({pp[2 * i], pp[2 * i + 1]});
-          const double vx = 2.0 * sp[2 * i] * sp[2 * i], vy = 2.0 * sp[2 * i + 1] * sp[2 * i + 1];
+          const double vx = var_factor * sp[2 * i] * sp[2 * i], vy = var_factor * sp[2 * i + 1] * sp[2 * i + 1];
           ForecastState& st = mode[t];
           st.x = p.x;
           st.y = p.y;

@@ -120,6 +120,8 @@ bool CogDriveNetOptions::IsValid(std::string* why) const {
     return fail("history_encoder: expected \"flat\" or \"maxpool\"");
   if (history_steps() < 1) return fail("history_steps: expected >= 1");
   if (mode_score() != "focal" && mode_score() != "mean") return fail("mode_score: expected \"focal\" or \"mean\"");
+  if (output_distribution() != "laplace" && output_distribution() != "gaussian")
+    return fail("output_distribution: expected \"laplace\" or \"gaussian\"");
   return true;
 }
 

@@ -382,6 +382,9 @@ TEST_F(ModelTest, RegressionTermsMatchHandComputedValues) {
   EXPECT_NEAR(l.reg.item<double>(), 0.0125 + 1.539721 + 0.125, 1e-5);
   // The focal's own term doubles each part at focal_weight 1 (the focal is the only agent).
   EXPECT_NEAR(ComputeLoss(out, b, LossOptions().focal_weight(1.0)).yaw.item<double>(), 0.25, 1e-6);
+  // Gaussian NLL with sigma = the same scales: mean_t 0.5 * sum_axes (ln sigma + e^2 / (2 sigma^2)
+  // + ln sqrt(2 pi)) = (0.5 (0.5 + 2 c) + 0.5 (2 ln 2 + 0.5 + 2 c)) / 2 = 1.515512, c = 0.918939.
+  EXPECT_NEAR(ComputeLoss(out, b, LossOptions().focal_weight(0.0).nll("gaussian")).nll.item<double>(), 1.515512, 1e-5);
 }
 
 // Lmode by hand. The focal stays at the origin; the neighbour (pose (10, 0), heading pi/2)

@@ -315,7 +315,11 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
         if (saved.at("features").at(key) != mine.at("features").at(key))
           throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
                                                          ", this config " + mine.at("features").at(key).dump());
-      if (saved.at("model") != mine.at("model"))
+      // The network must be the same; what its scales mean (output_distribution) may change.
+      json saved_model = saved.at("model"), my_model = mine.at("model");
+      saved_model.erase("output_distribution");
+      my_model.erase("output_distribution");
+      if (saved_model != my_model)
         throw ConfigError("train.init_checkpoint", init + ": its model section differs from this config's (" +
                                                        saved.at("model").dump() + ")");
       net = loaded.net;

@@ -10,8 +10,8 @@
 // regardless of the training crop); the K modes are joint across agents. A requested track
 // that is not valid at the current step (seen earlier only) cannot be a token: it gets the
 // constant-velocity baseline's forecast repeated in every mode. Covariances come from the
-// Laplace scales b of the mixture (variance 2 b^2 along each of the agent-frame axes, rotated
-// into the map frame). The network predicts `future_steps()` steps at 10 Hz; requests for a
+// mixture's scales (model.output_distribution: Laplace b, variance 2 b^2, or Gaussian sigma,
+// variance sigma^2, along each of the agent-frame axes, rotated into the map frame). The network predicts `future_steps()` steps at 10 Hz; requests for a
 // shorter horizon are truncated, longer ones and other time steps are errors.
 #pragma once
 

@@ -59,6 +59,10 @@ struct CogDriveNetOptions {
   // has attended to every agent of joint mode k in the decoder; "mean" = the mean of every
   // agent's score (the first design: the focal's say shrinks as the scene grows).
   TORCH_ARG(std::string, mode_score) = "focal";
+  // What the position scales are: "laplace" (b per agent-frame axis, variance 2 b^2; the
+  // shipped models) or "gaussian" (sigma per axis, variance sigma^2, no correlation). The
+  // loss's NLL and the predictor's covariances follow it.
+  TORCH_ARG(std::string, output_distribution) = "laplace";
   // T_h, set from features.history_steps by ParseModelConfig (the flat encoder's input).
   TORCH_ARG(int64_t, history_steps) = 50;
 
@@ -191,7 +195,7 @@ TORCH_MODULE(DecoderLayer);
 
 struct NetOutput {
   torch::Tensor positions;    // [B, A, K, T, 2] mean positions, m, agent frame
-  torch::Tensor scales;       // [B, A, K, T, 2] Laplace scale b (> 0), m
+  torch::Tensor scales;       // [B, A, K, T, 2] Laplace b or Gaussian sigma (> 0), m (output_distribution)
   torch::Tensor yaw;          // [B, A, K, T] heading relative to the current heading, rad
   torch::Tensor mode_logits;  // [B, K] joint-mode scores; softmax = mode probabilities
 };
