@@ -6,7 +6,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <sstream>
 #include <fstream>
 #include <iterator>
 #include <iomanip>
@@ -179,19 +178,22 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   return report.NumSkipped() > 0 ? kExitSkipped : kExitOk;
 }
 
-int Predict(const PredictCommandOptions& options, predict::Predictor& predictor, std::ostream& out,
-            std::ostream& err) {
+int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostream& err) {
+  if (!options.model_factory) throw ConfigError("predict", "no model support in this build");
   bool skipped = false;
   const std::optional<Scenario> chosen =
       SelectScene(options.path, options.load, options.scene_index, options.scenario_id, err, &skipped);
   if (!chosen) return kExitError;
   const Scenario& scene = *chosen;
+  const std::string model = options.model.empty() ? DefaultModelPathFor(scene.num_observed) : options.model;
+  if (model.empty()) throw ConfigError("--model", "no shipped checkpoint (models/cogdrive.pt); give one");
+  const std::unique_ptr<predict::Predictor> owned = options.model_factory(model);
+  predict::Predictor& predictor = *owned;
   const int current = scene.num_observed - 1;
   predict::PredictionRequest request{&scene, current, {}, scene.num_timesteps - scene.num_observed, {}};
   request.ego_id = options.ego_id;
   if (request.ego_id.empty())
-    if (const Track* ego = scene.Ego(); ego && current < static_cast<int>(ego->states.size()) && ego->states[current].valid)
-      request.ego_id = ego->id;
+    if (const Track* ego = scene.Ego(); ego && ego->ValidAt(current)) request.ego_id = ego->id;
   if (request.horizon_steps < 1) request.horizon_steps = 60;
   if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
   const JointForecast forecast = predictor.Predict(request);
@@ -523,13 +525,6 @@ std::string DefaultModelPathFor(int observed_steps) {
   return DefaultModelPath();
 }
 
-std::string DefaultModelPathFor(const PredictCommandOptions& options) {
-  std::ostringstream quiet;
-  bool skipped = false;
-  const std::optional<Scenario> scene =
-      SelectScene(options.path, options.load, options.scene_index, options.scenario_id, quiet, &skipped);
-  return scene ? DefaultModelPathFor(scene->num_observed) : DefaultModelPath();
-}
 
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
   if (options.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");

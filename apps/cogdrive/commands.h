@@ -96,11 +96,14 @@ struct PredictCommandOptions {
   // The planning ego the forecast is conditioned on; empty: the scene's ego track (AV2 "AV")
   // when it is valid at the current step, else the focal.
   std::string ego_id;
+  // --model CKPT; empty: the shipped model whose timing fits the scene (DefaultModelPathFor).
+  std::string model;
   InteractionModeOptions interaction;  // neighbours and threshold of the labels
   io::LoadOptions load;
+  // Makes the model's predictor from a checkpoint (builds with model support only).
+  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
-int Predict(const PredictCommandOptions& options, predict::Predictor& predictor, std::ostream& out,
-            std::ostream& err);
+int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostream& err);
 
 // `cogdrive plan SCENE --t STEP`: one planning cycle at observed step STEP. The ego (the
 // scene's ego track, AV2 "AV", or --ego) follows a lane route of the map; the other agents
@@ -170,7 +173,5 @@ std::string DefaultModelPath();
 // INTERACTION-timed models/cogdrive_interaction.pt (10 observed steps) when the scene has
 // fewer than the AV2 model's 50 and that file exists, else DefaultModelPath().
 std::string DefaultModelPathFor(int observed_steps);
-// The same for the scene `options` names (read once to learn its timing).
-std::string DefaultModelPathFor(const PredictCommandOptions& options);
 
 }  // namespace cogdrive::app

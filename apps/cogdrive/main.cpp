@@ -176,7 +176,7 @@ int main(int argc, char** argv) {
   model_options.threads = 2;
   auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
   predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
-  predict_cmd->add_option("--model", model_options.checkpoint_path, "checkpoint written by `cogdrive train` (default: the shipped model whose timing fits the scene: models/cogdrive.pt for AV2's 5 s + 6 s, models/cogdrive_interaction.pt for INTERACTION's 1 s + 3 s)");
+  predict_cmd->add_option("--model", predict.model, "checkpoint written by `cogdrive train` (default: the shipped model whose timing fits the scene: models/cogdrive.pt for AV2's 5 s + 6 s, models/cogdrive_interaction.pt for INTERACTION's 1 s + 3 s)");
   predict_cmd->add_option("--out", predict.out_png, "output PNG")->required();
   predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
@@ -185,6 +185,11 @@ int main(int argc, char** argv) {
   predict_cmd->add_option("--device", model_options.device, "cpu | cuda");
   predict_cmd->add_option("--threads", model_options.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
   AddLoadOptions(predict_cmd, &predict.load);
+  predict.model_factory = [&model_options](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
+    cogdrive::model::ModelPredictorOptions o = model_options;
+    o.checkpoint_path = checkpoint;
+    return std::make_unique<cogdrive::model::ModelPredictor>(o);
+  };
 
   std::string eval_device = "cpu";
   int eval_threads = 2;  // row blocks of a forward pass, torch's pool at 1 thread (model_predictor.h)
@@ -233,13 +238,7 @@ int main(int argc, char** argv) {
       std::cout << summary.BriefReport() << "\n";
       return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
     }
-    if (*predict_cmd) {
-      if (model_options.checkpoint_path.empty()) model_options.checkpoint_path = cogdrive::app::DefaultModelPathFor(predict);
-      if (model_options.checkpoint_path.empty())
-        throw cogdrive::ConfigError("--model", "no shipped checkpoint (models/cogdrive.pt); give one");
-      cogdrive::model::ModelPredictor predictor(model_options);
-      return cogdrive::app::Predict(predict, predictor, std::cout, std::cerr);
-    }
+    if (*predict_cmd) return cogdrive::app::Predict(predict, std::cout, std::cerr);
 #endif
   } catch (const cogdrive::Error& e) {
     std::cerr << "error: " << e.what() << "\n";

@@ -23,10 +23,6 @@ FutureTruth TruthOf(const Scenario& scene, const Track& track) {
   return gt;
 }
 
-bool ValidAt(const Track& track, int step) {
-  return step >= 0 && step < static_cast<int>(track.states.size()) && track.states[step].valid;
-}
-
 // Checks one track's prediction against the scene (finite, >= 0, T steps); throws InputError.
 void CheckTrackPrediction(const TrackPrediction& p, const Scenario& scene, const std::string& track_id,
                           const std::string& source_name) {
@@ -66,14 +62,6 @@ TargetResult ScoreTarget(const TrackPrediction& p, const FutureTruth& truth, con
   t.track_id = id;
   t.k1 = ScoreAgent(p.trajectories, p.probabilities, truth, 1, options.miss_threshold_m);
   t.kk = ScoreAgent(p.trajectories, p.probabilities, truth, options.k, options.miss_threshold_m);
-  const std::vector<int> kept = TopModes(p.probabilities, options.k);
-  std::vector<double> kept_p;
-  for (int k : kept) kept_p.push_back(p.probabilities[k]);
-  kept_p = NormalizeProbabilities(kept_p);
-  for (size_t i = 0; i < kept.size(); ++i)
-    if (kept[i] == t.kk.best_mode) t.p_best = kept_p[i];
-  t.p_top = kept_p.front();
-  t.top_is_best = kept.front() == t.kk.best_mode;
   const int best = t.kk.best_mode;
   if (static_cast<size_t>(best) < p.covariances.size()) {
     const auto& cov = p.covariances[best];
@@ -89,7 +77,7 @@ bool Predictable(const Scenario& scene) {
   const Track* focal = scene.Focal();
   if (focal == nullptr || scene.num_observed < 1 || scene.num_timesteps <= scene.num_observed) return false;
   for (int t = 0; t < scene.num_observed; ++t)
-    if (ValidAt(*focal, t)) return true;
+    if (focal->ValidAt(t)) return true;
   return false;
 }
 
@@ -129,14 +117,14 @@ std::vector<std::string> TargetTracks(const Scenario& scene, EvalTargets targets
   const int last_observed = scene.num_observed - 1, final_step = scene.num_timesteps - 1;
   const bool av2 = scene.source == "av2";
   for (const Track& t : scene.tracks) {
-    if (t.id == scene.focal_track_id || !ValidAt(t, last_observed) || !ValidAt(t, final_step)) continue;
+    if (t.id == scene.focal_track_id || !t.ValidAt(last_observed) || !t.ValidAt(final_step)) continue;
     bool take = targets == EvalTargets::kAll;
     if (targets == EvalTargets::kScored) {
       if (av2) {
         take = t.category == TrackCategory::kScored;
       } else {
         take = true;
-        for (int s = 0; s < scene.num_timesteps && take; ++s) take = ValidAt(t, s);
+        for (int s = 0; s < scene.num_timesteps && take; ++s) take = t.ValidAt(s);
       }
     }
     if (take) ids.push_back(t.id);
@@ -147,7 +135,7 @@ std::vector<std::string> TargetTracks(const Scenario& scene, EvalTargets targets
 std::vector<std::string> TracksToScore(const Scenario& scene, EvalTargets targets) {
   std::vector<std::string> ids = TargetTracks(scene, targets);
   for (const Track& t : scene.tracks)
-    if (t.category == TrackCategory::kScored && ValidAt(t, scene.num_observed - 1) &&
+    if (t.category == TrackCategory::kScored && t.ValidAt(scene.num_observed - 1) &&
         std::find(ids.begin(), ids.end(), t.id) == ids.end())
       ids.push_back(t.id);
   return ids;
@@ -196,9 +184,9 @@ std::optional<std::string> ExclusionReason(const Scenario& scene) {
   if (focal == nullptr) return "no focal track";
   if (scene.num_observed < 1 || scene.num_timesteps <= scene.num_observed) return "no future steps";
   bool observed = false;
-  for (int t = 0; t < scene.num_observed && !observed; ++t) observed = ValidAt(*focal, t);
+  for (int t = 0; t < scene.num_observed && !observed; ++t) observed = focal->ValidAt(t);
   if (!observed) return "focal track " + focal->id + " has no valid observed state";
-  if (!ValidAt(*focal, scene.num_timesteps - 1))
+  if (!focal->ValidAt(scene.num_timesteps - 1))
     return "focal track " + focal->id + " has no valid final future step";
   return std::nullopt;
 }
@@ -239,7 +227,7 @@ SceneResult EvaluateScene(const Scenario& scene, const ScenePrediction& predicti
   std::vector<FutureTruth> truths{focal_truth};
   for (const Track& t : scene.tracks) {
     if (t.category != TrackCategory::kScored || t.id == scene.focal_track_id) continue;
-    if (!ValidAt(t, scene.num_observed - 1) || !ValidAt(t, scene.num_timesteps - 1)) continue;
+    if (!t.ValidAt(scene.num_observed - 1) || !t.ValidAt(scene.num_timesteps - 1)) continue;
     auto it = prediction.find(t.id);
     if (it == prediction.end()) {
       r.joint_incomplete = true;
@@ -273,11 +261,11 @@ void MetricSums::Add(const SceneResult& r) {
     fde_k += t.kk.min_fde;
     brier_k += t.kk.brier_min_fde;
     missed_k += t.kk.missed;
-    p_best += t.p_best;
-    const int bin = std::clamp(static_cast<int>(t.p_top * kCalibrationBins), 0, kCalibrationBins - 1);
+    p_best += t.kk.best_probability;
+    const int bin = std::clamp(static_cast<int>(t.kk.top_probability * kCalibrationBins), 0, kCalibrationBins - 1);
     ++bin_count[bin];
-    bin_confidence[bin] += t.p_top;
-    bin_correct[bin] += t.top_is_best;
+    bin_confidence[bin] += t.kk.top_probability;
+    bin_correct[bin] += t.kk.top_is_best;
     const size_t T = t.mahalanobis2.size();
     if (coverage_count.size() < T) {
       coverage_count.resize(T, 0);

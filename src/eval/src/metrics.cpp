@@ -90,6 +90,7 @@ AgentMetrics ScoreAgent(const std::vector<Trajectory>& modes, const std::vector<
   const std::vector<double> fde = ComputeFde(kept, gt);
   const std::vector<double> ade = ComputeAde(kept, gt);
   const std::vector<double> brier = ComputeBrierFde(kept, gt, kept_p, /*normalize=*/true);
+  const std::vector<double> p = NormalizeProbabilities(kept_p);
   const int best = static_cast<int>(std::min_element(fde.begin(), fde.end()) - fde.begin());
   AgentMetrics m;
   m.min_fde = fde[best];
@@ -97,6 +98,9 @@ AgentMetrics ScoreAgent(const std::vector<Trajectory>& modes, const std::vector<
   m.brier_min_fde = brier[best];
   m.missed = fde[best] > miss_threshold_m;
   m.best_mode = top[best];
+  m.best_probability = p[best];
+  m.top_probability = p.front();  // TopModes puts the most probable first
+  m.top_is_best = best == 0;
   return m;
 }
 

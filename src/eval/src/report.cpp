@@ -84,7 +84,7 @@ std::string SceneResultsJsonl(const EvalReport& r) {
     j["MR_" + ks] = s.kk.missed ? 1 : 0;
     j["brier_minFDE_" + ks] = s.kk.brier_min_fde;
     j["best_mode_" + ks] = s.kk.best_mode;
-    if (!s.targets.empty()) j["p_best_" + ks] = s.targets.front().p_best;
+    j["p_best_" + ks] = s.kk.best_probability;
     if (s.jointk) {
       j["minJointADE_" + ks] = s.jointk->min_joint_ade;
       j["minJointFDE_" + ks] = s.jointk->min_joint_fde;
@@ -187,7 +187,8 @@ std::string ReportTable(const EvalReport& r) {
         << ", mean p of the best mode " << m.p_best / m.num_targets;
     const double c1 = CoverageShare(m.coverage_count, m.coverage_1sigma);
     if (c1 >= 0) {
-      out << "; covariance coverage 1/2 sigma (Gaussian 0.393 / 0.865): all steps " << c1 << " / "
+      out << "; covariance coverage 1/2 sigma (Gaussian 0.393 / 0.865, independent Laplace axes 0.524 / 0.862): all steps "
+          << c1 << " / "
           << CoverageShare(m.coverage_count, m.coverage_2sigma);
       for (double s : {1.0, 3.0, 6.0}) {
         const size_t step = static_cast<size_t>(std::lround(s / r.dt_s)) - 1;

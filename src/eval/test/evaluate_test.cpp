@@ -10,13 +10,13 @@
 #include <iterator>
 #include <sstream>
 #include <sys/wait.h>
-#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/predict/baselines.h"
+#include "test_cli.h"
 #include "test_data.h"
 
 namespace cogdrive::eval {
@@ -300,18 +300,7 @@ TEST(EvaluateAv2, ScenesMissingFromAPredictionsFileAreCounted) {
 
 // --- The command line (only in the project's test binary, which knows the CLI) -------------
 
-int RunCli(const std::string& args, std::string* output) {
-  const std::string cli = COGDRIVE_CLI;
-  // A folder of its own per call: the CLI tests run in parallel (ctest -j) and TempDir empties
-  // the folder it returns.
-  static int calls = 0;
-  const std::string out =
-      testing::TempDir("eval_cli_run_" + std::to_string(::getpid()) + "_" + std::to_string(++calls)) + "/out.txt";
-  const int status = std::system((cli + " " + args + " > " + out + " 2>&1").c_str());
-  std::ifstream in(out);
-  output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using testing::RunCli;
 
 TEST(EvalCli, JsonOnRealScenes) {
   if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";

@@ -163,7 +163,7 @@ SceneFeatures ExtractSceneFeatures(const Scenario& s, int t0, const FeatureOptio
   if (!center_request.empty()) {
     const Track* tr = s.FindTrack(center_request);
     if (!tr) throw Error("scene " + s.id + ": no track '" + center_request + "' to centre the features on (the ego)");
-    if (t0 >= static_cast<int>(tr->states.size()) || !tr->states[t0].valid)
+    if (!tr->ValidAt(t0))
       throw Error("scene " + s.id + ": track '" + center_request + "' (the ego) is not valid at step " +
                   std::to_string(t0) + ", the features cannot be centred on it");
   }

@@ -9,6 +9,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/polyline.h"
+#include "cogdrive/sim/metrics.h"  // AgentBox
 
 namespace cogdrive::sim {
 
@@ -47,11 +48,12 @@ bool IdmOptions::IsValid(std::string* why) const {
 
 namespace {
 
-bool ValidAt(const Track& t, int k) { return k >= 0 && k < static_cast<int>(t.states.size()) && t.states[k].valid; }
+bool DrivesOnLanes(ObjectType type) { return IsVehicleLike(type) || type == ObjectType::kCyclist; }
 
-bool DrivesOnLanes(ObjectType type) {
-  return type == ObjectType::kVehicle || type == ObjectType::kBus || type == ObjectType::kMotorcyclist ||
-         type == ObjectType::kCyclist;
+// Half of a box's extent along (or, with across, across) a direction at angle dh to its heading.
+double HalfExtent(const OrientedBox& box, double dh, bool across = false) {
+  const double c = std::abs(std::cos(dh)), s = std::abs(std::sin(dh));
+  return 0.5 * (across ? box.length_m * s + box.width_m * c : box.length_m * c + box.width_m * s);
 }
 
 // Linear interpolation of y(x) over increasing xs, held at the ends.
@@ -110,15 +112,11 @@ struct Agents::Impl {
   std::vector<Vehicle> vehicles;
   std::vector<Pedestrian> pedestrians;
   std::vector<int> replayed;  // track indices
-  std::unordered_set<std::string> reactive;
 
   void Replay(int track, const std::string& reason) {
     replayed.push_back(track);
     ++summary.replay;
-    if (!reason.empty()) {
-      ++summary.replay_reasons[reason];
-      summary.replayed_ids[scenario->tracks[track].id] = reason;
-    }
+    if (!reason.empty()) summary.replayed_ids[scenario->tracks[track].id] = reason;
   }
 
   // Nearest obstacle ahead on v's path: (gap bumper to bumper, its speed along the path).
@@ -127,21 +125,28 @@ struct Agents::Impl {
     double speed = 0.0;
   };
 
-  // Whether a box (centre p, heading, length x width) is in veh's path corridor ahead of arc
-  // length s_from, its extent across the path included (a crossing car reaches in by half
-  // its length): the path heading there (and its arc length in *s_out), else nullopt.
-  std::optional<double> AlongPath(const Vehicle& veh, double s_from, Vec2 p, double heading, double length,
-                                  double width, double* s_out) const {
-    const Projection proj = Project(veh.path, p);
+  // A box in veh's path corridor ahead of arc length s_from (its extent across the path
+  // included: a crossing car reaches in by half its length).
+  struct OnPath {
+    double s = 0.0;          // arc length of its centre's projection
+    double heading = 0.0;    // the path's heading there
+    double gap = 0.0;        // bumper to bumper along the path, from veh at s_from
+    bool crossing = false;   // heading more than 60 degrees off the path
+  };
+  std::optional<OnPath> AlongPath(const Vehicle& veh, double s_from, const OrientedBox& box) const {
+    const Projection proj = Project(veh.path, box.center);
     if (proj.s <= s_from || proj.s - s_from > options.look_ahead_m) return std::nullopt;
     if (proj.s >= veh.path_length - 1e-6 && proj.distance > std::abs(proj.lateral) + 0.5) return std::nullopt;
-    const double h = HeadingAt(veh.path, proj.s);
-    const double dh = heading - h;
-    const double half_across = 0.5 * (length * std::abs(std::sin(dh)) + width * std::abs(std::cos(dh)));
-    if (std::abs(proj.lateral - veh.Offset(proj.s)) > 0.5 * veh.width + half_across + options.lateral_margin_m)
+    OnPath on;
+    on.s = proj.s;
+    on.heading = HeadingAt(veh.path, proj.s);
+    const double dh = box.heading - on.heading;
+    if (std::abs(proj.lateral - veh.Offset(proj.s)) >
+        0.5 * veh.width + HalfExtent(box, dh, /*across=*/true) + options.lateral_margin_m)
       return std::nullopt;
-    *s_out = proj.s;
-    return h;
+    on.gap = proj.s - s_from - 0.5 * veh.length - HalfExtent(box, dh);
+    on.crossing = std::abs(std::cos(dh)) < 0.5;
+    return on;
   }
 
   Lead FindLead(const Vehicle& veh, const std::vector<Obstacle>& obstacles, const EgoView* ego) const {
@@ -150,39 +155,31 @@ struct Agents::Impl {
     for (const Obstacle& o : obstacles) {
       if (o.track == veh.track || veh.passes.count(o.track)) continue;
       if (Distance(o.box.center, here) > options.look_ahead_m + 15.0) continue;
-      double s_other = 0.0;
-      const auto h = AlongPath(veh, veh.s, o.box.center, o.box.heading, o.box.length_m, o.box.width_m, &s_other);
-      if (!h) continue;
-      const double dh = o.box.heading - *h;
+      const auto on = AlongPath(veh, veh.s, o.box);
       // Another agent crossing the path: their logs resolve who goes first (only the ego,
       // whom the logs do not know, is yielded to across the path).
-      if (o.track >= 0 && std::abs(std::cos(dh)) < 0.5) continue;
-      const double half_along = 0.5 * (o.box.length_m * std::abs(std::cos(dh)) + o.box.width_m * std::abs(std::sin(dh)));
-      const double gap = s_other - veh.s - 0.5 * veh.length - half_along;
-      if (gap < lead.gap) {
-        lead.gap = gap;
-        lead.speed = std::max(0.0, o.vx * std::cos(*h) + o.vy * std::sin(*h));
+      if (!on || (o.track >= 0 && on->crossing)) continue;
+      if (on->gap < lead.gap) {
+        lead.gap = on->gap;
+        lead.speed = std::max(0.0, o.vx * std::cos(on->heading) + o.vy * std::sin(on->heading));
       }
     }
     // Crossing rule: the ego extrapolated at constant velocity enters the path ahead first.
     if (ego && options.yield_horizon_s > 0) {
-      double s_now = 0.0;
       const Projection now = Project(veh.path, ego->box.center);
       const bool follower = now.s <= veh.s &&
                             std::abs(now.lateral - veh.Offset(now.s)) <= 0.5 * (veh.width + ego->box.width_m) + 1.0;
       if (!follower) {
         for (double tau = 0.5; tau <= options.yield_horizon_s + 1e-9; tau += 0.5) {
-          const Vec2 p{ego->box.center.x + ego->vx * tau, ego->box.center.y + ego->vy * tau};
-          const auto h = AlongPath(veh, veh.s, p, ego->box.heading, ego->box.length_m, ego->box.width_m, &s_now);
-          if (!h) continue;
-          const double dh = WrapAngle(ego->box.heading - *h);
-          if (std::abs(dh) < 0.5) continue;  // same direction: a leader or a follower, not a crossing
-          const double half_along = 0.5 * (ego->box.length_m * std::abs(std::cos(dh)) +
-                                            ego->box.width_m * std::abs(std::sin(dh)));
-          const double gap = s_now - veh.s - 0.5 * veh.length - half_along;
-          const double tau_agent = std::max(gap, 0.0) / std::max(veh.v, 1.0);
-          if (tau <= tau_agent + options.yield_margin_s && gap < lead.gap) {
-            lead.gap = gap;
+          OrientedBox future = ego->box;
+          future.center = future.center + tau * Vec2{ego->vx, ego->vy};
+          const auto on = AlongPath(veh, veh.s, future);
+          if (!on) continue;
+          // Same direction: a leader or a follower, not a crossing.
+          if (std::abs(WrapAngle(ego->box.heading - on->heading)) < 0.5) continue;
+          const double tau_agent = std::max(on->gap, 0.0) / std::max(veh.v, 1.0);
+          if (tau <= tau_agent + options.yield_margin_s && on->gap < lead.gap) {
+            lead.gap = on->gap;
             lead.speed = 0.0;
           }
           break;  // the first entry into the corridor decides
@@ -203,23 +200,16 @@ struct Agents::Impl {
       double best = std::numeric_limits<double>::infinity();
       for (size_t j = 0; j < s.tracks.size(); ++j) {
         // The ego's logged track is not there in a run (the simulated ego is).
-        if (static_cast<int>(j) == veh->track || s.tracks[j].id == ego_id || !ValidAt(s.tracks[j], k)) continue;
+        if (static_cast<int>(j) == veh->track || s.tracks[j].id == ego_id || !s.tracks[j].ValidAt(k)) continue;
         const AgentState& o = s.tracks[j].states[k];
         if (Distance(o.position(), me.position()) > options.look_ahead_m) continue;
-        const BoxSize size = AgentBoxSize(s.tracks[j]);
-        double s_other = 0.0;
-        const auto h = AlongPath(*veh, s_at, o.position(), o.heading, size.length_m, size.width_m, &s_other);
-        if (!h) continue;
-        const double dh = o.heading - *h;
-        if (std::abs(std::cos(dh)) < 0.5) continue;  // crossing: never a leader (FindLead)
-        const double half_along =
-            0.5 * (size.length_m * std::abs(std::cos(dh)) + size.width_m * std::abs(std::sin(dh)));
-        const double gap = s_other - s_at - 0.5 * veh->length - half_along;
-        if (gap < 0.0) {
+        const auto on = AlongPath(*veh, s_at, AgentBox(s.tracks[j], o));
+        if (!on || on->crossing) continue;  // crossing: never a leader (FindLead)
+        if (on->gap < 0.0) {
           veh->passes.insert(static_cast<int>(j));  // side by side in the log (filtering, overtaking)
           continue;
         }
-        if (!veh->passes.count(static_cast<int>(j))) best = std::min(best, gap);
+        if (!veh->passes.count(static_cast<int>(j))) best = std::min(best, on->gap);
       }
       if (std::isfinite(best)) {
         min_gap = std::min(min_gap, best);
@@ -322,8 +312,14 @@ struct Agents::Impl {
   }
 };
 
+std::map<std::string, int> ReplayReasons(const std::map<std::string, std::string>& replayed_ids) {
+  std::map<std::string, int> counts;
+  for (const auto& [id, reason] : replayed_ids) ++counts[reason];
+  return counts;
+}
+
 Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_step, AgentPolicy policy,
-               const IdmOptions& options)
+               const IdmOptions& options, const LaneGraph* lane_graph)
     : impl_(std::make_unique<Impl>()) {
   std::string why;
   if (!options.IsValid(&why)) throw ConfigError("idm." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
@@ -333,8 +329,9 @@ Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_st
   m.policy = policy;
   m.options = options;
   m.summary.policy = ToString(policy);
-  std::unique_ptr<LaneGraph> graph;
-  if (policy == AgentPolicy::kIdm && scenario.map) graph = std::make_unique<LaneGraph>(scenario.map);
+  std::unique_ptr<LaneGraph> own_graph;
+  if (policy == AgentPolicy::kIdm && scenario.map && !lane_graph) own_graph = std::make_unique<LaneGraph>(scenario.map);
+  const LaneGraph* graph = scenario.map ? (lane_graph ? lane_graph : own_graph.get()) : nullptr;
   for (size_t i = 0; i < scenario.tracks.size(); ++i) {
     const Track& t = scenario.tracks[i];
     if (t.id == ego_id) continue;
@@ -354,8 +351,7 @@ Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_st
     if (t.type == ObjectType::kPedestrian) {
       m.pedestrians.push_back({idx, static_cast<double>(first), first, last});
       ++m.summary.waiting_pedestrians;
-      m.summary.reactive_ids.push_back(t.id);
-      m.reactive.insert(t.id);
+      m.summary.reactive_ids.insert(t.id);
       continue;
     }
     if (!DrivesOnLanes(t.type)) {
@@ -407,8 +403,7 @@ Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_st
     m.Fit(&veh);
     m.vehicles.push_back(std::move(veh));
     ++m.summary.reactive;
-    m.summary.reactive_ids.push_back(t.id);
-    m.reactive.insert(t.id);
+    m.summary.reactive_ids.insert(t.id);
   }
 }
 
@@ -417,7 +412,7 @@ Agents::Agents(Agents&&) noexcept = default;
 Agents& Agents::operator=(Agents&&) noexcept = default;
 
 const AgentsSummary& Agents::summary() const { return impl_->summary; }
-bool Agents::IsReactive(const std::string& id) const { return impl_->reactive.count(id) > 0; }
+bool Agents::IsReactive(const std::string& id) const { return impl_->summary.reactive_ids.count(id) > 0; }
 
 void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
   Impl& m = *impl_;
@@ -436,10 +431,9 @@ void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
   if (ego) obstacles.push_back({ego->box, ego->vx, ego->vy, -1});
   for (size_t i = 0; i < scene->tracks.size(); ++i) {
     const Track& tr = scene->tracks[i];
-    if (tr.id == m.ego_id || !ValidAt(tr, t)) continue;
+    if (tr.id == m.ego_id || !tr.ValidAt(t)) continue;
     const AgentState& st = tr.states[t];
-    const BoxSize size = AgentBoxSize(tr);
-    obstacles.push_back({{st.position(), st.heading, size.length_m, size.width_m}, st.vx, st.vy, static_cast<int>(i)});
+    obstacles.push_back({AgentBox(tr, st), st.vx, st.vy, static_cast<int>(i)});
   }
 
   const IdmOptions& o = m.options;
@@ -483,30 +477,26 @@ void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
       set(ped.track, t + 1, tr.states[t + 1]);
       continue;
     }
-    const BoxSize size = AgentBoxSize(tr);
     const int now = static_cast<int>(std::lround(ped.log_step));
-    // Wait for a moving ego near where the log goes next; never walk into a standing one.
+    // Wait for a moving ego near where the log goes next.
     bool wait = false;
-    auto gap_at = [&](int k) {
-      return BoxDistance(ego->box, {tr.states[k].position(), tr.states[k].heading, size.length_m, size.width_m});
-    };
-    if (ego && ego_moving)
+    if (ego_moving)
       for (int k = now + 1; k <= std::min(now + lookahead, ped.last) && !wait; ++k)
-        if (tr.states[k].valid) wait = gap_at(k) < o.pedestrian_clearance_m;
+        if (tr.states[k].valid) wait = BoxDistance(ego->box, AgentBox(tr, tr.states[k])) < o.pedestrian_clearance_m;
     if (!wait) ped.log_step += 1.0;
     const int k = static_cast<int>(std::lround(ped.log_step));
     AgentState st;
-    if (k <= ped.last && ValidAt(tr, k)) {
+    if (k <= ped.last && tr.ValidAt(k)) {
       st = tr.states[k];
       if (wait) st.vx = st.vy = 0.0;
-    } else if (k <= ped.last && ValidAt(scene->tracks[ped.track], t)) {
+    } else if (k <= ped.last && scene->tracks[ped.track].ValidAt(t)) {
       st = scene->tracks[ped.track].states[t];  // a gap in its log: hold
     }
     // Never into the ego: where the log would come within 0.3 m of its box, the pedestrian is
     // put 0.3 m out along the separating direction (it walks around the car; each step
     // starts again from its log, so the offset is only as large as the log's intrusion).
     if (st.valid && ego) {
-      const BoxSeparation sep = SeparateBoxes({st.position(), st.heading, size.length_m, size.width_m}, ego->box);
+      const BoxSeparation sep = SeparateBoxes(AgentBox(tr, st), ego->box);
       constexpr double kKeep = 0.3;
       if (sep.distance < kKeep) {
         const Vec2 p = st.position() + (kKeep - sep.distance) * sep.normal;

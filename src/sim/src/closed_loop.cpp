@@ -7,6 +7,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/planner/vehicle.h"
+#include "cogdrive/sim/metrics.h"  // EgoBox
 
 namespace cogdrive::sim {
 
@@ -197,7 +198,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   nearby.ego_length_m = run.geometry.length_m;
 
   planner::Planner planner(options.planner);
-  Agents agents(scenario, ego_id, start, options.agents, options.idm);
+  Agents agents(scenario, ego_id, start, options.agents, options.idm, &graph);
   run.agents = agents.summary();
   run.ego.push_back(ego);
   for (int t = start; t < end; ++t) {
@@ -245,8 +246,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     run.ego.push_back(ego);
     // The agents advance (log or reaction to the ego at t), the ego from the plant.
     const EgoSample& before = run.ego[run.ego.size() - 2];
-    const EgoView view{{{before.x, before.y}, before.heading, run.geometry.length_m, run.geometry.width_m},
-                       before.v * std::cos(before.heading), before.v * std::sin(before.heading)};
+    const EgoView view{EgoBox(before, run.geometry), before.v * std::cos(before.heading),
+                       before.v * std::sin(before.heading)};
     agents.Step(t, &view, &observed);
     observed_ego->states[t + 1] = AsAgentState(ego);
 

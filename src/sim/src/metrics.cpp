@@ -209,9 +209,8 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.agents = run.agents.policy;
   m.reactive_agents = run.agents.reactive + run.agents.waiting_pedestrians;
   m.replay_agents = run.agents.replay;
-  m.replay_reasons = run.agents.replay_reasons;
   m.replayed_ids = run.agents.replayed_ids;
-  const std::set<std::string> reactive(run.agents.reactive_ids.begin(), run.agents.reactive_ids.end());
+  const std::set<std::string>& reactive = run.agents.reactive_ids;
   m.num_cycles = static_cast<int>(run.cycles.size());
   m.duration_s = (run.ego.size() - 1) * run.dt_s;
   m.target_speed_mps = run.target_speed_mps;
@@ -380,7 +379,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["agents"] = m.agents;
   j["reactive_agents"] = m.reactive_agents;
   j["replay_agents"] = m.replay_agents;
-  j["replay_reasons"] = m.replay_reasons;
+  j["replay_reasons"] = ReplayReasons(m.replayed_ids);
   j["replayed_agents"] = m.replayed_ids;
   j["agent_fault_collisions"] = m.agent_fault_collisions();
   j["cycles"] = m.num_cycles;
@@ -489,7 +488,6 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.agents = j.contains("agents") ? str(j, "agents") : "log";  // runs written before issue 15
   m.reactive_agents = j.contains("reactive_agents") ? static_cast<int>(num(j, "reactive_agents", 0)) : 0;
   m.replay_agents = j.contains("replay_agents") ? static_cast<int>(num(j, "replay_agents", 0)) : 0;
-  if (j.contains("replay_reasons")) m.replay_reasons = j.at("replay_reasons").get<std::map<std::string, int>>();
   if (j.contains("replayed_agents"))
     m.replayed_ids = j.at("replayed_agents").get<std::map<std::string, std::string>>();
   m.num_cycles = static_cast<int>(num(j, "cycles", 0));

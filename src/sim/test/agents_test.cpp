@@ -87,7 +87,7 @@ TEST(ReactiveAgents, ClosedLoopFollowerStopsBehindTheStoppedEgo) {
   EXPECT_FALSE(reactive.collided()) << MetricsLine(reactive);
   EXPECT_EQ(reactive.agents, "idm");
   EXPECT_EQ(reactive.reactive_agents, 1);  // the follower; the parked car replays
-  EXPECT_EQ(reactive.replay_reasons.at("parked"), 1);
+  EXPECT_EQ(ReplayReasons(reactive.replayed_ids).at("parked"), 1);
   EXPECT_LT(run.ego.back().v, 2.0);  // the ego stopped (or creeps) behind the parked car
   const AgentState& f = run.scene.FindTrack("follower")->states[run.end_step];
   EXPECT_LT(f.x, run.ego.back().x - 4.5);
@@ -147,7 +147,7 @@ TEST(ReactiveAgents, BadInputIsCountedNeverACrash) {
   s.map = nullptr;
   Agents agents(s, "ego", 0, AgentPolicy::kIdm);
   EXPECT_EQ(agents.summary().reactive, 0);
-  EXPECT_EQ(agents.summary().replay_reasons.at("no map"), 2);
+  EXPECT_EQ(ReplayReasons(agents.summary().replayed_ids).at("no map"), 2);
   Scenario live = s;
   agents.Step(0, nullptr, &live);
   EXPECT_DOUBLE_EQ(live.tracks[1].states[1].x, s.tracks[1].states[1].x);

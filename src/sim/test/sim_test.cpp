@@ -24,6 +24,7 @@
 #include "cogdrive/viz/canvas.h"
 #include "cogdrive/viz/gif.h"
 #include "sim_scenes.h"
+#include "test_cli.h"
 #include "test_data.h"
 
 namespace cogdrive::sim {
@@ -347,16 +348,7 @@ TEST(VizGif, PaletteKeepsFlatColoursExactly) {
   EXPECT_THROW(viz::GifAnimation(0, 10), ConfigError);
 }
 
-int RunCli(const std::string& args, std::string* output) {
-  // One file per test: ctest runs the tests of this binary in parallel processes.
-  const std::string out = testing::TempDir(std::string("sim_cli_") +
-                                           ::testing::UnitTest::GetInstance()->current_test_info()->name()) +
-                          "/out.txt";
-  const int status = std::system((std::string(COGDRIVE_CLI) + " " + args + " > " + out + " 2>&1").c_str());
-  std::ifstream in(out);
-  output->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using testing::RunCli;
 
 TEST(SimCli, RealSceneRunWritesMetricsConfigAndPictures) {
   if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";

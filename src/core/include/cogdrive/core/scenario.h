@@ -86,6 +86,10 @@ struct Track {
   std::optional<double> length_m, width_m;
 
   int NumValid() const;
+  // Whether the track has a valid state at `step` (false outside its states).
+  bool ValidAt(int step) const {
+    return step >= 0 && step < static_cast<int>(states.size()) && states[step].valid;
+  }
   // Index of the first / last valid step, -1 when none.
   int FirstValid() const;
   int LastValid() const;

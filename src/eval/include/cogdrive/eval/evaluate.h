@@ -141,10 +141,7 @@ class FileSource : public PredictionSource {
 // One target track of a scene.
 struct TargetResult {
   std::string track_id;
-  AgentMetrics k1, kk;       // at K = 1 and K = options.k
-  double p_best = 0.0;       // probability of kk.best_mode among the top K, normalised
-  double p_top = 0.0;        // probability of the most probable mode (the same normalisation)
-  bool top_is_best = false;  // the most probable mode is the endpoint-best one
+  AgentMetrics k1, kk;       // at K = 1 and K = options.k (kk's probabilities: calibration)
   // d^2 = e^T Sigma^-1 e of the endpoint-best mode per future step; NaN where the truth is
   // invalid or there is no positive-definite covariance. Empty without covariances.
   std::vector<double> mahalanobis2;

@@ -68,6 +68,10 @@ struct AgentMetrics {
   double brier_min_fde = 0.0;  // m + (1 - p)^2
   bool missed = false;         // min_fde > miss threshold
   int best_mode = 0;           // index into the given modes
+  // Probabilities among the K kept modes, normalised: of the endpoint-best mode (the p of
+  // brier-minFDE) and of the most probable mode; whether the most probable is the best.
+  double best_probability = 0.0, top_probability = 0.0;
+  bool top_is_best = false;
 };
 // Scores of one agent at K (see the top of the file). modes and probabilities have the same
 // size >= 1.

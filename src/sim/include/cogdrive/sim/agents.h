@@ -54,11 +54,16 @@
 
 #include <map>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "cogdrive/core/box.h"
 #include "cogdrive/core/scenario.h"
+
+namespace cogdrive {
+class LaneGraph;
+}
 
 namespace cogdrive::sim {
 
@@ -109,10 +114,12 @@ struct AgentsSummary {
   int on_logged_path = 0;  // of which without a lane match, along their own logged path
   int waiting_pedestrians = 0;  // pedestrians that replay with waiting (idm)
   int replay = 0;     // replayed agents (all of them under log)
-  std::map<std::string, int> replay_reasons;  // idm: why agents replay
-  std::map<std::string, std::string> replayed_ids;  // idm: track id -> reason
-  std::vector<std::string> reactive_ids;      // IDM agents and waiting pedestrians
+  std::map<std::string, std::string> replayed_ids;  // idm: track id -> why it replays
+  std::set<std::string> reactive_ids;               // IDM agents and waiting pedestrians
 };
+
+// Replayed agents per reason, from a track id -> reason map (AgentsSummary::replayed_ids).
+std::map<std::string, int> ReplayReasons(const std::map<std::string, std::string>& replayed_ids);
 
 // The simulated ego as the agents see it at a step.
 struct EgoView {
@@ -123,9 +130,10 @@ struct EgoView {
 class Agents {
  public:
   // Prepares the agents of `scenario` (every track but `ego_id`) for a run from start_step.
-  // Throws ConfigError for invalid options.
+  // `graph`: the lane graph of scenario.map when the caller has one (nullptr: built here
+  // when needed). Throws ConfigError for invalid options.
   Agents(const Scenario& scenario, const std::string& ego_id, int start_step, AgentPolicy policy,
-         const IdmOptions& options = {});
+         const IdmOptions& options = {}, const LaneGraph* graph = nullptr);
   ~Agents();
   Agents(Agents&&) noexcept;
   Agents& operator=(Agents&&) noexcept;

@@ -94,8 +94,7 @@ struct RunMetrics {
   std::string scenario_id, layout, ego_id, predictor, variant;
   std::string agents = "log";  // the agent policy (AgentPolicy)
   int reactive_agents = 0, replay_agents = 0;  // SimRun::agents
-  std::map<std::string, int> replay_reasons;
-  std::map<std::string, std::string> replayed_ids;  // replayed agent -> reason (idm)
+  std::map<std::string, std::string> replayed_ids;  // replayed agent -> reason (idm; ReplayReasons counts them)
   int agent_fault_collisions() const;
   std::string rare;  // generated scenes: the rare behaviour involved ("none"); real data: ""
   int num_cycles = 0;
