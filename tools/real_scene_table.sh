@@ -12,6 +12,7 @@ shift $(( $# > 2 ? 2 : $# )) || true
 starts=("$@")
 [ ${#starts[@]} -eq 0 ] && starts=(3.0 4.0 5.0)
 bin=${COGDRIVE_BIN:-build/bin/cogdrive}
+mkdir -p "$(dirname "$out")"
 agents=${AGENTS:-log}   # AGENTS=idm: reactive agents (issue 15)
 speeds=24520ce8=4,f4eaa49a=8,08a8b0c9=8,624a047f=8,*=8
 dirs=()
