@@ -584,11 +584,16 @@ struct Planner::Impl {
       }
       // Soft rows; each adds its violation at the iterate to the merit.
       // The merit counts every violation; acceptance (max_violation) counts a corridor row's
-      // only beyond corridor_margin_m: the margin is a preference, the lane boundary (less the
-      // ego's predicted back-off) the limit.
+      // only beyond its tolerated part: on the root (t <= T_b, what is executed before the
+      // next replans) beyond corridor_margin_m (the lane boundary less the ego's predicted
+      // back-off is the limit); after T_b beyond the whole back-off (margin + beta sigma): a
+      // contingency 1-5 s ahead is replanned every cycle before it is driven, so there the
+      // lane boundary itself is the limit and the predicted back-off shapes the optimum
+      // through the merit (docs/DEPARTURES.md).
+      double corridor_tolerated = opt.corridor_margin_m;
       auto note = [&](double viol, RowKind kind, int agent, int mode) {
         penalty += rho * viol;
-        if (kind == RowKind::kCorridor) viol = std::max(0.0, viol - opt.corridor_margin_m);
+        if (kind == RowKind::kCorridor) viol = std::max(0.0, viol - corridor_tolerated);
         if (viol > worst) {
           worst = viol;
           build_tag = {kind, agent, mode, node.step};
@@ -646,6 +651,7 @@ struct Planner::Impl {
         int hint = hints[i];
         const ReferencePath::Point pc = ref.Project(ec[j], &hint);
         const double back_off = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(static_cast<int>(i), pc.normal);
+        corridor_tolerated = node.step > nb ? back_off : opt.corridor_margin_m;
         const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
         const double e0 = pc.lateral - gl.dot(zi);
         const double ds = std::max(0.0, pc.s - s_start);

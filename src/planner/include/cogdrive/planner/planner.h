@@ -31,6 +31,8 @@
 //     agents the ego is not responsible for (followers, Responsibility in safety.h) get none;
 //   corridor: the lateral offset of the ego's four corners within the lane boundaries, less a
 //     margin and beta times the ego's lateral std (its predicted covariance, see options);
+//     acceptance tolerates the margin on the root and the whole back-off after T_b (there
+//     the lane boundary itself is the limit: a contingency is replanned before it is driven);
 //   speed 0 <= v <= max_speed (a row only within 5 m/s of a bound; the merit counts all).
 // Hard boxes: |jerk|, |steering rate|, acceleration in [-max_dec, max_acc], |steering|.
 // A plan whose nonlinear rollout violates a constraint by more than the tolerance, or fails
