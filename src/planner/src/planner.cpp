@@ -427,10 +427,13 @@ struct Planner::Impl {
     hints.assign(count, 0);
     qp.nodes.resize(count);
     qp_try.nodes.resize(count);
-    z.resize(count);
-    u.resize(count);
-    z_try.resize(count);
-    u_try.resize(count);
+    // Zeros, not resize(): Eigen's fixed-size vectors are left uninitialised by a resize,
+    // and a stale or garbage entry made a run's result depend on what the heap held before
+    // (a scene simulated alone and inside a folder gave different runs; found by valgrind).
+    z.assign(count, StateVector::Zero());
+    u.assign(count, InputVector::Zero());
+    z_try.assign(count, StateVector::Zero());
+    u_try.assign(count, InputVector::Zero());
   }
 
   const std::vector<int>& ModesOf(int i) const {
