@@ -526,8 +526,88 @@ std::string DefaultModelPathFor(int observed_steps) {
 }
 
 
+namespace {
+
+// The summary files and table of a set of runs (variant-major, scenes in load order).
+void WriteSimSummary(const std::vector<sim::RunMetrics>& runs, size_t num_variants, const std::string& out_dir,
+                     std::ostream& out) {
+  const auto rows = sim::Aggregate(runs);
+  out << "\n" << sim::AggregateTable(rows);
+  const std::vector<sim::RunMetrics> rare = sim::RareRuns(runs);
+  if (!rare.empty()) out << "\nscenes with a rare behaviour only (" << rare.size() / std::max<size_t>(num_variants, 1) << "):\n"
+                         << sim::AggregateTable(sim::Aggregate(rare));
+  WriteFileAtomic(out_dir + "/summary.json", sim::AggregateJson(rows, runs));
+  WriteFileAtomic(out_dir + "/summary.csv", sim::AggregateCsv(runs));
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw InputError(path, "", "cannot be read");
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+// `sim --merge PART...`: every part of one split run exactly once, the same config.
+int MergeSim(const SimCommandOptions& options, std::ostream& out) {
+  struct Entry {
+    int variant;
+    long long scene;
+    std::string path;
+  };
+  std::vector<Entry> entries;
+  int parts = -1;
+  std::vector<char> seen;
+  nlohmann::json config0;
+  size_t num_variants = 0;
+  for (const std::string& dir : options.merge) {
+    const std::string path = dir + "/part.json";
+    nlohmann::json j;
+    try {
+      j = nlohmann::json::parse(ReadText(path));
+    } catch (const nlohmann::json::exception& e) {
+      throw InputError(path, "", std::string("not a part file written by `cogdrive sim --part`: ") + e.what());
+    }
+    if (!j.contains("part") || !j.contains("parts") || !j.contains("runs") || !j.contains("config"))
+      throw InputError(path, "part/parts/runs/config", "missing (not written by `cogdrive sim --part`)");
+    const int part = j["part"].get<int>(), n = j["parts"].get<int>();
+    if (parts < 0) {
+      parts = n;
+      seen.assign(n, 0);
+      config0 = j["config"];
+      num_variants = j["config"]["variants"].size();
+    }
+    if (n != parts) throw InputError(path, "parts", "is " + std::to_string(n) + ", the first part's " + std::to_string(parts));
+    if (part < 0 || part >= parts) throw InputError(path, "part", "out of range 0.." + std::to_string(parts - 1));
+    if (seen[part]) throw InputError(path, "part", "part " + std::to_string(part) + " given twice");
+    seen[part] = 1;
+    if (j["config"] != config0) throw InputError(path, "config", "differs from the first part's: not one split run");
+    for (const auto& r : j["runs"])
+      entries.push_back({r.at("variant").get<int>(), r.at("scene").get<long long>(), dir + "/" + r.at("metrics").get<std::string>()});
+  }
+  for (int p = 0; p < parts; ++p)
+    if (!seen[p]) throw ConfigError("--merge", "part " + std::to_string(p) + " of " + std::to_string(parts) + " is missing");
+  std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
+    return a.variant != b.variant ? a.variant < b.variant : a.scene < b.scene;
+  });
+  std::vector<sim::RunMetrics> runs;
+  for (const Entry& e : entries) runs.push_back(sim::MetricsFromJson(ReadText(e.path), e.path));
+  std::filesystem::create_directories(options.out_dir);
+  WriteSimSummary(runs, num_variants, options.out_dir, out);
+  out << "merged " << parts << " parts (" << runs.size() << " runs) into " << options.out_dir
+      << "/summary.json and summary.csv\n";
+  return kExitOk;
+}
+
+}  // namespace
+
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
+  if (!options.merge.empty()) {
+    if (!options.paths.empty()) throw ConfigError("--merge", "merges part folders; give no scenes with it");
+    return MergeSim(options, out);
+  }
   if (options.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");
+  if (options.parts < 1 || options.part < 0 || options.part >= options.parts)
+    throw ConfigError("--part/--parts", "expected 0 <= part < parts, got part " + std::to_string(options.part) +
+                                            " of " + std::to_string(options.parts));
   if (!options.model.empty() && !options.predictors.empty() && !options.compare)
     throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
   TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
@@ -576,12 +656,25 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
     if (options.max_scenes > 0 && static_cast<int>(scenes.size()) >= options.max_scenes) break;
   }
   if (scenes.empty()) throw Error("no scenes found under the given paths");
+  // This part's scenes (their index in the load order kept for the merge).
+  std::vector<long long> scene_index;
+  {
+    std::vector<Scenario> mine;
+    for (size_t i = 0; i < scenes.size(); ++i)
+      if (static_cast<int>(i % options.parts) == options.part) {
+        mine.push_back(std::move(scenes[i]));
+        scene_index.push_back(static_cast<long long>(i));
+      }
+    scenes = std::move(mine);
+  }
+  nlohmann::ordered_json part_runs = nlohmann::ordered_json::array();
 
   std::vector<sim::RunMetrics> runs;
   const auto t0 = std::chrono::steady_clock::now();
   const size_t total = scenes.size() * variants.size();
   size_t done = 0;
-  for (const SimVariant& v : variants) {
+  for (size_t vi = 0; vi < variants.size(); ++vi) {
+    const SimVariant& v = variants[vi];
     for (size_t i = 0; i < scenes.size(); ++i) {
       const Scenario& scene = scenes[i];
       sim::SimOptions so = options.sim;
@@ -600,6 +693,7 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
         std::ifstream in(done_path);
         const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
         runs.push_back(sim::MetricsFromJson(text, done_path));
+        part_runs.push_back({{"variant", vi}, {"scene", scene_index[i]}, {"metrics", done_path.substr(options.out_dir.size() + 1)}});
         ++done;
         continue;
       }
@@ -614,6 +708,7 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
         }
         out << sim::MetricsLine(m) << "\n";
         runs.push_back(m);
+        part_runs.push_back({{"variant", vi}, {"scene", scene_index[i]}, {"metrics", done_path.substr(options.out_dir.size() + 1)}});
       } catch (const ConfigError&) {
         throw;
       } catch (const Error& e) {
@@ -630,13 +725,16 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       }
     }
   }
-  const auto rows = sim::Aggregate(runs);
-  out << "\n" << sim::AggregateTable(rows);
-  const std::vector<sim::RunMetrics> rare = sim::RareRuns(runs);
-  if (!rare.empty()) out << "\nscenes with a rare behaviour only (" << rare.size() / variants.size() << "):\n"
-                         << sim::AggregateTable(sim::Aggregate(rare));
-  WriteFileAtomic(options.out_dir + "/summary.json", sim::AggregateJson(rows, runs));
-  WriteFileAtomic(options.out_dir + "/summary.csv", sim::AggregateCsv(runs));
+  WriteSimSummary(runs, variants.size(), options.out_dir, out);
+  if (options.parts > 1) {
+    nlohmann::ordered_json part;
+    part["part"] = options.part;
+    part["parts"] = options.parts;
+    part["config"] = SimConfigJson(options, variants, model);  // the same for every part
+    part["runs"] = part_runs;
+    WriteFileAtomic(options.out_dir + "/part.json", part.dump(1) + "\n");
+    out << "part " << options.part << " of " << options.parts << ": merge the parts with `cogdrive sim --merge DIR... --out OUT`\n";
+  }
   out << "wrote " << options.out_dir << "/summary.json, summary.csv and per-run metrics"
       << (options.pictures > 0 ? ", snapshots.png, run.gif" : "") << "\n";
   return skipped ? kExitSkipped : kExitOk;

@@ -162,6 +162,12 @@ struct SimCommandOptions {
   // on where it stopped); their pictures are not redrawn.
   bool resume = false;
   bool progress = true;
+  // Across machines: this invocation runs part `part` of `parts` (the scenes whose index in
+  // the load order is part mod parts) and writes OUT/part.json next to the runs; `merge`:
+  // instead of simulating, combine the given part folders' runs into OUT's summary.json,
+  // summary.csv and table, exactly as one run over every scene writes them.
+  int part = 0, parts = 1;
+  std::vector<std::string> merge;
   io::LoadOptions load;
   std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };

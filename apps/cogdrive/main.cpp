@@ -1,5 +1,6 @@
 // cogdrive — command-line front end. A thin layer over the libraries: every subcommand is a
 // function in commands.h.
+#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -119,7 +120,7 @@ int main(int argc, char** argv) {
 
   cogdrive::app::SimCommandOptions sim;
   auto* sim_cmd = app.add_subcommand("sim", "closed-loop log-replay simulation: predict + plan every 0.1 s, metrics, pictures");
-  sim_cmd->add_option("scenes", sim.paths, "scenario files or folders")->required();
+  sim_cmd->add_option("scenes", sim.paths, "scenario files or folders (none with --merge)");
   sim_cmd->add_option("--ego", sim.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
   sim_cmd->add_option("--start", sim.sim.start_s, "ego control starts at this time, s (default 4.0)")
       ->check(CLI::NonNegativeNumber);
@@ -156,6 +157,10 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--scenario", sim.scenario_ids, "only these scene ids (comma list)")->delimiter(',');
   sim_cmd->add_option("--max-scenes", sim.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
   sim_cmd->add_flag("!--no-progress", sim.progress, "no progress lines on stderr");
+  sim_cmd->add_option("--part", sim.part, "across machines: run part I of --parts (scenes I, I + M, ... in load order)")
+      ->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--parts", sim.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
+  sim_cmd->add_option("--merge", sim.merge, "combine these part folders (written with --part) into --out's summary");
   AddLoadOptions(sim_cmd, &sim.load);
 
 #ifdef COGDRIVE_HAVE_TORCH
@@ -170,6 +175,18 @@ int main(int argc, char** argv) {
   train_cmd->add_option("--until-step", train.until_step,
                         "stop after this step (checkpoint written; the schedule still spans train.steps)")
       ->check(CLI::NonNegativeNumber);
+  int train_nproc = 1, train_rank = -1, train_world = 0;
+  std::string train_master;
+  double train_timeout = 60.0;
+  train_cmd->add_option("--nproc", train_nproc, "data-parallel: start N local worker processes (c10d / Gloo over 127.0.0.1)")
+      ->check(CLI::PositiveNumber);
+  train_cmd->add_option("--rank", train_rank, "data-parallel across machines: this process's rank (with --world-size, --master; "
+                                              "else RANK, WORLD_SIZE, MASTER_ADDR, MASTER_PORT from the environment)")
+      ->check(CLI::NonNegativeNumber);
+  train_cmd->add_option("--world-size", train_world, "number of ranks")->check(CLI::PositiveNumber);
+  train_cmd->add_option("--master", train_master, "rank 0's HOST:PORT (TCPStore rendezvous)");
+  train_cmd->add_option("--dist-timeout", train_timeout, "seconds a rank waits for the others (join, every collective) before it stops with an error (default 60)")
+      ->check(CLI::PositiveNumber);
 
   cogdrive::app::PredictCommandOptions predict;
   cogdrive::model::ModelPredictorOptions model_options;
@@ -234,8 +251,22 @@ int main(int argc, char** argv) {
     if (*sim_cmd) return cogdrive::app::Sim(sim, std::cout, std::cerr);
 #ifdef COGDRIVE_HAVE_TORCH
     if (*train_cmd) {
+      if (train_nproc > 1) {
+        if (train_rank >= 0 || train_world > 0 || !train_master.empty())
+          throw cogdrive::ConfigError("--nproc", "starts its own ranks: not with --rank/--world-size/--master");
+        // The same command line for every worker, without --nproc (the launcher adds the rank).
+        std::vector<std::string> worker = {std::filesystem::read_symlink("/proc/self/exe").string()};
+        for (int i = 1; i < argc; ++i) {
+          const std::string a = argv[i];
+          if (a == "--nproc") { ++i; continue; }
+          if (a.rfind("--nproc=", 0) == 0) continue;
+          worker.push_back(a);
+        }
+        return cogdrive::train::LaunchLocalWorkers(worker, train_nproc, std::cerr);
+      }
+      train.distributed = cogdrive::train::ResolveDistributed(train_rank, train_world, train_master, train_timeout);
       const cogdrive::train::TrainSummary summary = cogdrive::train::RunTraining(train, std::cerr);
-      std::cout << summary.BriefReport() << "\n";
+      if (train.distributed.rank == 0) std::cout << summary.BriefReport() << "\n";
       return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
     }
     if (*predict_cmd) return cogdrive::app::Predict(predict, std::cout, std::cerr);

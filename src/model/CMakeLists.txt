@@ -16,7 +16,7 @@ endif()
 # Torch-using tests: their own binary (the main test binary stays torch-free).
 if(COGDRIVE_BUILD_TESTS)
   add_executable(cogdrive_model_tests torch_test/model_test.cpp torch_test/shipped_model_test.cpp
-                 ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
+                 torch_test/distributed_test.cpp ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
   target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train cogdrive::eval GTest::gtest)
   target_precompile_headers(cogdrive_model_tests REUSE_FROM cogdrive_model)
   set_source_files_properties(torch_test/shipped_model_test.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON
@@ -28,4 +28,8 @@ if(COGDRIVE_BUILD_TESTS)
   include(GoogleTest)
   gtest_discover_tests(cogdrive_model_tests DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 120 ENVIRONMENT "COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}")
+  # The distributed tests run the CLI (`cogdrive train --nproc 2`, explicit ranks).
+  if(TARGET cogdrive)
+    add_dependencies(cogdrive_model_tests cogdrive)
+  endif()
 endif()

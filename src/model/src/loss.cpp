@@ -1,5 +1,6 @@
 #include "cogdrive/model/loss.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace cogdrive::model {
@@ -56,7 +57,20 @@ torch::Tensor SoftInteractionModes(const torch::Tensor& focal, const torch::Tens
   return torch::stack({p_neg, p_zero, p_pos}, -1);  // [B, M, 3]
 }
 
-LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& opt) {
+LossNormalizers CountNormalizers(const Batch& batch) {
+  torch::NoGradGuard no_grad;
+  auto valid = batch.future_valid.logical_and(batch.agent_mask.unsqueeze(-1)).to(torch::kDouble);  // [B, A, T]
+  LossNormalizers n;
+  n.steps = valid.sum().item<double>();
+  n.focal_steps = valid.select(1, 0).sum().item<double>();
+  n.scenes = valid.sum({1, 2}).gt(0).sum().item<double>();
+  n.neighbours = batch.neighbor_index.size(1) > 0 ? batch.neighbor_mask.to(torch::kDouble).sum().item<double>() : 0.0;
+  return n;
+}
+
+LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& opt,
+                      const LossNormalizers* global) {
+  const LossNormalizers norm = global ? *global : CountNormalizers(batch);
   const auto& pos = out.positions;  // [B, A, K, T, 2]
   const int64_t B = pos.size(0), A = pos.size(1), K = pos.size(2), T = pos.size(3);
   const auto fopt = pos.options();
@@ -97,12 +111,14 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
                                         : ((2.0 * bw).log() + err.abs() / bw))
                    .sum(-1) * 0.5;
   auto yaw_t = (1.0 - torch::cos(yw - gt_yaw)) * 0.5;
-  auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w) { return (x * w).sum() / w.sum().clamp_min(1.0); };
+  auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w, double count) {
+    return (x * w).sum() / std::max(count, 1.0);
+  };
   auto vf_focal = vf * is_focal.unsqueeze(-1);
   const double fw = opt.focal_weight();
-  terms.mse = mean_over(mse_t, vf) + fw * mean_over(mse_t, vf_focal);
-  terms.nll = mean_over(nll_t, vf) + fw * mean_over(nll_t, vf_focal);
-  terms.yaw = mean_over(yaw_t, vf) + fw * mean_over(yaw_t, vf_focal);
+  terms.mse = mean_over(mse_t, vf, norm.steps) + fw * mean_over(mse_t, vf_focal, norm.focal_steps);
+  terms.nll = mean_over(nll_t, vf, norm.steps) + fw * mean_over(nll_t, vf_focal, norm.focal_steps);
+  terms.yaw = mean_over(yaw_t, vf, norm.steps) + fw * mean_over(yaw_t, vf_focal, norm.focal_steps);
   terms.reg = terms.mse + opt.nll_weight() * terms.nll + opt.yaw_weight() * terms.yaw;
   const auto count = vf.sum().clamp_min(1.0);
 
@@ -117,7 +133,7 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
     if (opt.cls_ce_weight() > 0)
       per_scene = per_scene - opt.cls_ce_weight() *
                                   torch::log_softmax(out.mode_logits, 1).gather(1, terms.winner.view({B, 1})).squeeze(1);
-    terms.cls = (per_scene * scene_w).sum() / num_scenes;
+    terms.cls = (per_scene * scene_w).sum() / std::max(norm.scenes, 1.0);
   } else {
     terms.cls = torch::zeros({}, fopt);
   }
@@ -138,7 +154,7 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
                                       opt.mode_threshold_rad(), opt.mode_temperature_rad());
     auto p_label = probs.gather(-1, (batch.neighbor_mode + 1).unsqueeze(-1)).squeeze(-1);  // [B, M]
     auto nm = batch.neighbor_mask.to(fopt.dtype());
-    terms.mode = (-(p_label.clamp_min(1e-6)).log() * nm).sum() / nm.sum().clamp_min(1.0);
+    terms.mode = (-(p_label.clamp_min(1e-6)).log() * nm).sum() / std::max(norm.neighbours, 1.0);
   } else {
     terms.mode = torch::zeros({}, fopt);
   }

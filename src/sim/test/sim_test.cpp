@@ -477,5 +477,49 @@ TEST(SimCli, DemoRunsClosedLoopOnGeneratedScenes) {
   EXPECT_EQ(summary["runs"].size(), 3u);
 }
 
+// Across machines (issue 16): the same batch in 3 parts, merged, gives the report one run
+// over every scene gives (every field but the timings); wrong merges are refused.
+TEST(SimCli, ThreePartsMergedEqualTheWholeRun) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string dir = testing::TempDir("sim_cli_parts");
+  const std::string base = "sim " + testing::SharedData() + "/av2 --predictor lane-following --planner tree,single-mode "
+                           "--duration 2 --pictures 0 --no-progress";
+  std::string text;
+  ASSERT_EQ(RunCli(base + " --out " + dir + "/whole", &text), 0) << text;
+  std::string parts;
+  for (int p = 0; p < 3; ++p) {
+    ASSERT_EQ(RunCli(base + " --part " + std::to_string(p) + " --parts 3 --out " + dir + "/p" + std::to_string(p), &text), 0) << text;
+    parts += " " + dir + "/p" + std::to_string(p);
+  }
+  ASSERT_EQ(RunCli("sim --merge" + parts + " --out " + dir + "/merged", &text), 0) << text;
+  EXPECT_NE(text.find("merged 3 parts (8 runs)"), std::string::npos) << text;
+  auto load = [](const std::string& path) {
+    std::ifstream in(path);
+    nlohmann::json j = nlohmann::json::parse(in);
+    // Timings differ between any two runs (the *_ms fields, a budget blocker's "N QP
+    // iterations, T ms"); nothing else may.
+    for (const char* section : {"aggregate", "runs"})
+      for (auto& row : j[section]) {
+        for (auto it = row.begin(); it != row.end();)
+          it = it.key().find("_ms") != std::string::npos ? row.erase(it) : std::next(it);
+        if (row.contains("blocked_cycles"))
+          for (auto& b : row["blocked_cycles"])
+            if (b["kind"] == "budget") b.erase("detail");
+      }
+    return j;
+  };
+  const auto whole = load(dir + "/whole/summary.json"), merged = load(dir + "/merged/summary.json");
+  ASSERT_EQ(whole["runs"].size(), 8u);
+  EXPECT_EQ(merged["aggregate"], whole["aggregate"]);
+  EXPECT_EQ(merged["runs"], whole["runs"]);
+  // A part missing, or given twice, is an error naming it.
+  EXPECT_NE(RunCli("sim --merge " + dir + "/p0 " + dir + "/p2 --out " + dir + "/bad", &text), 0);
+  EXPECT_NE(text.find("part 1 of 3 is missing"), std::string::npos) << text;
+  EXPECT_NE(RunCli("sim --merge " + dir + "/p0 " + dir + "/p0 --out " + dir + "/bad", &text), 0);
+  EXPECT_NE(text.find("given twice"), std::string::npos) << text;
+  EXPECT_NE(RunCli("sim --merge " + dir + "/whole --out " + dir + "/bad", &text), 0);
+  EXPECT_NE(text.find("part.json"), std::string::npos) << text;
+}
+
 }  // namespace
 }  // namespace cogdrive::sim

@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#include <cstdlib>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -21,6 +22,7 @@
 #include "cogdrive/model/checkpoint.h"
 #include "cogdrive/model/config.h"
 #include "cogdrive/model/threads.h"
+#include "distributed.h"
 #include "loss_plot.h"
 
 namespace cogdrive::train {
@@ -43,6 +45,7 @@ struct OptimConfig {
   double lr = 1e-3;              // peak learning rate
   double weight_decay = 0.01;    // AdamW decoupled weight decay
   double beta1 = 0.9, beta2 = 0.999;
+  double eps = 1e-8;             // AdamW's denominator floor (larger: near-SGD steps on tiny gradients)
   int warmup_steps = 200;        // linear warm-up from 0
   double min_lr_ratio = 0.05;    // cosine floor, fraction of lr
   double grad_clip_norm = 5.0;   // global L2 norm; 0 = off
@@ -108,6 +111,7 @@ TrainConfig ParseTrainConfig(const json& j) {
     s.Get("weight_decay", &o.weight_decay);
     s.Get("beta1", &o.beta1);
     s.Get("beta2", &o.beta2);
+    s.Get("eps", &o.eps);
     s.Get("warmup_steps", &o.warmup_steps);
     s.Get("min_lr_ratio", &o.min_lr_ratio);
     s.Get("grad_clip_norm", &o.grad_clip_norm);
@@ -116,6 +120,7 @@ TrainConfig ParseTrainConfig(const json& j) {
     if (!(o.weight_decay >= 0)) throw ConfigError("optim.weight_decay", "expected >= 0");
     if (!(o.beta1 >= 0 && o.beta1 < 1)) throw ConfigError("optim.beta1", "expected in [0, 1)");
     if (!(o.beta2 >= 0 && o.beta2 < 1)) throw ConfigError("optim.beta2", "expected in [0, 1)");
+    if (!(o.eps > 0)) throw ConfigError("optim.eps", "expected > 0");
     if (o.warmup_steps < 0) throw ConfigError("optim.warmup_steps", "expected >= 0");
     if (!(o.min_lr_ratio >= 0 && o.min_lr_ratio <= 1)) throw ConfigError("optim.min_lr_ratio", "expected in [0, 1]");
     if (!(o.grad_clip_norm >= 0)) throw ConfigError("optim.grad_clip_norm", "expected >= 0");
@@ -152,7 +157,7 @@ ordered_json ToJson(const TrainConfig& c) {
   j["data"]["rare_repeat"] = c.data.rare_repeat;
   const auto& o = c.optim;
   j["optim"] = {{"type", "adamw"}, {"lr", o.lr}, {"weight_decay", o.weight_decay}, {"beta1", o.beta1},
-                {"beta2", o.beta2}, {"warmup_steps", o.warmup_steps}, {"min_lr_ratio", o.min_lr_ratio},
+                {"beta2", o.beta2}, {"eps", o.eps}, {"warmup_steps", o.warmup_steps}, {"min_lr_ratio", o.min_lr_ratio},
                 {"grad_clip_norm", o.grad_clip_norm}};
   const auto& l = c.loop;
   j["train"] = {{"out_dir", l.out_dir}, {"steps", l.steps}, {"batch_size", l.batch_size},
@@ -204,6 +209,23 @@ const std::vector<std::string> kSeries = {"loss", "reg", "cls", "mode", "min_fde
 // with the values it was trained with), in the run config's JSON form.
 json ResolvedModelJson(const model::LoadedModel& loaded) { return json::parse(model::ToJson(loaded.config).dump()); }
 
+// The parameters' (or their gradients') values as one flat CPU float tensor, and back: one
+// collective per step (a single bucket; the model is small) on any device.
+torch::Tensor Flatten(const std::vector<torch::Tensor>& tensors) {
+  std::vector<torch::Tensor> flat;
+  for (const auto& t : tensors) flat.push_back(t.detach().to(torch::kCPU, torch::kFloat).reshape({-1}));
+  return torch::cat(flat);
+}
+void Unflatten(const torch::Tensor& flat, std::vector<torch::Tensor>& tensors) {
+  torch::NoGradGuard no_grad;
+  int64_t at = 0;
+  for (auto& t : tensors) {
+    const int64_t n = t.numel();
+    t.copy_(flat.narrow(0, at, n).view(t.sizes()));
+    at += n;
+  }
+}
+
 }  // namespace
 
 std::string TrainSummary::BriefReport() const {
@@ -230,6 +252,23 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   model::SetComputeThreads(cfg.loop.threads);
   model::ConfigureCpuRuntime();  // ~3x faster steps than glibc's default malloc (threads.h)
 
+  const DistributedOptions& dist = options.distributed;
+  {
+    std::string why;
+    if (!dist.IsValid(&why)) throw ConfigError("distributed", why);
+  }
+  const int world = dist.world_size, rank = dist.rank;
+  const bool lead = rank == 0;  // writes the run folder
+  if (cfg.loop.batch_size % world != 0)
+    throw ConfigError("train.batch_size", std::to_string(cfg.loop.batch_size) + " does not divide by the world size " +
+                                              std::to_string(world) + " (each rank takes batch_size / world_size scenes)");
+  std::unique_ptr<ProcessGroup> group;
+  if (world > 1) {
+    group = std::make_unique<ProcessGroup>(dist);
+    group->CheckSame(ToJson(cfg).dump() + (options.resume ? " resume" : ""), "config");
+    if (lead) log << "distributed: " << world << " ranks joined at " << dist.master_addr << ":" << dist.master_port << "\n";
+  }
+
   TrainSummary summary;
   summary.run_dir = cfg.loop.out_dir;
   fs::create_directories(cfg.loop.out_dir);
@@ -239,7 +278,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   summary.checkpoint_path = ckpt_path;
   const ordered_json resolved = ToJson(cfg);
   const std::string resolved_text = resolved.dump(2) + "\n";
-  WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
+  if (lead) WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
 
   // --- Data: features of every scene, extracted once.
   std::vector<features::SceneFeatures> scenes;
@@ -303,10 +342,10 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
         if (j.contains(name)) p.values[name] = j[name].get<double>();
       curve.push_back(p);
     }
-    WriteFileAtomic(log_path, kept);
-    log << "resumed " << ckpt_path << " at step " << step << "\n";
+    if (lead) WriteFileAtomic(log_path, kept);
+    if (lead) log << "resumed " << ckpt_path << " at step " << step << "\n";
   } else {
-    if (fs::exists(log_path)) fs::remove(log_path);
+    if (lead && fs::exists(log_path)) fs::remove(log_path);
     if (!cfg.loop.init_checkpoint.empty()) {
       const std::string& init = cfg.loop.init_checkpoint;
       model::LoadedModel loaded = model::LoadModel(init, torch::kCPU);
@@ -328,23 +367,33 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   }
   net->to(device);
   net->train();
+  std::vector<torch::Tensor> params = net->parameters();
+  if (group) {  // every rank starts from rank 0's weights
+    torch::Tensor flat = Flatten(params);
+    group->Broadcast(flat, "broadcasting the initial weights");
+    Unflatten(flat, params);
+  }
   torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(cfg.optim.lr)
                                                        .weight_decay(cfg.optim.weight_decay)
-                                                       .betas({cfg.optim.beta1, cfg.optim.beta2}));
+                                                       .betas({cfg.optim.beta1, cfg.optim.beta2})
+                                                       .eps(cfg.optim.eps));
   if (options.resume) model::LoadOptimizerState(ckpt_path, optimizer);
   summary.first_step = summary.last_step = step;
 
-  log << "training " << model::CountParameters(*net) << " parameters on " << scenes.size()
+  if (lead) log << "training " << model::CountParameters(*net) << " parameters on " << scenes.size()
       << " scenes, device " << device.str() << ", " << cfg.loop.threads << " threads (0 = all), run folder "
       << cfg.loop.out_dir << "\n";
 
-  std::ofstream jsonl(log_path, std::ios::app);
-  if (!jsonl) throw Error(log_path + ": cannot open for writing");
+  std::ofstream jsonl;
+  if (lead) {
+    jsonl.open(log_path, std::ios::app);
+    if (!jsonl) throw Error(log_path + ": cannot open for writing");
+  }
   // An epoch: every scene once, rare-tagged ones data.rare_repeat times, shuffled.
   std::vector<int> epoch;
   for (int i = 0; i < static_cast<int>(scenes.size()); ++i)
     for (int r = 0; r < (rare[i] ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
-  if (cfg.data.rare_repeat > 1)
+  if (cfg.data.rare_repeat > 1 && lead)
     log << "epoch of " << epoch.size() << " scenes: " << std::count(rare.begin(), rare.end(), 1)
         << " rare-tagged scenes " << cfg.data.rare_repeat << " times each\n";
   const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(epoch.size()));
@@ -358,6 +407,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   make_order();
 
   auto save = [&]() {
+    if (!lead) return;
     model::CheckpointState st;
     st.step = step;
     st.config_json = resolved.dump();
@@ -385,33 +435,54 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       shuffle.position = 0;
       make_order();
     }
+    // This rank's part of the global batch: its rank stride.
     std::vector<const features::SceneFeatures*> batch_scenes;
-    for (int i = 0; i < B; ++i) batch_scenes.push_back(&scenes[order[shuffle.position * B + i]]);
+    for (int i = rank; i < B; i += world) batch_scenes.push_back(&scenes[order[shuffle.position * B + i]]);
     ++shuffle.position;
     const double lr = LearningRate(cfg.optim, static_cast<int>(step), cfg.loop.steps);
     for (auto& group : optimizer.param_groups())
       static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
 
     const model::Batch batch = model::Collate(batch_scenes).To(device);
+    model::LossNormalizers norm = model::CountNormalizers(batch);
+    if (group) {  // the global batch's denominators
+      torch::Tensor n = torch::tensor({norm.steps, norm.focal_steps, norm.scenes, norm.neighbours}, torch::kDouble);
+      group->AllReduceSum(n, "summing the loss denominators at step " + std::to_string(step + 1));
+      norm = {n[0].item<double>(), n[1].item<double>(), n[2].item<double>(), n[3].item<double>()};
+    }
     const model::NetOutput out = net->forward(batch);
-    const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss);
+    const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss, &norm);
     optimizer.zero_grad();
     loss.total.backward();
+    if (group) {  // the shares' gradients summed: the global batch's gradient
+      std::vector<torch::Tensor> grads;
+      for (auto& p : params) {
+        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+        grads.push_back(p.mutable_grad());
+      }
+      const auto t_reduce = std::chrono::steady_clock::now();
+      torch::Tensor flat = Flatten(grads);
+      group->AllReduceSum(flat, "averaging the gradients at step " + std::to_string(step + 1));
+      Unflatten(flat, grads);
+      window["allreduce_ms"] += 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_reduce).count();
+    }
     if (cfg.optim.grad_clip_norm > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.optim.grad_clip_norm);
     optimizer.step();
     ++step;
-    const double total = loss.total.item<double>();
+    // The logged values: the loss shares summed over the ranks (the global batch's loss), the
+    // winner's metrics averaged over them.
+    torch::Tensor logged = torch::stack({loss.total, loss.reg, loss.cls, loss.mode, loss.mse, loss.nll, loss.yaw,
+                                         loss.min_ade, loss.min_fde, loss.focal_min_fde})
+                               .detach()
+                               .to(torch::kCPU, torch::kDouble);
+    if (group) {
+      group->AllReduceSum(logged, "summing the losses at step " + std::to_string(step));
+      logged.narrow(0, 7, 3).div_(world);
+    }
+    const double total = logged[0].item<double>();
     if (!std::isfinite(total)) throw Error("training diverged at step " + std::to_string(step) + " (loss not finite)");
-    window["loss"] += total;
-    window["reg"] += loss.reg.item<double>();
-    window["cls"] += loss.cls.item<double>();
-    window["mode"] += loss.mode.item<double>();
-    window["mse"] += loss.mse.item<double>();
-    window["nll"] += loss.nll.item<double>();
-    window["yaw"] += loss.yaw.item<double>();
-    window["min_ade"] += loss.min_ade.item<double>();
-    window["min_fde"] += loss.min_fde.item<double>();
-    window["focal_min_fde"] += loss.focal_min_fde.item<double>();
+    const char* names[] = {"loss", "reg", "cls", "mode", "mse", "nll", "yaw", "min_ade", "min_fde", "focal_min_fde"};
+    for (int i = 0; i < 10; ++i) window[names[i]] += logged[i].item<double>();
     ++window_steps;
     window_scenes += B;
     total_scenes += B;
@@ -433,11 +504,11 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       }
       line["scenes_per_s"] = rate;
       line["elapsed_s"] = elapsed;
-      jsonl << line.dump() << "\n" << std::flush;
+      if (lead) jsonl << line.dump() << "\n" << std::flush;
       curve.push_back(p);
       if (first_window) summary.first_loss = p.values["loss"], first_window = false;
       summary.last_loss = p.values["loss"];
-      if (options.progress) {
+      if (options.progress && lead) {
         log << "step " << step << "/" << cfg.loop.steps << "  " << std::fixed << std::setprecision(1) << rate
             << " scenes/s  ETA " << Duration(eta) << "  loss " << std::setprecision(4) << p.values["loss"]
             << " (reg " << p.values["reg"] << ", cls " << p.values["cls"] << ", mode " << p.values["mode"]

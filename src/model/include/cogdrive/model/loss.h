@@ -93,6 +93,18 @@ torch::Tensor SoftInteractionModes(const torch::Tensor& focal, const torch::Tens
                                    const torch::Tensor& side, double threshold_rad,
                                    double temperature_rad);
 
-LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& options);
+// The denominators of the loss's means: valid future agent-steps (all agents and the focal),
+// scenes with a future, labelled neighbours. They depend on the batch alone. Data-parallel
+// training sums them over the ranks' parts of a global batch and passes the sums to
+// ComputeLoss, so each rank's loss is its share of the global batch's loss: the shares'
+// gradients summed over the ranks are the gradient of one process on the whole batch.
+struct LossNormalizers {
+  double steps = 0, focal_steps = 0, scenes = 0, neighbours = 0;
+};
+LossNormalizers CountNormalizers(const Batch& batch);
+
+// `global`: the denominators to divide by (nullptr: this batch's own, CountNormalizers).
+LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOptions& options,
+                      const LossNormalizers* global = nullptr);
 
 }  // namespace cogdrive::model
