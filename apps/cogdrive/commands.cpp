@@ -136,8 +136,12 @@ int Generate(const generate::GenerateOptions& options, std::ostream& out, std::o
 }
 
 int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err) {
-  const int given = !options.predictor.empty() + !options.predictions.empty() + !options.model.empty();
-  if (given != 1) throw ConfigError("eval", "give exactly one of --predictor, --predictions, --model");
+  const int given = !options.predictor.empty() + !options.predictions.empty() + !options.model.empty() + !options.merge.empty();
+  if (given != 1) throw ConfigError("eval", "give exactly one of --predictor, --predictions, --model, --merge");
+  if (options.merge.empty() && options.data.empty()) throw ConfigError("--data", "required: the scenario file or folder");
+  if (!options.merge.empty() && !options.data.empty()) throw ConfigError("--merge", "merges part files; no --data with it");
+  if (options.eval.parts > 1 && options.part_file.empty())
+    throw ConfigError("--part-file", "required with --parts > 1: where this part's results go for `eval --merge`");
   std::unique_ptr<predict::Predictor> predictor;
   if (!options.model.empty()) {
     if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
@@ -148,12 +152,19 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   std::unique_ptr<eval::PredictionSource> source;
   if (predictor)
     source = std::make_unique<eval::PredictorSource>(*predictor, options.eval.targets);
-  else
+  else if (!options.predictions.empty())
     source = std::make_unique<eval::FileSource>(options.predictions);
   eval::PredictionSet saved;
   const eval::EvalReport report =
-      eval::EvaluateDataset(options.data, options.load, options.eval, *source,
-                            options.save_predictions.empty() ? nullptr : &saved, options.progress ? &err : nullptr);
+      !options.merge.empty()
+          ? eval::MergeEvalParts(options.merge)
+          : eval::EvaluateDataset(options.data, options.load, options.eval, *source,
+                                  options.save_predictions.empty() ? nullptr : &saved, options.progress ? &err : nullptr);
+  if (!options.part_file.empty()) {
+    WriteFileAtomic(options.part_file, eval::EvalPartJson(report, options.eval));
+    err << "wrote " << options.part_file << " (part " << options.eval.part << " of " << options.eval.parts << ", "
+        << report.scenes.size() << " scored scenes)\n";
+  }
   if (!options.save_predictions.empty()) {
     eval::WritePredictions(options.save_predictions, saved);
     err << "wrote " << options.save_predictions << " (" << saved.size() << " scenes)\n";

@@ -72,6 +72,8 @@ struct EvalCommandOptions {
   std::string save_predictions;  // --save-predictions FILE: what was scored, written atomically
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
+  std::string part_file;         // --part-file FILE: this part's results (eval.part of eval.parts)
+  std::vector<std::string> merge;  // --merge FILE...: the report of these part files
   bool json = false;
   bool progress = true;
   eval::EvalOptions eval;

@@ -82,11 +82,12 @@ int main(int argc, char** argv) {
   cogdrive::app::EvalCommandOptions eval;
   std::string eval_targets = "focal";
   auto* eval_cmd = app.add_subcommand("eval", "score forecasts: minADE/minFDE/MR/brier-minFDE, joint metrics, breakdowns");
-  eval_cmd->add_option("--data", eval.data, "scenario file or folder")->required();
+  eval_cmd->add_option("--data", eval.data, "scenario file or folder (not with --merge)");
   auto* eval_from = eval_cmd->add_option_group("forecasts", "where the forecasts come from");
   eval_from->add_option("--predictor", eval.predictor, "built-in predictor: constant-velocity | lane-following");
   eval_from->add_option("--predictions", eval.predictions, "predictions JSON {scenario: {track: {probabilities, trajectories}}}");
   eval_from->add_option("--model", eval.model, "learned model checkpoint");
+  eval_from->add_option("--merge", eval.merge, "the part files of a split run (--part-file): their report, as one run over every scene gives it");
   eval_from->require_option(1);
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the scored predictions as JSON");
@@ -95,6 +96,10 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--targets", eval_targets, "tracks scored on their own: focal (the benchmark) | scored | all")
       ->check(CLI::IsMember({"focal", "scored", "all"}));
   eval_cmd->add_flag("--json", eval.json, "one JSON object instead of a table");
+  eval_cmd->add_option("--part", eval.eval.part, "across machines: score part I of --parts (scenes I, I + M, ... in load order)")
+      ->check(CLI::NonNegativeNumber);
+  eval_cmd->add_option("--parts", eval.eval.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
+  eval_cmd->add_option("--part-file", eval.part_file, "with --parts: write this part's results for `eval --merge`");
   eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
   AddLoadOptions(eval_cmd, &eval.load);
 

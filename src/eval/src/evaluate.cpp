@@ -89,6 +89,8 @@ bool EvalOptions::IsValid(std::string* why) const {
     return false;
   };
   if (k < 1) return fail("k: must be >= 1");
+  if (parts < 1 || part < 0 || part >= parts)
+    return fail("part/parts: expected 0 <= part < parts, got part " + std::to_string(part) + " of " + std::to_string(parts));
   if (!(std::isfinite(miss_threshold_m) && miss_threshold_m > 0)) return fail("miss_threshold_m: must be > 0");
   std::string sub;
   if (!interaction.IsValid(&sub)) return fail("interaction." + sub);
@@ -300,6 +302,7 @@ double MetricSums::Ece() const {
 void EvalReport::Add(const SceneResult& r) {
   if (r.excluded) {
     excluded.emplace_back(r.scenario_id, *r.excluded);
+    excluded_index.push_back(r.index);
     return;
   }
   overall.Add(r);
@@ -337,14 +340,15 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
       ++sources_seen;
       last_source = source_file;
     }
-    ++scenes_seen;
+    const long long index = scenes_seen++;
+    if (index % options.parts != options.part) return true;  // another part's scene
     SceneResult r;
     r.scenario_id = scene.id;
     r.excluded = ExclusionReason(scene);
     // Predict whenever the focal can be predicted (saved even when not scorable).
     if (Predictable(scene)) {
       if (std::string why = source.TimingMismatch(scene); !why.empty()) {
-        if (report.num_timing_mismatch++ == 0) report.timing_mismatch = why;
+        if (report.num_timing_mismatch++ == 0) report.timing_mismatch = why, report.timing_mismatch_index = index;
       }
       std::optional<ScenePrediction> prediction = source.Predict(scene);
       if (!prediction) {
@@ -352,11 +356,13 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
       } else {
         if (!r.excluded) {
           r = EvaluateScene(scene, *prediction, options, source.Name());
+          r.index = index;
           if (!have_dt) report.dt_s = scene.dt_s, have_dt = true;
         }
         if (save) (*save)[scene.id] = std::move(*prediction);
       }
     }
+    r.index = index;
     report.Add(r);
     if (progress && elapsed() >= next_report_s) {
       const double t = elapsed();

@@ -344,5 +344,47 @@ TEST(EvalCli, ScoredTargetsCalibrationAndPlot) {
   EXPECT_NE(RunCli("eval --data " + testing::SharedData() + "/av2 --predictor lane-following --targets every", &text), 0);
 }
 
+// Across machines (issue 16): 3 parts' files merge into the report one run gives, byte for
+// byte but its run time; a missing or repeated part is refused naming it.
+TEST(EvaluateDataset, ThreePartsMergeIntoTheWholeReport) {
+  const std::string data = testing::SharedData() + "/av2";
+  predict::LaneFollowingPredictor predictor;
+  EvalOptions options;
+  options.targets = EvalTargets::kScored;
+  PredictorSource source(predictor, options.targets);
+  const EvalReport whole = EvaluateDataset(data, {}, options, source);
+  ASSERT_EQ(whole.scenes.size(), 4u);
+  const std::string dir = testing::TempDir("eval_parts");
+  std::vector<std::string> files;
+  for (int p = 0; p < 3; ++p) {
+    options.part = p;
+    options.parts = 3;
+    const EvalReport part = EvaluateDataset(data, {}, options, source);
+    EXPECT_EQ(part.scenes.size(), p == 0 ? 2u : 1u);
+    files.push_back(dir + "/part" + std::to_string(p) + ".json");
+    std::ofstream(files.back()) << EvalPartJson(part, options);
+  }
+  auto strip = [](const EvalReport& r) {
+    nlohmann::json j = nlohmann::json::parse(ReportJson(r));
+    j.erase("seconds");
+    return j;
+  };
+  const EvalReport merged = MergeEvalParts({files[2], files[0], files[1]});
+  EXPECT_EQ(strip(merged).dump(), strip(whole).dump());
+  EXPECT_EQ(ReportTable(merged), ReportTable(whole));
+  auto message = [](const std::vector<std::string>& f) -> std::string {
+    try {
+      MergeEvalParts(f);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "no error";
+  };
+  EXPECT_NE(message({files[0], files[2]}).find("part 1 of 3 is missing"), std::string::npos);
+  EXPECT_NE(message({files[0], files[0], files[1]}).find("given twice"), std::string::npos);
+  std::ofstream(dir + "/bad.json") << "{\"format\": \"other\"}";
+  EXPECT_NE(message({dir + "/bad.json"}).find("bad.json"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace cogdrive::eval

@@ -79,6 +79,10 @@ struct EvalOptions {
   // Label scenes that carry no interaction labels (real data) from their ground truth, so
   // the interaction-mode breakdown also covers them.
   bool label_unlabelled_scenes = true;
+  // Across machines: score only the scenes whose index in the load order (every scene read,
+  // scorable or not) is part mod parts; the parts' files (EvalPartJson) merge into the report
+  // of one run over every scene (MergeEvalParts).
+  int part = 0, parts = 1;
   // How those labels are computed: the focal with its one nearest neighbour (on real scenes
   // with dozens of agents, "any of the 3 nearest is non-neutral" would label nearly every scene).
   InteractionModeOptions interaction = [] {
@@ -149,6 +153,7 @@ struct TargetResult {
 
 struct SceneResult {
   std::string scenario_id;
+  long long index = -1;                 // in the load order (EvaluateDataset)
   std::optional<std::string> excluded;  // the reason, when the scene is not scored
   AgentMetrics k1, kk;                  // focal, at K = 1 and K = options.k
   std::vector<TargetResult> targets;    // the focal first
@@ -198,10 +203,12 @@ struct EvalReport {
   MetricSums yield_or_aggressive, tagged_rare;
   int num_joint_incomplete = 0;
   std::vector<std::pair<std::string, std::string>> excluded;  // (scenario id, reason)
+  std::vector<long long> excluded_index;                      // their SceneResult::index
   std::vector<SceneResult> scenes;                             // every scored scene, in order
   io::LoadSummary load;                                        // sources, skipped sources
   int num_timing_mismatch = 0;        // scenes whose timing does not fit the source
   std::string timing_mismatch;        // the first such scene's message
+  long long timing_mismatch_index = -1;  // and its load-order index
   double seconds = 0.0;
 
   void Add(const SceneResult& r);
@@ -234,6 +241,17 @@ std::string ReportTable(const EvalReport& report);
 // ones), and minJointADE_<k> / minJointFDE_<k> where the scene has joint metrics. Their
 // means over the lines are the report's overall numbers.
 std::string SceneResultsJsonl(const EvalReport& report);
+
+// A part's complete results (every scene's SceneResult with its load-order index, excluded
+// ones included, doubles written to round-trip exactly, NaN as null) and the report's
+// source, k, targets, dt_s, load summary and timing mismatches, as JSON.
+std::string EvalPartJson(const EvalReport& report, const EvalOptions& options);
+// The report of one run over every scene from the files of parts 0..M-1 (any order): the
+// scenes re-added in load order, so every sum, mean and table equals the unsplit run's
+// (seconds: the parts' times summed).
+// Throws InputError naming the file (unreadable, not a part file, a part missing or twice,
+// parts of different runs: source, k, targets or part count differ).
+EvalReport MergeEvalParts(const std::vector<std::string>& part_files);
 
 // The reliability diagram of the top mode (the ece bins: accuracy against confidence, bar
 // widths by count) and the coverage per horizon as a PNG, written atomically. Throws Error
