@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <set>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/shard.h"
@@ -45,15 +46,48 @@ std::vector<SceneSource> ListSceneSources(const std::string& path) {
                                  "scenario_*.parquet, an INTERACTION track .csv or a .cdshard)");
     return {{path, *kind}};
   }
-  for (fs::recursive_directory_iterator it(path, fs::directory_options::skip_permission_denied, ec), end;
-       it != end; it.increment(ec)) {
-    if (ec) break;
-    if (!it->is_regular_file(ec)) continue;
-    if (auto kind = KindOfFile(it->path())) sources.push_back({it->path().string(), *kind});
+  // Walk the folder, following directory symlinks (datasets are often laid out as folders
+  // of links to scenario folders). A link back to a folder above it (a loop) is not entered;
+  // a file reached by two paths (two links to one folder) is listed once, under the first
+  // path in sorted order.
+  struct Pending {
+    fs::path dir;
+    std::vector<fs::path> ancestors;  // real paths from the root down to dir's parent
+  };
+  std::vector<Pending> pending = {{fs::path(path), {}}};
+  while (!pending.empty()) {
+    Pending cur = std::move(pending.back());
+    pending.pop_back();
+    const fs::path real = fs::canonical(cur.dir, ec);
+    if (ec) throw InputError(cur.dir.string(), "", "cannot resolve folder: " + ec.message());
+    if (std::find(cur.ancestors.begin(), cur.ancestors.end(), real) != cur.ancestors.end()) continue;  // a loop
+    cur.ancestors.push_back(real);
+    for (fs::directory_iterator it(cur.dir, fs::directory_options::skip_permission_denied, ec), end; it != end;
+         it.increment(ec)) {
+      if (ec) break;
+      std::error_code entry_ec;
+      const fs::file_status st = it->status(entry_ec);  // follows symlinks; a broken link is skipped
+      if (entry_ec) continue;
+      if (fs::is_directory(st)) {
+        pending.push_back({it->path(), cur.ancestors});
+      } else if (fs::is_regular_file(st)) {
+        if (auto kind = KindOfFile(it->path())) sources.push_back({it->path().string(), *kind});
+      }
+    }
+    if (ec) throw InputError(cur.dir.string(), "", "cannot list folder: " + ec.message());
   }
-  if (ec) throw InputError(path, "", "cannot list folder: " + ec.message());
   std::sort(sources.begin(), sources.end(),
             [](const SceneSource& a, const SceneSource& b) { return a.path < b.path; });
+  {
+    std::set<fs::path> seen_files;
+    std::vector<SceneSource> unique;
+    for (auto& s : sources) {
+      std::error_code c_ec;
+      const fs::path real = fs::canonical(s.path, c_ec);
+      if (seen_files.insert(c_ec ? fs::path(s.path) : real).second) unique.push_back(std::move(s));
+    }
+    sources = std::move(unique);
+  }
   if (sources.empty())
     throw InputError(path, "", "no scene files found (scenario_*.parquet, track .csv or .cdshard)");
   return sources;

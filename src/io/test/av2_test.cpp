@@ -277,5 +277,30 @@ TEST(Av2Scenario, MissingMapAndMissingPathAreClearErrors) {
   EXPECT_THROW(ListSceneSources(root + "/nothing_here"), InputError);
 }
 
+// A dataset laid out as a folder of links to scenario folders (issue 17): links are
+// followed, a link loop and a second link to one folder are walked once.
+TEST(Dataset, FollowsFolderSymlinksOnceAndSurvivesLoops) {
+  namespace fs = std::filesystem;
+  const std::string dir = cogdrive::testing::TempDir("dataset_links");
+  fs::remove_all(dir);
+  fs::create_directories(dir + "/sub");
+  for (int i = 0; i < 4; ++i)
+    fs::create_directory_symlink(cogdrive::testing::Av2Dir(cogdrive::testing::kAv2Ids[i]), dir + "/scene" + std::to_string(i));
+  fs::create_directory_symlink(cogdrive::testing::Av2Dir(cogdrive::testing::kAv2Ids[0]), dir + "/sub/again");  // the same folder twice
+  fs::create_directory_symlink(dir, dir + "/sub/loop");                                   // a loop
+  fs::create_symlink(dir + "/nowhere", dir + "/broken");                                  // skipped
+  const auto sources = ListSceneSources(dir);
+  ASSERT_EQ(sources.size(), 4u);
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(sources[i].path.rfind(dir + "/scene" + std::to_string(i) + "/", 0), 0u) << sources[i].path;
+  int scenes = 0;
+  const LoadSummary summary = ForEachScene(dir, {}, [&](const Scenario& s) {
+    EXPECT_NE(s.map, nullptr) << s.id;  // the map beside the linked parquet
+    ++scenes;
+    return true;
+  });
+  EXPECT_EQ(scenes, 4);
+  EXPECT_EQ(summary.num_skipped, 0);
+}
+
 }  // namespace
 }  // namespace cogdrive::io
