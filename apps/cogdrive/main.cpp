@@ -1,6 +1,5 @@
 // cogdrive — command-line front end. A thin layer over the libraries: every subcommand is a
 // function in commands.h.
-#include <filesystem>
 #include <iostream>
 
 #include <CLI/CLI.hpp>
@@ -148,6 +147,9 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--work-budget", sim.sim.planner.work_budget_qp_iterations,
                       "planner budget per cycle in QP iterations: deterministic (default 200; 0 = none)")
       ->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--max-branches", sim.sim.planner.max_branches,
+                      "tree: at most this many branches, the most probable modes (default 6; the root stays safe against every mode)")
+      ->check(CLI::PositiveNumber);
   sim_cmd->add_option("--wall-budget", sim.sim.planner.time_budget_s,
                       "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")
       ->check(CLI::NonNegativeNumber);
@@ -259,15 +261,7 @@ int main(int argc, char** argv) {
       if (train_nproc > 1) {
         if (train_rank >= 0 || train_world > 0 || !train_master.empty())
           throw cogdrive::ConfigError("--nproc", "starts its own ranks: not with --rank/--world-size/--master");
-        // The same command line for every worker, without --nproc (the launcher adds the rank).
-        std::vector<std::string> worker = {std::filesystem::read_symlink("/proc/self/exe").string()};
-        for (int i = 1; i < argc; ++i) {
-          const std::string a = argv[i];
-          if (a == "--nproc") { ++i; continue; }
-          if (a.rfind("--nproc=", 0) == 0) continue;
-          worker.push_back(a);
-        }
-        return cogdrive::train::LaunchLocalWorkers(worker, train_nproc, std::cerr);
+        return cogdrive::train::LaunchLocalWorkers(cogdrive::train::WorkerCommand(argc, argv), train_nproc, std::cerr);
       }
       train.distributed = cogdrive::train::ResolveDistributed(train_rank, train_world, train_master, train_timeout);
       const cogdrive::train::TrainSummary summary = cogdrive::train::RunTraining(train, std::cerr);

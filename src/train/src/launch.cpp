@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -108,6 +109,22 @@ std::string HowItEnded(int status) {
 }
 
 }  // namespace
+
+std::vector<std::string> WorkerCommand(int argc, const char* const* argv) {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  std::vector<std::string> command = {ec ? std::string(argv[0]) : self.string()};
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--nproc") {
+      ++i;
+      continue;
+    }
+    if (a.rfind("--nproc=", 0) == 0) continue;
+    command.push_back(a);
+  }
+  return command;
+}
 
 int LaunchLocalWorkers(const std::vector<std::string>& worker_command, int nproc, std::ostream& log) {
   if (nproc < 1) throw ConfigError("--nproc", "expected >= 1, got " + std::to_string(nproc));

@@ -88,5 +88,8 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log);
 // waited for. When one fails, the others are stopped; the returned message names the rank
 // and how it ended. Returns the exit status (0 when every rank succeeded).
 int LaunchLocalWorkers(const std::vector<std::string>& worker_command, int nproc, std::ostream& log);
+// The worker command of `cogdrive ... --nproc N ...`: this executable (/proc/self/exe) and
+// argv[1..] without --nproc and its value.
+std::vector<std::string> WorkerCommand(int argc, const char* const* argv);
 
 }  // namespace cogdrive::train
