@@ -21,6 +21,7 @@
 #include "cogdrive/planner/safety.h"
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/core/interaction_mode.h"
+#include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/render.h"
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/predict/baselines.h"
@@ -516,11 +517,6 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
   return j;
 }
 
-std::string SafeName(std::string s) {
-  for (char& c : s)
-    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '-' && c != '_' && c != '.' && c != '+') c = '_';
-  return s;
-}
 
 }  // namespace
 
@@ -537,88 +533,16 @@ std::string DefaultModelPathFor(int observed_steps) {
 }
 
 
-namespace {
-
-// The summary files and table of a set of runs (variant-major, scenes in load order).
-void WriteSimSummary(const std::vector<sim::RunMetrics>& runs, size_t num_variants, const std::string& out_dir,
-                     std::ostream& out) {
-  const auto rows = sim::Aggregate(runs);
-  out << "\n" << sim::AggregateTable(rows);
-  const std::vector<sim::RunMetrics> rare = sim::RareRuns(runs);
-  if (!rare.empty()) out << "\nscenes with a rare behaviour only (" << rare.size() / std::max<size_t>(num_variants, 1) << "):\n"
-                         << sim::AggregateTable(sim::Aggregate(rare));
-  WriteFileAtomic(out_dir + "/summary.json", sim::AggregateJson(rows, runs));
-  WriteFileAtomic(out_dir + "/summary.csv", sim::AggregateCsv(runs));
-}
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "cannot be read");
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-}
-
-// `sim --merge PART...`: every part of one split run exactly once, the same config.
-int MergeSim(const SimCommandOptions& options, std::ostream& out) {
-  struct Entry {
-    int variant;
-    long long scene;
-    std::string path;
-  };
-  std::vector<Entry> entries;
-  int parts = -1;
-  std::vector<char> seen;
-  nlohmann::json config0;
-  size_t num_variants = 0;
-  for (const std::string& dir : options.merge) {
-    const std::string path = dir + "/part.json";
-    nlohmann::json j;
-    try {
-      j = nlohmann::json::parse(ReadText(path));
-    } catch (const nlohmann::json::exception& e) {
-      throw InputError(path, "", std::string("not a part file written by `cogdrive sim --part`: ") + e.what());
-    }
-    if (!j.contains("part") || !j.contains("parts") || !j.contains("runs") || !j.contains("config"))
-      throw InputError(path, "part/parts/runs/config", "missing (not written by `cogdrive sim --part`)");
-    const int part = j["part"].get<int>(), n = j["parts"].get<int>();
-    if (parts < 0) {
-      parts = n;
-      seen.assign(n, 0);
-      config0 = j["config"];
-      num_variants = j["config"]["variants"].size();
-    }
-    if (n != parts) throw InputError(path, "parts", "is " + std::to_string(n) + ", the first part's " + std::to_string(parts));
-    if (part < 0 || part >= parts) throw InputError(path, "part", "out of range 0.." + std::to_string(parts - 1));
-    if (seen[part]) throw InputError(path, "part", "part " + std::to_string(part) + " given twice");
-    seen[part] = 1;
-    if (j["config"] != config0) throw InputError(path, "config", "differs from the first part's: not one split run");
-    for (const auto& r : j["runs"])
-      entries.push_back({r.at("variant").get<int>(), r.at("scene").get<long long>(), dir + "/" + r.at("metrics").get<std::string>()});
-  }
-  for (int p = 0; p < parts; ++p)
-    if (!seen[p]) throw ConfigError("--merge", "part " + std::to_string(p) + " of " + std::to_string(parts) + " is missing");
-  std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
-    return a.variant != b.variant ? a.variant < b.variant : a.scene < b.scene;
-  });
-  std::vector<sim::RunMetrics> runs;
-  for (const Entry& e : entries) runs.push_back(sim::MetricsFromJson(ReadText(e.path), e.path));
-  std::filesystem::create_directories(options.out_dir);
-  WriteSimSummary(runs, num_variants, options.out_dir, out);
-  out << "merged " << parts << " parts (" << runs.size() << " runs) into " << options.out_dir
-      << "/summary.json and summary.csv\n";
-  return kExitOk;
-}
-
-}  // namespace
-
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
   if (!options.merge.empty()) {
     if (!options.paths.empty()) throw ConfigError("--merge", "merges part folders; give no scenes with it");
-    return MergeSim(options, out);
+    const sim::BatchSummary merged = sim::MergeBatch(options.merge, options.out_dir);
+    out << "\n" << merged.table;
+    out << "merged " << options.merge.size() << " parts (" << merged.runs.size() << " runs) into " << options.out_dir
+        << "/summary.json and summary.csv\n";
+    return kExitOk;
   }
   if (options.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");
-  if (options.parts < 1 || options.part < 0 || options.part >= options.parts)
-    throw ConfigError("--part/--parts", "expected 0 <= part < parts, got part " + std::to_string(options.part) +
-                                            " of " + std::to_string(options.parts));
   if (!options.model.empty() && !options.predictors.empty() && !options.compare)
     throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
   TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
@@ -642,113 +566,42 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   }
   // Predictors, made once.
   std::map<std::string, std::unique_ptr<predict::Predictor>> predictors;
+  std::vector<sim::BatchVariant> batch_variants;
   for (const auto& v : variants) {
-    if (predictors.count(v.predictor)) continue;
-    predictors[v.predictor] = v.predictor == "model" ? options.model_factory(model) : predict::MakePredictor(v.predictor);
+    if (!predictors.count(v.predictor))
+      predictors[v.predictor] = v.predictor == "model" ? options.model_factory(model) : predict::MakePredictor(v.predictor);
+    batch_variants.push_back({predictors[v.predictor].get(), v.planner});
   }
 
+  sim::BatchOptions batch;
+  batch.paths = options.paths;
+  batch.load = options.load;
+  batch.scenario_ids = options.scenario_ids;
+  batch.max_scenes = options.max_scenes;
+  batch.sim = options.sim;
+  batch.sim.route_source = sim::ParseRouteSource(options.route_source);
+  batch.sim.agents = sim::ParseAgentPolicy(options.agents);
+  batch.target_speed = [&](const std::string& id) { return TargetSpeedFor(options.target_speed, id); };
+  batch.out_dir = options.out_dir;
+  batch.pictures = options.pictures;
+  batch.picture = options.picture;
+  batch.resume = options.resume;
+  batch.part = options.part;
+  batch.parts = options.parts;
+  const std::string config = SimConfigJson(options, variants, model).dump(2) + "\n";
+  batch.config_json = config;
+  batch.lines = &out;
+  batch.progress = options.progress ? &err : nullptr;
+  batch.problems = &err;
   std::filesystem::create_directories(options.out_dir);
-  WriteFileAtomic(options.out_dir + "/config.json", SimConfigJson(options, variants, model).dump(2) + "\n");
-
-  // The scenes, in memory (a few hundred generated scenes are ~100 MB at most).
-  std::vector<Scenario> scenes;
-  io::LoadSummary load_total;
-  bool skipped = false;
-  for (const auto& path : options.paths) {
-    const auto summary = io::ForEachScene(path, options.load, [&](const Scenario& s) {
-      if (!options.scenario_ids.empty() &&
-          std::find(options.scenario_ids.begin(), options.scenario_ids.end(), s.id) == options.scenario_ids.end())
-        return true;
-      scenes.push_back(s);
-      return options.max_scenes <= 0 || static_cast<int>(scenes.size()) < options.max_scenes;
-    });
-    ReportProblems(summary, err);
-    skipped = skipped || summary.num_skipped > 0;
-    if (options.max_scenes > 0 && static_cast<int>(scenes.size()) >= options.max_scenes) break;
-  }
-  if (scenes.empty()) throw Error("no scenes found under the given paths");
-  // This part's scenes (their index in the load order kept for the merge).
-  std::vector<long long> scene_index;
-  {
-    std::vector<Scenario> mine;
-    for (size_t i = 0; i < scenes.size(); ++i)
-      if (static_cast<int>(i % options.parts) == options.part) {
-        mine.push_back(std::move(scenes[i]));
-        scene_index.push_back(static_cast<long long>(i));
-      }
-    scenes = std::move(mine);
-  }
-  nlohmann::ordered_json part_runs = nlohmann::ordered_json::array();
-
-  std::vector<sim::RunMetrics> runs;
-  const auto t0 = std::chrono::steady_clock::now();
-  const size_t total = scenes.size() * variants.size();
-  size_t done = 0;
-  for (size_t vi = 0; vi < variants.size(); ++vi) {
-    const SimVariant& v = variants[vi];
-    for (size_t i = 0; i < scenes.size(); ++i) {
-      const Scenario& scene = scenes[i];
-      sim::SimOptions so = options.sim;
-      so.route_source = sim::ParseRouteSource(options.route_source);
-      so.agents = sim::ParseAgentPolicy(options.agents);
-      so.variant = v.planner;
-      so.target_speed_mps = TargetSpeedFor(options.target_speed, scene.id);
-      const bool pictures = static_cast<int>(i) < options.pictures;
-      so.keep_cycle_details = pictures;
-      // The run's folder: OUT/<scenario>/<predictor>+<planner> (run.predictor is the Name()).
-      const std::string dir = options.out_dir + "/" + SafeName(scene.id) + "/" +
-                              SafeName(predictors[v.predictor]->Name() + "+" + sim::ToString(v.planner) +
-                                       (options.agents == "log" ? "" : "+" + options.agents));
-      const std::string done_path = dir + "/metrics.json";
-      if (options.resume && std::filesystem::exists(done_path)) {
-        std::ifstream in(done_path);
-        const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-        runs.push_back(sim::MetricsFromJson(text, done_path));
-        part_runs.push_back({{"variant", vi}, {"scene", scene_index[i]}, {"metrics", done_path.substr(options.out_dir.size() + 1)}});
-        ++done;
-        continue;
-      }
-      try {
-        const sim::SimRun run = sim::RunClosedLoop(scene, *predictors[v.predictor], so);
-        const sim::RunMetrics m = sim::ComputeMetrics(run);
-        std::filesystem::create_directories(dir);
-        WriteFileAtomic(done_path, sim::MetricsJson(m) + "\n");
-        if (pictures) {
-          sim::WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");
-          sim::WriteAnimation(run, options.picture, dir + "/run.gif");
-        }
-        out << sim::MetricsLine(m) << "\n";
-        runs.push_back(m);
-        part_runs.push_back({{"variant", vi}, {"scene", scene_index[i]}, {"metrics", done_path.substr(options.out_dir.size() + 1)}});
-      } catch (const ConfigError&) {
-        throw;
-      } catch (const Error& e) {
-        err << "skipped: " << e.what() << "\n";
-        skipped = true;
-      }
-      ++done;
-      if (options.progress && total > 1) {
-        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const double rate = done / std::max(elapsed, 1e-9);
-        char line[160];
-        std::snprintf(line, sizeof(line), "[%zu/%zu] %.2f runs/s  ETA %.0f s\n", done, total, rate, (total - done) / rate);
-        err << line;
-      }
-    }
-  }
-  WriteSimSummary(runs, variants.size(), options.out_dir, out);
-  if (options.parts > 1) {
-    nlohmann::ordered_json part;
-    part["part"] = options.part;
-    part["parts"] = options.parts;
-    part["config"] = SimConfigJson(options, variants, model);  // the same for every part
-    part["runs"] = part_runs;
-    WriteFileAtomic(options.out_dir + "/part.json", part.dump(1) + "\n");
+  WriteFileAtomic(options.out_dir + "/config.json", config);
+  const sim::BatchSummary summary = sim::RunBatch(batch, batch_variants);
+  out << "\n" << summary.table;
+  if (options.parts > 1)
     out << "part " << options.part << " of " << options.parts << ": merge the parts with `cogdrive sim --merge DIR... --out OUT`\n";
-  }
   out << "wrote " << options.out_dir << "/summary.json, summary.csv and per-run metrics"
       << (options.pictures > 0 ? ", snapshots.png, run.gif" : "") << "\n";
-  return skipped ? kExitSkipped : kExitOk;
+  return summary.skipped ? kExitSkipped : kExitOk;
 }
 
 int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {

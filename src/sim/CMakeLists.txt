@@ -1,6 +1,6 @@
 cogdrive_module(sim
-  SOURCES src/agents.cpp src/closed_loop.cpp src/metrics.cpp src/render.cpp
-  DEPS cogdrive::core cogdrive::map cogdrive::planner cogdrive::predict cogdrive::viz nlohmann_json::nlohmann_json)
+  SOURCES src/agents.cpp src/batch.cpp src/closed_loop.cpp src/metrics.cpp src/render.cpp
+  DEPS cogdrive::core cogdrive::map cogdrive::io cogdrive::planner cogdrive::predict cogdrive::viz nlohmann_json::nlohmann_json)
 if(TARGET cogdrive_sim_tests)
   target_link_libraries(cogdrive_sim_tests PRIVATE cogdrive::io)
 endif()

@@ -1,0 +1,67 @@
+// cogdrive/sim/batch.h — closed-loop runs over a set of scenes and variants (what `cogdrive
+// sim` does), as a library: load, run every variant on every scene, write each run's
+// metrics.json (and pictures), resume, aggregate, and split / merge across machines.
+//
+// Output layout: OUT/<scenario>/<predictor>+<planner>[+<agents>]/metrics.json (+ snapshots.png,
+// run.gif for the first `pictures` scenes), OUT/summary.json, OUT/summary.csv; a part run
+// (parts > 1) also writes OUT/part.json: its part, the resolved config and, per run, the
+// variant index, the scene's index in the load order and the metrics path. MergeBatch reads
+// the part folders and writes the summary one run over every scene writes (runs in the same
+// order: variant-major, scenes in load order), since a run does not depend on what ran
+// before it in the process.
+#pragma once
+
+#include <functional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "cogdrive/io/dataset.h"
+#include "cogdrive/predict/predictor.h"
+#include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/render.h"
+
+namespace cogdrive::sim {
+
+struct BatchVariant {
+  predict::Predictor* predictor = nullptr;  // not owned; used for every scene of the variant
+  PlannerVariant planner = PlannerVariant::kTree;
+};
+
+struct BatchOptions {
+  std::vector<std::string> paths;         // scenario files or folders (io::ForEachScene)
+  io::LoadOptions load;
+  std::vector<std::string> scenario_ids;  // only these (empty: all)
+  int max_scenes = 0;                     // 0: all
+  SimOptions sim;                         // every run's options (variant and target speed set per run)
+  // The desired speed of a scene (m/s; < 0: the logged speed clamped, SimOptions' rule).
+  std::function<double(const std::string& scenario_id)> target_speed;
+  std::string out_dir = "out/sim";
+  int pictures = 8;                       // snapshots + GIF for the first N scenes of each variant
+  RunPictureOptions picture;
+  bool resume = false;                    // reuse runs whose metrics.json exists
+  int part = 0, parts = 1;                // this invocation runs scenes with index % parts == part
+  std::string config_json;                // the resolved configuration (written to part.json)
+  std::ostream* lines = nullptr;          // one MetricsLine per run
+  std::ostream* progress = nullptr;       // "[done/total] runs/s ETA"
+  std::ostream* problems = nullptr;       // skipped sources and scenes
+  bool IsValid(std::string* why) const;
+};
+
+struct BatchSummary {
+  std::vector<RunMetrics> runs;  // variant-major, scenes in load order
+  size_t num_variants = 0;
+  bool skipped = false;          // a source or a scene was skipped (each reported)
+  std::string table;             // the aggregate table (+ the rare-behaviour one)
+};
+
+// Throws ConfigError on bad options, Error when no scene is found.
+BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVariant>& variants);
+
+// The summary of one split run from its part folders (any order) into out_dir. Throws
+// InputError / ConfigError naming the folder: a part missing or twice, another run's part
+// (its config differs), a folder without part.json.
+BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::string& out_dir);
+
+}  // namespace cogdrive::sim
