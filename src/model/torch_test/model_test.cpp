@@ -23,6 +23,7 @@
 #include "cogdrive/model/network.h"
 #include "cogdrive/model/threads.h"
 #include "cogdrive/train/train.h"
+#include "../../train/src/feature_store.h"  // internal to cogdrive_train: its record format
 
 namespace cogdrive::model {
 namespace {
@@ -628,6 +629,65 @@ TEST_F(ModelTest, TrainWritesRunFolderAndResumes) {
   s = train::RunTraining(opt, log);
   EXPECT_EQ(s.first_step, 4);
   EXPECT_EQ(s.last_step, 6);
+}
+
+// A scene's features through the feature file's encoding come back field for field, and
+// the batch made from them is the same tensor for tensor; damaged bytes are an Error.
+TEST_F(ModelTest, FeatureRecordsRoundTrip) {
+  const ModelConfig c = TinyConfig();
+  const auto f = Features({Crossing(10, 5, 2)}, c);
+  const std::string bytes = train::EncodeFeatures(f[0]);
+  const features::SceneFeatures g = train::DecodeFeatures(bytes, "test");
+  EXPECT_EQ(g.scenario_id, f[0].scenario_id);
+  EXPECT_EQ(g.agent_ids, f[0].agent_ids);
+  EXPECT_EQ(g.agent_history, f[0].agent_history);
+  EXPECT_EQ(g.lane_features, f[0].lane_features);
+  EXPECT_EQ(g.edge_index, f[0].edge_index);
+  EXPECT_EQ(g.future_valid, f[0].future_valid);
+  EXPECT_EQ(g.neighbor_mode, f[0].neighbor_mode);
+  const Batch a = MakeBatch(f), b = MakeBatch({g});
+  EXPECT_TRUE(torch::equal(a.agent_history, b.agent_history));
+  EXPECT_TRUE(torch::equal(a.future, b.future));
+  EXPECT_THROW(train::DecodeFeatures(bytes.substr(0, bytes.size() / 2), "test"), Error);
+  EXPECT_THROW(train::DecodeFeatures(bytes + "x", "test"), Error);
+}
+
+// Training reads its features from the run folder's feature file (memory does not grow with
+// the data): a second run reuses it and trains the same; another features config rebuilds it;
+// a damaged file is rebuilt, never read.
+TEST_F(ModelTest, TrainFeatureFileIsReusedRebuiltAndNeverReadDamaged) {
+  const char* shared = std::getenv("COGDRIVE_SHARED_DATA");
+  const std::string data = std::string(shared ? shared : "../shared/data") + "/av2";
+  if (!fs::exists(data)) GTEST_SKIP() << "no shared data at " << data;
+  const std::string config = (dir_ / "feat.json").string();
+  const std::string out = (dir_ / "feat_run").string();
+  auto write = [&](int max_agents) {
+    std::ofstream(config) << R"({"features": {"max_agents": )" << max_agents << R"(, "max_lanes": 32, "num_neighbors": 8},
+      "model": {"hidden": 16, "heads": 2, "encoder_layers": 1, "decoder_layers": 1},
+      "data": {"train": ")" << data << R"("}, "optim": {"warmup_steps": 2},
+      "train": {"out_dir": ")" << out << R"(", "steps": 3, "batch_size": 2, "log_every": 1, "seed": 3}})";
+  };
+  train::TrainCommandOptions opt;
+  opt.config_path = config;
+  opt.threads = 1;
+  write(16);
+  std::ostringstream log1, log2, log3, log4;
+  const train::TrainSummary first = train::RunTraining(opt, log1);
+  const fs::path file = fs::path(out) / "features.bin";
+  ASSERT_TRUE(fs::exists(file));
+  EXPECT_EQ(log1.str().find("reusing the features"), std::string::npos);
+  const train::TrainSummary again = train::RunTraining(opt, log2);
+  EXPECT_NE(log2.str().find("reusing the features"), std::string::npos) << log2.str();
+  EXPECT_EQ(again.num_scenes, first.num_scenes);
+  EXPECT_DOUBLE_EQ(again.last_loss, first.last_loss);  // the same features, the same training
+  write(12);  // another features config: rebuilt
+  train::RunTraining(opt, log3);
+  EXPECT_EQ(log3.str().find("reusing the features"), std::string::npos) << log3.str();
+  // Damaged (truncated in the middle): rebuilt instead of read.
+  fs::resize_file(file, fs::file_size(file) / 2);
+  const train::TrainSummary repaired = train::RunTraining(opt, log4);
+  EXPECT_EQ(log4.str().find("reusing the features"), std::string::npos) << log4.str();
+  EXPECT_EQ(repaired.num_scenes, first.num_scenes);
 }
 
 // Fine-tuning from a checkpoint: the weights are the checkpoint's (with lr 1e-20 and no weight

@@ -5,6 +5,9 @@
 #include <nlohmann/json.hpp>
 
 #include <chrono>
+#if defined(__GLIBC__)
+#include <malloc.h>
+#endif
 #include <cstdlib>
 #include <cmath>
 #include <filesystem>
@@ -23,6 +26,7 @@
 #include "cogdrive/model/config.h"
 #include "cogdrive/model/threads.h"
 #include "distributed.h"
+#include "feature_store.h"
 #include "loss_plot.h"
 
 namespace cogdrive::train {
@@ -250,7 +254,6 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   if (options.threads >= 0) cfg.loop.threads = options.threads;
   const torch::Device device = model::ResolveDevice(cfg.loop.device);
   model::SetComputeThreads(cfg.loop.threads);
-  model::ConfigureCpuRuntime();  // ~3x faster steps than glibc's default malloc (threads.h)
 
   const DistributedOptions& dist = options.distributed;
   {
@@ -280,32 +283,66 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   const std::string resolved_text = resolved.dump(2) + "\n";
   if (lead) WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
 
-  // --- Data: features of every scene, extracted once.
-  std::vector<features::SceneFeatures> scenes;
-  std::vector<uint8_t> rare;  // per scene: tagged rare
+  // --- Data: features of every scene, extracted once into the run folder's feature file and
+  // read back a batch at a time (feature_store.h), so memory does not grow with the data.
+  // The key covers the features config and every source's path, size and modification time.
+  uint64_t key = 1469598103934665603ull;
+  auto mix = [&key](const std::string& text) {
+    for (unsigned char c : text) key = (key ^ c) * 1099511628211ull;
+    key = (key ^ 0xff) * 1099511628211ull;
+  };
+  mix(resolved.at("features").dump());
+  mix(std::to_string(cfg.data.max_scenes) + (cfg.data.strict ? "strict" : ""));
+  for (const auto& path : cfg.data.train) {
+    mix(path);
+    for (const auto& src : io::ListSceneSources(path)) {
+      std::error_code ec;
+      mix(src.path + ":" + std::to_string(fs::file_size(src.path, ec)) + ":" +
+          std::to_string(fs::last_write_time(src.path, ec).time_since_epoch().count()));
+    }
+  }
+  const std::string store_path =
+      (fs::path(cfg.loop.out_dir) / (rank == 0 ? std::string("features.bin") : "features.rank" + std::to_string(rank) + ".bin"))
+          .string();
   io::LoadOptions load;
   load.strict = cfg.data.strict;
-  for (const auto& path : cfg.data.train) {
-    if (cfg.data.max_scenes && static_cast<int>(scenes.size()) >= cfg.data.max_scenes) break;
-    const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
-      try {
-        if (std::abs(s.dt_s - 0.1) > 1e-3) throw Error("dt " + std::to_string(s.dt_s) + " s (the model runs at 0.1 s)");
-        features::SceneFeatures f = features::ExtractSceneFeatures(s, s.num_observed - 1, cfg.model.features);
-        if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
-          throw Error("no future states to learn from");
-        scenes.push_back(std::move(f));
-        rare.push_back(s.RareBehaviour().empty() ? 0 : 1);
-      } catch (const Error& e) {
-        ++summary.num_skipped;
-        log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
-      }
-      return !(cfg.data.max_scenes && static_cast<int>(scenes.size()) >= cfg.data.max_scenes);
-    });
-    summary.num_skipped += ls.num_skipped;
-    for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
-  }
-  if (scenes.empty()) throw ConfigError("data.train", "no usable training scene found");
-  summary.num_scenes = static_cast<int>(scenes.size());
+  FeatureStore store(store_path, key, [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
+    int count = 0;
+    for (const auto& path : cfg.data.train) {
+      if (cfg.data.max_scenes && count >= cfg.data.max_scenes) break;
+      const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
+        try {
+          if (std::abs(s.dt_s - 0.1) > 1e-3) throw Error("dt " + std::to_string(s.dt_s) + " s (the model runs at 0.1 s)");
+          features::SceneFeatures f = features::ExtractSceneFeatures(s, s.num_observed - 1, cfg.model.features);
+          if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
+            throw Error("no future states to learn from");
+          add(f, !s.RareBehaviour().empty());
+          ++count;
+        } catch (const Error& e) {
+          ++summary.num_skipped;
+          if (lead) log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
+        }
+        return !(cfg.data.max_scenes && count >= cfg.data.max_scenes);
+      });
+      summary.num_skipped += ls.num_skipped;
+      if (lead)
+        for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
+#if defined(__GLIBC__)
+      malloc_trim(0);  // each source's scenes are gone: return their memory
+#endif
+    }
+  });
+  if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
+  if (store.reused() && lead) log << "reusing the features in " << store_path << "\n";
+  summary.num_scenes = static_cast<int>(store.size());
+  Prefetcher prefetch(store);
+  // The extraction's many short-lived allocations leave free memory in the heap: give it back
+  // before training, then ~3x faster steps than glibc's default malloc (threads.h). Without
+  // both, peak RSS at 20 000 scenes was 20 % above that at 2 000 (docs/BENCHMARKS.md).
+#if defined(__GLIBC__)
+  malloc_trim(0);
+#endif
+  model::ConfigureCpuRuntime();
 
   // --- Model, optimizer, RNG; resume from the checkpoint when asked.
   torch::manual_seed(cfg.loop.seed);
@@ -380,7 +417,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   if (options.resume) model::LoadOptimizerState(ckpt_path, optimizer);
   summary.first_step = summary.last_step = step;
 
-  if (lead) log << "training " << model::CountParameters(*net) << " parameters on " << scenes.size()
+  if (lead) log << "training " << model::CountParameters(*net) << " parameters on " << store.size()
       << " scenes, device " << device.str() << ", " << cfg.loop.threads << " threads (0 = all), run folder "
       << cfg.loop.out_dir << "\n";
 
@@ -391,11 +428,14 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   }
   // An epoch: every scene once, rare-tagged ones data.rare_repeat times, shuffled.
   std::vector<int> epoch;
-  for (int i = 0; i < static_cast<int>(scenes.size()); ++i)
-    for (int r = 0; r < (rare[i] ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
+  int num_rare = 0;
+  for (int i = 0; i < static_cast<int>(store.size()); ++i) {
+    num_rare += store.rare(i);
+    for (int r = 0; r < (store.rare(i) ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
+  }
   if (cfg.data.rare_repeat > 1 && lead)
-    log << "epoch of " << epoch.size() << " scenes: " << std::count(rare.begin(), rare.end(), 1)
-        << " rare-tagged scenes " << cfg.data.rare_repeat << " times each\n";
+    log << "epoch of " << epoch.size() << " scenes: " << num_rare << " rare-tagged scenes " << cfg.data.rare_repeat
+        << " times each\n";
   const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(epoch.size()));
   const long long batches_per_epoch = static_cast<long long>(epoch.size()) / B;
   std::vector<int> order;
@@ -435,10 +475,18 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       shuffle.position = 0;
       make_order();
     }
-    // This rank's part of the global batch: its rank stride.
-    std::vector<const features::SceneFeatures*> batch_scenes;
-    for (int i = rank; i < B; i += world) batch_scenes.push_back(&scenes[order[shuffle.position * B + i]]);
+    // This rank's part of the global batch (its rank stride), read from the feature file; the
+    // next batch of the epoch is read ahead while this one trains.
+    auto batch_indices = [&](long long position) {
+      std::vector<size_t> idx;
+      for (int i = rank; i < B; i += world) idx.push_back(static_cast<size_t>(order[position * B + i]));
+      return idx;
+    };
+    const std::vector<features::SceneFeatures> batch_features = prefetch.Next(batch_indices(shuffle.position));
     ++shuffle.position;
+    if (shuffle.position < batches_per_epoch) prefetch.Request(batch_indices(shuffle.position));
+    std::vector<const features::SceneFeatures*> batch_scenes;
+    for (const auto& f : batch_features) batch_scenes.push_back(&f);
     const double lr = LearningRate(cfg.optim, static_cast<int>(step), cfg.loop.steps);
     for (auto& group : optimizer.param_groups())
       static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
