@@ -18,7 +18,9 @@
 // The run folder receives: config.resolved.json (every key, resolved), checkpoint.pt
 // (model + optimizer + step + RNG states + resolved config; written atomically every
 // checkpoint_every steps and at the end), log.jsonl (one line per log_every steps: losses,
-// minADE/minFDE of the winner, lr, scenes/s) and loss_curves.png.
+// minADE/minFDE of the winner, lr, scenes/s) and loss_curves.png, and features.bin: every
+// training scene's features, extracted once and read back a batch at a time (reused by a
+// later run with the same features config and unchanged sources; rebuilt otherwise).
 // Seeds: torch's generator and the shuffling engine are seeded from train.seed; with
 // --resume both continue from the checkpoint's saved states.
 #pragma once
@@ -71,7 +73,7 @@ struct TrainCommandOptions {
 struct TrainSummary {
   std::string run_dir, checkpoint_path;
   long long first_step = 0, last_step = 0;  // steps run in this invocation: (first, last]
-  int num_scenes = 0;        // training scenes in memory
+  int num_scenes = 0;        // training scenes (in the run folder's feature file)
   int num_skipped = 0;       // scenes or sources left out (reasons on the log stream)
   double seconds = 0.0;
   double scenes_per_second = 0.0;
