@@ -141,7 +141,7 @@ features::SceneFeatures DecodeFeatures(const std::string& bytes, const std::stri
 
 FeatureStore::FeatureStore(
     const std::string& path, uint64_t key,
-    const std::function<void(const std::function<void(const features::SceneFeatures&, bool)>&)>& build)
+    const std::function<int(const std::function<void(const features::SceneFeatures&, bool)>&)>& build)
     : path_(path) {
   if (Open(key)) {
     reused_ = true;
@@ -153,7 +153,7 @@ FeatureStore::FeatureStore(
     if (!out) throw Error(path + ": cannot open for writing");
     out.write(kMagic, 8);
     uint64_t at = 8;
-    build([&](const features::SceneFeatures& f, bool rare) {
+    const int skipped = build([&](const features::SceneFeatures& f, bool rare) {
       const std::string bytes = EncodeFeatures(f);
       out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
       offsets_.push_back(at);
@@ -163,6 +163,7 @@ FeatureStore::FeatureStore(
     });
     Writer w;
     w.Pod<uint64_t>(key);
+    w.Pod<int64_t>(skipped);
     w.Vec(offsets_);
     w.Vec(sizes_);
     w.Vec(rare_);
@@ -204,6 +205,7 @@ bool FeatureStore::Open(uint64_t key) {
   try {
     Reader r{index, path_};
     if (r.Pod<uint64_t>() != key) return fail();  // another config or data: rebuild
+    skipped_ = static_cast<int>(r.Pod<int64_t>());
     offsets_ = r.Vec<uint64_t>();
     sizes_ = r.Vec<uint64_t>();
     rare_ = r.Vec<uint8_t>();

@@ -28,13 +28,15 @@ features::SceneFeatures DecodeFeatures(const std::string& bytes, const std::stri
 class FeatureStore {
  public:
   // Opens `path` when it exists with this key; otherwise calls build(add) to write it, where
-  // add(features, rare) appends one scene. Throws Error on I/O failure.
+  // add(features, rare) appends one scene and build returns how many inputs it skipped (kept
+  // in the index, so a reused file reports them too). Throws Error on I/O failure.
   FeatureStore(const std::string& path, uint64_t key,
-               const std::function<void(const std::function<void(const features::SceneFeatures&, bool)>&)>& build);
+               const std::function<int(const std::function<void(const features::SceneFeatures&, bool)>&)>& build);
   ~FeatureStore();
   size_t size() const { return offsets_.size(); }
   bool rare(size_t i) const { return rare_[i] != 0; }
   bool reused() const { return reused_; }
+  int skipped() const { return skipped_; }  // inputs skipped when the file was built
   features::SceneFeatures Get(size_t i) const;  // thread-safe (pread)
 
  private:
@@ -44,6 +46,7 @@ class FeatureStore {
   std::vector<uint64_t> offsets_, sizes_;
   std::vector<uint8_t> rare_;
   bool reused_ = false;
+  int skipped_ = 0;
 };
 
 // Reads batches ahead on one worker thread: Next() returns the batch requested by the previous

@@ -308,6 +308,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   load.strict = cfg.data.strict;
   FeatureStore store(store_path, key, [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
     int count = 0;
+    const int skipped_before = summary.num_skipped;
     for (const auto& path : cfg.data.train) {
       if (cfg.data.max_scenes && count >= cfg.data.max_scenes) break;
       const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
@@ -331,9 +332,16 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       malloc_trim(0);  // each source's scenes are gone: return their memory
 #endif
     }
+    return summary.num_skipped - skipped_before;
   });
   if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
-  if (store.reused() && lead) log << "reusing the features in " << store_path << "\n";
+  if (store.reused()) {
+    summary.num_skipped += store.skipped();
+    if (lead)
+      log << "reusing the features in " << store_path
+          << (store.skipped() ? " (" + std::to_string(store.skipped()) + " inputs were skipped when they were extracted)" : "")
+          << "\n";
+  }
   summary.num_scenes = static_cast<int>(store.size());
   Prefetcher prefetch(store);
   // The extraction's many short-lived allocations leave free memory in the heap: give it back
