@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
@@ -688,6 +689,26 @@ TEST_F(ModelTest, TrainFeatureFileIsReusedRebuiltAndNeverReadDamaged) {
   const train::TrainSummary repaired = train::RunTraining(opt, log4);
   EXPECT_EQ(log4.str().find("reusing the features"), std::string::npos) << log4.str();
   EXPECT_EQ(repaired.num_scenes, first.num_scenes);
+  // An index of the right key but another layout (the first format had no skipped count: 8
+  // bytes fewer after the key) is rebuilt too, and nothing of the bad index survives.
+  {
+    std::string bytes;
+    {
+      std::ifstream in(file, std::ios::binary);
+      bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    uint64_t index_at = 0;
+    std::memcpy(&index_at, bytes.data() + bytes.size() - 16, 8);
+    bytes.erase(index_at + 8, 8);
+    std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
+  }
+  std::ostringstream log5;
+  const train::TrainSummary rebuilt = train::RunTraining(opt, log5);
+  EXPECT_EQ(log5.str().find("reusing the features"), std::string::npos) << log5.str();
+  EXPECT_EQ(rebuilt.num_scenes, first.num_scenes);
+  std::ostringstream log6;
+  train::RunTraining(opt, log6);  // and the rebuilt file is read again
+  EXPECT_NE(log6.str().find("reusing the features"), std::string::npos) << log6.str();
 }
 
 // Fine-tuning from a checkpoint: the weights are the checkpoint's (with lr 1e-20 and no weight

@@ -147,6 +147,9 @@ FeatureStore::FeatureStore(
     reused_ = true;
     return;
   }
+  offsets_.clear();
+  sizes_.clear();
+  rare_.clear();
   {
     AtomicFile file(path);
     std::ofstream out(file.temp_path(), std::ios::binary | std::ios::trunc);
@@ -202,19 +205,29 @@ bool FeatureStore::Open(uint64_t key) {
   std::string index(static_cast<size_t>(end - 8 - static_cast<off_t>(index_at)), '\0');
   if (::pread(fd, index.data(), index.size(), static_cast<off_t>(index_at)) != static_cast<ssize_t>(index.size()))
     return fail();
+  // Parsed into locals, kept only when the whole index is valid (a failed parse must leave
+  // nothing behind for the rebuild to append to).
+  std::vector<uint64_t> offsets, sizes;
+  std::vector<uint8_t> rare;
+  int64_t skipped = 0;
   try {
     Reader r{index, path_};
     if (r.Pod<uint64_t>() != key) return fail();  // another config or data: rebuild
-    skipped_ = static_cast<int>(r.Pod<int64_t>());
-    offsets_ = r.Vec<uint64_t>();
-    sizes_ = r.Vec<uint64_t>();
-    rare_ = r.Vec<uint8_t>();
-    if (offsets_.size() != sizes_.size() || offsets_.size() != rare_.size()) return fail();
-    for (size_t i = 0; i < offsets_.size(); ++i)
-      if (offsets_[i] + sizes_[i] > index_at) return fail();
+    skipped = r.Pod<int64_t>();
+    offsets = r.Vec<uint64_t>();
+    sizes = r.Vec<uint64_t>();
+    rare = r.Vec<uint8_t>();
+    if (r.Pod<uint64_t>() != index_at || r.at != index.size()) return fail();  // the index ends with its offset
+    if (offsets.size() != sizes.size() || offsets.size() != rare.size() || skipped < 0) return fail();
+    for (size_t i = 0; i < offsets.size(); ++i)
+      if (offsets[i] < 8 || sizes[i] > index_at || offsets[i] > index_at - sizes[i]) return fail();
   } catch (const Error&) {
     return fail();
   }
+  offsets_ = std::move(offsets);
+  sizes_ = std::move(sizes);
+  rare_ = std::move(rare);
+  skipped_ = static_cast<int>(skipped);
   fd_ = fd;
   return true;
 }
