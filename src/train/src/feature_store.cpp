@@ -17,6 +17,7 @@ namespace {
 constexpr char kMagic[9] = "CDFEAT1\n";
 constexpr char kIndexMagic[9] = "CDFEATIX";
 
+// Bytes out: the fields of a record or of the index, in order.
 struct Writer {
   std::string out;
   template <typename T>
@@ -24,6 +25,7 @@ struct Writer {
     static_assert(std::is_trivially_copyable_v<T>);
     out.append(reinterpret_cast<const char*>(&v), sizeof(T));
   }
+  void Int(const int& v) { Pod<int32_t>(v); }
   template <typename T>
   void Vec(const std::vector<T>& v) {
     Pod<uint64_t>(v.size());
@@ -33,14 +35,26 @@ struct Writer {
     Pod<uint64_t>(s.size());
     out += s;
   }
+  void StrVec(const std::vector<std::string>& v) {
+    Pod<uint64_t>(v.size());
+    for (const auto& s : v) Str(s);
+  }
+  template <typename E>
+  void EnumVec(const std::vector<E>& v) {
+    std::vector<int32_t> ints;
+    for (E e : v) ints.push_back(static_cast<int32_t>(e));
+    Vec(ints);
+  }
 };
 
+// Bytes in, the same calls filling the fields; every length is checked against what is left.
 struct Reader {
   const std::string& in;
   const std::string& source;
   size_t at = 0;
   void Need(size_t n) {
-    if (n > in.size() - at) throw Error(source + ": truncated feature record (need " + std::to_string(n) + " bytes at " + std::to_string(at) + ")");
+    if (n > in.size() - at)
+      throw Error(source + ": truncated feature record (need " + std::to_string(n) + " bytes at " + std::to_string(at) + ")");
   }
   template <typename T>
   T Pod() {
@@ -50,91 +64,76 @@ struct Reader {
     at += sizeof(T);
     return v;
   }
+  void Int(int& v) { v = Pod<int32_t>(); }
   template <typename T>
-  std::vector<T> Vec() {
+  void Vec(std::vector<T>& v) {
     const uint64_t n = Pod<uint64_t>();
     if (n > (in.size() - at) / sizeof(T)) throw Error(source + ": bad vector length in a feature record");
-    std::vector<T> v(n);
+    v.resize(n);
     if (n) std::memcpy(v.data(), in.data() + at, n * sizeof(T));
     at += n * sizeof(T);
-    return v;
   }
-  std::string Str() {
+  void Str(std::string& s) {
     const uint64_t n = Pod<uint64_t>();
     Need(n);
-    std::string s = in.substr(at, n);
+    s = in.substr(at, n);
     at += n;
-    return s;
+  }
+  void StrVec(std::vector<std::string>& v) {
+    const uint64_t n = Pod<uint64_t>();
+    if (n > in.size() - at) throw Error(source + ": bad string count in a feature record");
+    v.resize(n);
+    for (auto& s : v) Str(s);
+  }
+  template <typename E>
+  void EnumVec(std::vector<E>& v) {
+    std::vector<int32_t> ints;
+    Vec(ints);
+    v.clear();
+    for (int32_t e : ints) v.push_back(static_cast<E>(e));
   }
 };
 
-template <typename E>
-std::vector<int32_t> Ints(const std::vector<E>& v) {
-  std::vector<int32_t> out;
-  for (E e : v) out.push_back(static_cast<int32_t>(e));
-  return out;
-}
-template <typename E>
-std::vector<E> Enums(const std::vector<int32_t>& v) {
-  std::vector<E> out;
-  for (int32_t e : v) out.push_back(static_cast<E>(e));
-  return out;
+// The one field list of a record, for writing (Writer, const features) and reading (Reader).
+template <typename Io, typename Features>
+void RecordFields(Io& io, Features& f) {
+  io.Str(f.scenario_id);
+  io.Int(f.current_step);
+  io.Int(f.history_steps);
+  io.Int(f.future_steps);
+  io.Int(f.lane_points);
+  io.Int(f.num_agents);
+  io.Int(f.num_lanes);
+  io.Int(f.edges_per_token);
+  io.StrVec(f.agent_ids);
+  io.EnumVec(f.agent_types);
+  io.Vec(f.agent_poses);
+  io.Vec(f.agent_history);
+  io.Vec(f.lane_ids);
+  io.EnumVec(f.lane_types);
+  io.Vec(f.lane_poses);
+  io.Vec(f.lane_features);
+  io.Vec(f.edge_index);
+  io.Vec(f.edge_rel);
+  io.Vec(f.future);
+  io.Vec(f.future_valid);
+  io.Vec(f.neighbor_index);
+  io.Vec(f.neighbor_mode);
+  io.Vec(f.neighbor_side);
 }
 
 }  // namespace
 
 std::string EncodeFeatures(const features::SceneFeatures& f) {
   Writer w;
-  w.Str(f.scenario_id);
-  for (int v : {f.current_step, f.history_steps, f.future_steps, f.lane_points, f.num_agents, f.num_lanes, f.edges_per_token})
-    w.Pod<int32_t>(v);
-  w.Pod<uint64_t>(f.agent_ids.size());
-  for (const auto& id : f.agent_ids) w.Str(id);
-  w.Vec(Ints(f.agent_types));
-  w.Vec(f.agent_poses);
-  w.Vec(f.agent_history);
-  w.Vec(f.lane_ids);
-  w.Vec(Ints(f.lane_types));
-  w.Vec(f.lane_poses);
-  w.Vec(f.lane_features);
-  w.Vec(f.edge_index);
-  w.Vec(f.edge_rel);
-  w.Vec(f.future);
-  w.Vec(f.future_valid);
-  w.Vec(f.neighbor_index);
-  w.Vec(f.neighbor_mode);
-  w.Vec(f.neighbor_side);
+  RecordFields(w, f);
   return w.out;
 }
 
 features::SceneFeatures DecodeFeatures(const std::string& bytes, const std::string& source) {
   Reader r{bytes, source};
   features::SceneFeatures f;
-  f.scenario_id = r.Str();
-  f.current_step = r.Pod<int32_t>();
-  f.history_steps = r.Pod<int32_t>();
-  f.future_steps = r.Pod<int32_t>();
-  f.lane_points = r.Pod<int32_t>();
-  f.num_agents = r.Pod<int32_t>();
-  f.num_lanes = r.Pod<int32_t>();
-  f.edges_per_token = r.Pod<int32_t>();
-  const uint64_t ids = r.Pod<uint64_t>();
-  if (ids > bytes.size()) throw Error(source + ": bad agent count in a feature record");
-  for (uint64_t i = 0; i < ids; ++i) f.agent_ids.push_back(r.Str());
-  f.agent_types = Enums<ObjectType>(r.Vec<int32_t>());
-  f.agent_poses = r.Vec<Pose2>();
-  f.agent_history = r.Vec<float>();
-  f.lane_ids = r.Vec<int64_t>();
-  f.lane_types = Enums<LaneType>(r.Vec<int32_t>());
-  f.lane_poses = r.Vec<Pose2>();
-  f.lane_features = r.Vec<float>();
-  f.edge_index = r.Vec<int>();
-  f.edge_rel = r.Vec<float>();
-  f.future = r.Vec<float>();
-  f.future_valid = r.Vec<uint8_t>();
-  f.neighbor_index = r.Vec<int>();
-  f.neighbor_mode = r.Vec<int>();
-  f.neighbor_side = r.Vec<float>();
+  RecordFields(r, f);
   if (r.at != bytes.size()) throw Error(source + ": trailing bytes in a feature record");
   return f;
 }
@@ -214,9 +213,9 @@ bool FeatureStore::Open(uint64_t key) {
     Reader r{index, path_};
     if (r.Pod<uint64_t>() != key) return fail();  // another config or data: rebuild
     skipped = r.Pod<int64_t>();
-    offsets = r.Vec<uint64_t>();
-    sizes = r.Vec<uint64_t>();
-    rare = r.Vec<uint8_t>();
+    r.Vec(offsets);
+    r.Vec(sizes);
+    r.Vec(rare);
     if (r.Pod<uint64_t>() != index_at || r.at != index.size()) return fail();  // the index ends with its offset
     if (offsets.size() != sizes.size() || offsets.size() != rare.size() || skipped < 0) return fail();
     for (size_t i = 0; i < offsets.size(); ++i)
