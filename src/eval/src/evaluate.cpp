@@ -356,7 +356,6 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
       } else {
         if (!r.excluded) {
           r = EvaluateScene(scene, *prediction, options, source.Name());
-          r.index = index;
           if (!have_dt) report.dt_s = scene.dt_s, have_dt = true;
         }
         if (save) (*save)[scene.id] = std::move(*prediction);

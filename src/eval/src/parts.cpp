@@ -2,13 +2,12 @@
 // (evaluate.h: EvalPartJson, MergeEvalParts).
 #include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <iterator>
 #include <limits>
 
 #include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/core/file_util.h"
 #include "cogdrive/eval/evaluate.h"
 
 namespace cogdrive::eval {
@@ -145,11 +144,10 @@ EvalReport MergeEvalParts(const std::vector<std::string>& part_files) {
   int parts = -1;
   long long dt_index = -1;
   for (const std::string& path : part_files) {
-    std::ifstream in(path);
-    if (!in) throw InputError(path, "", "cannot be read");
+    const std::string text = ReadFileText(path);  // InputError naming the file
     json j;
     try {
-      j = json::parse(std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()));
+      j = json::parse(text);
     } catch (const json::exception& e) {
       throw InputError(path, "", std::string("not JSON: ") + e.what());
     }

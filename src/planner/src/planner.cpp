@@ -586,25 +586,20 @@ struct Planner::Impl {
         }
       }
       // Soft rows; each adds its violation at the iterate to the merit.
-      // The merit counts every violation; acceptance (max_violation) counts a corridor row's
-      // only beyond its tolerated part: on the root (t <= T_b, what is executed before the
-      // next replans) beyond corridor_margin_m (the lane boundary less the ego's predicted
-      // back-off is the limit); after T_b beyond the whole back-off (margin + beta sigma): a
-      // contingency 1-5 s ahead is replanned every cycle before it is driven, so there the
-      // lane boundary itself is the limit and the predicted back-off shapes the optimum
-      // through the merit (docs/DEPARTURES.md).
-      double corridor_tolerated = opt.corridor_margin_m;
-      auto note = [&](double viol, RowKind kind, int agent, int mode) {
+      // The merit counts every violation; acceptance (max_violation) counts a row's violation
+      // only beyond its `tolerated` part (0 but for the corridor rows, below).
+      auto note = [&](double viol, RowKind kind, int agent, int mode, double tolerated = 0.0) {
         penalty += rho * viol;
-        if (kind == RowKind::kCorridor) viol = std::max(0.0, viol - corridor_tolerated);
+        viol = std::max(0.0, viol - tolerated);
         if (viol > worst) {
           worst = viol;
           build_tag = {kind, agent, mode, node.step};
         }
       };
-      auto add_row = [&](const StateRow& g, double h, RowKind kind, int agent = -1, int mode = -1) {
+      auto add_row = [&](const StateRow& g, double h, RowKind kind, int agent = -1, int mode = -1,
+                         double tolerated = 0.0) {
         q.soft.push_back({g, h, rho});
-        note(std::max(0.0, g.dot(zi) - h), kind, agent, mode);
+        note(std::max(0.0, g.dot(zi) - h), kind, agent, mode, tolerated);
       };
       // Speed 0 <= v <= max_speed: rows only within kSpeedRowBand of a bound (a single SQP
       // step does not move the speed of a node that far); the merit counts every violation.
@@ -654,18 +649,23 @@ struct Planner::Impl {
         int hint = hints[i];
         const ReferencePath::Point pc = ref.Project(ec[j], &hint);
         const double back_off = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(static_cast<int>(i), pc.normal);
-        corridor_tolerated = node.step > nb ? back_off : opt.corridor_margin_m;
+        // Acceptance tolerates the margin (a preference) on the root (t <= T_b: what is driven
+        // before the next replans; the lane boundary less the ego's predicted back-off is the
+        // limit) and the whole back-off after T_b (a contingency 1-5 s ahead is replanned
+        // before it is driven: the lane boundary itself is the limit there, the back-off
+        // shapes the optimum through the merit; docs/DEPARTURES.md).
+        const double tolerated = node.step > nb ? back_off : opt.corridor_margin_m;
         const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
         const double e0 = pc.lateral - gl.dot(zi);
         const double ds = std::max(0.0, pc.s - s_start);
         if (ego_corners[j].y > 0) {
           const double allowed = std::max(
               0.0, excess_left + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
-          add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor);
+          add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
         } else {
           const double allowed = std::max(
               0.0, excess_right + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
-          add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor);
+          add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
         }
       }
       // Separating hyperplanes between the ego's box and each agent's box, per group of modes.

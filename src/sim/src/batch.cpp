@@ -5,8 +5,6 @@
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 
 #include <nlohmann/json.hpp>
 
@@ -21,12 +19,6 @@ std::string SafeName(std::string s) {
   for (char& c : s)
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' || c == '.' || c == '+')) c = '_';
   return s;
-}
-
-std::string ReadText(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw InputError(path, "", "cannot be read");
-  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
 // The summary files and table of a set of runs.
@@ -118,7 +110,7 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
       const std::string done_path = dir + "/metrics.json";
       const nlohmann::ordered_json entry = {{"variant", vi}, {"scene", scene_index[i]}, {"metrics", rel + "/metrics.json"}};
       if (options.resume && std::filesystem::exists(done_path)) {
-        summary.runs.push_back(MetricsFromJson(ReadText(done_path), done_path));
+        summary.runs.push_back(MetricsFromJson(ReadFileText(done_path), done_path));
         part_runs.push_back(entry);
         ++done;
         continue;
@@ -181,7 +173,7 @@ BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::st
     const std::string path = dir + "/part.json";
     nlohmann::json j;
     try {
-      j = nlohmann::json::parse(ReadText(path));
+      j = nlohmann::json::parse(ReadFileText(path));
     } catch (const nlohmann::json::exception& e) {
       throw InputError(path, "", std::string("not a part file written by `cogdrive sim --part`: ") + e.what());
     }
@@ -207,7 +199,7 @@ BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::st
   std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
     return a.variant != b.variant ? a.variant < b.variant : a.scene < b.scene;
   });
-  for (const Entry& e : entries) summary.runs.push_back(MetricsFromJson(ReadText(e.path), e.path));
+  for (const Entry& e : entries) summary.runs.push_back(MetricsFromJson(ReadFileText(e.path), e.path));
   std::filesystem::create_directories(out_dir);
   Summarise(out_dir, &summary);
   return summary;

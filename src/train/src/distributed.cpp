@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/core/hash.h"
 
 namespace cogdrive::train {
 
@@ -89,9 +90,7 @@ void ProcessGroup::Barrier(const std::string& what) {
 }
 
 void ProcessGroup::CheckSame(const std::string& text, const std::string& what) {
-  uint64_t h = 1469598103934665603ull;  // FNV-1a: the same on every machine and build
-  for (unsigned char c : text) h = (h ^ c) * 1099511628211ull;
-  const std::string mine = std::to_string(h);
+  const std::string mine = std::to_string(Fnv1a(text));  // the same on every machine and build
   std::vector<std::string> all(options_.world_size);
   Guarded(options_, "comparing the " + what, [&] {
     impl_->store->set(what + "/" + std::to_string(options_.rank), std::vector<uint8_t>(mine.begin(), mine.end()));

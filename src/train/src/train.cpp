@@ -20,6 +20,7 @@
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/core/file_util.h"
+#include "cogdrive/core/hash.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/model/batch.h"
 #include "cogdrive/model/checkpoint.h"
@@ -286,11 +287,8 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   // --- Data: features of every scene, extracted once into the run folder's feature file and
   // read back a batch at a time (feature_store.h), so memory does not grow with the data.
   // The key covers the features config and every source's path, size and modification time.
-  uint64_t key = 1469598103934665603ull;
-  auto mix = [&key](const std::string& text) {
-    for (unsigned char c : text) key = (key ^ c) * 1099511628211ull;
-    key = (key ^ 0xff) * 1099511628211ull;
-  };
+  uint64_t key = kFnv1aOffset;
+  auto mix = [&key](const std::string& text) { key = Fnv1a(text, key); };
   mix(resolved.at("features").dump());
   mix(std::to_string(cfg.data.max_scenes) + (cfg.data.strict ? "strict" : ""));
   for (const auto& path : cfg.data.train) {
@@ -328,9 +326,6 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
       summary.num_skipped += ls.num_skipped;
       if (lead)
         for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
-#if defined(__GLIBC__)
-      malloc_trim(0);  // each source's scenes are gone: return their memory
-#endif
     }
     return summary.num_skipped - skipped_before;
   });
@@ -344,9 +339,9 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   }
   summary.num_scenes = static_cast<int>(store.size());
   Prefetcher prefetch(store);
-  // The extraction's many short-lived allocations leave free memory in the heap: give it back
-  // before training, then ~3x faster steps than glibc's default malloc (threads.h). Without
-  // both, peak RSS at 20 000 scenes was 20 % above that at 2 000 (docs/BENCHMARKS.md).
+  // The extraction's short-lived allocations leave free memory in the heap: give it back before
+  // training (measured: RSS 290 -> 161 MB at 20 000 scenes), then ~3x faster steps than glibc's
+  // default malloc (threads.h). The run's peak is then a training step's (docs/BENCHMARKS.md).
 #if defined(__GLIBC__)
   malloc_trim(0);
 #endif
