@@ -478,10 +478,10 @@ double TargetSpeedFor(const std::string& spec, const std::string& scenario_id) {
 
 nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vector<SimVariant>& variants,
                                      const std::string& model) {
-  const sim::SimOptions& s = o.sim;
+  const sim::SimOptions& s = o.batch.sim;
   const planner::PlannerOptions& p = s.planner;
   nlohmann::ordered_json j;
-  j["paths"] = o.paths;
+  j["paths"] = o.batch.paths;
   j["ego"] = s.ego_id;
   j["start_s"] = s.start_s;
   j["duration_s"] = s.duration_s;
@@ -535,14 +535,14 @@ std::string DefaultModelPathFor(int observed_steps) {
 
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) {
   if (!options.merge.empty()) {
-    if (!options.paths.empty()) throw ConfigError("--merge", "merges part folders; give no scenes with it");
-    const sim::BatchSummary merged = sim::MergeBatch(options.merge, options.out_dir);
+    if (!options.batch.paths.empty()) throw ConfigError("--merge", "merges part folders; give no scenes with it");
+    const sim::BatchSummary merged = sim::MergeBatch(options.merge, options.batch.out_dir);
     out << "\n" << merged.table;
-    out << "merged " << options.merge.size() << " parts (" << merged.runs.size() << " runs) into " << options.out_dir
+    out << "merged " << options.merge.size() << " parts (" << merged.runs.size() << " runs) into " << options.batch.out_dir
         << "/summary.json and summary.csv\n";
     return kExitOk;
   }
-  if (options.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");
+  if (options.batch.paths.empty()) throw ConfigError("SCENE", "give at least one scenario file or folder");
   if (!options.model.empty() && !options.predictors.empty() && !options.compare)
     throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
   TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
@@ -573,34 +573,23 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
     batch_variants.push_back({predictors[v.predictor].get(), v.planner});
   }
 
-  sim::BatchOptions batch;
-  batch.paths = options.paths;
-  batch.load = options.load;
-  batch.scenario_ids = options.scenario_ids;
-  batch.max_scenes = options.max_scenes;
-  batch.sim = options.sim;
+  sim::BatchOptions batch = options.batch;
   batch.sim.route_source = sim::ParseRouteSource(options.route_source);
   batch.sim.agents = sim::ParseAgentPolicy(options.agents);
   batch.target_speed = [&](const std::string& id) { return TargetSpeedFor(options.target_speed, id); };
-  batch.out_dir = options.out_dir;
-  batch.pictures = options.pictures;
-  batch.picture = options.picture;
-  batch.resume = options.resume;
-  batch.part = options.part;
-  batch.parts = options.parts;
   const std::string config = SimConfigJson(options, variants, model).dump(2) + "\n";
   batch.config_json = config;
   batch.lines = &out;
   batch.progress = options.progress ? &err : nullptr;
   batch.problems = &err;
-  std::filesystem::create_directories(options.out_dir);
-  WriteFileAtomic(options.out_dir + "/config.json", config);
+  std::filesystem::create_directories(batch.out_dir);
+  WriteFileAtomic(batch.out_dir + "/config.json", config);
   const sim::BatchSummary summary = sim::RunBatch(batch, batch_variants);
   out << "\n" << summary.table;
-  if (options.parts > 1)
-    out << "part " << options.part << " of " << options.parts << ": merge the parts with `cogdrive sim --merge DIR... --out OUT`\n";
-  out << "wrote " << options.out_dir << "/summary.json, summary.csv and per-run metrics"
-      << (options.pictures > 0 ? ", snapshots.png, run.gif" : "") << "\n";
+  if (batch.parts > 1)
+    out << "part " << batch.part << " of " << batch.parts << ": merge the parts with `cogdrive sim --merge DIR... --out OUT`\n";
+  out << "wrote " << batch.out_dir << "/summary.json, summary.csv and per-run metrics"
+      << (batch.pictures > 0 ? ", snapshots.png, run.gif" : "") << "\n";
   return summary.skipped ? kExitSkipped : kExitOk;
 }
 
@@ -628,10 +617,10 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
     out << "== reusing the generated scenes in " << scenes_dir << "\n";
   }
   SimCommandOptions sim_options;
-  sim_options.paths = {scenes_dir};
+  sim_options.batch.paths = {scenes_dir};
   sim_options.compare = true;
-  sim_options.out_dir = options.out_dir + "/generated";
-  sim_options.pictures = 2;
+  sim_options.batch.out_dir = options.out_dir + "/generated";
+  sim_options.batch.pictures = 2;
   sim_options.progress = false;
   sim_options.model_factory = options.model_factory;
   out << "\n== closed loop on the generated scenes (ego = focal agent, from 4.0 s for 6 s)\n";
@@ -641,9 +630,9 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
   const std::string av2 = data + "/av2";
   if (std::filesystem::is_directory(av2)) {
     SimCommandOptions real = sim_options;
-    real.paths = {av2};
-    real.pictures = 2;
-    real.out_dir = options.out_dir + "/av2";
+    real.batch.paths = {av2};
+    real.batch.pictures = 2;
+    real.batch.out_dir = options.out_dir + "/av2";
     real.target_speed = "24520ce8=4,f4eaa49a=8,08a8b0c9=8,624a047f=8";  // ../shared/docs/DATA.md
     out << "\n== closed loop on the real Argoverse 2 scenes (ego AV, from 4.0 s for 6 s)\n";
     status = std::max(status, Sim(real, out, err));

@@ -14,6 +14,7 @@
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
 #include "cogdrive/sim/render.h"
@@ -142,8 +143,9 @@ struct SimVariant {
   sim::PlannerVariant planner = sim::PlannerVariant::kTree;
 };
 struct SimCommandOptions {
-  std::vector<std::string> paths;
-  sim::SimOptions sim;
+  // Scenes, per-run options, outputs, pictures, resume, parts: the batch library's own
+  // options (cogdrive/sim/batch.h); Sim() adds the variants, the target speeds and streams.
+  sim::BatchOptions batch;
   // "V" for every scene, or "PREFIX=V,PREFIX=V,..." by scenario-id prefix ("*=V": the rest).
   std::string target_speed;
   std::string route_source = "log";     // "log" | "map" (sim::RouteSource)
@@ -155,22 +157,10 @@ struct SimCommandOptions {
   bool compare = false;   // the three standard variants (tree+model, tree+lane-following,
                           // single-mode+model; without a model: tree+lane-following,
                           // single-mode+lane-following, tree+constant-velocity)
-  std::string out_dir = "out/sim";
-  int pictures = 8;       // snapshot + GIF for the first N scenes of each variant (0: none)
-  sim::RunPictureOptions picture;  // panel / frame sizes, frame step
-  int max_scenes = 0;     // 0: all
-  std::vector<std::string> scenario_ids;  // only these scenes (empty: all)
-  // Reuse the runs whose metrics.json is already in the output folder (a killed batch goes
-  // on where it stopped); their pictures are not redrawn.
-  bool resume = false;
   bool progress = true;
-  // Across machines: this invocation runs part `part` of `parts` (the scenes whose index in
-  // the load order is part mod parts) and writes OUT/part.json next to the runs; `merge`:
-  // instead of simulating, combine the given part folders' runs into OUT's summary.json,
-  // summary.csv and table, exactly as one run over every scene writes them.
-  int part = 0, parts = 1;
+  // Instead of simulating, combine these part folders (written with batch.parts > 1) into
+  // batch.out_dir's summary.json, summary.csv and table, as one run over every scene writes them.
   std::vector<std::string> merge;
-  io::LoadOptions load;
   std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err);

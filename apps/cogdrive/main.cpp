@@ -124,11 +124,11 @@ int main(int argc, char** argv) {
 
   cogdrive::app::SimCommandOptions sim;
   auto* sim_cmd = app.add_subcommand("sim", "closed-loop log-replay simulation: predict + plan every 0.1 s, metrics, pictures");
-  sim_cmd->add_option("scenes", sim.paths, "scenario files or folders (none with --merge)");
-  sim_cmd->add_option("--ego", sim.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
-  sim_cmd->add_option("--start", sim.sim.start_s, "ego control starts at this time, s (default 4.0)")
+  sim_cmd->add_option("scenes", sim.batch.paths, "scenario files or folders (none with --merge)");
+  sim_cmd->add_option("--ego", sim.batch.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
+  sim_cmd->add_option("--start", sim.batch.sim.start_s, "ego control starts at this time, s (default 4.0)")
       ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--duration", sim.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
+  sim_cmd->add_option("--duration", sim.batch.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
   sim_cmd->add_option("--target-speed", sim.target_speed,
                       "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
   sim_cmd->add_option("--route-source", sim.route_source,
@@ -136,39 +136,39 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--agents", sim.agents,
                       "the other agents: log (replay; default) | idm (react to the ego: IDM+ along their lanes, pedestrians wait)")
       ->check(CLI::IsMember({"log", "idm"}));
-  sim_cmd->add_option("--route", sim.sim.route, "reference route as lane ids (default: nearest lane + successors)")
+  sim_cmd->add_option("--route", sim.batch.sim.route, "reference route as lane ids (default: nearest lane + successors)")
       ->delimiter(',');
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
       ->delimiter(',');
   sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
-  sim_cmd->add_option("--horizon", sim.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
+  sim_cmd->add_option("--horizon", sim.batch.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
       ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
-  sim_cmd->add_option("--work-budget", sim.sim.planner.work_budget_qp_iterations,
+  sim_cmd->add_option("--work-budget", sim.batch.sim.planner.work_budget_qp_iterations,
                       "planner budget per cycle in QP iterations: deterministic (default 200; 0 = none)")
       ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--max-branches", sim.sim.planner.max_branches,
+  sim_cmd->add_option("--max-branches", sim.batch.sim.planner.max_branches,
                       "tree: at most this many branches, the most probable modes (default 6; the root stays safe against every mode)")
       ->check(CLI::PositiveNumber);
-  sim_cmd->add_option("--wall-budget", sim.sim.planner.time_budget_s,
+  sim_cmd->add_option("--wall-budget", sim.batch.sim.planner.time_budget_s,
                       "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")
       ->check(CLI::NonNegativeNumber);
   sim_cmd->add_flag("--compare", sim.compare, "run the three standard variants (tree + learned, tree + baseline, single-mode)");
-  sim_cmd->add_option("--out", sim.out_dir, "output folder (default out/sim)");
-  sim_cmd->add_option("--pictures", sim.pictures, "snapshots + GIF for the first N scenes (default 8; 0 = none)")
+  sim_cmd->add_option("--out", sim.batch.out_dir, "output folder (default out/sim)");
+  sim_cmd->add_option("--pictures", sim.batch.pictures, "snapshots + GIF for the first N scenes (default 8; 0 = none)")
       ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--panels", sim.picture.panels, "snapshots in the figure (default 4)")->check(CLI::Range(1, 12));
-  sim_cmd->add_option("--frame-px", sim.picture.frame_px, "animation frame side, px (default 640)")->check(CLI::Range(100, 4000));
-  sim_cmd->add_option("--frame-every", sim.picture.frame_every, "animate every n-th cycle (default 1)")->check(CLI::PositiveNumber);
-  sim_cmd->add_flag("--resume", sim.resume, "reuse the runs already in --out (metrics.json), run the rest");
-  sim_cmd->add_option("--scenario", sim.scenario_ids, "only these scene ids (comma list)")->delimiter(',');
-  sim_cmd->add_option("--max-scenes", sim.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
+  sim_cmd->add_option("--panels", sim.batch.picture.panels, "snapshots in the figure (default 4)")->check(CLI::Range(1, 12));
+  sim_cmd->add_option("--frame-px", sim.batch.picture.frame_px, "animation frame side, px (default 640)")->check(CLI::Range(100, 4000));
+  sim_cmd->add_option("--frame-every", sim.batch.picture.frame_every, "animate every n-th cycle (default 1)")->check(CLI::PositiveNumber);
+  sim_cmd->add_flag("--resume", sim.batch.resume, "reuse the runs already in --out (metrics.json), run the rest");
+  sim_cmd->add_option("--scenario", sim.batch.scenario_ids, "only these scene ids (comma list)")->delimiter(',');
+  sim_cmd->add_option("--max-scenes", sim.batch.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
   sim_cmd->add_flag("!--no-progress", sim.progress, "no progress lines on stderr");
-  sim_cmd->add_option("--part", sim.part, "across machines: run part I of --parts (scenes I, I + M, ... in load order)")
+  sim_cmd->add_option("--part", sim.batch.part, "across machines: run part I of --parts (scenes I, I + M, ... in load order)")
       ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--parts", sim.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
+  sim_cmd->add_option("--parts", sim.batch.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
   sim_cmd->add_option("--merge", sim.merge, "combine these part folders (written with --part) into --out's summary");
-  AddLoadOptions(sim_cmd, &sim.load);
+  AddLoadOptions(sim_cmd, &sim.batch.load);
 
 #ifdef COGDRIVE_HAVE_TORCH
   cogdrive::train::TrainCommandOptions train;
