@@ -538,7 +538,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     window_scenes += B;
     total_scenes += B;
 
-    if (step % cfg.loop.log_every == 0 || step == cfg.loop.steps) {
+    if (step % cfg.loop.log_every == 0 || step == cfg.loop.steps || step == last) {  // --until-step: its last step too
       const auto now = std::chrono::steady_clock::now();
       const double dt = std::chrono::duration<double>(now - window_start).count();
       const double rate = window_scenes / std::max(dt, 1e-9);
