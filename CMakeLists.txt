@@ -9,6 +9,9 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# Position-independent code everywhere: the static module libraries also link into the
+# Python extension (python/), a shared object.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 option(COGDRIVE_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(COGDRIVE_BUILD_TESTS "Build the test binary" ON)
@@ -47,6 +50,10 @@ if(COGDRIVE_HAVE_TORCH)
   add_subdirectory(src/train)
 endif()
 add_subdirectory(apps/cogdrive)
+option(COGDRIVE_PYTHON "Build the Python package (pybind11)" ON)
+if(COGDRIVE_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(COGDRIVE_BUILD_TESTS)
   enable_testing()

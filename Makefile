@@ -10,7 +10,8 @@ SHARED_DATA ?= $(abspath $(CURDIR)/../shared/data)
 PACKAGES := cmake g++ make pkg-config ccache libgtest-dev libbenchmark-dev \
   nlohmann-json3-dev libcli11-dev libpugixml-dev libproj-dev proj-data libsnappy-dev \
   libzstd-dev zlib1g-dev libcairo2-dev fonts-dejavu-core libeigen3-dev libopenblas-dev \
-  coinor-libipopt-dev libtorch-dev libgloo-dev libgif-dev sumo sumo-tools clang libclang-rt-14-dev
+  coinor-libipopt-dev libtorch-dev libgloo-dev libgif-dev sumo sumo-tools clang libclang-rt-14-dev \
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib python3-venv
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 CMAKE_FLAGS ?=
 

@@ -13,6 +13,9 @@ if(TARGET cogdrive_model)
   add_executable(cogdrive_bench_model bench_model.cpp)
   target_link_libraries(cogdrive_bench_model PRIVATE cogdrive::model benchmark::benchmark)
   target_precompile_headers(cogdrive_bench_model REUSE_FROM cogdrive_model)
+  # The shared header was compiled as a library's (-fPIC): compile this executable alike.
+  set_target_properties(cogdrive_bench_model PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  target_compile_options(cogdrive_bench_model PRIVATE -fPIC)
 endif()
 
 # Closed loop: a 6 s run (60 cycles of predict + plan) of a real AV2 scene, time split per cycle.

@@ -10,3 +10,26 @@ target_compile_definitions(cogdrive_tests PRIVATE
 add_dependencies(cogdrive_tests cogdrive)
 include(GoogleTest)
 gtest_discover_tests(cogdrive_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+
+# The Python package (python/): pytest over the real scenes, the examples, the offline
+# `pip install .` into a virtual environment. Needs Debian's python3-pytest and numpy
+# (python3-matplotlib for the plotting example).
+if(COGDRIVE_PYTHON_DIR)
+  set(_py_env PYTHONPATH=${COGDRIVE_PYTHON_DIR} COGDRIVE_CLI=$<TARGET_FILE:cogdrive>
+      COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA} COGDRIVE_BUILD_DIR=${CMAKE_BINARY_DIR} OPENBLAS_NUM_THREADS=1)
+  foreach(_t scenes forecast_eval plan_sim install)
+    add_test(NAME python.${_t}
+             COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${_t}.py)
+    set_tests_properties(python.${_t} PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
+  endforeach()
+  set(_scene ${COGDRIVE_SHARED_DATA}/av2/624a047f-598b-4d2f-ba4b-27e6699896dc)
+  set(_ex_out ${CMAKE_BINARY_DIR}/examples_out)
+  add_test(NAME python.example.plot_scene
+           COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/plot_scene.py ${_scene} ${_ex_out}/scene.png)
+  add_test(NAME python.example.predict_and_score
+           COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/predict_and_score.py ${COGDRIVE_SHARED_DATA}/av2)
+  add_test(NAME python.example.plan_and_simulate
+           COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/plan_and_simulate.py ${_scene} ${_ex_out})
+  set_tests_properties(python.example.plot_scene python.example.predict_and_score python.example.plan_and_simulate
+                       PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
+endif()

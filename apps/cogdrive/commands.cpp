@@ -248,20 +248,7 @@ int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostrea
   canvas_options.height_px = render.height_px;
   viz::Canvas canvas(canvas_options);
   viz::DrawScene(canvas, scene, render);
-  for (const auto& agent : forecast.agents) {
-    const Track* track = scene.FindTrack(agent.id);
-    if (!track) continue;
-    std::vector<Polyline> modes;
-    for (const auto& mode : agent.modes) {
-      Polyline line{track->states[current].position()};
-      for (const auto& st : mode) line.push_back({st.x, st.y});
-      modes.push_back(std::move(line));
-    }
-    viz::Color color = agent.id == scene.focal_track_id ? viz::FocalColor()
-                       : agent.id == scene.ego_track_id ? viz::EgoColor()
-                                                        : viz::ColorForType(track->type);
-    canvas.DrawForecast(modes, forecast.mode_probabilities, color.Darker(0.8));
-  }
+  viz::DrawJointForecast(canvas, scene, current, forecast);
   for (const auto& label : predicted_labels) {
     const Track* track = scene.FindTrack(label.neighbor_id);
     if (!track || !track->states[current].valid) continue;

@@ -19,6 +19,9 @@ if(COGDRIVE_BUILD_TESTS)
                  torch_test/distributed_test.cpp ${PROJECT_SOURCE_DIR}/tests/test_main.cpp)
   target_link_libraries(cogdrive_model_tests PRIVATE cogdrive_model cogdrive_train cogdrive::eval GTest::gtest)
   target_precompile_headers(cogdrive_model_tests REUSE_FROM cogdrive_model)
+  # The shared header was compiled as a library's (-fPIC): compile this executable alike.
+  set_target_properties(cogdrive_model_tests PROPERTIES POSITION_INDEPENDENT_CODE OFF)
+  target_compile_options(cogdrive_model_tests PRIVATE -fPIC)
   set_source_files_properties(torch_test/shipped_model_test.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON
                               COMPILE_DEFINITIONS "COGDRIVE_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
   # The data folder comes through the environment: a compile definition would make the

@@ -317,10 +317,59 @@ void EvalReport::Add(const SceneResult& r) {
   num_joint_incomplete += r.joint_incomplete;
 }
 
+namespace {
+
+// What EvaluateDataset and EvaluateScenes do with each scene, in load order.
+class SceneScorer {
+ public:
+  SceneScorer(const EvalOptions& options, PredictionSource& source, PredictionSet* save)
+      : options_(options), source_(source), save_(save) {
+    std::string why;
+    if (!options.IsValid(&why)) throw ConfigError("eval options", why);
+    report_.source = source.Name();
+    report_.k = options.k;
+    report_.targets = options.targets;
+  }
+  // Scores (or excludes) the scene with load-order index `index`, unless another part's.
+  void Add(const Scenario& scene, long long index) {
+    if (index % options_.parts != options_.part) return;  // another part's scene
+    SceneResult r;
+    r.scenario_id = scene.id;
+    r.excluded = ExclusionReason(scene);
+    // Predict whenever the focal can be predicted (saved even when not scorable).
+    if (Predictable(scene)) {
+      if (std::string why = source_.TimingMismatch(scene); !why.empty()) {
+        if (report_.num_timing_mismatch++ == 0) report_.timing_mismatch = why, report_.timing_mismatch_index = index;
+      }
+      std::optional<ScenePrediction> prediction = source_.Predict(scene);
+      if (!prediction) {
+        r.excluded = "no prediction in " + source_.Name();
+      } else {
+        if (!r.excluded) {
+          r = EvaluateScene(scene, *prediction, options_, source_.Name());
+          if (!have_dt_) report_.dt_s = scene.dt_s, have_dt_ = true;
+        }
+        if (save_) (*save_)[scene.id] = std::move(*prediction);
+      }
+    }
+    r.index = index;
+    report_.Add(r);
+  }
+  EvalReport& report() { return report_; }
+
+ private:
+  const EvalOptions& options_;
+  PredictionSource& source_;
+  PredictionSet* save_;
+  EvalReport report_;
+  bool have_dt_ = false;
+};
+
+}  // namespace
+
 EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& load, const EvalOptions& options,
                            PredictionSource& source, PredictionSet* save, std::ostream* progress) {
-  std::string why;
-  if (!options.IsValid(&why)) throw ConfigError("eval options", why);
+  SceneScorer scorer(options, source, save);
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   auto elapsed = [&] { return std::chrono::duration<double>(Clock::now() - start).count(); };
@@ -329,40 +378,14 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
   std::string last_source;
   double next_report_s = 1.0;
 
-  EvalReport report;
-  report.source = source.Name();
-  report.k = options.k;
-  report.targets = options.targets;
-  bool have_dt = false;
+  EvalReport& report = scorer.report();
   report.load = io::ForEachScene(data_path, load, [&](const Scenario& scene) {
     const std::string source_file = io::SourceFileOf(scene.source_path);  // a shard is one source
     if (source_file != last_source) {
       ++sources_seen;
       last_source = source_file;
     }
-    const long long index = scenes_seen++;
-    if (index % options.parts != options.part) return true;  // another part's scene
-    SceneResult r;
-    r.scenario_id = scene.id;
-    r.excluded = ExclusionReason(scene);
-    // Predict whenever the focal can be predicted (saved even when not scorable).
-    if (Predictable(scene)) {
-      if (std::string why = source.TimingMismatch(scene); !why.empty()) {
-        if (report.num_timing_mismatch++ == 0) report.timing_mismatch = why, report.timing_mismatch_index = index;
-      }
-      std::optional<ScenePrediction> prediction = source.Predict(scene);
-      if (!prediction) {
-        r.excluded = "no prediction in " + source.Name();
-      } else {
-        if (!r.excluded) {
-          r = EvaluateScene(scene, *prediction, options, source.Name());
-          if (!have_dt) report.dt_s = scene.dt_s, have_dt = true;
-        }
-        if (save) (*save)[scene.id] = std::move(*prediction);
-      }
-    }
-    r.index = index;
-    report.Add(r);
+    scorer.Add(scene, scenes_seen++);
     if (progress && elapsed() >= next_report_s) {
       const double t = elapsed();
       next_report_s = t + 1.0;
@@ -378,7 +401,22 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
   if (progress && report.seconds >= 1.0)
     *progress << "eval: " << scenes_seen << " scenes in " << std::fixed << std::setprecision(1) << report.seconds
               << " s\n" << std::defaultfloat;
-  return report;
+  return std::move(report);
+}
+
+EvalReport EvaluateScenes(const std::vector<const Scenario*>& scenes, const EvalOptions& options,
+                          PredictionSource& source, PredictionSet* save) {
+  SceneScorer scorer(options, source, save);
+  const auto start = std::chrono::steady_clock::now();
+  long long index = 0;
+  for (const Scenario* scene : scenes) {
+    if (!scene) throw ConfigError("scenes", "null scene at index " + std::to_string(index));
+    scorer.Add(*scene, index++);
+  }
+  EvalReport& report = scorer.report();
+  report.load.num_sources = report.load.num_scenes = static_cast<int>(scenes.size());
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return std::move(report);
 }
 
 }  // namespace cogdrive::eval

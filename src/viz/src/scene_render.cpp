@@ -327,6 +327,24 @@ void DrawSceneAnnotations(Canvas& canvas, const Scenario& scenario,
   canvas.DrawLegend(entries);
 }
 
+void DrawJointForecast(Canvas& canvas, const Scenario& scene, int step, const JointForecast& forecast) {
+  for (const auto& agent : forecast.agents) {
+    const Track* track = scene.FindTrack(agent.id);
+    if (!track) continue;
+    std::vector<Polyline> modes;
+    for (const auto& mode : agent.modes) {
+      Polyline line;
+      if (track->ValidAt(step)) line.push_back(track->states[step].position());
+      for (const auto& st : mode) line.push_back({st.x, st.y});
+      modes.push_back(std::move(line));
+    }
+    const Color color = agent.id == scene.focal_track_id ? FocalColor()
+                        : agent.id == scene.ego_track_id ? EgoColor()
+                                                         : ColorForType(track->type);
+    canvas.DrawForecast(modes, forecast.mode_probabilities, color.Darker(0.8));
+  }
+}
+
 void RenderScenePng(const Scenario& scenario, const SceneRenderOptions& options,
                     const std::string& png_path) {
   CheckImageSize(options);

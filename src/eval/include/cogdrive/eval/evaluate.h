@@ -224,6 +224,11 @@ EvalReport EvaluateDataset(const std::string& data_path, const io::LoadOptions& 
                            const EvalOptions& options, PredictionSource& source,
                            PredictionSet* save = nullptr, std::ostream* progress = nullptr);
 
+// The same over scenes already in memory (e.g. from Python), in the given order: each
+// scene's index is its position; load.num_sources = load.num_scenes = scenes.size().
+EvalReport EvaluateScenes(const std::vector<const Scenario*>& scenes, const EvalOptions& options,
+                          PredictionSource& source, PredictionSet* save = nullptr);
+
 // One JSON object: targets, minADE_1, minFDE_1, MR_1, brier_minFDE_1, minADE_<k>, minFDE_<k>,
 // MR_<k>, brier_minFDE_<k>, ece_<k>, mean_p_best_<k>, coverage_1sigma, coverage_2sigma (with
 // covariances), num_scenes, num_targets, num_skipped (+ num_excluded, num_skipped_sources),

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/forecast.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/viz/canvas.h"
 
@@ -54,6 +55,11 @@ SceneView ComputeSceneView(const Scenario& scenario, const SceneRenderOptions& o
 // may add overlays, then DrawSceneAnnotations and WritePng. Throws as ResolveStep, and
 // cogdrive::ConfigError for a negative or non-finite half_width_m.
 void DrawScene(Canvas& canvas, const Scenario& scenario, const SceneRenderOptions& options);
+
+// Every agent's forecast modes from its position at `step` (when valid there), opacity and
+// width by probability (Canvas::DrawForecast); focal orange, ego green, others by type.
+// Agents absent from the scene are skipped.
+void DrawJointForecast(Canvas& canvas, const Scenario& scenario, int step, const JointForecast& forecast);
 
 // Screen layers: title, scale bar, and a legend of the types present at the step, focal,
 // AV, history (and ground-truth future), followed by `extra` entries.

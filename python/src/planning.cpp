@@ -1,0 +1,275 @@
+// python/src/planning.cpp — planning, closed-loop simulation and pictures
+// (cogdrive/planner/planner.h, cogdrive/sim/closed_loop.h, cogdrive/viz/scene_render.h) for
+// the `cogdrive` Python package.
+#include <algorithm>
+#include <filesystem>
+
+#include "bindings.h"
+#include "cogdrive/core/error.h"
+#include "cogdrive/planner/planner.h"
+#include "cogdrive/planner/scenario_problem.h"
+#include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/render.h"
+#include "cogdrive/viz/canvas.h"
+#include "cogdrive/viz/scene_render.h"
+
+namespace cogdrive::python {
+
+namespace {
+
+// One planning cycle's answer with what it was planned against (for pictures).
+struct PlanResult {
+  planner::PlanSummary summary;
+  planner::Corridor corridor;
+  JointForecast forecast;  // the other agents
+  ScenePtr scene;
+  int step = 0;
+  std::string ego_id;
+};
+
+struct PyPlanner {
+  explicit PyPlanner(const planner::PlannerOptions& o) : impl(o), options(o) {}
+  planner::Planner impl;
+  planner::PlannerOptions options;
+  std::mutex mutex;
+};
+
+// Columns of every trajectory array.
+const char* const kTrajectoryColumns[] = {"t", "x", "y", "v", "heading", "acceleration", "steering", "jerk", "steering_rate"};
+
+py::array_t<double> TrajectoryArray(const planner::Trajectory& traj) {
+  py::array_t<double> a = NewArray({static_cast<py::ssize_t>(traj.size()), 9});
+  auto r = a.mutable_unchecked<2>();
+  for (size_t i = 0; i < traj.size(); ++i) {
+    const auto& p = traj[i];
+    const double v[9] = {p.t, p.x, p.y, p.v, p.heading, p.acceleration, p.steering, p.jerk, p.steering_rate};
+    for (int c = 0; c < 9; ++c) r(i, c) = v[c];
+  }
+  return a;
+}
+
+PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& predictor_obj, const py::object& forecast_obj,
+                const std::string& ego, double target_speed) {
+  const int step = ResolveObservedStep(*scene, t, "t");
+  planner::ScenarioProblemOptions problem_options;
+  problem_options.ego_id = ego;
+  problem_options.target_speed_mps = target_speed;
+  PlanResult result;
+  result.scene = scene;
+  result.step = step;
+  result.ego_id = planner::EgoId(*scene, problem_options);
+  if (result.ego_id.empty()) throw ConfigError("ego", "scene " + scene->id + " has no ego track; name one");
+  JointForecast forecast;
+  if (!forecast_obj.is_none()) {
+    if (!predictor_obj.is_none()) throw ConfigError("plan", "give predictor or forecast, not both");
+    const auto& f = forecast_obj.cast<const Forecast&>();
+    if (f.scene->id != scene->id || f.forecast.origin_step != step)
+      throw ConfigError("forecast", "made on scene " + f.scene->id + " at step " + std::to_string(f.forecast.origin_step) +
+                                        ", planning scene " + scene->id + " at step " + std::to_string(step));
+    forecast = f.forecast;
+  } else {
+    std::shared_ptr<Predictor> predictor = predictor_obj.is_none()
+                                               ? MakePredictor("lane-following", 0, "cpu")
+                                               : predictor_obj.cast<std::shared_ptr<Predictor>>();
+    const auto tracks = planner::ForecastTracks(*scene, step, problem_options);
+    if (tracks.empty()) {
+      forecast.dt_s = scene->dt_s;
+      forecast.origin_step = step;
+    } else {
+      forecast = predictor->Predict(scene, step, result.ego_id, tracks, p.options.horizon_steps).forecast;
+    }
+  }
+  py::gil_scoped_release release;
+  std::string why;
+  const auto problem = planner::ProblemFromScenario(*scene, step, forecast, problem_options, &why);
+  if (!problem) throw InputError(scene->source_path, "plan", "scene " + scene->id + " step " + std::to_string(step) + ": no planning problem: " + why);
+  std::lock_guard<std::mutex> lock(p.mutex);
+  result.summary = p.impl.Plan(*problem);
+  result.corridor = problem->corridor;
+  result.forecast = problem->forecast;
+  return result;
+}
+
+py::object Simulate(const ScenePtr& scene, const py::object& predictor_obj, const std::string& planner_name,
+                    const std::string& agents, double start_s, double duration_s, double target_speed,
+                    const std::string& ego, const std::string& route_source, const py::object& pictures_obj,
+                    const py::object& planner_options) {
+  const std::string pictures = pictures_obj.is_none() ? std::string() : PathArg(pictures_obj);
+  sim::SimOptions o;
+  o.ego_id = ego;
+  o.start_s = start_s;
+  o.duration_s = duration_s;
+  o.target_speed_mps = target_speed;
+  o.variant = sim::ParsePlannerVariant(planner_name, "planner");
+  o.agents = sim::ParseAgentPolicy(agents, "agents");
+  o.route_source = sim::ParseRouteSource(route_source, "route_source");
+  if (!planner_options.is_none()) o.planner = planner_options.cast<planner::PlannerOptions>();
+  o.keep_cycle_details = !pictures.empty();
+  std::shared_ptr<Predictor> predictor = py::isinstance<py::str>(predictor_obj)
+                                             ? MakePredictor(predictor_obj.cast<std::string>(), 2, "cpu")
+                                             : predictor_obj.cast<std::shared_ptr<Predictor>>();
+  std::string metrics;
+  {
+    py::gil_scoped_release release;
+    std::lock_guard<std::mutex> lock(predictor->mutex);
+    const sim::SimRun run = sim::RunClosedLoop(*scene, *predictor->impl, o);
+    if (!pictures.empty()) {
+      std::filesystem::create_directories(pictures);
+      sim::WriteSnapshotFigure(run, {}, pictures + "/snapshots.png");
+      sim::WriteAnimation(run, {}, pictures + "/run.gif");
+    }
+    metrics = sim::MetricsJson(sim::ComputeMetrics(run));
+  }
+  return JsonToPython(metrics);
+}
+
+void Render(const ScenePtr& scene, const py::object& path_obj, int t, bool future, double half_width,
+            const py::object& forecast_obj, const py::object& plan_obj, const std::string& title) {
+  viz::SceneRenderOptions o;
+  o.step = t;
+  o.draw_future = future;
+  o.half_width_m = half_width;
+  o.title = title;
+  const PlanResult* plan = plan_obj.is_none() ? nullptr : &plan_obj.cast<const PlanResult&>();
+  const Forecast* forecast = forecast_obj.is_none() ? nullptr : &forecast_obj.cast<const Forecast&>();
+  if (plan && forecast) throw ConfigError("render", "give forecast or plan, not both (a plan draws its forecast)");
+  const std::string path = PathArg(path_obj);
+  if (plan) o.step = plan->step;
+  if (forecast) o.step = forecast->forecast.origin_step;
+  py::gil_scoped_release release;
+  viz::Canvas canvas;
+  viz::DrawScene(canvas, *scene, o);
+  std::vector<viz::LegendEntry> legend;
+  if (plan) {
+    planner::TrajectoryTree tree = plan->summary.tree;
+    if (tree.root.empty()) tree.root = plan->summary.execute;  // a fallback: its trajectory
+    sim::DrawPlanOverlay(canvas, *scene, plan->step, plan->corridor, plan->forecast, tree);
+    legend = sim::PlanLegend();
+  } else if (forecast) {
+    viz::DrawJointForecast(canvas, *scene, o.step, forecast->forecast);
+  }
+  viz::DrawSceneAnnotations(canvas, *scene, o, legend);
+  canvas.WritePng(path);
+}
+
+void BindPlannerOptions(py::module_& m) {
+  py::class_<planner::VehicleLimits>(m, "VehicleLimits", "The ego's limits (SI units, rad).")
+      .def(py::init<>())
+      .def_readwrite("max_speed_mps", &planner::VehicleLimits::max_speed_mps)
+      .def_readwrite("max_acceleration", &planner::VehicleLimits::max_acceleration)
+      .def_readwrite("max_deceleration", &planner::VehicleLimits::max_deceleration)
+      .def_readwrite("max_jerk", &planner::VehicleLimits::max_jerk)
+      .def_readwrite("max_steering_rad", &planner::VehicleLimits::max_steering_rad)
+      .def_readwrite("max_steering_rate", &planner::VehicleLimits::max_steering_rate)
+      .def_readwrite("max_curvature", &planner::VehicleLimits::max_curvature);
+  py::class_<planner::PlannerOptions>(m, "PlannerOptions",
+      "The trajectory-tree planner's options (cogdrive/planner/planner.h; defaults as there: a "
+      "wall-clock budget of time_budget_s; set time_budget_s = 0 and work_budget_qp_iterations "
+      "for a deterministic budget).")
+      .def(py::init<>())
+      .def_readwrite("horizon_steps", &planner::PlannerOptions::horizon_steps)
+      .def_readwrite("dt_s", &planner::PlannerOptions::dt_s)
+      .def_readwrite("branch_time_s", &planner::PlannerOptions::branch_time_s)
+      .def_readwrite("replan_period_s", &planner::PlannerOptions::replan_period_s)
+      .def_readwrite("clearance_m", &planner::PlannerOptions::clearance_m)
+      .def_readwrite("corridor_margin_m", &planner::PlannerOptions::corridor_margin_m)
+      .def_readwrite("risk_beta", &planner::PlannerOptions::risk_beta)
+      .def_readwrite("max_back_off_m", &planner::PlannerOptions::max_back_off_m)
+      .def_readwrite("min_mode_probability", &planner::PlannerOptions::min_mode_probability)
+      .def_readwrite("max_branches", &planner::PlannerOptions::max_branches)
+      .def_readwrite("max_sqp_iterations", &planner::PlannerOptions::max_sqp_iterations)
+      .def_readwrite("max_sqp_iterations_warm", &planner::PlannerOptions::max_sqp_iterations_warm)
+      .def_readwrite("time_budget_s", &planner::PlannerOptions::time_budget_s)
+      .def_readwrite("work_budget_qp_iterations", &planner::PlannerOptions::work_budget_qp_iterations)
+      .def_readwrite("num_candidates", &planner::PlannerOptions::num_candidates)
+      .def_readwrite("limits", &planner::PlannerOptions::limits);
+}
+
+void BindPlanResult(py::module_& m) {
+  py::class_<PlanResult>(m, "PlanResult",
+      "One planning cycle. Trajectories are float64 [N, 9] arrays with the columns "
+      "TRAJECTORY_COLUMNS (t s, x y m, v m/s, heading rad, acceleration m/s^2, steering rad, "
+      "jerk m/s^3, steering_rate rad/s), map frame. A fallback is a result (status, fallback), "
+      "not an error.")
+      .def_property_readonly("status", [](const PlanResult& r) { return planner::ToString(r.summary.status); })
+      .def_property_readonly("fallback", [](const PlanResult& r) { return planner::ToString(r.summary.fallback); })
+      .def_property_readonly("used_fallback", [](const PlanResult& r) { return r.summary.used_fallback(); })
+      .def_property_readonly("verified_safe", [](const PlanResult& r) { return r.summary.verified_safe; })
+      .def_property_readonly("blocker", [](const PlanResult& r) { return r.summary.blocker.kind.empty() ? std::string() : r.summary.blocker.Describe(); })
+      .def_property_readonly("message", [](const PlanResult& r) { return r.summary.message; })
+      .def_property_readonly("root", [](const PlanResult& r) { return TrajectoryArray(r.summary.tree.root); },
+                             "[N, 9]: t = 0 .. branch time, safe against every mode")
+      .def_property_readonly("branches", [](const PlanResult& r) {
+        py::list out;
+        for (const auto& b : r.summary.tree.branches)
+          out.append(py::dict(py::arg("modes") = b.modes, py::arg("probability") = b.probability,
+                              py::arg("states") = TrajectoryArray(b.states)));
+        return out;
+      }, "list of {modes, probability, states [N, 9]}: one branch per kept forecast mode")
+      .def_property_readonly("execute", [](const PlanResult& r) { return TrajectoryArray(r.summary.execute); },
+                             "[N, 9]: what to execute (root + most probable branch, or the fallback)")
+      .def_property_readonly("cost", [](const PlanResult& r) { return r.summary.cost; })
+      .def_property_readonly("sqp_iterations", [](const PlanResult& r) { return r.summary.sqp_iterations; })
+      .def_property_readonly("qp_iterations", [](const PlanResult& r) { return r.summary.qp_iterations; })
+      .def_property_readonly("warm_started", [](const PlanResult& r) { return r.summary.warm_started; })
+      .def_property_readonly("solve_time_s", [](const PlanResult& r) { return r.summary.total_time_s; })
+      .def_property_readonly("ego_id", [](const PlanResult& r) { return r.ego_id; })
+      .def_property_readonly("step", [](const PlanResult& r) { return r.step; })
+      .def_property_readonly("agent_ids", [](const PlanResult& r) {
+        std::vector<std::string> v;
+        for (const auto& a : r.forecast.agents) v.push_back(a.id);
+        return v;
+      }, "the agents planned against")
+      .def_property_readonly("corridor", [](const PlanResult& r) {
+        auto arr = [](const Polyline& l) {
+          py::array_t<double> a = NewArray({static_cast<py::ssize_t>(l.size()), 2});
+          for (size_t i = 0; i < l.size(); ++i) a.mutable_at(i, 0) = l[i].x, a.mutable_at(i, 1) = l[i].y;
+          return a;
+        };
+        return py::dict(py::arg("centerline") = arr(r.corridor.centerline), py::arg("left") = arr(r.corridor.left_boundary),
+                        py::arg("right") = arr(r.corridor.right_boundary));
+      }, "{centerline, left, right}: [n, 2] each")
+      .def("__repr__", [](const PlanResult& r) {
+        return "<cogdrive.PlanResult " + std::string(planner::ToString(r.summary.status)) + ", " +
+               std::to_string(r.summary.tree.branches.size()) + " branches>";
+      });
+}
+
+}  // namespace
+
+void BindPlanning(py::module_& m) {
+  BindPlannerOptions(m);
+  BindPlanResult(m);
+  py::list columns;
+  for (const char* c : kTrajectoryColumns) columns.append(c);
+  m.attr("TRAJECTORY_COLUMNS") = py::tuple(columns);
+  py::class_<PyPlanner>(m, "Planner",
+      "Planner(options=None): the trajectory-tree planner. plan() forecasts the agents near the "
+      "ego (or takes a Forecast), builds the problem from the map's lane route and plans one "
+      "cycle; successive calls on one Planner warm-start from the previous plan (reset() forgets it).")
+      .def(py::init([](const py::object& options) {
+             return std::make_unique<PyPlanner>(options.is_none() ? planner::PlannerOptions{}
+                                                                  : options.cast<planner::PlannerOptions>());
+           }), py::arg("options") = py::none())
+      .def("plan", &Plan, py::arg("scenario"), py::arg("t") = -1, py::arg("predictor") = py::none(),
+           py::arg("forecast") = py::none(), py::arg("ego") = "", py::arg("target_speed") = -1.0,
+           "One cycle at observed step t (-1: last observed). predictor: a Predictor (default "
+           "lane-following) or forecast: a Forecast made at t that includes the ego (its own modes "
+           "are the nominal). target_speed m/s (< 0: the ego's speed clamped to [3, 15]).")
+      .def("reset", [](PyPlanner& p) { p.impl.Reset(); })
+      .def_property_readonly("options", [](const PyPlanner& p) { return p.options; });
+  m.def("simulate", &Simulate, py::arg("scenario"), py::arg("predictor") = "lane-following", py::arg("planner") = "tree",
+        py::arg("agents") = "log", py::arg("start_s") = 4.0, py::arg("duration_s") = 6.0, py::arg("target_speed") = -1.0,
+        py::arg("ego") = "", py::arg("route_source") = "log", py::arg("pictures") = py::none(),
+        py::arg("planner_options") = py::none(),
+        "A closed-loop run as `cogdrive sim` makes it (same defaults, deterministic budget); returns "
+        "its metrics.json as a dict. pictures: a folder for snapshots.png and run.gif.");
+  m.def("render", &Render, py::arg("scenario"), py::arg("path"), py::arg("t") = -1, py::arg("future") = false,
+        py::arg("half_width") = 0.0, py::arg("forecast") = py::none(), py::arg("plan") = py::none(),
+        py::arg("title") = "",
+        "Draws the scene at step t (-1: last observed; a forecast's or plan's own step when given) "
+        "to a PNG, with a Forecast's modes or a PlanResult's corridor, forecast and tree.");
+}
+
+}  // namespace cogdrive::python

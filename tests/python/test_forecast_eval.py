@@ -1,0 +1,97 @@
+"""Predictors and metrics from Python: shapes, and the same numbers as `cogdrive eval --json`."""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import cogdrive
+from conftest import ROOT, av2_scenes, cli_json, run_cli
+
+
+def without_time(report):
+    report.pop("seconds", None)
+    return report
+
+
+@pytest.mark.parametrize("spec,k", [("constant-velocity", 1), ("lane-following", 6), ("cogdrive", 6)])
+def test_predict_shapes_and_probabilities(spec, k):
+    scene = cogdrive.load_scenario(av2_scenes()[0])
+    forecast = cogdrive.Predictor(spec).predict(scene)
+    A = len(forecast.track_ids)
+    assert A == int(scene.valid[:, scene.num_observed - 1].sum())
+    T = scene.num_timesteps - scene.num_observed
+    assert forecast.trajectories.shape == (A, k, T, 2) and forecast.headings.shape == (A, k, T)
+    assert forecast.covariances.shape == (A, k, T, 2, 2)
+    assert forecast.probabilities.shape == (k,) and abs(forecast.probabilities.sum() - 1) < 1e-6
+    assert np.all(np.isfinite(forecast.trajectories)) and forecast.origin_step == scene.num_observed - 1
+    # The first predicted step is near where each agent is now (< 4 m at 0.1 s).
+    rows = [scene.index_of(t) for t in forecast.track_ids]
+    now = scene.positions[rows, scene.num_observed - 1]
+    assert np.all(np.linalg.norm(forecast.trajectories[:, :, 0] - now[:, None], axis=-1) < 4.0)
+    if spec == "cogdrive":
+        # Conditioned on the planning ego: another ego gives other forecasts of the neighbours.
+        other = scene.track_ids[rows[1]] if forecast.track_ids[0] == "AV" else "AV"
+        f2 = cogdrive.Predictor(spec).predict(scene, ego=other)
+        assert sorted(f2.track_ids) == sorted(forecast.track_ids)
+        order = [f2.track_ids.index(t) for t in forecast.track_ids]
+        assert np.abs(f2.trajectories[order] - forecast.trajectories).max() > 1e-3
+
+
+def test_evaluate_predictor_equals_cli(av2_dir):
+    for targets in ("focal", "scored"):
+        ref = cli_json("eval", "--predictor", "lane-following", "--targets", targets, "--json", "--data", av2_dir)
+        got = cogdrive.evaluate(cogdrive.Predictor("lane-following"), av2_dir, targets=targets)
+        assert without_time(got) == without_time(ref)
+
+
+def test_evaluate_file_equals_cli(av2_dir, tmp_path):
+    saved = tmp_path / "p.json"
+    run_cli("eval", "--predictor", "lane-following", "--save-predictions", saved, "--data", av2_dir)
+    ref = cli_json("eval", "--predictions", saved, "--json", "--data", av2_dir)
+    assert without_time(cogdrive.evaluate(saved, av2_dir)) == without_time(ref)
+    assert without_time(cogdrive.evaluate(str(saved), str(av2_dir))) == without_time(ref)
+
+
+def test_evaluate_in_memory_forecasts(av2_dir):
+    scenes = list(cogdrive.iter_scenarios(av2_dir))
+    lf = cogdrive.Predictor("lane-following")
+    forecasts = {s.id: lf.predict(s) for s in scenes}
+    got = cogdrive.evaluate(forecasts, scenes)
+    ref = cogdrive.evaluate(lf, av2_dir)
+    for key in ("minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6", "minFDE_1", "num_scenes"):
+        assert got[key] == ref[key], key
+    one = cogdrive.evaluate(forecasts[scenes[0].id], scenes[0])
+    assert one["num_scenes"] == 1
+
+
+def test_evaluate_rejects_bad_arguments(av2_dir):
+    with pytest.raises(cogdrive.ConfigError, match="targets"):
+        cogdrive.evaluate(cogdrive.Predictor("lane-following"), av2_dir, targets="everyone")
+    with pytest.raises(cogdrive.ConfigError, match="predictor"):
+        cogdrive.Predictor("no-such-predictor")
+    with pytest.raises(cogdrive.InputError, match="missing.json"):
+        cogdrive.evaluate(ROOT / "missing.json", av2_dir)
+    with pytest.raises(cogdrive.ConfigError, match="Forecast"):
+        cogdrive.evaluate({"x": 1}, av2_dir)
+
+
+def test_long_calls_release_the_gil(av2_dir):
+    scene = cogdrive.load_scenario(av2_scenes()[0])
+    span, done = [0.0], threading.Event()
+
+    def work():
+        start = time.perf_counter()
+        cogdrive.simulate(scene, duration_s=3.0)  # one C++ call of about a second
+        span[0] = time.perf_counter() - start
+        done.set()
+
+    t = threading.Thread(target=work)
+    t.start()
+    last, longest = time.perf_counter(), 0.0
+    while not done.is_set():
+        now = time.perf_counter()
+        longest, last = max(longest, now - last), now
+    t.join()
+    # Python kept running beside the call: no pause anywhere near the call's length.
+    assert span[0] > 0.2 and longest < 0.25 * span[0], (span[0], longest)

@@ -1,0 +1,85 @@
+"""Planning, closed-loop simulation and pictures from Python: the same plans and metrics as
+`cogdrive plan --json` and `cogdrive sim`."""
+import json
+
+import numpy as np
+import pytest
+
+import cogdrive
+from conftest import av2_scenes, cli_json, run_cli
+
+WALL_TIME_FIELDS = {"plan_ms", "predict_ms", "cycle_ms", "plan_times_ms", "cycle_times_ms"}
+
+
+def deterministic_options():
+    """What `cogdrive plan` uses: a work budget, no wall clock."""
+    o = cogdrive.PlannerOptions()
+    o.max_sqp_iterations, o.time_budget_s, o.work_budget_qp_iterations = 20, 0.0, 2000
+    return o
+
+
+@pytest.mark.parametrize("folder", av2_scenes()[:2], ids=lambda p: p.name[:8])
+def test_plan_equals_cli(folder):
+    scene = cogdrive.load_scenario(folder)
+    ref = cli_json("plan", folder, "--t", 49, "--predictor", "lane-following", "--json")
+    plan = cogdrive.Planner(deterministic_options()).plan(scene, t=49, predictor=cogdrive.Predictor("lane-following"))
+    assert (plan.status, plan.fallback, plan.verified_safe) == (ref["status"], ref["fallback"], ref["verified_safe"])
+    assert (plan.sqp_iterations, plan.qp_iterations, len(plan.branches)) == (
+        ref["sqp_iterations"], ref["qp_iterations"], ref["branches"])
+    assert len(plan.agent_ids) == ref["num_agents"] and plan.ego_id == ref["ego"]
+    ex = plan.execute
+    assert ex.shape[1] == len(cogdrive.TRAJECTORY_COLUMNS) == 9 and np.all(np.isfinite(ex))
+    ego_now = scene.positions[scene.index_of("AV"), 49]
+    assert np.linalg.norm(ex[0, 1:3] - ego_now) < 0.5 and ex[0, 0] == 0.0
+    if not plan.used_fallback:
+        assert abs(sum(b["probability"] for b in plan.branches) - 1) < 1e-6
+        root_end = plan.root[-1, 0]
+        assert all(b["states"][0, 0] > root_end for b in plan.branches)
+
+
+def test_plan_from_a_model_forecast_and_warm_start():
+    scene = cogdrive.load_scenario(av2_scenes()[0])
+    forecast = cogdrive.Predictor("cogdrive").predict(scene, t=45, ego="AV", horizon=50)
+    planner = cogdrive.Planner(deterministic_options())
+    first = planner.plan(scene, t=45, forecast=forecast)
+    assert first.status in {"converged", "iteration_limit", "fallback_infeasible", "fallback_time_budget"}
+    assert not first.warm_started
+    second = planner.plan(scene, t=46, predictor=cogdrive.Predictor("cogdrive"))
+    assert second.warm_started
+    with pytest.raises(cogdrive.ConfigError, match="step 45"):
+        planner.plan(scene, t=47, forecast=forecast)
+    with pytest.raises(cogdrive.Error, match="nobody"):
+        cogdrive.Planner().plan(scene, ego="nobody")
+
+
+def test_simulate_equals_cli(tmp_path):
+    folder = av2_scenes()[2]
+    out = tmp_path / "sim"
+    run_cli("sim", folder, "--predictor", "lane-following", "--planner", "tree", "--duration", 2,
+            "--target-speed", 8, "--pictures", 0, "--out", out, "--no-progress")
+    scene = cogdrive.load_scenario(folder)
+    ref = json.loads(next(out.glob("*/lane-following+tree/metrics.json")).read_text())
+    got = cogdrive.simulate(scene, predictor="lane-following", duration_s=2.0, target_speed=8.0,
+                            pictures=str(tmp_path / "pics"))
+    for key in WALL_TIME_FIELDS:
+        ref.pop(key, None), got.pop(key, None)
+    assert got == ref
+    assert (tmp_path / "pics" / "snapshots.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "pics" / "run.gif").read_bytes()[:6] == b"GIF89a"
+    with pytest.raises(cogdrive.ConfigError, match="agents"):
+        cogdrive.simulate(scene, agents="telepathic")
+
+
+def test_render(tmp_path):
+    scene = cogdrive.load_scenario(av2_scenes()[0])
+    png = b"\x89PNG\r\n\x1a\n"
+    cogdrive.render(scene, str(tmp_path / "scene.png"), future=True)
+    forecast = cogdrive.Predictor("lane-following").predict(scene)
+    cogdrive.render(scene, str(tmp_path / "forecast.png"), forecast=forecast)
+    plan = cogdrive.Planner(deterministic_options()).plan(scene)
+    cogdrive.render(scene, str(tmp_path / "plan.png"), plan=plan)
+    sizes = {p: (tmp_path / p).stat().st_size for p in ("scene.png", "forecast.png", "plan.png")}
+    assert all((tmp_path / p).read_bytes()[:8] == png for p in sizes)
+    assert len(set(sizes.values())) == 3  # three different pictures
+    with pytest.raises(cogdrive.Error, match="step"):
+        cogdrive.render(scene, str(tmp_path / "x.png"), t=10_000)
