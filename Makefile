@@ -35,7 +35,7 @@ test: build
 
 test-sanitize: deps
 	cmake -S . -B build-sanitize -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOGDRIVE_SANITIZE=ON \
-	  -DCOGDRIVE_BUILD_BENCH=OFF -DCOGDRIVE_WITH_TORCH=OFF -DCOGDRIVE_SHARED_DATA=$(SHARED_DATA)
+	  -DCOGDRIVE_BUILD_BENCH=OFF -DCOGDRIVE_WITH_TORCH=OFF -DCOGDRIVE_PYTHON=OFF -DCOGDRIVE_SHARED_DATA=$(SHARED_DATA)
 	cmake --build build-sanitize -j$(JOBS)
 	cd build-sanitize && ASAN_OPTIONS=detect_leaks=1 LSAN_OPTIONS=suppressions=$(CURDIR)/tests/lsan.supp:print_suppressions=0 ctest --output-on-failure -j$(JOBS)
 

@@ -22,6 +22,7 @@ if(COGDRIVE_PYTHON_DIR)
              COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${_t}.py)
     set_tests_properties(python.${_t} PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
   endforeach()
+  if(TARGET cogdrive_model)  # the examples use the shipped model
   set(_scene ${COGDRIVE_SHARED_DATA}/av2/624a047f-598b-4d2f-ba4b-27e6699896dc)
   set(_ex_out ${CMAKE_BINARY_DIR}/examples_out)
   add_test(NAME python.example.plot_scene
@@ -32,4 +33,5 @@ if(COGDRIVE_PYTHON_DIR)
            COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/plan_and_simulate.py ${_scene} ${_ex_out})
   set_tests_properties(python.example.plot_scene python.example.predict_and_score python.example.plan_and_simulate
                        PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
+  endif()
 endif()

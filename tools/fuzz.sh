@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 secs=${1:-60}
 data=$(realpath ../shared/data)
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOGDRIVE_SANITIZE=ON \
-  -DCOGDRIVE_FUZZ=ON -DCOGDRIVE_BUILD_TESTS=OFF -DCOGDRIVE_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER_LAUNCHER= >/dev/null
+  -DCOGDRIVE_FUZZ=ON -DCOGDRIVE_PYTHON=OFF -DCOGDRIVE_BUILD_TESTS=OFF -DCOGDRIVE_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER_LAUNCHER= >/dev/null
 cmake --build build-fuzz -j"$(nproc)" --target fuzz_parquet fuzz_av2_map fuzz_interaction_csv fuzz_lanelet2_osm
 corpus=build-fuzz/corpus
 mkdir -p $corpus/{parquet,av2_map,interaction_csv,lanelet2_osm}

@@ -22,6 +22,7 @@
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/sim/batch.h"
+#include "cogdrive/sim/plan_step.h"
 #include "cogdrive/sim/render.h"
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/predict/baselines.h"
@@ -338,29 +339,16 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   } else {
     predictor = predict::MakePredictor(options.predictor.empty() ? "lane-following" : options.predictor);
   }
-  predict::PredictionRequest request;
-  request.scenario = &scene;
-  request.current_step = options.step;
-  request.track_ids = planner::ForecastTracks(scene, options.step, problem_options);
-  request.horizon_steps = planner_options.horizon_steps;
-  request.ego_id = ego_id;
-  if (predictor->MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor->MaxHorizonSteps());
-  JointForecast forecast;
-  if (!request.track_ids.empty()) {
-    forecast = predictor->Predict(request);
-  } else {
-    forecast.dt_s = scene.dt_s;
-    forecast.origin_step = options.step;
-  }
+  planner::Planner planner(planner_options);
   std::string why;
-  const auto problem =
-      planner::ProblemFromScenario(scene, options.step, forecast, problem_options, &why);
-  if (!problem) {
+  const auto step_plan =
+      sim::PlanAtStep(scene, options.step, predictor.get(), nullptr, problem_options, planner, &why);
+  if (!step_plan) {
     err << scene.id << " step " << options.step << ": no planning problem: " << why << "\n";
     return kExitSkipped;
   }
-  planner::Planner planner(planner_options);
-  const planner::PlanSummary plan = planner.Plan(*problem);
+  const planner::PlanningProblem* problem = &step_plan->problem;
+  const planner::PlanSummary& plan = step_plan->summary;
   // The agent that comes closest to the executed trajectory, against the modes it answers for.
   const planner::SafetyReport closest = planner::ExecutedClearance(plan, problem->forecast, planner_options);
   const std::string closest_id =

@@ -16,6 +16,7 @@ Example::
     print(cogdrive.evaluate({scene.id: forecast}, scene)["minFDE_6"])
 """
 from ._cogdrive import (  # noqa: F401  (the public API)
+    HAS_MODEL,
     TRAJECTORY_COLUMNS,
     ConfigError,
     Error,

@@ -205,6 +205,11 @@ void BindForecast(py::module_& m) {
         "--predictor` asks), a Forecast, or a dict {scenario_id: Forecast}. scenarios: a file or "
         "folder (read as `cogdrive eval` reads it), a Scenario, or a list of them.");
   m.def("predictor_names", &predict::PredictorNames, "built-in predictor names");
+#ifdef COGDRIVE_HAVE_TORCH
+  m.attr("HAS_MODEL") = true;
+#else
+  m.attr("HAS_MODEL") = false;
+#endif
 }
 
 }  // namespace cogdrive::python

@@ -10,6 +10,7 @@
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/plan_step.h"
 #include "cogdrive/sim/render.h"
 #include "cogdrive/viz/canvas.h"
 #include "cogdrive/viz/scene_render.h"
@@ -55,39 +56,33 @@ PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& pr
   planner::ScenarioProblemOptions problem_options;
   problem_options.ego_id = ego;
   problem_options.target_speed_mps = target_speed;
+  const Forecast* forecast = nullptr;
+  std::shared_ptr<Predictor> predictor;
+  if (!forecast_obj.is_none()) {
+    if (!predictor_obj.is_none()) throw ConfigError("plan", "give predictor or forecast, not both");
+    forecast = &forecast_obj.cast<const Forecast&>();
+    if (forecast->scene->id != scene->id)
+      throw ConfigError("forecast", "made on scene " + forecast->scene->id + ", planning scene " + scene->id);
+  } else {
+    predictor = predictor_obj.is_none() ? MakePredictor("lane-following", 0, "cpu")
+                                        : predictor_obj.cast<std::shared_ptr<Predictor>>();
+  }
   PlanResult result;
   result.scene = scene;
   result.step = step;
-  result.ego_id = planner::EgoId(*scene, problem_options);
-  if (result.ego_id.empty()) throw ConfigError("ego", "scene " + scene->id + " has no ego track; name one");
-  JointForecast forecast;
-  if (!forecast_obj.is_none()) {
-    if (!predictor_obj.is_none()) throw ConfigError("plan", "give predictor or forecast, not both");
-    const auto& f = forecast_obj.cast<const Forecast&>();
-    if (f.scene->id != scene->id || f.forecast.origin_step != step)
-      throw ConfigError("forecast", "made on scene " + f.scene->id + " at step " + std::to_string(f.forecast.origin_step) +
-                                        ", planning scene " + scene->id + " at step " + std::to_string(step));
-    forecast = f.forecast;
-  } else {
-    std::shared_ptr<Predictor> predictor = predictor_obj.is_none()
-                                               ? MakePredictor("lane-following", 0, "cpu")
-                                               : predictor_obj.cast<std::shared_ptr<Predictor>>();
-    const auto tracks = planner::ForecastTracks(*scene, step, problem_options);
-    if (tracks.empty()) {
-      forecast.dt_s = scene->dt_s;
-      forecast.origin_step = step;
-    } else {
-      forecast = predictor->Predict(scene, step, result.ego_id, tracks, p.options.horizon_steps).forecast;
-    }
-  }
   py::gil_scoped_release release;
-  std::string why;
-  const auto problem = planner::ProblemFromScenario(*scene, step, forecast, problem_options, &why);
-  if (!problem) throw InputError(scene->source_path, "plan", "scene " + scene->id + " step " + std::to_string(step) + ": no planning problem: " + why);
+  std::unique_lock<std::mutex> predictor_lock;
+  if (predictor) predictor_lock = std::unique_lock<std::mutex>(predictor->mutex);
   std::lock_guard<std::mutex> lock(p.mutex);
-  result.summary = p.impl.Plan(*problem);
-  result.corridor = problem->corridor;
-  result.forecast = problem->forecast;
+  std::string why;
+  auto planned = sim::PlanAtStep(*scene, step, predictor ? predictor->impl.get() : nullptr,
+                                 forecast ? &forecast->forecast : nullptr, problem_options, p.impl, &why);
+  if (!planned)
+    throw InputError(scene->source_path, "plan", "scene " + scene->id + " step " + std::to_string(step) + ": no planning problem: " + why);
+  result.ego_id = planned->ego_id;
+  result.summary = std::move(planned->summary);
+  result.corridor = planned->problem.corridor;
+  result.forecast = std::move(planned->problem.forecast);
   return result;
 }
 

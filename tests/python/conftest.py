@@ -8,6 +8,8 @@ import subprocess
 
 import pytest
 
+import cogdrive
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DATA = pathlib.Path(os.environ.get("COGDRIVE_SHARED_DATA", ROOT.parent / "shared" / "data"))
 CLI = os.environ.get("COGDRIVE_CLI", str(ROOT / "build" / "bin" / "cogdrive"))
@@ -39,3 +41,6 @@ def run_cli(*args, check=True):
 
 def cli_json(*args):
     return json.loads(run_cli(*args))
+
+
+needs_model = pytest.mark.skipif(not cogdrive.HAS_MODEL, reason="a build without LibTorch: no learned model")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cogdrive
-from conftest import ROOT, av2_scenes, cli_json, run_cli
+from conftest import ROOT, av2_scenes, cli_json, needs_model, run_cli
 
 
 def without_time(report):
@@ -14,7 +14,7 @@ def without_time(report):
     return report
 
 
-@pytest.mark.parametrize("spec,k", [("constant-velocity", 1), ("lane-following", 6), ("cogdrive", 6)])
+@pytest.mark.parametrize("spec,k", [("constant-velocity", 1), ("lane-following", 6), pytest.param("cogdrive", 6, marks=needs_model)])
 def test_predict_shapes_and_probabilities(spec, k):
     scene = cogdrive.load_scenario(av2_scenes()[0])
     forecast = cogdrive.Predictor(spec).predict(scene)

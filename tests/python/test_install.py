@@ -4,9 +4,10 @@ import os
 import subprocess
 import sys
 
-from conftest import ROOT, av2_scenes
+from conftest import ROOT, av2_scenes, needs_model
 
 
+@needs_model
 def test_pip_install_offline_into_a_venv(tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)

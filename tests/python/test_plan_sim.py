@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cogdrive
-from conftest import av2_scenes, cli_json, run_cli
+from conftest import av2_scenes, cli_json, needs_model, run_cli
 
 WALL_TIME_FIELDS = {"plan_ms", "predict_ms", "cycle_ms", "plan_times_ms", "cycle_times_ms"}
 
@@ -37,6 +37,7 @@ def test_plan_equals_cli(folder):
         assert all(b["states"][0, 0] > root_end for b in plan.branches)
 
 
+@needs_model
 def test_plan_from_a_model_forecast_and_warm_start():
     scene = cogdrive.load_scenario(av2_scenes()[0])
     forecast = cogdrive.Predictor("cogdrive").predict(scene, t=45, ego="AV", horizon=50)

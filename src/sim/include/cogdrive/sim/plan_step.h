@@ -1,0 +1,45 @@
+// cogdrive/sim/plan_step.h — one planning cycle on a recorded scene at one observed step, as
+// `cogdrive plan` and the Python package's Planner.plan make it: the ego's neighbours (and
+// the ego itself, whose own modes are the nominal) forecast by a predictor, the problem from
+// the map's lane route (planner/scenario_problem.h), one Planner::Plan.
+//
+// Example:
+//   planner::Planner planner(options);
+//   std::string why;
+//   auto step = sim::PlanAtStep(scene, 49, &predictor, nullptr, {}, planner, &why);
+//   if (!step) std::cerr << why;         // no planning problem (the ego is on no lane)
+//   else use(step->summary);             // a fallback is a result, in summary.status
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "cogdrive/core/forecast.h"
+#include "cogdrive/core/scenario.h"
+#include "cogdrive/planner/planner.h"
+#include "cogdrive/planner/problem.h"
+#include "cogdrive/planner/scenario_problem.h"
+#include "cogdrive/predict/predictor.h"
+
+namespace cogdrive::sim {
+
+struct StepPlan {
+  std::string ego_id;
+  planner::PlanningProblem problem;  // what was planned against (corridor, agents' forecast)
+  planner::PlanSummary summary;
+};
+
+// Plans at observed step `step` with `planner` (its options give the horizon; a warm start
+// when it planned the previous cycle). The forecast: `forecast` when given (made at `step`;
+// it must include the ego for the nominal), else `predictor` asked for
+// planner::ForecastTracks over the planner's horizon, capped at the predictor's maximum, and
+// conditioned on the ego. std::nullopt with *why when there is no planning problem. Throws
+// ConfigError when the scene has no ego track under `problem_options` or both/neither of
+// predictor and forecast are given, ConfigError when the forecast was made at another step,
+// cogdrive::Error on malformed input (as ProblemFromScenario).
+std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Predictor* predictor,
+                                   const JointForecast* forecast,
+                                   const planner::ScenarioProblemOptions& problem_options,
+                                   planner::Planner& planner, std::string* why);
+
+}  // namespace cogdrive::sim
