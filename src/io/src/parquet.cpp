@@ -37,6 +37,9 @@ enum Encoding : int32_t {
 enum Codec : int32_t { kUncompressed = 0, kSnappy = 1, kGzip = 2, kZstd = 6 };
 enum PageType : int32_t { kDataPage = 0, kIndexPage = 1, kDictionaryPage = 2, kDataPageV2 = 3 };
 enum Repetition : int32_t { kRequired = 0, kOptional = 1, kRepeated = 2 };
+// ConvertedType and the LogicalType union's field ids that mark nested groups.
+enum ConvertedType : int32_t { kConvertedMap = 1, kConvertedMapKeyValue = 2, kConvertedList = 3 };
+enum LogicalTypeField : int32_t { kLogicalMap = 2, kLogicalList = 3 };
 
 std::string EncodingName(int32_t encoding) {
   static const char* const kNames[] = {
@@ -291,10 +294,12 @@ class ThriftReader {
 
 // The parts of parquet.thrift this reader uses (field ids in comments); -1: absent.
 struct SchemaElement {
-  int32_t type = -1;         // 1
-  int32_t repetition = -1;   // 3
-  std::string name;          // 4
-  int32_t num_children = 0;  // 5
+  int32_t type = -1;            // 1
+  int32_t repetition = -1;      // 3
+  std::string name;             // 4
+  int32_t num_children = 0;     // 5
+  int32_t converted_type = -1;  // 6
+  int32_t logical_type = -1;    // 10: the id of the LogicalType union's field that is set
 };
 
 struct ColumnMetaData {
@@ -328,6 +333,7 @@ struct DataPageHeader {
   int32_t num_values = -1;                 // 1
   int32_t encoding = -1;                   // 2
   int32_t definition_level_encoding = -1;  // 3
+  int32_t repetition_level_encoding = -1;  // 4
 };
 
 struct DataPageHeaderV2 {
@@ -368,6 +374,16 @@ SchemaElement ParseSchemaElement(ThriftReader& r, uint8_t type) {
         return true;
       case 5:
         e.num_children = r.I32(t);
+        return true;
+      case 6:
+        e.converted_type = r.I32(t);
+        return true;
+      case 10:
+        r.ExpectStruct(t);
+        r.ReadStruct([&](int16_t lid, uint8_t) {
+          e.logical_type = lid;
+          return false;  // the set member's own struct is skipped
+        });
         return true;
       default:
         return false;
@@ -484,6 +500,9 @@ PageHeader ParsePageHeader(ThriftReader& r) {
               return true;
             case 3:
               d.definition_level_encoding = r.I32(dt);
+              return true;
+            case 4:
+              d.repetition_level_encoding = r.I32(dt);
               return true;
             default:
               return false;
@@ -733,7 +752,8 @@ Span Decompress(int32_t codec, Span src, size_t size, std::vector<uint8_t>& buff
 // One column chunk's position and size in the file, checked against the file at open.
 struct Chunk {
   int32_t codec;
-  int64_t num_values;  // == rows of its row group (flat schema)
+  int64_t num_values;  // level entries: == num_rows (flat), >= num_rows (LIST)
+  int64_t num_rows;    // rows of its row group
   size_t begin, end;   // byte offsets in the file
 };
 
@@ -767,6 +787,7 @@ struct Reader::Impl {
   int64_t num_rows = 0;
   std::string created_by;
   std::vector<ColumnInfo> columns;
+  std::vector<std::vector<std::string>> paths;  // [column]: path_in_schema
   std::vector<std::vector<Chunk>> chunks;  // [column][row group]
 
   void Open();
@@ -780,33 +801,90 @@ struct Reader::Impl {
 
 namespace {
 
-// Validates the flat schema and fills `columns`.
-std::vector<ColumnInfo> ReadSchema(const std::vector<SchemaElement>& schema, const Context& ctx) {
+bool IsList(const SchemaElement& e) {
+  return e.converted_type == kConvertedList || e.logical_type == kLogicalList;
+}
+bool IsMap(const SchemaElement& e) {
+  return e.converted_type == kConvertedMap || e.converted_type == kConvertedMapKeyValue ||
+         e.logical_type == kLogicalMap;
+}
+
+// A primitive schema element's physical type and repetition, checked.
+void CheckPrimitive(const SchemaElement& e, const std::string& column, const Context& ctx) {
+  if (e.type < 0 || e.type > static_cast<int32_t>(PhysicalType::kFixedLenByteArray)) {
+    ctx.Fail("column " + column + ": physical type " + std::to_string(e.type) + " unknown");
+  }
+  if (e.repetition != kRequired && e.repetition != kOptional) {
+    ctx.Fail("column " + column + ": repetition type " + std::to_string(e.repetition) +
+             " unknown");
+  }
+}
+
+// The standard 3-level LIST at schema[i] (header comment of parquet.h); its path.
+ColumnInfo ReadListSchema(const std::vector<SchemaElement>& schema, size_t i,
+                          std::vector<std::string>& path, const std::string& file) {
+  const SchemaElement& outer = schema[i];
+  const Context ctx(file, "column " + outer.name);
+  if (outer.repetition != kRequired && outer.repetition != kOptional) {
+    ctx.Fail("LIST group with repetition " + std::to_string(outer.repetition) +
+             " not supported (expected REQUIRED or OPTIONAL)");
+  }
+  if (outer.num_children != 1) {
+    ctx.Fail("LIST group with " + std::to_string(outer.num_children) + " fields (expected 1)");
+  }
+  if (i + 1 >= schema.size()) ctx.Fail("schema ends inside the LIST group");
+  const SchemaElement& middle = schema[i + 1];
+  if (middle.repetition != kRepeated) ctx.Fail("LIST group whose field is not REPEATED");
+  if (middle.num_children == 0 || middle.num_children != 1 || middle.name == "array" ||
+      middle.name == outer.name + "_tuple") {
+    ctx.Fail("2-level LIST not supported");
+  }
+  if (i + 2 >= schema.size()) ctx.Fail("schema ends inside the LIST group");
+  const SchemaElement& leaf = schema[i + 2];
+  if (leaf.num_children > 0) {
+    ctx.Fail(std::string("nested type LIST of ") +
+             (IsList(leaf) ? "LIST" : IsMap(leaf) ? "MAP" : "struct") + " not supported");
+  }
+  if (leaf.repetition == kRepeated) ctx.Fail("nested type LIST of repeated element not supported");
+  CheckPrimitive(leaf, outer.name, Context(file, "footer"));
+  path = {outer.name, middle.name, leaf.name};
+  return {outer.name, static_cast<PhysicalType>(leaf.type), outer.repetition == kOptional, true,
+          leaf.repetition == kOptional};
+}
+
+// Validates the schema (flat columns and 3-level LISTs) and fills `columns` and `paths`.
+void ReadSchema(const std::vector<SchemaElement>& schema, const std::string& file,
+                std::vector<ColumnInfo>& columns, std::vector<std::vector<std::string>>& paths) {
+  const Context ctx(file, "footer");
   if (schema.empty()) ctx.Fail("empty schema");
-  std::vector<ColumnInfo> columns;
-  for (size_t i = 1; i < schema.size(); ++i) {
+  for (size_t i = 1; i < schema.size();) {
     const SchemaElement& e = schema[i];
-    if (e.num_children > 0 || e.repetition == kRepeated) {
-      ctx.Fail("column " + e.name + (e.num_children > 0 ? " is a group" : " is REPEATED") +
-               ": nested schema not supported");
-    }
-    if (e.type < 0 || e.type > static_cast<int32_t>(PhysicalType::kFixedLenByteArray)) {
-      ctx.Fail("column " + e.name + ": physical type " + std::to_string(e.type) + " unknown");
-    }
-    if (e.repetition != kRequired && e.repetition != kOptional) {
-      ctx.Fail("column " + e.name + ": repetition type " + std::to_string(e.repetition) +
-               " unknown");
+    std::vector<std::string> path = {e.name};
+    ColumnInfo info;
+    if (e.num_children > 0 && IsMap(e)) {
+      Context(file, "column " + e.name).Fail("nested type MAP not supported");
+    } else if (e.num_children > 0 && IsList(e)) {
+      info = ReadListSchema(schema, i, path, file);
+      i += 3;
+    } else {
+      if (e.num_children > 0 || e.repetition == kRepeated) {
+        ctx.Fail("column " + e.name + (e.num_children > 0 ? " is a group" : " is REPEATED") +
+                 ": nested schema not supported");
+      }
+      CheckPrimitive(e, e.name, ctx);
+      info = {e.name, static_cast<PhysicalType>(e.type), e.repetition == kOptional};
+      i += 1;
     }
     for (const ColumnInfo& c : columns) {
-      if (c.name == e.name) ctx.Fail("column " + e.name + " appears twice");
+      if (c.name == info.name) ctx.Fail("column " + info.name + " appears twice");
     }
-    columns.push_back({e.name, static_cast<PhysicalType>(e.type), e.repetition == kOptional});
+    columns.push_back(std::move(info));
+    paths.push_back(std::move(path));
   }
   if (schema[0].num_children != static_cast<int64_t>(columns.size())) {
     ctx.Fail("root has " + std::to_string(schema[0].num_children) + " children, " +
              std::to_string(columns.size()) + " columns follow");
   }
-  return columns;
 }
 
 }  // namespace
@@ -832,7 +910,7 @@ void Reader::Impl::Open() {
   ThriftReader thrift(in);
   FileMetaData meta = ParseFileMetaData(thrift);
   created_by = std::move(meta.created_by);
-  columns = ReadSchema(meta.schema, ctx);
+  ReadSchema(meta.schema, name, columns, paths);
 
   const int64_t max_rows = kMaxRowsSlack + kMaxRowsPerFileByte * static_cast<int64_t>(size);
   if (meta.num_rows < 0 || meta.num_rows > max_rows) {
@@ -862,14 +940,14 @@ void Reader::Impl::Open() {
       if (chunk.external) cctx.Fail(where + ": column chunk in another file not supported");
       if (!chunk.meta) cctx.Fail(where + ": column chunk without metadata (encrypted?)");
       const ColumnMetaData& m = *chunk.meta;
-      if (m.path.size() != 1 || m.path[0] != column.name) {
-        cctx.Fail(where + ": column chunk path does not match the schema");
-      }
+      if (m.path != paths[c]) cctx.Fail(where + ": column chunk path does not match the schema");
       if (m.type != static_cast<int32_t>(column.type)) {
         cctx.Fail(where + ": column chunk type " + std::to_string(m.type) +
                   " disagrees with the schema's " + ToString(column.type));
       }
-      if (m.num_values != group.num_rows) {
+      // A LIST has one level entry per element and per null or empty list.
+      if (column.list ? m.num_values < group.num_rows || m.num_values > max_rows
+                      : m.num_values != group.num_rows) {
         cctx.Fail(where + ": " + std::to_string(m.num_values) + " values for " +
                   std::to_string(group.num_rows) + " rows");
       }
@@ -883,7 +961,7 @@ void Reader::Impl::Open() {
         cctx.Fail(where + ": column chunk at " + std::to_string(begin) + " of " +
                   std::to_string(m.total_compressed_size) + " bytes lies outside the data");
       }
-      chunks[c].push_back({m.codec, m.num_values, static_cast<size_t>(begin),
+      chunks[c].push_back({m.codec, m.num_values, group.num_rows, static_cast<size_t>(begin),
                            static_cast<size_t>(begin + m.total_compressed_size)});
     }
   }
@@ -906,6 +984,13 @@ class ColumnDecoder {
     }
     out_.name = info.name;
     out_.type = info.type;
+    out_.list = info.list;
+    if (info.list) {  // grows page by page
+      out_.offsets.push_back(0);
+      list_def_ = info.optional ? 1 : 0;
+      max_def_ = list_def_ + 1 + (info.element_optional ? 1 : 0);
+      return;
+    }
     const size_t rows = static_cast<size_t>(num_rows);
     out_.valid.resize(rows);
     if (kind_ == Kind::kInts) out_.ints.resize(rows);
@@ -926,6 +1011,8 @@ class ColumnDecoder {
     }
     codec_ = chunk.codec;
     has_dictionary_ = false;
+    chunk_rows_ = chunk.num_rows;
+    chunk_rows_seen_ = 0;
     Cursor pages(Span{file_.data() + chunk.begin, chunk.end - chunk.begin}, ctx_, "page header");
     int64_t done = 0;
     while (done < chunk.num_values) {
@@ -954,6 +1041,10 @@ class ColumnDecoder {
         default:
           ctx_.Fail("page type " + std::to_string(h.type) + " not supported");
       }
+    }
+    if (info_.list && chunk_rows_seen_ != chunk_rows_) {
+      ctx_.Fail("column chunk holds " + std::to_string(chunk_rows_seen_) + " lists for " +
+                std::to_string(chunk_rows_) + " rows");
     }
   }
 
@@ -985,6 +1076,19 @@ class ColumnDecoder {
     Cursor in(
         Decompress(codec_, body, static_cast<size_t>(h.uncompressed_size), page_buffer_, ctx_),
         ctx_, "data page");
+    if (info_.list) {
+      for (const auto& [encoding, what] : {std::pair{d.repetition_level_encoding, "repetition"},
+                                           std::pair{d.definition_level_encoding, "definition"}}) {
+        if (encoding != kRle) {
+          ctx_.Fail(std::string(what) + " level encoding " + EncodingName(encoding) +
+                    " not supported for a LIST");
+        }
+      }
+      Cursor reps(in.Take(in.Le32()), ctx_, "repetition levels");
+      Cursor defs(in.Take(in.Le32()), ctx_, "definition levels");
+      ReadListPage(d.encoding, reps, defs, in, n);
+      return static_cast<int64_t>(n);
+    }
     size_t present = n;
     if (info_.optional) {
       if (d.definition_level_encoding == kRle) {
@@ -1017,21 +1121,26 @@ class ColumnDecoder {
       ctx_.Fail("data page v2: level lengths exceed the page");
     }
     Cursor in(body, ctx_, "data page v2");
-    in.Take(static_cast<size_t>(d.repetition_levels_length));  // none in a flat schema
+    Cursor reps(in.Take(static_cast<size_t>(d.repetition_levels_length)), ctx_,
+                "repetition levels");  // none in a flat column
     Cursor levels(in.Take(static_cast<size_t>(d.definition_levels_length)), ctx_,
                   "definition levels");
-    size_t present = n;
-    if (info_.optional) {
-      present = ReadLevels(levels, n);
-    } else {
-      std::fill_n(out_.valid.begin() + static_cast<ptrdiff_t>(row_), n, 1);
-    }
     const Span values_body = in.Rest();
     const size_t values_size = static_cast<size_t>(h.uncompressed_size) -
                                d.definition_levels_length - d.repetition_levels_length;
     Cursor values(d.is_compressed ? Decompress(codec_, values_body, values_size, page_buffer_, ctx_)
                                   : values_body,
                   ctx_, "data page v2");
+    if (info_.list) {
+      ReadListPage(d.encoding, reps, levels, values, n);
+      return static_cast<int64_t>(n);
+    }
+    size_t present = n;
+    if (info_.optional) {
+      present = ReadLevels(levels, n);
+    } else {
+      std::fill_n(out_.valid.begin() + static_cast<ptrdiff_t>(row_), n, 1);
+    }
     ReadValues(d.encoding, values, n, present);
     return static_cast<int64_t>(n);
   }
@@ -1052,13 +1161,64 @@ class ColumnDecoder {
     return static_cast<size_t>(std::count(valid, valid + n, 1));
   }
 
-  // Decodes `present` values into the first slots of rows [row_, row_ + n), then spreads
-  // them over the non-null rows (back to front, in place) and fills the nulls.
+  // One page of a LIST column: n repetition and definition levels, then the values of the
+  // present elements. Rows may continue from the previous page of the same chunk.
+  void ReadListPage(int32_t encoding, Cursor& reps, Cursor& defs, Cursor& values, size_t n) {
+    if (rep_levels_.size() < n) rep_levels_.resize(n), def_levels_.resize(n);
+    DecodeHybrid(reps, 1, n, rep_levels_.data());
+    DecodeHybrid(defs, BitWidth(max_def_), n, def_levels_.data());
+    const size_t base = out_.element_valid.size();
+    size_t present = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const int rep = rep_levels_[i], def = def_levels_[i];
+      if (def > max_def_) {
+        ctx_.Fail("definition level " + std::to_string(def) + " above the maximum " +
+                  std::to_string(max_def_));
+      }
+      if (rep == 0) {  // a new row
+        if (chunk_rows_seen_ == chunk_rows_) {
+          ctx_.Fail("more than " + std::to_string(chunk_rows_) + " lists in the column chunk");
+        }
+        ++chunk_rows_seen_;
+        out_.valid.push_back(def >= list_def_);
+        out_.offsets.push_back(out_.offsets.back());
+        row_has_elements_ = def > list_def_;
+      } else if (chunk_rows_seen_ == 0) {
+        ctx_.Fail("column chunk starts inside a list (repetition level 1)");
+      } else if (!row_has_elements_) {
+        ctx_.Fail("repetition level 1 continues a null or empty list");
+      } else if (def <= list_def_) {
+        ctx_.Fail("repetition level 1 with definition level " + std::to_string(def) +
+                  " (no element)");
+      }
+      if (def > list_def_) {  // an element, present or null
+        out_.element_valid.push_back(def == max_def_);
+        ++out_.offsets.back();
+        present += def == max_def_;
+      }
+    }
+    const size_t elements = out_.element_valid.size() - base;
+    if (kind_ == Kind::kInts) out_.ints.resize(base + elements);
+    if (kind_ == Kind::kDoubles) out_.doubles.resize(base + elements);
+    if (kind_ == Kind::kStrings) out_.strings.resize(base + elements);
+    ReadValues(encoding, values, base, out_.element_valid.data() + base, elements, present);
+  }
+
+  // Flat: the values of rows [row_, row_ + n).
   void ReadValues(int32_t encoding, Cursor& in, size_t n, size_t present) {
+    ReadValues(encoding, in, row_, out_.valid.data() + row_, n, present);
+    row_ += n;
+  }
+
+  // Decodes `present` values into the first slots of [base, base + n) of the value vector,
+  // then spreads them over the slots valid[0, n) marks present (back to front, in place)
+  // and fills the nulls.
+  void ReadValues(int32_t encoding, Cursor& in, size_t base, const uint8_t* valid, size_t n,
+                  size_t present) {
     Sink<std::string> sink;
-    if (kind_ == Kind::kInts) sink.ints = out_.ints.data() + row_;
-    if (kind_ == Kind::kDoubles) sink.doubles = out_.doubles.data() + row_;
-    if (kind_ == Kind::kStrings) sink.strings = out_.strings.data() + row_;
+    if (kind_ == Kind::kInts) sink.ints = out_.ints.data() + base;
+    if (kind_ == Kind::kDoubles) sink.doubles = out_.doubles.data() + base;
+    if (kind_ == Kind::kStrings) sink.strings = out_.strings.data() + base;
     switch (encoding) {
       case kPlain:
         DecodePlain(info_.type, in, present, sink);
@@ -1079,13 +1239,17 @@ class ColumnDecoder {
         ctx_.Fail("encoding " + EncodingName(encoding) + " not supported");
     }
     if (present < n) {
-      const uint8_t* valid = out_.valid.data() + row_;
       if (sink.ints) Spread(valid, n, present, sink.ints, int64_t{0});
       if (sink.doubles)
         Spread(valid, n, present, sink.doubles, std::numeric_limits<double>::quiet_NaN());
       if (sink.strings) Spread(valid, n, present, sink.strings, std::string());
     }
-    row_ += n;
+  }
+
+  static int BitWidth(int max_level) {
+    int width = 0;
+    while ((1 << width) <= max_level) ++width;
+    return width;
   }
 
   template <class T>
@@ -1135,8 +1299,15 @@ class ColumnDecoder {
   const Kind kind_;
   const Context ctx_;
   Column out_;
-  size_t row_ = 0;  // next row of out_ to fill
+  size_t row_ = 0;  // next row of out_ to fill (flat)
   int32_t codec_ = kUncompressed;
+
+  // LIST columns: definition level of an empty list (0 required, 1 optional) and the maximum
+  // (a present element); rows of the current chunk and those started so far.
+  int list_def_ = 0, max_def_ = 0;
+  int64_t chunk_rows_ = 0, chunk_rows_seen_ = 0;
+  bool row_has_elements_ = false;  // the current row is a list with elements (may continue)
+  std::vector<uint8_t> rep_levels_, def_levels_;  // of one page, reused
 
   bool has_dictionary_ = false;
   size_t dictionary_size_ = 0;
