@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/eval/submission.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/viz/scene_render.h"
 #include "cogdrive/planner/planner.h"
@@ -167,7 +168,7 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
         << report.scenes.size() << " scored scenes)\n";
   }
   if (!options.save_predictions.empty()) {
-    eval::WritePredictions(options.save_predictions, saved);
+    eval::SavePredictions(options.save_predictions, saved);
     err << "wrote " << options.save_predictions << " (" << saved.size() << " scenes)\n";
   }
   if (!options.per_scene.empty()) {

@@ -68,9 +68,9 @@ int Generate(const generate::GenerateOptions& options, std::ostream& out, std::o
 struct EvalCommandOptions {
   std::string data;              // scenario file or folder
   std::string predictor;         // --predictor NAME (predict::MakePredictor)
-  std::string predictions;       // --predictions FILE (cogdrive/eval/predictions.h)
+  std::string predictions;       // --predictions FILE: .parquet a submission (eval/submission.h), else JSON (eval/predictions.h)
   std::string model;             // --model CKPT, made by model_factory
-  std::string save_predictions;  // --save-predictions FILE: what was scored, written atomically
+  std::string save_predictions;  // --save-predictions FILE: what was scored, atomically (format by extension, eval::SavePredictions)
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
   std::string part_file;         // --part-file FILE: this part's results (eval.part of eval.parts)

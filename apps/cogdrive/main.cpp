@@ -84,12 +84,12 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--data", eval.data, "scenario file or folder (not with --merge)");
   auto* eval_from = eval_cmd->add_option_group("forecasts", "where the forecasts come from");
   eval_from->add_option("--predictor", eval.predictor, "built-in predictor: constant-velocity | lane-following");
-  eval_from->add_option("--predictions", eval.predictions, "predictions JSON {scenario: {track: {probabilities, trajectories}}}");
+  eval_from->add_option("--predictions", eval.predictions, "predictions file: FILE.parquet an Argoverse 2 challenge submission, else JSON {scenario: {track: {probabilities, trajectories}}}");
   eval_from->add_option("--model", eval.model, "learned model checkpoint");
   eval_from->add_option("--merge", eval.merge, "the part files of a split run (--part-file): their report, as one run over every scene gives it");
   eval_from->require_option(1);
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
-  eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the scored predictions as JSON");
+  eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the predictions: FILE.parquet as an Argoverse 2 challenge submission (probabilities normalised), else JSON");
   eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
   eval_cmd->add_option("--plot", eval.plot_dir, "also write DIR/calibration.png (reliability diagram, covariance coverage)");
   eval_cmd->add_option("--targets", eval_targets, "tracks scored on their own: focal (the benchmark) | scored | all")

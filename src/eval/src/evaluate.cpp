@@ -7,6 +7,7 @@
 #include <ostream>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/eval/submission.h"
 #include "cogdrive/io/shard.h"
 
 namespace cogdrive::eval {
@@ -152,7 +153,7 @@ std::optional<ScenePrediction> PredictorSource::Predict(const Scenario& scene) {
   return FromForecast(predictor_.Predict(request));
 }
 
-FileSource::FileSource(std::string path) : path_(std::move(path)), predictions_(ReadPredictions(path_)) {}
+FileSource::FileSource(std::string path) : path_(std::move(path)), predictions_(LoadPredictions(path_)) {}
 
 std::optional<ScenePrediction> FileSource::Predict(const Scenario& scene) {
   auto it = predictions_.find(scene.id);

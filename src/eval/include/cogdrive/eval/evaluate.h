@@ -127,10 +127,11 @@ class PredictorSource : public PredictionSource {
   EvalTargets targets_;
 };
 
-// Predictions read from a file (predictions.h); a scene absent from the file has none.
+// Predictions read from a file: an Argoverse 2 submission when the name ends in ".parquet"
+// (submission.h), else the JSON format (predictions.h); a scene absent from the file has none.
 class FileSource : public PredictionSource {
  public:
-  explicit FileSource(std::string path);  // reads and validates; throws InputError
+  explicit FileSource(std::string path);  // reads and validates (LoadPredictions); throws InputError
   FileSource(PredictionSet predictions, std::string path)
       : path_(std::move(path)), predictions_(std::move(predictions)) {}
   std::string Name() const override { return path_; }
