@@ -62,6 +62,8 @@ struct HandPage {
   int num_values;
   bool v2 = false;
   int rep_bytes = 0, def_bytes = 0;  // v2: the level block sizes at the start of body
+  int encoding = 0;                  // of the values: PLAIN 0, RLE_DICTIONARY 8
+  bool dictionary = false;           // a DICTIONARY_PAGE of num_values PLAIN values
 };
 
 // One SchemaElement (-1: field absent); logical: the LogicalType union member (-1: none).
@@ -91,13 +93,18 @@ Bytes HandFile(int num_rows, int type, const std::vector<std::string>& path,
   int64_t values = 0;
   for (const HandPage& p : pages) {
     Hand h;
-    h.Int(1, p.v2 ? 3 : 0);                          // type DATA_PAGE / DATA_PAGE_V2
+    h.Int(1, p.dictionary ? 2 : p.v2 ? 3 : 0);       // DICTIONARY_PAGE / DATA_PAGE_V2 / DATA_PAGE
     h.Int(2, static_cast<int64_t>(p.body.size()));   // uncompressed size
     h.Int(3, static_cast<int64_t>(p.body.size()));   // compressed size (UNCOMPRESSED)
-    if (!p.v2) {
-      h.Begin(5);
+    if (p.dictionary) {
+      h.Begin(7);
       h.Int(1, p.num_values);
       h.Int(2, 0);  // PLAIN
+      h.End();
+    } else if (!p.v2) {
+      h.Begin(5);
+      h.Int(1, p.num_values);
+      h.Int(2, p.encoding);
       h.Int(3, 3);  // definition levels RLE
       h.Int(4, 3);  // repetition levels RLE
       h.End();
@@ -114,7 +121,7 @@ Bytes HandFile(int num_rows, int type, const std::vector<std::string>& path,
     h.out.push_back(0);
     file.insert(file.end(), h.out.begin(), h.out.end());
     file.insert(file.end(), p.body.begin(), p.body.end());
-    values += p.num_values;
+    if (!p.dictionary) values += p.num_values;
   }
   const int64_t chunk_bytes = static_cast<int64_t>(file.size()) - 4;
   Hand f;  // FileMetaData
@@ -242,6 +249,42 @@ TEST(ParquetListTest, ReadsHandBuiltV2PagesAndListsAcrossPages) {
   EXPECT_EQ(xs.valid, (std::vector<uint8_t>{1, 1}));
   EXPECT_EQ(xs.offsets, (std::vector<int64_t>{0, 4, 4}));
   EXPECT_EQ(xs.doubles, (std::vector<double>{1.5, -2.0, 3.0, 6.25}));
+}
+
+// pyarrow's default: dictionary-encoded list elements. Dictionary 0.5, 2.5; rows
+// [0.5, 2.5, 0.5], [], null, [null, 2.5] (optional list, optional double elements):
+//   repetition 0 1 1 0 0 0 1 -> runs 0x1 1x2 0x3 1x1: 02 00 04 01 06 00 02 01
+//   definition 3 3 3 1 0 2 3 -> runs 3x3 1x1 0x1 2x1 3x1: 06 03 02 01 02 00 02 02 02 03
+//   indices 0 1 0 1 -> bit width 1, one bit-packed group: 01 03 0a
+TEST(ParquetListTest, ReadsHandBuiltDictionaryEncodedElements) {
+  HandPage dictionary{{}, 2};
+  dictionary.dictionary = true;
+  for (double v : {0.5, 2.5}) {
+    uint8_t b[8];
+    std::memcpy(b, &v, 8);
+    dictionary.body.insert(dictionary.body.end(), b, b + 8);
+  }
+  HandPage data{{0x08, 0, 0, 0, 0x02, 0, 0x04, 1, 0x06, 0, 0x02, 1,
+                 0x0a, 0, 0, 0, 0x06, 3, 0x02, 1, 0x02, 0, 0x02, 2, 0x02, 3,
+                 0x01, 0x03, 0x0a},
+                7};
+  data.encoding = 8;
+  const auto schema = [](Hand& w) {
+    Element(w, -1, 1, "v", 1, 3, 3);
+    Element(w, -1, 2, "list", 1, -1, -1);
+    Element(w, 5, 1, "element", 0, -1, -1);
+  };
+  const Column c = Reader("dict.parquet", HandFile(4, 5, {"v", "list", "element"}, schema, 3, {dictionary, data}))
+                       .ReadColumn("v");
+  EXPECT_EQ(c.valid, (std::vector<uint8_t>{1, 1, 0, 1}));
+  EXPECT_EQ(c.offsets, (std::vector<int64_t>{0, 3, 3, 3, 5}));
+  EXPECT_EQ(c.element_valid, (std::vector<uint8_t>{1, 1, 1, 0, 1}));
+  ASSERT_EQ(c.doubles.size(), 5u);
+  EXPECT_EQ(c.doubles[0], 0.5);
+  EXPECT_EQ(c.doubles[1], 2.5);
+  EXPECT_EQ(c.doubles[2], 0.5);
+  EXPECT_TRUE(std::isnan(c.doubles[3]));
+  EXPECT_EQ(c.doubles[4], 2.5);
 }
 
 TEST(ParquetListTest, RefusesBrokenLevels) {

@@ -1,5 +1,6 @@
 // cogdrive/eval/predictions.h — predictions made elsewhere (or saved from a predictor), as
-// one JSON file, scored by `cogdrive eval --predictions FILE`.
+// one JSON file, scored by `cogdrive eval --predictions FILE`. (A FILE ending in .parquet is
+// an Argoverse 2 challenge submission instead: cogdrive/eval/submission.h, LoadPredictions.)
 //
 // Format (map/city frame, metres, future steps only: step t is t + 1 steps after the last
 // observed step, so T = num_timesteps - num_observed, 60 for Argoverse 2):
