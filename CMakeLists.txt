@@ -25,6 +25,10 @@ if(COGDRIVE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+if(COGDRIVE_FUZZ)
+  # Coverage feedback from the libraries too, not only from the fuzz targets' own files.
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 # Where the shared real data lives (tests and benchmarks read it; never copied here).
 set(COGDRIVE_SHARED_DATA "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "shared data folder")

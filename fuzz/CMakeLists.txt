@@ -5,3 +5,6 @@ foreach(target parquet av2_map interaction_csv lanelet2_osm)
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
 endforeach()
+# Seeds that reach the LIST paths (tools/fuzz.sh runs it before fuzz_parquet).
+add_executable(make_parquet_seeds make_parquet_seeds.cpp)
+target_link_libraries(make_parquet_seeds PRIVATE cogdrive::io)

@@ -7,10 +7,11 @@ secs=${1:-60}
 data=$(realpath ../shared/data)
 CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCOGDRIVE_SANITIZE=ON \
   -DCOGDRIVE_FUZZ=ON -DCOGDRIVE_BUILD_TESTS=OFF -DCOGDRIVE_BUILD_BENCH=OFF -DCMAKE_CXX_COMPILER_LAUNCHER= >/dev/null
-cmake --build build-fuzz -j"$(nproc)" --target fuzz_parquet fuzz_av2_map fuzz_interaction_csv fuzz_lanelet2_osm
+cmake --build build-fuzz -j"$(nproc)" --target fuzz_parquet fuzz_av2_map fuzz_interaction_csv fuzz_lanelet2_osm make_parquet_seeds
 corpus=build-fuzz/corpus
 mkdir -p $corpus/{parquet,av2_map,interaction_csv,lanelet2_osm}
 cp "$data"/av2/*/scenario_*.parquet $corpus/parquet/
+build-fuzz/bin/make_parquet_seeds $corpus/parquet  # LIST columns (a submission, null/empty lists)
 cp "$data"/av2/*/log_map_archive_*.json $corpus/av2_map/
 cp "$data"/interaction/recorded_trackfiles/*/*.csv $corpus/interaction_csv/
 cp "$data"/interaction/maps/*.osm $corpus/lanelet2_osm/
