@@ -8,7 +8,12 @@ import subprocess
 
 import pytest
 
-import cogdrive
+try:  # absent for the tests that need no package (test_submission_decode.py)
+    import cogdrive
+
+    HAS_MODEL = cogdrive.HAS_MODEL
+except ImportError:
+    cogdrive, HAS_MODEL = None, False
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 DATA = pathlib.Path(os.environ.get("COGDRIVE_SHARED_DATA", ROOT.parent / "shared" / "data"))
@@ -43,4 +48,4 @@ def cli_json(*args):
     return json.loads(run_cli(*args))
 
 
-needs_model = pytest.mark.skipif(not cogdrive.HAS_MODEL, reason="a build without LibTorch: no learned model")
+needs_model = pytest.mark.skipif(not HAS_MODEL, reason="a build without LibTorch: no learned model")
