@@ -17,7 +17,7 @@ gtest_discover_tests(cogdrive_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 if(COGDRIVE_PYTHON_DIR)
   set(_py_env PYTHONPATH=${COGDRIVE_PYTHON_DIR} COGDRIVE_CLI=$<TARGET_FILE:cogdrive>
       COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA} COGDRIVE_BUILD_DIR=${CMAKE_BINARY_DIR} OPENBLAS_NUM_THREADS=1)
-  foreach(_t scenes forecast_eval plan_sim install)
+  foreach(_t scenes forecast_eval plan_sim install readme)
     add_test(NAME python.${_t}
              COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${_t}.py)
     set_tests_properties(python.${_t} PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)

@@ -34,6 +34,7 @@ from ._cogdrive import (  # noqa: F401  (the public API)
     predictor_names,
     render,
     simulate,
+    write_submission,
 )
 from . import _cogdrive
 

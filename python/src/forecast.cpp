@@ -6,6 +6,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/eval/predictions.h"
+#include "cogdrive/eval/submission.h"
 #ifdef COGDRIVE_HAVE_TORCH
 #include "cogdrive/model/model_predictor.h"
 #endif
@@ -106,6 +107,29 @@ py::object Evaluate(const py::object& predictions, const py::object& scenarios, 
   return JsonToPython(eval::ReportJson(report));
 }
 
+// write_submission(): the AV2 challenge parquet file of `predictions` (a file or forecasts).
+py::dict WriteSubmission(const py::object& predictions, const py::object& path_obj, const std::string& codec) {
+  eval::SubmissionOptions options;
+  if (codec == "none") options.codec = io::parquet::WriteCodec::kUncompressed;
+  else if (codec != "snappy") throw ConfigError("codec", "expected snappy or none, got '" + codec + "'");
+  const std::string path = PathArg(path_obj);
+  eval::PredictionSet set;
+  if (py::isinstance<py::str>(predictions) || py::hasattr(predictions, "__fspath__")) {
+    const std::string source = PathArg(predictions);
+    py::gil_scoped_release release;
+    set = eval::LoadPredictions(source);
+  } else {
+    set = PredictionsFrom(predictions);
+  }
+  eval::SubmissionSummary summary;
+  {
+    py::gil_scoped_release release;
+    summary = eval::WriteSubmission(path, set, options);
+  }
+  return py::dict(py::arg("num_scenarios") = summary.num_scenarios, py::arg("num_tracks") = summary.num_tracks,
+                  py::arg("num_rows") = summary.num_rows, py::arg("bytes") = summary.bytes);
+}
+
 }  // namespace
 
 Forecast Predictor::Predict(const ScenePtr& scene, int step, const std::string& ego,
@@ -204,6 +228,11 @@ void BindForecast(py::module_& m) {
         "--json` prints. predictions: a predictions file (JSON), a Predictor (asked as `eval "
         "--predictor` asks), a Forecast, or a dict {scenario_id: Forecast}. scenarios: a file or "
         "folder (read as `cogdrive eval` reads it), a Scenario, or a list of them.");
+  m.def("write_submission", &WriteSubmission, py::arg("predictions"), py::arg("path"), py::arg("codec") = "snappy",
+        "Writes the Argoverse 2 challenge submission (av2-api's ChallengeSubmission.to_parquet "
+        "layout: one row per scenario, track and mode) atomically. predictions: a Forecast, a dict "
+        "{scenario_id: Forecast}, or a predictions file (JSON or parquet). codec: snappy | none. "
+        "Returns {num_scenarios, num_tracks, num_rows, bytes}.");
   m.def("predictor_names", &predict::PredictorNames, "built-in predictor names");
 #ifdef COGDRIVE_HAVE_TORCH
   m.attr("HAS_MODEL") = true;

@@ -53,6 +53,27 @@ def test_evaluate_file_equals_cli(av2_dir, tmp_path):
     assert without_time(cogdrive.evaluate(str(saved), str(av2_dir))) == without_time(ref)
 
 
+def test_submission_round_trip_equals_cli(av2_dir, tmp_path):
+    scenes = list(cogdrive.iter_scenarios(av2_dir))
+    lf = cogdrive.Predictor("lane-following")
+    forecasts = {s.id: lf.predict(s) for s in scenes}
+    parquet = tmp_path / "submission.parquet"
+    summary = cogdrive.write_submission(forecasts, parquet)
+    assert summary["num_scenarios"] == 4 and summary["num_rows"] == 6 * summary["num_tracks"]
+    assert parquet.read_bytes()[:4] == b"PAR1" and parquet.read_bytes()[-4:] == b"PAR1"
+    ref = cli_json("eval", "--predictions", parquet, "--json", "--data", av2_dir)
+    got = cogdrive.evaluate(parquet, av2_dir)
+    assert without_time(got) == without_time(ref)
+    in_memory = cogdrive.evaluate(forecasts, scenes)
+    for key in ("minADE_6", "minFDE_6", "MR_6", "brier_minFDE_6", "minJointFDE_6"):
+        assert got.get(key) == in_memory.get(key), key
+    saved = tmp_path / "p.json"  # a JSON predictions file converts too
+    run_cli("eval", "--predictor", "lane-following", "--save-predictions", saved, "--data", av2_dir)
+    assert cogdrive.write_submission(saved, tmp_path / "from_json.parquet", codec="none")["num_scenarios"] == 4
+    with pytest.raises(cogdrive.ConfigError, match="codec"):
+        cogdrive.write_submission(forecasts, tmp_path / "x.parquet", codec="lz4")
+
+
 def test_evaluate_in_memory_forecasts(av2_dir):
     scenes = list(cogdrive.iter_scenarios(av2_dir))
     lf = cogdrive.Predictor("lane-following")
