@@ -16,7 +16,9 @@
 #include <ostream>
 #include <numeric>
 #include <random>
+#include <optional>
 #include <sstream>
+#include <thread>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/core/file_util.h"
@@ -304,7 +306,14 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
           .string();
   io::LoadOptions load;
   load.strict = cfg.data.strict;
-  FeatureStore store(store_path, key, [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
+  // Extracted on a thread of its own: glibc gives that thread its own heap arena, so the
+  // extraction's many short-lived allocations (whole shards of scenes) do not fragment the
+  // main arena training allocates from (measured, docs/BENCHMARKS.md *Training memory*).
+  std::optional<FeatureStore> store_slot;
+  std::exception_ptr extraction_error;
+  std::thread extraction([&] {
+    try {
+  store_slot.emplace(store_path, key, [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
     int count = 0;
     const int skipped_before = summary.num_skipped;
     for (const auto& path : cfg.data.train) {
@@ -329,6 +338,13 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     }
     return summary.num_skipped - skipped_before;
   });
+    } catch (...) {
+      extraction_error = std::current_exception();
+    }
+  });
+  extraction.join();
+  if (extraction_error) std::rethrow_exception(extraction_error);
+  FeatureStore& store = *store_slot;
   if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
   if (store.reused()) {
     summary.num_skipped += store.skipped();
