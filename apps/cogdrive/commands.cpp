@@ -129,8 +129,16 @@ int Render(const RenderOptions& options, std::ostream& out, std::ostream& err) {
   return skipped ? kExitSkipped : kExitOk;
 }
 
-int Generate(const generate::GenerateOptions& options, std::ostream& out, std::ostream& err) {
-  const generate::GenerateSummary summary = generate::Generate(options, options.progress ? &err : nullptr);
+int Generate(const GenerateCommandOptions& options, std::ostream& out, std::ostream& err) {
+  std::ostream* progress = options.run.progress ? &err : nullptr;
+  if (options.run.parts > 1) {
+    const generate::GeneratePartSummary part = generate::GeneratePart(options.run, progress);
+    out << part.BriefReport() << "\n";
+    return kExitOk;
+  }
+  const generate::GenerateSummary summary =
+      options.merge.empty() ? generate::Generate(options.run, progress)
+                            : generate::MergeParts(options.merge, options.run.out_dir, progress);
   out << summary.BriefReport() << "\n" << summary.Histogram();
   for (const auto& path : summary.shard_paths) out << "wrote " << path << "\n";
   return kExitOk;

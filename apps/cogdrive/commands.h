@@ -57,10 +57,16 @@ struct DemoOptions {
 };
 int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err);
 
-// Generates interactive scenes with SUMO into shards under options.out_dir and prints the
+// Generates interactive scenes with SUMO into shards under run.out_dir and prints the
 // summary and the histogram of interaction modes, layouts and rare behaviours to `out`;
-// progress goes to `err`.
-int Generate(const generate::GenerateOptions& options, std::ostream& out, std::ostream& err);
+// progress goes to `err`. With run.parts > 1 runs one part (generate::GeneratePart) and
+// prints its summary; with `merge`, merges those part folders into run.out_dir
+// (generate::MergeParts; the run's options come from the parts).
+struct GenerateCommandOptions {
+  generate::GenerateOptions run;
+  std::vector<std::string> merge;  // --merge DIR...: part folders
+};
+int Generate(const GenerateCommandOptions& options, std::ostream& out, std::ostream& err);
 
 // Scores forecasts on every scene under `data` (cogdrive/eval/evaluate.h) and prints the
 // metrics (a table, or one JSON object with `json`) to `out`; progress goes to `err`.

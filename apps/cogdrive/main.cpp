@@ -51,7 +51,8 @@ int main(int argc, char** argv) {
   demo_cmd->add_option("--scenes", demo.num_scenes, "generated scenes (default 8, one per layout)")
       ->check(CLI::PositiveNumber);
 
-  cogdrive::generate::GenerateOptions generate;
+  cogdrive::app::GenerateCommandOptions generate_command;
+  cogdrive::generate::GenerateOptions& generate = generate_command.run;
   std::vector<std::string> layouts;
   std::string timing = "av2", export_format;
   auto* generate_cmd = app.add_subcommand("generate", "interactive scenes from SUMO simulations, as shards");
@@ -77,6 +78,18 @@ int main(int argc, char** argv) {
   generate_cmd->add_option("--export", export_format,
                            "also write OUT/interaction/ in this format: interaction (maps/*.osm + train/*_train.csv)")
       ->check(CLI::IsMember({"interaction"}));
+  generate_cmd->add_option("--part", generate.part, "across machines: run part I of --parts (tasks I, I + M, ...) into --out")
+      ->check(CLI::NonNegativeNumber);
+  generate_cmd->add_option("--parts", generate.parts, "number of parts (default 1: the whole run)")->check(CLI::PositiveNumber);
+  generate_cmd->add_option("--tasks", generate.part_tasks, "split tasks 0..T-1 among the parts (default: from "
+                                                           "--scenes, the layouts and the per-task cap; docs/DISTRIBUTED.md)")
+      ->check(CLI::PositiveNumber);
+  generate_cmd->add_option("--merge", generate_command.merge,
+                           "combine these part folders (written with --part) into --out, as the unsplit run writes it");
+  // The merge takes the run's options from the part folders.
+  const std::vector<std::string> generate_run_flags = {"--scenes", "--seed", "--layouts", "--timing", "--rare-share",
+                                                       "--mode-threshold", "--neighbors", "--collision-share",
+                                                       "--export", "--part", "--parts", "--tasks"};
 
   cogdrive::app::EvalCommandOptions eval;
   std::string eval_targets = "focal";
@@ -243,6 +256,12 @@ int main(int argc, char** argv) {
       return cogdrive::app::Eval(eval, std::cout, std::cerr);
     }
     if (*generate_cmd) {
+      if (!generate_command.merge.empty())
+        for (const std::string& flag : generate_run_flags)
+          if (generate_cmd->count(flag) > 0)
+            throw cogdrive::ConfigError("--merge", "takes the run's options from the part folders: not with " + flag);
+      if (generate.parts == 1 && (generate_cmd->count("--part") > 0 || generate_cmd->count("--tasks") > 0))
+        throw cogdrive::ConfigError("--parts", "a split run needs --parts >= 2 (with --part and --tasks)");
       if (!layouts.empty()) generate.layouts.clear();
       for (const auto& name : layouts) {
         const auto kind = cogdrive::generate::ParseLayoutKind(name);
@@ -251,7 +270,7 @@ int main(int argc, char** argv) {
       }
       generate.timing = timing == "av2" ? cogdrive::generate::Timing::kAv2 : cogdrive::generate::Timing::kInteraction;
       generate.export_interaction = export_format == "interaction";
-      return cogdrive::app::Generate(generate, std::cout, std::cerr);
+      return cogdrive::app::Generate(generate_command, std::cout, std::cerr);
     }
     if (*demo_cmd) return cogdrive::app::Demo(demo, std::cout, std::cerr);
     if (*plan_cmd) return cogdrive::app::Plan(plan, std::cout, std::cerr);

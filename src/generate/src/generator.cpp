@@ -22,6 +22,7 @@
 #include "cogdrive/io/interaction_export.h"
 #include "cogdrive/io/shard.h"
 #include "cogdrive/map/polyline.h"
+#include "selection.h"
 
 namespace cogdrive::generate {
 
@@ -172,7 +173,7 @@ Scenario MakeScene(const std::vector<const AgentTrack*>& tracks, const AgentTrac
   s.city = ToString(layout);
   s.id = std::string(ToString(layout)) + "-" + std::to_string(o.seed) + "-" + std::to_string(task_index) + "-" +
          std::to_string(window_index) + "-" + focal.id;
-  s.source_path = s.id;
+  s.source_path = GeneratedSourcePath(s);
   s.dt_s = kStep;
   s.num_timesteps = w.end - w.start;
   s.num_observed = w.obs_last - w.start + 1;
@@ -226,9 +227,25 @@ bool GenerateOptions::IsValid(std::string* why) const {
   if (!(max_conflict_time_gap_s >= 0)) return fail("max_conflict_time_gap_s: expected >= 0");
   if (scenes_per_shard < 1) return fail("scenes_per_shard: expected >= 1");
   if (num_threads < 0) return fail("num_threads: expected >= 0");
+  if (parts < 1) return fail("parts: expected >= 1");
+  if (part < 0 || part >= parts) return fail("part: expected 0..parts-1 (" + std::to_string(parts - 1) + ")");
+  if (part_tasks < 0) return fail("part_tasks: expected >= 0 (0: DefaultPartTasks)");
   std::string inner;
   if (!interaction.IsValid(&inner)) return fail("interaction." + inner);
   return true;
+}
+
+int WindowsPerTask(const GenerateOptions& o) {
+  const int length = o.num_observed() + o.num_future();
+  const int stride = static_cast<int>(std::lround(o.window_stride_s / kStep));
+  const int first = static_cast<int>(std::lround(o.warmup_s / kStep));
+  const int last_step = static_cast<int>(std::lround(o.sim_duration_s / kStep));
+  return first + length <= last_step ? (last_step - length - first) / stride + 1 : 0;
+}
+
+void CheckTools(const GenerateOptions& options) {
+  for (const std::string& tool : {options.sumo_binary, options.netconvert_binary})
+    if (FindOnPath(tool).empty()) throw Error(tool + " not found on PATH: install the Debian package sumo");
 }
 
 std::vector<Scenario> RunTask(const GenerateOptions& o, int task_index, TaskStats* stats) {
@@ -391,7 +408,8 @@ void AddToSummary(const Scenario& scene, GenerateSummary* summary) {
 
 std::string GenerateSummary::BriefReport() const {
   std::ostringstream s;
-  s << num_scenes << " scenes from " << num_tasks << " simulations in " << shard_paths.size() << " shard(s), "
+  s << num_scenes << " scenes from " << num_tasks << " simulations (of tasks 0.." << tasks_spanned - 1 << ") in "
+    << shard_paths.size() << " shard(s), "
     << static_cast<int>(seconds * 10) / 10.0 << " s (" << (seconds > 0 ? static_cast<int>(num_scenes / seconds) : 0)
     << " scenes/s); " << rejected_overlap_windows << " windows rejected for overlaps";
   return s.str();
@@ -436,215 +454,111 @@ std::vector<SceneCounts> LayoutQuotas(const GenerateOptions& o) {
   return quotas;
 }
 
-GenerateSummary Generate(const GenerateOptions& options, std::ostream* progress) {
-  std::string why;
-  if (!options.IsValid(&why)) throw ConfigError("generate", why);
-  for (const std::string& tool : {options.sumo_binary, options.netconvert_binary})
-    if (FindOnPath(tool).empty()) throw Error(tool + " not found on PATH: install the Debian package sumo");
-  const auto t0 = std::chrono::steady_clock::now();
-  fs::create_directories(options.out_dir);
+int MaxTasks(const GenerateOptions& options) { return 20 * options.num_scenes + 100; }
 
-  const int threads = options.num_threads > 0 ? options.num_threads
-                                              : std::max(1u, std::thread::hardware_concurrency());
-  const int max_tasks = 20 * options.num_scenes + 100;  // a run that finds no scenes ends
-  const int num_layouts = static_cast<int>(options.layouts.size());
-  const std::vector<SceneCounts> quotas = LayoutQuotas(options);
+namespace {
+
+// Tasks simulated on a pool of worker threads, at most 3 per thread ahead of the task the
+// selection reads; tasks of layouts whose quota is filled are not simulated.
+class PoolSource : public TaskSource {
+ public:
+  PoolSource(const GenerateOptions& options, int threads)
+      : options_(options), threads_(threads), max_tasks_(MaxTasks(options)), layout_full_(options.layouts.size(), 0) {
+    for (int i = 0; i < threads; ++i) pool_.emplace_back([this] { Work(); });
+  }
+  ~PoolSource() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    for (auto& t : pool_) t.join();
+  }
+
+  TaskCandidates Get(int k) override {
+    Outcome outcome;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      reading_ = k;  // the tasks before k are done with (read or skipped): the window moves on
+      done_.erase(done_.begin(), done_.lower_bound(k));
+      cv_.notify_all();
+      cv_.wait(lock, [&] { return done_.count(k) > 0; });
+      outcome = std::move(done_[k]);
+      done_.erase(k);
+      reading_ = k + 1;
+    }
+    cv_.notify_all();
+    if (outcome.error) std::rethrow_exception(outcome.error);
+    COGDRIVE_CHECK(!outcome.skipped, "the selection asked for a task of a filled layout");
+    return std::move(outcome.task);
+  }
+
+  void LayoutFilled(int slot) override {
+    std::lock_guard<std::mutex> lock(mutex_);
+    layout_full_[static_cast<size_t>(slot)] = 1;
+  }
+
+ private:
   struct Outcome {
-    std::vector<Scenario> scenes;
-    TaskStats stats;
+    TaskCandidates task;
     std::exception_ptr error;
     bool skipped = false;  // its layout's quota was already filled: not simulated
   };
-  std::mutex mutex;
-  std::condition_variable cv;
-  std::map<int, Outcome> done;
-  std::vector<char> layout_full(static_cast<size_t>(num_layouts), 0);
-  for (int i = 0; i < num_layouts; ++i) layout_full[static_cast<size_t>(i)] = quotas[static_cast<size_t>(i)].Total() == 0;
-  int next_task = 0, consumed = 0, running = threads;
-  bool stop = false;
-  auto worker = [&] {
+
+  void Work() {
     for (;;) {
       int k;
       bool skip;
       {
-        std::unique_lock<std::mutex> lock(mutex);
-        cv.wait(lock, [&] { return stop || next_task - consumed < 3 * threads; });
-        if (stop || next_task >= max_tasks) break;
-        k = next_task++;
-        skip = layout_full[static_cast<size_t>(k % num_layouts)];
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [&] { return stop_ || next_task_ - reading_ < 3 * threads_; });
+        if (stop_ || next_task_ >= max_tasks_) return;
+        k = next_task_++;
+        skip = layout_full_[static_cast<size_t>(k) % layout_full_.size()];
       }
       Outcome outcome;
       outcome.skipped = skip;
       try {
-        if (!skip) outcome.scenes = RunTask(options, k, &outcome.stats);
+        if (!skip) outcome.task.scenes = RunTask(options_, k, &outcome.task.stats);
       } catch (...) {
         outcome.error = std::current_exception();
       }
-      std::lock_guard<std::mutex> lock(mutex);
-      done.emplace(k, std::move(outcome));
-      cv.notify_all();
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_.emplace(k, std::move(outcome));
+      cv_.notify_all();
     }
-    std::lock_guard<std::mutex> lock(mutex);
-    --running;
-    cv.notify_all();
-  };
-  std::vector<std::thread> pool;
-  for (int i = 0; i < threads; ++i) pool.emplace_back(worker);
-  auto shutdown = [&] {
-    {
-      std::lock_guard<std::mutex> lock(mutex);
-      stop = true;
-    }
-    cv.notify_all();
-    for (auto& t : pool) t.join();
-  };
-
-  GenerateSummary summary;
-  summary.collisions_requested = 0;
-  for (const SceneCounts& q : quotas) summary.collisions_requested += q.collision;
-  // Per layout slot: scenes taken so far, and whether its quota is relaxed (after tasks that
-  // contributed nothing: any kind then fills its remaining slots).
-  std::vector<SceneCounts> taken(static_cast<size_t>(num_layouts));
-  std::vector<int> relaxed(static_cast<size_t>(num_layouts), 0), starved(static_cast<size_t>(num_layouts), 0);
-  constexpr int kStarvedTasks = 3;  // consecutive empty tasks before relaxing a quota
-  const int cap = std::min(options.max_scenes_per_task, (options.num_scenes + num_layouts - 1) / num_layouts);
-  const std::string export_dir = options.out_dir + "/interaction";
-  io::InteractionExportOptions export_options;
-  std::unique_ptr<io::ShardWriter> writer;
-  int in_shard = 0;
-  auto shard_path = [&](int n) {
-    char name[64];
-    std::snprintf(name, sizeof name, "/scenes-%05d%s", n, io::kShardExtension);
-    return options.out_dir + name;
-  };
-  try {
-    for (int k = 0; summary.num_scenes < options.num_scenes; ++k) {
-      Outcome outcome;
-      {
-        std::unique_lock<std::mutex> lock(mutex);
-        cv.wait(lock, [&] { return done.count(k) || running == 0; });
-        if (!done.count(k)) {
-          std::string short_of;
-          for (int i = 0; i < num_layouts; ++i)
-            if (taken[static_cast<size_t>(i)].Total() < quotas[static_cast<size_t>(i)].Total())
-              short_of += std::string(short_of.empty() ? "" : ", ") + ToString(options.layouts[static_cast<size_t>(i)]) +
-                          " " + std::to_string(taken[static_cast<size_t>(i)].Total()) + "/" +
-                          std::to_string(quotas[static_cast<size_t>(i)].Total());
-          throw Error("generate: only " + std::to_string(summary.num_scenes) + " scenes after " +
-                      std::to_string(k) + " tasks (short: " + short_of + "); check the layouts and options");
-        }
-        outcome = std::move(done[k]);
-        done.erase(k);
-        consumed = k + 1;
-      }
-      cv.notify_all();
-      if (outcome.error) std::rethrow_exception(outcome.error);
-      if (outcome.skipped) continue;
-      const size_t slot = static_cast<size_t>(k % num_layouts);
-      ++summary.num_tasks;
-      summary.rejected_overlap_windows += outcome.stats.rejected_overlap;
-      summary.unrequested_collision_windows += outcome.stats.collision_windows;
-      // What the layout still needs of each kind; a relaxed layout fills the rest of its
-      // budget with whatever is left (rare first, then normal, then collisions).
-      const SceneCounts& q = quotas[slot];
-      SceneCounts& t = taken[slot];
-      const SceneCounts have = CountScenes(outcome.scenes);
-      SceneCounts take;
-      int budget = std::min(cap, q.Total() - t.Total());
-      take.collision = std::min({have.collision, std::max(0, q.collision - t.collision), budget});
-      budget -= take.collision;
-      take.rare = std::min({have.rare, std::max(0, q.rare - t.rare), budget});
-      budget -= take.rare;
-      take.normal = std::min({have.normal, std::max(0, q.normal - t.normal), budget});
-      budget -= take.normal;
-      if (relaxed[slot])
-        for (auto [kind, available] : {std::pair{&take.rare, have.rare}, {&take.normal, have.normal},
-                                       {&take.collision, have.collision}}) {
-          const int extra = std::min(available - *kind, budget);
-          *kind += extra;
-          budget -= extra;
-        }
-      t.collision += take.collision;
-      t.rare += take.rare;
-      t.normal += take.normal;
-      if (take.Total() > 0)
-        starved[slot] = 0;
-      else if (++starved[slot] >= kStarvedTasks)
-        relaxed[slot] = 1;
-      if (t.Total() >= q.Total()) {
-        std::lock_guard<std::mutex> lock(mutex);
-        layout_full[slot] = 1;
-      }
-      std::vector<Scenario> chosen = SelectScenes(std::move(outcome.scenes), take);
-      if (options.export_interaction && !chosen.empty()) {
-        char name[160];
-        std::snprintf(name, sizeof name, "SUMO_%s_s%llu_t%05d", ToString(options.layouts[slot]),
-                      static_cast<unsigned long long>(options.seed), k);
-        io::WriteInteractionScenario(export_dir, name, chosen, export_options);
-        ++summary.exported_maps;
-      }
-      for (auto& scene : chosen) {
-        if (summary.num_scenes >= options.num_scenes) break;
-        if (!writer) writer = std::make_unique<io::ShardWriter>(shard_path(static_cast<int>(summary.shard_paths.size())));
-        writer->Add(scene);
-        AddToSummary(scene, &summary);
-        if (++in_shard == options.scenes_per_shard) {
-          writer->Finish();
-          summary.shard_paths.push_back(shard_path(static_cast<int>(summary.shard_paths.size())));
-          writer.reset();
-          in_shard = 0;
-        }
-      }
-      if (progress) {
-        const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        const double rate = summary.num_scenes / std::max(el, 1e-9);
-        char line[160];
-        std::snprintf(line, sizeof line, "\rgenerate: %d/%d scenes, %d simulations, %.1f scenes/s, ETA %.0f s   ",
-                      summary.num_scenes, options.num_scenes, summary.num_tasks, rate,
-                      (options.num_scenes - summary.num_scenes) / std::max(rate, 1e-9));
-        *progress << line << std::flush;
-      }
-    }
-  } catch (...) {
-    shutdown();
-    if (progress) *progress << "\n";
-    throw;
   }
-  shutdown();
-  if (progress) *progress << "\n";
-  if (writer) {
-    writer->Finish();
-    summary.shard_paths.push_back(shard_path(static_cast<int>(summary.shard_paths.size())));
+
+  const GenerateOptions& options_;
+  const int threads_, max_tasks_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::map<int, Outcome> done_;
+  std::vector<char> layout_full_;
+  int next_task_ = 0, reading_ = 0;
+  bool stop_ = false;
+  std::vector<std::thread> pool_;  // last: started once the state above exists
+};
+
+}  // namespace
+
+GenerateSummary Generate(const GenerateOptions& options, std::ostream* progress) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("generate", why);
+  if (options.parts > 1) throw ConfigError("parts", "a split run: run each part with GeneratePart, then MergeParts");
+  CheckTools(options);
+  const auto t0 = std::chrono::steady_clock::now();
+  fs::create_directories(options.out_dir);
+  const int threads = options.num_threads > 0 ? options.num_threads
+                                              : std::max(1u, std::thread::hardware_concurrency());
+  GenerateSummary summary;
+  {
+    PoolSource pool(options, threads);
+    summary = SelectInTaskOrder(options, pool, progress);
   }
   std::error_code ec;
   if (options.work_dir.empty() && !options.keep_work) fs::remove_all(options.out_dir + "/.work", ec);
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-
-  // The resolved configuration beside the outputs (timing-free, so reruns compare equal).
-  nlohmann::ordered_json config;
-  config["num_scenes"] = options.num_scenes;
-  config["seed"] = options.seed;
-  for (LayoutKind l : options.layouts) config["layouts"].push_back(ToString(l));
-  config["timing"] = options.timing == Timing::kAv2 ? "av2" : "interaction";
-  config["num_observed"] = options.num_observed();
-  config["num_future"] = options.num_future();
-  config["rare_share"] = options.rare_share;
-  config["collision_share"] = options.collision_share;
-  config["export"] = options.export_interaction ? "interaction" : "";
-  config["interaction"] = {{"threshold_rad", options.interaction.threshold_rad},
-                           {"num_neighbors", options.interaction.num_neighbors}};
-  config["sim_duration_s"] = options.sim_duration_s;
-  config["warmup_s"] = options.warmup_s;
-  config["window_stride_s"] = options.window_stride_s;
-  config["scenes_per_window"] = options.scenes_per_window;
-  config["max_scenes_per_task"] = options.max_scenes_per_task;
-  config["conflict_radius_m"] = options.conflict_radius_m;
-  config["max_conflict_time_gap_s"] = options.max_conflict_time_gap_s;
-  config["overlap_margin_m"] = options.overlap_margin_m;
-  config["scenes_per_shard"] = options.scenes_per_shard;
-  config["histogram"] = {{"modes", summary.modes}, {"layouts", summary.layouts}, {"rare", summary.rare},
-                         {"collisions", summary.collisions}};
-  WriteFileAtomic(options.out_dir + "/generate_config.json", config.dump(2) + "\n");
   return summary;
 }
 

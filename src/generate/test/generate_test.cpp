@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
+#include <functional>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +20,7 @@
 #include "cogdrive/io/interaction_export.h"
 #include "cogdrive/io/shard.h"
 #include "cogdrive/map/lane_graph.h"
+#include "test_cli.h"
 
 namespace cogdrive::generate {
 namespace {
@@ -152,6 +155,7 @@ TEST(Generate, ScenesArePlausibleOnEveryLayout) {
     one.layouts = {layout};
     TaskStats stats;
     const std::vector<Scenario> scenes = RunTask(one, 0, &stats);
+    EXPECT_EQ(stats.windows, WindowsPerTask(one));
     EXPECT_FALSE(scenes.empty()) << ToString(layout) << ": " << stats.windows << " windows, "
                                  << stats.rejected_overlap << " rejected for overlaps, " << stats.agents << " agents";
     for (const Scenario& s : scenes) {
@@ -505,6 +509,214 @@ TEST(InteractionExport, ReadsBackThroughOurReader) {
   EXPECT_LT(worst_projection, 1e-3);
   std::printf("export: %d rows, %d pedestrian tracks; centrelines within %.3f m; lat/lon within %.2g m\n", rows,
               pedestrians, worst, worst_projection);
+}
+
+
+// ---- generation in parts -----------------------------------------------------------------
+
+// A run for the split tests: 24 scenes over 2 layouts (12 each, 1 rare; at most 12 per task), shards
+// of 5 scenes so that several are written (and removed again when a merge fails).
+GenerateOptions PartsRun(const std::string& out) {
+  GenerateOptions o = SmallOptions(out);
+  o.layouts = {LayoutKind::kHighwayMerge, LayoutKind::kRoundabout};
+  o.num_scenes = 24;
+  o.rare_share = 0.1;  // as by default: rare drivers 15 %, so that most conflicts are normal
+  o.scenes_per_shard = 5;
+  o.num_threads = 2;
+  return o;
+}
+
+GenerateOptions Part(GenerateOptions o, const std::string& out, int part, int parts, int tasks) {
+  o.out_dir = out;
+  o.part = part;
+  o.parts = parts;
+  o.part_tasks = tasks;
+  return o;
+}
+
+// Every regular file under `dir`, by path relative to it.
+std::map<std::string, std::vector<uint8_t>> FilesUnder(const std::string& dir) {
+  std::map<std::string, std::vector<uint8_t>> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) files[fs::relative(e.path(), dir).string()] = ReadFileBytes(e.path().string());
+  return files;
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// The unsplit run, then parts 0..2 of the tasks it read, merged (given in another order):
+// every file of the two folders is the same, byte for byte (shards, generate_config.json, the
+// INTERACTION export), and so is the summary but for its wall time (`seconds`).
+TEST(GenerateParts, ThreeMergedPartsEqualTheUnsplitRun) {
+  const TempDir whole_dir("whole"), merged_dir("merged"), p0("p0"), p1("p1"), p2("p2");
+  GenerateOptions o = PartsRun(whole_dir);
+  o.export_interaction = true;
+  const auto t0 = std::chrono::steady_clock::now();
+  const GenerateSummary whole = Generate(o);
+  const auto t1 = std::chrono::steady_clock::now();
+  ASSERT_EQ(whole.num_scenes, 24);
+  ASSERT_GE(whole.tasks_spanned, 3) << "every part should hold a task the selection reads";
+  int tasks = 0;
+  for (int part = 0; part < 3; ++part) {
+    const GeneratePartSummary s = GeneratePart(Part(o, std::vector<std::string>{p0, p1, p2}[part], part, 3, whole.tasks_spanned));
+    EXPECT_EQ(s.tasks_reused, 0);
+    EXPECT_GT(s.offered.Total(), 0);
+    tasks += s.tasks;
+  }
+  EXPECT_EQ(tasks, whole.tasks_spanned);
+  const auto t2 = std::chrono::steady_clock::now();
+  const GenerateSummary merged = MergeParts({p2, p0, p1}, merged_dir);
+  const auto t3 = std::chrono::steady_clock::now();
+
+  const auto expected = FilesUnder(whole_dir), got = FilesUnder(merged_dir);
+  std::vector<std::string> names_expected, names_got;
+  for (const auto& [name, bytes] : expected) names_expected.push_back(name);
+  for (const auto& [name, bytes] : got) names_got.push_back(name);
+  ASSERT_EQ(names_got, names_expected);
+  int shards = 0, exported = 0;
+  for (const auto& [name, bytes] : expected) {
+    EXPECT_TRUE(got.at(name) == bytes) << name << " differs";
+    shards += name.find(".cdshard") != std::string::npos;
+    exported += name.rfind("interaction/", 0) == 0;
+  }
+  EXPECT_EQ(shards, 5);  // 24 scenes, 5 per shard
+  EXPECT_GT(exported, 0);
+
+  auto relative = [](const std::vector<std::string>& paths, const std::string& dir) {
+    std::vector<std::string> out;
+    for (const auto& p : paths) out.push_back(fs::relative(p, dir).string());
+    return out;
+  };
+  EXPECT_EQ(relative(merged.shard_paths, merged_dir), relative(whole.shard_paths, whole_dir));
+  EXPECT_EQ(merged.num_scenes, whole.num_scenes);
+  EXPECT_EQ(merged.num_tasks, whole.num_tasks);
+  EXPECT_EQ(merged.tasks_spanned, whole.tasks_spanned);
+  EXPECT_EQ(merged.rejected_overlap_windows, whole.rejected_overlap_windows);
+  EXPECT_EQ(merged.layouts, whole.layouts);
+  EXPECT_EQ(merged.modes, whole.modes);
+  EXPECT_EQ(merged.rare, whole.rare);
+  EXPECT_EQ(merged.collisions, whole.collisions);
+  EXPECT_EQ(merged.collisions_requested, whole.collisions_requested);
+  EXPECT_EQ(merged.unrequested_collision_windows, whole.unrequested_collision_windows);
+  EXPECT_EQ(merged.exported_maps, whole.exported_maps);
+  auto s = [](auto a, auto b) { return std::chrono::duration<double>(b - a).count(); };
+  std::printf("unsplit %.1f s (%d tasks read, %d spanned); 3 parts %.1f s; merge %.2f s; %zu files equal\n",
+              s(t0, t1), whole.num_tasks, whole.tasks_spanned, s(t1, t2), s(t2, t3), expected.size());
+}
+
+// Parts that ran only task 0 (parts 1 and 2 ran none): the selection needs task 1 (a task
+// gives at most 12 of the 24 scenes), so the merge fails, naming the tasks to rerun with, and
+// leaves no shard behind (task 0's 12 scenes filled 2 shards of 5 before it failed).
+TEST(GenerateParts, TooFewTasksIsAClearError) {
+  const TempDir out("short_out"), p0("short0"), p1("short1"), p2("short2");
+  const GenerateOptions o = PartsRun(out);
+  const std::vector<std::string> dirs{p0, p1, p2};
+  for (int part = 0; part < 3; ++part) {
+    const GeneratePartSummary s = GeneratePart(Part(o, dirs[part], part, 3, 1));
+    EXPECT_EQ(s.tasks, part == 0 ? 1 : 0);
+    if (part == 0) {
+      EXPECT_GE(s.offered.normal, 5) << "task 0 should fill a shard before the merge fails";
+    }
+  }
+  const std::string error = ErrorOf([&] { MergeParts({p0, p1, p2}, out); });
+  EXPECT_NE(error.find("generate --merge: the parts ran tasks 0..0; the selection needs task 1 and more: rerun the "
+                       "parts with --tasks 4 (their finished tasks are reused), then merge again"),
+            std::string::npos)
+      << error;
+  for (const auto& e : fs::recursive_directory_iterator(out.str()))
+    EXPECT_NE(e.path().extension(), ".cdshard") << e.path();
+  EXPECT_FALSE(fs::exists(out.str() + "/generate_config.json"));
+}
+
+// Refusals, each naming the part file and what differs. Parts 1 and 2 of 3 with --tasks 1 run
+// no task (so this test simulates nothing).
+TEST(GenerateParts, PartsOfDifferentRunsAreRefused) {
+  const TempDir out("mixed_out"), a1("a1"), a2("a2"), b2("b2"), c1("c1");
+  const GenerateOptions a = PartsRun(out);
+  GenerateOptions b = a;
+  b.seed = 2;
+  GeneratePart(Part(a, a1, 1, 3, 1));
+  GeneratePart(Part(a, a2, 2, 3, 1));
+  GeneratePart(Part(b, b2, 2, 3, 1));
+  GeneratePart(Part(a, c1, 1, 2, 1));
+  const std::string a1_file = a1.str() + "/part.json";
+  EXPECT_EQ(ErrorOf([&] { MergeParts({a1, b2}, out); }),
+            b2.str() + "/part.json: run: differs from " + a1_file + "'s at run.seed (2 here, 1 there): parts of different runs");
+  EXPECT_EQ(ErrorOf([&] { MergeParts({a1, c1}, out); }),
+            c1.str() + "/part.json: parts: 2, but " + a1_file + " has 3: not one split run");
+  EXPECT_EQ(ErrorOf([&] { MergeParts({a1, a2, a1}, out); }),
+            a1_file + ": part: part 1 given twice (also " + a1.str() + ")");
+  EXPECT_EQ(ErrorOf([&] { MergeParts({a2, a1}, out); }),
+            "--merge: part 0 of 3 is missing (give the folders of parts 0..2)");
+  EXPECT_EQ(ErrorOf([&] { MergeParts({a1, out}, out); }).rfind(out.str() + "/part.json: cannot open", 0), 0u);
+  // A part of another run into the folder of this one.
+  EXPECT_EQ(ErrorOf([&] { GeneratePart(Part(b, a2, 2, 3, 1)); }),
+            a2.str() + "/part.json: run: the folder holds a part of another run: run.seed (2 here, 1 there); use "
+                       "another --out for a new run");
+}
+
+// Part 1 of 3 over tasks 0..1 runs task 1; rerun over 0..4 it reuses task 1 (its files are
+// not written again) and runs task 4 only.
+TEST(GenerateParts, ARerunReusesFinishedTasks) {
+  const TempDir out("rerun_out"), dir("rerun1");
+  const GenerateOptions o = PartsRun(out);
+  const GeneratePartSummary first = GeneratePart(Part(o, dir, 1, 3, 2));
+  EXPECT_EQ(first.tasks, 1);
+  EXPECT_EQ(first.tasks_reused, 0);
+  const std::string task1 = dir.str() + "/task-00001.cdshard";
+  const auto written = fs::last_write_time(task1);
+  const std::vector<uint8_t> bytes = ReadFileBytes(task1);
+  const GeneratePartSummary second = GeneratePart(Part(o, dir, 1, 3, 5));
+  EXPECT_EQ(second.tasks, 2);
+  EXPECT_EQ(second.tasks_reused, 1);
+  EXPECT_EQ(fs::last_write_time(task1), written);
+  EXPECT_EQ(ReadFileBytes(task1), bytes);
+  EXPECT_TRUE(fs::exists(dir.str() + "/task-00004.json"));
+  EXPECT_GE(second.offered.Total(), first.offered.Total());
+  const GeneratePartSummary third = GeneratePart(Part(o, dir, 1, 3, 5));
+  EXPECT_EQ(third.tasks_reused, 2);
+  EXPECT_EQ(third.offered.Total(), second.offered.Total());
+}
+
+// The default task count by hand (DefaultPartTasks). Defaults, 2000 scenes over 8 layouts:
+// windows from 15 s every 2 s while 11 s fit in 90 s: 33; s = 0.2 * 33 = 6.6 scenes per task
+// (under the cap 30); q = 250 -> ceil(250 / 6.6) = 38 -> 8 * (ceil(1.5 * 38) + 3) = 480
+// (the run read tasks 0..292). PartsRun: windows from 12 s every 4 s in 50 s: 7; s = 1.4;
+// q = 12 -> 9 -> 2 * (14 + 3) = 34. 1 scene on 1 layout: s = min(cap 1, 6.6) = 1 -> 1 * (2 + 3).
+TEST(GenerateParts, DefaultTaskCount) {
+  GenerateOptions o;
+  o.num_scenes = 2000;
+  EXPECT_EQ(WindowsPerTask(o), 33);
+  EXPECT_EQ(DefaultPartTasks(o), 480);
+  EXPECT_EQ(WindowsPerTask(PartsRun("unused")), 7);
+  EXPECT_EQ(DefaultPartTasks(PartsRun("unused")), 34);
+  o.num_scenes = 1;
+  o.layouts = {LayoutKind::kRoundabout};
+  EXPECT_EQ(DefaultPartTasks(o), 5);
+  EXPECT_EQ(MaxTasks(o), 120);
+}
+
+// The CLI's split-run flags: the merge reads the run from the parts, so run flags with
+// --merge are refused, and --part/--tasks need --parts >= 2 (simulates nothing).
+TEST(GenerateCli, SplitRunFlagsAreChecked) {
+  if (std::string(COGDRIVE_CLI).empty()) GTEST_SKIP() << "module test binary: no CLI";
+  const std::string out = cogdrive::testing::TempDir("generate_cli");
+  std::string text;
+  EXPECT_EQ(cogdrive::testing::RunCli("generate --merge " + out + "/p0 --scenes 5 --out " + out + "/m", &text), 1);
+  EXPECT_NE(text.find("error: --merge: takes the run's options from the part folders: not with --scenes"),
+            std::string::npos)
+      << text;
+  EXPECT_EQ(cogdrive::testing::RunCli("generate --tasks 5 --out " + out + "/p", &text), 1);
+  EXPECT_NE(text.find("error: --parts: a split run needs --parts >= 2"), std::string::npos) << text;
+  EXPECT_EQ(cogdrive::testing::RunCli("generate --merge " + out + "/none --out " + out + "/m", &text), 1);
+  EXPECT_NE(text.find(out + "/none/part.json: cannot open"), std::string::npos) << text;
 }
 
 }  // namespace

@@ -54,6 +54,20 @@
 //
 // Scene tags: layout, rare (the involved rare behaviour or "none"), rare_agent, collision
 // ("0"/"1"), seed, task, timing.
+//
+// Across machines (GeneratePart, MergeParts; docs/DISTRIBUTED.md): part I of M simulates the
+// tasks k = I, I + M, ... below part_tasks and keeps every candidate scene of each task in
+// its folder; the merge replays the selection above over the parts' tasks in order k. The
+// unsplit run and the merge share one selection function (a loop over "task k's
+// candidates"), so the merged folder holds the unsplit run's files byte for byte:
+//
+//   GenerateOptions o;  o.num_scenes = 2000;  o.seed = 1;  o.parts = 3;
+//   o.part = 0;  o.out_dir = "p0";  GeneratePart(o);      // on machine 0 (1, 2 likewise)
+//   MergeParts({"p0", "p1", "p2"}, "out");                // = Generate with out_dir "out"
+//
+// The merge refuses parts of different runs (naming the first option that differs), a part
+// missing or given twice, and fails, naming the --tasks to rerun the parts with, when the
+// selection needs a task the parts did not run; it never writes a different result.
 #pragma once
 
 #include <cstdint>
@@ -106,6 +120,17 @@ struct GenerateOptions {
   bool progress = true;              // progress line on stderr
   bool export_interaction = false;   // also write OUT/interaction/ (INTERACTION format)
 
+  // Generation in parts (GeneratePart): this is part `part` of `parts`, running the tasks
+  // k = part, part + parts, ... below part_tasks into out_dir (the part folder).
+  int part = 0;
+  int parts = 1;
+  int part_tasks = 0;                // 0: DefaultPartTasks(*this)
+
+  // Not part of a run's identity (where and how fast it runs, not what it makes): out_dir,
+  // num_threads, the binaries, work_dir, keep_work, progress, part, parts, part_tasks, and
+  // population.rare_driver_share / ignore_right_of_way_share (set from the shares above).
+  // Every other field is listed in generate_config.json and must match between parts.
+
   bool IsValid(std::string* why) const;
   int num_observed() const { return timing == Timing::kAv2 ? 50 : 10; }
   int num_future() const { return timing == Timing::kAv2 ? 60 : 30; }
@@ -137,7 +162,10 @@ std::vector<SceneCounts> LayoutQuotas(const GenerateOptions& options);
 
 struct GenerateSummary {
   int num_scenes = 0;
-  int num_tasks = 0;
+  int num_tasks = 0;          // tasks whose candidates were examined (their layout needed scenes)
+  // 1 + the index of the last task read: tasks 0..tasks_spanned-1 decide the output, so a
+  // split run of the same options needs part_tasks >= tasks_spanned.
+  int tasks_spanned = 0;
   int rejected_overlap_windows = 0;
   std::vector<std::string> shard_paths;
   std::map<std::string, int> layouts;   // scenes per layout
@@ -147,14 +175,65 @@ struct GenerateSummary {
   int collisions_requested = 0;         // round(collision_share * num_scenes)
   int unrequested_collision_windows = 0;  // skipped (collision_share = 0)
   int exported_maps = 0;                // INTERACTION scenarios written (export_interaction)
-  double seconds = 0.0;
+  double seconds = 0.0;                 // wall time: the only field that differs between reruns
 
   std::string BriefReport() const;      // one line
   std::string Histogram() const;        // multi-line table of modes, layouts, rare behaviours
 };
 
-// Runs the whole generation. Throws ConfigError on invalid options, Error on tool failure.
+// Runs the whole generation. Throws ConfigError on invalid options (parts > 1 included: that
+// is GeneratePart), Error on tool failure. Writes out_dir/scenes-NNNNN.cdshard,
+// out_dir/generate_config.json (the run's options and histogram, no timing) and, with
+// export_interaction, out_dir/interaction/.
 GenerateSummary Generate(const GenerateOptions& options, std::ostream* progress = nullptr);
+
+// The most tasks a run examines before it stops with "only n scenes after ... tasks":
+// 20 * num_scenes + 100.
+int MaxTasks(const GenerateOptions& options);
+
+// The windows RunTask examines per task: starts every window_stride_s from warmup_s while a
+// whole scene fits in sim_duration_s.
+int WindowsPerTask(const GenerateOptions& options);
+
+// The task count a split run covers by default. A part cannot know when a layout's quota is
+// filled (that depends on the other parts' tasks), so it runs every task of its share below
+// the count, and the count must reach the last task the selection reads: L x the tasks the
+// slowest layout needs. Per layout, q = ceil(num_scenes / L) scenes at s per task need
+// ceil(q / s) tasks, s = min(cap, max(1, 0.2 x WindowsPerTask)) (cap: the per-task cap,
+// min(max_scenes_per_task, q)); 0.2 scenes per window is what the poorest layout gave in the
+// 2000-scene run of docs/GENERATE.md (250 scenes from its 37 tasks of 33 windows). Default:
+// L x (ceil(1.5 x ceil(q / s)) + 3), at most MaxTasks. That run read tasks 0..292 (170
+// simulated: the others' layouts were full); the default there is 480.
+int DefaultPartTasks(const GenerateOptions& options);
+
+struct GeneratePartSummary {
+  int part = 0, parts = 1;
+  int part_tasks = 0;         // tasks 0..part_tasks-1 are split among the parts
+  int tasks = 0;              // this part's: k = part, part + parts, ... < part_tasks
+  int tasks_reused = 0;       // found finished in the folder (a rerun): not simulated again
+  SceneCounts offered;        // candidate scenes of its tasks, by kind (the merge chooses)
+  int rejected_overlap_windows = 0;
+  std::string part_file;      // out_dir/part.json
+  double seconds = 0.0;
+
+  std::string BriefReport() const;  // one line
+};
+
+// Runs part options.part of options.parts into the part folder options.out_dir:
+// task-NNNNN.cdshard (the task's candidate scenes in RunTask's order) and task-NNNNN.json
+// (its TaskStats and counts), each written atomically, then part.json (the run's options,
+// the SUMO version, part, parts, part_tasks). A rerun into the same folder reuses every
+// finished task of the same run (a larger part_tasks adds the missing ones); a folder of
+// another run is refused (InputError naming its part.json or task file). Throws as Generate.
+GeneratePartSummary GeneratePart(const GenerateOptions& options, std::ostream* progress = nullptr);
+
+// Replays the selection over the tasks of the part folders (parts 0..M-1, in any order) and
+// writes out_dir as Generate writes it. Throws InputError naming the part file for parts of
+// different runs (the first option that differs), of another part count, given twice or not
+// finished; ConfigError for a part missing; Error when the selection needs a task the parts
+// did not run ("... rerun the parts with --tasks T").
+GenerateSummary MergeParts(const std::vector<std::string>& part_dirs, const std::string& out_dir,
+                           std::ostream* progress = nullptr);
 
 // Tallies of a set of scenes (as Generate prints them).
 void AddToSummary(const Scenario& scene, GenerateSummary* summary);
