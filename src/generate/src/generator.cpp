@@ -1,7 +1,6 @@
 #include "cogdrive/generate/generator.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -13,14 +12,9 @@
 #include <sstream>
 #include <thread>
 
-#include <nlohmann/json.hpp>
-
 #include "cogdrive/core/error.h"
-#include "cogdrive/core/file_util.h"
 #include "cogdrive/generate/sumo_net.h"
 #include "cogdrive/generate/sumo_run.h"
-#include "cogdrive/io/interaction_export.h"
-#include "cogdrive/io/shard.h"
 #include "cogdrive/map/polyline.h"
 #include "selection.h"
 

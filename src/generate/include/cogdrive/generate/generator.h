@@ -219,7 +219,8 @@ struct GeneratePartSummary {
   std::string BriefReport() const;  // one line
 };
 
-// Runs part options.part of options.parts into the part folder options.out_dir:
+// Runs part options.part of options.parts (tasks below part_tasks, or DefaultPartTasks; at
+// most MaxTasks) into the part folder options.out_dir:
 // task-NNNNN.cdshard (the task's candidate scenes in RunTask's order) and task-NNNNN.json
 // (its TaskStats and counts), each written atomically, then part.json (the run's options,
 // the SUMO version, part, parts, part_tasks). A rerun into the same folder reuses every
