@@ -15,6 +15,7 @@
 #include "cogdrive/io/parquet_writer.h"
 #include "test_cli.h"
 #include "test_data.h"
+#include "test_errors.h"
 
 namespace cogdrive::eval {
 namespace {
@@ -40,14 +41,7 @@ PredictionSet Sample() {
   return set;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no Error)";
-}
+std::string ErrorOf(const std::function<void()>& f) { return testing::ErrorMessageOf<Error>(f); }
 
 class SubmissionCodecTest : public ::testing::TestWithParam<pq::WriteCodec> {};
 

@@ -22,6 +22,8 @@
 #include "cogdrive/map/lane_graph.h"
 #include "test_cli.h"
 
+#include "test_errors.h"
+
 namespace cogdrive::generate {
 namespace {
 
@@ -542,14 +544,7 @@ std::map<std::string, std::vector<uint8_t>> FilesUnder(const std::string& dir) {
   return files;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+std::string ErrorOf(const std::function<void()>& f) { return testing::ErrorMessageOf<Error>(f); }
 
 // The unsplit run, then parts 0..2 of the tasks it read, merged (given in another order):
 // every file of the two folders is the same, byte for byte (shards, generate_config.json, the

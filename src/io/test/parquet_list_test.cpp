@@ -19,6 +19,7 @@
 #include "cogdrive/io/parquet.h"
 #include "cogdrive/io/parquet_writer.h"
 #include "test_data.h"
+#include "test_errors.h"
 
 namespace cogdrive::io::parquet {
 namespace {
@@ -168,14 +169,7 @@ void OptionalListOfOptionalInt32(Hand& w) {
   Element(w, 1, 1, "element", 0, -1, -1);
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
+std::string ErrorOf(const std::function<void()>& f) { return testing::ErrorMessageOf<InputError>(f); }
 
 // Rows [1, null], null, [], [7]: max definition level 3 (list present 1, element slot 2,
 // element present 3), repetition level 1. Levels bit-packed (one group of 8, LSB first):

@@ -22,6 +22,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/core/file_util.h"
 #include "test_data.h"
+#include "test_errors.h"
 
 namespace cogdrive::io::parquet {
 namespace {
@@ -840,14 +841,7 @@ TEST(ParquetReaderTest, EmptyTable) {
 // =======================================================================================
 // Refusals and malformed metadata: exact messages.
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no InputError)";
-}
+std::string ErrorOf(const std::function<void()>& f) { return testing::ErrorMessageOf<InputError>(f); }
 
 std::vector<TestColumn> HeadingColumn() {
   TestColumn c{"heading", PhysicalType::kDouble, true};
