@@ -1,5 +1,6 @@
 // python/src/module.cpp — the `cogdrive._cogdrive` extension: exceptions, helpers, scenes and
 // maps (cogdrive/core/scenario.h, cogdrive/map/map.h, cogdrive/io/dataset.h).
+#include <chrono>
 #include <cmath>
 #include <limits>
 
@@ -239,6 +240,13 @@ void BindScene(py::module_& m) {
       }, py::arg("path"), py::arg("index") = 0, py::arg("scenario_id") = "",
       "One scene: an AV2 scenario folder or parquet, an INTERACTION CSV (scene `index` or "
       "`scenario_id` of its cases), or a CogDrive shard.");
+  // A test control: busy-waits `seconds` holding the GIL (what a call that forgot to release
+  // it looks like to other Python threads).
+  m.def("_hold_gil", [](double seconds) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (std::chrono::steady_clock::now() < end) {
+    }
+  }, py::arg("seconds"));
   m.def("_list_sources", [](const py::object& path_obj) {
         const std::string path = PathArg(path_obj);
         std::vector<std::pair<std::string, std::string>> out;

@@ -97,22 +97,36 @@ def test_evaluate_rejects_bad_arguments(av2_dir):
         cogdrive.evaluate({"x": 1}, av2_dir)
 
 
-def test_long_calls_release_the_gil(av2_dir):
-    scene = cogdrive.load_scenario(av2_scenes()[0])
+def longest_pause_beside(call):
+    """(the call's duration, the longest pause of a Python loop running beside it)."""
     span, done = [0.0], threading.Event()
 
     def work():
         start = time.perf_counter()
-        cogdrive.simulate(scene, duration_s=3.0)  # one C++ call of about a second
+        call()
         span[0] = time.perf_counter() - start
         done.set()
 
     t = threading.Thread(target=work)
+    last, longest = time.perf_counter(), 0.0  # before start(): the worker may run at once
     t.start()
-    last, longest = time.perf_counter(), 0.0
     while not done.is_set():
         now = time.perf_counter()
         longest, last = max(longest, now - last), now
+    longest = max(longest, time.perf_counter() - last)
     t.join()
-    # Python kept running beside the call: no pause anywhere near the call's length.
-    assert span[0] > 0.2 and longest < 0.25 * span[0], (span[0], longest)
+    return span[0], longest
+
+
+def test_long_calls_release_the_gil(av2_dir):
+    # The control: a call that holds the GIL pauses the loop for (nearly) its whole length.
+    span, longest = longest_pause_beside(lambda: cogdrive._cogdrive._hold_gil(0.3))
+    assert longest > 0.5 * span, ("the measurement does not see a held GIL", span, longest)
+    scene = cogdrive.load_scenario(av2_scenes()[0])
+    predictor = cogdrive.Predictor("cogdrive" if cogdrive.HAS_MODEL else "lane-following", threads=1)
+    for call in (lambda: cogdrive.simulate(scene, predictor=predictor, duration_s=6.0),
+                 lambda: cogdrive.evaluate(predictor, av2_dir),
+                 lambda: [predictor.predict(s) for s in cogdrive.iter_scenarios(av2_dir)]):
+        span, longest = longest_pause_beside(call)
+        # Released, the pauses are the interpreter's 5 ms switch interval, not the call.
+        assert span > 0.05 and longest < 0.5 * span, (span, longest)
