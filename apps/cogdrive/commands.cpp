@@ -326,9 +326,6 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   planner::ScenarioProblemOptions problem_options;
   problem_options.ego_id = options.ego_id;
   problem_options.target_speed_mps = options.target_speed_mps;
-  const std::string ego_id = planner::EgoId(scene, problem_options);
-  if (ego_id.empty())
-    throw ConfigError("--ego", "scene " + scene.id + " has no ego track; name one");
   // One cold-started cycle, not a real-time loop: more SQP iterations and time than a
   // warm-started tick needs.
   // A deterministic work budget, no wall clock: the same command gives the same plan on any
@@ -357,6 +354,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
     return kExitSkipped;
   }
   const planner::PlanningProblem* problem = &step_plan->problem;
+  const std::string& ego_id = step_plan->ego_id;
   const planner::PlanSummary& plan = step_plan->summary;
   // The agent that comes closest to the executed trajectory, against the modes it answers for.
   const planner::SafetyReport closest = planner::ExecutedClearance(plan, problem->forecast, planner_options);

@@ -16,6 +16,7 @@
 #include <string>
 
 #include "cogdrive/core/forecast.h"
+#include "cogdrive/core/geometry.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/predict/predictor.h"
 
@@ -53,6 +54,10 @@ py::array_t<double> NewArray(const std::vector<py::ssize_t>& shape, double fill 
 int ResolveObservedStep(const Scenario& scene, int step, const char* field);
 // A path argument: str or os.PathLike (os.fspath), as a string.
 std::string PathArg(const py::handle& obj);
+// A polyline as float64 [n, 2].
+py::array_t<double> PolylineArray(const Polyline& line);
+// Whether a Python argument is a path (str or os.PathLike).
+bool IsPathLike(const py::handle& obj);
 // json.loads(text): a C++ JSON report as the same Python dict.
 py::object JsonToPython(const std::string& text);
 

@@ -77,7 +77,7 @@ py::object Evaluate(const py::object& predictions, const py::object& scenarios, 
   const eval::EvalOptions options = EvalOptionsFrom(k, targets, miss_threshold_m);
   std::unique_ptr<eval::PredictionSource> source;
   std::shared_ptr<Predictor> predictor;
-  if (py::isinstance<py::str>(predictions) || py::hasattr(predictions, "__fspath__")) {
+  if (IsPathLike(predictions)) {
     const std::string path = PathArg(predictions);
     py::gil_scoped_release release;
     source = std::make_unique<eval::FileSource>(path);
@@ -90,7 +90,7 @@ py::object Evaluate(const py::object& predictions, const py::object& scenarios, 
   std::unique_lock<std::mutex> lock;
   if (predictor) lock = std::unique_lock<std::mutex>(predictor->mutex);
   eval::EvalReport report;
-  if (py::isinstance<py::str>(scenarios) || py::hasattr(scenarios, "__fspath__")) {
+  if (IsPathLike(scenarios)) {
     const std::string path = PathArg(scenarios);
     py::gil_scoped_release release;
     report = eval::EvaluateDataset(path, io::LoadOptions{}, options, *source);
@@ -114,7 +114,7 @@ py::dict WriteSubmission(const py::object& predictions, const py::object& path_o
   else if (codec != "snappy") throw ConfigError("codec", "expected snappy or none, got '" + codec + "'");
   const std::string path = PathArg(path_obj);
   eval::PredictionSet set;
-  if (py::isinstance<py::str>(predictions) || py::hasattr(predictions, "__fspath__")) {
+  if (IsPathLike(predictions)) {
     const std::string source = PathArg(predictions);
     py::gil_scoped_release release;
     set = eval::LoadPredictions(source);

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <type_traits>
 
 #include "bindings.h"
 #include "cogdrive/core/error.h"
@@ -29,18 +30,21 @@ std::string PathArg(const py::handle& obj) {
   return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
 }
 
-py::object JsonToPython(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
-
-namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
 py::array_t<double> PolylineArray(const Polyline& line) {
   py::array_t<double> a = NewArray({static_cast<py::ssize_t>(line.size()), 2});
   auto r = a.mutable_unchecked<2>();
   for (size_t i = 0; i < line.size(); ++i) r(i, 0) = line[i].x, r(i, 1) = line[i].y;
   return a;
 }
+
+bool IsPathLike(const py::handle& obj) { return py::isinstance<py::str>(obj) || py::hasattr(obj, "__fspath__"); }
+
+py::object JsonToPython(const std::string& text) { return py::module_::import("json").attr("loads")(text); }
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
 
 // Per-track, per-step arrays of a scene; `width` values per state (NaN where invalid).
 template <class F>
@@ -64,6 +68,19 @@ std::vector<std::shared_ptr<Scenario>> Shared(std::vector<Scenario> scenes) {
   return out;
 }
 
+// A property listing one field of every lane: polylines as [n, 2] arrays, id lists as lists.
+template <class T>
+auto LaneField(T LaneSegment::*field) {
+  return [field](const Map& map) {
+    py::list out;
+    for (const auto& lane : map.lane_segments) {
+      if constexpr (std::is_same_v<T, Polyline>) out.append(PolylineArray(lane.*field));
+      else out.append(py::cast(lane.*field));
+    }
+    return out;
+  };
+}
+
 void BindMap(py::module_& m) {
   py::class_<Map, std::shared_ptr<Map>>(m, "Map", "A scene's vector map (map frame, metres).")
       .def_property_readonly("lane_ids", [](const Map& map) {
@@ -81,31 +98,12 @@ void BindMap(py::module_& m) {
         for (size_t i = 0; i < map.lane_segments.size(); ++i) a.mutable_data()[i] = map.lane_segments[i].is_intersection;
         return a;
       }, "bool [L]")
-      .def_property_readonly("centerlines", [](const Map& map) {
-        py::list out;
-        for (const auto& l : map.lane_segments) out.append(PolylineArray(l.centerline));
-        return out;
-      }, "list of float64 [n, 2] per lane, in the direction of travel")
-      .def_property_readonly("left_boundaries", [](const Map& map) {
-        py::list out;
-        for (const auto& l : map.lane_segments) out.append(PolylineArray(l.left_boundary));
-        return out;
-      }, "list of float64 [n, 2] per lane")
-      .def_property_readonly("right_boundaries", [](const Map& map) {
-        py::list out;
-        for (const auto& l : map.lane_segments) out.append(PolylineArray(l.right_boundary));
-        return out;
-      }, "list of float64 [n, 2] per lane")
-      .def_property_readonly("successors", [](const Map& map) {
-        std::vector<std::vector<int64_t>> v;
-        for (const auto& l : map.lane_segments) v.push_back(l.successors);
-        return v;
-      }, "list[list[int]] [L]: successor lane ids (may name lanes outside the map)")
-      .def_property_readonly("predecessors", [](const Map& map) {
-        std::vector<std::vector<int64_t>> v;
-        for (const auto& l : map.lane_segments) v.push_back(l.predecessors);
-        return v;
-      }, "list[list[int]] [L]")
+      .def_property_readonly("centerlines", LaneField(&LaneSegment::centerline), "list of float64 [n, 2] per lane, in the direction of travel")
+      .def_property_readonly("left_boundaries", LaneField(&LaneSegment::left_boundary), "list of float64 [n, 2] per lane")
+      .def_property_readonly("right_boundaries", LaneField(&LaneSegment::right_boundary), "list of float64 [n, 2] per lane")
+      .def_property_readonly("successors", LaneField(&LaneSegment::successors),
+                             "list[list[int]] [L]: successor lane ids (may name lanes outside the map)")
+      .def_property_readonly("predecessors", LaneField(&LaneSegment::predecessors), "list[list[int]] [L]")
       .def_property_readonly("crossing_ids", [](const Map& map) {
         std::vector<int64_t> ids;
         for (const auto& c : map.crossings) ids.push_back(c.id);

@@ -19,14 +19,10 @@ namespace cogdrive::python {
 
 namespace {
 
-// One planning cycle's answer with what it was planned against (for pictures).
-struct PlanResult {
-  planner::PlanSummary summary;
-  planner::Corridor corridor;
-  JointForecast forecast;  // the other agents
+// One planning cycle's answer (ego, problem planned against, summary) with its scene and step.
+struct PlanResult : sim::StepPlan {
   ScenePtr scene;
   int step = 0;
-  std::string ego_id;
 };
 
 struct PyPlanner {
@@ -79,10 +75,7 @@ PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& pr
                                  forecast ? &forecast->forecast : nullptr, problem_options, p.impl, &why);
   if (!planned)
     throw InputError(scene->source_path, "plan", "scene " + scene->id + " step " + std::to_string(step) + ": no planning problem: " + why);
-  result.ego_id = planned->ego_id;
-  result.summary = std::move(planned->summary);
-  result.corridor = planned->problem.corridor;
-  result.forecast = std::move(planned->problem.forecast);
+  static_cast<sim::StepPlan&>(result) = std::move(*planned);
   return result;
 }
 
@@ -139,7 +132,7 @@ void Render(const ScenePtr& scene, const py::object& path_obj, int t, bool futur
   if (plan) {
     planner::TrajectoryTree tree = plan->summary.tree;
     if (tree.root.empty()) tree.root = plan->summary.execute;  // a fallback: its trajectory
-    sim::DrawPlanOverlay(canvas, *scene, plan->step, plan->corridor, plan->forecast, tree);
+    sim::DrawPlanOverlay(canvas, *scene, plan->step, plan->problem.corridor, plan->problem.forecast, tree);
     legend = sim::PlanLegend();
   } else if (forecast) {
     viz::DrawJointForecast(canvas, *scene, o.step, forecast->forecast);
@@ -213,17 +206,13 @@ void BindPlanResult(py::module_& m) {
       .def_property_readonly("step", [](const PlanResult& r) { return r.step; })
       .def_property_readonly("agent_ids", [](const PlanResult& r) {
         std::vector<std::string> v;
-        for (const auto& a : r.forecast.agents) v.push_back(a.id);
+        for (const auto& a : r.problem.forecast.agents) v.push_back(a.id);
         return v;
       }, "the agents planned against")
       .def_property_readonly("corridor", [](const PlanResult& r) {
-        auto arr = [](const Polyline& l) {
-          py::array_t<double> a = NewArray({static_cast<py::ssize_t>(l.size()), 2});
-          for (size_t i = 0; i < l.size(); ++i) a.mutable_at(i, 0) = l[i].x, a.mutable_at(i, 1) = l[i].y;
-          return a;
-        };
-        return py::dict(py::arg("centerline") = arr(r.corridor.centerline), py::arg("left") = arr(r.corridor.left_boundary),
-                        py::arg("right") = arr(r.corridor.right_boundary));
+        const planner::Corridor& c = r.problem.corridor;
+        return py::dict(py::arg("centerline") = PolylineArray(c.centerline), py::arg("left") = PolylineArray(c.left_boundary),
+                        py::arg("right") = PolylineArray(c.right_boundary));
       }, "{centerline, left, right}: [n, 2] each")
       .def("__repr__", [](const PlanResult& r) {
         return "<cogdrive.PlanResult " + std::string(planner::ToString(r.summary.status)) + ", " +
