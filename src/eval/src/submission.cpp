@@ -71,39 +71,16 @@ void CheckTrack(const std::string& path, const std::string& where, const TrackPr
   }
 }
 
-// A flat column of the submission: present, flat, one of `types`.
-pq::Column ReadFlat(const pq::Reader& reader, const char* name, std::initializer_list<pq::PhysicalType> types,
-                    const char* expected) {
-  for (const pq::ColumnInfo& c : reader.columns()) {
-    if (c.name != name) continue;
-    bool ok = !c.list;
-    if (ok) {
-      ok = false;
-      for (pq::PhysicalType t : types) ok = ok || c.type == t;
-    }
-    if (!ok)
-      throw InputError(reader.name(), std::string("column ") + name,
-                       std::string("expected ") + expected + ", got " + (c.list ? "a LIST of " : "") +
-                           pq::ToString(c.type));
-    return reader.ReadColumn(name);
-  }
-  throw InputError(reader.name(), std::string("column ") + name,
-                   std::string("missing (a submission has the columns scenario_id, track_id, probability, "
-                               "predicted_trajectory_x, predicted_trajectory_y)"));
-}
-
-pq::Column ReadCoordinates(const pq::Reader& reader, const char* name) {
-  for (const pq::ColumnInfo& c : reader.columns()) {
-    if (c.name != name) continue;
-    if (!c.list || (c.type != pq::PhysicalType::kDouble && c.type != pq::PhysicalType::kFloat))
-      throw InputError(reader.name(), std::string("column ") + name,
-                       std::string("expected a LIST of DOUBLE, got ") + (c.list ? "a LIST of " : "") +
-                           pq::ToString(c.type));
-    return reader.ReadColumn(name);
-  }
-  throw InputError(reader.name(), std::string("column ") + name,
-                   "missing (a submission has the columns scenario_id, track_id, probability, "
-                   "predicted_trajectory_x, predicted_trajectory_y)");
+// A column of the submission, present and of its shape (parquet::RequireType).
+pq::Column ReadShaped(const pq::Reader& reader, const char* name, bool list,
+                      std::initializer_list<pq::PhysicalType> types, const char* expected) {
+  if (!reader.HasColumn(name))
+    throw InputError(reader.name(), std::string("column ") + name,
+                     "missing (a submission has the columns scenario_id, track_id, probability, "
+                     "predicted_trajectory_x, predicted_trajectory_y)");
+  pq::Column c = reader.ReadColumn(name);
+  pq::RequireType(reader.name(), c, list, types, expected);
+  return c;
 }
 
 // Per scenario while reading: the tracks in first-seen order with their first rows.
@@ -157,12 +134,12 @@ PredictionSet ReadSubmission(const std::string& path) { return ReadSubmission(pq
 
 PredictionSet ReadSubmission(const pq::Reader& reader) {
   const std::string& file = reader.name();
-  const pq::Column scenario = ReadFlat(reader, kSubmissionColumns[0], {pq::PhysicalType::kByteArray}, "BYTE_ARRAY (string)");
-  const pq::Column track = ReadFlat(reader, kSubmissionColumns[1], {pq::PhysicalType::kByteArray}, "BYTE_ARRAY (string)");
+  const pq::Column scenario = ReadShaped(reader, kSubmissionColumns[0], false, {pq::PhysicalType::kByteArray}, "BYTE_ARRAY (string)");
+  const pq::Column track = ReadShaped(reader, kSubmissionColumns[1], false, {pq::PhysicalType::kByteArray}, "BYTE_ARRAY (string)");
   const pq::Column probability =
-      ReadFlat(reader, kSubmissionColumns[2], {pq::PhysicalType::kDouble, pq::PhysicalType::kFloat}, "DOUBLE");
-  const pq::Column xs = ReadCoordinates(reader, kSubmissionColumns[3]);
-  const pq::Column ys = ReadCoordinates(reader, kSubmissionColumns[4]);
+      ReadShaped(reader, kSubmissionColumns[2], false, {pq::PhysicalType::kDouble, pq::PhysicalType::kFloat}, "DOUBLE");
+  const pq::Column xs = ReadShaped(reader, kSubmissionColumns[3], true, {pq::PhysicalType::kDouble, pq::PhysicalType::kFloat}, "a LIST of DOUBLE");
+  const pq::Column ys = ReadShaped(reader, kSubmissionColumns[4], true, {pq::PhysicalType::kDouble, pq::PhysicalType::kFloat}, "a LIST of DOUBLE");
 
   // Group the rows by (scenario, track), keeping file order; every row checked on the way.
   std::map<std::string, std::map<std::string, TrackRows>> groups;

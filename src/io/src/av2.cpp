@@ -209,15 +209,6 @@ struct Av2Columns {
       observed, scenario_id, focal_track_id, city, num_timestamps, start_ts, end_ts;
 };
 
-const parquet::Column& RequireType(const std::string& file, const parquet::Column& c,
-                                   std::initializer_list<parquet::PhysicalType> types,
-                                   const char* expected) {
-  if (std::find(types.begin(), types.end(), c.type) == types.end())
-    throw InputError(file, "column " + c.name,
-                     std::string("expected ") + expected + ", got " + parquet::ToString(c.type));
-  return c;
-}
-
 void RequireValid(const std::string& file, const parquet::Column& c, int64_t row) {
   if (!c.valid[row])
     throw InputError(file, "column " + c.name, "null at row " + std::to_string(row));
@@ -264,15 +255,15 @@ Scenario ReadAv2Scenario(const std::string& path, const Av2ReadOptions& options)
     c.end_ts = read("end_timestamp");
   }
   for (const auto* s : {&c.track_id, &c.object_type, &c.scenario_id, &c.focal_track_id, &c.city})
-    RequireType(file, *s, {PT::kByteArray}, "BYTE_ARRAY (string)");
+    parquet::RequireType(file, *s, /*list=*/false, {PT::kByteArray}, "BYTE_ARRAY (string)");
   for (const auto* s : {&c.object_category, &c.timestep, &c.num_timestamps})
-    RequireType(file, *s, {PT::kInt32, PT::kInt64}, "an integer column");
+    parquet::RequireType(file, *s, /*list=*/false, {PT::kInt32, PT::kInt64}, "an integer column");
   for (const auto* s : {&c.x, &c.y, &c.heading, &c.vx, &c.vy})
-    RequireType(file, *s, {PT::kFloat, PT::kDouble}, "a floating-point column");
-  if (has_observed) RequireType(file, c.observed, {PT::kBoolean}, "BOOLEAN");
+    parquet::RequireType(file, *s, /*list=*/false, {PT::kFloat, PT::kDouble}, "a floating-point column");
+  if (has_observed) parquet::RequireType(file, c.observed, /*list=*/false, {PT::kBoolean}, "BOOLEAN");
   if (has_times)
     for (const auto* s : {&c.start_ts, &c.end_ts})
-      RequireType(file, *s, {PT::kFloat, PT::kDouble, PT::kInt64}, "a timestamp column");
+      parquet::RequireType(file, *s, /*list=*/false, {PT::kFloat, PT::kDouble, PT::kInt64}, "a timestamp column");
 
   const int64_t rows = reader.num_rows();
   if (rows == 0) throw InputError(file, "", "no rows");

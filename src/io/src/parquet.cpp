@@ -1340,6 +1340,14 @@ bool Reader::HasColumn(const std::string& name) const { return impl_->Find(name)
 const std::string& Reader::created_by() const { return impl_->created_by; }
 const std::string& Reader::name() const { return impl_->name; }
 
+const Column& RequireType(const std::string& file, const Column& c, bool list,
+                          std::initializer_list<PhysicalType> types, const char* expected) {
+  if (c.list != list || std::find(types.begin(), types.end(), c.type) == types.end())
+    throw InputError(file, "column " + c.name,
+                     std::string("expected ") + expected + ", got " + (c.list ? "a LIST of " : "") + ToString(c.type));
+  return c;
+}
+
 Column Reader::ReadColumn(const std::string& name) const {
   const int index = impl_->Find(name);
   if (index < 0) throw InputError(impl_->name, "column " + name, "no such column");

@@ -13,6 +13,7 @@
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/io/av2.h"
 #include "cogdrive/io/dataset.h"
+#include "cogdrive/io/parquet_writer.h"
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/polyline.h"
 #include "test_data.h"
@@ -279,6 +280,28 @@ TEST(Av2Scenario, MissingMapAndMissingPathAreClearErrors) {
 
 // A dataset laid out as a folder of links to scenario folders (issue 17): links are
 // followed, a link loop and a second link to one folder are walked once.
+// A scenario file whose position_x is a LIST<DOUBLE> (the reader decodes lists since the
+// submission format) is refused by shape, not read row by row as if it were flat.
+TEST(Av2Scenario, ListColumnWhereAFlatOneBelongsIsRefused) {
+  using parquet::WriteColumn;
+  const std::string dir = testing::TempDir("av2_list_column");
+  const std::string path = dir + "/scenario_x.parquet";
+  parquet::WriteFile(path, {WriteColumn::String("track_id", {"a", "a"}), WriteColumn::String("object_type", {"vehicle", "vehicle"}),
+                            WriteColumn::Int64("object_category", {3, 3}), WriteColumn::Int64("timestep", {0, 1}),
+                            WriteColumn::DoubleList("position_x", {{}, {}}), WriteColumn::Double("position_y", {0, 0}),
+                            WriteColumn::Double("heading", {0, 0}), WriteColumn::Double("velocity_x", {0, 0}),
+                            WriteColumn::Double("velocity_y", {0, 0}), WriteColumn::String("scenario_id", {"x", "x"}),
+                            WriteColumn::String("focal_track_id", {"a", "a"}), WriteColumn::String("city", {"c", "c"}),
+                            WriteColumn::Int64("num_timestamps", {2, 2})});
+  try {
+    ReadAv2Scenario(path);
+    FAIL() << "a LIST column was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("column position_x: expected a floating-point column, got a LIST of DOUBLE"),
+              std::string::npos) << e.what();
+  }
+}
+
 TEST(Dataset, FollowsFolderSymlinksOnceAndSurvivesLoops) {
   namespace fs = std::filesystem;
   const std::string dir = cogdrive::testing::TempDir("dataset_links");

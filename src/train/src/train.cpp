@@ -245,6 +245,25 @@ std::string TrainSummary::BriefReport() const {
   return out.str();
 }
 
+namespace {
+
+// Runs f on a new thread and waits for it; an exception it throws is rethrown here.
+template <class F>
+void RunOnOwnThread(F&& f) {
+  std::exception_ptr error;
+  std::thread thread([&] {
+    try {
+      f();
+    } catch (...) {
+      error = std::current_exception();
+    }
+  });
+  thread.join();
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace
+
 TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) {
   json raw;
   try {
@@ -306,14 +325,8 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
           .string();
   io::LoadOptions load;
   load.strict = cfg.data.strict;
-  // Extracted on a thread of its own: glibc gives that thread its own heap arena, so the
-  // extraction's many short-lived allocations (whole shards of scenes) do not fragment the
-  // main arena training allocates from (measured, docs/BENCHMARKS.md *Training memory*).
-  std::optional<FeatureStore> store_slot;
-  std::exception_ptr extraction_error;
-  std::thread extraction([&] {
-    try {
-  store_slot.emplace(store_path, key, [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
+  // Every scene's features through `add`; returns how many inputs were skipped.
+  auto extract = [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
     int count = 0;
     const int skipped_before = summary.num_skipped;
     for (const auto& path : cfg.data.train) {
@@ -337,13 +350,12 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
         for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
     }
     return summary.num_skipped - skipped_before;
-  });
-    } catch (...) {
-      extraction_error = std::current_exception();
-    }
-  });
-  extraction.join();
-  if (extraction_error) std::rethrow_exception(extraction_error);
+  };
+  // Extracted on a thread of its own: glibc gives that thread its own heap arena, so the
+  // extraction's many short-lived allocations (whole shards of scenes) do not fragment the
+  // main arena training allocates from (measured, docs/BENCHMARKS.md *Training memory*).
+  std::optional<FeatureStore> store_slot;
+  RunOnOwnThread([&] { store_slot.emplace(store_path, key, extract); });
   FeatureStore& store = *store_slot;
   if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
   if (store.reused()) {

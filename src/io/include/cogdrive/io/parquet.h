@@ -38,6 +38,7 @@
 #pragma once
 
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <string>
 #include <vector>
@@ -73,6 +74,12 @@ struct ColumnInfo {
   bool list = false;        // a 3-level LIST column
   bool element_optional = false;  // LIST only: elements may be null
 };
+
+// Checks a decoded column's shape: a LIST exactly when `list`, of one of `types` (for a LIST,
+// its element type). Returns `c`; otherwise throws InputError
+// ("FILE: column NAME: expected EXPECTED, got [a LIST of ]TYPE").
+const Column& RequireType(const std::string& file, const Column& c, bool list,
+                          std::initializer_list<PhysicalType> types, const char* expected);
 
 class Reader {
  public:
