@@ -1,13 +1,10 @@
 #include "commands.h"
 
 #include <algorithm>
-#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <iomanip>
 #include <map>
 #include <ostream>
@@ -57,13 +54,6 @@ nlohmann::ordered_json SceneJson(const Scenario& s) {
   return j;
 }
 
-void ReportProblems(const io::LoadSummary& summary, std::ostream& err) {
-  for (const auto& w : summary.warnings) err << "warning: " << w << "\n";
-  for (const auto& p : summary.problems) err << "skipped: " << p.message << "\n";
-  if (summary.num_skipped > 0)
-    err << summary.num_skipped << " of " << summary.num_sources << " sources skipped\n";
-}
-
 // The scene of a source picked by id, or else by its index; std::nullopt (reported on
 // `err`) when there is no such scene. *skipped tells whether bad sources were skipped.
 std::optional<Scenario> SelectScene(const std::string& path, const io::LoadOptions& load,
@@ -77,7 +67,7 @@ std::optional<Scenario> SelectScene(const std::string& path, const io::LoadOptio
     if (match) chosen = s;
     return !match;
   });
-  ReportProblems(summary, err);
+  io::ReportLoadProblems(summary, err);
   *skipped = summary.num_skipped > 0;
   if (!chosen)
     err << path << ": no scene "
@@ -113,7 +103,7 @@ int Inspect(const InspectOptions& options, std::ostream& out, std::ostream& err)
   if (!options.json)
     out << summary.num_scenes << " scenes from " << summary.num_sources - summary.num_skipped
         << " sources\n";
-  ReportProblems(summary, err);
+  io::ReportLoadProblems(summary, err);
   return summary.num_skipped > 0 ? kExitSkipped : kExitOk;
 }
 
@@ -194,7 +184,7 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   if (report.num_timing_mismatch > 0)
     err << "warning: " << report.num_timing_mismatch << " scene(s) do not fit the predictor's timing, e.g. "
         << report.timing_mismatch << "\n";
-  ReportProblems(report.load, err);
+  io::ReportLoadProblems(report.load, err);
   if (options.json)
     for (const auto& [id, reason] : report.excluded) err << "excluded: " << id << ": " << reason << "\n";
   return report.NumSkipped() > 0 ? kExitSkipped : kExitOk;

@@ -458,6 +458,9 @@ class PoolSource : public TaskSource {
  public:
   PoolSource(const GenerateOptions& options, int threads)
       : options_(options), threads_(threads), max_tasks_(MaxTasks(options)), layout_full_(options.layouts.size(), 0) {
+    // Layouts with no quota are full from the start: the workers must not simulate their tasks.
+    const std::vector<SceneCounts> quotas = LayoutQuotas(options);
+    for (size_t i = 0; i < quotas.size() && i < layout_full_.size(); ++i) layout_full_[i] = quotas[i].Total() == 0;
     for (int i = 0; i < threads; ++i) pool_.emplace_back([this] { Work(); });
   }
   ~PoolSource() override {
@@ -543,8 +546,7 @@ GenerateSummary Generate(const GenerateOptions& options, std::ostream* progress)
   CheckTools(options);
   const auto t0 = std::chrono::steady_clock::now();
   fs::create_directories(options.out_dir);
-  const int threads = options.num_threads > 0 ? options.num_threads
-                                              : std::max(1u, std::thread::hardware_concurrency());
+  const int threads = WorkerThreads(options);
   GenerateSummary summary;
   {
     PoolSource pool(options, threads);

@@ -204,7 +204,7 @@ class PartFolderSource : public TaskSource {
 int DefaultPartTasks(const GenerateOptions& o) {
   const int layouts = static_cast<int>(o.layouts.size());
   const int q = (o.num_scenes + layouts - 1) / layouts;
-  const int cap = std::min(o.max_scenes_per_task, q);
+  const int cap = PerTaskCap(o);
   const double per_task = std::min<double>(cap, std::max(1.0, 0.2 * WindowsPerTask(o)));
   const int need = static_cast<int>(std::ceil(q / per_task));
   const long long tasks = static_cast<long long>(layouts) * (static_cast<int>(std::ceil(1.5 * need)) + 3);
@@ -265,7 +265,7 @@ GeneratePartSummary GeneratePart(const GenerateOptions& options, std::ostream* p
 
   // The remaining tasks on a pool of threads; the first failure stops the others.
   const int threads = std::min<int>(static_cast<int>(to_run.size()),
-                                    o.num_threads > 0 ? o.num_threads : std::max(1u, std::thread::hardware_concurrency()));
+                                    WorkerThreads(o));
   std::atomic<size_t> next{0};
   std::atomic<bool> failed{false};
   std::exception_ptr error;

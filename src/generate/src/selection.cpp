@@ -1,5 +1,7 @@
 #include "selection.h"
 
+#include <thread>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -8,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <thread>
 #include <ostream>
 
 #include "cogdrive/core/error.h"
@@ -159,8 +162,7 @@ class Quotas {
 
   explicit Quotas(const GenerateOptions& o)
       : quota_(LayoutQuotas(o)), taken_(quota_.size()), relaxed_(quota_.size(), 0), starved_(quota_.size(), 0),
-        cap_(std::min(o.max_scenes_per_task,
-                      (o.num_scenes + static_cast<int>(quota_.size()) - 1) / static_cast<int>(quota_.size()))) {}
+        cap_(PerTaskCap(o)) {}
 
   int size() const { return static_cast<int>(quota_.size()); }
   bool Full(int slot) const { return taken_[slot].Total() >= quota_[slot].Total(); }
@@ -305,6 +307,15 @@ nlohmann::ordered_json RunConfigJson(const GenerateOptions& options) {
 void ReadRunConfig(const nlohmann::json& run, const std::string& file, const std::string& key, GenerateOptions* options) {
   RunReader reader{run, file, key};
   ForEachRunField(*options, reader);
+}
+
+int PerTaskCap(const GenerateOptions& o) {
+  const int layouts = static_cast<int>(o.layouts.size());
+  return std::min(o.max_scenes_per_task, (o.num_scenes + layouts - 1) / layouts);
+}
+
+int WorkerThreads(const GenerateOptions& o) {
+  return o.num_threads > 0 ? o.num_threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 GenerateSummary SelectInTaskOrder(const GenerateOptions& o, TaskSource& source, std::ostream* progress) {

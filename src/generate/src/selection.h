@@ -37,6 +37,11 @@ class TaskSource {
 // after 3 tasks in a row that give it nothing, until options.num_scenes are chosen; writes the
 // shards, the INTERACTION export and generate_config.json to options.out_dir. Throws Error
 // when MaxTasks tasks do not give enough scenes; on any throw, the shards and export files it
+// Scenes one task may give: max_scenes_per_task, at most ceil(num_scenes / layouts).
+int PerTaskCap(const GenerateOptions& options);
+// The worker threads of a run: num_threads, or the machine's cores when 0.
+int WorkerThreads(const GenerateOptions& options);
+
 // wrote are removed again.
 GenerateSummary SelectInTaskOrder(const GenerateOptions& options, TaskSource& source, std::ostream* progress);
 

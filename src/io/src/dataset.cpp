@@ -1,5 +1,7 @@
 #include "cogdrive/io/dataset.h"
 
+#include <ostream>
+
 #include <algorithm>
 #include <filesystem>
 #include <set>
@@ -137,6 +139,13 @@ Scenario ReadScene(const std::string& path, const LoadOptions& options) {
   auto scenes = LoadSource(sources.front(), options);
   if (scenes.empty()) throw InputError(sources.front().path, "", "no scenes in the file");
   return std::move(scenes.front());
+}
+
+void ReportLoadProblems(const LoadSummary& summary, std::ostream& out) {
+  for (const auto& w : summary.warnings) out << "warning: " << w << "\n";
+  for (const auto& p : summary.problems) out << "skipped: " << p.message << "\n";
+  if (summary.num_skipped > 0)
+    out << summary.num_skipped << " of " << summary.num_sources << " sources skipped\n";
 }
 
 }  // namespace cogdrive::io

@@ -835,7 +835,7 @@ ColumnInfo ReadListSchema(const std::vector<SchemaElement>& schema, size_t i,
   if (i + 1 >= schema.size()) ctx.Fail("schema ends inside the LIST group");
   const SchemaElement& middle = schema[i + 1];
   if (middle.repetition != kRepeated) ctx.Fail("LIST group whose field is not REPEATED");
-  if (middle.num_children == 0 || middle.num_children != 1 || middle.name == "array" ||
+  if (middle.num_children != 1 || middle.name == "array" ||
       middle.name == outer.name + "_tuple") {
     ctx.Fail("2-level LIST not supported");
   }

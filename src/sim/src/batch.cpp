@@ -67,12 +67,7 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
       scenes.push_back(s);
       return options.max_scenes <= 0 || static_cast<int>(scenes.size()) < options.max_scenes;
     });
-    if (options.problems) {
-      for (const auto& w : load.warnings) *options.problems << "warning: " << w << "\n";
-      for (const auto& p : load.problems) *options.problems << "skipped: " << p.message << "\n";
-      if (load.num_skipped > 0)
-        *options.problems << load.num_skipped << " of " << load.num_sources << " sources skipped\n";
-    }
+    if (options.problems) io::ReportLoadProblems(load, *options.problems);
     summary.skipped = summary.skipped || load.num_skipped > 0;
     if (options.max_scenes > 0 && static_cast<int>(scenes.size()) >= options.max_scenes) break;
   }

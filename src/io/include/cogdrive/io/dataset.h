@@ -9,6 +9,7 @@
 #pragma once
 
 #include <functional>
+#include <iosfwd>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,10 @@ struct LoadSummary {
   std::vector<LoadProblem> problems;  // one per skipped source
   std::vector<std::string> warnings;
 };
+
+// Writes a LoadSummary's warnings, skipped sources and their count to `out`, one line each
+// ("warning: ...", "skipped: ...", "N of M sources skipped").
+void ReportLoadProblems(const LoadSummary& summary, std::ostream& out);
 
 // Every scene of one source. Throws cogdrive::Error on bad input.
 std::vector<Scenario> LoadSource(const SceneSource& source, const LoadOptions& options,
