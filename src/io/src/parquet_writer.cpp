@@ -367,34 +367,37 @@ int64_t WriteColumn::num_rows() const {
   return 0;
 }
 
-WriteColumn WriteColumn::String(std::string name, std::vector<std::string> values) {
+namespace {
+
+WriteColumn Named(std::string name, WriteColumn::Kind kind) {
   WriteColumn c;
   c.name = std::move(name);
-  c.kind = Kind::kString;
+  c.kind = kind;
+  return c;
+}
+
+}  // namespace
+
+WriteColumn WriteColumn::String(std::string name, std::vector<std::string> values) {
+  WriteColumn c = Named(std::move(name), Kind::kString);
   c.strings = std::move(values);
   return c;
 }
 
 WriteColumn WriteColumn::Double(std::string name, std::vector<double> values) {
-  WriteColumn c;
-  c.name = std::move(name);
-  c.kind = Kind::kDouble;
+  WriteColumn c = Named(std::move(name), Kind::kDouble);
   c.doubles = std::move(values);
   return c;
 }
 
 WriteColumn WriteColumn::Int64(std::string name, std::vector<int64_t> values) {
-  WriteColumn c;
-  c.name = std::move(name);
-  c.kind = Kind::kInt64;
+  WriteColumn c = Named(std::move(name), Kind::kInt64);
   c.ints = std::move(values);
   return c;
 }
 
 WriteColumn WriteColumn::DoubleList(std::string name, const std::vector<std::vector<double>>& rows) {
-  WriteColumn c;
-  c.name = std::move(name);
-  c.kind = Kind::kDoubleList;
+  WriteColumn c = Named(std::move(name), Kind::kDoubleList);
   c.offsets.push_back(0);
   for (const auto& row : rows) {
     c.doubles.insert(c.doubles.end(), row.begin(), row.end());
@@ -405,9 +408,7 @@ WriteColumn WriteColumn::DoubleList(std::string name, const std::vector<std::vec
 
 WriteColumn WriteColumn::OptionalDoubleList(
     std::string name, const std::vector<std::optional<std::vector<double>>>& rows) {
-  WriteColumn c;
-  c.name = std::move(name);
-  c.kind = Kind::kDoubleList;
+  WriteColumn c = Named(std::move(name), Kind::kDoubleList);
   c.optional = true;
   c.offsets.push_back(0);
   for (const auto& row : rows) {
