@@ -94,6 +94,31 @@ std::optional<LaneMatch> LaneGraph::NearestLane(Vec2 p, double radius_m,
   return matches.front();
 }
 
+std::optional<LaneMatch> LaneGraph::LaneAlongPath(Vec2 p, double radius_m, double heading,
+                                                  const Polyline& path) const {
+  constexpr double kLookAheadM = 15.0;
+  std::optional<LaneMatch> best;
+  double best_score = 0.0;
+  for (const LaneMatch& m : NearestLanes(p, radius_m, heading)) {
+    if (std::abs(m.heading_error) > 1.0) continue;
+    if (path.size() < 2) return m;
+    const Polyline line = RouteCenterline(RouteAlongPath(m.lane_id, path, kLookAheadM + 5.0, m.s));
+    double score = 0.0, along = 0.0;
+    int count = 0;
+    for (size_t i = 0; i < path.size() && along <= kLookAheadM; ++i) {
+      if (i > 0) along += Distance(path[i], path[i - 1]);
+      score += Project(line, path[i]).distance;
+      ++count;
+    }
+    score /= count;
+    if (!best || score < best_score - 1e-9) {  // ties keep NearestLanes' order
+      best = m;
+      best_score = score;
+    }
+  }
+  return best;
+}
+
 std::vector<int64_t> LaneGraph::Successors(int64_t lane_id) const {
   std::vector<int64_t> out;
   if (const LaneSegment* lane = Find(lane_id))
@@ -132,12 +157,23 @@ std::vector<int64_t> LaneGraph::RouteAlongPath(int64_t lane_id, const Polyline& 
   while (covered < min_length_m) {
     const LaneSegment& lane = map_->lane_segments[*IndexOf(route.back())];
     const double lane_length = Length(lane.centerline);
-    // The path's points beyond this lane's end.
+    // The path's points beyond this lane's end, up to kLookAheadM of path length: a
+    // successor is judged by where the path goes, not by its first metre (there every
+    // successor starts at the same point, and a path offset to one side picked the lane on
+    // that side; 08a8b0c9's AV, 1.6 m left of its lane, was routed left where it turned right).
+    constexpr double kLookAheadM = 15.0;
     std::vector<Vec2> beyond;
-    for (size_t i = next_point; i < path.size() && beyond.size() < 10; ++i) {
+    std::vector<double> beyond_s;  // path length from the first beyond point, m
+    for (size_t i = next_point; i < path.size(); ++i) {
       const Projection pr = Project(lane.centerline, path[i]);
-      if (pr.s >= lane_length - 1e-6) beyond.push_back(path[i]);
-      else next_point = i + 1;
+      if (pr.s >= lane_length - 1e-6) {
+        const double s = beyond.empty() ? 0.0 : beyond_s.back() + Distance(path[i], beyond.back());
+        if (s > kLookAheadM) break;
+        beyond.push_back(path[i]);
+        beyond_s.push_back(s);
+      } else if (beyond.empty()) {
+        next_point = i + 1;
+      }
     }
     const double end_heading = HeadingAt(lane.centerline, lane_length);
     std::optional<int64_t> best;
@@ -147,8 +183,12 @@ std::vector<int64_t> LaneGraph::RouteAlongPath(int64_t lane_id, const Polyline& 
       const LaneSegment* next = Find(succ);
       double score = 0.0;
       if (!beyond.empty()) {
-        for (const Vec2& p : beyond) score += Project(next->centerline, p).distance;
-        score /= static_cast<double>(beyond.size());
+        // Mean distance of the points within the successor's own length (at least the first).
+        const double reach = std::max(Length(next->centerline), 3.0);
+        int count = 0;
+        for (size_t i = 0; i < beyond.size() && (i == 0 || beyond_s[i] <= reach); ++i, ++count)
+          score += Project(next->centerline, beyond[i]).distance;
+        score /= static_cast<double>(count);
       } else {
         score = std::abs(WrapAngle(HeadingAt(next->centerline, 0.0) - end_heading));
       }

@@ -114,5 +114,56 @@ TEST(LaneGraph, RoutesFollowTheStraightestSuccessor) {
   EXPECT_DOUBLE_EQ(Length(path), 20.0);
 }
 
+// A junction entry: lane 10 ends at (10, 0), where a left turn (11), a straight lane (12)
+// and a right turn (13) start. The driven path, sampled every 0.5 m (10 Hz at 5 m/s), enters
+// 1.6 m left of lane 10 and turns right: its first metres lie nearer the left turn.
+std::shared_ptr<Map> JunctionEntryMap() {
+  auto map = std::make_shared<Map>();
+  auto lane = [](int64_t id, Polyline c, std::vector<int64_t> succ) {
+    LaneSegment s;
+    s.id = id;
+    s.centerline = c;
+    s.successors = std::move(succ);
+    return s;
+  };
+  map->lane_segments.push_back(lane(10, {{-20, 0}, {10, 0}}, {11, 12, 13}));
+  map->lane_segments.push_back(lane(11, {{10, 0}, {14, 1}, {17, 4}, {19, 10}, {20, 25}}, {}));
+  map->lane_segments.push_back(lane(12, {{10, 0}, {40, 0}}, {}));
+  map->lane_segments.push_back(lane(13, {{10, 0}, {14, -1}, {17, -4}, {19, -10}, {20, -25}}, {}));
+  return map;
+}
+const Polyline kOffsetRightTurn = ResampleBySpacing(
+    {{6, 1.6}, {10, 1.6}, {12, 1.1}, {13.5, 0.0}, {15, -1.6}, {17, -4}, {19, -10}, {20, -25}}, 0.5);
+
+TEST(LaneGraph, RouteAlongPathFollowsWhereThePathGoesNotItsFirstMetre) {
+  LaneGraph graph(JunctionEntryMap());
+  // The first 10 points (5 m) lie nearer the left turn; the path's next 15 m decide.
+  EXPECT_EQ(graph.RouteAlongPath(10, kOffsetRightTurn, 40.0, 25.0), (std::vector<int64_t>{10, 13}));
+  // Without a path: the straightest.
+  EXPECT_EQ(graph.RouteAlongSuccessors(10, 40.0, 25.0), (std::vector<int64_t>{10, 12}));
+}
+
+TEST(LaneGraph, LaneAlongPathPicksTheConnectorThePathTakes) {
+  LaneGraph graph(JunctionEntryMap());
+  // Just past the entry, 1.5 m left: the nearest lane (by distance and heading) is not the
+  // right turn ...
+  const Vec2 p{10.5, 1.5};
+  const auto nearest = graph.NearestLane(p, 5.0, 0.0);
+  ASSERT_TRUE(nearest);
+  EXPECT_NE(nearest->lane_id, 13);
+  EXPECT_NE(graph.RouteAlongSuccessors(nearest->lane_id, 20.0, nearest->s).back(), 13);
+  // ... the path from there turns right.
+  Polyline path;
+  for (const Vec2& q : kOffsetRightTurn)
+    if (q.x >= p.x) path.push_back(q);
+  const auto along = graph.LaneAlongPath(p, 5.0, 0.0, path);
+  ASSERT_TRUE(along);
+  EXPECT_TRUE(along->lane_id == 10 || along->lane_id == 13);  // lane 10 ends 0.5 m behind
+  const auto route = graph.RouteAlongPath(along->lane_id, path, 20.0, along->s);
+  EXPECT_EQ(route.back(), 13);
+  // No lane within 1 rad of the heading: none.
+  EXPECT_FALSE(graph.LaneAlongPath(p, 5.0, kPi, path));
+}
+
 }  // namespace
 }  // namespace cogdrive

@@ -205,6 +205,10 @@ struct Planner::Impl {
   double ego_reach = 0.0;                // half diagonal, m
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
+  // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
+  // local projections of the ego's own states start. A search from the path's start can stop
+  // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).
+  int ego_segment = 0;
   // Nominal (the ego's forecast; null without one): per node, the speed of the nominal into
   // the node's children (the initial guesses' timing) and which nominal path it tracks (-1:
   // none); the paths X̄ (local frame, steps 0..N) for the root (all modes) and per branch.
@@ -263,9 +267,11 @@ struct Planner::Impl {
     // relevance_margin_m of the corridor (across the path) and of the stretch of it the ego
     // can reach by then (along the path: from behind the ego to v0 t + a_max t^2 / 2 ahead).
     // Irrelevant agents get no rows and do not keep modes apart; the independent check still
-    // covers every agent.
+    // covers every agent. Agents are projected onto the nearest stretch of the whole path
+    // (ProjectNearest): a local search from the path's start missed a car standing on the
+    // exit leg of a sharp turn (08a8b0c9), which then had no rows and failed the check.
     relevant.assign(M, 0);
-    int hint0 = 0;
+    int hint0 = ego_segment;
     const double s0 = ref.Project({0.0, 0.0}, &hint0).s;
     const double v0 = std::max(0.0, z_init[kV]);
     for (int a = 0; a < M; ++a) {
@@ -276,7 +282,7 @@ struct Planner::Impl {
           const double t = n * opt.dt_s;
           const double reach = std::min(v0 * t + 0.5 * opt.limits.max_acceleration * t * t,
                                         opt.limits.max_speed_mps * t);
-          const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
+          const ReferencePath::Point pr = ref.ProjectNearest(ab.box.center, &hint);
           const double margin = opt.relevance_margin_m + ab.reach + ego_reach;
           const bool across = pr.lateral <= pr.left + margin && -pr.lateral <= pr.right + margin;
           const bool along = pr.s >= s0 - margin && pr.s <= s0 + reach + margin;
@@ -327,7 +333,7 @@ struct Planner::Impl {
       Polyline line = {Vec2{0.0, 0.0}};
       double length = 0.0;
       bool inside = true;
-      int hint = 0;
+      int hint = ego_segment;
       for (int n = 1; n <= N; ++n) {
         const ForecastState m = ef.Mean(n * opt.dt_s, subset_of(path));
         const Vec2 q = Vec2{m.x, m.y} - origin;
@@ -424,7 +430,7 @@ struct Planner::Impl {
     const size_t count = nodes.size();
     has_children.assign(count, 0);
     for (size_t i = 1; i < count; ++i) has_children[nodes[i].parent] = 1;
-    hints.assign(count, 0);
+    hints.assign(count, ego_segment);
     qp.nodes.resize(count);
     qp_try.nodes.resize(count);
     // Zeros, not resize(): Eigen's fixed-size vectors are left uninitialised by a resize,
@@ -511,7 +517,7 @@ struct Planner::Impl {
     {
       const double kappa = 0.5 * opt.limits.max_curvature;
       int hint0 = 0;
-      const double dpsi = WrapAngle(z_init[kPsi] - ref.Project({z_init[kX], z_init[kY]}, &hint0).heading);
+      const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
       swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
       s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
       swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
@@ -520,7 +526,7 @@ struct Planner::Impl {
       for (int j = 0; j < 4; ++j) {
         const Vec2 o = ego_corners[j];
         int hint = 0;
-        const ReferencePath::Point pc = ref.Project(pose0.ToParent(o), &hint);
+        const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
         const double back_off0 = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(0, pc.normal);
         if (j == 0) s_start = pc.s;
         if (o.y > 0) excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
@@ -556,6 +562,9 @@ struct Planner::Impl {
       Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, &q.A, &q.B);
       q.c = zi - q.A * zb[p] - q.B * ub[p];
       // Cost.
+      // The node lies at or beyond its parent along the path (v >= 0): its local search
+      // starts no earlier than the parent's segment.
+      hints[i] = std::max(hints[i], hints[p]);
       const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
       // The desired speed, capped on curves (ReferencePath::SpeedCap).
       const double v_ref = std::min(v_des, ref.SpeedCap(pr.s));
@@ -764,7 +773,7 @@ struct Planner::Impl {
   // v_node[i], along the nominal paths when follow_nominal.
   void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
                          std::vector<StateVector>* zo, std::vector<InputVector>* uo) {
-    std::vector<int> h(nodes.size(), 0);
+    std::vector<int> h(nodes.size(), ego_segment);
     (*zo)[0] = z_init;
     for (size_t i = 0; i < nodes.size(); ++i) {
       if (i > 0) {
@@ -784,7 +793,7 @@ struct Planner::Impl {
   // speed v against `modes`, over the agents the ego is responsible for.
   double ChainClearance(double v, const std::vector<int>& modes) {
     StateVector zc = z_init;
-    int h = 0;
+    int h = ego_segment;
     double best = kInf;
     for (int n = 1; n <= N; ++n) {
       const InputVector uc = Controller(zc, v, &h);
@@ -831,7 +840,7 @@ struct Planner::Impl {
 
   double CorridorMargin(const Trajectory& traj) const {  // against ref (built from the corridor)
     double worst = kInf;
-    int hint = 0;
+    int hint = ego_segment;
     for (const TrajectoryPoint& p : traj) {
       const Pose2 pose{Vec2{p.x, p.y} - origin, p.heading};
       for (const Vec2& o : ego_corners) {
@@ -1013,6 +1022,8 @@ struct Planner::Impl {
     z_init[kA] = std::clamp(z_init[kA], -L.max_deceleration, L.max_acceleration);
     z_init[kDelta] = std::clamp(z_init[kDelta], -steer_max, steer_max);
     ref.Build(problem.corridor, origin, 1.0);
+    ego_segment = 0;
+    ref.ProjectNearest({0.0, 0.0}, &ego_segment);
     PrepareForecast(problem.forecast);
     SelectBranches(problem.forecast);
     BuildTree();

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "cogdrive/map/polyline.h"
 
@@ -117,6 +118,21 @@ ReferencePath::Point ReferencePath::Project(Vec2 q, int* hint) const {
   out.left = left_[i] + w * (left_[i + 1] - left_[i]);
   out.right = right_[i] + w * (right_[i + 1] - right_[i]);
   return out;
+}
+
+ReferencePath::Point ReferencePath::ProjectNearest(Vec2 q, int* hint) const {
+  const int n = num_segments();
+  const double spacing = n > 0 && s_.back() > 0 ? s_.back() / n : 1.0;
+  const int stride = std::max(1, static_cast<int>(4.0 / spacing));
+  int best = 0;
+  double best_d2 = std::numeric_limits<double>::infinity();
+  for (int i = 0; i <= n; i += stride) {
+    const Vec2 d = q - p_[i];
+    const double d2 = Dot(d, d);
+    if (d2 < best_d2) best_d2 = d2, best = i;
+  }
+  *hint = std::min(best, n - 1);
+  return Project(q, hint);
 }
 
 }  // namespace cogdrive::planner

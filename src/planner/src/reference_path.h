@@ -25,6 +25,11 @@ class ReferencePath {
              double max_lateral_accel = 3.0, double comfort_decel = 2.0);
   // Projection of p; *hint is the segment to start the local search from (updated).
   Point Project(Vec2 p, int* hint) const;
+  // Projection of p onto the nearest stretch of the whole path: a coarse scan (every ~4 m)
+  // picks the start of the local search, so a point far from the path's start is not caught
+  // in a local minimum of the distance (a crossing road, the other leg of a turn). *hint
+  // receives the segment, for later local searches near p.
+  Point ProjectNearest(Vec2 p, int* hint) const;
   double length() const { return s_.empty() ? 0.0 : s_.back(); }
   // Speed cap at arc length s (m/s): sqrt(max_lateral_accel / |curvature|) of the path,
   // lowered ahead of curves so that braking at comfort_decel reaches it (set by Build).

@@ -9,6 +9,7 @@
 #include "cogdrive/planner/planner.h"
 #include "cogdrive/planner/safety.h"
 #include "cogdrive/planner/scenes.h"
+#include "../src/reference_path.h"  // private: the planner's path projection
 
 namespace cogdrive::planner {
 namespace {
@@ -510,6 +511,51 @@ TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
   // it need not move.
   EXPECT_LT(narrow.execute.back().y, 1.75 - 0.1 - 0.45 - 0.95 + 0.05);
   EXPECT_GT(wide.execute.back().y, 0.6 - 0.05);
+}
+
+// A hairpin-like left turn (150 deg, radius 10 m) after an 80 m approach: the exit leg runs back
+// beside the approach, so the distance to a point 20 m up the exit leg first falls, then rises
+// along the approach, then falls again.
+Corridor SharpTurnCorridor() {
+  Polyline c = {{-80.0, 0.0}};
+  double h = 0.0;
+  auto step = [&](double ds, double curvature) {
+    h += ds * curvature;
+    c.push_back(c.back() + Vec2{ds * std::cos(h), ds * std::sin(h)});
+  };
+  for (int i = 0; i < 160; ++i) step(0.5, 0.0);
+  const double arc = 10.0 * 5.0 * kPi / 6.0;
+  for (int i = 0; i < 40; ++i) step(arc / 40, 0.1);
+  for (int i = 0; i < 120; ++i) step(0.5, 0.0);
+  Corridor corridor{c, {}, {}};
+  for (size_t i = 0; i < c.size(); ++i) {
+    const Vec2 d = c[std::min(i + 1, c.size() - 1)] - c[i == c.size() - 1 ? i - 1 : i];
+    const Vec2 n = Vec2{-d.y, d.x} * (1.0 / Norm(d));
+    corridor.left_boundary.push_back(c[i] + n * 1.75);
+    corridor.right_boundary.push_back(c[i] - n * 1.75);
+  }
+  return corridor;
+}
+
+TEST(ReferencePath, ProjectNearestIsNotCaughtInALocalMinimum) {
+  const Corridor corridor = SharpTurnCorridor();
+  ReferencePath ref;
+  ref.Build(corridor, {0.0, 0.0}, 1.0);
+  const double arc = 10.0 * 5.0 * kPi / 6.0;
+  // 20 m up the exit leg (heading 150 deg), 1 m right of it.
+  const Vec2 dir{std::cos(5.0 * kPi / 6.0), std::sin(5.0 * kPi / 6.0)};
+  const Vec2 q = corridor.centerline[160 + 40 + 40] + Vec2{dir.y, -dir.x} * 1.0;
+  int hint = 0;
+  const ReferencePath::Point nearest = ref.ProjectNearest(q, &hint);
+  EXPECT_NEAR(nearest.lateral, -1.0, 0.05);
+  EXPECT_NEAR(nearest.s, 80.0 + arc + 20.0, 0.5);
+  // The local search from the path's start stops on the approach, ~30 m to the side: what the
+  // planner's relevance filter did before (the car had no rows, and the plan failed its check).
+  int from_start = 0;
+  EXPECT_GT(std::abs(ref.Project(q, &from_start).lateral), 20.0);
+  // Started from the nearest segment, the local search agrees.
+  int h = hint;
+  EXPECT_NEAR(ref.Project(q, &h).s, nearest.s, 1e-9);
 }
 
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {

@@ -250,7 +250,7 @@ struct Agents::Impl {
         logged.push_back(t.states[k].position());
       }
     const AgentState& s0 = t.states[veh->first];
-    const auto lane = graph.NearestLane(s0.position(), options.match_distance_m, s0.heading);
+    const auto lane = graph.LaneAlongPath(s0.position(), options.match_distance_m, s0.heading, logged);
     if (!lane || std::abs(lane->heading_error) > 1.0) return std::string("no lane within match distance");
     const auto route = logged.size() >= 2 ? graph.RouteAlongPath(lane->lane_id, logged, logged_length + 30.0, lane->s)
                                           : graph.RouteAlongSuccessors(lane->lane_id, logged_length + 30.0, lane->s);

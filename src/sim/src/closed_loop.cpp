@@ -163,12 +163,13 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   const LaneGraph graph(scenario.map);
   run.route = options.route;
   if (run.route.empty()) {
-    const auto lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
-    if (!lane) throw Error("scene " + id + ": ego '" + ego_id + "' is not within 5 m of a lane at the start");
     Polyline logged_path;
     if (options.route_source == RouteSource::kLog)
       for (int k = start; k < static_cast<int>(ego_track->states.size()); ++k)
         if (ego_track->states[k].valid) logged_path.push_back(ego_track->states[k].position());
+    auto lane = graph.LaneAlongPath(s0.position(), 5.0, s0.heading, logged_path);
+    if (!lane) lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
+    if (!lane) throw Error("scene " + id + ": ego '" + ego_id + "' is not within 5 m of a lane at the start");
     run.route = logged_path.size() >= 2
                     ? graph.RouteAlongPath(lane->lane_id, logged_path, options.route_length_m, lane->s)
                     : graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);

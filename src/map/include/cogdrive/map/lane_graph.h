@@ -51,6 +51,14 @@ class LaneGraph {
   std::optional<LaneMatch> NearestLane(Vec2 p, double radius_m,
                                        std::optional<double> heading = std::nullopt) const;
 
+  // The lane `path` (a driven path from p onwards, map frame) starts on: of the lanes within
+  // radius_m whose direction is within 1 rad of `heading`, the one whose route along the
+  // path (RouteAlongPath) stays closest on average to the path's first 15 m. Where lanes
+  // overlap (the connectors of a junction entry all start at one point), the nearest one can
+  // be the wrong turn; the path decides. std::nullopt when no lane qualifies.
+  std::optional<LaneMatch> LaneAlongPath(Vec2 p, double radius_m, double heading,
+                                         const Polyline& path) const;
+
   // Successors (present in the map) of a lane.
   std::vector<int64_t> Successors(int64_t lane_id) const;
   std::vector<int64_t> Predecessors(int64_t lane_id) const;
@@ -62,7 +70,8 @@ class LaneGraph {
                                             double start_s = 0.0) const;
   // Like RouteAlongSuccessors, but at a fork it takes the successor that `path` (a driven
   // or intended path, map frame) follows: the one closest on average to the path's points
-  // beyond the current lane's end (up to 10 of them); the straightest once the path ends.
+  // beyond the current lane's end (those within 15 m of path, and within the successor's
+  // length); the straightest once the path ends.
   // How a mission route is matched to the lanes a logged driver took (nuPlan gives its
   // planners the expert's route the same way).
   std::vector<int64_t> RouteAlongPath(int64_t lane_id, const Polyline& path, double min_length_m,
