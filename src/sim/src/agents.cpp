@@ -164,6 +164,21 @@ struct Agents::Impl {
         lead.speed = std::max(0.0, o.vx * std::cos(on->heading) + o.vy * std::sin(on->heading));
       }
     }
+    // The ego reaching into the path ahead with a corner while its centre lies beside or
+    // behind (a turning agent sweeping past the ego's front): that corner is a stopped leader.
+    if (ego) {
+      for (const Vec2& c : ego->box.Corners()) {
+        const Projection pc = Project(veh.path, c);
+        if (pc.s <= veh.s || pc.s - veh.s > options.look_ahead_m) continue;
+        if (pc.s >= veh.path_length - 1e-6) continue;
+        if (std::abs(pc.lateral - veh.Offset(pc.s)) > 0.5 * veh.width + options.lateral_margin_m) continue;
+        const double gap = pc.s - veh.s - 0.5 * veh.length;
+        if (gap < lead.gap) {
+          lead.gap = gap;
+          lead.speed = 0.0;
+        }
+      }
+    }
     // Crossing rule: the ego extrapolated at constant velocity enters the path ahead first.
     if (ego && options.yield_horizon_s > 0) {
       const Projection now = Project(veh.path, ego->box.center);

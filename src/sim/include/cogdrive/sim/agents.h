@@ -27,12 +27,15 @@
 //        for 0.5 .. yield_horizon_s, enters the agent's path corridor ahead at arc length s_c
 //        at time tau_ego; the agent, at max(v, 1 m/s), would get there at tau_agent. If
 //        tau_ego <= tau_agent + yield_margin_s the ego is first and the agent treats the
-//        conflict point as a stopped leader; an ego standing across the path is a leader.
+//        conflict point as a stopped leader; an ego standing across the path is a leader,
+//        and so is any corner of the ego's box inside the path corridor ahead (the box's
+//        centre can project beside or behind the agent on a turn while its front reaches in).
 //        Agents do not yield to each other at crossings (another agent heading more than
 //        60 degrees off the path is not a leader: their logs resolve who goes first), only
 //        to one ahead in their path.
-//        The path: the lane route from the lane nearest the agent's start pose along the
-//        successors its logged path takes (LaneGraph::RouteAlongPath), its centreline with
+//        The path: the lane route from the lane its logged path starts on
+//        (LaneGraph::LaneAlongPath: where junction connectors overlap, the one the log takes)
+//        along the successors its logged path takes (LaneGraph::RouteAlongPath), its centreline with
 //        the logged lateral offset added (interpolated by arc length), cut where the log's
 //        last position projects. An agent exists over the steps its log does.
 //        Pedestrians replay their log, but wait (their log time stops) while the moving ego's
