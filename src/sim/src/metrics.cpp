@@ -195,9 +195,11 @@ bool RunMetrics::at_fault_collision() const {
   return std::any_of(collisions.begin(), collisions.end(), [](const CollisionEvent& c) { return c.at_fault; });
 }
 
-RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
-  if (run.ego.empty()) throw Error("closed-loop run of " + run.scenario_id + ": no ego samples");
-  RunMetrics m;
+namespace {
+
+// The run's scene, variant, agents and timing.
+void SetRunIdentity(const SimRun& run, RunMetrics* out) {
+  RunMetrics& m = *out;
   m.scenario_id = run.scenario_id;
   auto layout = run.scene.tags.find("layout");
   m.layout = layout != run.scene.tags.end() ? layout->second : run.scene.source;
@@ -210,13 +212,57 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.reactive_agents = run.agents.reactive + run.agents.waiting_pedestrians;
   m.replay_agents = run.agents.replay;
   m.replayed_ids = run.agents.replayed_ids;
-  const std::set<std::string>& reactive = run.agents.reactive_ids;
   m.num_cycles = static_cast<int>(run.cycles.size());
   m.duration_s = (run.ego.size() - 1) * run.dt_s;
   m.target_speed_mps = run.target_speed_mps;
+}
+
+// A collision of the ego sample `e` with agent `t` in state `s`: its kind by where the agent
+// touches the ego (ego frame) and who moves, and who is at fault.
+CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Track& t, const AgentState& s,
+                                 double agent_speed, const MetricsOptions& o) {
+  CollisionEvent c;
+  c.step = e.step;
+  c.t_s = e.t_s;
+  c.agent_id = t.id;
+  c.agent_type = ToString(t.type);
+  c.ego_speed_mps = e.v;
+  const Vec2 local = Pose2{{e.x, e.y}, e.heading}.ToLocal(s.position());
+  if (e.v < o.stopped_speed_mps) {
+    c.kind = "stopped_ego";
+  } else if (local.x < -0.25 * run.geometry.length_m && agent_speed >= o.stationary_speed_mps) {
+    c.kind = "rear";
+  } else if (agent_speed < o.stationary_speed_mps) {
+    c.kind = "stationary_agent";
+  } else if (local.x > 0.25 * run.geometry.length_m) {
+    c.kind = "front";
+  } else {
+    c.kind = "lateral";
+  }
+  c.at_fault = c.kind != "stopped_ego" && c.kind != "rear";
+  c.agent_fault = !c.at_fault && run.agents.reactive_ids.count(t.id) > 0;
+  return c;
+}
+
+// Time (s) until the ego box and the agent box overlap when both keep their velocities,
+// searched in steps of o.ttc_step_s up to o.ttc_horizon_s and below `below`; kInfinity when
+// they do not.
+double TimeToCollision(const OrientedBox& ego, double ego_speed, Vec2 fwd, const OrientedBox& box,
+                       const AgentState& s, double below, const MetricsOptions& o) {
+  for (double tau = o.ttc_step_s; tau <= o.ttc_horizon_s + 1e-9 && tau < below; tau += o.ttc_step_s) {
+    OrientedBox ea = ego, aa = box;
+    ea.center = ego.center + (ego_speed * tau) * fwd;
+    aa.center = box.center + tau * Vec2{s.vx, s.vy};
+    if (BoxesOverlap(ea, aa)) return tau;
+  }
+  return kInfinity;
+}
+
+// Per ego sample: distances, collisions, time to collision, off the drivable surface, speed.
+void AddSampleMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
+  RunMetrics& m = *out;
   const double dt = run.dt_s;
   const DrivableSurface surface(run.scene.map.get());
-
   std::map<std::string, bool> hit;
   double speed_sum = 0;
   for (const EgoSample& e : run.ego) {
@@ -238,42 +284,15 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
           m.initial_overlaps.push_back(t.id);
           continue;
         }
-        CollisionEvent c;
-        c.step = e.step;
-        c.t_s = e.t_s;
-        c.agent_id = t.id;
-        c.agent_type = ToString(t.type);
-        c.ego_speed_mps = e.v;
-        const Vec2 local = Pose2{{e.x, e.y}, e.heading}.ToLocal(s.position());
-        if (e.v < o.stopped_speed_mps) {
-          c.kind = "stopped_ego";
-        } else if (local.x < -0.25 * run.geometry.length_m && agent_speed >= o.stationary_speed_mps) {
-          c.kind = "rear";
-        } else if (agent_speed < o.stationary_speed_mps) {
-          c.kind = "stationary_agent";
-        } else if (local.x > 0.25 * run.geometry.length_m) {
-          c.kind = "front";
-        } else {
-          c.kind = "lateral";
-        }
-        c.at_fault = c.kind != "stopped_ego" && c.kind != "rear";
-        c.agent_fault = !c.at_fault && reactive.count(t.id) > 0;
-        m.collisions.push_back(c);
+        m.collisions.push_back(ClassifyCollision(run, e, t, s, agent_speed, o));
         continue;
       }
       // Time to collision under constant velocities.
       if (e.v < o.stopped_speed_mps) continue;
       const double reach = (e.v + agent_speed) * o.ttc_horizon_s + 0.5 * (run.geometry.length_m + box.length_m) + 1.0;
       if (Distance(ego.center, box.center) > reach) continue;
-      for (double tau = o.ttc_step_s; tau <= o.ttc_horizon_s + 1e-9 && tau < step_ttc; tau += o.ttc_step_s) {
-        OrientedBox ea = ego, aa = box;
-        ea.center = ego.center + (e.v * tau) * fwd;
-        aa.center = box.center + tau * Vec2{s.vx, s.vy};
-        if (BoxesOverlap(ea, aa)) {
-          step_ttc = tau;
-          break;
-        }
-      }
+      const double ttc = TimeToCollision(ego, e.v, fwd, box, s, step_ttc, o);
+      if (ttc < kInfinity) step_ttc = ttc;
     }
     m.min_ttc_s = std::min(m.min_ttc_s, step_ttc);
     if (step_ttc < o.ttc_threshold_s) m.ttc_below_threshold_s += dt;
@@ -286,8 +305,11 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
     m.max_speed_mps = std::max(m.max_speed_mps, e.v);
   }
   m.mean_speed_mps = speed_sum / run.ego.size();
+}
 
-  // Progress along the route and against the logged ego's distance over the same time.
+// Progress along the route and against the logged ego's distance over the same time.
+void AddProgressMetrics(const SimRun& run, RunMetrics* out) {
+  RunMetrics& m = *out;
   m.progress_m = RouteProgress(run.corridor.centerline, run.ego);
   std::vector<Vec2> path, logged;
   for (const EgoSample& e : run.ego) path.push_back({e.x, e.y});
@@ -303,9 +325,13 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
     m.logged_progress_m = PathLength(logged);
     if (m.logged_progress_m > 0.5) m.progress_ratio = PathLength(path) / m.logged_progress_m;
   }
+}
 
-  // Comfort, from the motion itself (speed and heading samples), as nuPlan computes it:
-  // smoothed derivatives over 15 samples.
+// Comfort, from the motion itself (speed and heading samples), as nuPlan computes it:
+// smoothed derivatives over 15 samples, each extreme checked against its threshold.
+void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
+  RunMetrics& m = *out;
+  const double dt = run.dt_s;
   const auto& E = run.ego;
   constexpr int kHalfWindow = 7;
   std::vector<double> speed, heading;
@@ -345,8 +371,11 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   check("max_abs_lon_jerk", m.max_abs_lon_jerk, c.max_abs_lon_jerk, false);
   check("max_abs_jerk", m.max_abs_jerk, c.max_abs_jerk, false);
   m.comfortable = m.comfort_violations.empty();
+}
 
-  // Planner.
+// Planner: statuses, fallbacks and their blockers, timings.
+void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
+  RunMetrics& m = *out;
   std::vector<double> predict;
   for (const CycleRecord& cy : run.cycles) {
     ++m.statuses[planner::ToString(cy.status)];
@@ -365,6 +394,18 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.cycle_ms = ComputePercentiles(m.cycle_times_ms);
   m.predict_ms = ComputePercentiles(predict);
   m.budget = run.budget;
+}
+
+}  // namespace
+
+RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
+  if (run.ego.empty()) throw Error("closed-loop run of " + run.scenario_id + ": no ego samples");
+  RunMetrics m;
+  SetRunIdentity(run, &m);
+  AddSampleMetrics(run, o, &m);
+  AddProgressMetrics(run, &m);
+  AddComfortMetrics(run, o, &m);
+  AddPlannerMetrics(run, &m);
   return m;
 }
 
