@@ -64,4 +64,34 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
 // (its config differs), a folder without part.json.
 BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::string& out_dir);
 
+// The desired speed of scene `scenario_id` (m/s) from a spec "V" (every scene) or
+// "PREFIX=V,PREFIX=V,...,*=V" (the first entry whose prefix starts the id; "*": the rest);
+// -1 (auto: BatchOptions::target_speed's rule) for an empty spec or when no entry matches.
+// Throws ConfigError("--target-speed", ...) on a malformed spec or a speed < 0 or not finite.
+double TargetSpeedFor(const std::string& spec, const std::string& scenario_id);
+
+// A variant by name, as the resolved configuration records it.
+struct NamedVariant {
+  std::string predictor;  // a predictor's name, or a model checkpoint's path
+  PlannerVariant planner = PlannerVariant::kTree;
+};
+
+// The variants `cogdrive sim` runs. With `compare` the three standard ones: main + tree,
+// the baseline + tree, main + single-mode, where the baseline is lane-following, or
+// constant-velocity when main is lane-following itself. Else every predictor x planner
+// ("tree" | "single-mode"), where no predictors means {main} and no planners {"tree"}.
+// Throws ConfigError("--planner", ...) on an unknown planner.
+std::vector<NamedVariant> SelectVariants(bool compare, const std::string& main_predictor,
+                                         const std::vector<std::string>& predictors,
+                                         const std::vector<std::string>& planners);
+
+// The resolved configuration of a batch as `cogdrive sim` writes it to OUT/config.json
+// (pretty-printed, ends with a newline): the scenes, the run options (units in the names),
+// the variants, the planner and plant limits and the ego's geometry. `target_speed`,
+// `route_source` and `agents` are recorded as given on the command line (an empty
+// target_speed: auto).
+std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVariant>& variants,
+                            const std::string& target_speed, const std::string& route_source,
+                            const std::string& agents);
+
 }  // namespace cogdrive::sim

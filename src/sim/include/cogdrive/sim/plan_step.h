@@ -42,4 +42,31 @@ std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Pre
                                    const planner::ScenarioProblemOptions& problem_options,
                                    planner::Planner& planner, std::string* why);
 
+// The options of one cold-started planning cycle (`cogdrive plan`), not a real-time loop:
+// more SQP iterations (20) than a warm-started tick needs, and a deterministic work budget
+// (2000 QP iterations, no wall clock), so the same command gives the same plan on any
+// machine.
+planner::PlannerOptions SingleCyclePlannerOptions();
+
+// What `cogdrive plan` prints about a StepPlan made at `step` of `scene` with `options`: with
+// the agent that comes closest to the executed trajectory (planner::ExecutedClearance
+// against the modes it answers for). `predictor` names the forecaster (its name, or the
+// checkpoint's path).
+// JSON: one object on one line, no newline; metres, seconds, m/s; solve and QP times in ms;
+// a non-finite number is null.
+std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& plan, const std::string& predictor,
+                           const planner::PlannerOptions& options);
+// Text: "SCENARIO step T ego ID, A agents x K modes (PREDICTOR): BRIEF REPORT", then the
+// blocker and the closest agent when there are, one line each (each ends with "\n").
+std::string PlanReportText(const Scenario& scene, int step, const StepPlan& plan, const std::string& predictor,
+                           const planner::PlannerOptions& options);
+
+// The plan as a PNG: the scene at `step` (map, agents, trails), the corridor and reference
+// path, every forecast mode of the planned-against agents, the root and the branches
+// (DrawPlanOverlay). View: the middle of the executed path, half-width `half_width_m`, or
+// for 0 wide enough for that path plus 15 m (at least 25 m). Throws cogdrive::Error when the
+// file cannot be written.
+void WritePlanPng(const Scenario& scene, int step, const StepPlan& plan, double half_width_m,
+                  const std::string& png_path);
+
 }  // namespace cogdrive::sim

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "cogdrive/core/forecast.h"
+#include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/viz/canvas.h"
 
@@ -71,5 +72,15 @@ void DrawSceneAnnotations(Canvas& canvas, const Scenario& scenario,
 // write failure.
 void RenderScenePng(const Scenario& scenario, const SceneRenderOptions& options,
                     const std::string& png_path);
+
+// A forecast picture (what `cogdrive predict` writes): the scene at options.step with every
+// agent's joint forecast modes (DrawJointForecast; darker = more probable) and, next to each
+// neighbour of `predicted` valid at the step, its predicted interaction mode's name (red for
+// a positive mode, blue a negative, grey none) followed by " (gt MODE)" when `truth` labels
+// it too. Throws as RenderScenePng.
+void RenderForecastPng(const Scenario& scenario, const JointForecast& forecast,
+                       const std::vector<InteractionLabel>& predicted,
+                       const std::vector<InteractionLabel>& truth, const SceneRenderOptions& options,
+                       const std::string& png_path);
 
 }  // namespace cogdrive::viz
