@@ -1,11 +1,13 @@
 // apps/cogdrive/commands.h — the subcommands of `cogdrive`, callable as functions.
 // Each returns the process exit status: 0 success, 1 error (message on stderr),
-// 3 finished but some input was skipped (named on stderr).
+// 3 finished but some input was skipped (named on stderr). Each binds its options to one or
+// a few library calls; the flags are bound in cli.h.
 #pragma once
 
 #include <functional>
 #include <iosfwd>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -144,10 +146,6 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
 // metrics.json, snapshots.png and run.gif (pictures for the first `pictures` scenes); with
 // reactive agents the run folder is <predictor>+<planner>+<agents>.
 // Exit 0; 3 when a scene could not be simulated (named on stderr) or read.
-struct SimVariant {
-  std::string predictor;  // a built-in predictor name, or "model" (the checkpoint in `model`)
-  sim::PlannerVariant planner = sim::PlannerVariant::kTree;
-};
 struct SimCommandOptions {
   // Scenes, per-run options, outputs, pictures, resume, parts: the batch library's own
   // options (cogdrive/sim/batch.h); Sim() adds the variants, the target speeds and streams.
@@ -177,5 +175,11 @@ std::string DefaultModelPath();
 // INTERACTION-timed models/cogdrive_interaction.pt (10 observed steps) when the scene has
 // fewer than the AV2 model's 50 and that file exists, else DefaultModelPath().
 std::string DefaultModelPathFor(int observed_steps);
+
+// The scene of `path` with id `scenario_id`, else the `scene_index`-th (io::FindScene), with
+// the load problems and, when there is no such scene, why written to `err`; *skipped tells
+// whether a bad source was skipped.
+std::optional<Scenario> SelectScene(const std::string& path, const io::LoadOptions& load, int scene_index,
+                                    const std::string& scenario_id, std::ostream& err, bool* skipped);
 
 }  // namespace cogdrive::app

@@ -1,300 +1,58 @@
 // cogdrive — command-line front end. A thin layer over the libraries: every subcommand is a
-// function in commands.h.
+// function in commands.h, its flags are bound in cli.h.
 #include <iostream>
 
 #include <CLI/CLI.hpp>
 
+#include "cli.h"
 #include "commands.h"
 #include "cogdrive/core/error.h"
-#ifdef COGDRIVE_HAVE_TORCH
-#include "cogdrive/model/model_predictor.h"
-#include "cogdrive/train/train.h"
-#endif
-
-namespace {
-
-void AddLoadOptions(CLI::App* cmd, cogdrive::io::LoadOptions* load) {
-  cmd->add_flag("--strict", load->strict, "stop at the first bad scenario instead of skipping it");
-  cmd->add_option("--map", load->interaction.map_path,
-                  "INTERACTION: explicit Lanelet2 map (default: found from the dataset layout)");
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"CogDrive: cognition-driven multimodal prediction-planning fusion"};
-  app.require_subcommand(1);
-
-  cogdrive::app::InspectOptions inspect;
-  auto* inspect_cmd = app.add_subcommand("inspect", "summarise scenario files or folders");
-  inspect_cmd->add_option("path", inspect.path, "scenario file or folder")->required();
-  inspect_cmd->add_flag("--json", inspect.json, "one JSON object per scene, one per line");
-  AddLoadOptions(inspect_cmd, &inspect.load);
-
-  cogdrive::app::RenderOptions render;
-  auto* render_cmd = app.add_subcommand("render", "draw a scene to PNG");
-  render_cmd->add_option("path", render.path, "scenario file or folder")->required();
-  render_cmd->add_option("--out", render.out_png, "output PNG")->required();
-  render_cmd->add_option("--t", render.step, "time step to draw (default: last observed)");
-  render_cmd->add_option("--index", render.scene_index, "scene number within the source")
-      ->check(CLI::NonNegativeNumber);
-  render_cmd->add_option("--scenario", render.scenario_id, "scene id to draw");
-  render_cmd->add_flag("--future", render.future, "draw the ground-truth future dashed");
-  render_cmd->add_option("--half-width", render.half_width_m, "view half-width in metres")
-      ->check(CLI::NonNegativeNumber);
-  AddLoadOptions(render_cmd, &render.load);
-
-  cogdrive::app::DemoOptions demo;
-  auto* demo_cmd = app.add_subcommand("demo", "closed-loop runs on built-in generated scenes and the real AV2 scenes");
-  demo_cmd->add_option("--out", demo.out_dir, "output folder");
-  demo_cmd->add_option("--data", demo.data_dir, "real data folder (default: the shared real data)");
-  demo_cmd->add_option("--scenes", demo.num_scenes, "generated scenes (default 8, one per layout)")
-      ->check(CLI::PositiveNumber);
-
-  cogdrive::app::GenerateCommandOptions generate_command;
-  cogdrive::generate::GenerateOptions& generate = generate_command.run;
-  std::vector<std::string> layouts;
-  std::string timing = "av2", export_format;
-  auto* generate_cmd = app.add_subcommand("generate", "interactive scenes from SUMO simulations, as shards");
-  generate_cmd->add_option("--out", generate.out_dir, "output folder")->required();
-  generate_cmd->add_option("--scenes", generate.num_scenes, "number of scenes")->check(CLI::PositiveNumber);
-  generate_cmd->add_option("--seed", generate.seed, "random seed (same seed: byte-identical shards)");
-  generate_cmd->add_option("--layouts", layouts, "layouts to use (default all): four_way_priority four_way_rbl "
-                                                 "t_priority t_rbl signalised roundabout highway_merge multi_lane")
-      ->delimiter(',');
-  generate_cmd->add_option("--timing", timing, "av2 (5 s + 6 s) or interaction (1 s + 3 s)")
-      ->check(CLI::IsMember({"av2", "interaction"}));
-  generate_cmd->add_option("--rare-share", generate.rare_share, "share of scenes with a rare behaviour (0..1)")
-      ->check(CLI::Range(0.0, 1.0));
-  generate_cmd->add_option("--mode-threshold", generate.interaction.threshold_rad,
-                           "interaction-mode threshold on the cumulative bearing change, rad");
-  generate_cmd->add_option("--neighbors", generate.interaction.num_neighbors, "neighbours labelled per scene");
-  generate_cmd->add_option("--threads", generate.num_threads, "worker threads (default: all cores)");
-  generate_cmd->add_flag("--keep-work", generate.keep_work, "keep the SUMO work files under OUT/.work");
-  generate_cmd->add_flag("!--no-progress", generate.progress, "no progress line on stderr");
-  generate_cmd->add_option("--collision-share", generate.collision_share,
-                           "share of scenes with a rare-behaviour collision, tagged collision=1 (0..rare share)")
-      ->check(CLI::Range(0.0, 1.0));
-  generate_cmd->add_option("--export", export_format,
-                           "also write OUT/interaction/ in this format: interaction (maps/*.osm + train/*_train.csv)")
-      ->check(CLI::IsMember({"interaction"}));
-  generate_cmd->add_option("--part", generate.part, "across machines: run part I of --parts (tasks I, I + M, ...) into --out")
-      ->check(CLI::NonNegativeNumber);
-  generate_cmd->add_option("--parts", generate.parts, "number of parts (default 1: the whole run)")->check(CLI::PositiveNumber);
-  generate_cmd->add_option("--tasks", generate.part_tasks, "split tasks 0..T-1 among the parts (default: from "
-                                                           "--scenes, the layouts and the per-task cap; docs/DISTRIBUTED.md)")
-      ->check(CLI::PositiveNumber);
-  generate_cmd->add_option("--merge", generate_command.merge,
-                           "combine these part folders (written with --part) into --out, as the unsplit run writes it");
-  // The merge takes the run's options from the part folders.
-  const std::vector<std::string> generate_run_flags = {"--scenes", "--seed", "--layouts", "--timing", "--rare-share",
-                                                       "--mode-threshold", "--neighbors", "--collision-share",
-                                                       "--export", "--part", "--parts", "--tasks"};
-
-  cogdrive::app::EvalCommandOptions eval;
-  std::string eval_targets = "focal";
-  auto* eval_cmd = app.add_subcommand("eval", "score forecasts: minADE/minFDE/MR/brier-minFDE, joint metrics, breakdowns");
-  eval_cmd->add_option("--data", eval.data, "scenario file or folder (not with --merge)");
-  auto* eval_from = eval_cmd->add_option_group("forecasts", "where the forecasts come from");
-  eval_from->add_option("--predictor", eval.predictor, "built-in predictor: constant-velocity | lane-following");
-  eval_from->add_option("--predictions", eval.predictions, "predictions file: FILE.parquet an Argoverse 2 challenge submission, else JSON {scenario: {track: {probabilities, trajectories}}}");
-  eval_from->add_option("--model", eval.model, "learned model checkpoint");
-  eval_from->add_option("--merge", eval.merge, "the part files of a split run (--part-file): their report, as one run over every scene gives it");
-  eval_from->require_option(1);
-  eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
-  eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the predictions: FILE.parquet as an Argoverse 2 challenge submission (probabilities normalised), else JSON");
-  eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
-  eval_cmd->add_option("--plot", eval.plot_dir, "also write DIR/calibration.png (reliability diagram, covariance coverage)");
-  eval_cmd->add_option("--targets", eval_targets, "tracks scored on their own: focal (the benchmark) | scored | all")
-      ->check(CLI::IsMember({"focal", "scored", "all"}));
-  eval_cmd->add_flag("--json", eval.json, "one JSON object instead of a table");
-  eval_cmd->add_option("--part", eval.eval.part, "across machines: score part I of --parts (scenes I, I + M, ... in load order)")
-      ->check(CLI::NonNegativeNumber);
-  eval_cmd->add_option("--parts", eval.eval.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
-  eval_cmd->add_option("--part-file", eval.part_file, "with --parts: write this part's results for `eval --merge`");
-  eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
-  AddLoadOptions(eval_cmd, &eval.load);
-
-  cogdrive::app::PlanCommandOptions plan;
-  auto* plan_cmd = app.add_subcommand("plan", "plan a trajectory tree for the ego at one step and draw it");
-  plan_cmd->footer(
-      "Exit status: 0 the planner ran: a plan, or a fallback (its status, verified or not, and\n"
-      "what blocked the plan are printed); 3 no planning problem for this scene (the ego is not\n"
-      "on a lane of the map, or its route has no corridor; named on stderr); 1 bad input or\n"
-      "options (named on stderr); 2 command-line usage.");
-  plan_cmd->add_option("scene", plan.path, "scenario file or folder (AV2: the scenario folder)")->required();
-  plan_cmd->add_option("--t", plan.step, "observed step to plan from (default 49)")->check(CLI::NonNegativeNumber);
-  plan_cmd->add_option("--ego", plan.ego_id, "ego track id (default: the scene's ego, AV2 \"AV\")");
-  plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following");
-  plan_cmd->add_option("--model", plan.model, "learned model checkpoint (default: the shipped one when present, else --predictor lane-following)");
-  plan_cmd->add_option("--target-speed", plan.target_speed_mps,
-                       "desired speed, m/s (default: the ego's speed clamped to [3, 15])")
-      ->check(CLI::NonNegativeNumber);
-  plan_cmd->add_option("--out", plan.out_png, "draw the tree over the forecasts to this PNG");
-  plan_cmd->add_option("--half-width", plan.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
-  plan_cmd->add_flag("--json", plan.json, "one JSON object instead of the summary line");
-  AddLoadOptions(plan_cmd, &plan.load);
-
-  cogdrive::app::SimCommandOptions sim;
-  auto* sim_cmd = app.add_subcommand("sim", "closed-loop log-replay simulation: predict + plan every 0.1 s, metrics, pictures");
-  sim_cmd->add_option("scenes", sim.batch.paths, "scenario files or folders (none with --merge)");
-  sim_cmd->add_option("--ego", sim.batch.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
-  sim_cmd->add_option("--start", sim.batch.sim.start_s, "ego control starts at this time, s (default 4.0)")
-      ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--duration", sim.batch.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
-  sim_cmd->add_option("--target-speed", sim.target_speed,
-                      "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
-  sim_cmd->add_option("--route-source", sim.route_source,
-                      "route when --route is not given: log (the logged ego's lanes at forks, its mission; default) | map (straightest successors)");
-  sim_cmd->add_option("--agents", sim.agents,
-                      "the other agents: log (replay; default) | idm (react to the ego: IDM+ along their lanes, pedestrians wait)")
-      ->check(CLI::IsMember({"log", "idm"}));
-  sim_cmd->add_option("--route", sim.batch.sim.route, "reference route as lane ids (default: nearest lane + successors)")
-      ->delimiter(',');
-  sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
-      ->delimiter(',');
-  sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
-  sim_cmd->add_option("--horizon", sim.batch.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
-      ->check(CLI::Range(11, 200));
-  sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');
-  sim_cmd->add_option("--work-budget", sim.batch.sim.planner.work_budget_qp_iterations,
-                      "planner budget per cycle in QP iterations: deterministic (default 200; 0 = none)")
-      ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--max-branches", sim.batch.sim.planner.max_branches,
-                      "tree: at most this many branches, the most probable modes (default 6; the root stays safe against every mode)")
-      ->check(CLI::PositiveNumber);
-  sim_cmd->add_option("--wall-budget", sim.batch.sim.planner.time_budget_s,
-                      "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")
-      ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_flag("--compare", sim.compare, "run the three standard variants (tree + learned, tree + baseline, single-mode)");
-  sim_cmd->add_option("--out", sim.batch.out_dir, "output folder (default out/sim)");
-  sim_cmd->add_option("--pictures", sim.batch.pictures, "snapshots + GIF for the first N scenes (default 8; 0 = none)")
-      ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--panels", sim.batch.picture.panels, "snapshots in the figure (default 4)")->check(CLI::Range(1, 12));
-  sim_cmd->add_option("--frame-px", sim.batch.picture.frame_px, "animation frame side, px (default 640)")->check(CLI::Range(100, 4000));
-  sim_cmd->add_option("--frame-every", sim.batch.picture.frame_every, "animate every n-th cycle (default 1)")->check(CLI::PositiveNumber);
-  sim_cmd->add_flag("--resume", sim.batch.resume, "reuse the runs already in --out (metrics.json), run the rest");
-  sim_cmd->add_option("--scenario", sim.batch.scenario_ids, "only these scene ids (comma list)")->delimiter(',');
-  sim_cmd->add_option("--max-scenes", sim.batch.max_scenes, "at most this many scenes (0 = all)")->check(CLI::NonNegativeNumber);
-  sim_cmd->add_flag("!--no-progress", sim.progress, "no progress lines on stderr");
-  sim_cmd->add_option("--part", sim.batch.part, "across machines: run part I of --parts (scenes I, I + M, ... in load order)")
-      ->check(CLI::NonNegativeNumber);
-  sim_cmd->add_option("--parts", sim.batch.parts, "number of parts (default 1)")->check(CLI::PositiveNumber);
-  sim_cmd->add_option("--merge", sim.merge, "combine these part folders (written with --part) into --out's summary");
-  AddLoadOptions(sim_cmd, &sim.batch.load);
-
+  namespace app = cogdrive::app;
+  CLI::App cli{"CogDrive: cognition-driven multimodal prediction-planning fusion"};
+  cli.require_subcommand(1);
+  app::InspectOptions inspect;
+  app::RenderOptions render;
+  app::DemoOptions demo;
+  app::GenerateFlags generate;
+  app::EvalFlags eval;
+  app::PlanCommandOptions plan;
+  app::SimCommandOptions sim;
+  CLI::App* inspect_cmd = app::AddInspectCommand(cli, inspect);
+  CLI::App* render_cmd = app::AddRenderCommand(cli, render);
+  CLI::App* demo_cmd = app::AddDemoCommand(cli, demo);
+  CLI::App* generate_cmd = app::AddGenerateCommand(cli, generate);
+  CLI::App* eval_cmd = app::AddEvalCommand(cli, eval);
+  CLI::App* plan_cmd = app::AddPlanCommand(cli, plan);
+  CLI::App* sim_cmd = app::AddSimCommand(cli, sim);
 #ifdef COGDRIVE_HAVE_TORCH
-  cogdrive::train::TrainCommandOptions train;
-  auto* train_cmd = app.add_subcommand("train", "train the CogDrive model from a JSON config");
-  train_cmd->add_option("config", train.config_path, "training config (configs/*.json)")->required();
-  train_cmd->add_flag("--resume", train.resume, "continue from the run folder's checkpoint.pt");
-  train_cmd->add_option("--device", train.device, "cpu | cuda (overrides train.device)");
-  train_cmd->add_option("--threads", train.threads, "CPU threads (overrides train.threads; 0 = all)")
-      ->check(CLI::NonNegativeNumber);
-  train_cmd->add_flag("!--no-progress", train.progress, "no progress lines on stderr");
-  train_cmd->add_option("--until-step", train.until_step,
-                        "stop after this step (checkpoint written; the schedule still spans train.steps)")
-      ->check(CLI::NonNegativeNumber);
-  int train_nproc = 1, train_rank = -1, train_world = 0;
-  std::string train_master;
-  double train_timeout = 60.0;
-  train_cmd->add_option("--nproc", train_nproc, "data-parallel: start N local worker processes (c10d / Gloo over 127.0.0.1)")
-      ->check(CLI::PositiveNumber);
-  train_cmd->add_option("--rank", train_rank, "data-parallel across machines: this process's rank (with --world-size, --master; "
-                                              "else RANK, WORLD_SIZE, MASTER_ADDR, MASTER_PORT from the environment)")
-      ->check(CLI::NonNegativeNumber);
-  train_cmd->add_option("--world-size", train_world, "number of ranks")->check(CLI::PositiveNumber);
-  train_cmd->add_option("--master", train_master, "rank 0's HOST:PORT (TCPStore rendezvous)");
-  train_cmd->add_option("--dist-timeout", train_timeout, "seconds a rank waits for the others (join, every collective) before it stops with an error (default 60)")
-      ->check(CLI::PositiveNumber);
-
-  cogdrive::app::PredictCommandOptions predict;
-  cogdrive::model::ModelPredictorOptions model_options;
-  model_options.threads = 2;
-  auto* predict_cmd = app.add_subcommand("predict", "draw the learned model's joint futures for one scene");
-  predict_cmd->add_option("scene", predict.path, "scenario file or folder")->required();
-  predict_cmd->add_option("--model", predict.model, "checkpoint written by `cogdrive train` (default: the shipped model whose timing fits the scene: models/cogdrive.pt for AV2's 5 s + 6 s, models/cogdrive_interaction.pt for INTERACTION's 1 s + 3 s)");
-  predict_cmd->add_option("--out", predict.out_png, "output PNG")->required();
-  predict_cmd->add_option("--index", predict.scene_index, "scene number within the source")->check(CLI::NonNegativeNumber);
-  predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
-  predict_cmd->add_option("--half-width", predict.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
-  predict_cmd->add_option("--ego", predict.ego_id, "track the forecast is conditioned on (default: the scene's ego, AV2 AV; else the focal)");
-  predict_cmd->add_option("--device", model_options.device, "cpu | cuda");
-  predict_cmd->add_option("--threads", model_options.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
-  AddLoadOptions(predict_cmd, &predict.load);
-  predict.model_factory = [&model_options](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
-    cogdrive::model::ModelPredictorOptions o = model_options;
-    o.checkpoint_path = checkpoint;
-    return std::make_unique<cogdrive::model::ModelPredictor>(o);
-  };
-
-  std::string eval_device = "cpu";
-  int eval_threads = 2;  // row blocks of a forward pass, torch's pool at 1 thread (model_predictor.h)
-  eval_cmd->add_option("--device", eval_device, "--model: cpu | cuda");
-  eval_cmd->add_option("--threads", eval_threads, "--model: CPU threads of a forward pass (default 2; 0 = torch's default)")
-      ->check(CLI::NonNegativeNumber);
-  eval.model_factory = [&eval_device, &eval_threads](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
-    return std::make_unique<cogdrive::model::ModelPredictor>(
-        cogdrive::model::ModelPredictorOptions{checkpoint, eval_device, eval_threads});
-  };
-  // Closed loop: each forward pass in 2 row blocks (the calling thread and one inter-op
-  // worker), torch's intra-op pool and BLAS on one thread each.
-  auto closed_loop_model = [](const std::string& checkpoint) -> std::unique_ptr<cogdrive::predict::Predictor> {
-    return std::make_unique<cogdrive::model::ModelPredictor>(cogdrive::model::ModelPredictorOptions{checkpoint, "cpu", 2});
-  };
-  sim.model_factory = closed_loop_model;
-  demo.model_factory = closed_loop_model;
-  plan.model_factory = closed_loop_model;
+  app::TrainFlags train;
+  app::PredictFlags predict;
+  CLI::App* train_cmd = app::AddTrainCommand(cli, train);
+  CLI::App* predict_cmd = app::AddPredictCommand(cli, predict);
+  app::BindModelFactories(eval, predict, sim, demo, plan);
 #endif
 
-  CLI11_PARSE(app, argc, argv);
+  CLI11_PARSE(cli, argc, argv);
   try {
-    if (*inspect_cmd) return cogdrive::app::Inspect(inspect, std::cout, std::cerr);
-    if (*render_cmd) return cogdrive::app::Render(render, std::cout, std::cerr);
-    if (*eval_cmd) {
-      eval.eval.targets = *cogdrive::eval::ParseEvalTargets(eval_targets);  // checked by IsMember
-      return cogdrive::app::Eval(eval, std::cout, std::cerr);
-    }
-    if (*generate_cmd) {
-      if (!generate_command.merge.empty())
-        for (const std::string& flag : generate_run_flags)
-          if (generate_cmd->count(flag) > 0)
-            throw cogdrive::ConfigError("--merge", "takes the run's options from the part folders: not with " + flag);
-      if (generate.parts == 1 && (generate_cmd->count("--part") > 0 || generate_cmd->count("--tasks") > 0))
-        throw cogdrive::ConfigError("--parts", "a split run needs --parts >= 2 (with --part and --tasks)");
-      if (!layouts.empty()) generate.layouts.clear();
-      for (const auto& name : layouts) {
-        const auto kind = cogdrive::generate::ParseLayoutKind(name);
-        if (!kind) throw cogdrive::ConfigError("--layouts", "unknown layout '" + name + "'");
-        generate.layouts.push_back(*kind);
-      }
-      generate.timing = timing == "av2" ? cogdrive::generate::Timing::kAv2 : cogdrive::generate::Timing::kInteraction;
-      generate.export_interaction = export_format == "interaction";
-      return cogdrive::app::Generate(generate_command, std::cout, std::cerr);
-    }
-    if (*demo_cmd) return cogdrive::app::Demo(demo, std::cout, std::cerr);
-    if (*plan_cmd) return cogdrive::app::Plan(plan, std::cout, std::cerr);
-    if (*sim_cmd) return cogdrive::app::Sim(sim, std::cout, std::cerr);
+    if (*inspect_cmd) return app::Inspect(inspect, std::cout, std::cerr);
+    if (*render_cmd) return app::Render(render, std::cout, std::cerr);
+    if (*eval_cmd) return app::Eval(app::ResolveEvalFlags(eval), std::cout, std::cerr);
+    if (*generate_cmd) return app::Generate(app::ResolveGenerateFlags(generate), std::cout, std::cerr);
+    if (*demo_cmd) return app::Demo(demo, std::cout, std::cerr);
+    if (*plan_cmd) return app::Plan(plan, std::cout, std::cerr);
+    if (*sim_cmd) return app::Sim(sim, std::cout, std::cerr);
 #ifdef COGDRIVE_HAVE_TORCH
-    if (*train_cmd) {
-      if (train_nproc > 1) {
-        if (train_rank >= 0 || train_world > 0 || !train_master.empty())
-          throw cogdrive::ConfigError("--nproc", "starts its own ranks: not with --rank/--world-size/--master");
-        return cogdrive::train::LaunchLocalWorkers(cogdrive::train::WorkerCommand(argc, argv), train_nproc, std::cerr);
-      }
-      train.distributed = cogdrive::train::ResolveDistributed(train_rank, train_world, train_master, train_timeout);
-      const cogdrive::train::TrainSummary summary = cogdrive::train::RunTraining(train, std::cerr);
-      if (train.distributed.rank == 0) std::cout << summary.BriefReport() << "\n";
-      return summary.num_skipped > 0 ? cogdrive::app::kExitSkipped : cogdrive::app::kExitOk;
-    }
-    if (*predict_cmd) return cogdrive::app::Predict(predict, std::cout, std::cerr);
+    if (*train_cmd) return app::RunTrain(train, argc, argv);
+    if (*predict_cmd) return app::Predict(predict.command, std::cout, std::cerr);
 #endif
   } catch (const cogdrive::Error& e) {
     std::cerr << "error: " << e.what() << "\n";
-    return cogdrive::app::kExitError;
+    return app::kExitError;
   } catch (const std::exception& e) {
     std::cerr << "error: unexpected: " << e.what() << "\n";
-    return cogdrive::app::kExitError;
+    return app::kExitError;
   }
-  return cogdrive::app::kExitError;
+  return app::kExitError;
 }
