@@ -201,6 +201,14 @@ struct ShuffleState {
     engine << epoch_start;
     return json{{"engine", engine.str()}, {"epoch", epoch}, {"position", position}}.dump();
   }
+  // Next epoch: advance the engine deterministically from the previous epoch's start.
+  void NextEpoch() {
+    std::mt19937_64 engine = epoch_start;
+    engine.discard(1);
+    epoch_start.seed(engine());
+    ++epoch;
+    position = 0;
+  }
   void Deserialize(const std::string& text) {
     const json j = json::parse(text);
     std::istringstream engine(j.at("engine").get<std::string>());
@@ -264,7 +272,21 @@ void RunOnOwnThread(F&& f) {
 
 }  // namespace
 
-TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) {
+namespace {
+
+// The run's files, all in the config's out_dir.
+struct RunPaths {
+  std::string checkpoint, log, png, store;
+  RunPaths(const std::string& dir, int rank)
+      : checkpoint((fs::path(dir) / "checkpoint.pt").string()),
+        log((fs::path(dir) / "log.jsonl").string()),
+        png((fs::path(dir) / "loss_curves.png").string()),
+        store((fs::path(dir) / (rank == 0 ? std::string("features.bin") : "features.rank" + std::to_string(rank) + ".bin"))
+                  .string()) {}
+};
+
+// The config file with the command line's overrides (device, threads).
+TrainConfig LoadTrainConfig(const TrainCommandOptions& options) {
   json raw;
   try {
     raw = json::parse(ReadFileText(options.config_path), nullptr, true, /*ignore_comments=*/true);
@@ -274,16 +296,18 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   TrainConfig cfg = ParseTrainConfig(raw);
   if (!options.device.empty()) cfg.loop.device = options.device;
   if (options.threads >= 0) cfg.loop.threads = options.threads;
-  const torch::Device device = model::ResolveDevice(cfg.loop.device);
-  model::SetComputeThreads(cfg.loop.threads);
+  return cfg;
+}
 
+// The ranks' process group (null for one process), after checking that the batch divides
+// among the ranks and that every rank runs the same config.
+std::unique_ptr<ProcessGroup> JoinRanks(const TrainCommandOptions& options, const TrainConfig& cfg, std::ostream& log) {
   const DistributedOptions& dist = options.distributed;
   {
     std::string why;
     if (!dist.IsValid(&why)) throw ConfigError("distributed", why);
   }
-  const int world = dist.world_size, rank = dist.rank;
-  const bool lead = rank == 0;  // writes the run folder
+  const int world = dist.world_size;
   if (cfg.loop.batch_size % world != 0)
     throw ConfigError("train.batch_size", std::to_string(cfg.loop.batch_size) + " does not divide by the world size " +
                                               std::to_string(world) + " (each rank takes batch_size / world_size scenes)");
@@ -291,23 +315,14 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   if (world > 1) {
     group = std::make_unique<ProcessGroup>(dist);
     group->CheckSame(ToJson(cfg).dump() + (options.resume ? " resume" : ""), "config");
-    if (lead) log << "distributed: " << world << " ranks joined at " << dist.master_addr << ":" << dist.master_port << "\n";
+    if (dist.rank == 0) log << "distributed: " << world << " ranks joined at " << dist.master_addr << ":" << dist.master_port << "\n";
   }
+  return group;
+}
 
-  TrainSummary summary;
-  summary.run_dir = cfg.loop.out_dir;
-  fs::create_directories(cfg.loop.out_dir);
-  const std::string ckpt_path = (fs::path(cfg.loop.out_dir) / "checkpoint.pt").string();
-  const std::string log_path = (fs::path(cfg.loop.out_dir) / "log.jsonl").string();
-  const std::string png_path = (fs::path(cfg.loop.out_dir) / "loss_curves.png").string();
-  summary.checkpoint_path = ckpt_path;
-  const ordered_json resolved = ToJson(cfg);
-  const std::string resolved_text = resolved.dump(2) + "\n";
-  if (lead) WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
-
-  // --- Data: features of every scene, extracted once into the run folder's feature file and
-  // read back a batch at a time (feature_store.h), so memory does not grow with the data.
-  // The key covers the features config and every source's path, size and modification time.
+// The feature file's key: the features config and every source's path, size and
+// modification time.
+uint64_t FeatureKey(const ordered_json& resolved, const TrainConfig& cfg) {
   uint64_t key = kFnv1aOffset;
   auto mix = [&key](const std::string& text) { key = Fnv1a(text, key); };
   mix(resolved.at("features").dump());
@@ -320,51 +335,257 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
           std::to_string(fs::last_write_time(src.path, ec).time_since_epoch().count()));
     }
   }
-  const std::string store_path =
-      (fs::path(cfg.loop.out_dir) / (rank == 0 ? std::string("features.bin") : "features.rank" + std::to_string(rank) + ".bin"))
-          .string();
+  return key;
+}
+
+// Every training scene's features through `add` (data.max_scenes at most); scenes and
+// sources that cannot be used are counted in summary->num_skipped and (by the lead) logged.
+// Returns how many inputs were skipped.
+int ExtractFeatures(const TrainConfig& cfg, bool lead, std::ostream& log, TrainSummary* summary,
+                    const std::function<void(const features::SceneFeatures&, bool)>& add) {
   io::LoadOptions load;
   load.strict = cfg.data.strict;
-  // Every scene's features through `add`; returns how many inputs were skipped.
+  int count = 0;
+  const int skipped_before = summary->num_skipped;
+  for (const auto& path : cfg.data.train) {
+    if (cfg.data.max_scenes && count >= cfg.data.max_scenes) break;
+    const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
+      try {
+        if (std::abs(s.dt_s - 0.1) > 1e-3) throw Error("dt " + std::to_string(s.dt_s) + " s (the model runs at 0.1 s)");
+        features::SceneFeatures f = features::ExtractSceneFeatures(s, s.num_observed - 1, cfg.model.features);
+        if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
+          throw Error("no future states to learn from");
+        add(f, !s.RareBehaviour().empty());
+        ++count;
+      } catch (const Error& e) {
+        ++summary->num_skipped;
+        if (lead) log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
+      }
+      return !(cfg.data.max_scenes && count >= cfg.data.max_scenes);
+    });
+    summary->num_skipped += ls.num_skipped;
+    if (lead)
+      for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
+  }
+  return summary->num_skipped - skipped_before;
+}
+
+// The feature file (made, or reused when its key matches) in *slot; a reused file's skipped
+// inputs are added to the summary.
+const FeatureStore& OpenFeatureStore(const TrainConfig& cfg, const std::string& path, uint64_t key, bool lead,
+                                     std::ostream& log, TrainSummary* summary, std::optional<FeatureStore>* slot) {
   auto extract = [&](const std::function<void(const features::SceneFeatures&, bool)>& add) {
-    int count = 0;
-    const int skipped_before = summary.num_skipped;
-    for (const auto& path : cfg.data.train) {
-      if (cfg.data.max_scenes && count >= cfg.data.max_scenes) break;
-      const io::LoadSummary ls = io::ForEachScene(path, load, [&](const Scenario& s) {
-        try {
-          if (std::abs(s.dt_s - 0.1) > 1e-3) throw Error("dt " + std::to_string(s.dt_s) + " s (the model runs at 0.1 s)");
-          features::SceneFeatures f = features::ExtractSceneFeatures(s, s.num_observed - 1, cfg.model.features);
-          if (std::none_of(f.future_valid.begin(), f.future_valid.end(), [](uint8_t v) { return v != 0; }))
-            throw Error("no future states to learn from");
-          add(f, !s.RareBehaviour().empty());
-          ++count;
-        } catch (const Error& e) {
-          ++summary.num_skipped;
-          if (lead) log << "skipped scene " << s.id << " (" << s.source_path << "): " << e.what() << "\n";
-        }
-        return !(cfg.data.max_scenes && count >= cfg.data.max_scenes);
-      });
-      summary.num_skipped += ls.num_skipped;
-      if (lead)
-        for (const auto& p : ls.problems) log << "skipped " << p.path << ": " << p.message << "\n";
-    }
-    return summary.num_skipped - skipped_before;
+    return ExtractFeatures(cfg, lead, log, summary, add);
   };
+  RunOnOwnThread([&] { slot->emplace(path, key, extract); });
+  const FeatureStore& store = **slot;
+  if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
+  if (store.reused()) {
+    summary->num_skipped += store.skipped();
+    if (lead)
+      log << "reusing the features in " << path
+          << (store.skipped() ? " (" + std::to_string(store.skipped()) + " inputs were skipped when they were extracted)" : "")
+          << "\n";
+  }
+  return store;
+}
+
+// --resume: the network, step, RNG states and log (kept up to the checkpoint's step, its
+// points into *curve) of the run folder's checkpoint; returns the step.
+long long ResumeFromCheckpoint(const RunPaths& paths, const json& mine, bool lead, std::ostream& log,
+                               model::CogDriveNet* net, ShuffleState* shuffle, std::vector<CurvePoint>* curve) {
+  model::LoadedModel loaded = model::LoadModel(paths.checkpoint, torch::kCPU);
+  const json saved = ResolvedModelJson(loaded);
+  if (saved.at("model") != mine.at("model") || saved.at("features") != mine.at("features"))
+    throw ConfigError("model", "differs from the checkpoint's config (" + paths.checkpoint + "); cannot resume");
+  *net = loaded.net;
+  const long long step = loaded.state.step;
+  if (!loaded.state.host_rng_state.empty()) shuffle->Deserialize(loaded.state.host_rng_state);
+  if (loaded.state.torch_rng_state.defined())
+  {
+    at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a shared handle
+    generator.set_state(loaded.state.torch_rng_state);
+  }
+  // Keep the log up to the checkpoint's step.
+  std::ifstream in(paths.log);
+  std::string line, kept;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    const json j = json::parse(line, nullptr, false);
+    if (j.is_discarded() || j.value("step", 0LL) > step) continue;
+    kept += line + "\n";
+    CurvePoint p;
+    p.step = j.value("step", 0LL);
+    for (const auto& name : kSeries)
+      if (j.contains(name)) p.values[name] = j[name].get<double>();
+    curve->push_back(p);
+  }
+  if (lead) WriteFileAtomic(paths.log, kept);
+  if (lead) log << "resumed " << paths.checkpoint << " at step " << step << "\n";
+  return step;
+}
+
+// Fine-tuning (train.init_checkpoint): its weights, when its network and history / future
+// lengths are this config's.
+void InitFromCheckpoint(const std::string& init, const json& mine, std::ostream& log, model::CogDriveNet* net) {
+  model::LoadedModel loaded = model::LoadModel(init, torch::kCPU);
+  const json saved = ResolvedModelJson(loaded);
+  for (const char* key : {"history_steps", "future_steps"})
+    if (saved.at("features").at(key) != mine.at("features").at(key))
+      throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
+                                                     ", this config " + mine.at("features").at(key).dump());
+  // The network must be the same; what its scales mean (output_distribution) may change.
+  json saved_model = saved.at("model"), my_model = mine.at("model");
+  saved_model.erase("output_distribution");
+  my_model.erase("output_distribution");
+  if (saved_model != my_model)
+    throw ConfigError("train.init_checkpoint", init + ": its model section differs from this config's (" +
+                                                   saved.at("model").dump() + ")");
+  *net = loaded.net;
+  log << "initialised from " << init << " (trained " << loaded.state.step << " steps)\n";
+}
+
+// An epoch: every scene once, rare-tagged ones data.rare_repeat times (in store order, to be
+// shuffled).
+std::vector<int> EpochScenes(const FeatureStore& store, const TrainConfig& cfg, bool lead, std::ostream& log) {
+  std::vector<int> epoch;
+  int num_rare = 0;
+  for (int i = 0; i < static_cast<int>(store.size()); ++i) {
+    num_rare += store.rare(i);
+    for (int r = 0; r < (store.rare(i) ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
+  }
+  if (cfg.data.rare_repeat > 1 && lead)
+    log << "epoch of " << epoch.size() << " scenes: " << num_rare << " rare-tagged scenes " << cfg.data.rare_repeat
+        << " times each\n";
+  return epoch;
+}
+
+// The log window: sums of the logged values since the last log line.
+struct LogWindow {
+  std::chrono::steady_clock::time_point start;
+  std::map<std::string, double> sums;
+  int steps = 0;
+  long long scenes = 0;
+  bool first = true;
+};
+
+// One optimizer step on this rank's share of the global batch (`batch_features`, learning
+// rate `lr`): the loss with the global batch's denominators, gradients summed over the ranks,
+// clipped. Returns the logged values [10] (double, CPU: loss, reg, cls, mode, mse, nll, yaw,
+// min_ade, min_fde, focal_min_fde), the loss shares summed over the ranks and the winner's
+// metrics averaged; the all-reduce time goes into window->sums["allreduce_ms"].
+torch::Tensor TrainStep(const TrainConfig& cfg, torch::Device device, double lr, long long step, int world,
+                        ProcessGroup* group, const std::vector<features::SceneFeatures>& batch_features,
+                        model::CogDriveNet& net, std::vector<torch::Tensor>& params, torch::optim::AdamW& optimizer,
+                        LogWindow* window) {
+  std::vector<const features::SceneFeatures*> batch_scenes;
+  for (const auto& f : batch_features) batch_scenes.push_back(&f);
+  for (auto& param_group : optimizer.param_groups())
+    static_cast<torch::optim::AdamWOptions&>(param_group.options()).lr(lr);
+
+  const model::Batch batch = model::Collate(batch_scenes).To(device);
+  model::LossNormalizers norm = model::CountNormalizers(batch);
+  if (group) {  // the global batch's denominators
+    torch::Tensor n = torch::tensor({norm.steps, norm.focal_steps, norm.scenes, norm.neighbours}, torch::kDouble);
+    group->AllReduceSum(n, "summing the loss denominators at step " + std::to_string(step + 1));
+    norm = {n[0].item<double>(), n[1].item<double>(), n[2].item<double>(), n[3].item<double>()};
+  }
+  const model::NetOutput out = net->forward(batch);
+  const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss, &norm);
+  optimizer.zero_grad();
+  loss.total.backward();
+  if (group) {  // the shares' gradients summed: the global batch's gradient
+    std::vector<torch::Tensor> grads;
+    for (auto& p : params) {
+      if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
+      grads.push_back(p.mutable_grad());
+    }
+    const auto t_reduce = std::chrono::steady_clock::now();
+    torch::Tensor flat = Flatten(grads);
+    group->AllReduceSum(flat, "averaging the gradients at step " + std::to_string(step + 1));
+    Unflatten(flat, grads);
+    window->sums["allreduce_ms"] += 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_reduce).count();
+  }
+  if (cfg.optim.grad_clip_norm > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.optim.grad_clip_norm);
+  optimizer.step();
+  // The logged values: the loss shares summed over the ranks (the global batch's loss), the
+  // winner's metrics averaged over them.
+  torch::Tensor logged = torch::stack({loss.total, loss.reg, loss.cls, loss.mode, loss.mse, loss.nll, loss.yaw,
+                                       loss.min_ade, loss.min_fde, loss.focal_min_fde})
+                             .detach()
+                             .to(torch::kCPU, torch::kDouble);
+  if (group) {
+    group->AllReduceSum(logged, "summing the losses at step " + std::to_string(step + 1));
+    logged.narrow(0, 7, 3).div_(world);
+  }
+  return logged;
+}
+
+// Closes the log window at `step`: one line into log.jsonl (the lead's `jsonl`), one point
+// of the curve, the summary's first / last loss, and the progress line.
+void WriteLogWindow(long long step, double lr, int B, const TrainConfig& cfg, bool lead, bool progress,
+                    std::chrono::steady_clock::time_point t_start, LogWindow* window, std::ofstream& jsonl,
+                    std::vector<CurvePoint>* curve, TrainSummary* summary, std::ostream& log) {
+  const auto now = std::chrono::steady_clock::now();
+  const double dt = std::chrono::duration<double>(now - window->start).count();
+  const double rate = window->scenes / std::max(dt, 1e-9);
+  const double elapsed = std::chrono::duration<double>(now - t_start).count();
+  const double eta = (cfg.loop.steps - step) * B / std::max(rate, 1e-9);
+  ordered_json line;
+  line["step"] = step;
+  line["lr"] = lr;
+  CurvePoint p;
+  p.step = step;
+  for (auto& [name, sum] : window->sums) {
+    line[name] = sum / window->steps;
+    p.values[name] = sum / window->steps;
+  }
+  line["scenes_per_s"] = rate;
+  line["elapsed_s"] = elapsed;
+  if (lead) jsonl << line.dump() << "\n" << std::flush;
+  curve->push_back(p);
+  if (window->first) summary->first_loss = p.values["loss"], window->first = false;
+  summary->last_loss = p.values["loss"];
+  if (progress && lead) {
+    log << "step " << step << "/" << cfg.loop.steps << "  " << std::fixed << std::setprecision(1) << rate
+        << " scenes/s  ETA " << Duration(eta) << "  loss " << std::setprecision(4) << p.values["loss"]
+        << " (reg " << p.values["reg"] << ", cls " << p.values["cls"] << ", mode " << p.values["mode"]
+        << ")  minADE " << std::setprecision(2) << p.values["min_ade"] << " m  minFDE " << p.values["min_fde"]
+        << " m  focal minFDE_K " << p.values["focal_min_fde"]
+        << " m  lr " << std::scientific << std::setprecision(2) << lr << std::defaultfloat << "\n" << std::flush;
+  }
+  window->sums.clear();
+  window->steps = 0;
+  window->scenes = 0;
+  window->start = now;
+}
+
+}  // namespace
+
+TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) {
+  const TrainConfig cfg = LoadTrainConfig(options);
+  const torch::Device device = model::ResolveDevice(cfg.loop.device);
+  model::SetComputeThreads(cfg.loop.threads);
+  const std::unique_ptr<ProcessGroup> group = JoinRanks(options, cfg, log);
+  const int world = options.distributed.world_size, rank = options.distributed.rank;
+  const bool lead = rank == 0;  // writes the run folder
+
+  TrainSummary summary;
+  summary.run_dir = cfg.loop.out_dir;
+  fs::create_directories(cfg.loop.out_dir);
+  const RunPaths paths(cfg.loop.out_dir, rank);
+  summary.checkpoint_path = paths.checkpoint;
+  const ordered_json resolved = ToJson(cfg);
+  const std::string resolved_text = resolved.dump(2) + "\n";
+  if (lead) WriteFileAtomic((fs::path(cfg.loop.out_dir) / "config.resolved.json").string(), resolved_text);
+
+  // --- Data: features of every scene, extracted once into the run folder's feature file and
+  // read back a batch at a time (feature_store.h), so memory does not grow with the data.
   // Extracted on a thread of its own: glibc gives that thread its own heap arena, so the
   // extraction's many short-lived allocations (whole shards of scenes) do not fragment the
   // main arena training allocates from (measured, docs/BENCHMARKS.md *Training memory*).
   std::optional<FeatureStore> store_slot;
-  RunOnOwnThread([&] { store_slot.emplace(store_path, key, extract); });
-  FeatureStore& store = *store_slot;
-  if (store.size() == 0) throw ConfigError("data.train", "no usable training scene found");
-  if (store.reused()) {
-    summary.num_skipped += store.skipped();
-    if (lead)
-      log << "reusing the features in " << store_path
-          << (store.skipped() ? " (" + std::to_string(store.skipped()) + " inputs were skipped when they were extracted)" : "")
-          << "\n";
-  }
+  const FeatureStore& store = OpenFeatureStore(cfg, paths.store, FeatureKey(resolved, cfg), lead, log, &summary, &store_slot);
   summary.num_scenes = static_cast<int>(store.size());
   Prefetcher prefetch(store);
   // The extraction's short-lived allocations leave free memory in the heap: give it back before
@@ -384,54 +605,10 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
   long long step = 0;
   std::vector<CurvePoint> curve;
   if (options.resume) {
-    model::LoadedModel loaded = model::LoadModel(ckpt_path, torch::kCPU);
-    const json saved = ResolvedModelJson(loaded);
-    if (saved.at("model") != mine.at("model") || saved.at("features") != mine.at("features"))
-      throw ConfigError("model", "differs from the checkpoint's config (" + ckpt_path + "); cannot resume");
-    net = loaded.net;
-    step = loaded.state.step;
-    if (!loaded.state.host_rng_state.empty()) shuffle.Deserialize(loaded.state.host_rng_state);
-    if (loaded.state.torch_rng_state.defined())
-    {
-      at::Generator generator = torch::globalContext().defaultGenerator(torch::kCPU);  // a shared handle
-      generator.set_state(loaded.state.torch_rng_state);
-    }
-    // Keep the log up to the checkpoint's step.
-    std::ifstream in(log_path);
-    std::string line, kept;
-    while (std::getline(in, line)) {
-      if (line.empty()) continue;
-      const json j = json::parse(line, nullptr, false);
-      if (j.is_discarded() || j.value("step", 0LL) > step) continue;
-      kept += line + "\n";
-      CurvePoint p;
-      p.step = j.value("step", 0LL);
-      for (const auto& name : kSeries)
-        if (j.contains(name)) p.values[name] = j[name].get<double>();
-      curve.push_back(p);
-    }
-    if (lead) WriteFileAtomic(log_path, kept);
-    if (lead) log << "resumed " << ckpt_path << " at step " << step << "\n";
+    step = ResumeFromCheckpoint(paths, mine, lead, log, &net, &shuffle, &curve);
   } else {
-    if (lead && fs::exists(log_path)) fs::remove(log_path);
-    if (!cfg.loop.init_checkpoint.empty()) {
-      const std::string& init = cfg.loop.init_checkpoint;
-      model::LoadedModel loaded = model::LoadModel(init, torch::kCPU);
-      const json saved = ResolvedModelJson(loaded);
-      for (const char* key : {"history_steps", "future_steps"})
-        if (saved.at("features").at(key) != mine.at("features").at(key))
-          throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
-                                                         ", this config " + mine.at("features").at(key).dump());
-      // The network must be the same; what its scales mean (output_distribution) may change.
-      json saved_model = saved.at("model"), my_model = mine.at("model");
-      saved_model.erase("output_distribution");
-      my_model.erase("output_distribution");
-      if (saved_model != my_model)
-        throw ConfigError("train.init_checkpoint", init + ": its model section differs from this config's (" +
-                                                       saved.at("model").dump() + ")");
-      net = loaded.net;
-      log << "initialised from " << init << " (trained " << loaded.state.step << " steps)\n";
-    }
+    if (lead && fs::exists(paths.log)) fs::remove(paths.log);
+    if (!cfg.loop.init_checkpoint.empty()) InitFromCheckpoint(cfg.loop.init_checkpoint, mine, log, &net);
   }
   net->to(device);
   net->train();
@@ -445,7 +622,7 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
                                                        .weight_decay(cfg.optim.weight_decay)
                                                        .betas({cfg.optim.beta1, cfg.optim.beta2})
                                                        .eps(cfg.optim.eps));
-  if (options.resume) model::LoadOptimizerState(ckpt_path, optimizer);
+  if (options.resume) model::LoadOptimizerState(paths.checkpoint, optimizer);
   summary.first_step = summary.last_step = step;
 
   if (lead) log << "training " << model::CountParameters(*net) << " parameters on " << store.size()
@@ -454,19 +631,10 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
 
   std::ofstream jsonl;
   if (lead) {
-    jsonl.open(log_path, std::ios::app);
-    if (!jsonl) throw Error(log_path + ": cannot open for writing");
+    jsonl.open(paths.log, std::ios::app);
+    if (!jsonl) throw Error(paths.log + ": cannot open for writing");
   }
-  // An epoch: every scene once, rare-tagged ones data.rare_repeat times, shuffled.
-  std::vector<int> epoch;
-  int num_rare = 0;
-  for (int i = 0; i < static_cast<int>(store.size()); ++i) {
-    num_rare += store.rare(i);
-    for (int r = 0; r < (store.rare(i) ? cfg.data.rare_repeat : 1); ++r) epoch.push_back(i);
-  }
-  if (cfg.data.rare_repeat > 1 && lead)
-    log << "epoch of " << epoch.size() << " scenes: " << num_rare << " rare-tagged scenes " << cfg.data.rare_repeat
-        << " times each\n";
+  const std::vector<int> epoch = EpochScenes(store, cfg, lead, log);
   const int B = std::min<int>(cfg.loop.batch_size, static_cast<int>(epoch.size()));
   const long long batches_per_epoch = static_cast<long long>(epoch.size()) / B;
   std::vector<int> order;
@@ -484,122 +652,44 @@ TrainSummary RunTraining(const TrainCommandOptions& options, std::ostream& log) 
     st.config_json = resolved.dump();
     st.host_rng_state = shuffle.Serialize();
     st.torch_rng_state = torch::globalContext().defaultGenerator(torch::kCPU).get_state();
-    model::SaveCheckpoint(ckpt_path, net, &optimizer, st);
+    model::SaveCheckpoint(paths.checkpoint, net, &optimizer, st);
     if (curve.size() >= 1)
-      WriteLossCurves(png_path, curve, kSeries, "CogDrive training: " + cfg.loop.out_dir);
+      WriteLossCurves(paths.png, curve, kSeries, "CogDrive training: " + cfg.loop.out_dir);
+  };
+  // This rank's part of the global batch at `position` of the epoch (its rank stride).
+  auto batch_indices = [&](long long position) {
+    std::vector<size_t> idx;
+    for (int i = rank; i < B; i += world) idx.push_back(static_cast<size_t>(order[position * B + i]));
+    return idx;
   };
 
   const auto t_start = std::chrono::steady_clock::now();
-  auto window_start = t_start;
-  std::map<std::string, double> window;
-  int window_steps = 0;
-  long long window_scenes = 0, total_scenes = 0;
-  bool first_window = true;
+  LogWindow window;
+  window.start = t_start;
+  long long total_scenes = 0;
   const long long last = options.until_step > 0 ? std::min<long long>(options.until_step, cfg.loop.steps) : cfg.loop.steps;
   while (step < last) {
     if (shuffle.position >= batches_per_epoch) {
-      // Next epoch: advance the engine deterministically from the previous epoch's start.
-      std::mt19937_64 engine = shuffle.epoch_start;
-      engine.discard(1);
-      shuffle.epoch_start.seed(engine());
-      ++shuffle.epoch;
-      shuffle.position = 0;
+      shuffle.NextEpoch();
       make_order();
     }
-    // This rank's part of the global batch (its rank stride), read from the feature file; the
-    // next batch of the epoch is read ahead while this one trains.
-    auto batch_indices = [&](long long position) {
-      std::vector<size_t> idx;
-      for (int i = rank; i < B; i += world) idx.push_back(static_cast<size_t>(order[position * B + i]));
-      return idx;
-    };
+    // Read from the feature file; the next batch of the epoch is read ahead while this one trains.
     const std::vector<features::SceneFeatures> batch_features = prefetch.Next(batch_indices(shuffle.position));
     ++shuffle.position;
     if (shuffle.position < batches_per_epoch) prefetch.Request(batch_indices(shuffle.position));
-    std::vector<const features::SceneFeatures*> batch_scenes;
-    for (const auto& f : batch_features) batch_scenes.push_back(&f);
     const double lr = LearningRate(cfg.optim, static_cast<int>(step), cfg.loop.steps);
-    for (auto& group : optimizer.param_groups())
-      static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
-
-    const model::Batch batch = model::Collate(batch_scenes).To(device);
-    model::LossNormalizers norm = model::CountNormalizers(batch);
-    if (group) {  // the global batch's denominators
-      torch::Tensor n = torch::tensor({norm.steps, norm.focal_steps, norm.scenes, norm.neighbours}, torch::kDouble);
-      group->AllReduceSum(n, "summing the loss denominators at step " + std::to_string(step + 1));
-      norm = {n[0].item<double>(), n[1].item<double>(), n[2].item<double>(), n[3].item<double>()};
-    }
-    const model::NetOutput out = net->forward(batch);
-    const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss, &norm);
-    optimizer.zero_grad();
-    loss.total.backward();
-    if (group) {  // the shares' gradients summed: the global batch's gradient
-      std::vector<torch::Tensor> grads;
-      for (auto& p : params) {
-        if (!p.grad().defined()) p.mutable_grad() = torch::zeros_like(p);
-        grads.push_back(p.mutable_grad());
-      }
-      const auto t_reduce = std::chrono::steady_clock::now();
-      torch::Tensor flat = Flatten(grads);
-      group->AllReduceSum(flat, "averaging the gradients at step " + std::to_string(step + 1));
-      Unflatten(flat, grads);
-      window["allreduce_ms"] += 1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t_reduce).count();
-    }
-    if (cfg.optim.grad_clip_norm > 0) torch::nn::utils::clip_grad_norm_(net->parameters(), cfg.optim.grad_clip_norm);
-    optimizer.step();
+    const torch::Tensor logged =
+        TrainStep(cfg, device, lr, step, world, group.get(), batch_features, net, params, optimizer, &window);
     ++step;
-    // The logged values: the loss shares summed over the ranks (the global batch's loss), the
-    // winner's metrics averaged over them.
-    torch::Tensor logged = torch::stack({loss.total, loss.reg, loss.cls, loss.mode, loss.mse, loss.nll, loss.yaw,
-                                         loss.min_ade, loss.min_fde, loss.focal_min_fde})
-                               .detach()
-                               .to(torch::kCPU, torch::kDouble);
-    if (group) {
-      group->AllReduceSum(logged, "summing the losses at step " + std::to_string(step));
-      logged.narrow(0, 7, 3).div_(world);
-    }
     const double total = logged[0].item<double>();
     if (!std::isfinite(total)) throw Error("training diverged at step " + std::to_string(step) + " (loss not finite)");
     const char* names[] = {"loss", "reg", "cls", "mode", "mse", "nll", "yaw", "min_ade", "min_fde", "focal_min_fde"};
-    for (int i = 0; i < 10; ++i) window[names[i]] += logged[i].item<double>();
-    ++window_steps;
-    window_scenes += B;
+    for (int i = 0; i < 10; ++i) window.sums[names[i]] += logged[i].item<double>();
+    ++window.steps;
+    window.scenes += B;
     total_scenes += B;
-
-    if (step % cfg.loop.log_every == 0 || step == cfg.loop.steps || step == last) {  // --until-step: its last step too
-      const auto now = std::chrono::steady_clock::now();
-      const double dt = std::chrono::duration<double>(now - window_start).count();
-      const double rate = window_scenes / std::max(dt, 1e-9);
-      const double elapsed = std::chrono::duration<double>(now - t_start).count();
-      const double eta = (cfg.loop.steps - step) * B / std::max(rate, 1e-9);
-      ordered_json line;
-      line["step"] = step;
-      line["lr"] = lr;
-      CurvePoint p;
-      p.step = step;
-      for (auto& [name, sum] : window) {
-        line[name] = sum / window_steps;
-        p.values[name] = sum / window_steps;
-      }
-      line["scenes_per_s"] = rate;
-      line["elapsed_s"] = elapsed;
-      if (lead) jsonl << line.dump() << "\n" << std::flush;
-      curve.push_back(p);
-      if (first_window) summary.first_loss = p.values["loss"], first_window = false;
-      summary.last_loss = p.values["loss"];
-      if (options.progress && lead) {
-        log << "step " << step << "/" << cfg.loop.steps << "  " << std::fixed << std::setprecision(1) << rate
-            << " scenes/s  ETA " << Duration(eta) << "  loss " << std::setprecision(4) << p.values["loss"]
-            << " (reg " << p.values["reg"] << ", cls " << p.values["cls"] << ", mode " << p.values["mode"]
-            << ")  minADE " << std::setprecision(2) << p.values["min_ade"] << " m  minFDE " << p.values["min_fde"]
-            << " m  focal minFDE_K " << p.values["focal_min_fde"]
-            << " m  lr " << std::scientific << std::setprecision(2) << lr << std::defaultfloat << "\n" << std::flush;
-      }
-      window.clear();
-      window_steps = 0;
-      window_scenes = 0;
-      window_start = now;
-    }
+    if (step % cfg.loop.log_every == 0 || step == cfg.loop.steps || step == last)  // --until-step: its last step too
+      WriteLogWindow(step, lr, B, cfg, lead, options.progress, t_start, &window, jsonl, &curve, &summary, log);
     if (step % cfg.loop.checkpoint_every == 0 || step == cfg.loop.steps || step == last) save();
   }
   if (summary.first_step == step) save();  // nothing to do: still leave a consistent folder
