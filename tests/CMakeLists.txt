@@ -58,3 +58,18 @@ if(NOT _python_test STREQUAL "")
     ENVIRONMENT "COGDRIVE_CLI=$<TARGET_FILE:cogdrive>;COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}"
     TIMEOUT 300)
 endif()
+
+# Every shell command of README.md's code blocks runs as written (a few shortened or
+# skipped, each with its reason in the script) from a scratch checkout beside the shared
+# data. Skipped (77) when this build's cogdrive has no model support. Minutes: closed-loop
+# runs, SUMO generation, short training runs; serial, since it loads both cores.
+if(COGDRIVE_PYTHON3 OR EXISTS /usr/bin/python3)
+  set(_readme_python ${COGDRIVE_PYTHON3})
+  if(NOT _readme_python)
+    set(_readme_python /usr/bin/python3)
+  endif()
+  add_test(NAME readme.commands
+           COMMAND ${_readme_python} ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands.py --cli $<TARGET_FILE:cogdrive>
+                   --source ${PROJECT_SOURCE_DIR} --data ${COGDRIVE_SHARED_DATA})
+  set_tests_properties(readme.commands PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 1800 RUN_SERIAL TRUE)
+endif()
