@@ -4,6 +4,7 @@ target_compile_definitions(cogdrive PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHA
   COGDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 if(TARGET cogdrive_train)
   # The learned model: `train`, `predict` and `eval --model` (torch-free headers only).
+  target_sources(cogdrive PRIVATE cli_model.cpp)
   target_link_libraries(cogdrive PRIVATE cogdrive::train cogdrive::model)
   target_compile_definitions(cogdrive PRIVATE COGDRIVE_HAVE_TORCH)
 endif()

@@ -1,8 +1,8 @@
-// apps/cogdrive/cli.h — the command line of `cogdrive`: one function per subcommand that adds
-// it to the app and binds its flags to that command's options (commands.h). The options
-// must outlive parsing and the run. Flags that need converting after parsing (names to
-// enums, combinations to check) live in a *Flags struct with a Resolve* step that throws
-// ConfigError naming the flag.
+// apps/cogdrive/cli.h — the command line of `cogdrive` (cli.cpp; the model's commands in
+// cli_model.cpp): one function per subcommand that adds it to the app and binds its flags to
+// that command's options (commands.h). The options must outlive parsing and the run. Flags
+// that need converting after parsing (names to enums, combinations to check) live in a
+// *Flags struct with a Resolve* step that throws ConfigError naming the flag.
 #pragma once
 
 #include <string>
