@@ -62,21 +62,22 @@ TEST(Map, MidpointLineMatchesTheOfficialDefinition) {
   EXPECT_NEAR(mid[2].x, 10.0, 1e-12);
 }
 
+LaneSegment Lane(int64_t id, Polyline centerline, std::vector<int64_t> successors) {
+  LaneSegment s;
+  s.id = id;
+  s.centerline = std::move(centerline);
+  s.successors = std::move(successors);
+  return s;
+}
+
 // Three lanes: A (0,0)->(10,0) forks into B (straight, to (20,0)) and C (turning left, to
 // (18,8)); D runs the other way on y = 3.5.
 std::shared_ptr<Map> ForkMap() {
   auto map = std::make_shared<Map>();
-  auto lane = [](int64_t id, Polyline c, std::vector<int64_t> succ) {
-    LaneSegment s;
-    s.id = id;
-    s.centerline = c;
-    s.successors = std::move(succ);
-    return s;
-  };
-  map->lane_segments.push_back(lane(1, {{0, 0}, {10, 0}}, {3, 2, 999}));  // 999: not in map
-  map->lane_segments.push_back(lane(2, {{10, 0}, {20, 0}}, {}));
-  map->lane_segments.push_back(lane(3, {{10, 0}, {15, 2}, {18, 8}}, {}));
-  map->lane_segments.push_back(lane(4, {{20, 3.5}, {0, 3.5}}, {}));
+  map->lane_segments.push_back(Lane(1, {{0, 0}, {10, 0}}, {3, 2, 999}));  // 999: not in map
+  map->lane_segments.push_back(Lane(2, {{10, 0}, {20, 0}}, {}));
+  map->lane_segments.push_back(Lane(3, {{10, 0}, {15, 2}, {18, 8}}, {}));
+  map->lane_segments.push_back(Lane(4, {{20, 3.5}, {0, 3.5}}, {}));
   map->lane_segments[1].predecessors = {1};
   return map;
 }
@@ -119,17 +120,10 @@ TEST(LaneGraph, RoutesFollowTheStraightestSuccessor) {
 // 1.6 m left of lane 10 and turns right: its first metres lie nearer the left turn.
 std::shared_ptr<Map> JunctionEntryMap() {
   auto map = std::make_shared<Map>();
-  auto lane = [](int64_t id, Polyline c, std::vector<int64_t> succ) {
-    LaneSegment s;
-    s.id = id;
-    s.centerline = c;
-    s.successors = std::move(succ);
-    return s;
-  };
-  map->lane_segments.push_back(lane(10, {{-20, 0}, {10, 0}}, {11, 12, 13}));
-  map->lane_segments.push_back(lane(11, {{10, 0}, {14, 1}, {17, 4}, {19, 10}, {20, 25}}, {}));
-  map->lane_segments.push_back(lane(12, {{10, 0}, {40, 0}}, {}));
-  map->lane_segments.push_back(lane(13, {{10, 0}, {14, -1}, {17, -4}, {19, -10}, {20, -25}}, {}));
+  map->lane_segments.push_back(Lane(10, {{-20, 0}, {10, 0}}, {11, 12, 13}));
+  map->lane_segments.push_back(Lane(11, {{10, 0}, {14, 1}, {17, 4}, {19, 10}, {20, 25}}, {}));
+  map->lane_segments.push_back(Lane(12, {{10, 0}, {40, 0}}, {}));
+  map->lane_segments.push_back(Lane(13, {{10, 0}, {14, -1}, {17, -4}, {19, -10}, {20, -25}}, {}));
   return map;
 }
 const Polyline kOffsetRightTurn = ResampleBySpacing(
