@@ -5,7 +5,7 @@ target_compile_definitions(cogdrive_bench PRIVATE COGDRIVE_SHARED_DATA="${COGDRI
 
 # Planner: tree QP solver vs Ipopt on identical problems (K = 1, 3, 6; 30/50/60 steps).
 add_executable(cogdrive_bench_planner bench_planner.cpp)
-target_link_libraries(cogdrive_bench_planner PRIVATE cogdrive::planner benchmark::benchmark)
+target_link_libraries(cogdrive_bench_planner PRIVATE cogdrive::planner cogdrive::planner_testing benchmark::benchmark)
 
 # The learned model: inference per scene (32/64/128 agents, 80/160/320 lane segments), one
 # scene and batched, feature extraction, training scenes/s.

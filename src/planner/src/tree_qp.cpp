@@ -147,7 +147,57 @@ bool TreeQpOptions::IsValid(std::string* why) const {
 
 // ----------------------------------------------------------------------------- solver
 
-TreeQpSolver::TreeQpSolver(TreeQpOptions options) : options_(options) {}
+namespace {
+using Vec8 = Eigen::Matrix<double, kNx + kNu, 1>;
+struct NodeWork {
+  StateVector z, dz, lam, res, rdz;
+  InputVector u, du, rdu;
+  // Boxes on v = (z, u): slacks t, duals y, masks (1 = finite bound), steps.
+  Vec8 lo, up, act_lo, act_up, tl, yl, tu, yu, dtl, dyl, dtu, dyu, adtl, adyl, adtu, adyu;
+  Vec8 rpl, rpu, wl, wu;
+  // Riccati factor and accumulators.
+  StateMatrix Qt, P, Hzz;
+  InputMatrix Huu, Huu_inv;
+  Eigen::Matrix<double, kNu, kNx> Huz, K;
+  StateVector qt, gz, p;
+  InputVector rt, gu, k;
+  int soft_begin = 0, soft_end = 0;
+  // The node's soft rows touch at most four state columns (cols): they are kept as
+  // 4-vectors (SoftWork::g4), so every row costs 4-element work instead of 6.
+  bool compact = false;
+  int cols[4] = {0, 1, 2, 3};
+  bool has_children = false;
+};
+struct SoftWork {
+  Eigen::Vector4d g4;  // the row restricted to NodeWork::cols (compact nodes)
+  double h, penalty;
+  double s, t1, y1, y2, ds, dt1, dy1, dy2, ads, adt1, ady1, ady2;
+  double rp1, w1, w2, beta1, gamma;
+};
+// Best iterate seen (smallest scaled KKT error) and the rolling error history, so that a
+// stalled solve returns its best point instead of its last.
+struct BestPoint {
+  std::vector<StateVector> z;
+  std::vector<InputVector> u;
+  std::vector<double> s;
+  double error = kInf, primal = 0, dual = 0, mu = 0;
+  int iteration = 0;
+};
+}  // namespace
+
+struct TreeQpSolver::Workspace {
+  std::vector<NodeWork> work;
+  std::vector<SoftWork> soft;
+  BestPoint best;
+  std::vector<double> stall_history;
+  int num_complementarity = 0;
+};
+
+TreeQpSolver::TreeQpSolver(TreeQpOptions options)
+    : options_(options), ws_(std::make_unique<Workspace>()) {}
+TreeQpSolver::~TreeQpSolver() = default;
+TreeQpSolver::TreeQpSolver(TreeQpSolver&&) noexcept = default;
+TreeQpSolver& TreeQpSolver::operator=(TreeQpSolver&&) noexcept = default;
 
 namespace {
 
@@ -195,19 +245,19 @@ inline bool InvertSpd2(const InputMatrix& h, InputMatrix* inv) {
 
 void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
   const size_t n = qp.nodes.size();
-  work_.resize(n);
+  ws_->work.resize(n);
   const std::vector<char> has_children = qp.HasChildren();
   const bool use_initial = initial && initial->z.size() == n && initial->u.size() == n;
   const double t0 = options_.min_initial_slack;
   const double mu0 = options_.initial_mu;
-  num_complementarity_ = 0;
+  ws_->num_complementarity = 0;
   int soft_count = 0;
   for (size_t i = 0; i < n; ++i) soft_count += static_cast<int>(qp.nodes[i].soft.size());
-  soft_.resize(soft_count);
+  ws_->soft.resize(soft_count);
   int k = 0;
   for (size_t i = 0; i < n; ++i) {
     const TreeQpNode& node = qp.nodes[i];
-    NodeWork& w = work_[i];
+    NodeWork& w = ws_->work[i];
     w.has_children = has_children[i];
     w.compact = CompactColumns(node, w.cols);
     // Primal start: the hint, else a rollout of the dynamics with zero input.
@@ -217,7 +267,7 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
     } else {
       w.u.setZero();
       w.z = i == 0 ? qp.z0
-                   : StateVector(node.A * work_[node.parent].z + node.B * work_[node.parent].u +
+                   : StateVector(node.A * ws_->work[node.parent].z + node.B * ws_->work[node.parent].u +
                                  node.c);
     }
     if (i == 0) w.z = qp.z0;
@@ -244,13 +294,13 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
       // Duals on the central path of mu0 (t y = mu0), capped at 1.
       w.yl[j] = w.act_lo[j] * std::min(1.0, mu0 / w.tl[j]);
       w.yu[j] = w.act_up[j] * std::min(1.0, mu0 / w.tu[j]);
-      num_complementarity_ += static_cast<int>(w.act_lo[j] + w.act_up[j]);
+      ws_->num_complementarity += static_cast<int>(w.act_lo[j] + w.act_up[j]);
     }
     w.u = v.tail<kNu>();
     if (i > 0) w.z = v.head<kNx>();
     w.soft_begin = k;
     for (const SoftRow& row : node.soft) {
-      SoftWork& s = soft_[k++];
+      SoftWork& s = ws_->soft[k++];
       s.g4 = w.compact ? Eigen::Vector4d(row.g[w.cols[0]], row.g[w.cols[1]], row.g[w.cols[2]], row.g[w.cols[3]])
                        : Eigen::Vector4d::Zero();
       s.h = row.h;
@@ -262,7 +312,7 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
       s.y1 = std::min(0.5 * row.penalty, mu0 / s.t1);
       s.y2 = row.penalty - s.y1;
       s.s = std::max(viol, 0.0) + std::max(mu0 / s.y2, 1e-3 * t0);
-      if (i > 0) num_complementarity_ += 2;
+      if (i > 0) ws_->num_complementarity += 2;
     }
     w.soft_end = k;
   }
@@ -272,13 +322,13 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
   const size_t n = qp.nodes.size();
   double rp = 0.0, rd = 0.0, comp = 0.0;
   for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = work_[i];
+    NodeWork& w = ws_->work[i];
     const TreeQpNode& node = qp.nodes[i];
     // Dynamics residual res = z - A z_p - B u_p - c (root: z - z0).
     if (i == 0) {
       w.res = w.z - qp.z0;
     } else {
-      const NodeWork& p = work_[node.parent];
+      const NodeWork& p = ws_->work[node.parent];
       w.res = w.z - node.c;
       w.res.noalias() -= node.A * p.z;
       w.res.noalias() -= node.B * p.u;
@@ -312,7 +362,7 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
       const Eigen::Vector4d z4 = Pick(w.z, w.cols);
       Eigen::Vector4d grad = Eigen::Vector4d::Zero();
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         s.rp1 = s.g4.dot(z4) - s.s - s.h + s.t1;
         rp = std::max(rp, std::abs(s.rp1));
         grad += s.g4 * s.y1;
@@ -322,7 +372,7 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
       for (int a = 0; a < 4; ++a) w.rdz[w.cols[a]] += grad[a];
     } else {
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         const SoftRow& row = node.soft[k - w.soft_begin];
         s.rp1 = row.g.dot(w.z) - s.s - s.h + s.t1;
         rp = std::max(rp, std::abs(s.rp1));
@@ -336,32 +386,32 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
   // gradient vanishes (leaves to root: lam_i = -rdz_i + sum_children A' lam_c); what remains
   // is the u-rows' residual rdu_i - sum_children B' lam_c (and the slack rows above).
   for (size_t i = 0; i < n; ++i) {
-    work_[i].lam = -work_[i].rdz;
-    work_[i].gu = work_[i].rdu;  // scratch
+    ws_->work[i].lam = -ws_->work[i].rdz;
+    ws_->work[i].gu = ws_->work[i].rdu;  // scratch
   }
   for (size_t i = n - 1; i >= 1; --i) {
     const TreeQpNode& node = qp.nodes[i];
-    NodeWork& p = work_[node.parent];
-    p.lam.noalias() += node.A.transpose() * work_[i].lam;
-    p.gu.noalias() -= node.B.transpose() * work_[i].lam;
+    NodeWork& p = ws_->work[node.parent];
+    p.lam.noalias() += node.A.transpose() * ws_->work[i].lam;
+    p.gu.noalias() -= node.B.transpose() * ws_->work[i].lam;
   }
   for (size_t i = 0; i < n; ++i)
-    if (work_[i].has_children) rd = std::max(rd, work_[i].gu.lpNorm<Eigen::Infinity>());
+    if (ws_->work[i].has_children) rd = std::max(rd, ws_->work[i].gu.lpNorm<Eigen::Infinity>());
   *primal = rp;
   *dual = rd;
-  return num_complementarity_ > 0 ? comp / num_complementarity_ : 0.0;
+  return ws_->num_complementarity > 0 ? comp / ws_->num_complementarity : 0.0;
 }
 
 bool TreeQpSolver::Factor(const TreeQp& qp) {
   const size_t n = qp.nodes.size();
   for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = work_[i];
+    NodeWork& w = ws_->work[i];
     w.Hzz.setZero();
     w.Huz.setZero();
     w.Huu.setZero();
   }
   for (size_t ii = n; ii-- > 0;) {
-    NodeWork& w = work_[ii];
+    NodeWork& w = ws_->work[ii];
     const TreeQpNode& node = qp.nodes[ii];
     w.wl = w.yl.cwiseQuotient(w.tl).cwiseProduct(w.act_lo);
     w.wu = w.yu.cwiseQuotient(w.tu).cwiseProduct(w.act_up);
@@ -372,7 +422,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
       if (w.compact) {
         Eigen::Matrix4d S = Eigen::Matrix4d::Zero();
         for (int k = w.soft_begin; k < w.soft_end; ++k) {
-          SoftWork& s = soft_[k];
+          SoftWork& s = ws_->soft[k];
           s.w1 = s.y1 / s.t1;
           s.w2 = s.y2 / s.s;
           const double omega = s.w1 * s.w2 / (s.w1 + s.w2);
@@ -382,7 +432,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
           for (int b = 0; b < 4; ++b) w.Qt(w.cols[a], w.cols[b]) += S(a, b);
       } else {
         for (int k = w.soft_begin; k < w.soft_end; ++k) {
-          SoftWork& s = soft_[k];
+          SoftWork& s = ws_->soft[k];
           const SoftRow& row = node.soft[k - w.soft_begin];
           s.w1 = s.y1 / s.t1;
           s.w2 = s.y2 / s.s;
@@ -405,7 +455,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
     w.P = 0.5 * (w.P + w.P.transpose()).eval();
     if (!w.P.allFinite()) return false;
     if (ii > 0) {
-      NodeWork& p = work_[node.parent];
+      NodeWork& p = ws_->work[node.parent];
       StateMatrix PA;
       PA.noalias() = w.P * node.A;
       ControlMatrix PB;
@@ -422,11 +472,11 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
   const size_t n = qp.nodes.size();
   // Condensed right-hand sides and backward pass.
   for (size_t i = 0; i < n; ++i) {
-    work_[i].gz.setZero();
-    work_[i].gu.setZero();
+    ws_->work[i].gz.setZero();
+    ws_->work[i].gu.setZero();
   }
   for (size_t ii = n; ii-- > 0;) {
-    NodeWork& w = work_[ii];
+    NodeWork& w = ws_->work[ii];
     const TreeQpNode& node = qp.nodes[ii];
     // Complementarity residuals r_c = t y (+ dt_aff dy_aff) - sigma mu; beta = (y r_p - r_c)/t.
     Vec8 rcl = w.tl.cwiseProduct(w.yl) - Vec8::Constant(sigma_mu);
@@ -446,7 +496,7 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     if (ii > 0) {
       Eigen::Vector4d acc = Eigen::Vector4d::Zero();
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         double rc1 = s.t1 * s.y1 - sigma_mu;
         double rc2 = s.s * s.y2 - sigma_mu;
         if (corrector) {
@@ -476,7 +526,7 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
       w.p = gz;
     }
     if (ii > 0) {
-      NodeWork& p = work_[node.parent];
+      NodeWork& p = ws_->work[node.parent];
       StateVector v = w.p;
       v.noalias() -= w.P * w.res;
       p.gz.noalias() += node.A.transpose() * v;
@@ -485,12 +535,12 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
   }
   // Forward pass.
   for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = work_[i];
+    NodeWork& w = ws_->work[i];
     const TreeQpNode& node = qp.nodes[i];
     if (i == 0) {
       w.dz = -w.res;
     } else {
-      const NodeWork& p = work_[node.parent];
+      const NodeWork& p = ws_->work[node.parent];
       w.dz = -w.res;
       w.dz.noalias() += node.A * p.dz;
       w.dz.noalias() += node.B * p.du;
@@ -513,7 +563,7 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     if (i > 0) {
       const Eigen::Vector4d dz4 = Pick(w.dz, w.cols);
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         const double rc2 = s.dy2;
         const double gd =
             w.compact ? s.g4.dot(dz4) : node.soft[k - w.soft_begin].g.dot(w.dz);
@@ -524,7 +574,7 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
       }
     } else {
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         s.ds = s.dt1 = s.dy1 = s.dy2 = 0.0;
       }
     }
@@ -534,13 +584,13 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
 double TreeQpSolver::MaxStep() const {
   // Inactive box entries have zero steps (masked), so they never limit the step.
   double alpha = 1.0;
-  for (const NodeWork& w : work_)
+  for (const NodeWork& w : ws_->work)
     alpha = std::min({alpha, StepLimit(w.tl, w.dtl), StepLimit(w.yl, w.dyl),
                       StepLimit(w.tu, w.dtu), StepLimit(w.yu, w.dyu)});
-  for (size_t i = 1; i < work_.size(); ++i) {
-    const NodeWork& w = work_[i];
+  for (size_t i = 1; i < ws_->work.size(); ++i) {
+    const NodeWork& w = ws_->work[i];
     for (int k = w.soft_begin; k < w.soft_end; ++k) {
-      const SoftWork& s = soft_[k];
+      const SoftWork& s = ws_->soft[k];
       if (s.ds < 0) alpha = std::min(alpha, -s.s / s.ds);
       if (s.dt1 < 0) alpha = std::min(alpha, -s.t1 / s.dt1);
       if (s.dy1 < 0) alpha = std::min(alpha, -s.y1 / s.dy1);
@@ -573,11 +623,11 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       dual_scale = std::max(dual_scale, row.penalty);
     }
   }
-  best_.error = kInf;
-  best_.z.resize(n);
-  best_.u.resize(n);
-  best_.s.resize(soft_.size());
-  std::vector<double>& history = stall_history_;
+  ws_->best.error = kInf;
+  ws_->best.z.resize(n);
+  ws_->best.u.resize(n);
+  ws_->best.s.resize(ws_->soft.size());
+  std::vector<double>& history = ws_->stall_history;
   history.clear();
   summary.status = TreeQpStatus::kMaxIterations;
   double primal = 0, dual = 0, mu = 0;
@@ -600,19 +650,19 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
     // Keep the best iterate by its scaled KKT error; stop when it has stalled.
     const double error =
         std::max({primal / primal_scale, dual / dual_scale, 1e3 * mu / dual_scale});
-    if (error < best_.error) {
-      best_.error = error;
-      best_.primal = primal;
-      best_.dual = dual;
-      best_.mu = mu;
-      best_.iteration = iter;
+    if (error < ws_->best.error) {
+      ws_->best.error = error;
+      ws_->best.primal = primal;
+      ws_->best.dual = dual;
+      ws_->best.mu = mu;
+      ws_->best.iteration = iter;
       for (size_t i = 0; i < n; ++i) {
-        best_.z[i] = work_[i].z;
-        best_.u[i] = work_[i].u;
+        ws_->best.z[i] = ws_->work[i].z;
+        ws_->best.u[i] = ws_->work[i].u;
       }
-      for (size_t k = 0; k < soft_.size(); ++k) best_.s[k] = soft_[k].s;
+      for (size_t k = 0; k < ws_->soft.size(); ++k) ws_->best.s[k] = ws_->soft[k].s;
     }
-    history.push_back(best_.error);
+    history.push_back(ws_->best.error);
     const int window = options_.stall_iterations;
     if (iter >= 2 * window &&
         !(history.back() < 0.9 * history[history.size() - 1 - window])) {
@@ -629,7 +679,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
     SolveNewton(qp, 0.0, false);
     const double alpha_aff = std::min(1.0, MaxStep());
     double comp_aff = 0.0;
-    for (NodeWork& w : work_) {
+    for (NodeWork& w : ws_->work) {
       comp_aff += (w.tl + alpha_aff * w.dtl).cwiseProduct(w.yl + alpha_aff * w.dyl).dot(w.act_lo);
       comp_aff += (w.tu + alpha_aff * w.dtu).cwiseProduct(w.yu + alpha_aff * w.dyu).dot(w.act_up);
       w.adtl = w.dtl;
@@ -638,8 +688,8 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       w.adyu = w.dyu;
     }
     for (size_t i = 1; i < n; ++i) {
-      for (int k = work_[i].soft_begin; k < work_[i].soft_end; ++k) {
-        SoftWork& s = soft_[k];
+      for (int k = ws_->work[i].soft_begin; k < ws_->work[i].soft_end; ++k) {
+        SoftWork& s = ws_->soft[k];
         comp_aff += (s.t1 + alpha_aff * s.dt1) * (s.y1 + alpha_aff * s.dy1) +
                     (s.s + alpha_aff * s.ds) * (s.y2 + alpha_aff * s.dy2);
         s.ads = s.ds;
@@ -648,14 +698,14 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
         s.ady2 = s.dy2;
       }
     }
-    const double mu_aff = num_complementarity_ > 0 ? comp_aff / num_complementarity_ : 0.0;
+    const double mu_aff = ws_->num_complementarity > 0 ? comp_aff / ws_->num_complementarity : 0.0;
     const double ratio = mu > 0 ? mu_aff / mu : 0.0;
     const double sigma = std::clamp(ratio * ratio * ratio, 0.0, 1.0);
     // Corrector-centering step.
     SolveNewton(qp, sigma * mu, true);
     const double alpha = std::min(1.0, options_.step_fraction * MaxStep());
     for (size_t i = 0; i < n; ++i) {
-      NodeWork& w = work_[i];
+      NodeWork& w = ws_->work[i];
       w.z += alpha * w.dz;
       if (w.has_children) w.u += alpha * w.du;
       w.tl += alpha * w.dtl;
@@ -664,7 +714,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       w.yu += alpha * w.dyu;
       if (i == 0) continue;
       for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = soft_[k];
+        SoftWork& s = ws_->soft[k];
         s.s += alpha * s.ds;
         s.t1 += alpha * s.dt1;
         s.y1 += alpha * s.dy1;
@@ -673,26 +723,26 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
     }
   }
   // Output: the last iterate when converged, else the best one seen.
-  const bool use_best = summary.status != TreeQpStatus::kConverged && best_.error < kInf;
+  const bool use_best = summary.status != TreeQpStatus::kConverged && ws_->best.error < kInf;
   solution->z.resize(n);
   solution->u.resize(n);
-  solution->slack.resize(soft_.size());
+  solution->slack.resize(ws_->soft.size());
   for (size_t i = 0; i < n; ++i) {
-    const StateVector& z = use_best ? best_.z[i] : work_[i].z;
-    const InputVector& u = use_best ? best_.u[i] : work_[i].u;
+    const StateVector& z = use_best ? ws_->best.z[i] : ws_->work[i].z;
+    const InputVector& u = use_best ? ws_->best.u[i] : ws_->work[i].u;
     solution->z[i] = z;
-    solution->u[i] = work_[i].has_children ? u : InputVector::Zero();
-    for (int k = work_[i].soft_begin; k < work_[i].soft_end; ++k)
-      solution->slack[k] = i > 0 ? std::max(0.0, use_best ? best_.s[k] : soft_[k].s) : 0.0;
+    solution->u[i] = ws_->work[i].has_children ? u : InputVector::Zero();
+    for (int k = ws_->work[i].soft_begin; k < ws_->work[i].soft_end; ++k)
+      solution->slack[k] = i > 0 ? std::max(0.0, use_best ? ws_->best.s[k] : ws_->soft[k].s) : 0.0;
   }
   solution->z[0] = qp.z0;
   if (use_best && summary.status == TreeQpStatus::kMaxIterations) {
-    primal = best_.primal;
-    dual = best_.dual;
-    mu = best_.mu;
+    primal = ws_->best.primal;
+    dual = ws_->best.dual;
+    mu = ws_->best.mu;
     char buf[96];
     std::snprintf(buf, sizeof(buf), "%s; best iterate %d returned",
-                  stalled ? "stalled" : "iteration limit", best_.iteration);
+                  stalled ? "stalled" : "iteration limit", ws_->best.iteration);
     summary.message = buf;
   }
   summary.iterations = iter;

@@ -8,7 +8,7 @@
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/planner/planner.h"
 #include "cogdrive/planner/safety.h"
-#include "cogdrive/planner/scenes.h"
+#include "cogdrive/planner/testing/scenes.h"
 #include "../src/reference_path.h"  // private: the planner's path projection
 
 namespace cogdrive::planner {

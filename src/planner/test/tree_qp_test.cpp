@@ -7,7 +7,7 @@
 
 #include "cogdrive/planner/ipopt_qp.h"
 #include "cogdrive/planner/planner.h"
-#include "cogdrive/planner/scenes.h"
+#include "cogdrive/planner/testing/scenes.h"
 #include "cogdrive/planner/tree_qp.h"
 #include "cogdrive/planner/vehicle.h"
 

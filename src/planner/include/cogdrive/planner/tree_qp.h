@@ -41,6 +41,7 @@
 #include <Eigen/Core>
 #include <limits>
 #include <string>
+#include <memory>
 #include <vector>
 
 namespace cogdrive::planner {
@@ -152,47 +153,17 @@ struct TreeQpOptions {
 class TreeQpSolver final : public TreeQpBackend {
  public:
   explicit TreeQpSolver(TreeQpOptions options = {});
+  ~TreeQpSolver() override;
+  TreeQpSolver(TreeQpSolver&&) noexcept;
+  TreeQpSolver& operator=(TreeQpSolver&&) noexcept;
   TreeQpSummary Solve(const TreeQp& qp, TreeQpSolution* solution,
                       const TreeQpSolution* initial) override;
   const char* Name() const override { return "tree"; }
   const TreeQpOptions& options() const { return options_; }
 
  private:
-  using Vec8 = Eigen::Matrix<double, kNx + kNu, 1>;
-  struct NodeWork {
-    StateVector z, dz, lam, res, rdz;
-    InputVector u, du, rdu;
-    // Boxes on v = (z, u): slacks t, duals y, masks (1 = finite bound), steps.
-    Vec8 lo, up, act_lo, act_up, tl, yl, tu, yu, dtl, dyl, dtu, dyu, adtl, adyl, adtu, adyu;
-    Vec8 rpl, rpu, wl, wu;
-    // Riccati factor and accumulators.
-    StateMatrix Qt, P, Hzz;
-    InputMatrix Huu, Huu_inv;
-    Eigen::Matrix<double, kNu, kNx> Huz, K;
-    StateVector qt, gz, p;
-    InputVector rt, gu, k;
-    int soft_begin = 0, soft_end = 0;
-    // The node's soft rows touch at most four state columns (cols): they are kept as
-    // 4-vectors (SoftWork::g4), so every row costs 4-element work instead of 6.
-    bool compact = false;
-    int cols[4] = {0, 1, 2, 3};
-    bool has_children = false;
-  };
-  struct SoftWork {
-    Eigen::Vector4d g4;  // the row restricted to NodeWork::cols (compact nodes)
-    double h, penalty;
-    double s, t1, y1, y2, ds, dt1, dy1, dy2, ads, adt1, ady1, ady2;
-    double rp1, w1, w2, beta1, gamma;
-  };
-  // Best iterate seen (smallest scaled KKT error) and the rolling error history, so that a
-  // stalled solve returns its best point instead of its last.
-  struct BestPoint {
-    std::vector<StateVector> z;
-    std::vector<InputVector> u;
-    std::vector<double> s;
-    double error = kInf, primal = 0, dual = 0, mu = 0;
-    int iteration = 0;
-  };
+  // The interior-point iterates, Riccati factors and soft-row work, per node (tree_qp.cpp).
+  struct Workspace;
 
   void Initialize(const TreeQp& qp, const TreeQpSolution* initial);
   // Residuals; returns mu. Fills primal/dual residual norms.
@@ -203,11 +174,7 @@ class TreeQpSolver final : public TreeQpBackend {
   double MaxStep() const;
 
   TreeQpOptions options_;
-  std::vector<NodeWork> work_;
-  std::vector<SoftWork> soft_;
-  BestPoint best_;
-  std::vector<double> stall_history_;
-  int num_complementarity_ = 0;
+  std::unique_ptr<Workspace> ws_;
 };
 
 }  // namespace cogdrive::planner

@@ -1,4 +1,4 @@
-#include "cogdrive/planner/scenes.h"
+#include "cogdrive/planner/testing/scenes.h"
 
 #include <algorithm>
 #include <cmath>

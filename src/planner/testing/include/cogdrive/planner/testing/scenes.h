@@ -1,6 +1,6 @@
-// cogdrive/planner/scenes.h — small constructed scenes (map frame = a straight road along +x,
-// lane centred on y = 0, metres and seconds) used by the tests, the benchmark and the
-// `cogdrive plan --demo` path. Agents move along straight or polyline paths with a given
+// cogdrive/planner/testing/scenes.h — test fixtures, not part of the planner library
+// (target cogdrive::planner_testing): small constructed scenes (map frame = a straight road
+// along +x, lane centred on y = 0, metres and seconds) used by the tests and the benchmark. Agents move along straight or polyline paths with a given
 // initial speed and constant acceleration (speed kept within [0, v_max]); each mode's
 // covariance grows linearly in time. `time_offset_s` shifts every forecast forward (the
 // scene as seen time_offset_s later), for closed-loop replanning.

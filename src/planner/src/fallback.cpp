@@ -1,0 +1,236 @@
+// Planner::Impl, part: Verification of a tree, the fallback trajectories and the result of
+// a cycle.
+#include "planner_impl.h"
+
+namespace cogdrive::planner {
+
+double Planner::Impl::CorridorMargin(const Trajectory& traj) const {
+  double worst = kInf;
+  int hint = ego_segment;
+  for (const TrajectoryPoint& p : traj) {
+    const Pose2 pose{Vec2{p.x, p.y} - origin, p.heading};
+    for (const Vec2& o : ego_corners) {
+      const Vec2 ec = pose.ToParent(o);
+      const ReferencePath::Point pr = ref.Project(ec, &hint);
+      worst = std::min(worst, o.y > 0 ? pr.left - pr.lateral : pr.right + pr.lateral);
+    }
+  }
+  return worst;
+}
+
+bool Planner::Impl::VerifyTree(const TrajectoryTree& tree, const JointForecast& f, ConstraintMargins* margins,
+                               Blocker* failed) const {
+  const double tb = nb * opt.dt_s;
+  bool ok = true;
+  auto note = [&](const SafetyReport& r) {
+    if (r.collision_free || !failed->kind.empty()) return;
+    failed->kind = "collision";
+    failed->agent_id = f.agents[r.worst_agent].id;
+    failed->mode = r.worst_mode;
+    failed->t_s = r.worst_time_s;
+    failed->amount = -r.min_clearance_m;
+  };
+  const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb, opt.responsibility);
+  margins->collision_m = root.min_clearance_m;
+  ok = ok && root.collision_free;
+  note(root);
+  margins->corridor_m = CorridorMargin(tree.root);
+  margins->limits = LimitReport{};
+  for (size_t b = 0; b < tree.branches.size(); ++b) {
+    const Trajectory path = tree.Path(static_cast<int>(b));
+    if (!tree.branches[b].modes.empty()) {
+      const SafetyReport r = SafetyCheck(path, f, opt.geometry, tree.branches[b].modes,
+                                         tb + 1e-6, kInf, opt.responsibility);
+      margins->collision_m = std::min(margins->collision_m, r.min_clearance_m);
+      ok = ok && r.collision_free;
+      note(r);
+    }
+    margins->corridor_m = std::min(margins->corridor_m,
+                                   CorridorMargin(tree.branches[b].states));
+    const LimitReport lr = CheckLimits(path, opt.limits, opt.geometry, 1e-6);
+    Merge(lr, &margins->limits);
+    ok = ok && lr.within_limits;
+    if (!lr.within_limits && failed->kind.empty()) {
+      failed->kind = "limits";
+      failed->detail = lr.first_violation;
+    }
+  }
+  return ok;
+}
+
+void Planner::Impl::Merge(const LimitReport& in, LimitReport* out) {
+  out->within_limits = out->within_limits && in.within_limits;
+  out->speed_margin = std::min(out->speed_margin, in.speed_margin);
+  out->acceleration_margin = std::min(out->acceleration_margin, in.acceleration_margin);
+  out->jerk_margin = std::min(out->jerk_margin, in.jerk_margin);
+  out->steering_margin = std::min(out->steering_margin, in.steering_margin);
+  out->steering_rate_margin = std::min(out->steering_rate_margin, in.steering_rate_margin);
+  out->curvature_margin = std::min(out->curvature_margin, in.curvature_margin);
+  if (out->first_violation.empty()) out->first_violation = in.first_violation;
+}
+
+void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, const std::string& why,
+                             PlanSummary* s) {
+  const auto t0 = Clock::now();
+  s->status = status;
+  s->message = why;
+  const JointForecast& f = problem.forecast;
+  auto check = [&](const Trajectory& traj, ConstraintMargins* m) {
+    const SafetyReport r = SafetyCheck(traj, f, opt.geometry, {}, 0.0, kInf, opt.responsibility);
+    m->collision_m = r.min_clearance_m;
+    m->corridor_m = CorridorMargin(traj);
+    m->limits = CheckLimits(traj, opt.limits, opt.geometry, 1e-6);
+    m->max_slack = max_violation;
+    return r.collision_free && m->limits.within_limits;
+  };
+  Trajectory chosen;
+  bool safe = false;
+  // 1. The previous plan shifted by the replanning period, continued with braking.
+  if (has_previous && previous.size() >= 2) {
+    const double shift = opt.replan_period_s;
+    Trajectory shifted;
+    for (const TrajectoryPoint& p : previous)
+      if (p.t >= shift - 1e-9) {
+        TrajectoryPoint q = p;
+        q.t -= shift;
+        shifted.push_back(q);
+      }
+    const bool consistent =
+        !shifted.empty() && std::abs(shifted[0].t) < 1e-6 &&
+        Distance({shifted[0].x, shifted[0].y}, {problem.ego.x, problem.ego.y}) < 0.5 &&
+        std::abs(shifted[0].v - problem.ego.v) < 0.5;
+    if (consistent && shifted.size() >= 2) {
+      const TrajectoryPoint& last = shifted.back();
+      const int remaining = N - static_cast<int>(std::lround(last.t / opt.dt_s));
+      if (remaining > 0) {
+        EgoState e{last.x, last.y, last.v, last.heading, last.acceleration, last.steering};
+        Trajectory tail = MaxBrakingAlongPath(e, problem.corridor.centerline, remaining,
+                                              opt.dt_s, opt.limits, opt.geometry);
+        shifted.back().jerk = tail[0].jerk;
+        shifted.back().steering_rate = tail[0].steering_rate;
+        for (size_t j = 1; j < tail.size(); ++j) {
+          tail[j].t += last.t;
+          shifted.push_back(tail[j]);
+        }
+      }
+      ConstraintMargins m;
+      if (check(shifted, &m)) {
+        chosen = shifted;
+        safe = true;
+        s->margins = m;
+        s->fallback = FallbackKind::kPreviousPlan;
+      }
+    }
+  }
+  // 2. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
+  // 3. else maximum braking.
+  if (!safe) {
+    VehicleLimits gentle = opt.limits;
+    gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);
+    gentle.max_jerk = std::min(opt.limits.max_jerk, kComfortableJerk);
+    chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle,
+                                 opt.geometry);
+    ConstraintMargins m;
+    safe = check(chosen, &m);
+    s->margins = m;
+    s->fallback = FallbackKind::kComfortableBraking;
+  }
+  if (!safe) {
+    chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
+                                 opt.limits, opt.geometry);
+    ConstraintMargins m;
+    safe = check(chosen, &m);
+    s->margins = m;
+    s->fallback = FallbackKind::kMaxBraking;
+  }
+  s->verified_safe = safe;
+  s->execute = chosen;
+  s->tree = TrajectoryTree{};
+  TrajectoryTree::Branch rest;
+  rest.modes = all_modes;
+  rest.probability = 1.0;
+  for (const TrajectoryPoint& p : chosen)
+    (p.t <= nb * opt.dt_s + 1e-9 ? s->tree.root : rest.states).push_back(p);
+  s->tree.branches.push_back(rest);
+  previous_tree = s->tree;
+  previous = chosen;
+  has_previous = true;
+  s->check_time_s += Since(t0);
+}
+
+bool Planner::Impl::OverBudget(const Cycle& c) const {
+  return (opt.time_budget_s > 0 && Since(c.t_start) > opt.time_budget_s) ||
+         (opt.work_budget_qp_iterations > 0 && c.s.qp_iterations > opt.work_budget_qp_iterations);
+}
+
+PlanSummary Planner::Impl::BudgetFallback(const PlanningProblem& problem, Cycle* c) {
+  PlanSummary& s = c->s;
+  s.blocker = Blocker{};
+  s.blocker.kind = "budget";
+  char buf[120];
+  std::snprintf(buf, sizeof(buf), "%d QP iterations, %.1f ms", s.qp_iterations, 1e3 * Since(c->t_start));
+  s.blocker.detail = buf;
+  Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the budget", &s);
+  s.total_time_s = Since(c->t_start);
+  return s;
+}
+
+PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c) {
+  const double cost = c->cost;
+  PlanSummary& s = c->s;
+  const auto t_start = c->t_start;
+  // Verification: model feasibility, then independent geometric and limit checks.
+  const auto t_check = Clock::now();
+  bool finite = true;
+  for (size_t i = 0; i < nodes.size(); ++i) finite = finite && z[i].allFinite() && u[i].allFinite();
+  if (!finite) {
+    s.blocker.kind = "solver";
+    s.blocker.detail = "non-finite iterate";
+    Fallback(problem, PlanStatus::kFallbackSolverFailure, "non-finite iterate", &s);
+    s.total_time_s = Since(t_start);
+    return s;
+  }
+  TrajectoryTree tree = MakeTree();
+  ConstraintMargins margins;
+  Blocker failed_check;
+  const bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
+  margins.max_slack = max_violation;
+  s.check_time_s = Since(t_check);
+  if (max_violation > opt.constraint_tolerance || !checks) {
+    char buf[200];
+    std::snprintf(buf, sizeof(buf),
+                  "no plan meets the constraints (max violation %.3g m, clearance %.3g m%s%s)",
+                  max_violation, margins.collision_m,
+                  margins.limits.first_violation.empty() ? "" : ", ",
+                  margins.limits.first_violation.c_str());
+    if (max_violation > opt.constraint_tolerance) {
+      const RowTag& tag = worst_tag;
+      s.blocker.kind = tag.kind == RowKind::kCollision ? "collision"
+                       : tag.kind == RowKind::kCorridor ? "corridor"
+                                                        : "speed";
+      if (tag.agent >= 0) s.blocker.agent_id = problem.forecast.agents[tag.agent].id;
+      s.blocker.mode = tag.mode;
+      s.blocker.t_s = tag.step * opt.dt_s;
+      s.blocker.amount = max_violation;
+    } else {
+      s.blocker = failed_check;
+    }
+    Fallback(problem, PlanStatus::kFallbackInfeasible, buf, &s);
+    s.total_time_s = Since(t_start);
+    return s;
+  }
+  s.status = status;
+  s.fallback = FallbackKind::kNone;
+  s.verified_safe = true;
+  s.cost = cost;
+  s.margins = margins;
+  s.tree = std::move(tree);
+  s.execute = s.tree.Path(BestBranch());
+  previous_tree = s.tree;
+  previous = s.execute;
+  has_previous = true;
+  s.total_time_s = Since(t_start);
+  return s;
+}
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,280 @@
+// Private: the planner's implementation (Planner::Impl, planner.h), shared by its rooms:
+//   planner.cpp    the options' checks, Plan (one cycle as named steps) and Setup
+//   mode_tree.cpp  the forecast's boxes and relevance, branches (prune / merge), the tree,
+//                  the nominal from the ego's own forecast
+//   sqp_model.cpp  the nonlinear rollout and the local QP model (cost, dynamics, soft rows)
+//                  with its exact-penalty merit
+//   sqp_step.cpp   initial guesses (warm start, cold candidates, the tracking controller)
+//                  and the SQP iterations with their line search
+//   fallback.cpp   verification, the fallback trajectories and the cycle's result
+// Frames and units as in planner.h: the planner's local frame has its origin at the ego's
+// position (map-frame axes), metres, seconds, radians.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <numeric>
+#include <string>
+#include <vector>
+
+#include "cogdrive/core/error.h"
+#include "cogdrive/planner/planner.h"
+#include "reference_path.h"
+
+namespace cogdrive::planner {
+namespace detail {
+constexpr int kX = 0, kY = 1, kV = 2, kPsi = 3, kA = 4, kDelta = 5;
+
+using Clock = std::chrono::steady_clock;
+inline double Since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+inline bool Fail(std::string* why, const std::string& msg) {
+  if (why) *why = msg;
+  return false;
+}
+inline bool Positive(double x) { return x > 0 && std::isfinite(x); }
+inline bool NonNegative(double x) { return x >= 0 && std::isfinite(x); }
+
+// Speed rows are added only this close (m/s) to a speed bound.
+constexpr double kSpeedRowBand = 5.0;
+// Lateral offset (m) per metre travelled along the path by which an initial corridor excess
+// must be recovered (BuildModel): about a 9 deg approach; a stopped ego recovers nothing.
+constexpr double kCorridorRecoveryPerMetre = 0.15;
+// The comfortable braking fallback: inside nuPlan's comfort bounds (-4.05 m/s^2, 4.13 m/s^3).
+constexpr double kComfortableDeceleration = 3.5;
+constexpr double kComfortableJerk = 4.0;
+// Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
+// ~8 deg) are merged into one conservative row.
+constexpr double kMergeCosine = 0.99;
+
+// A separating hyperplane being assembled: normal . c_ego >= bound.
+struct Plane {
+  Vec2 normal;
+  double bound;
+  int mode;  // the mode whose bound is the plane's
+};
+
+// One agent's box at one step of one mode, in the planner's local frame.
+struct AgentBox {
+  OrientedBox box;
+  std::array<Vec2, 4> corners;
+  double reach;  // half diagonal, m (quick rejection)
+  double speed;  // m/s, from the forecast
+  double cov_xx, cov_xy, cov_yy;
+};
+
+// Row tags: what a soft row constrains (why a cycle failed).
+enum class RowKind : unsigned char { kNone, kCollision, kCorridor, kSpeed };
+struct RowTag {
+  RowKind kind = RowKind::kNone;
+  int agent = -1, mode = -1, step = 0;
+};
+
+}  // namespace detail
+using namespace detail;  // private header: the planner's own files only
+
+struct Planner::Impl {
+  explicit Impl(const PlannerOptions& o) : opt(o), tree_solver(o.tree_qp) {}
+
+  struct Node {
+    int parent = -1;
+    int step = 0;
+    int branch = -1;    // -1: root chain
+    double weight = 1;  // cost weight (1 on the root, p_b on branch b)
+  };
+  struct BranchInfo {
+    std::vector<int> modes;
+    double probability = 1.0;
+  };
+
+  PlannerOptions opt;
+  TreeQpSolver tree_solver;
+  std::unique_ptr<IpoptQpSolver> ipopt_solver;
+
+  // Per cycle.
+  ReferencePath ref;
+  Vec2 origin;
+  double v_des = 0.0;
+  int N = 0, nb = 0, K = 0, M = 0;
+  double steer_max = 0.0;
+  std::array<Vec2, 4> ego_corners;       // body frame
+  double ego_reach = 0.0;                // half diagonal, m
+  std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
+  std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
+  // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
+  // local projections of the ego's own states start. A search from the path's start can stop
+  // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).
+  int ego_segment = 0;
+  // Nominal (the ego's forecast; null without one): per node, the speed of the nominal into
+  // the node's children (the initial guesses' timing) and which nominal path it tracks (-1:
+  // none); the paths X̄ (local frame, steps 0..N) for the root (all modes) and per branch.
+  const EgoForecast* ego_forecast = nullptr;
+  std::vector<double> nominal_speed;
+  std::vector<int> nominal_path_of;
+  std::vector<ReferencePath> nominal_paths;
+  std::vector<int> nominal_hint;
+  RowTag worst_tag, worst_tag_try, build_tag;
+  TrajectoryTree initial_guess;
+  std::vector<BranchInfo> branches;
+  std::vector<int> all_modes;
+  std::vector<Node> nodes;
+  std::vector<char> has_children;
+  std::vector<int> hints;
+  std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
+  StateVector z_init;
+
+  // Iterates and QP buffers.
+  TreeQp qp, qp_try;
+  TreeQpSolution qp_sol, qp_start;
+  std::vector<StateVector> z, z_try;
+  std::vector<InputVector> u, u_try;
+  double max_violation = 0.0, max_violation_try = 0.0;
+
+  // Previous plan (map frame), for warm start and fallback.
+  bool has_previous = false;
+  Trajectory previous;          // what was executed (fallback source)
+  TrajectoryTree previous_tree; // the whole previous tree (warm-start source)
+
+  const AgentBox& Agent(int a, int k, int n) const {
+    return agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
+  }
+
+  // --- setup ----------------------------------------------------------------------------
+  void PrepareForecast(const JointForecast& f);
+
+  // Whether the ego at iterate state zi (at step `step`) must keep clear of agent box ab:
+  // followers excused; a standing ego excused after the branching time, or throughout when
+  // it is at rest now (Responsibility in safety.h).
+  bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
+    const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps;
+    return EgoResponsible({zi[kX], zi[kY]}, zi[kPsi], zi[kV], opt.geometry.length_m, ab.box.center,
+                          ab.box.heading, ab.speed, opt.responsibility, stopped_excuse);
+  }
+
+  // Gap between the ego's box at (x, y, psi) and agent box ab, or +inf when the centres are
+  // farther apart than `beyond` plus both half diagonals.
+  double Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const;
+
+  // The nominal from the ego's forecast: the root follows the mean over all modes, a branch
+  // the mean over its own modes when the ego forecast's modes are the joint modes. A path is
+  // tracked only when it moves (>= 2 m) and stays inside the corridor: a forecast of the ego
+  // that leaves the route (another turn, a model's stray mode) leaves the lane reference alone.
+  void PrepareNominal(const EgoForecast& ef);
+
+  // Speed from step n to n + 1 of a path sampled at dt, capped at the speed limit.
+  std::vector<double> SpeedsAlong(const Polyline& line) const;
+
+  // The ego's lateral standard deviation at node i across the unit normal n (corridor
+  // back-off): the predicted covariance when there is an ego forecast, else the hand-set one.
+  double EgoLateralStd(int i, Vec2 n) const;
+
+  // Prune / merge rule (see planner.h).
+  void SelectBranches(const JointForecast& f);
+
+  void BuildTree();
+
+  const std::vector<int>& ModesOf(int i) const {
+    return nodes[i].branch < 0 ? all_modes : branches[nodes[i].branch].modes;
+  }
+
+  // --- rollout and model -----------------------------------------------------------------
+  // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
+  // limits (and so that acceleration / steering stay within theirs), written to *uout.
+  void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
+               std::vector<InputVector>* uout) const;
+
+  // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
+  // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.
+  // Linearised rows are exact at the iterate, so their residuals are the violations.
+  // Rolls u_try out (clipping it to the limits) and builds its local model into qp_try;
+  // returns the try's merit, its largest violation and its cost.
+  double EvaluateTry(double* violation, double* cost);
+  // The evaluated try becomes the current iterate.
+  void AcceptTry(double violation);
+
+  double BuildModel(const std::vector<StateVector>& zb, const std::vector<InputVector>& ub,
+                    TreeQp* m, double* max_viol, double* cost_out);
+
+  // --- initial guesses -------------------------------------------------------------------
+  // The previous plan can seed this cycle when the ego is where it put it, one replanning
+  // period later (within 0.5 m and 0.5 m/s).
+  bool WarmStartUsable(const EgoState& ego) const;
+
+
+  // Pure pursuit of the lane reference (or, with path >= 0, of that nominal path while it
+  // lasts) at speed v_target.
+  InputVector Controller(const StateVector& zi, double v_target, int* hint, int path = -1) const;
+
+  // Rolls the tracking controller out over the tree; the input at node i aims at speed
+  // v_node[i], along the nominal paths when follow_nominal.
+  void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
+                         std::vector<StateVector>* zo, std::vector<InputVector>* uo);
+
+  // Smallest clearance (box gap less the clearance) of a single controller chain at target
+  // speed v against `modes`, over the agents the ego is responsible for.
+  double ChainClearance(double v, const std::vector<int>& modes);
+
+  // --- trajectories ----------------------------------------------------------------------
+  TrajectoryPoint PointOf(int i) const;
+
+  TrajectoryTree MakeTree() const;
+
+  double CorridorMargin(const Trajectory& traj) const;  // against ref (built from the corridor)
+
+  int BestBranch() const;
+
+  // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
+  bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f, ConstraintMargins* margins,
+                  Blocker* failed) const;
+
+  static void Merge(const LimitReport& in, LimitReport* out);
+
+  // --- fallback --------------------------------------------------------------------------
+  void Fallback(const PlanningProblem& problem, PlanStatus status, const std::string& why,
+                PlanSummary* s);
+
+  // --- one cycle -------------------------------------------------------------------------
+  // Plan's steps: Setup (frame, reference, forecast, mode tree, nominal), an initial guess
+  // (WarmStart or ColdStart), RunSqp, then Finish (verification and the result). A Cycle holds
+  // what they share.
+  struct Cycle {
+    Clock::time_point t_start;
+    PlanSummary s;
+    double merit = kInf, cost = 0.0;
+  };
+  enum class SqpEnd { kDone, kBudget, kSolverFailure };
+
+  PlanSummary Plan(const PlanningProblem& problem);
+
+  // The cycle's fixed parts from the problem: the local frame at the ego, its initial state,
+  // the reference path, the forecast's boxes and relevance, the branches, the tree, the nominal.
+  void Setup(const PlanningProblem& problem);
+
+  bool OverBudget(const Cycle& c) const;
+  PlanSummary BudgetFallback(const PlanningProblem& problem, Cycle* c);
+
+  // Cold start: the nominal and its perturbations first (the ego's own forecast), then the
+  // lane-based candidates; the best by merit becomes the iterate.
+  void ColdStart(Cycle* cycle);
+
+  // Warm start: the previous tree shifted by the replanning period.
+  void WarmStart(Cycle* c);
+
+  // SQP from the iterate: QP, backtracking line search on the merit of the nonlinear rollout,
+  // until converged, the real-time-iteration stop of a warm cycle, the iteration limit, the
+  // budget, or a solver failure (then the fallback is already in c->s).
+  SqpEnd RunSqp(const PlanningProblem& problem, TreeQpBackend* backend, bool warm, Cycle* c,
+                PlanStatus* status);
+
+  // Verification (model feasibility, then the independent geometric and limit checks) and
+  // the result: the plan, or the fallback with what blocked the plan.
+  PlanSummary Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c);
+};
+
+}  // namespace cogdrive::planner

@@ -1,0 +1,290 @@
+// Planner::Impl, part: The SQP's local model: the nonlinear rollout and the QP at an
+// iterate (cost, linearised dynamics, soft corridor / collision / speed rows) with its
+// exact-penalty merit.
+#include "planner_impl.h"
+
+namespace cogdrive::planner {
+
+double Planner::Impl::Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const {
+  if (Distance(c, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
+  const OrientedBox ego{c, psi, opt.geometry.length_m, opt.geometry.width_m};
+  return SeparateBoxes(ego, ab.box).distance;
+}
+
+void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
+                            std::vector<InputVector>* uout) const {
+  const VehicleLimits& L = opt.limits;
+  const double dt = opt.dt_s;
+  (*zout)[0] = z_init;
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    InputVector ui = InputVector::Zero();
+    if (has_children[i]) {
+      const StateVector& zi = (*zout)[i];
+      ui = uin[i];
+      if (!ui.allFinite()) ui.setZero();
+      const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / dt);
+      const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / dt);
+      const double wlo = std::max(-L.max_steering_rate, (-steer_max - zi[kDelta]) / dt);
+      const double whi = std::min(L.max_steering_rate, (steer_max - zi[kDelta]) / dt);
+      ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
+      ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
+    }
+    (*uout)[i] = ui;
+    if (i == 0) continue;
+    const int p = nodes[i].parent;
+    StateVector zn = Step((*zout)[p], (*uout)[p], dt, opt.geometry.wheelbase_m);
+    zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
+    zn[kDelta] = std::clamp(zn[kDelta], -steer_max, steer_max);
+    zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
+    (*zout)[i] = zn;
+  }
+}
+
+double Planner::Impl::EvaluateTry(double* violation, double* cost) {
+  Rollout(u_try, &z_try, &u_try);
+  const double merit = BuildModel(z_try, u_try, &qp_try, violation, cost);
+  worst_tag_try = build_tag;
+  return merit;
+}
+
+void Planner::Impl::AcceptTry(double violation) {
+  max_violation = violation;
+  worst_tag = worst_tag_try;
+  std::swap(z, z_try);
+  std::swap(u, u_try);
+  std::swap(qp, qp_try);
+}
+
+double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::vector<InputVector>& ub,
+                                 TreeQp* m, double* max_viol, double* cost_out) {
+  const PlannerWeights& W = opt.weights;
+  const VehicleLimits& L = opt.limits;
+  const double rho = W.constraint_penalty;
+  double cost = 0.0, penalty = 0.0, worst = 0.0;
+  build_tag = RowTag{};
+  m->z0 = z_init;
+  // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a
+  // narrow lane), or pointing out of it (a logged pose at an angle to the route), cannot be
+  // inside it 0.1 s later: each side's initial excess, plus the outward excursion of
+  // straightening a heading error d at half the curvature limit (d^2 / (2 kappa), over d /
+  // kappa metres), is allowed, then shrinks with the distance travelled, so the rows ask
+  // for a recovery, not the impossible.
+  double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
+  double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
+  {
+    const double kappa = 0.5 * opt.limits.max_curvature;
+    int hint0 = 0;
+    const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
+    swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+    s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
+    swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+    s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
+    const Pose2 pose0{{z_init[kX], z_init[kY]}, z_init[kPsi]};
+    for (int j = 0; j < 4; ++j) {
+      const Vec2 o = ego_corners[j];
+      int hint = 0;
+      const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
+      const double back_off0 = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(0, pc.normal);
+      if (j == 0) s_start = pc.s;
+      if (o.y > 0) excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
+      else excess_right = std::max(excess_right, -pc.lateral + back_off0 - pc.right);
+    }
+  }
+  for (size_t i = 0; i < nodes.size(); ++i) {
+    TreeQpNode& q = m->nodes[i];
+    const Node& node = nodes[i];
+    const StateVector& zi = zb[i];
+    q.parent = node.parent;
+    q.Q.setZero();
+    q.q.setZero();
+    q.soft.clear();
+    q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_max;
+    q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_max;
+    q.u_lower << -L.max_jerk, -L.max_steering_rate;
+    q.u_upper << L.max_jerk, L.max_steering_rate;
+    const double w = node.weight;
+    if (has_children[i]) {
+      q.R.setZero();
+      q.R(0, 0) = 2 * w * W.jerk;
+      q.R(1, 1) = 2 * w * W.steering_rate;
+      q.r.setZero();
+      cost += w * (W.jerk * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
+    } else {
+      q.R.setIdentity();
+      q.r.setZero();
+    }
+    if (i == 0) continue;
+    // Dynamics linearised at the parent's iterate; zb[i] = f(zb[p], ub[p]).
+    const int p = node.parent;
+    Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, &q.A, &q.B);
+    q.c = zi - q.A * zb[p] - q.B * ub[p];
+    // Cost.
+    // The node lies at or beyond its parent along the path (v >= 0): its local search
+    // starts no earlier than the parent's segment.
+    hints[i] = std::max(hints[i], hints[p]);
+    const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
+    // The desired speed, capped on curves (ReferencePath::SpeedCap).
+    const double v_ref = std::min(v_des, ref.SpeedCap(pr.s));
+    const double dv = zi[kV] - v_ref;
+    const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
+    cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +
+                 W.heading * dpsi * dpsi + W.acceleration * zi[kA] * zi[kA] +
+                 W.steering * zi[kDelta] * zi[kDelta]);
+    q.Q(kV, kV) += 2 * w * W.speed;
+    q.q(kV) -= 2 * w * W.speed * v_ref;
+    const Eigen::Vector2d n(pr.normal.x, pr.normal.y);
+    q.Q.block<2, 2>(kX, kX) += 2 * w * W.lateral * n * n.transpose();
+    q.q.segment<2>(kX) -= 2 * w * W.lateral * (pr.normal.x * pr.point.x + pr.normal.y * pr.point.y) * n;
+    q.Q(kPsi, kPsi) += 2 * w * W.heading;
+    q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
+    q.Q(kA, kA) += 2 * w * W.acceleration;
+    q.Q(kDelta, kDelta) += 2 * w * W.steering;
+    // Tracking of the nominal's path (the ego's own forecast): its lateral offset, where
+    // the node projects inside the path.
+    if (W.nominal > 0 && nominal_path_of[i] >= 0) {
+      const ReferencePath& path = nominal_paths[nominal_path_of[i]];
+      const ReferencePath::Point pn = path.Project({zi[kX], zi[kY]}, &nominal_hint[i]);
+      if (pn.s > 0.0 && pn.s < path.length()) {
+        cost += w * W.nominal * pn.lateral * pn.lateral;
+        const Eigen::Vector2d ne(pn.normal.x, pn.normal.y);
+        q.Q.block<2, 2>(kX, kX) += 2 * w * W.nominal * ne * ne.transpose();
+        q.q.segment<2>(kX) -= 2 * w * W.nominal * Dot(pn.normal, pn.point) * ne;
+      }
+    }
+    // Soft rows; each adds its violation at the iterate to the merit.
+    // The merit counts every violation; acceptance (max_violation) counts a row's violation
+    // only beyond its `tolerated` part (0 but for the corridor rows, below).
+    auto note = [&](double viol, RowKind kind, int agent, int mode, double tolerated = 0.0) {
+      penalty += rho * viol;
+      viol = std::max(0.0, viol - tolerated);
+      if (viol > worst) {
+        worst = viol;
+        build_tag = {kind, agent, mode, node.step};
+      }
+    };
+    auto add_row = [&](const StateRow& g, double h, RowKind kind, int agent = -1, int mode = -1,
+                       double tolerated = 0.0) {
+      q.soft.push_back({g, h, rho});
+      note(std::max(0.0, g.dot(zi) - h), kind, agent, mode, tolerated);
+    };
+    // Speed 0 <= v <= max_speed: rows only within kSpeedRowBand of a bound (a single SQP
+    // step does not move the speed of a node that far); the merit counts every violation.
+    StateRow g = StateRow::Zero();
+    if (zi[kV] > L.max_speed_mps - kSpeedRowBand) {
+      g(kV) = 1.0;
+      add_row(g, L.max_speed_mps, RowKind::kSpeed);
+    } else {
+      note(std::max(0.0, zi[kV] - L.max_speed_mps), RowKind::kSpeed, -1, -1);
+    }
+    if (zi[kV] < kSpeedRowBand) {
+      g(kV) = -1.0;
+      add_row(g, 0.0, RowKind::kSpeed);
+    } else {
+      note(std::max(0.0, -zi[kV]), RowKind::kSpeed, -1, -1);
+    }
+    // Comfort: braking beyond comfort_deceleration costs weights.comfort (a - a_c)^2 (a
+    // one-sided quadratic, taken where the iterate is beyond it; a preference, never a
+    // constraint, so it never makes a cycle fall back).
+    if (opt.comfort_deceleration > 0 && W.comfort > 0 && zi[kA] < -opt.comfort_deceleration) {
+      const double e = zi[kA] + opt.comfort_deceleration;
+      cost += w * W.comfort * e * e;
+      q.Q(kA, kA) += 2 * w * W.comfort;
+      q.q(kA) += 2 * w * W.comfort * opt.comfort_deceleration;
+    }
+    // Ego corners: c_j(z) = (x, y) + R(psi) o_j, linearised in psi.
+    const double cs = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);
+    std::array<Vec2, 4> ec, dc;
+    std::array<StateRow, 4> gx, gy;
+    std::array<Vec2, 4> p0;
+    const Pose2 pose{{zi[kX], zi[kY]}, zi[kPsi]};
+    for (int j = 0; j < 4; ++j) {
+      const Vec2 o = ego_corners[j];
+      ec[j] = pose.ToParent(o);
+      dc[j] = {-sn * o.x - cs * o.y, cs * o.x - sn * o.y};  // d c_j / d psi
+      gx[j] = StateRow::Zero();
+      gx[j](kX) = 1.0;
+      gx[j](kPsi) = dc[j].x;
+      gy[j] = StateRow::Zero();
+      gy[j](kY) = 1.0;
+      gy[j](kPsi) = dc[j].y;
+      p0[j] = {ec[j].x - gx[j].dot(zi), ec[j].y - gy[j].dot(zi)};
+    }
+    // Corridor: the left corners' lateral offset e(z) = n'(c(z) - p_ref) <= left - back-off,
+    // the right corners' >= -(right - back-off).
+    for (int j = 0; j < 4; ++j) {
+      int hint = hints[i];
+      const ReferencePath::Point pc = ref.Project(ec[j], &hint);
+      const double back_off = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(static_cast<int>(i), pc.normal);
+      // Acceptance tolerates the margin (a preference) on the root (t <= T_b: what is driven
+      // before the next replans; the lane boundary less the ego's predicted back-off is the
+      // limit) and the whole back-off after T_b (a contingency 1-5 s ahead is replanned
+      // before it is driven: the lane boundary itself is the limit there, the back-off
+      // shapes the optimum through the merit; docs/DEPARTURES.md).
+      const double tolerated = node.step > nb ? back_off : opt.corridor_margin_m;
+      const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
+      const double e0 = pc.lateral - gl.dot(zi);
+      const double ds = std::max(0.0, pc.s - s_start);
+      if (ego_corners[j].y > 0) {
+        const double allowed = std::max(
+            0.0, excess_left + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
+        add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
+      } else {
+        const double allowed = std::max(
+            0.0, excess_right + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
+        add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
+      }
+    }
+    // Separating hyperplanes between the ego's box and each agent's box, per group of modes.
+    // The normal A points from the agent's closest point to the ego's at the iterate; the
+    // row for ego corner j: A c_j(z) >= max_i A corner_i + clearance + back-off. On a node
+    // safe against several modes (the root), a mode whose normal is within ~8 deg of an
+    // earlier row's joins that row (its bound becomes the larger of the two).
+    const Vec2 centre{zi[kX], zi[kY]};
+    const OrientedBox ego_box{centre, zi[kPsi], opt.geometry.length_m, opt.geometry.width_m};
+    for (int a = 0; a < M; ++a) {
+      if (!relevant[a]) continue;
+      plane_buffer.clear();
+      for (int k : ModesOf(static_cast<int>(i))) {
+        const AgentBox& ab = Agent(a, k, node.step);
+        if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m >
+            opt.activation_distance_m)
+          continue;
+        if (!Responsible(zi, ab, node.step)) continue;
+        const BoxSeparation sep = SeparateBoxes(ego_box, ab.box);
+        if (sep.distance - opt.clearance_m > opt.activation_distance_m) continue;
+        const Vec2 A = sep.normal;
+        auto bound = [&](Vec2 nn) {
+          const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
+          double mx = -kInf;
+          for (const Vec2& c : ab.corners) mx = std::max(mx, Dot(nn, c));
+          return mx + opt.clearance_m +
+                 std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
+        };
+        bool merged = false;
+        for (Plane& pl : plane_buffer)
+          if (Dot(pl.normal, A) > kMergeCosine) {
+            const double b = bound(pl.normal);
+            if (b > pl.bound) pl.bound = b, pl.mode = k;
+            merged = true;
+            break;
+          }
+        if (!merged) plane_buffer.push_back({A, bound(A), k});
+      }
+      // A (G_j z + p0_j) >= bound  <=>  -(A G_j) z <= A p0_j - bound, for the corners on
+      // the agent's side (within 1 m of the nearest along A).
+      for (const Plane& pl : plane_buffer) {
+        double lo = kInf;
+        for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, ec[j]));
+        for (int j = 0; j < 4; ++j)
+          if (Dot(pl.normal, ec[j]) <= lo + 1.0)
+            add_row(-(pl.normal.x * gx[j] + pl.normal.y * gy[j]), Dot(pl.normal, p0[j]) - pl.bound,
+                    RowKind::kCollision, a, pl.mode);
+      }
+    }
+  }
+  *max_viol = worst;
+  *cost_out = cost;
+  return cost + penalty;
+}
+
+}  // namespace cogdrive::planner
