@@ -462,6 +462,7 @@ nlohmann::ordered_json SimConfigJson(const SimCommandOptions& o, const std::vect
   j["route_source"] = o.route_source;
   j["agents"] = o.agents;
   s.idm.ForEachField([&](const char* name, double value) { j["idm"][name] = value; });
+  s.sumo.ForEachField([&](const char* name, const auto& value) { j["sumo"][name] = value; });
   j["route_length_m"] = s.route_length_m;
   j["agent_radius_m"] = s.agent_radius_m;
   j["ignore_followers"] = s.ignore_followers;

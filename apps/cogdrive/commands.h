@@ -155,7 +155,7 @@ struct SimCommandOptions {
   // "V" for every scene, or "PREFIX=V,PREFIX=V,..." by scenario-id prefix ("*=V": the rest).
   std::string target_speed;
   std::string route_source = "log";     // "log" | "map" (sim::RouteSource)
-  std::string agents = "log";           // "log" | "idm" (sim::AgentPolicy)
+  std::string agents = "log";           // "log" | "idm" | "sumo" (sim::AgentPolicy)
   std::vector<std::string> predictors;  // built-in names; empty: the model when there is one,
                                         // else lane-following
   std::string model;                    // --model CKPT (default: the shipped model if present)

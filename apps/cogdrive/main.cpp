@@ -147,8 +147,11 @@ int main(int argc, char** argv) {
   sim_cmd->add_option("--route-source", sim.route_source,
                       "route when --route is not given: log (the logged ego's lanes at forks, its mission; default) | map (straightest successors)");
   sim_cmd->add_option("--agents", sim.agents,
-                      "the other agents: log (replay; default) | idm (react to the ego: IDM+ along their lanes, pedestrians wait)")
-      ->check(CLI::IsMember({"log", "idm"}));
+                      "the other agents: log (replay; default) | idm (react to the ego: IDM+ along their lanes, pedestrians wait)"
+                      " | sumo (generated scenes: SUMO drives them, co-simulated through libsumo; docs/SIM.md)")
+      ->check(CLI::IsMember({"log", "idm", "sumo"}));
+  sim_cmd->add_option("--sumo-config", sim.batch.sim.sumo.generate_config,
+                      "--agents sumo: the scenes' generate_config.json (default: beside each scene's shard)");
   sim_cmd->add_option("--route", sim.batch.sim.route, "reference route as lane ids (default: nearest lane + successors)")
       ->delimiter(',');
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")

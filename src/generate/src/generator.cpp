@@ -63,7 +63,7 @@ std::vector<AgentTrack> ToAgentTracks(const std::map<std::string, FcdTrack>& fcd
       t.states.resize(n);
       std::vector<Vec2> dir(n);
       for (int k = 0; k < n; ++k) {
-        const double h = kPi / 2 - track.samples[begin + k].angle_deg * kPi / 180.0;
+        const double h = HeadingFromSumoAngle(track.samples[begin + k].angle_deg);
         dir[k] = {std::cos(h), std::sin(h)};
       }
       for (int k = 0; k < n; ++k) {
@@ -73,9 +73,10 @@ std::vector<AgentTrack> ToAgentTracks(const std::map<std::string, FcdTrack>& fcd
         AgentState& s = t.states[k];
         s.valid = true;
         s.heading = h;
-        const double shift = agent->pedestrian ? 0.0 : 0.5 * agent->length_m;  // persons: their centre
-        s.x = track.samples[begin + k].x - shift * std::cos(h);
-        s.y = track.samples[begin + k].y - shift * std::sin(h);
+        const Vec2 centre = CentreFromSumoPosition({track.samples[begin + k].x, track.samples[begin + k].y}, h,
+                                                   agent->length_m, agent->pedestrian);
+        s.x = centre.x;
+        s.y = centre.y;
       }
       // Lane polylines have kinks (junction corners, edge joints): smooth the centre path
       // over +-0.3 s as well, so velocities and accelerations stay physical.
@@ -242,8 +243,32 @@ void CheckTools(const GenerateOptions& options) {
     if (FindOnPath(tool).empty()) throw Error(tool + " not found on PATH: install the Debian package sumo");
 }
 
+Rng TaskRng(const GenerateOptions& o, int task_index) {
+  return Rng(SplitMix64(SplitMix64(o.seed) ^ static_cast<uint64_t>(task_index)));
+}
+
+TaskSimulation PrepareTask(const GenerateOptions& o, int task_index, const std::string& work_dir, Rng& rng) {
+  TaskSimulation task;
+  task.layout = o.layouts[task_index % o.layouts.size()];
+  task.network = BuildNetwork(task.layout, rng, work_dir, o.netconvert_binary);
+  task.map = ReadSumoNet(task.network.net_path).map;
+  DriverPopulation population = o.population;
+  population.rare_driver_share = std::min(1.0, 1.5 * o.rare_share);
+  population.ignore_right_of_way_share = o.collision_share > 0 ? std::min(1.0, 0.05 + 2.0 * o.collision_share) : 0.0;
+  task.agents = WriteDemand(task.network, population, o.sim_duration_s - 10.0, rng, work_dir + "/demand.rou.xml");
+  SumoRunOptions& run = task.sumo;
+  run.sumo_binary = o.sumo_binary;
+  run.net_file = task.network.net_path;
+  run.route_file = work_dir + "/demand.rou.xml";
+  run.fcd_file = work_dir + "/fcd.xml";
+  run.log_file = work_dir + "/sumo.log";
+  run.end_s = o.sim_duration_s;
+  run.seed = static_cast<int>(rng.Next() % 1000000);
+  return task;
+}
+
 std::vector<Scenario> RunTask(const GenerateOptions& o, int task_index, TaskStats* stats) {
-  Rng rng(SplitMix64(SplitMix64(o.seed) ^ static_cast<uint64_t>(task_index)));
+  Rng rng = TaskRng(o, task_index);
   const LayoutKind layout = o.layouts[task_index % o.layouts.size()];
   const std::string work = (o.work_dir.empty() ? o.out_dir + "/.work" : o.work_dir) + "/task-" +
                            std::to_string(task_index);
@@ -257,25 +282,12 @@ std::vector<Scenario> RunTask(const GenerateOptions& o, int task_index, TaskStat
     }
   } cleanup{work, o.keep_work};
 
-  const Network net = BuildNetwork(layout, rng, work, o.netconvert_binary);
-  SumoNet sumo_net = ReadSumoNet(net.net_path);
-  std::shared_ptr<const Map> map = sumo_net.map;
-  DriverPopulation population = o.population;
-  population.rare_driver_share = std::min(1.0, 1.5 * o.rare_share);
-  population.ignore_right_of_way_share = o.collision_share > 0 ? std::min(1.0, 0.05 + 2.0 * o.collision_share) : 0.0;
-  const std::vector<Agent> agents = WriteDemand(net, population, o.sim_duration_s - 10.0, rng, work + "/demand.rou.xml");
-  SumoRunOptions run;
-  run.sumo_binary = o.sumo_binary;
-  run.net_file = net.net_path;
-  run.route_file = work + "/demand.rou.xml";
-  run.fcd_file = work + "/fcd.xml";
-  run.log_file = work + "/sumo.log";
-  run.end_s = o.sim_duration_s;
-  run.seed = static_cast<int>(rng.Next() % 1000000);
-  RunSumo(run);
+  TaskSimulation task = PrepareTask(o, task_index, work, rng);
+  const std::shared_ptr<const Map> map = task.map;
+  RunSumo(task.sumo);
   std::map<std::string, const Agent*> by_id;
-  for (const Agent& a : agents) by_id[a.id] = &a;
-  const std::vector<AgentTrack> tracks = ToAgentTracks(ReadFcd(run.fcd_file, kStep), by_id);
+  for (const Agent& a : task.agents) by_id[a.id] = &a;
+  const std::vector<AgentTrack> tracks = ToAgentTracks(ReadFcd(task.sumo.fcd_file, kStep), by_id);
 
   TaskStats local;
   local.agents = static_cast<int>(tracks.size());

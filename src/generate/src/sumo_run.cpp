@@ -90,29 +90,32 @@ void RunProcess(const ProcessSpec& spec) {
               Tail(log, 2000));
 }
 
-void RunSumo(const SumoRunOptions& o) {
+std::vector<std::string> SumoArguments(const SumoRunOptions& o) {
   char buf[64];
   auto num = [&](double v) {
     std::snprintf(buf, sizeof buf, "%g", v);
     return std::string(buf);
   };
+  std::vector<std::string> args = {"--net-file", o.net_file, "--route-files", o.route_file};
+  if (!o.fcd_file.empty()) args.insert(args.end(), {"--fcd-output", o.fcd_file, "--fcd-output.geo", "false"});
+  args.insert(args.end(), {"--step-length", num(o.step_length_s),
+                           "--end", num(o.end_s),
+                           "--seed", std::to_string(o.seed),
+                           "--lanechange.duration", num(o.lane_change_duration_s),
+                           "--time-to-teleport", num(o.time_to_teleport_s),
+                           "--collision.action", "warn",
+                           "--collision.check-junctions", "true",
+                           "--no-step-log", "true",
+                           "--no-warnings", "true",
+                           "--duration-log.disable", "true",
+                           "--xml-validation", "never"});
+  return args;
+}
+
+void RunSumo(const SumoRunOptions& o) {
   ProcessSpec spec;
-  spec.argv = {o.sumo_binary,
-               "--net-file", o.net_file,
-               "--route-files", o.route_file,
-               "--fcd-output", o.fcd_file,
-               "--fcd-output.geo", "false",
-               "--step-length", num(o.step_length_s),
-               "--end", num(o.end_s),
-               "--seed", std::to_string(o.seed),
-               "--lanechange.duration", num(o.lane_change_duration_s),
-               "--time-to-teleport", num(o.time_to_teleport_s),
-               "--collision.action", "warn",
-               "--collision.check-junctions", "true",
-               "--no-step-log", "true",
-               "--no-warnings", "true",
-               "--duration-log.disable", "true",
-               "--xml-validation", "never"};
+  spec.argv = {o.sumo_binary};
+  for (std::string& a : SumoArguments(o)) spec.argv.push_back(std::move(a));
   spec.log_path = o.log_file;
   spec.outputs = {o.fcd_file};
   RunProcess(spec);

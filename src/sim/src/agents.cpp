@@ -13,12 +13,15 @@
 
 namespace cogdrive::sim {
 
-const char* ToString(AgentPolicy policy) { return policy == AgentPolicy::kIdm ? "idm" : "log"; }
+const char* ToString(AgentPolicy policy) {
+  return policy == AgentPolicy::kIdm ? "idm" : policy == AgentPolicy::kSumo ? "sumo" : "log";
+}
 
 AgentPolicy ParseAgentPolicy(const std::string& name, const std::string& field) {
   if (name == "log") return AgentPolicy::kLog;
   if (name == "idm") return AgentPolicy::kIdm;
-  throw ConfigError(field, "unknown agent policy '" + name + "' (known: log, idm)");
+  if (name == "sumo") return AgentPolicy::kSumo;
+  throw ConfigError(field, "unknown agent policy '" + name + "' (known: log, idm, sumo)");
 }
 
 bool IdmOptions::IsValid(std::string* why) const {
@@ -112,6 +115,7 @@ struct Agents::Impl {
   std::vector<Vehicle> vehicles;
   std::vector<Pedestrian> pedestrians;
   std::vector<int> replayed;  // track indices
+  std::unique_ptr<SumoAgents> sumo;  // policy sumo: SUMO drives the agents
 
   void Replay(int track, const std::string& reason) {
     replayed.push_back(track);
@@ -319,7 +323,7 @@ std::map<std::string, int> ReplayReasons(const std::map<std::string, std::string
 }
 
 Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_step, AgentPolicy policy,
-               const IdmOptions& options, const LaneGraph* lane_graph)
+               const IdmOptions& options, const LaneGraph* lane_graph, const SumoOptions& sumo)
     : impl_(std::make_unique<Impl>()) {
   std::string why;
   if (!options.IsValid(&why)) throw ConfigError("idm." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
@@ -329,6 +333,11 @@ Agents::Agents(const Scenario& scenario, const std::string& ego_id, int start_st
   m.policy = policy;
   m.options = options;
   m.summary.policy = ToString(policy);
+  if (policy == AgentPolicy::kSumo) {
+    m.sumo = std::make_unique<SumoAgents>(scenario, ego_id, start_step, sumo);
+    m.sumo->Summarise(&m.summary);
+    return;
+  }
   std::unique_ptr<LaneGraph> own_graph;
   if (policy == AgentPolicy::kIdm && scenario.map && !lane_graph) own_graph = std::make_unique<LaneGraph>(scenario.map);
   const LaneGraph* graph = scenario.map ? (lane_graph ? lane_graph : own_graph.get()) : nullptr;
@@ -414,8 +423,13 @@ Agents& Agents::operator=(Agents&&) noexcept = default;
 const AgentsSummary& Agents::summary() const { return impl_->summary; }
 bool Agents::IsReactive(const std::string& id) const { return impl_->summary.reactive_ids.count(id) > 0; }
 
-void Agents::Step(int t, const EgoView* ego, Scenario* scene) {
+void Agents::Step(int t, const EgoView* ego, Scenario* scene, const EgoView* ego_next) {
   Impl& m = *impl_;
+  if (m.sumo) {
+    m.sumo->Step(t, ego_next ? ego_next : ego, scene);
+    m.sumo->Summarise(&m.summary);
+    return;
+  }
   const Scenario& log = *m.scenario;
   const double dt = log.dt_s;
   auto set = [&](int track, int step, const AgentState& st) {

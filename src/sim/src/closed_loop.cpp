@@ -111,6 +111,7 @@ bool SimOptions::IsValid(std::string* why) const {
   if (!planner.IsValid(&inner)) return fail("planner." + inner);
   if (!plant_limits.IsValid(&inner)) return fail("plant_limits." + inner);
   if (!idm.IsValid(&inner)) return fail("idm." + inner);
+  if (!sumo.IsValid(&inner)) return fail("sumo." + inner);
   return true;
 }
 
@@ -119,77 +120,190 @@ std::string SimEgoId(const Scenario& s, const SimOptions& o) {
   return s.ego_track_id.empty() ? s.focal_track_id : s.ego_track_id;
 }
 
+namespace {
+
+// The run's steps: start_step .. end_step, checked against the scene (throws Error naming it).
+struct RunSpan {
+  const Track* ego_track = nullptr;
+  int start = 0, end = 0;
+};
+RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const SimOptions& options) {
+  const std::string& id = scenario.id;
+  if (!scenario.map) throw Error("scene " + id + ": no map, cannot choose a reference route");
+  RunSpan span;
+  span.ego_track = scenario.FindTrack(ego_id);
+  if (!span.ego_track) throw Error("scene " + id + ": no ego track '" + ego_id + "' (give --ego)");
+  const double dt = scenario.dt_s;
+  span.start = static_cast<int>(std::lround(options.start_s / dt));
+  if (span.start >= scenario.num_timesteps - 1)
+    throw Error("scene " + id + ": start " + std::to_string(options.start_s) + " s is at or beyond the log's last step (" +
+                std::to_string((scenario.num_timesteps - 1) * dt) + " s)");
+  if (!span.ego_track->states[span.start].valid)
+    throw Error("scene " + id + ": ego '" + ego_id + "' is not valid at the start step " + std::to_string(span.start));
+  span.end = std::min(scenario.num_timesteps - 1, span.start + static_cast<int>(std::lround(options.duration_s / dt)));
+  return span;
+}
+
+// The reference route and its corridor, fixed for the run (into run.route, route_source, corridor).
+void ChooseRoute(const Scenario& scenario, const LaneGraph& graph, const RunSpan& span, const SimOptions& options,
+                 SimRun* run) {
+  const AgentState& s0 = span.ego_track->states[span.start];
+  run->route = options.route;
+  if (run->route.empty()) {
+    const auto lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
+    if (!lane) throw Error("scene " + scenario.id + ": ego '" + run->ego_id + "' is not within 5 m of a lane at the start");
+    Polyline logged_path;
+    if (options.route_source == RouteSource::kLog)
+      for (int k = span.start; k < static_cast<int>(span.ego_track->states.size()); ++k)
+        if (span.ego_track->states[k].valid) logged_path.push_back(span.ego_track->states[k].position());
+    run->route = logged_path.size() >= 2
+                     ? graph.RouteAlongPath(lane->lane_id, logged_path, options.route_length_m, lane->s)
+                     : graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
+    run->route_source = logged_path.size() >= 2 ? "log" : "map";
+  } else {
+    run->route_source = "given";
+  }
+  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.intersection_widening_m);
+  if (!corridor)
+    throw Error("scene " + scenario.id + ": the reference route has no usable corridor (lanes missing from the map?)");
+  run->corridor = *corridor;
+}
+
+// The scene the predictor observes: nothing after the start step, the ego's box the planner's.
+Scenario ObservedAtStart(const Scenario& scenario, const SimRun& run, const EgoSample& ego, Track** observed_ego) {
+  Scenario observed = scenario;
+  for (Track& t : observed.tracks) {
+    for (int k = run.start_step + 1; k < static_cast<int>(t.states.size()); ++k) t.states[k].valid = false;
+    if (t.id == run.ego_id) *observed_ego = &t;
+  }
+  (*observed_ego)->length_m = run.geometry.length_m;
+  (*observed_ego)->width_m = run.geometry.width_m;
+  (*observed_ego)->states[run.start_step] = AsAgentState(ego);
+  return observed;
+}
+
+// One cycle's forecast and plan at step t (the cycle's timings, counts and, with
+// keep_cycle_details, its forecast and tree recorded in *cycle).
+planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample& ego, const SimRun& run,
+                               predict::Predictor& predictor, planner::Planner& planner,
+                               const planner::ScenarioProblemOptions& nearby, const SimOptions& options,
+                               CycleRecord* cycle) {
+  const auto c0 = Clock::now();
+  cycle->step = t;
+  predict::PredictionRequest request;
+  request.scenario = &observed;
+  request.current_step = t;
+  request.track_ids = planner::ForecastTracks(observed, t, nearby);
+  request.horizon_steps = options.planner.horizon_steps;
+  request.ego_id = run.ego_id;
+  if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
+  JointForecast forecast;
+  forecast.dt_s = run.dt_s;
+  forecast.origin_step = t;
+  if (!request.track_ids.empty()) {
+    try {
+      forecast = predictor.Predict(request);
+    } catch (const Error& e) {
+      throw Error("scene " + run.scenario_id + " step " + std::to_string(t) + ": predictor " + predictor.Name() +
+                  " failed: " + e.what());
+    }
+  }
+  if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
+  planner::EgoForecast ego_forecast = planner::TakeEgoForecast(&forecast, run.ego_id);
+  const auto c1 = Clock::now();
+
+  planner::PlanningProblem problem;
+  problem.ego = {ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering};
+  problem.corridor = run.corridor;
+  problem.desired_speed_mps = run.target_speed_mps;
+  problem.forecast = forecast;
+  problem.ego_forecast = std::move(ego_forecast);
+  planner::PlanSummary plan = planner.Plan(problem);
+  const auto c2 = Clock::now();
+  COGDRIVE_CHECK(plan.execute.size() >= 2, "planner returned fewer than 2 points");
+
+  cycle->status = plan.status;
+  cycle->fallback = plan.fallback;
+  cycle->verified_safe = plan.verified_safe;
+  cycle->num_agents = static_cast<int>(forecast.agents.size());
+  cycle->num_modes = forecast.NumModes();
+  cycle->branches = static_cast<int>(plan.tree.branches.size());
+  cycle->qp_s = plan.qp_time_s;
+  cycle->setup_s = plan.setup_time_s;
+  cycle->check_s = plan.check_time_s;
+  cycle->sqp_iterations = plan.sqp_iterations;
+  cycle->qp_iterations = plan.qp_iterations;
+  cycle->warm_started = plan.warm_started;
+  cycle->blocker = plan.blocker;
+  cycle->predict_s = Seconds(c0, c1);
+  cycle->plan_s = Seconds(c1, c2);
+  if (options.keep_cycle_details) {
+    cycle->forecast = std::move(forecast);
+    cycle->tree = plan.tree;
+    cycle->execute = plan.execute;
+  }
+  return plan;
+}
+
+// The scene metrics and pictures read: the log with the simulated ego and, with reactive
+// agents, their simulated states (invalid after end_step).
+void FinalScene(const Scenario& scenario, const Scenario& observed, const SimOptions& options, SimRun* run) {
+  run->scene = scenario;
+  run->scene.ego_track_id = run->ego_id;  // drawn and labelled as the ego (green "AV")
+  if (run->scene.focal_track_id == run->ego_id) run->scene.focal_track_id.clear();
+  for (size_t k = 0; k < run->scene.tracks.size(); ++k) {
+    Track& t = run->scene.tracks[k];
+    if (t.id == run->ego_id) {
+      t.length_m = run->geometry.length_m;
+      t.width_m = run->geometry.width_m;
+      for (int s = run->start_step; s < static_cast<int>(t.states.size()); ++s) t.states[s].valid = false;
+      for (const EgoSample& e : run->ego) t.states[e.step] = AsAgentState(e);
+    } else if (options.agents != AgentPolicy::kLog) {
+      for (int s = run->start_step; s < static_cast<int>(t.states.size()); ++s)
+        t.states[s] = s <= run->end_step ? observed.tracks[k].states[s] : AgentState{};
+    }
+  }
+}
+
+EgoView ViewOf(const EgoSample& e, const planner::EgoGeometry& geometry) {
+  return {EgoBox(e, geometry), e.v * std::cos(e.heading), e.v * std::sin(e.heading)};
+}
+
+}  // namespace
+
 SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, const SimOptions& options) {
   std::string why;
   if (!options.IsValid(&why)) throw ConfigError("sim options", why);
-  const std::string& id = scenario.id;
-  if (!scenario.map) throw Error("scene " + id + ": no map, cannot choose a reference route");
   const std::string ego_id = SimEgoId(scenario, options);
-  const Track* ego_track = scenario.FindTrack(ego_id);
-  if (!ego_track) throw Error("scene " + id + ": no ego track '" + ego_id + "' (give --ego)");
+  const RunSpan span = CheckedSpan(scenario, ego_id, options);
   const double dt = scenario.dt_s;
-  const int start = static_cast<int>(std::lround(options.start_s / dt));
-  if (start >= scenario.num_timesteps - 1)
-    throw Error("scene " + id + ": start " + std::to_string(options.start_s) + " s is at or beyond the log's last step (" +
-                std::to_string((scenario.num_timesteps - 1) * dt) + " s)");
-  if (!ego_track->states[start].valid)
-    throw Error("scene " + id + ": ego '" + ego_id + "' is not valid at the start step " + std::to_string(start));
-  const int end = std::min(scenario.num_timesteps - 1,
-                           start + static_cast<int>(std::lround(options.duration_s / dt)));
 
   SimRun run;
-  run.scenario_id = id;
+  run.scenario_id = scenario.id;
   run.ego_id = ego_id;
   run.predictor = predictor.Name();
   run.variant = ToString(options.variant);
-  run.start_step = start;
-  run.end_step = end;
+  run.start_step = span.start;
+  run.end_step = span.end;
   run.dt_s = dt;
   run.geometry = options.planner.geometry;
   run.budget = BudgetDescription(options.planner);
 
   // Initial ego state from the log: pose and speed (acceleration and steering not recorded).
-  const AgentState& s0 = ego_track->states[start];
+  const AgentState& s0 = span.ego_track->states[span.start];
   EgoSample ego;
-  ego.step = start;
-  ego.t_s = start * dt;
+  ego.step = span.start;
+  ego.t_s = span.start * dt;
   ego.x = s0.x;
   ego.y = s0.y;
   ego.heading = s0.heading;
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
   run.target_speed_mps = options.target_speed_mps >= 0 ? options.target_speed_mps : std::clamp(ego.v, 3.0, 15.0);
 
-  // The reference route, fixed for the run.
   const LaneGraph graph(scenario.map);
-  run.route = options.route;
-  if (run.route.empty()) {
-    const auto lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
-    if (!lane) throw Error("scene " + id + ": ego '" + ego_id + "' is not within 5 m of a lane at the start");
-    Polyline logged_path;
-    if (options.route_source == RouteSource::kLog)
-      for (int k = start; k < static_cast<int>(ego_track->states.size()); ++k)
-        if (ego_track->states[k].valid) logged_path.push_back(ego_track->states[k].position());
-    run.route = logged_path.size() >= 2
-                    ? graph.RouteAlongPath(lane->lane_id, logged_path, options.route_length_m, lane->s)
-                    : graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
-    run.route_source = logged_path.size() >= 2 ? "log" : "map";
-  } else {
-    run.route_source = "given";
-  }
-  const auto corridor = planner::CorridorFromRoute(graph, run.route, options.intersection_widening_m);
-  if (!corridor) throw Error("scene " + id + ": the reference route has no usable corridor (lanes missing from the map?)");
-  run.corridor = *corridor;
-
-  // The scene the predictor observes: nothing after the current step.
-  Scenario observed = scenario;
-  for (Track& t : observed.tracks)
-    for (int k = start + 1; k < static_cast<int>(t.states.size()); ++k) t.states[k].valid = false;
+  ChooseRoute(scenario, graph, span, options, &run);
   Track* observed_ego = nullptr;
-  for (Track& t : observed.tracks)
-    if (t.id == ego_id) observed_ego = &t;
-  observed_ego->length_m = run.geometry.length_m;
-  observed_ego->width_m = run.geometry.width_m;
-  observed_ego->states[start] = AsAgentState(ego);
+  Scenario observed = ObservedAtStart(scenario, run, ego, &observed_ego);
 
   planner::ScenarioProblemOptions nearby;
   nearby.ego_id = ego_id;
@@ -198,46 +312,13 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   nearby.ego_length_m = run.geometry.length_m;
 
   planner::Planner planner(options.planner);
-  Agents agents(scenario, ego_id, start, options.agents, options.idm, &graph);
-  run.agents = agents.summary();
+  Agents agents(scenario, ego_id, span.start, options.agents, options.idm, &graph, options.sumo);
   run.ego.push_back(ego);
-  for (int t = start; t < end; ++t) {
+  for (int t = span.start; t < span.end; ++t) {
     const auto c0 = Clock::now();
     observed.num_observed = t + 1;
     CycleRecord cycle;
-    cycle.step = t;
-    predict::PredictionRequest request;
-    request.scenario = &observed;
-    request.current_step = t;
-    request.track_ids = planner::ForecastTracks(observed, t, nearby);
-    request.horizon_steps = options.planner.horizon_steps;
-    request.ego_id = ego_id;
-    if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
-    JointForecast forecast;
-    forecast.dt_s = dt;
-    forecast.origin_step = t;
-    if (!request.track_ids.empty()) {
-      try {
-        forecast = predictor.Predict(request);
-      } catch (const Error& e) {
-        throw Error("scene " + id + " step " + std::to_string(t) + ": predictor " + predictor.Name() +
-                    " failed: " + e.what());
-      }
-    }
-    if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
-    planner::EgoForecast ego_forecast = planner::TakeEgoForecast(&forecast, ego_id);
-    const auto c1 = Clock::now();
-
-    planner::PlanningProblem problem;
-    problem.ego = {ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering};
-    problem.corridor = run.corridor;
-    problem.desired_speed_mps = run.target_speed_mps;
-    problem.forecast = forecast;
-    problem.ego_forecast = std::move(ego_forecast);
-    const planner::PlanSummary plan = planner.Plan(problem);
-    const auto c2 = Clock::now();
-    COGDRIVE_CHECK(plan.execute.size() >= 2, "planner returned fewer than 2 points");
-
+    const planner::PlanSummary plan = PlanCycle(observed, t, ego, run, predictor, planner, nearby, options, &cycle);
     // Execute the first input through the plant.
     run.ego.back().jerk = plan.execute[0].jerk;
     run.ego.back().steering_rate = plan.execute[0].steering_rate;
@@ -245,55 +326,15 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
                     options.plant_limits, run.geometry);
     run.ego.push_back(ego);
     // The agents advance (log or reaction to the ego at t), the ego from the plant.
-    const EgoSample& before = run.ego[run.ego.size() - 2];
-    const EgoView view{EgoBox(before, run.geometry), before.v * std::cos(before.heading),
-                       before.v * std::sin(before.heading)};
-    agents.Step(t, &view, &observed);
+    const EgoView before = ViewOf(run.ego[run.ego.size() - 2], run.geometry), after = ViewOf(ego, run.geometry);
+    agents.Step(t, &before, &observed, &after);
     observed_ego->states[t + 1] = AsAgentState(ego);
-
-    cycle.status = plan.status;
-    cycle.fallback = plan.fallback;
-    cycle.verified_safe = plan.verified_safe;
-    cycle.num_agents = static_cast<int>(forecast.agents.size());
-    cycle.num_modes = forecast.NumModes();
-    cycle.branches = static_cast<int>(plan.tree.branches.size());
-    cycle.qp_s = plan.qp_time_s;
-    cycle.setup_s = plan.setup_time_s;
-    cycle.check_s = plan.check_time_s;
-    cycle.sqp_iterations = plan.sqp_iterations;
-    cycle.qp_iterations = plan.qp_iterations;
-    cycle.warm_started = plan.warm_started;
-    cycle.blocker = plan.blocker;
-    cycle.predict_s = Seconds(c0, c1);
-    cycle.plan_s = Seconds(c1, c2);
     cycle.cycle_s = Seconds(c0, Clock::now());
-    if (options.keep_cycle_details) {
-      cycle.forecast = std::move(forecast);
-      cycle.tree = plan.tree;
-      cycle.execute = plan.execute;
-    }
     run.cycles.push_back(std::move(cycle));
   }
-
-  // The scene with the simulated ego: the log everywhere else.
-  run.logged_ego = *ego_track;
-  run.scene = scenario;
-  run.scene.ego_track_id = ego_id;  // drawn and labelled as the ego (green "AV")
-  if (run.scene.focal_track_id == ego_id) run.scene.focal_track_id.clear();
-  if (options.agents != AgentPolicy::kLog)
-    for (size_t k = 0; k < run.scene.tracks.size(); ++k) {
-      Track& t = run.scene.tracks[k];
-      if (t.id == ego_id) continue;
-      for (int s = start; s < static_cast<int>(t.states.size()); ++s)
-        t.states[s] = s <= end ? observed.tracks[k].states[s] : AgentState{};
-    }
-  for (Track& t : run.scene.tracks) {
-    if (t.id != ego_id) continue;
-    t.length_m = run.geometry.length_m;
-    t.width_m = run.geometry.width_m;
-    for (int k = start; k < static_cast<int>(t.states.size()); ++k) t.states[k].valid = false;
-    for (const EgoSample& e : run.ego) t.states[e.step] = AsAgentState(e);
-  }
+  run.agents = agents.summary();
+  run.logged_ego = *span.ego_track;
+  FinalScene(scenario, observed, options, &run);
   return run;
 }
 

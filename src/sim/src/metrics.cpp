@@ -210,6 +210,8 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   m.reactive_agents = run.agents.reactive + run.agents.waiting_pedestrians;
   m.replay_agents = run.agents.replay;
   m.replayed_ids = run.agents.replayed_ids;
+  m.replayed_steps = run.agents.replayed_steps;
+  m.sumo_start_error_m = run.agents.sumo_start_error_m;
   const std::set<std::string>& reactive = run.agents.reactive_ids;
   m.num_cycles = static_cast<int>(run.cycles.size());
   m.duration_s = (run.ego.size() - 1) * run.dt_s;
@@ -381,6 +383,10 @@ std::string MetricsJson(const RunMetrics& m) {
   j["replay_agents"] = m.replay_agents;
   j["replay_reasons"] = ReplayReasons(m.replayed_ids);
   j["replayed_agents"] = m.replayed_ids;
+  if (m.agents == "sumo") {
+    j["replayed_steps"] = m.replayed_steps;
+    j["sumo_start_error_m"] = m.sumo_start_error_m;
+  }
   j["agent_fault_collisions"] = m.agent_fault_collisions();
   j["cycles"] = m.num_cycles;
   j["duration_s"] = m.duration_s;
@@ -490,6 +496,8 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.replay_agents = j.contains("replay_agents") ? static_cast<int>(num(j, "replay_agents", 0)) : 0;
   if (j.contains("replayed_agents"))
     m.replayed_ids = j.at("replayed_agents").get<std::map<std::string, std::string>>();
+  m.replayed_steps = j.contains("replayed_steps") ? static_cast<int>(num(j, "replayed_steps", 0)) : 0;
+  m.sumo_start_error_m = j.contains("sumo_start_error_m") ? num(j, "sumo_start_error_m", 0) : 0.0;
   m.num_cycles = static_cast<int>(num(j, "cycles", 0));
   m.duration_s = num(j, "duration_s", 0);
   for (const auto& c : field(j, "collisions")) {

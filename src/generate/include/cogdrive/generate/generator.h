@@ -74,12 +74,14 @@
 #include <functional>
 #include <iosfwd>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/generate/layouts.h"
+#include "cogdrive/generate/sumo_run.h"
 
 namespace cogdrive::generate {
 
@@ -142,6 +144,24 @@ struct TaskStats {
   int collision_windows = 0;  // windows with a rare-driver collision, skipped (not requested)
   int agents = 0;
 };
+
+// The task's generator: Rng(SplitMix64(SplitMix64(seed) ^ task_index)).
+Rng TaskRng(const GenerateOptions& options, int task_index);
+
+// What task k simulates: its network and demand, drawn from `rng` (TaskRng, then used on by
+// RunTask for its window picks) exactly as RunTask draws them, and SUMO's run options. The
+// one place that decides a task's SUMO setup: RunTask runs it as a child process, and
+// `cogdrive sim --agents sumo` (cogdrive/sim/sumo_agents.h) replays it in process to
+// co-simulate a generated scene. Writes the network and demand files into work_dir; the run
+// options name work_dir/fcd.xml and work_dir/sumo.log. Throws Error when netconvert fails.
+struct TaskSimulation {
+  LayoutKind layout = LayoutKind::kFourWayPriority;
+  Network network;
+  std::shared_ptr<const Map> map;  // the network as a Map (SUMO's network frame)
+  std::vector<Agent> agents;       // in order of departure (vehicle and person ids, sizes, rare behaviour)
+  SumoRunOptions sumo;
+};
+TaskSimulation PrepareTask(const GenerateOptions& options, int task_index, const std::string& work_dir, Rng& rng);
 
 // The candidate scenes of one task in window order (deterministic in options and task
 // index), tagged; Generate chooses among them. Throws Error when a SUMO tool is missing or

@@ -8,9 +8,12 @@
 //     the outputs named in ProcessSpec::outputs are removed first.
 #pragma once
 
+#include <cmath>
 #include <map>
 #include <string>
 #include <vector>
+
+#include "cogdrive/core/geometry.h"
 
 namespace cogdrive::generate {
 
@@ -38,6 +41,30 @@ struct SumoRunOptions {
   double time_to_teleport_s = 60.0;     // stuck vehicles are teleported after this
 };
 void RunSumo(const SumoRunOptions& options);
+// SUMO's command line for `options` without the binary (RunSumo's, also what the in-process
+// co-simulation loads through libsumo); no --fcd-output when fcd_file is empty.
+std::vector<std::string> SumoArguments(const SumoRunOptions& options);
+
+// SUMO's conventions against the scene model's (one conversion for the FCD reader and the
+// libsumo co-simulation):
+//   angle    SUMO: degrees clockwise from north; ours: radians counter-clockwise from +x.
+//   position SUMO reports a vehicle's front-bumper centre, a person's centre; ours is the box
+//            centre, half the vehicle's length behind the front bumper along its heading.
+// (not wrapped to (-pi, pi]: the FCD reader's arithmetic, so shards keep their bytes)
+inline double HeadingFromSumoAngle(double angle_deg) { return kPi / 2 - angle_deg * kPi / 180.0; }
+inline double SumoAngleFromHeading(double heading_rad) {
+  double deg = 90.0 - heading_rad * 180.0 / kPi;
+  while (deg < 0.0) deg += 360.0;
+  while (deg >= 360.0) deg -= 360.0;
+  return deg;
+}
+inline Vec2 CentreFromSumoPosition(Vec2 sumo_xy, double heading_rad, double length_m, bool is_person) {
+  const double shift = is_person ? 0.0 : 0.5 * length_m;
+  return {sumo_xy.x - shift * std::cos(heading_rad), sumo_xy.y - shift * std::sin(heading_rad)};
+}
+inline Vec2 SumoPositionFromCentre(Vec2 centre, double heading_rad, double length_m) {
+  return {centre.x + 0.5 * length_m * std::cos(heading_rad), centre.y + 0.5 * length_m * std::sin(heading_rad)};
+}
 
 // One FCD sample of one vehicle or person.
 struct FcdSample {

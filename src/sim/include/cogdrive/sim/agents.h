@@ -50,6 +50,9 @@
 //        reversing ones (their logged motion is against their heading),
 //        vehicles whose logged path is shorter than 1 m, every vehicle when the scene has no
 //        map.
+//   sumo generated scenes only: SUMO itself drives every vehicle and person, co-simulated in
+//        process through libsumo with the ego put in every step (cogdrive/sim/sumo_agents.h
+//        has the rules); agents SUMO does not have at a step replay their log there.
 #pragma once
 
 #include <map>
@@ -60,6 +63,7 @@
 
 #include "cogdrive/core/box.h"
 #include "cogdrive/core/scenario.h"
+#include "cogdrive/sim/sumo_agents.h"
 
 namespace cogdrive {
 class LaneGraph;
@@ -67,9 +71,9 @@ class LaneGraph;
 
 namespace cogdrive::sim {
 
-enum class AgentPolicy { kLog, kIdm };
-const char* ToString(AgentPolicy policy);  // "log", "idm"
-// "log" | "idm"; throws ConfigError naming `field` otherwise.
+enum class AgentPolicy { kLog, kIdm, kSumo };
+const char* ToString(AgentPolicy policy);  // "log", "idm", "sumo"
+// "log" | "idm" | "sumo"; throws ConfigError naming `field` otherwise.
 AgentPolicy ParseAgentPolicy(const std::string& name, const std::string& field = "--agents");
 
 // The one field list of IdmOptions: X(name, default) per field (every field a double).
@@ -114,6 +118,8 @@ struct AgentsSummary {
   int on_logged_path = 0;  // of which without a lane match, along their own logged path
   int waiting_pedestrians = 0;  // pedestrians that replay with waiting (idm)
   int replay = 0;     // replayed agents (all of them under log)
+  int replayed_steps = 0;         // sumo: agent-steps replayed because SUMO did not have the agent
+  double sumo_start_error_m = 0;  // sumo: largest SUMO-to-log distance at the start (SumoAgents)
   std::map<std::string, std::string> replayed_ids;  // idm: track id -> why it replays
   std::set<std::string> reactive_ids;               // IDM agents and waiting pedestrians
 };
@@ -131,9 +137,9 @@ class Agents {
  public:
   // Prepares the agents of `scenario` (every track but `ego_id`) for a run from start_step.
   // `graph`: the lane graph of scenario.map when the caller has one (nullptr: built here
-  // when needed). Throws ConfigError for invalid options.
+  // when needed). Throws ConfigError for invalid options; with sumo, what SumoAgents throws.
   Agents(const Scenario& scenario, const std::string& ego_id, int start_step, AgentPolicy policy,
-         const IdmOptions& options = {}, const LaneGraph* graph = nullptr);
+         const IdmOptions& options = {}, const LaneGraph* graph = nullptr, const SumoOptions& sumo = {});
   ~Agents();
   Agents(Agents&&) noexcept;
   Agents& operator=(Agents&&) noexcept;
@@ -141,8 +147,11 @@ class Agents {
   // Every agent's state at step t + 1 into `scene` (the run's live copy of the scenario,
   // states at steps <= t as simulated so far), given the ego at step t (nullptr: no ego,
   // e.g. to measure the agents against their logs). The ego's own track is not touched.
-  void Step(int t, const EgoView* ego, Scenario* scene);
+  // `ego_next`: the ego at t + 1 when known (sumo puts it there before SUMO's step, so that
+  // SUMO's agents react to the ego at t; nullptr: `ego` is used); log and idm ignore it.
+  void Step(int t, const EgoView* ego, Scenario* scene, const EgoView* ego_next = nullptr);
 
+  // With sumo it grows during the run (the agents SUMO drove so far).
   const AgentsSummary& summary() const;
   bool IsReactive(const std::string& track_id) const;
 

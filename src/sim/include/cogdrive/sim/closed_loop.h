@@ -21,7 +21,8 @@
 //      plant clamps to its own limits (plant_limits), so a planner bug cannot make the ego
 //      do the impossible;
 //   5. the agents advance to t + 1: their logged states (log), or their reaction to the
-//      ego's state at t (idm).
+//      ego's state at t (idm, or SUMO itself on generated scenes: sumo, with the ego put
+//      into SUMO at its pose at t + 1 before SUMO's step).
 // The run ends at end_step = min(start_step + duration, last step of the log).
 //
 // Example:
@@ -77,6 +78,7 @@ struct SimOptions {
   PlannerVariant variant = PlannerVariant::kTree;
   AgentPolicy agents = AgentPolicy::kLog;  // the other agents: log replay or reactive (agents.h)
   IdmOptions idm;                           // the reactive agents' model
+  SumoOptions sumo;                         // agents = sumo: the co-simulation (sumo_agents.h)
   // horizon_steps, limits, weights, ...; the sim's default caps acceleration at 2.0 m/s^2
   // (inside nuPlan's 2.4 comfort bound; the planner's own default is 2.5).
   // The budget is deterministic (work_budget_qp_iterations, no wall clock), so a run gives
@@ -155,7 +157,8 @@ struct SimRun {
 
 // Runs one closed-loop simulation. Throws ConfigError for invalid options, cogdrive::Error
 // naming the scene when it cannot be simulated (no map, the ego missing or invalid at the
-// start, the start outside the log, no lane near the ego, a predictor failure).
+// start, the start outside the log, no lane near the ego, a predictor failure; with sumo: not
+// a generated scene, its simulation not rebuilt, SUMO failing — sumo_agents.h).
 SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor,
                      const SimOptions& options);
 

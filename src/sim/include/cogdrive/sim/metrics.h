@@ -11,7 +11,7 @@
 //                    came from behind (its centre behind the ego's rear quarter point,
 //                    x_ego_frame < -L/4, and it was moving); hitting a stationary agent
 //                    (v < 0.5 m/s) or one ahead is at fault (nuPlan's classes, simplified).
-//                    With reactive agents (SimOptions::agents = idm), a "rear" or
+//                    With reactive agents (SimOptions::agents = idm or sumo), a "rear" or
 //                    "stopped_ego" contact by a reactive agent is that agent model's fault:
 //                    agent_fault = true, counted in agent_fault_collisions, so a defect in
 //                    the agent model shows up instead of hiding.
@@ -95,6 +95,8 @@ struct RunMetrics {
   std::string agents = "log";  // the agent policy (AgentPolicy)
   int reactive_agents = 0, replay_agents = 0;  // SimRun::agents
   std::map<std::string, std::string> replayed_ids;  // replayed agent -> reason (idm; ReplayReasons counts them)
+  int replayed_steps = 0;         // sumo: agent-steps replayed (not in SUMO then; AgentsSummary)
+  double sumo_start_error_m = 0;  // sumo: SUMO vs the log at the start, largest distance
   int agent_fault_collisions() const;
   std::string rare;  // generated scenes: the rare behaviour involved ("none"); real data: ""
   int num_cycles = 0;
