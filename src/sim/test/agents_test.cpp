@@ -151,7 +151,8 @@ TEST(ReactiveAgents, BadInputIsCountedNeverACrash) {
   Scenario live = s;
   agents.Step(0, nullptr, &live);
   EXPECT_DOUBLE_EQ(live.tracks[1].states[1].x, s.tracks[1].states[1].x);
-  EXPECT_THROW(ParseAgentPolicy("sumo"), ConfigError);
+  EXPECT_THROW(ParseAgentPolicy("carla"), ConfigError);
+  EXPECT_EQ(ParseAgentPolicy("sumo"), AgentPolicy::kSumo);
   int fields = 0;
   IdmOptions().ForEachField([&](const char* name, double value) {
     ++fields;

@@ -3,9 +3,11 @@
 // once (libsumo is one simulation per process: the runs take turns); SUMO's follower stops
 // behind a standing ego that its log drives into; a real AV2 scene is refused by name.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <sstream>
 #include <thread>
 
@@ -24,12 +26,23 @@
 namespace cogdrive::sim {
 namespace {
 
+// A temporary folder of this process (ctest runs tests in parallel processes), removed at exit.
+struct ProcessDir {
+  std::string path;
+  explicit ProcessDir(const std::string& name) : path(testing::TempDir(name + "_" + std::to_string(::getpid()))) {}
+  ~ProcessDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
 // Two generated multi-lane scenes (lane changes and followers), written as a run folder (shard
 // + generate_config.json) and read back as `cogdrive sim` reads them. Made once per process.
 const std::vector<Scenario>& GeneratedScenes() {
+  static const ProcessDir dir("sumo_agents_gen");
   static const std::vector<Scenario> scenes = [] {
     generate::GenerateOptions o;
-    o.out_dir = testing::TempDir("sumo_agents_gen");
+    o.out_dir = dir.path;
     o.num_scenes = 2;
     o.seed = 11;
     o.layouts = {generate::LayoutKind::kMultiLane};
@@ -168,7 +181,8 @@ TEST(SumoAgents, RealSceneIsRefusedNamingTheSceneAndWhatIsMissing) {
   BatchOptions b;
   b.paths = {dir};
   b.sim = SumoSim();
-  b.out_dir = testing::TempDir("sumo_agents_batch");
+  const ProcessDir out("sumo_agents_batch");
+  b.out_dir = out.path;
   b.pictures = 0;
   std::ostringstream problems;
   b.problems = &problems;
