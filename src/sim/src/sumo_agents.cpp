@@ -75,7 +75,7 @@ struct SumoAgents::Impl {
   std::unique_lock<std::mutex> lock{SumoMutex()};  // first: released last
   const Scenario* scenario = nullptr;
   std::string ego_id, ego_sumo_id, work;
-  int ego_track = -1;
+  int ego_track = -1, start_step = 0, last_step = 0;  // scene steps: the start, the last simulated
   bool loaded = false, ego_sized = false, ego_in_sumo = false;
   std::map<std::string, std::vector<int>> tracks_of;  // SUMO id -> scene tracks (log order)
   std::map<std::string, int> current;                 // SUMO id -> the track it drove last
@@ -201,6 +201,7 @@ SumoAgents::SumoAgents(const Scenario& scenario, const std::string& ego_id, int 
   m.scenario = &scenario;
   m.ego_id = ego_id;
   m.ego_sumo_id = SumoId(ego_id);
+  m.start_step = m.last_step = start_step;
   m.driven.assign(scenario.tracks.size(), 0);
   for (size_t i = 0; i < scenario.tracks.size(); ++i) {
     m.tracks_of[SumoId(scenario.tracks[i].id)].push_back(static_cast<int>(i));
@@ -232,6 +233,7 @@ void SumoAgents::Step(int t, const EgoView* ego_next, Scenario* scene) {
   } catch (const std::exception& e) {
     m.Fail("step " + std::to_string(t), e);
   }
+  m.last_step = t + 1;
   std::vector<char> set(log.tracks.size(), 0);
   try {
     m.ego_in_sumo = m.ForEachAgent(t + 1, [&](int track, const AgentState& s) {
@@ -267,7 +269,11 @@ void SumoAgents::Summarise(AgentsSummary* s) const {
       s->reactive_ids.insert(id);
     } else {
       ++s->replay;
-      s->replayed_ids[id] = "not in SUMO during the run";
+      const Track& t = m.scenario->tracks[i];
+      bool logged = false;  // in the log at a step SUMO simulated
+      for (int k = m.start_step + 1; k <= std::min(m.last_step, static_cast<int>(t.states.size()) - 1) && !logged; ++k)
+        logged = t.states[k].valid;
+      s->replayed_ids[id] = logged ? "not in SUMO during the run" : "not in the log during the run";
     }
   }
   s->replayed_steps = m.replayed_steps;

@@ -29,7 +29,9 @@
 //   4. An agent of the scene that SUMO does not have at a step (not yet inserted, arrived,
 //      teleported) replays its logged state there; the steps are counted (replayed_steps)
 //      and agents never in SUMO during the run are replayed throughout (replay, with the
-//      reason). SUMO vehicles that are not tracks of the scene are not added to it.
+//      reason: "not in the log during the run" — gone before the start or arriving after
+//      the last simulated step —, else "not in SUMO during the run"). SUMO vehicles that
+//      are not tracks of the scene are not added to it.
 //   The ego in SUMO: if SUMO removes it (its route ends), the others no longer see it.
 //
 // libsumo is a process-wide singleton (one simulation per process): a SumoAgents holds a
