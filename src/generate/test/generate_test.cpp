@@ -14,6 +14,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/generate/generator.h"
+#include "cogdrive/generate/scene_origin.h"
 #include "cogdrive/generate/sumo_net.h"
 #include "cogdrive/generate/sumo_run.h"
 #include "cogdrive/io/interaction.h"
@@ -712,6 +713,44 @@ TEST(GenerateCli, SplitRunFlagsAreChecked) {
   EXPECT_NE(text.find("error: --parts: a split run needs --parts >= 2"), std::string::npos) << text;
   EXPECT_EQ(cogdrive::testing::RunCli("generate --merge " + out + "/none --out " + out + "/m", &text), 1);
   EXPECT_NE(text.find(out + "/none/part.json: cannot open"), std::string::npos) << text;
+}
+
+// A scene's origin (what `sim --agents sumo` rebuilds its simulation from): its tags and the
+// run's generate_config.json beside its shard; fields an older file lacks take the defaults.
+TEST(SceneOrigin, ReadsTagsAndTheRunConfigAndNamesWhatIsMissing) {
+  const TempDir dir("origin");
+  Scenario s;
+  s.id = "t_rbl-5-3-7-v2";
+  s.source_path = dir.str() + "/scenes-00000.cdshard#4";
+  for (int k = 150; k < 260; ++k) s.timestamps_ns.push_back(static_cast<int64_t>(k) * 100000000);
+  s.tags = {{"seed", "5"}, {"task", "3"}, {"layout", "t_rbl"}, {"timing", "av2"}};
+  auto message = [&](const Scenario& scene) {
+    try {
+      GeneratedSceneOrigin(scene);
+    } catch (const InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message(s).find(dir.str() + "/generate_config.json"), std::string::npos) << message(s);
+  // An older run's file: no population, no max_neighbor_distance_m.
+  WriteFileAtomic(dir.str() + "/generate_config.json",
+                  R"({"seed": 5, "layouts": ["four_way_priority", "t_rbl"], "rare_share": 0.2, "histogram": {}})");
+  const SceneOrigin origin = GeneratedSceneOrigin(s);
+  EXPECT_EQ(origin.task_index, 3);
+  EXPECT_EQ(origin.first_step, 150);
+  EXPECT_EQ(origin.options.rare_share, 0.2);
+  EXPECT_EQ(origin.options.population.tau_hi, DriverPopulation{}.tau_hi);
+  Scenario other = s;
+  other.tags["seed"] = "6";
+  EXPECT_NE(message(other).find("another run"), std::string::npos) << message(other);
+  other = s;
+  other.tags["layout"] = "roundabout";  // task 3 of ["four_way_priority", "t_rbl"] is t_rbl
+  EXPECT_NE(message(other).find("t_rbl task"), std::string::npos) << message(other);
+  other = s;
+  other.tags.clear();
+  EXPECT_NE(message(other).find("not a generated scene: no tag seed, task, layout"), std::string::npos) << message(other);
+  EXPECT_NE(message(other).find(s.id), std::string::npos);
 }
 
 }  // namespace
