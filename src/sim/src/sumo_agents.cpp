@@ -57,10 +57,35 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// libsumo runs one simulation per process: a co-simulated run holds this from start to end.
-std::mutex& SumoMutex() {
-  static std::mutex m;
-  return m;
+// libsumo runs one simulation per process: a co-simulated run holds this lock from start to
+// end. A second SumoAgents on a thread that holds it would wait for itself: refused instead.
+class SumoLock {
+ public:
+  SumoLock() {
+    if (Held()) throw Error("--agents sumo: this thread already runs a SUMO co-simulation (libsumo runs one per process)");
+    lock_ = std::unique_lock<std::mutex>(Mutex());
+    Held() = true;
+  }
+  ~SumoLock() { Held() = false; }
+  SumoLock(const SumoLock&) = delete;
+  SumoLock& operator=(const SumoLock&) = delete;
+
+ private:
+  static std::mutex& Mutex() {
+    static std::mutex m;
+    return m;
+  }
+  static bool& Held() {
+    thread_local bool held = false;
+    return held;
+  }
+  std::unique_lock<std::mutex> lock_;
+};
+
+const SumoOptions& Validated(const SumoOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw ConfigError("sumo." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
+  return options;
 }
 
 // The SUMO vehicle of a scene track: "<id>#<n>" (a teleported vehicle's later part) is <id>.
@@ -72,7 +97,7 @@ std::string SumoId(const std::string& track_id) {
 }  // namespace
 
 struct SumoAgents::Impl {
-  std::unique_lock<std::mutex> lock{SumoMutex()};  // first: released last
+  SumoLock lock;  // first: released last
   const Scenario* scenario = nullptr;
   std::string ego_id, ego_sumo_id, work;
   int ego_track = -1, start_step = 0, last_step = 0;  // scene steps: the start, the last simulated
@@ -194,9 +219,7 @@ struct SumoAgents::Impl {
 };
 
 SumoAgents::SumoAgents(const Scenario& scenario, const std::string& ego_id, int start_step, const SumoOptions& options)
-    : impl_(std::make_unique<Impl>()) {
-  std::string why;
-  if (!options.IsValid(&why)) throw ConfigError("sumo." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
+    : impl_((Validated(options), std::make_unique<Impl>())) {
   Impl& m = *impl_;
   m.scenario = &scenario;
   m.ego_id = ego_id;

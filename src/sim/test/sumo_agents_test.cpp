@@ -160,6 +160,37 @@ TEST(SumoAgents, FollowerStopsBehindAStandingEgoWhereItsLogDrivesIntoIt) {
   FAIL() << "no vehicle pair in the generated scenes where a follower's log drives into a standing vehicle";
 }
 
+// The start check: with a tolerance below the log's smoothing the rebuilt simulation is
+// refused, naming the scene and the agent; SUMO is closed again, so the next run works; a
+// nested run on the same thread and a bad option are errors, not a deadlock.
+TEST(SumoAgents, FailedStartCheckNamesTheAgentAndTheNextRunWorks) {
+  SKIP_WITHOUT_LIBSUMO();
+  const Scenario& scene = GeneratedScenes().front();
+  SumoOptions strict;
+  strict.max_start_error_m = 1e-6;
+  try {
+    SumoAgents agents(scene, scene.focal_track_id, 40, strict);
+    FAIL() << "expected the start check to fail";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(scene.id), std::string::npos) << what;
+    EXPECT_NE(what.find("does not reproduce the log at the start (agent "), std::string::npos) << what;
+  }
+  {
+    SumoAgents agents(scene, scene.focal_track_id, 40, SumoOptions{});
+    Scenario live = scene;
+    agents.Step(40, nullptr, &live);
+    AgentsSummary summary;
+    agents.Summarise(&summary);
+    EXPECT_GT(summary.reactive, 0);
+    // A second co-simulation on this thread while the first runs would wait for itself.
+    EXPECT_THROW(SumoAgents(scene, scene.focal_track_id, 40, SumoOptions{}), Error);
+  }
+  SumoOptions bad;
+  bad.max_start_error_m = 0.0;
+  EXPECT_THROW(SumoAgents(scene, scene.focal_track_id, 40, bad), ConfigError);
+}
+
 TEST(SumoAgents, RealSceneIsRefusedNamingTheSceneAndWhatIsMissing) {
   const std::string dir = testing::Av2Dir(testing::kAv2Ids[0]);
   std::vector<Scenario> scenes;

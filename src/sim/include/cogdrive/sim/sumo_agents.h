@@ -37,7 +37,8 @@
 // libsumo is a process-wide singleton (one simulation per process): a SumoAgents holds a
 // process-wide mutex from construction to destruction, so co-simulated runs on several
 // threads (e.g. a multi-threaded batch) run one after the other; the rest of a run (the
-// predictor, the planner) is inside that lock too. Deterministic: the same scene, options
+// predictor, the planner) is inside that lock too. A second SumoAgents on a thread that
+// already holds one is refused (Error) instead of waiting for itself. Deterministic: the same scene, options
 // and ego inputs give the same states (SUMO's --seed is the task's).
 //
 // Errors (cogdrive::Error, naming the scene): not a generated scene (InputError naming what
