@@ -7,9 +7,8 @@
 #include "cogdrive/sim/agents.h"
 
 #if COGDRIVE_HAVE_LIBSUMO
-#include <unistd.h>
-
 #include <libsumo/libsumo.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -42,7 +41,8 @@ struct SumoAgents::Impl {};
 
 SumoAgents::SumoAgents(const Scenario& scenario, const std::string&, int, const SumoOptions&) {
   throw Error("scene " + scenario.id +
-              ": --agents sumo: built without libsumo (install Debian's sumo package, with libsumocpp.so and "
+              ": --agents sumo: built without libsumo (install Debian's sumo package, with "
+              "libsumocpp.so and "
               "/usr/include/libsumo, and reconfigure)");
 }
 SumoAgents::~SumoAgents() = default;
@@ -62,7 +62,10 @@ namespace fs = std::filesystem;
 class SumoLock {
  public:
   SumoLock() {
-    if (Held()) throw Error("--agents sumo: this thread already runs a SUMO co-simulation (libsumo runs one per process)");
+    if (Held())
+      throw Error(
+          "--agents sumo: this thread already runs a SUMO co-simulation (libsumo runs one per "
+          "process)");
     lock_ = std::unique_lock<std::mutex>(Mutex());
     Held() = true;
   }
@@ -84,7 +87,8 @@ class SumoLock {
 
 const SumoOptions& Validated(const SumoOptions& options) {
   std::string why;
-  if (!options.IsValid(&why)) throw ConfigError("sumo." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
+  if (!options.IsValid(&why))
+    throw ConfigError("sumo." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
   return options;
 }
 
@@ -102,9 +106,9 @@ struct SumoAgents::Impl {
   std::string ego_id, ego_sumo_id, work;
   int ego_track = -1, start_step = 0, last_step = 0;  // scene steps: the start, the last simulated
   bool loaded = false, ego_sized = false, ego_in_sumo = false;
-  std::map<std::string, std::vector<int>> tracks_of;  // SUMO id -> scene tracks (log order)
-  std::map<std::string, int> current;                 // SUMO id -> the track it drove last
-  std::vector<char> driven;                           // per track: SUMO drove it at some step
+  std::map<std::string, std::vector<int> > tracks_of;  // SUMO id -> scene tracks (log order)
+  std::map<std::string, int> current;                  // SUMO id -> the track it drove last
+  std::vector<char> driven;                            // per track: SUMO drove it at some step
   int replayed_steps = 0;
   double start_error_m = 0.0;
 
@@ -136,7 +140,8 @@ struct SumoAgents::Impl {
 
   // SUMO's state of vehicle or person `id` as a scene state (the FCD reader's conversion).
   AgentState StateOf(const std::string& id, bool person, double length_m) const {
-    const libsumo::TraCIPosition p = person ? libsumo::Person::getPosition(id) : libsumo::Vehicle::getPosition(id);
+    const libsumo::TraCIPosition p =
+        person ? libsumo::Person::getPosition(id) : libsumo::Vehicle::getPosition(id);
     const double angle = person ? libsumo::Person::getAngle(id) : libsumo::Vehicle::getAngle(id);
     const double speed = person ? libsumo::Person::getSpeed(id) : libsumo::Vehicle::getSpeed(id);
     const double heading = generate::HeadingFromSumoAngle(angle);
@@ -174,12 +179,13 @@ struct SumoAgents::Impl {
 
   void Load(const generate::SceneOrigin& origin, const std::string& work_base) {
     static std::atomic<int> counter{0};
-    work = (work_base.empty() ? fs::temp_directory_path().string() : work_base) + "/cogdrive-sumo-" +
-           std::to_string(::getpid()) + "-" + std::to_string(counter++);
+    work = (work_base.empty() ? fs::temp_directory_path().string() : work_base) +
+           "/cogdrive-sumo-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
     fs::remove_all(work);
     fs::create_directories(work);
     generate::Rng rng = generate::TaskRng(origin.options, origin.task_index);
-    generate::TaskSimulation task = generate::PrepareTask(origin.options, origin.task_index, work, rng);
+    generate::TaskSimulation task =
+        generate::PrepareTask(origin.options, origin.task_index, work, rng);
     task.sumo.fcd_file.clear();  // states come through libsumo
     std::vector<std::string> args = generate::SumoArguments(task.sumo);
     args.insert(args.end(), {"--log", task.sumo.log_file});
@@ -210,15 +216,20 @@ struct SumoAgents::Impl {
     });
     if (!ego_in_sumo)
       throw Error("scene " + scenario->id + ": ego '" + ego_id + "' (SUMO vehicle " + ego_sumo_id +
-                  ") is not in the rebuilt SUMO simulation at the start step " + std::to_string(start));
+                  ") is not in the rebuilt SUMO simulation at the start step " +
+                  std::to_string(start));
     if (start_error_m > max_error_m)
-      throw Error("scene " + scenario->id + ": the rebuilt SUMO simulation does not reproduce the log at the start (agent " +
-                  worst + " " + std::to_string(start_error_m) + " m from its logged position, more than sumo.max_start_error_m " +
-                  std::to_string(max_error_m) + "): generated by another version of the generator?");
+      throw Error("scene " + scenario->id +
+                  ": the rebuilt SUMO simulation does not reproduce the log at the start (agent " +
+                  worst + " " + std::to_string(start_error_m) +
+                  " m from its logged position, more than sumo.max_start_error_m " +
+                  std::to_string(max_error_m) +
+                  "): generated by another version of the generator?");
   }
 };
 
-SumoAgents::SumoAgents(const Scenario& scenario, const std::string& ego_id, int start_step, const SumoOptions& options)
+SumoAgents::SumoAgents(const Scenario& scenario, const std::string& ego_id, int start_step,
+                       const SumoOptions& options)
     : impl_((Validated(options), std::make_unique<Impl>())) {
   Impl& m = *impl_;
   m.scenario = &scenario;
@@ -230,7 +241,8 @@ SumoAgents::SumoAgents(const Scenario& scenario, const std::string& ego_id, int 
     m.tracks_of[SumoId(scenario.tracks[i].id)].push_back(static_cast<int>(i));
     if (scenario.tracks[i].id == ego_id) m.ego_track = static_cast<int>(i);
   }
-  const generate::SceneOrigin origin = generate::GeneratedSceneOrigin(scenario, options.generate_config);
+  const generate::SceneOrigin origin =
+      generate::GeneratedSceneOrigin(scenario, options.generate_config);
   m.Load(origin, options.work_dir);
   m.RunToStart(origin, start_step, options.max_start_error_m);
 }
@@ -249,7 +261,8 @@ void SumoAgents::Step(int t, const EgoView* ego_next, Scenario* scene) {
         m.ego_sized = true;
       }
       const Vec2 front = generate::SumoPositionFromCentre(box.center, box.heading, box.length_m);
-      libsumo::Vehicle::moveToXY(m.ego_sumo_id, "", 0, front.x, front.y, generate::SumoAngleFromHeading(box.heading),
+      libsumo::Vehicle::moveToXY(m.ego_sumo_id, "", 0, front.x, front.y,
+                                 generate::SumoAngleFromHeading(box.heading),
                                  /*keepRoute=*/1);
     }
     libsumo::Simulation::step();
@@ -271,7 +284,9 @@ void SumoAgents::Step(int t, const EgoView* ego_next, Scenario* scene) {
   }
   // Agents SUMO does not have now replay their log.
   for (size_t i = 0; i < log.tracks.size(); ++i) {
-    if (set[i] || static_cast<int>(i) == m.ego_track || t + 1 >= static_cast<int>(log.tracks[i].states.size())) continue;
+    if (set[i] || static_cast<int>(i) == m.ego_track ||
+        t + 1 >= static_cast<int>(log.tracks[i].states.size()))
+      continue;
     const AgentState& logged = log.tracks[i].states[t + 1];
     scene->tracks[i].states[t + 1] = logged;
     if (logged.valid) ++m.replayed_steps;
@@ -294,7 +309,8 @@ void SumoAgents::Summarise(AgentsSummary* s) const {
       ++s->replay;
       const Track& t = m.scenario->tracks[i];
       bool logged = false;  // in the log at a step SUMO simulated
-      for (int k = m.start_step + 1; k <= std::min(m.last_step, static_cast<int>(t.states.size()) - 1) && !logged; ++k)
+      for (int k = m.start_step + 1;
+           k <= std::min(m.last_step, static_cast<int>(t.states.size()) - 1) && !logged; ++k)
         logged = t.states[k].valid;
       s->replayed_ids[id] = logged ? "not in SUMO during the run" : "not in the log during the run";
     }

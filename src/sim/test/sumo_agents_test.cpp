@@ -2,6 +2,8 @@
 // simulation reproduces the log at the start; runs are deterministic, also on two threads at
 // once (libsumo is one simulation per process: the runs take turns); SUMO's follower stops
 // behind a standing ego that its log drives into; a real AV2 scene is refused by name.
+#include "cogdrive/sim/sumo_agents.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -20,7 +22,6 @@
 #include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
-#include "cogdrive/sim/sumo_agents.h"
 #include "test_data.h"
 
 namespace cogdrive::sim {
@@ -29,7 +30,8 @@ namespace {
 // A temporary folder of this process (ctest runs tests in parallel processes), removed at exit.
 struct ProcessDir {
   std::string path;
-  explicit ProcessDir(const std::string& name) : path(testing::TempDir(name + "_" + std::to_string(::getpid()))) {}
+  explicit ProcessDir(const std::string& name)
+      : path(testing::TempDir(name + "_" + std::to_string(::getpid()))) {}
   ~ProcessDir() {
     std::error_code ec;
     std::filesystem::remove_all(path, ec);
@@ -70,10 +72,13 @@ const std::vector<Scenario>& GeneratedScenes() {
 std::string Fingerprint(const SimRun& run) {
   std::ostringstream s;
   s.precision(17);
-  for (const EgoSample& e : run.ego) s << e.x << ' ' << e.y << ' ' << e.heading << ' ' << e.v << '\n';
+  for (const EgoSample& e : run.ego)
+    s << e.x << ' ' << e.y << ' ' << e.heading << ' ' << e.v << '\n';
   for (const Track& t : run.scene.tracks)
     for (int k = run.start_step; k <= run.end_step; ++k)
-      if (t.states[k].valid) s << t.id << ' ' << k << ' ' << t.states[k].x << ' ' << t.states[k].y << ' ' << t.states[k].heading << '\n';
+      if (t.states[k].valid)
+        s << t.id << ' ' << k << ' ' << t.states[k].x << ' ' << t.states[k].y << ' '
+          << t.states[k].heading << '\n';
   return s.str();
 }
 
@@ -154,10 +159,11 @@ TEST(SumoAgents, FollowerStopsBehindAStandingEgoWhereItsLogDrivesIntoIt) {
       EXPECT_GT(min_gap, 0.0) << "SUMO's follower drove into the standing ego";
       EXPECT_LT(min_gap, 15.0) << "it stops behind the ego, not somewhere else";
       EXPECT_LT(end_speed, 1.0);  // SUMO's Krauss model creeps up to its min gap (2-3 m here)
-      return;  // one pair shows it
+      return;                     // one pair shows it
     }
   }
-  FAIL() << "no vehicle pair in the generated scenes where a follower's log drives into a standing vehicle";
+  FAIL() << "no vehicle pair in the generated scenes where a follower's log drives into a standing "
+            "vehicle";
 }
 
 // The start check: with a tolerance below the log's smoothing the rebuilt simulation is
@@ -174,7 +180,8 @@ TEST(SumoAgents, FailedStartCheckNamesTheAgentAndTheNextRunWorks) {
   } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(scene.id), std::string::npos) << what;
-    EXPECT_NE(what.find("does not reproduce the log at the start (agent "), std::string::npos) << what;
+    EXPECT_NE(what.find("does not reproduce the log at the start (agent "), std::string::npos)
+        << what;
   }
   {
     SumoAgents agents(scene, scene.focal_track_id, 40, SumoOptions{});
@@ -206,7 +213,9 @@ TEST(SumoAgents, RealSceneIsRefusedNamingTheSceneAndWhatIsMissing) {
   } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find(scenes[0].id), std::string::npos) << what;
-    EXPECT_NE(what.find(SumoAvailable() ? "not a generated scene" : "built without libsumo"), std::string::npos) << what;
+    EXPECT_NE(what.find(SumoAvailable() ? "not a generated scene" : "built without libsumo"),
+              std::string::npos)
+        << what;
   }
   // In a batch: the scene is skipped and named, the batch goes on.
   BatchOptions b;

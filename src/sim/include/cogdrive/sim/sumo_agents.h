@@ -38,8 +38,8 @@
 // process-wide mutex from construction to destruction, so co-simulated runs on several
 // threads (e.g. a multi-threaded batch) run one after the other; the rest of a run (the
 // predictor, the planner) is inside that lock too. A second SumoAgents on a thread that
-// already holds one is refused (Error) instead of waiting for itself. Deterministic: the same scene, options
-// and ego inputs give the same states (SUMO's --seed is the task's).
+// already holds one is refused (Error) instead of waiting for itself. Deterministic: the same
+// scene, options and ego inputs give the same states (SUMO's --seed is the task's).
 //
 // Errors (cogdrive::Error, naming the scene): not a generated scene (InputError naming what
 // is missing), no generate_config.json, netconvert failing, SUMO refusing the setup or a
@@ -58,10 +58,10 @@ struct AgentsSummary;
 struct EgoView;
 
 // The one field list of SumoOptions: X(type, name, default) per field.
-#define COGDRIVE_SUMO_OPTION_FIELDS(X)                                                                 \
-  X(std::string, generate_config, "")   /* the run's generate_config.json ("": beside the shard) */   \
-  X(std::string, work_dir, "")          /* network + demand per run ("": the system temp folder) */   \
-  X(double, max_start_error_m, 1.0)     /* SUMO vs the log at the start (smoothing: a few cm) */
+#define COGDRIVE_SUMO_OPTION_FIELDS(X)                                                            \
+  X(std::string, generate_config, "") /* the run's generate_config.json ("": beside the shard) */ \
+  X(std::string, work_dir, "")        /* network + demand per run ("": the system temp folder) */ \
+  X(double, max_start_error_m, 1.0)   /* SUMO vs the log at the start (smoothed log: <= 0.2 m) */
 
 struct SumoOptions {
 #define COGDRIVE_SUMO_FIELD(type, name, value) type name = value;
@@ -84,7 +84,8 @@ bool SumoAvailable();
 class SumoAgents {
  public:
   // Rebuilds and runs the scene's SUMO simulation to start_step (scene steps). Throws as above.
-  SumoAgents(const Scenario& scenario, const std::string& ego_id, int start_step, const SumoOptions& options);
+  SumoAgents(const Scenario& scenario, const std::string& ego_id, int start_step,
+             const SumoOptions& options);
   ~SumoAgents();  // closes the simulation, removes the work folder, releases the lock
   SumoAgents(const SumoAgents&) = delete;
   SumoAgents& operator=(const SumoAgents&) = delete;
