@@ -77,6 +77,7 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   j["route_source"] = route_source;
   j["agents"] = agents;
   s.idm.ForEachField([&](const char* name, double value) { j["idm"][name] = value; });
+  s.sumo.ForEachField([&](const char* name, const auto& value) { j["sumo"][name] = value; });
   j["route_length_m"] = s.route_length_m;
   j["agent_radius_m"] = s.agent_radius_m;
   j["ignore_followers"] = s.ignore_followers;
