@@ -37,19 +37,21 @@ if(COGDRIVE_WITH_TORCH)
     message(STATUS "LibTorch not found: building without src/model and src/train")
   endif()
 endif()
-# libsumo (SUMO's in-process C++ API: `cogdrive sim --agents sumo`, src/sim/src/sumo_agents.cpp).
-# Debian's sumo package ships libsumocpp.so and /usr/include/libsumo; without them the build
-# still works and --agents sumo fails with "built without libsumo".
+# libtraci (SUMO's C++ TraCI client, the libsumo API over a socket to a `sumo` process:
+# `cogdrive sim --agents sumo`, src/sim/src/sumo_agents.cpp). Debian's sumo package ships
+# libtracicpp.so and /usr/include/libsumo; without them the build still works and --agents sumo
+# fails with "built without libsumo". (In-process libsumocpp was used first: a SUMO crash then
+# took the whole batch down.)
 option(COGDRIVE_WITH_LIBSUMO "Link libsumo for SUMO co-simulation (cogdrive sim --agents sumo)" ON)
 set(COGDRIVE_HAVE_LIBSUMO OFF)
 if(COGDRIVE_WITH_LIBSUMO)
-  find_library(LIBSUMO_LIBRARY sumocpp)
-  find_path(LIBSUMO_INCLUDE_DIR libsumo/libsumo.h)
-  if(LIBSUMO_LIBRARY AND LIBSUMO_INCLUDE_DIR)
+  find_library(LIBTRACI_LIBRARY tracicpp)
+  find_path(LIBTRACI_INCLUDE_DIR libsumo/libtraci.h)
+  if(LIBTRACI_LIBRARY AND LIBTRACI_INCLUDE_DIR)
     set(COGDRIVE_HAVE_LIBSUMO ON)
     add_library(libsumo_dep INTERFACE)
-    target_link_libraries(libsumo_dep INTERFACE ${LIBSUMO_LIBRARY})
-    target_include_directories(libsumo_dep INTERFACE ${LIBSUMO_INCLUDE_DIR})
+    target_link_libraries(libsumo_dep INTERFACE ${LIBTRACI_LIBRARY})
+    target_include_directories(libsumo_dep INTERFACE ${LIBTRACI_INCLUDE_DIR})
     target_compile_definitions(libsumo_dep INTERFACE COGDRIVE_HAVE_LIBSUMO=1)
   else()
     message(STATUS "libsumo not found: building without SUMO co-simulation (--agents sumo)")

@@ -7,8 +7,21 @@
 #include "cogdrive/sim/agents.h"
 
 #if COGDRIVE_HAVE_LIBSUMO
-#include <libsumo/libsumo.h>
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <libsumo/libtraci.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <thread>
 
 #include <algorithm>
 #include <atomic>
@@ -22,6 +35,8 @@
 #include "cogdrive/generate/scene_origin.h"
 #include "cogdrive/generate/sumo_run.h"
 #endif
+
+extern char** environ;
 
 namespace cogdrive::sim {
 
@@ -98,12 +113,74 @@ std::string SumoId(const std::string& track_id) {
   return hash == std::string::npos ? track_id : track_id.substr(0, hash);
 }
 
+// A TCP port free now (bound to port 0, read back, released).
+int FreePort() {
+  const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  a.sin_port = 0;
+  socklen_t len = sizeof(a);
+  int port = 0;
+  if (fd >= 0 && ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a)) == 0 &&
+      ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) == 0)
+    port = ntohs(a.sin_port);
+  if (fd >= 0) ::close(fd);
+  if (port == 0) throw Error("--agents sumo: no free TCP port for SUMO's TraCI server");
+  return port;
+}
+
+// Starts argv (argv[0] a path) with stdout and stderr to out_path; the pid, or -1.
+pid_t Spawn(const std::vector<std::string>& argv, const std::string& out_path) {
+  std::vector<char*> cargs;
+  for (const std::string& a : argv) cargs.push_back(const_cast<char*>(a.c_str()));
+  cargs.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 1, 2);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, cargs[0], &actions, nullptr, cargs.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 ? pid : -1;
+}
+
+// Whether a socket listens on local TCP `port` (Linux: /proc/net/tcp, state 0A).
+bool Listening(int port) {
+  char want[8];
+  std::snprintf(want, sizeof(want), ":%04X", port);
+  for (const char* table : {"/proc/net/tcp", "/proc/net/tcp6"}) {
+    std::ifstream in(table);
+    std::string line;
+    std::getline(in, line);  // header
+    while (std::getline(in, line)) {
+      std::istringstream row(line);
+      std::string slot, local, remote, state;
+      row >> slot >> local >> remote >> state;
+      if (state == "0A" && local.size() >= 5 && local.compare(local.size() - 5, 5, want) == 0) return true;
+    }
+  }
+  return false;
+}
+
+// Waits (up to 60 s, 5 ms polls) until `port` listens, false if `pid` ends first or it times out.
+bool WaitListening(int port, pid_t pid) {
+  for (int i = 0; i < 12000; ++i) {
+    if (Listening(port)) return true;
+    int status = 0;
+    if (::waitpid(pid, &status, WNOHANG) == pid) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return false;
+}
+
 }  // namespace
 
 struct SumoAgents::Impl {
   SumoLock lock;  // first: released last
   const Scenario* scenario = nullptr;
-  std::string ego_id, ego_sumo_id, work;
+  std::string ego_id, ego_sumo_id, work, label;  // label: the TraCI connection
+  pid_t server = -1;                              // the sumo process
   int ego_track = -1, start_step = 0, last_step = 0;  // scene steps: the start, the last simulated
   bool loaded = false, ego_sized = false, ego_in_sumo = false;
   std::map<std::string, std::vector<int> > tracks_of;  // SUMO id -> scene tracks (log order)
@@ -114,9 +191,17 @@ struct SumoAgents::Impl {
 
   ~Impl() {
     if (loaded) try {
-        libsumo::Simulation::close();
+        libtraci::Simulation::switchConnection(label);
+        libtraci::Simulation::close();
       } catch (...) {
       }
+    if (server > 0) {  // reap it; after a failed connection it may still run
+      int status = 0;
+      if (::waitpid(server, &status, WNOHANG) == 0) {
+        ::kill(server, SIGKILL);
+        ::waitpid(server, &status, 0);
+      }
+    }
     std::error_code ec;
     if (!work.empty()) fs::remove_all(work, ec);
   }
@@ -141,9 +226,9 @@ struct SumoAgents::Impl {
   // SUMO's state of vehicle or person `id` as a scene state (the FCD reader's conversion).
   AgentState StateOf(const std::string& id, bool person, double length_m) const {
     const libsumo::TraCIPosition p =
-        person ? libsumo::Person::getPosition(id) : libsumo::Vehicle::getPosition(id);
-    const double angle = person ? libsumo::Person::getAngle(id) : libsumo::Vehicle::getAngle(id);
-    const double speed = person ? libsumo::Person::getSpeed(id) : libsumo::Vehicle::getSpeed(id);
+        person ? libtraci::Person::getPosition(id) : libtraci::Vehicle::getPosition(id);
+    const double angle = person ? libtraci::Person::getAngle(id) : libtraci::Vehicle::getAngle(id);
+    const double speed = person ? libtraci::Person::getSpeed(id) : libtraci::Vehicle::getSpeed(id);
     const double heading = generate::HeadingFromSumoAngle(angle);
     const Vec2 c = generate::CentreFromSumoPosition({p.x, p.y}, heading, length_m, person);
     AgentState s;
@@ -163,7 +248,7 @@ struct SumoAgents::Impl {
     bool ego = false;
     for (bool person : {false, true}) {
       const std::vector<std::string> ids =
-          person ? libsumo::Person::getIDList() : libsumo::Vehicle::getIDList();
+          person ? libtraci::Person::getIDList() : libtraci::Vehicle::getIDList();
       for (const std::string& id : ids) {
         if (!person && id == ego_sumo_id) {
           ego = true;
@@ -189,11 +274,39 @@ struct SumoAgents::Impl {
     task.sumo.fcd_file.clear();  // states come through libsumo
     std::vector<std::string> args = generate::SumoArguments(task.sumo);
     args.insert(args.end(), {"--log", task.sumo.log_file});
+    // SUMO runs in its own process, driven through libtraci: a crash inside SUMO (1.15
+    // segfaults in MSLaneChanger::continueChange on highway_merge-4242-6-22-v32) ends this
+    // run with an error instead of the whole batch. Started here (not by
+    // libtraci::Simulation::start, which polls the port once a second and prints each retry):
+    // its output goes to the log, and the connection is made once SUMO listens.
+    const std::string binary = generate::FindOnPath(task.sumo.sumo_binary);
+    if (binary.empty())
+      throw Error("scene " + scenario->id + ": --agents sumo: " + task.sumo.sumo_binary +
+                  " not found on PATH: install the Debian package sumo");
+    // A write to a SUMO that died raises SIGPIPE, whose default action ends this process:
+    // ignored (once, unless the program installed a handler), so the write fails instead.
+    static const bool sigpipe_ignored = [] {
+      struct sigaction old_action {};
+      if (::sigaction(SIGPIPE, nullptr, &old_action) == 0 && old_action.sa_handler == SIG_DFL)
+        ::signal(SIGPIPE, SIG_IGN);
+      return true;
+    }();
+    (void)sigpipe_ignored;
+    const int port = FreePort();
+    args.insert(args.begin(), binary);
+    args.insert(args.end(), {"--remote-port", std::to_string(port), "--num-clients", "1"});
+    server = Spawn(args, work + "/sumo.out");
+    if (server <= 0) throw Error("scene " + scenario->id + ": --agents sumo: could not start " + binary);
+    if (!WaitListening(port, server))
+      throw Error("scene " + scenario->id + ": --agents sumo: the sumo process did not open its TraCI port " +
+                  std::to_string(port) + " (its output: " + work + "/sumo.out)");
+    static std::atomic<int> connections{0};
+    label = "cogdrive-" + std::to_string(::getpid()) + "-" + std::to_string(connections++);
     try {
-      loaded = true;  // close() also after a failed load
-      libsumo::Simulation::load(args);
+      loaded = true;  // close() also after a failed connection
+      libtraci::Simulation::init(port, 1, "localhost", label);
     } catch (const std::exception& e) {
-      Fail("could not load the rebuilt simulation (" + work + ")", e);
+      Fail("could not connect to the rebuilt simulation (" + work + ")", e);
     }
   }
 
@@ -203,7 +316,7 @@ struct SumoAgents::Impl {
     // clock advances): the FCD step of scene step k is origin.first_step + k.
     const int steps = origin.first_step + start + 1;
     try {
-      for (int n = 0; n < steps; ++n) libsumo::Simulation::step();
+      for (int n = 0; n < steps; ++n) libtraci::Simulation::step();
     } catch (const std::exception& e) {
       Fail("stepping to the start", e);
     }
@@ -256,18 +369,18 @@ void SumoAgents::Step(int t, const EgoView* ego_next, Scenario* scene) {
     if (ego_next && m.ego_in_sumo) {
       const OrientedBox& box = ego_next->box;
       if (!m.ego_sized) {
-        libsumo::Vehicle::setLength(m.ego_sumo_id, box.length_m);
-        libsumo::Vehicle::setWidth(m.ego_sumo_id, box.width_m);
+        libtraci::Vehicle::setLength(m.ego_sumo_id, box.length_m);
+        libtraci::Vehicle::setWidth(m.ego_sumo_id, box.width_m);
         m.ego_sized = true;
       }
       const Vec2 front = generate::SumoPositionFromCentre(box.center, box.heading, box.length_m);
-      libsumo::Vehicle::moveToXY(m.ego_sumo_id, "", 0, front.x, front.y,
+      libtraci::Vehicle::moveToXY(m.ego_sumo_id, "", 0, front.x, front.y,
                                  generate::SumoAngleFromHeading(box.heading),
                                  /*keepRoute=*/1);
     }
-    libsumo::Simulation::step();
+    libtraci::Simulation::step();
   } catch (const std::exception& e) {
-    m.Fail("step " + std::to_string(t), e);
+    m.Fail("step " + std::to_string(t) + " (the sumo process ended or refused the step)", e);
   }
   m.last_step = t + 1;
   std::vector<char> set(log.tracks.size(), 0);

@@ -1,15 +1,18 @@
 // SUMO co-simulation (`--agents sumo`, issue 15) on a scene generated here: the rebuilt
 // simulation reproduces the log at the start; runs are deterministic, also on two threads at
-// once (libsumo is one simulation per process: the runs take turns); SUMO's follower stops
-// behind a standing ego that its log drives into; a real AV2 scene is refused by name.
+// once (the runs take turns); SUMO's follower stops behind a standing ego that its log drives
+// into; a SUMO process that dies mid-run is an error, not a crash; a real AV2 scene is
+// refused by name.
 #include "cogdrive/sim/sumo_agents.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 #include <thread>
 
@@ -196,6 +199,48 @@ TEST(SumoAgents, FailedStartCheckNamesTheAgentAndTheNextRunWorks) {
   SumoOptions bad;
   bad.max_start_error_m = 0.0;
   EXPECT_THROW(SumoAgents(scene, scene.focal_track_id, 40, bad), ConfigError);
+}
+
+// Kills this process's `sumo` children (the co-simulation's server), as a crash inside SUMO
+// would end them; returns how many.
+int KillSumoChildren() {
+  int killed = 0;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    std::ifstream stat(entry.path() / "stat");
+    std::string pid, comm, state, ppid;
+    if (!(stat >> pid >> comm >> state >> ppid)) continue;
+    if (comm == "(sumo)" && ppid == std::to_string(::getpid()) && ::kill(std::stoi(pid), SIGKILL) == 0)
+      ++killed;
+  }
+  return killed;
+}
+
+// SUMO runs in its own process: when it dies mid-run (SUMO 1.15 segfaults on
+// highway_merge-4242-6-22-v32 of out/gen240, docs/SIM.md), the run ends with an Error naming
+// the scene and the step, and the next run works.
+TEST(SumoAgents, ADeadSumoProcessIsAnErrorAndTheNextRunWorks) {
+  SKIP_WITHOUT_LIBSUMO();
+  const Scenario& scene = GeneratedScenes().front();
+  {
+    SumoAgents agents(scene, scene.focal_track_id, 40, SumoOptions{});
+    Scenario live = scene;
+    agents.Step(40, nullptr, &live);
+    ASSERT_EQ(KillSumoChildren(), 1);
+    try {
+      for (int t = 41; t < 60; ++t) agents.Step(t, nullptr, &live);
+      FAIL() << "expected an error once the sumo process is gone";
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(scene.id), std::string::npos) << what;
+      EXPECT_NE(what.find("SUMO step 41"), std::string::npos) << what;
+    }
+  }
+  SumoAgents next(scene, scene.focal_track_id, 40, SumoOptions{});
+  Scenario live = scene;
+  next.Step(40, nullptr, &live);
+  AgentsSummary summary;
+  next.Summarise(&summary);
+  EXPECT_GT(summary.reactive, 0);
 }
 
 TEST(SumoAgents, RealSceneIsRefusedNamingTheSceneAndWhatIsMissing) {

@@ -1,5 +1,7 @@
 // cogdrive/sim/sumo_agents.h — the other agents of a generated scene driven by SUMO itself
-// (`cogdrive sim --agents sumo`, issue 15), co-simulated in process through libsumo.
+// (`cogdrive sim --agents sumo`, issue 15), co-simulated with a `sumo` process through
+// libtraci (SUMO's TraCI client, libsumo's API over a socket): a crash inside SUMO ends the
+// run with an Error naming the scene and step, not the caller's process.
 //
 // Frames and units: SUMO's network frame is the generated scene's map frame; metres, seconds,
 // m/s. One SUMO step = one scene step (0.1 s).
@@ -9,7 +11,7 @@
 //      seed, task, layout and the run's generate_config.json beside its shard):
 //      generate::PrepareTask builds the network and writes the demand (drivers and rare
 //      behaviours) exactly as the generator did, into a work folder removed afterwards.
-//   2. SUMO is loaded through libsumo with the generator's command line
+//   2. SUMO is started (libtraci::Simulation::start) with the generator's command line
 //      (generate::SumoArguments, without FCD output) and stepped to the scene's start step.
 //      There every vehicle and person SUMO has must be within max_start_error_m of its
 //      logged state (the log is SUMO's own FCD, smoothed over +-0.3 s), otherwise the run
@@ -17,7 +19,7 @@
 //      one that made the scene (another generator version).
 //   3. Every step t -> t + 1: the simulated ego (the scene's ego/focal SUMO vehicle; a track
 //      "<id>#<n>" is SUMO vehicle <id>) is put at its pose at t + 1 with
-//      libsumo::Vehicle::moveToXY, keepRoute = 1 (mapped onto the nearest lane of its own
+//      Vehicle::moveToXY, keepRoute = 1 (mapped onto the nearest lane of its own
 //      SUMO route, so it stays a vehicle on the network: followers brake for it through the
 //      car-following model, lane changers and junction foes see it through the lane-change
 //      and junction models; SUMO derives its speed from the distance moved), its length and
@@ -34,7 +36,10 @@
 //      are not tracks of the scene are not added to it.
 //   The ego in SUMO: if SUMO removes it (its route ends), the others no longer see it.
 //
-// libsumo is a process-wide singleton (one simulation per process): a SumoAgents holds a
+// The sumo process is started here (stdout and stderr to its work folder) and connected
+// to once it listens. SIGPIPE is set to ignored at the first run when it has its default
+// action, so writing to a SUMO that died fails (an Error) instead of ending the process.
+// libtraci sends every call to one current connection per process: a SumoAgents holds a
 // process-wide mutex from construction to destruction, so co-simulated runs on several
 // threads (e.g. a multi-threaded batch) run one after the other; the rest of a run (the
 // predictor, the planner) is inside that lock too. A second SumoAgents on a thread that
