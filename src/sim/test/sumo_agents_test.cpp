@@ -169,6 +169,15 @@ TEST(SumoAgents, FollowerStopsBehindAStandingEgoWhereItsLogDrivesIntoIt) {
             "vehicle";
 }
 
+// One step of a co-simulation of `scene` from step 40, with SUMO driving its agents.
+void ExpectAStepDrivenBySumo(SumoAgents& agents, const Scenario& scene) {
+  Scenario live = scene;
+  agents.Step(40, nullptr, &live);
+  AgentsSummary summary;
+  agents.Summarise(&summary);
+  EXPECT_GT(summary.reactive, 0);
+}
+
 // The start check: with a tolerance below the log's smoothing the rebuilt simulation is
 // refused, naming the scene and the agent; SUMO is closed again, so the next run works; a
 // nested run on the same thread and a bad option are errors, not a deadlock.
@@ -188,11 +197,7 @@ TEST(SumoAgents, FailedStartCheckNamesTheAgentAndTheNextRunWorks) {
   }
   {
     SumoAgents agents(scene, scene.focal_track_id, 40, SumoOptions{});
-    Scenario live = scene;
-    agents.Step(40, nullptr, &live);
-    AgentsSummary summary;
-    agents.Summarise(&summary);
-    EXPECT_GT(summary.reactive, 0);
+    ExpectAStepDrivenBySumo(agents, scene);
     // A second co-simulation on this thread while the first runs would wait for itself.
     EXPECT_THROW(SumoAgents(scene, scene.focal_track_id, 40, SumoOptions{}), Error);
   }
@@ -236,11 +241,7 @@ TEST(SumoAgents, ADeadSumoProcessIsAnErrorAndTheNextRunWorks) {
     }
   }
   SumoAgents next(scene, scene.focal_track_id, 40, SumoOptions{});
-  Scenario live = scene;
-  next.Step(40, nullptr, &live);
-  AgentsSummary summary;
-  next.Summarise(&summary);
-  EXPECT_GT(summary.reactive, 0);
+  ExpectAStepDrivenBySumo(next, scene);
 }
 
 TEST(SumoAgents, RealSceneIsRefusedNamingTheSceneAndWhatIsMissing) {
