@@ -94,18 +94,21 @@ std::optional<LaneMatch> LaneGraph::NearestLane(Vec2 p, double radius_m,
   return matches.front();
 }
 
+// How much of a driven path (m) decides a lane at a fork or a junction entry
+// (RouteAlongPath, LaneAlongPath).
+constexpr double kPathLookAheadM = 15.0;
+
 std::optional<LaneMatch> LaneGraph::LaneAlongPath(Vec2 p, double radius_m, double heading,
                                                   const Polyline& path) const {
-  constexpr double kLookAheadM = 15.0;
   std::optional<LaneMatch> best;
   double best_score = 0.0;
   for (const LaneMatch& m : NearestLanes(p, radius_m, heading)) {
     if (std::abs(m.heading_error) > 1.0) continue;
     if (path.size() < 2) return m;
-    const Polyline line = RouteCenterline(RouteAlongPath(m.lane_id, path, kLookAheadM + 5.0, m.s));
+    const Polyline line = RouteCenterline(RouteAlongPath(m.lane_id, path, kPathLookAheadM + 5.0, m.s));
     double score = 0.0, along = 0.0;
     int count = 0;
-    for (size_t i = 0; i < path.size() && along <= kLookAheadM; ++i) {
+    for (size_t i = 0; i < path.size() && along <= kPathLookAheadM; ++i) {
       if (i > 0) along += Distance(path[i], path[i - 1]);
       score += Project(line, path[i]).distance;
       ++count;
@@ -157,18 +160,17 @@ std::vector<int64_t> LaneGraph::RouteAlongPath(int64_t lane_id, const Polyline& 
   while (covered < min_length_m) {
     const LaneSegment& lane = map_->lane_segments[*IndexOf(route.back())];
     const double lane_length = Length(lane.centerline);
-    // The path's points beyond this lane's end, up to kLookAheadM of path length: a
+    // The path's points beyond this lane's end, up to kPathLookAheadM of path length: a
     // successor is judged by where the path goes, not by its first metre (there every
     // successor starts at the same point, and a path offset to one side picked the lane on
     // that side; 08a8b0c9's AV, 1.6 m left of its lane, was routed left where it turned right).
-    constexpr double kLookAheadM = 15.0;
     std::vector<Vec2> beyond;
     std::vector<double> beyond_s;  // path length from the first beyond point, m
     for (size_t i = next_point; i < path.size(); ++i) {
       const Projection pr = Project(lane.centerline, path[i]);
       if (pr.s >= lane_length - 1e-6) {
         const double s = beyond.empty() ? 0.0 : beyond_s.back() + Distance(path[i], beyond.back());
-        if (s > kLookAheadM) break;
+        if (s > kPathLookAheadM) break;
         beyond.push_back(path[i]);
         beyond_s.push_back(s);
       } else if (beyond.empty()) {

@@ -72,15 +72,16 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// libsumo runs one simulation per process: a co-simulated run holds this lock from start to
-// end. A second SumoAgents on a thread that holds it would wait for itself: refused instead.
+// libtraci sends every call to one current connection per process: a co-simulated run holds
+// this lock from start to end. A second SumoAgents on a thread that holds it would wait for
+// itself: refused instead.
 class SumoLock {
  public:
   SumoLock() {
     if (Held())
       throw Error(
-          "--agents sumo: this thread already runs a SUMO co-simulation (libsumo runs one per "
-          "process)");
+          "--agents sumo: this thread already runs a SUMO co-simulation (libtraci drives one at a "
+          "time per process)");
     lock_ = std::unique_lock<std::mutex>(Mutex());
     Held() = true;
   }
