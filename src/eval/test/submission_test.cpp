@@ -46,7 +46,9 @@ std::string ErrorOf(const std::function<void()>& f) { return testing::ErrorMessa
 class SubmissionCodecTest : public ::testing::TestWithParam<pq::WriteCodec> {};
 
 TEST_P(SubmissionCodecTest, RoundTripNormalisesTheScenarioProbabilities) {
-  const std::string path = testing::TempDir("submission_roundtrip") + "/s.parquet";
+  // One folder per codec: ctest runs the two instances at once, in two processes.
+  const std::string path =
+      testing::TempDir("submission_roundtrip_" + std::to_string(static_cast<int>(GetParam()))) + "/s.parquet";
   SubmissionOptions options;
   options.codec = GetParam();
   const SubmissionSummary summary = WriteSubmission(path, Sample(), options);
