@@ -10,6 +10,8 @@
 #      (issue 14, where the probabilities are what changed) the lowest brier-minFDE_6 (AV2's
 #      ranking metric: the best mode's error plus (1 - its probability)^2) among the
 #      candidates whose minFDE_6 and MR_6 beat lane-following's, ece_6 and mean_p_best_6 shown;
+#      TARGETS=scored (or all) scores every such track instead of the focal alone
+#      (`eval --targets`), for a model judged on all the agents it forecasts;
 #   3. OUT_DIR/selection.md (a table of every candidate and the choice; tools/model_card.py
 #      --notes appends it to the card) and the chosen NAME on stdout.
 # Example:
@@ -22,12 +24,13 @@ VAL=${2:?usage: tools/select_on_validation.sh OUT_DIR VAL_DIR NAME=CHECKPOINT...
 shift 2
 [ $# -ge 1 ] || { echo "select_on_validation: no candidates" >&2; exit 1; }
 BIN=${COGDRIVE_BIN:-build/bin/cogdrive}
+TARGETS=${TARGETS:-focal}
 mkdir -p "$OUT"
 run_eval() {  # run_eval OUT_JSON ARGS...
   local out=$1; shift
   [ -f "$out" ] && return
   echo "select_on_validation: cogdrive eval $*" >&2
-  nice -n 10 "$BIN" eval "$@" --json --no-progress > "$out.tmp"
+  nice -n 10 "$BIN" eval "$@" --targets "$TARGETS" --json --no-progress > "$out.tmp"
   mv -f "$out.tmp" "$out"
 }
 names=()
@@ -38,9 +41,9 @@ for spec in "$@"; do
   names+=("$name=$ckpt")
 done
 run_eval "$OUT/lane-following.json" --data "$VAL" --predictor lane-following
-python3 - "$OUT" "$VAL" "${RULE:-mr}" "${names[@]}" <<'PY'
+python3 - "$OUT" "$VAL" "${RULE:-mr}" "$TARGETS" "${names[@]}" <<'PY'
 import json, os, sys
-out, val, rule, specs = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
+out, val, rule, targets, specs = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5:]
 if rule not in ("mr", "brier"):
     sys.exit(f"select_on_validation: RULE={rule}: expected mr or brier")
 def metrics(path):
@@ -63,7 +66,8 @@ else:
             "(all candidates when none does)")
     ok = [r for r in rows if r[2]["fde"] < lf["fde"] and r[2]["mr"] < lf["mr"]] or rows
     chosen = min(ok, key=lambda r: r[2]["brier"])
-lines = [f"## Model selection (validation set `{val}`, {lf['n']} scenes, {lf['rare_n']} with a rare behaviour)", "",
+lines = [f"## Model selection (validation set `{val}`, {lf['n']} scenes, {lf['rare_n']} with a rare behaviour, "
+         f"targets: {targets})", "",
          f"Written by `tools/select_on_validation.sh`. Rule, fixed before the candidates were scored: {text}. "
          "The held-out numbers above were not used for the choice.", "",
          "| candidate | checkpoint | minFDE_6 | MR_6 | brier-minFDE_6 | ece_6 | mean p best | rare minFDE_6 | rare MR_6 | chosen |",

@@ -3,6 +3,7 @@
 #   1. `cogdrive eval --json` of the checkpoint and of both baselines on the held-out
 #      generated set (HELDOUT, default out/shipped/heldout) and on the real Argoverse 2
 #      scenarios (AV2, default ../shared/data/av2) into RUN_DIR/eval/{heldout,av2}_*.json,
+#      each also with `--targets scored` (RUN_DIR/eval/{heldout,av2}_scored_*.json),
 #      with the exact commands in RUN_DIR/eval/commands.txt (each eval is skipped when its
 #      JSON exists: a killed run resumes);
 #   2. unless SHIP=0: the checkpoint is first copied to models/cogdrive.pt (and evaluated
@@ -54,6 +55,10 @@ for ds in heldout "$REAL_KEY"; do
   run_eval "$E/${ds}_model.json" --data "$data" --model "$CKPT"
   run_eval "$E/${ds}_constant-velocity.json" --data "$data" --predictor constant-velocity
   run_eval "$E/${ds}_lane-following.json" --data "$data" --predictor lane-following
+  # Every scored track (AV2 SCORED + FOCAL; generated: tracks valid over the whole window).
+  run_eval "$E/${ds}_scored_model.json" --data "$data" --model "$CKPT" --targets scored
+  run_eval "$E/${ds}_scored_constant-velocity.json" --data "$data" --predictor constant-velocity --targets scored
+  run_eval "$E/${ds}_scored_lane-following.json" --data "$data" --predictor lane-following --targets scored
 done
 mv -f "$E/commands.txt.tmp" "$E/commands.txt"
 [ "$SHIP" = 1 ] || exit 0

@@ -104,7 +104,9 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
         << report.scenes.size() << " scored scenes)\n";
   }
   if (!options.save_predictions.empty()) {
-    eval::SavePredictions(options.save_predictions, saved);
+    eval::SubmissionOptions submission;  // the scored scenes' focal tracks give the scenario probabilities
+    submission.focal_track_ids = eval::FocalTrackIds(report);
+    eval::SavePredictions(options.save_predictions, saved, submission);
     err << "wrote " << options.save_predictions << " (" << saved.size() << " scenes)\n";
   }
   if (!options.per_scene.empty()) {

@@ -178,6 +178,17 @@ void BindForecast(py::module_& m) {
       .def_property_readonly("probabilities", [](const Forecast& f) {
         return py::array_t<double>(f.forecast.mode_probabilities.size(), f.forecast.mode_probabilities.data());
       }, "float64 [K], summing to 1")
+      .def_property_readonly("agent_probabilities", [](const Forecast& f) {
+        const auto& jf = f.forecast;
+        py::array_t<double> out({static_cast<py::ssize_t>(jf.agents.size()), static_cast<py::ssize_t>(jf.NumModes())});
+        auto o = out.mutable_unchecked<2>();
+        for (size_t a = 0; a < jf.agents.size(); ++a) {
+          const auto& p = jf.agents[a].Probabilities(jf.mode_probabilities);
+          for (size_t k = 0; k < p.size(); ++k) o(a, k) = p[k];
+        }
+        return out;
+      }, "float64 [A, K]: each agent's own probability of its modes (the joint ones where the "
+         "predictor gives none), each row summing to 1")
       .def_property_readonly("track_ids", [](const Forecast& f) {
         std::vector<std::string> v;
         for (const auto& a : f.forecast.agents) v.push_back(a.id);

@@ -24,6 +24,8 @@ def test_predict_shapes_and_probabilities(spec, k):
     assert forecast.trajectories.shape == (A, k, T, 2) and forecast.headings.shape == (A, k, T)
     assert forecast.covariances.shape == (A, k, T, 2, 2)
     assert forecast.probabilities.shape == (k,) and abs(forecast.probabilities.sum() - 1) < 1e-6
+    own = forecast.agent_probabilities
+    assert own.shape == (A, k) and np.allclose(own.sum(axis=1), 1.0, atol=1e-6)
     assert np.all(np.isfinite(forecast.trajectories)) and forecast.origin_step == scene.num_observed - 1
     # The first predicted step is near where each agent is now (< 4 m at 0.1 s).
     rows = [scene.index_of(t) for t in forecast.track_ids]

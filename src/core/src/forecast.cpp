@@ -56,6 +56,16 @@ bool JointForecast::IsValid(std::string* why) const {
       return Fail(why, at + ".length_m/width_m: must be finite and > 0");
     if (static_cast<int>(ag.modes.size()) != k)
       return Fail(why, at + ".modes: expected " + std::to_string(k) + " modes");
+    if (!ag.mode_probabilities.empty()) {
+      if (static_cast<int>(ag.mode_probabilities.size()) != k)
+        return Fail(why, at + ".mode_probabilities: expected " + std::to_string(k) + " (one per mode) or none");
+      double own = 0.0;
+      for (double p : ag.mode_probabilities) {
+        if (!(p >= 0) || !std::isfinite(p)) return Fail(why, at + ".mode_probabilities: must be finite and >= 0");
+        own += p;
+      }
+      if (std::abs(own - 1.0) > 1e-6) return Fail(why, at + ".mode_probabilities: must sum to 1 (within 1e-6)");
+    }
     for (const auto& mode : ag.modes) {
       if (static_cast<int>(mode.size()) != t || t == 0)
         return Fail(why, at + ".modes: every mode needs the same number (> 0) of steps");

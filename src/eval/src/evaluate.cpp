@@ -420,4 +420,11 @@ EvalReport EvaluateScenes(const std::vector<const Scenario*>& scenes, const Eval
   return std::move(report);
 }
 
+std::map<std::string, std::string> FocalTrackIds(const EvalReport& report) {
+  std::map<std::string, std::string> out;
+  for (const SceneResult& scene : report.scenes)
+    if (!scene.excluded && !scene.targets.empty()) out[scene.scenario_id] = scene.targets.front().track_id;
+  return out;
+}
+
 }  // namespace cogdrive::eval

@@ -142,7 +142,7 @@ ScenePrediction FromForecast(const JointForecast& forecast) {
   ScenePrediction out;
   for (const auto& agent : forecast.agents) {
     TrackPrediction tp;
-    tp.probabilities = forecast.mode_probabilities;
+    tp.probabilities = agent.Probabilities(forecast.mode_probabilities);
     bool any_covariance = false;
     for (const auto& mode : agent.modes) {
       Trajectory t;

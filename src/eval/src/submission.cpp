@@ -226,9 +226,9 @@ PredictionSet LoadPredictions(const std::string& path) {
   return IsSubmissionPath(path) ? ReadSubmission(path) : ReadPredictions(path);
 }
 
-void SavePredictions(const std::string& path, const PredictionSet& predictions) {
+void SavePredictions(const std::string& path, const PredictionSet& predictions, const SubmissionOptions& options) {
   if (IsSubmissionPath(path)) {
-    WriteSubmission(path, predictions);
+    WriteSubmission(path, predictions, options);
   } else {
     WritePredictions(path, predictions);
   }

@@ -77,5 +77,23 @@ TEST(PredictionsJson, BadFilesNameTheScenarioTrackAndField) {
   EXPECT_THROW(ReadPredictions(testing::TempDir("predictions_missing") + "/none.json"), InputError);
 }
 
+
+// A forecast's tracks take their own (marginal) probabilities where the predictor gives them,
+// else the joint ones.
+TEST(PredictionsJson, FromForecastKeepsPerAgentProbabilities) {
+  JointForecast f;
+  f.mode_probabilities = {0.7, 0.3};
+  for (const char* id : {"focal", "other"}) {
+    AgentForecastTrack a;
+    a.id = id;
+    a.modes = {{ForecastState{1, 2, 0}}, {ForecastState{3, 4, 0}}};
+    f.agents.push_back(a);
+  }
+  f.agents[1].mode_probabilities = {0.2, 0.8};
+  const ScenePrediction p = FromForecast(f);
+  EXPECT_EQ(p.at("focal").probabilities, (std::vector<double>{0.7, 0.3}));
+  EXPECT_EQ(p.at("other").probabilities, (std::vector<double>{0.2, 0.8}));
+}
+
 }  // namespace
 }  // namespace cogdrive::eval

@@ -83,6 +83,7 @@ LoadedModel LoadModel(const std::string& path, const torch::Device& device) {
     if (!m.contains("cv_residual")) m["cv_residual"] = false;
     if (!m.contains("mode_score")) m["mode_score"] = "mean";
     if (!m.contains("modality_queries")) m["modality_queries"] = true;
+    if (!m.contains("agent_scores")) m["agent_scores"] = false;
   }
   out.config = ParseModelConfig(config);
   out.net = CogDriveNet(out.config.net);

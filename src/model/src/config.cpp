@@ -129,6 +129,7 @@ ModelConfig ParseModelConfig(const json& config) {
     bool flag = n.cv_residual(); s.Get("cv_residual", &flag); n.cv_residual(flag);
     flag = n.modality_queries(); s.Get("modality_queries", &flag); n.modality_queries(flag);
     str = n.mode_score(); s.Get("mode_score", &str); n.mode_score(str);
+    flag = n.agent_scores(); s.Get("agent_scores", &flag); n.agent_scores(flag);
     str = n.output_distribution(); s.Get("output_distribution", &str); n.output_distribution(str);
     n.history_steps(mc.features.history_steps);
     s.Finish();
@@ -158,6 +159,8 @@ ModelConfig ParseModelConfig(const json& config) {
     d = l.position_scale_m(); s.Get("position_scale_m", &d); l.position_scale_m(d);
     d = l.focal_weight(); s.Get("focal_weight", &d); l.focal_weight(d);
     d = l.winner_others_weight(); s.Get("winner_others_weight", &d); l.winner_others_weight(d);
+    std::string own = l.others_winner(); s.Get("others_winner", &own); l.others_winner(own);
+    d = l.agent_cls_weight(); s.Get("agent_cls_weight", &d); l.agent_cls_weight(d);
     s.Finish();
     std::string why;
     if (!l.IsValid(&why)) ThrowInvalid("loss", why);
@@ -202,6 +205,7 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jm["cv_residual"] = n.cv_residual();
   jm["modality_queries"] = n.modality_queries();
   jm["mode_score"] = n.mode_score();
+  jm["agent_scores"] = n.agent_scores();
   jm["output_distribution"] = n.output_distribution();
   const auto& l = c.loss;
   auto& jl = j["loss"];
@@ -217,6 +221,8 @@ nlohmann::ordered_json ToJson(const ModelConfig& c) {
   jl["position_scale_m"] = l.position_scale_m();
   jl["focal_weight"] = l.focal_weight();
   jl["winner_others_weight"] = l.winner_others_weight();
+  jl["others_winner"] = l.others_winner();
+  jl["agent_cls_weight"] = l.agent_cls_weight();
   return j;
 }
 

@@ -23,6 +23,9 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(mode_temperature_rad() > 0)) return fail("mode_temperature_rad: expected > 0");
   if (!(position_scale_m() > 0)) return fail("position_scale_m: expected > 0");
   if (!(focal_weight() >= 0)) return fail("focal_weight: expected >= 0");
+  if (others_winner() != "joint" && others_winner() != "own")
+    return fail("others_winner: expected \"joint\" or \"own\"");
+  if (!(agent_cls_weight() >= 0)) return fail("agent_cls_weight: expected >= 0");
   if (!(winner_others_weight() >= 0 || winner_others_weight() == -1.0))
     return fail("winner_others_weight: expected >= 0, or -1 (winner by the joint FDE over all agents)");
   return true;
@@ -30,12 +33,13 @@ bool LossOptions::IsValid(std::string* why) const {
 
 namespace {
 
-// Selects mode `winner` [B] of x [B, A, K, ...] -> [B, A, ...].
+// Selects each agent's mode `winner` [B, A] of x [B, A, K, ...] -> [B, A, ...].
 torch::Tensor SelectMode(const torch::Tensor& x, const torch::Tensor& winner) {
   std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
   std::vector<int64_t> view(shape.size(), 1);
   view[0] = shape[0];
-  auto idx = winner.view(view);
+  view[1] = shape[1];
+  auto idx = winner.reshape(view);
   shape[2] = 1;
   return x.gather(2, idx.expand(shape)).squeeze(2);
 }
@@ -65,6 +69,7 @@ LossNormalizers CountNormalizers(const Batch& batch) {
   n.focal_steps = valid.select(1, 0).sum().item<double>();
   n.scenes = valid.sum({1, 2}).gt(0).sum().item<double>();
   n.neighbours = batch.neighbor_index.size(1) > 0 ? batch.neighbor_mask.to(torch::kDouble).sum().item<double>() : 0.0;
+  n.others = valid.any(-1).narrow(1, 1, valid.size(1) - 1).sum().item<double>();
   return n;
 }
 
@@ -99,10 +104,14 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto selection = opt.winner_others_weight() < 0 ? joint_fde
                                                    : focal_fde + opt.winner_others_weight() * others_fde;
   terms.winner = std::get<1>(selection.detach().min(1));                // [B]
+  const auto own_best = std::get<1>(fde.detach().min(2));               // [B, A]
+  terms.agent_winner = terms.winner.view({B, 1}).expand({B, A});
+  if (opt.others_winner() == "own")
+    terms.agent_winner = torch::where(is_focal.gt(0.5).expand({B, A}), terms.agent_winner, own_best);
 
-  auto pw = SelectMode(pos, terms.winner);                              // [B, A, T, 2]
-  auto bw = SelectMode(out.scales, terms.winner);                       // [B, A, T, 2]
-  auto yw = SelectMode(out.yaw, terms.winner);                          // [B, A, T]
+  auto pw = SelectMode(pos, terms.agent_winner);                        // [B, A, T, 2]
+  auto bw = SelectMode(out.scales, terms.agent_winner);                 // [B, A, T, 2]
+  auto yw = SelectMode(out.yaw, terms.agent_winner);                    // [B, A, T]
   auto err = pw - gt;
   // Per agent-step terms [B, A, T], averaged over the steps selected by `w` [B, A, T].
   auto mse_t = (err / opt.position_scale_m()).pow(2).sum(-1) * 0.5;
@@ -134,6 +143,10 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
       per_scene = per_scene - opt.cls_ce_weight() *
                                   torch::log_softmax(out.mode_logits, 1).gather(1, terms.winner.view({B, 1})).squeeze(1);
     terms.cls = (per_scene * scene_w).sum() / std::max(norm.scenes, 1.0);
+    if (out.agent_logits.defined() && opt.agent_cls_weight() > 0) {
+      auto logp = torch::log_softmax(out.agent_logits, -1).gather(2, own_best.unsqueeze(-1)).squeeze(-1);  // [B, A]
+      terms.cls = terms.cls - opt.agent_cls_weight() * (logp * others_w).sum() / std::max(norm.others, 1.0);
+    }
   } else {
     terms.cls = torch::zeros({}, fopt);
   }

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <numeric>
 #include <sstream>
 
 #include "cogdrive/core/error.h"
@@ -64,6 +66,34 @@ void CheckRequest(const predict::PredictionRequest& r, int future_steps) {
                 std::to_string(s.dt_s));
 }
 
+// Own probabilities of an agent whose K modes are one and the same future: all on mode 0.
+std::vector<double> OneFuture(int64_t K) {
+  std::vector<double> p(static_cast<size_t>(K), 0.0);
+  p[0] = 1.0;
+  return p;
+}
+
+// With per-agent probabilities, mode k of every agent becomes its k-th most probable own
+// mode, and the joint probability of mode k the k-th largest of the centre's (the ego's)
+// probabilities, which are its own: rank-aligned joint futures, the lane-following
+// baseline's convention. Marginal modes are not joint futures by index, so the alignment by
+// rank is what a consumer of joint modes (the planner's branches) can use.
+void RankAlignModes(JointForecast* jf) {
+  for (AgentForecastTrack& a : jf->agents) {
+    if (a.mode_probabilities.empty()) continue;
+    std::vector<size_t> order(a.modes.size());
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(),
+                     [&](size_t i, size_t j) { return a.mode_probabilities[i] > a.mode_probabilities[j]; });
+    std::vector<std::vector<ForecastState>> modes;
+    std::vector<double> p;
+    for (size_t i : order) modes.push_back(std::move(a.modes[i])), p.push_back(a.mode_probabilities[i]);
+    a.modes = std::move(modes);
+    a.mode_probabilities = std::move(p);
+  }
+  std::stable_sort(jf->mode_probabilities.begin(), jf->mode_probabilities.end(), std::greater<double>());
+}
+
 }  // namespace
 
 std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predict::PredictionRequest>& requests) {
@@ -91,7 +121,10 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
   auto positions = out.positions.to(torch::kCPU, torch::kFloat32).contiguous();  // [B, A, K, T, 2]
   auto scales = out.scales.to(torch::kCPU, torch::kFloat32).contiguous();
   auto yaw = out.yaw.to(torch::kCPU, torch::kFloat32).contiguous();              // [B, A, K, T]
-  auto probs = torch::softmax(out.mode_logits, -1).to(torch::kCPU, torch::kFloat64).contiguous();  // [B, K]
+  auto probs = torch::softmax(out.mode_logits.to(torch::kCPU, torch::kFloat64), -1).contiguous();  // [B, K]
+  torch::Tensor agent_probs;  // [B, A, K] per-agent probabilities (model.agent_scores), else undefined
+  if (out.agent_logits.defined())
+    agent_probs = torch::softmax(out.agent_logits.to(torch::kCPU, torch::kFloat64), -1).contiguous();
   const int64_t A = positions.size(1), K = positions.size(2), T = positions.size(3);
   const float* pp = positions.data_ptr<float>();
   const float* sp = scales.data_ptr<float>();
@@ -123,6 +156,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
         one.track_ids = {id};
         JointForecast cv = impl_->fallback.Predict(one);
         at.modes.assign(K, cv.agents.at(0).modes.at(0));
+        if (agent_probs.defined()) at.mode_probabilities = OneFuture(K);
         jf.agents.push_back(std::move(at));
         continue;
       }
@@ -137,8 +171,16 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
         for (auto& mode : at.modes) {
           mode.assign(r.horizon_steps, ForecastState{now.x, now.y, now.heading, 0.04, 0.0, 0.04});
         }
+        if (agent_probs.defined()) at.mode_probabilities = OneFuture(K);
         jf.agents.push_back(std::move(at));
         continue;
+      }
+      if (agent_probs.defined()) {
+        const double* ap = agent_probs.data_ptr<double>() + (b * A + a) * K;
+        at.mode_probabilities.assign(ap, ap + K);
+        double sum = 0.0;
+        for (double p : at.mode_probabilities) sum += p;
+        for (double& p : at.mode_probabilities) p /= sum;  // exactly 1 in double
       }
       for (int64_t k = 0; k < K; ++k) {
         auto& mode = at.modes[k];
@@ -158,6 +200,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
       }
       jf.agents.push_back(std::move(at));
     }
+    if (agent_probs.defined()) RankAlignModes(&jf);
     result.push_back(std::move(jf));
   }
   return result;

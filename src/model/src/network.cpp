@@ -471,7 +471,15 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   out.scales = (torch::relu(raw) + torch::log1p(torch::exp(-raw.abs())) + 0.01) * (ps * 0.1);  // >= 1 cm
   auto yaw = CatRows(yaw_blocks).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
-  if (options_.mode_score() == "focal") {
+  if (options_.agent_scores()) {
+    out.agent_logits = score_head(q).squeeze(-1);                // [B, A, K]
+    if (options_.mode_score() == "focal") {
+      out.mode_logits = out.agent_logits.select(1, 0);           // [B, K]
+    } else {
+      auto w = batch.agent_mask.to(out.agent_logits.dtype()).unsqueeze(-1);
+      out.mode_logits = (out.agent_logits * w).sum(1) / w.sum(1).clamp_min(1.0);
+    }
+  } else if (options_.mode_score() == "focal") {
     out.mode_logits = score_head(q.select(1, 0)).squeeze(-1);   // [B, K]
   } else {
     auto scores = score_head(q).squeeze(-1);                     // [B, A, K]

@@ -159,6 +159,16 @@ TEST_F(ModelTest, OutputShapesAndProbabilities) {
   EXPECT_EQ(out.mode_logits.sizes(), (std::vector<int64_t>{1, 6}));
   EXPECT_TRUE(out.scales.gt(0).all().item<bool>());
   EXPECT_TRUE(torch::isfinite(out.positions).all().item<bool>());
+  EXPECT_FALSE(out.agent_logits.defined());
+  // Per-agent scores: [B, A, K], the focal's row is the joint score.
+  ModelConfig ca = TinyConfig();
+  ca.net.agent_scores(true);
+  torch::manual_seed(7);
+  CogDriveNet neta(ca.net);
+  const NetOutput oa = neta->forward(b);
+  ASSERT_TRUE(oa.agent_logits.defined());
+  EXPECT_EQ(oa.agent_logits.sizes(), (std::vector<int64_t>{1, 4, 6}));
+  EXPECT_TRUE(torch::equal(oa.agent_logits.select(1, 0), oa.mode_logits));
 }
 
 TEST_F(ModelTest, TinyModelOverfitsFewScenes) {
@@ -358,6 +368,40 @@ TEST_F(ModelTest, ClsLossMatchesHandComputedValues) {
   EXPECT_NE(why.find("cls_hinge"), std::string::npos);
 }
 
+// Marginal winners and per-agent scores by hand. Two agents, K = 2, T = 1, focal_weight 0.
+// Focal: mode 0 exact, mode 1 3 m off; the other agent: mode 0 4 m off, mode 1 exact. Joint
+// winner k* = argmin (FDE_focal + 0.1 FDE_other) = argmin (0.4, 3.0) = mode 0.
+//   others_winner "joint": the other regresses mode 0, MSE = (0 + 0.5 (4 / 10)^2) / 2 = 0.04;
+//   "own": it regresses its own best mode 1, MSE = 0.
+// Lcls: joint probabilities (0.6, 0.4), hinge max(0, 0.2 + 0.4 - 0.6) = 0; the other agent's
+// own scores (0.75, 0.25) with own best mode 1 add -ln 0.25 = 1.386294 (agent_cls_weight 1).
+TEST_F(ModelTest, OwnWinnersAndAgentScoresMatchHandComputedValues) {
+  const int64_t A = 2, K = 2, T = 1;
+  Batch b = HandBatch(A, T);
+  NetOutput out;
+  out.positions = torch::zeros({1, A, K, T, 2});
+  out.positions[0][0][1][0][0] = 3.0;
+  out.positions[0][1][0][0][0] = 4.0;
+  out.scales = torch::ones({1, A, K, T, 2});
+  out.yaw = torch::zeros({1, A, K, T});
+  out.mode_logits = torch::tensor({0.6, 0.4}).log().view({1, K});
+  const LossOptions base = LossOptions().focal_weight(0.0);
+  const LossTerms joint = ComputeLoss(out, b, base);
+  EXPECT_EQ(joint.winner.item<int64_t>(), 0);
+  EXPECT_NEAR(joint.mse.item<double>(), 0.04, 1e-6);
+  EXPECT_NEAR(joint.cls.item<double>(), 0.0, 1e-6);
+  const LossTerms own = ComputeLoss(out, b, LossOptions(base).others_winner("own"));
+  EXPECT_EQ(own.agent_winner[0][0].item<int64_t>(), 0);
+  EXPECT_EQ(own.agent_winner[0][1].item<int64_t>(), 1);
+  EXPECT_NEAR(own.mse.item<double>(), 0.0, 1e-6);
+  out.agent_logits = torch::tensor({0.6, 0.4, 0.75, 0.25}).log().view({1, A, K});
+  EXPECT_NEAR(ComputeLoss(out, b, base).cls.item<double>(), 1.386294, 1e-5);
+  EXPECT_NEAR(ComputeLoss(out, b, LossOptions(base).agent_cls_weight(0.5)).cls.item<double>(), 0.693147, 1e-5);
+  std::string why;
+  EXPECT_FALSE(LossOptions().others_winner("mine").IsValid(&why));
+  EXPECT_NE(why.find("others_winner"), std::string::npos);
+}
+
 // Lreg's parts by hand, one agent, one mode, T = 2, focal_weight 0 so that R is the plain
 // mean over steps. Errors (1, 0) m and (0, 2) m, Laplace scales b = 1 and b = 2 m, predicted
 // yaw pi/3 and 0 against 0:
@@ -500,6 +544,33 @@ TEST_F(ModelTest, PredictorGivesJointForecastInMapFrame) {
   EXPECT_EQ(f.agents[1].modes.size(), 6u);
   req.horizon_steps = 21;
   EXPECT_THROW(predictor.Predict(req), Error);
+  for (const auto& a : f.agents) EXPECT_TRUE(a.mode_probabilities.empty());  // joint only
+
+  // With per-agent scores every model-forecast agent carries its own probabilities; the
+  // focal's are the joint ones.
+  c.net.agent_scores(true);
+  CogDriveNet neta(c.net);
+  st.config_json = ToJson(c).dump();
+  const std::string path_a = (dir_ / "pa.pt").string();
+  SaveCheckpoint(path_a, neta, nullptr, st);
+  ModelPredictor pa({path_a, "cpu", 0});
+  req.horizon_steps = 15;
+  req.track_ids = {"focal", "other", "f0"};
+  f = pa.Predict(req);
+  std::string why;
+  EXPECT_TRUE(f.IsValid(&why)) << why;
+  ASSERT_EQ(f.agents.size(), 3u);
+  for (const auto& a : f.agents) ASSERT_EQ(a.mode_probabilities.size(), 6u) << a.id;
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(f.agents[0].mode_probabilities[k], f.mode_probabilities[k], 1e-9);
+  // Rank-aligned: mode k is every agent's k-th most probable own mode.
+  for (const auto& a : f.agents)
+    EXPECT_TRUE(std::is_sorted(a.mode_probabilities.rbegin(), a.mode_probabilities.rend())) << a.id;
+  EXPECT_NE(f.agents[0].mode_probabilities, f.agents[1].mode_probabilities);
+  // f0 is not valid at the current step: K copies of one baseline future, all on mode 0.
+  EXPECT_EQ(f.agents[2].mode_probabilities, (std::vector<double>{1, 0, 0, 0, 0, 0}));
+  f.agents[1].mode_probabilities.pop_back();
+  EXPECT_FALSE(f.IsValid(&why));
+  EXPECT_NE(why.find("agents[1].mode_probabilities"), std::string::npos) << why;
 }
 
 // A checkpoint of an untrained tiny network (modality queries on or off).

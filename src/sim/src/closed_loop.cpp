@@ -18,14 +18,19 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// The most probable joint mode alone, with probability 1.
+// The most probable mode alone, with probability 1: each agent's own most probable mode
+// where the forecast has per-agent probabilities, else the most probable joint mode.
 JointForecast MostLikelyMode(const JointForecast& f) {
   if (f.NumModes() <= 1) return f;
-  const int best = static_cast<int>(std::max_element(f.mode_probabilities.begin(), f.mode_probabilities.end()) -
-                                    f.mode_probabilities.begin());
+  auto argmax = [](const std::vector<double>& p) {
+    return static_cast<int>(std::max_element(p.begin(), p.end()) - p.begin());
+  };
   JointForecast one = f;
   one.mode_probabilities = {1.0};
-  for (auto& a : one.agents) a.modes = {a.modes[best]};
+  for (auto& a : one.agents) {
+    a.modes = {a.modes[argmax(a.Probabilities(f.mode_probabilities))]};
+    a.mode_probabilities.clear();
+  }
   return one;
 }
 

@@ -434,14 +434,18 @@ void InitFromCheckpoint(const std::string& init, const json& mine, std::ostream&
     if (saved.at("features").at(key) != mine.at("features").at(key))
       throw ConfigError("train.init_checkpoint", init + " has features." + key + " " + saved.at("features").at(key).dump() +
                                                      ", this config " + mine.at("features").at(key).dump());
-  // The network must be the same; what its scales mean (output_distribution) may change.
+  // The network must be the same; what its scales mean (output_distribution) and whether
+  // the score head also scores every agent (agent_scores: the same weights) may change.
   json saved_model = saved.at("model"), my_model = mine.at("model");
-  saved_model.erase("output_distribution");
-  my_model.erase("output_distribution");
+  for (const char* key : {"output_distribution", "agent_scores"}) saved_model.erase(key), my_model.erase(key);
   if (saved_model != my_model)
     throw ConfigError("train.init_checkpoint", init + ": its model section differs from this config's (" +
                                                    saved.at("model").dump() + ")");
-  *net = loaded.net;
+  // The weights into this config's network (its options, the checkpoint's values).
+  torch::NoGradGuard no_grad;
+  auto from = loaded.net->named_parameters(), from_buffers = loaded.net->named_buffers();
+  for (auto& p : (*net)->named_parameters()) p.value().copy_(from[p.key()]);
+  for (auto& b : (*net)->named_buffers()) b.value().copy_(from_buffers[b.key()]);
   log << "initialised from " << init << " (trained " << loaded.state.step << " steps)\n";
 }
 
@@ -486,9 +490,9 @@ torch::Tensor TrainStep(const TrainConfig& cfg, torch::Device device, double lr,
   const model::Batch batch = model::Collate(batch_scenes).To(device);
   model::LossNormalizers norm = model::CountNormalizers(batch);
   if (group) {  // the global batch's denominators
-    torch::Tensor n = torch::tensor({norm.steps, norm.focal_steps, norm.scenes, norm.neighbours}, torch::kDouble);
+    torch::Tensor n = torch::tensor({norm.steps, norm.focal_steps, norm.scenes, norm.neighbours, norm.others}, torch::kDouble);
     group->AllReduceSum(n, "summing the loss denominators at step " + std::to_string(step + 1));
-    norm = {n[0].item<double>(), n[1].item<double>(), n[2].item<double>(), n[3].item<double>()};
+    norm = {n[0].item<double>(), n[1].item<double>(), n[2].item<double>(), n[3].item<double>(), n[4].item<double>()};
   }
   const model::NetOutput out = net->forward(batch);
   const model::LossTerms loss = model::ComputeLoss(out, batch, cfg.model.loss, &norm);

@@ -24,6 +24,15 @@ struct AgentForecastTrack {
   double length_m = 4.5;    // box size used by planners and collision checks
   double width_m = 1.8;
   std::vector<std::vector<ForecastState>> modes;  // [K][T]
+  // This agent's own (marginal) probability of each of its modes being its best, [K]
+  // summing to 1; empty = the joint mode_probabilities (the baselines, joint-only models).
+  // Marginal scores (docs/PREDICTION.md) say which of an agent's modes fits it, whatever the
+  // other agents do; the joint ones weigh joint futures (planning branches, joint metrics).
+  std::vector<double> mode_probabilities;
+  // mode_probabilities when set, else `joint`.
+  const std::vector<double>& Probabilities(const std::vector<double>& joint) const {
+    return mode_probabilities.empty() ? joint : mode_probabilities;
+  }
 };
 
 // The state of one mode's steps (step t at (t + 1) * dt_s) at t_s: linear interpolation,
@@ -52,7 +61,8 @@ struct JointForecast {
   // Indices must be in range (checked by IsValid, not here).
   ForecastState At(int agent, int mode, double t_s) const;
   // Structure and values: dt_s > 0; probabilities finite, >= 0 and summing to 1 within 1e-6
-  // (when there are agents); every agent has K modes of the same T > 0 steps, finite states,
+  // (when there are agents); every agent has K modes of the same T > 0 steps (and, if set,
+  // K own probabilities that sum to 1 the same way), finite states,
   // positive finite box sizes and positive semidefinite covariances. On failure *why names
   // the field ("agents[2].modes: ...").
   bool IsValid(std::string* why) const;

@@ -239,6 +239,8 @@ EvalReport EvaluateScenes(const std::vector<const Scenario*>& scenes, const Eval
 // num_timing_mismatch (+ timing_mismatch, the first message, when > 0),
 // by_layout, by_interaction_mode, rare {yield_or_aggressive, tagged, by_tag}, excluded.
 std::string ReportJson(const EvalReport& report);
+// scenario id -> focal track id of every scored scene (SubmissionOptions::focal_track_ids).
+std::map<std::string, std::string> FocalTrackIds(const EvalReport& report);
 // A readable table of the same.
 std::string ReportTable(const EvalReport& report);
 // One JSON object per scored scene and line (the report's scenes, in order): scenario_id,

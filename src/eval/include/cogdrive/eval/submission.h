@@ -24,7 +24,8 @@
 //   - options.focal_track_ids[scenario] when given: that track's probabilities (it must be
 //     in the scenario);
 //   - otherwise every track of the scenario must carry the same probabilities (exactly; what
-//     a predictor gives, FromForecast), and those are used.
+//     a joint-only predictor gives, FromForecast), and those are used. A model with
+//     per-agent probabilities needs the focal map.
 // Else WriteSubmission throws Error. The probabilities are normalised to sum to 1 (p / sum);
 // every track must have K = the scenario's number of probabilities, every mode the same
 // T >= 1 finite points; probabilities finite, >= 0, with a positive sum. Errors read
@@ -89,6 +90,8 @@ bool IsSubmissionPath(const std::string& path);
 // By extension: a submission for ".parquet" (ReadSubmission / WriteSubmission with the
 // default options), else the JSON format of predictions.h. Throw as those do.
 PredictionSet LoadPredictions(const std::string& path);
-void SavePredictions(const std::string& path, const PredictionSet& predictions);
+// `options` (the focal map) apply to a submission only.
+void SavePredictions(const std::string& path, const PredictionSet& predictions,
+                     const SubmissionOptions& options = {});
 
 }  // namespace cogdrive::eval

@@ -21,6 +21,9 @@
 //         + cls_ce_weight * cross-entropy -log p_k* (a proper score: it calibrates p).
 //         cls_hinge = "logit" puts the hinge on the logits s instead (the first design; that
 //         hinge is satisfied by logit gaps of epsilon, i.e. p* ~ 0.2 with K = 6: issue 14).
+//         With per-agent scores (model.agent_scores) Lcls also holds
+//         agent_cls_weight * mean over non-focal agents a of -log p_a(k*_a), k*_a the agent's
+//         own best mode by FDE: marginal probabilities for each agent's own modes.
 // Lmode = interaction-mode surrogate (below), weight 0.01.
 //
 // The Lmode surrogate. The label function (core/interaction_mode.h) is
@@ -72,6 +75,13 @@ struct LossOptions {
   // Weight of the other agents' mean FDE in the winner selection (>= 0); -1 selects the
   // winner by the mean FDE over all agents, focal included (the first design).
   TORCH_ARG(double, winner_others_weight) = 0.1;
+  // Whose mode the other (non-focal) agents regress: "joint" = the scene's k* (modes stay
+  // joint futures); "own" = each agent's own best mode by FDE (marginal winner-takes-all:
+  // every agent's K modes spread over its own futures; the focal keeps k*).
+  TORCH_ARG(std::string, others_winner) = "joint";
+  // With per-agent scores (model.agent_scores): weight of the other agents' cross-entropy
+  // -log p_a(own best mode), a mean over the non-focal agents with a future, added to Lcls.
+  TORCH_ARG(double, agent_cls_weight) = 1.0;
 
  public:
   bool IsValid(std::string* why) const;
@@ -82,6 +92,7 @@ struct LossTerms {
   torch::Tensor reg, cls, mode;     // scalars, differentiable
   torch::Tensor mse, nll, yaw;      // parts of reg
   torch::Tensor winner;             // [B] int64 winning joint mode
+  torch::Tensor agent_winner;       // [B, A] int64 the mode each agent regresses (others_winner)
   torch::Tensor min_ade, min_fde;   // scalars (m), of the winner over all agents, no gradient
   torch::Tensor focal_min_fde;      // scalar (m): the focal's best-of-K FDE (eval's minFDE_K)
 };
@@ -100,6 +111,7 @@ torch::Tensor SoftInteractionModes(const torch::Tensor& focal, const torch::Tens
 // gradients summed over the ranks are the gradient of one process on the whole batch.
 struct LossNormalizers {
   double steps = 0, focal_steps = 0, scenes = 0, neighbours = 0;
+  double others = 0;  // non-focal agents with a valid future step
 };
 LossNormalizers CountNormalizers(const Batch& batch);
 

@@ -59,6 +59,11 @@ struct CogDriveNetOptions {
   // has attended to every agent of joint mode k in the decoder; "mean" = the mean of every
   // agent's score (the first design: the focal's say shrinks as the scene grows).
   TORCH_ARG(std::string, mode_score) = "focal";
+  // Per-agent (marginal) mode scores: the score head also scores every agent's own K
+  // queries, NetOutput::agent_logits [B, A, K]; softmax over k = that agent's probability
+  // of its mode k being its best. The joint mode_logits are unchanged (mode_score). false:
+  // joint scores only (checkpoints written before this key).
+  TORCH_ARG(bool, agent_scores) = false;
   // What the position scales are: "laplace" (b per agent-frame axis, variance 2 b^2; the
   // shipped models) or "gaussian" (sigma per axis, variance sigma^2, no correlation). The
   // loss's NLL and the predictor's covariances follow it.
@@ -198,6 +203,7 @@ struct NetOutput {
   torch::Tensor scales;       // [B, A, K, T, 2] Laplace b or Gaussian sigma (> 0), m (output_distribution)
   torch::Tensor yaw;          // [B, A, K, T] heading relative to the current heading, rad
   torch::Tensor mode_logits;  // [B, K] joint-mode scores; softmax = mode probabilities
+  torch::Tensor agent_logits; // [B, A, K] per-agent mode scores (agent_scores), else undefined
 };
 
 // embed.{agent, lane, rel, agent_type, lane_type, agent_norm, lane_norm}
