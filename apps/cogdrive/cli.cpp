@@ -68,6 +68,10 @@ CLI::App* AddGenerateCommand(CLI::App& app, GenerateFlags& flags) {
   generate_cmd->add_option("--export", flags.export_format,
                            "also write OUT/interaction/ in this format: interaction (maps/*.osm + train/*_train.csv)")
       ->check(CLI::IsMember({"interaction"}));
+  generate_cmd->add_option("--realism", flags.realism,
+                           "track realism: none (the simulation as is) | av2 (tracker noise, late starts, occlusion "
+                           "gaps, parked cars; docs/GENERATE.md)")
+      ->check(CLI::IsMember({"none", "av2"}));
   generate_cmd->add_option("--part", generate.part, "across machines: run part I of --parts (tasks I, I + M, ...) into --out")
       ->check(CLI::NonNegativeNumber);
   generate_cmd->add_option("--parts", generate.parts, "number of parts (default 1: the whole run)")->check(CLI::PositiveNumber);
@@ -85,7 +89,7 @@ const GenerateCommandOptions& ResolveGenerateFlags(GenerateFlags& flags) {
   // The merge takes the run's options from the part folders.
   static const std::vector<std::string> generate_run_flags = {"--scenes", "--seed", "--layouts", "--timing", "--rare-share",
                                                        "--mode-threshold", "--neighbors", "--collision-share",
-                                                       "--export", "--part", "--parts", "--tasks"};
+                                                       "--export", "--realism", "--part", "--parts", "--tasks"};
   if (!flags.command.merge.empty())
     for (const std::string& flag : generate_run_flags)
       if (flags.cmd->count(flag) > 0)
@@ -100,6 +104,7 @@ const GenerateCommandOptions& ResolveGenerateFlags(GenerateFlags& flags) {
   }
   generate.timing = flags.timing == "av2" ? generate::Timing::kAv2 : generate::Timing::kInteraction;
   generate.export_interaction = flags.export_format == "interaction";
+  if (flags.realism == "av2") generate.realism = generate::RealismOptions::Av2();
   return flags.command;
 }
 

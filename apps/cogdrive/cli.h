@@ -30,6 +30,7 @@ struct GenerateFlags {
   std::vector<std::string> layouts;  // --layouts names (generate::ParseLayoutKind)
   std::string timing = "av2";        // av2 | interaction
   std::string export_format;         // "" | interaction
+  std::string realism = "none";      // none | av2 (generate::RealismOptions::Av2)
   CLI::App* cmd = nullptr;           // set by AddGenerateCommand (which flags were given)
 };
 CLI::App* AddGenerateCommand(CLI::App& app, GenerateFlags& flags);

@@ -1,5 +1,7 @@
 #include "cogdrive/generate/generator.h"
 
+#include "cogdrive/core/hash.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,6 +15,7 @@
 #include <thread>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/core/hash.h"
 #include "cogdrive/generate/sumo_net.h"
 #include "cogdrive/generate/sumo_run.h"
 #include "cogdrive/map/polyline.h"
@@ -193,6 +196,7 @@ Scenario MakeScene(const std::vector<const AgentTrack*>& tracks, const AgentTrac
   for (const auto& label : s.interaction_labels)
     for (auto& track : s.tracks)
       if (track.id == label.neighbor_id) track.category = TrackCategory::kScored;
+  ApplyRealism(o.realism, SplitMix64(o.seed ^ Fnv1a(s.id)), &s);
   s.tags["layout"] = ToString(layout);
   s.tags["seed"] = std::to_string(o.seed);
   s.tags["task"] = std::to_string(task_index);
@@ -227,6 +231,7 @@ bool GenerateOptions::IsValid(std::string* why) const {
   if (part_tasks < 0) return fail("part_tasks: expected >= 0 (0: DefaultPartTasks)");
   std::string inner;
   if (!interaction.IsValid(&inner)) return fail("interaction." + inner);
+  if (!realism.IsValid(&inner)) return fail(inner);
   return true;
 }
 

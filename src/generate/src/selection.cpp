@@ -75,6 +75,13 @@ void ForEachRunField(Options& o, Visitor& v) {
   v.Number("/population/bicycle_share", p.bicycle_share);
   v.Number("/population/ped_speed_factor_mean", p.ped_speed_factor_mean);
   v.Number("/population/ped_speed_factor_sd", p.ped_speed_factor_sd);
+  // Optional: runs written before realism existed had none (read as all zero).
+  auto& r = o.realism;
+  v.Optional("/realism/position_noise_m", r.position_noise_m);
+  v.Optional("/realism/noise_correlation", r.noise_correlation);
+  v.Optional("/realism/late_start_share", r.late_start_share);
+  v.Optional("/realism/gap_share", r.gap_share);
+  v.Optional("/realism/parked_vehicles", r.parked_vehicles);
 }
 
 using Pointer = nlohmann::ordered_json::json_pointer;
@@ -97,6 +104,8 @@ struct RunWriter {
   void TimingName(const char* name, Timing t) { out[Pointer(name)] = t == Timing::kAv2 ? "av2" : "interaction"; }
   void ExportName(const char* name, bool on) { out[Pointer(name)] = on ? "interaction" : ""; }
   void Derived(const char* name, int value) { out[Pointer(name)] = value; }
+  template <class T>
+  void Optional(const char* name, const T& value) { Number(name, value); }
 };
 
 struct RunReader {
@@ -150,6 +159,10 @@ struct RunReader {
     on = j == "interaction";
   }
   void Derived(const char*, int) const {}
+  template <class T>
+  void Optional(const char* name, T& value) const {
+    if (run.contains(nlohmann::json::json_pointer(name))) Number(name, value);
+  }
 };
 
 // ---- the selection's state -----------------------------------------------------------------

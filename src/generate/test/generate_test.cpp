@@ -753,5 +753,72 @@ TEST(SceneOrigin, ReadsTagsAndTheRunConfigAndNamesWhatIsMissing) {
   EXPECT_NE(message(other).find(s.id), std::string::npos);
 }
 
+
+// Realism (realism.h) on the scenes of one simulation: the same scenes as without it, the
+// focal fully observed and within the noise of its clean track, late starts and gaps only in
+// the history of non-focal tracks, parked cars static, outside the lanes and clear of every
+// track; the same bytes twice.
+TEST(Generate, RealismAddsNoiseLateStartsAndParkedCarsBesideTheLanes) {
+  const TempDir dir("realism");
+  GenerateOptions clean = SmallOptions(dir);
+  clean.layouts = {LayoutKind::kMultiLane};
+  GenerateOptions real = clean;
+  real.realism = RealismOptions::Av2();
+  const std::vector<Scenario> a = RunTask(clean, 0, nullptr), b = RunTask(real, 0, nullptr), c = RunTask(real, 0, nullptr);
+  ASSERT_FALSE(a.empty());
+  ASSERT_EQ(a.size(), b.size());
+  int late = 0, parked = 0, noisy_steps = 0;
+  double max_noise = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    SCOPED_TRACE(b[i].id);
+    EXPECT_EQ(a[i].id, b[i].id);
+    const Scenario& s = b[i];
+    const LaneGraph graph(s.map);
+    for (const Track& t : s.tracks) {
+      const Track* original = a[i].FindTrack(t.id);
+      if (!original) {  // a parked car
+        ++parked;
+        EXPECT_EQ(t.type, ObjectType::kVehicle);
+        // Seen from the current step on (it may start late like any other track), standing
+        // still up to the tracker noise, clear of every track (placed 0.3 m clear of the
+        // clean tracks; the noise may take some of that).
+        for (int k = s.num_observed - 1; k < s.num_timesteps; ++k) EXPECT_TRUE(t.states[k].valid) << k;
+        const AgentState& last = t.states.back();
+        for (const AgentState& st : t.states)
+          if (st.valid) EXPECT_LT(std::hypot(st.x - last.x, st.y - last.y), 1.6);
+        for (const Track& o : s.tracks)
+          if (&o != &t)
+            for (int k = 0; k < s.num_timesteps; ++k)
+              EXPECT_FALSE(t.states[k].valid && o.states[k].valid && Overlap(t.states[k], t, o.states[k], o, 0.0))
+                  << o.id << " at " << k;
+        const auto lane = graph.NearestLane(t.states[0].position(), 10.0);
+        EXPECT_TRUE(!lane || lane->distance > 1.5) << t.id << " " << (lane ? lane->distance : -1);
+        continue;
+      }
+      const int now = s.num_observed - 1;
+      EXPECT_EQ(t.states[now].valid, original->states[now].valid) << t.id;
+      for (int k = 0; k < s.num_timesteps; ++k) {
+        if (k >= now) EXPECT_EQ(t.states[k].valid, original->states[k].valid) << t.id << " at " << k;
+        if (t.states[k].valid && !original->states[k].valid) ADD_FAILURE() << t.id << " gained step " << k;
+        if (!t.states[k].valid) continue;
+        const double d = std::hypot(t.states[k].x - original->states[k].x, t.states[k].y - original->states[k].y);
+        max_noise = std::max(max_noise, d);
+        noisy_steps += d > 1e-9;
+      }
+      if (t.id == s.focal_track_id) EXPECT_EQ(t.NumValid(), s.num_timesteps);
+      if (original->states[0].valid && !t.states[0].valid) ++late;
+    }
+    ASSERT_EQ(c[i].tracks.size(), s.tracks.size());
+    for (size_t j = 0; j < s.tracks.size(); ++j)
+      for (int k = 0; k < s.num_timesteps; ++k) EXPECT_EQ(c[i].tracks[j].states[k].x, s.tracks[j].states[k].x);
+  }
+  EXPECT_GT(late, 0);
+  EXPECT_GT(parked, 0);
+  EXPECT_GT(noisy_steps, 0);
+  EXPECT_LT(max_noise, 0.8);  // 0.1 m sd: 8 sd
+  std::printf("realism over %zu scenes: %d late starts, %d parked cars, max noise %.2f m\n", a.size(), late, parked,
+              max_noise);
+}
+
 }  // namespace
 }  // namespace cogdrive::generate

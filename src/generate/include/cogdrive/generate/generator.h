@@ -81,6 +81,7 @@
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/generate/layouts.h"
+#include "cogdrive/generate/realism.h"
 #include "cogdrive/generate/sumo_run.h"
 
 namespace cogdrive::generate {
@@ -101,6 +102,7 @@ struct GenerateOptions {
   // 0.05 + 2 * collision_share when collision_share > 0.
   DriverPopulation population;
   InteractionModeOptions interaction;
+  RealismOptions realism;            // tracker noise, late starts, gaps, parked cars (realism.h); off
 
   double sim_duration_s = 90.0;      // simulated time per task, s
   double warmup_s = 15.0;            // no window starts before, s (traffic builds up)
