@@ -1,6 +1,7 @@
 // python/src/forecast.cpp — predictors, forecasts and scoring (cogdrive/predict/predictor.h,
 // cogdrive/eval/evaluate.h) for the `cogdrive` Python package.
 #include <filesystem>
+#include <map>
 
 #include "bindings.h"
 #include "cogdrive/core/error.h"
@@ -44,11 +45,17 @@ py::array_t<double> ForecastArray(const JointForecast& f, std::vector<py::ssize_
 }
 
 // Predictions of a Python object: a dict {scenario id: Forecast} (or a single Forecast).
-eval::PredictionSet PredictionsFrom(const py::handle& obj) {
+// `focal`: if given, scenario id -> the forecast scene's focal track (the submission's
+// probabilities when tracks carry their own).
+eval::PredictionSet PredictionsFrom(const py::handle& obj, std::map<std::string, std::string>* focal = nullptr) {
   eval::PredictionSet set;
+  auto note_focal = [&](const std::string& id, const Forecast& f) {
+    if (focal && !f.scene->focal_track_id.empty()) (*focal)[id] = f.scene->focal_track_id;
+  };
   if (py::isinstance<Forecast>(obj)) {
     const auto& f = obj.cast<const Forecast&>();
     set[f.scene->id] = eval::FromForecast(f.forecast);
+    note_focal(f.scene->id, f);
     return set;
   }
   if (!py::isinstance<py::dict>(obj))
@@ -56,7 +63,9 @@ eval::PredictionSet PredictionsFrom(const py::handle& obj) {
   for (const auto& [key, value] : obj.cast<py::dict>()) {
     if (!py::isinstance<Forecast>(value))
       throw ConfigError("predictions", "the value of '" + py::str(key).cast<std::string>() + "' is not a cogdrive.Forecast");
-    set[py::str(key).cast<std::string>()] = eval::FromForecast(value.cast<const Forecast&>().forecast);
+    const std::string id = py::str(key).cast<std::string>();
+    set[id] = eval::FromForecast(value.cast<const Forecast&>().forecast);
+    note_focal(id, value.cast<const Forecast&>());
   }
   return set;
 }
@@ -119,7 +128,7 @@ py::dict WriteSubmission(const py::object& predictions, const py::object& path_o
     py::gil_scoped_release release;
     set = eval::LoadPredictions(source);
   } else {
-    set = PredictionsFrom(predictions);
+    set = PredictionsFrom(predictions, &options.focal_track_ids);
   }
   eval::SubmissionSummary summary;
   {
