@@ -5,6 +5,7 @@
 //   BM_Agents6s: the agents alone over the same 6 s (construction: lane matching and the
 //     per-agent fit, then 60 steps against the logged AV as the ego), log vs idm: what the
 //     reactive agents add to a run, without the planner's different answers to them.
+//   BM_GeneratedAgents: two generated scenes under log replay, IDM and SUMO co-simulation.
 //   BM_RealSceneTable: every scene x start time (3.0, 4.0, 5.0 s) x variant (tree + model,
 //     tree + lane-following, single-mode + model; without model support: lane-following and
 //     constant velocity), the deterministic work budget of `cogdrive sim`; counters give
@@ -13,13 +14,19 @@
 //     times do.
 #include <benchmark/benchmark.h>
 
+#include <unistd.h>
+
+#include <filesystem>
 #include <map>
 #include <string>
+#include <vector>
 
+#include "cogdrive/generate/generator.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
+#include "cogdrive/sim/sumo_agents.h"
 #ifdef COGDRIVE_HAVE_TORCH
 #include "cogdrive/model/model_predictor.h"
 #endif
@@ -179,6 +186,65 @@ BENCHMARK(BM_RealSceneTable)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
+
+// Two generated multi_lane scenes (seed 11, the SUMO tests' settings), made once per process.
+const std::vector<Scenario>& GeneratedScenes() {
+  static const std::string dir = std::filesystem::temp_directory_path() / ("cogdrive_bench_gen_" + std::to_string(::getpid()));
+  static const std::vector<Scenario> scenes = [] {
+    generate::GenerateOptions o;
+    o.out_dir = dir;
+    o.num_scenes = 2;
+    o.seed = 11;
+    o.layouts = {generate::LayoutKind::kMultiLane};
+    o.sim_duration_s = 40.0;
+    o.warmup_s = 12.0;
+    o.window_stride_s = 4.0;
+    o.rare_share = 0.0;
+    o.num_threads = 1;
+    o.progress = false;
+    generate::Generate(o);
+    std::vector<Scenario> out;
+    io::ForEachScene(o.out_dir, {}, [&](const Scenario& s) {
+      out.push_back(s);
+      return true;
+    });
+    return out;
+  }();
+  return scenes;
+}
+
+// The reactive agents' slice on generated scenes (issue 15): both scenes, lane-following +
+// tree, agents (0 log, 1 idm, 2 sumo: SUMO co-simulation in its own process, netconvert and
+// start-up included). Counters: collision runs, at-fault runs, fallback share.
+void BM_GeneratedAgents(benchmark::State& state) {
+  const sim::AgentPolicy policy = state.range(0) == 0   ? sim::AgentPolicy::kLog
+                                  : state.range(0) == 1 ? sim::AgentPolicy::kIdm
+                                                        : sim::AgentPolicy::kSumo;
+  if (policy == sim::AgentPolicy::kSumo && !sim::SumoAvailable()) {
+    state.SkipWithError("built without libsumo");
+    return;
+  }
+  const std::vector<Scenario>& scenes = GeneratedScenes();
+  auto predictor = predict::MakePredictor("lane-following");
+  int collisions = 0, at_fault = 0, fallbacks = 0, cycles = 0;
+  for (auto _ : state) {
+    for (const Scenario& scene : scenes) {
+      sim::SimOptions o;
+      o.agents = policy;
+      o.keep_cycle_details = false;
+      const sim::RunMetrics m = sim::ComputeMetrics(sim::RunClosedLoop(scene, *predictor, o));
+      collisions += !m.collisions.empty();
+      at_fault += m.at_fault_collision();
+      fallbacks += m.fallbacks;
+      cycles += m.num_cycles;
+    }
+  }
+  state.SetLabel(std::to_string(scenes.size()) + " multi_lane scenes, lane-following + tree, " + sim::ToString(policy));
+  state.counters["collision_runs"] = static_cast<double>(collisions) / state.iterations();
+  state.counters["at_fault_runs"] = static_cast<double>(at_fault) / state.iterations();
+  state.counters["fallback_share"] = cycles > 0 ? static_cast<double>(fallbacks) / cycles : 0.0;
+}
+BENCHMARK(BM_GeneratedAgents)->DenseRange(0, 2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
 
 }  // namespace
 BENCHMARK_MAIN();
