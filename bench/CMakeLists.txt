@@ -21,6 +21,7 @@ endif()
 # Closed loop: a 6 s run (60 cycles of predict + plan) of a real AV2 scene, time split per cycle.
 add_executable(cogdrive_bench_sim bench_sim.cpp)
 target_link_libraries(cogdrive_bench_sim PRIVATE cogdrive::sim cogdrive::io cogdrive::predict cogdrive::generate benchmark::benchmark)
+target_include_directories(cogdrive_bench_sim PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_compile_definitions(cogdrive_bench_sim PRIVATE COGDRIVE_SHARED_DATA="${COGDRIVE_SHARED_DATA}"
                                                     COGDRIVE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # The real-scene table runs the shipped model when the build has model support.

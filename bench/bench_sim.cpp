@@ -21,12 +21,12 @@
 #include <string>
 #include <vector>
 
-#include "cogdrive/generate/generator.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
 #include "cogdrive/sim/sumo_agents.h"
+#include "generated_scenes.h"
 #ifdef COGDRIVE_HAVE_TORCH
 #include "cogdrive/model/model_predictor.h"
 #endif
@@ -187,29 +187,10 @@ BENCHMARK(BM_RealSceneTable)
     ->UseRealTime()
     ->Iterations(1);
 
-// Two generated multi_lane scenes (seed 11, the SUMO tests' settings), made once per process.
+// The SUMO tests' two generated multi_lane scenes (tests/generated_scenes.h), made once.
 const std::vector<Scenario>& GeneratedScenes() {
   static const std::string dir = std::filesystem::temp_directory_path() / ("cogdrive_bench_gen_" + std::to_string(::getpid()));
-  static const std::vector<Scenario> scenes = [] {
-    generate::GenerateOptions o;
-    o.out_dir = dir;
-    o.num_scenes = 2;
-    o.seed = 11;
-    o.layouts = {generate::LayoutKind::kMultiLane};
-    o.sim_duration_s = 40.0;
-    o.warmup_s = 12.0;
-    o.window_stride_s = 4.0;
-    o.rare_share = 0.0;
-    o.num_threads = 1;
-    o.progress = false;
-    generate::Generate(o);
-    std::vector<Scenario> out;
-    io::ForEachScene(o.out_dir, {}, [&](const Scenario& s) {
-      out.push_back(s);
-      return true;
-    });
-    return out;
-  }();
+  static const std::vector<Scenario> scenes = cogdrive::testing::GenerateSmallMultiLane(dir);
   return scenes;
 }
 

@@ -25,6 +25,7 @@
 #include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
+#include "generated_scenes.h"
 #include "test_data.h"
 
 namespace cogdrive::sim {
@@ -45,26 +46,7 @@ struct ProcessDir {
 // + generate_config.json) and read back as `cogdrive sim` reads them. Made once per process.
 const std::vector<Scenario>& GeneratedScenes() {
   static const ProcessDir dir("sumo_agents_gen");
-  static const std::vector<Scenario> scenes = [] {
-    generate::GenerateOptions o;
-    o.out_dir = dir.path;
-    o.num_scenes = 2;
-    o.seed = 11;
-    o.layouts = {generate::LayoutKind::kMultiLane};
-    o.sim_duration_s = 40.0;
-    o.warmup_s = 12.0;
-    o.window_stride_s = 4.0;
-    o.rare_share = 0.0;
-    o.num_threads = 1;
-    o.progress = false;
-    generate::Generate(o);
-    std::vector<Scenario> out;
-    io::ForEachScene(o.out_dir, {}, [&](const Scenario& s) {
-      out.push_back(s);
-      return true;
-    });
-    return out;
-  }();
+  static const std::vector<Scenario> scenes = cogdrive::testing::GenerateSmallMultiLane(dir.path);
   return scenes;
 }
 
