@@ -251,6 +251,7 @@ def main():
     for ds, title in (("heldout", "Held-out generated scenes"), (a.real_key, a.real_title)):
         if ds + "_scored" in reports:
             n = reports[ds + "_scored"]["model"].get("num_targets", "?")
+            title = title.replace(" (focal track)", "")
             scored_section += (f"\n## {title}, every scored track (`--targets scored`, {n} tracks)\n\n" +
                                table([(label, reports[ds + "_scored"][s]) for s, label in SOURCES]) + "\n")
     md = f"""# Model card: `{os.path.basename(a.checkpoint)}`
