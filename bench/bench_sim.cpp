@@ -189,8 +189,16 @@ BENCHMARK(BM_RealSceneTable)
 
 // The SUMO tests' two generated multi_lane scenes (tests/generated_scenes.h), made once.
 const std::vector<Scenario>& GeneratedScenes() {
-  static const std::string dir = std::filesystem::temp_directory_path() / ("cogdrive_bench_gen_" + std::to_string(::getpid()));
-  static const std::vector<Scenario> scenes = cogdrive::testing::GenerateSmallMultiLane(dir);
+  struct Folder {  // removed at exit
+    std::string path =
+        (std::filesystem::temp_directory_path() / ("cogdrive_bench_gen_" + std::to_string(::getpid()))).string();
+    ~Folder() {
+      std::error_code ec;
+      std::filesystem::remove_all(path, ec);
+    }
+  };
+  static const Folder dir;
+  static const std::vector<Scenario> scenes = cogdrive::testing::GenerateSmallMultiLane(dir.path);
   return scenes;
 }
 

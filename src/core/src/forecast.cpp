@@ -1,7 +1,5 @@
 #include "cogdrive/core/forecast.h"
 
-#include <algorithm>
-
 #include <cmath>
 #include <cstddef>
 
@@ -81,20 +79,6 @@ bool JointForecast::IsValid(std::string* why) const {
     }
   }
   return true;
-}
-
-void MergeUnlikelyAgentModes(JointForecast* forecast, double min_probability) {
-  for (AgentForecastTrack& a : forecast->agents) {
-    auto& p = a.mode_probabilities;
-    if (p.empty() || p.size() != a.modes.size()) continue;
-    const size_t best = static_cast<size_t>(std::max_element(p.begin(), p.end()) - p.begin());
-    for (size_t k = 0; k < p.size(); ++k) {
-      if (k == best || p[k] >= min_probability) continue;
-      a.modes[k] = a.modes[best];
-      p[best] += p[k];
-      p[k] = 0.0;
-    }
-  }
 }
 
 }  // namespace cogdrive

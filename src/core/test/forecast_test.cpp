@@ -52,30 +52,5 @@ TEST(JointForecast, IsValidNamesTheField) {
   EXPECT_NE(why.find("positive semidefinite"), std::string::npos) << why;
 }
 
-// An agent's modes below the threshold become copies of its most probable mode, which takes
-// their probability; an agent without own probabilities is left as it was.
-TEST(JointForecast, MergeUnlikelyAgentModesKeepsKAndMovesTheProbability) {
-  JointForecast f;
-  f.mode_probabilities = {0.5, 0.3, 0.2};
-  for (const char* id : {"own", "joint"}) {
-    AgentForecastTrack a;
-    a.id = id;
-    a.modes = {{ForecastState{0, 0, 0}}, {ForecastState{1, 0, 0}}, {ForecastState{2, 0, 0}}};
-    f.agents.push_back(a);
-  }
-  f.agents[0].mode_probabilities = {0.06, 0.9, 0.04};
-  MergeUnlikelyAgentModes(&f, 0.05);
-  const auto& own = f.agents[0];
-  ASSERT_EQ(own.mode_probabilities.size(), 3u);
-  EXPECT_DOUBLE_EQ(own.mode_probabilities[0], 0.06);
-  EXPECT_NEAR(own.mode_probabilities[1], 0.94, 1e-12);
-  EXPECT_EQ(own.mode_probabilities[2], 0.0);
-  EXPECT_EQ(own.modes[0][0].x, 0.0);  // 0.06 >= 0.05: kept
-  EXPECT_EQ(own.modes[2][0].x, 1.0);  // now mode 1's future
-  EXPECT_EQ(f.agents[1].modes[2][0].x, 2.0);
-  std::string why;
-  EXPECT_TRUE(f.IsValid(&why)) << why;
-}
-
 }  // namespace
 }  // namespace cogdrive

@@ -1,7 +1,5 @@
 #include "cogdrive/generate/generator.h"
 
-#include "cogdrive/core/hash.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>

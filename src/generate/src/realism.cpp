@@ -6,6 +6,7 @@
 
 #include "cogdrive/core/box.h"
 #include "cogdrive/generate/layouts.h"
+#include "cogdrive/map/drivable_surface.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/map/polyline.h"
 
@@ -16,15 +17,6 @@ namespace {
 bool Fail(std::string* why, const char* msg) {
   if (why) *why = msg;
   return false;
-}
-
-bool InsidePolygon(const Polyline& poly, Vec2 p) {
-  bool in = false;
-  for (size_t i = 0, j = poly.size() - 1; i < poly.size(); j = i++) {
-    const Vec2 a = poly[i], b = poly[j];
-    if ((a.y > p.y) != (b.y > p.y) && p.x < (b.x - a.x) * (p.y - a.y) / (b.y - a.y) + a.x) in = !in;
-  }
-  return in;
 }
 
 void AddNoise(const RealismOptions& o, Rng& rng, Track* t) {
@@ -44,16 +36,23 @@ void Hide(Track* t, int from, int to) {
   for (int k = std::max(from, 0); k < to && k < static_cast<int>(t->states.size()); ++k) t->states[k].valid = false;
 }
 
-// A parked car beside a random rightmost lane, or nothing when the draw does not fit.
-bool TryPark(const Scenario& s, Rng& rng, int index, Track* out) {
-  const Map& map = *s.map;
-  std::vector<const LaneSegment*> kerb;
-  for (const LaneSegment& l : map.lane_segments)
-    if (l.lane_type == LaneType::kVehicle && !l.is_intersection && !l.right_neighbor &&
-        l.right_boundary.size() >= 2 && Length(l.right_boundary) > 12.0)
-      kerb.push_back(&l);
-  if (kerb.empty()) return false;
-  const LaneSegment& lane = *kerb[static_cast<size_t>(rng.UniformInt(0, static_cast<int>(kerb.size()) - 1))];
+// Where parked cars may go: the rightmost lanes outside junctions with a kerb long enough,
+// and the drivable surface they must stay off (lanes and junction areas; crossings lie on it).
+struct Kerbs {
+  std::vector<const LaneSegment*> lanes;
+  DrivableSurface surface;
+  explicit Kerbs(const Map& map) : surface(&map) {
+    for (const LaneSegment& l : map.lane_segments)
+      if (l.lane_type == LaneType::kVehicle && !l.is_intersection && !l.right_neighbor &&
+          l.right_boundary.size() >= 2 && Length(l.right_boundary) > 12.0)
+        lanes.push_back(&l);
+  }
+};
+
+// A parked car beside a random kerb lane, or nothing when the draw does not fit.
+bool TryPark(const Scenario& s, const Kerbs& kerbs, Rng& rng, int index, Track* out) {
+  if (kerbs.lanes.empty()) return false;
+  const LaneSegment& lane = *kerbs.lanes[static_cast<size_t>(rng.UniformInt(0, static_cast<int>(kerbs.lanes.size()) - 1))];
   const double along = rng.Uniform(4.0, Length(lane.right_boundary) - 4.0);
   const Vec2 p = Interpolate(lane.right_boundary, along);
   const double heading = HeadingAt(lane.right_boundary, along);
@@ -61,26 +60,17 @@ bool TryPark(const Scenario& s, Rng& rng, int index, Track* out) {
   const Vec2 outward{std::sin(heading), -std::cos(heading)};  // right of the travel direction
   const double off = width / 2 + rng.Uniform(0.2, 0.5);
   const OrientedBox box{{p.x + outward.x * off, p.y + outward.y * off}, heading, length, width};
-  // Outside every lane and crossing.
-  const auto corners = box.Corners();
-  std::vector<Vec2> probes(corners.begin(), corners.end());
-  probes.push_back(box.center);
-  for (const LaneSegment& l : map.lane_segments) {
-    if (l.left_boundary.size() < 2 || l.right_boundary.size() < 2) continue;
-    Polyline poly = l.left_boundary;
-    for (auto it = l.right_boundary.rbegin(); it != l.right_boundary.rend(); ++it) poly.push_back(*it);
-    for (Vec2 q : probes)
-      if (InsidePolygon(poly, q)) return false;
-  }
-  for (const Crossing& c : map.crossings)
-    for (Vec2 q : probes)
-      if (InsidePolygon(c.Polygon(), q)) return false;
+  // Off the drivable surface: every corner and the centre.
+  if (kerbs.surface.Contains(box.center, 0.0)) return false;
+  for (const Vec2& c : box.Corners())
+    if (kerbs.surface.Contains(c, 0.0)) return false;
   // Clear of every track at every step.
   const OrientedBox grown{box.center, heading, length + 0.6, width + 0.6};
   for (const Track& t : s.tracks) {
-    const double tl = t.length_m.value_or(4.5), tw = t.width_m.value_or(1.8);
+    const BoxSize size = AgentBoxSize(t);
     for (const AgentState& st : t.states)
-      if (st.valid && BoxesOverlap(grown, OrientedBox{{st.x, st.y}, st.heading, tl, tw})) return false;
+      if (st.valid && BoxesOverlap(grown, OrientedBox{{st.x, st.y}, st.heading, size.length_m, size.width_m}))
+        return false;
   }
   out->id = "parked" + std::to_string(index);
   out->type = ObjectType::kVehicle;
@@ -117,9 +107,10 @@ void ApplyRealism(const RealismOptions& o, uint64_t seed, Scenario* s) {
   Rng rng(seed);
   const int observed = s->num_observed;
   if (s->map && o.parked_vehicles > 0) {
+    const Kerbs kerbs(*s->map);
     for (int k = 0, placed = 0; k < 4 * o.parked_vehicles && placed < o.parked_vehicles; ++k) {
       Track parked;
-      if (TryPark(*s, rng, placed, &parked)) s->tracks.push_back(std::move(parked)), ++placed;
+      if (TryPark(*s, kerbs, rng, placed, &parked)) s->tracks.push_back(std::move(parked)), ++placed;
     }
   }
   for (Track& t : s->tracks) {

@@ -59,8 +59,8 @@ std::string FindOnPath(const std::string& name) {
   return "";
 }
 
-void RunProcess(const ProcessSpec& spec) {
-  COGDRIVE_CHECK(!spec.argv.empty(), "RunProcess without argv");
+pid_t StartProcess(const ProcessSpec& spec) {
+  COGDRIVE_CHECK(!spec.argv.empty(), "StartProcess without argv");
   const std::string& tool = spec.argv[0];
   const std::string binary = FindOnPath(tool);
   if (binary.empty()) throw Error(tool + " not found on PATH: install the Debian package sumo");
@@ -78,6 +78,13 @@ void RunProcess(const ProcessSpec& spec) {
   const int rc = posix_spawn(&pid, binary.c_str(), &actions, nullptr, args.data(), environ);
   posix_spawn_file_actions_destroy(&actions);
   if (rc != 0) throw Error("cannot start " + binary + ": " + std::strerror(rc));
+  return pid;
+}
+
+void RunProcess(const ProcessSpec& spec) {
+  const pid_t pid = StartProcess(spec);
+  const std::string& tool = spec.argv[0];
+  const std::string log = spec.log_path.empty() ? "/dev/null" : spec.log_path;
   int status = 0;
   while (::waitpid(pid, &status, 0) < 0) {
     if (errno != EINTR) throw Error("waitpid for " + tool + ": " + std::strerror(errno));

@@ -177,10 +177,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
       }
       if (agent_probs.defined()) {
         const double* ap = agent_probs.data_ptr<double>() + (b * A + a) * K;
-        at.mode_probabilities.assign(ap, ap + K);
-        double sum = 0.0;
-        for (double p : at.mode_probabilities) sum += p;
-        for (double& p : at.mode_probabilities) p /= sum;  // exactly 1 in double
+        at.mode_probabilities.assign(ap, ap + K);  // a softmax in double: sums to 1
       }
       for (int64_t k = 0; k < K; ++k) {
         auto& mode = at.modes[k];

@@ -471,20 +471,17 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   out.scales = (torch::relu(raw) + torch::log1p(torch::exp(-raw.abs())) + 0.01) * (ps * 0.1);  // >= 1 cm
   auto yaw = CatRows(yaw_blocks).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
-  if (options_.agent_scores()) {
-    out.agent_logits = score_head(q).squeeze(-1);                // [B, A, K]
-    if (options_.mode_score() == "focal") {
-      out.mode_logits = out.agent_logits.select(1, 0);           // [B, K]
-    } else {
-      auto w = batch.agent_mask.to(out.agent_logits.dtype()).unsqueeze(-1);
-      out.mode_logits = (out.agent_logits * w).sum(1) / w.sum(1).clamp_min(1.0);
-    }
-  } else if (options_.mode_score() == "focal") {
-    out.mode_logits = score_head(q.select(1, 0)).squeeze(-1);   // [B, K]
+  if (!options_.agent_scores() && options_.mode_score() == "focal") {
+    out.mode_logits = score_head(q.select(1, 0)).squeeze(-1);   // [B, K]: the focal's queries only
   } else {
     auto scores = score_head(q).squeeze(-1);                     // [B, A, K]
-    auto w = batch.agent_mask.to(scores.dtype()).unsqueeze(-1);  // [B, A, 1]
-    out.mode_logits = (scores * w).sum(1) / w.sum(1).clamp_min(1.0);  // [B, K]
+    if (options_.agent_scores()) out.agent_logits = scores;
+    if (options_.mode_score() == "focal") {
+      out.mode_logits = scores.select(1, 0);
+    } else {
+      auto w = batch.agent_mask.to(scores.dtype()).unsqueeze(-1);  // [B, A, 1]
+      out.mode_logits = (scores * w).sum(1) / w.sum(1).clamp_min(1.0);  // [B, K]
+    }
   }
   return out;
 }

@@ -38,8 +38,6 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
-  if (!(min_agent_mode_probability >= 0 && min_agent_mode_probability < 1))
-    return Fail(why, "min_agent_mode_probability: must be in [0, 1)");
   if (!NonNegative(merge_distance_m)) return Fail(why, "merge_distance_m: must be >= 0");
   if (max_branches < 1) return Fail(why, "max_branches: must be >= 1");
   if (max_sqp_iterations < 1) return Fail(why, "max_sqp_iterations: must be >= 1");
@@ -209,15 +207,7 @@ Planner::~Planner() = default;
 Planner::Planner(Planner&&) noexcept = default;
 Planner& Planner::operator=(Planner&&) noexcept = default;
 
-PlanSummary Planner::Plan(const PlanningProblem& problem) {
-  const double p_min = impl_->opt.min_agent_mode_probability;
-  const bool own = std::any_of(problem.forecast.agents.begin(), problem.forecast.agents.end(),
-                               [](const AgentForecastTrack& a) { return !a.mode_probabilities.empty(); });
-  if (p_min <= 0 || !own) return impl_->Plan(problem);
-  PlanningProblem pruned = problem;
-  MergeUnlikelyAgentModes(&pruned.forecast, p_min);
-  return impl_->Plan(pruned);
-}
+PlanSummary Planner::Plan(const PlanningProblem& problem) { return impl_->Plan(problem); }
 void Planner::Reset() {
   impl_->has_previous = false;
   impl_->previous.clear();

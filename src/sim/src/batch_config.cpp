@@ -86,8 +86,7 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   j["variants"] = v;
   j["planner"] = {{"horizon_steps", p.horizon_steps}, {"dt_s", p.dt_s}, {"branch_time_s", p.branch_time_s},
                   {"clearance_m", p.clearance_m}, {"risk_beta", p.risk_beta},
-                  {"min_mode_probability", p.min_mode_probability},
-                  {"min_agent_mode_probability", p.min_agent_mode_probability}, {"max_branches", p.max_branches},
+                  {"min_mode_probability", p.min_mode_probability}, {"max_branches", p.max_branches},
                   {"max_sqp_iterations", p.max_sqp_iterations}, {"max_sqp_iterations_warm", p.max_sqp_iterations_warm},
                   {"time_budget_s", p.time_budget_s}, {"work_budget_qp_iterations", p.work_budget_qp_iterations},
                   {"budget", BudgetDescription(p)}, {"max_back_off_m", p.max_back_off_m},

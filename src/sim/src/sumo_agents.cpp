@@ -8,11 +8,9 @@
 
 #if COGDRIVE_HAVE_LIBSUMO
 #include <arpa/inet.h>
-#include <fcntl.h>
 #include <libsumo/libtraci.h>
 #include <netinet/in.h>
 #include <signal.h>
-#include <spawn.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -36,7 +34,6 @@
 #include "cogdrive/generate/sumo_run.h"
 #endif
 
-extern char** environ;
 
 namespace cogdrive::sim {
 
@@ -129,21 +126,6 @@ int FreePort() {
   if (fd >= 0) ::close(fd);
   if (port == 0) throw Error("--agents sumo: no free TCP port for SUMO's TraCI server");
   return port;
-}
-
-// Starts argv (argv[0] a path) with stdout and stderr to out_path; the pid, or -1.
-pid_t Spawn(const std::vector<std::string>& argv, const std::string& out_path) {
-  std::vector<char*> cargs;
-  for (const std::string& a : argv) cargs.push_back(const_cast<char*>(a.c_str()));
-  cargs.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 1, out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, 1, 2);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, cargs[0], &actions, nullptr, cargs.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  return rc == 0 ? pid : -1;
 }
 
 // Whether a socket listens on local TCP `port` (Linux: /proc/net/tcp, state 0A).
@@ -280,10 +262,6 @@ struct SumoAgents::Impl {
     // run with an error instead of the whole batch. Started here (not by
     // libtraci::Simulation::start, which polls the port once a second and prints each retry):
     // its output goes to the log, and the connection is made once SUMO listens.
-    const std::string binary = generate::FindOnPath(task.sumo.sumo_binary);
-    if (binary.empty())
-      throw Error("scene " + scenario->id + ": --agents sumo: " + task.sumo.sumo_binary +
-                  " not found on PATH: install the Debian package sumo");
     // A write to a SUMO that died raises SIGPIPE, whose default action ends this process:
     // ignored (once, unless the program installed a handler), so the write fails instead.
     static const bool sigpipe_ignored = [] {
@@ -294,10 +272,13 @@ struct SumoAgents::Impl {
     }();
     (void)sigpipe_ignored;
     const int port = FreePort();
-    args.insert(args.begin(), binary);
+    args.insert(args.begin(), task.sumo.sumo_binary);
     args.insert(args.end(), {"--remote-port", std::to_string(port), "--num-clients", "1"});
-    server = Spawn(args, work + "/sumo.out");
-    if (server <= 0) throw Error("scene " + scenario->id + ": --agents sumo: could not start " + binary);
+    try {
+      server = generate::StartProcess({args, work + "/sumo.out", {}});
+    } catch (const Error& e) {
+      throw Error("scene " + scenario->id + ": --agents sumo: " + e.what());
+    }
     if (!WaitListening(port, server))
       throw Error("scene " + scenario->id + ": --agents sumo: the sumo process did not open its TraCI port " +
                   std::to_string(port) + " (its output: " + work + "/sumo.out)");

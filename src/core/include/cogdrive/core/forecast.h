@@ -68,9 +68,4 @@ struct JointForecast {
   bool IsValid(std::string* why) const;
 };
 
-// Every agent with its own mode probabilities: each mode it is given less than
-// `min_probability` becomes a copy of its most probable mode, which takes its probability
-// (the K modes and the joint probabilities stay). Agents without own probabilities are left.
-void MergeUnlikelyAgentModes(JointForecast* forecast, double min_probability);
-
 }  // namespace cogdrive

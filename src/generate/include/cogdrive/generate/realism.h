@@ -14,7 +14,8 @@
 //   occlusion gaps   gap_share of the non-focal tracks lose one run of 3-15 history steps,
 //                    never their last observed step.
 //   parked cars      up to parked_vehicles static vehicles beside the rightmost lanes (not in
-//                    junctions), outside every lane and crossing, clear of every track by
+//                    junctions), off the drivable surface (map/drivable_surface.h: lanes and
+//                    junction areas; crossings lie on it), clear of every track by
 //                    0.3 m at every step. They are not in the simulation: the drivers do not
 //                    see them, and nothing drives where they stand.
 // The interaction labels are computed before (from the clean tracks). Deterministic in

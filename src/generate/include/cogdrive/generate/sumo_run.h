@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include <sys/types.h>
+
 #include "cogdrive/core/geometry.h"
 
 namespace cogdrive::generate {
@@ -26,6 +28,10 @@ struct ProcessSpec {
 // The full path of `name` on PATH, or "" when absent (names with '/' are checked as given).
 std::string FindOnPath(const std::string& name);
 
+// Starts the child (stdin /dev/null; stdout and stderr to log_path, or /dev/null) and
+// returns its pid without waiting. Throws cogdrive::Error when argv[0] is not found or does
+// not start. The caller reaps it (waitpid).
+pid_t StartProcess(const ProcessSpec& spec);
 // Runs to completion; throws cogdrive::Error as described above.
 void RunProcess(const ProcessSpec& spec);
 
@@ -41,8 +47,8 @@ struct SumoRunOptions {
   double time_to_teleport_s = 60.0;     // stuck vehicles are teleported after this
 };
 void RunSumo(const SumoRunOptions& options);
-// SUMO's command line for `options` without the binary (RunSumo's, also what the in-process
-// co-simulation loads through libsumo); no --fcd-output when fcd_file is empty.
+// SUMO's command line for `options` without the binary (RunSumo's, also the co-simulation's
+// sumo process, sim/sumo_agents.h); no --fcd-output when fcd_file is empty.
 std::vector<std::string> SumoArguments(const SumoRunOptions& options);
 
 // SUMO's conventions against the scene model's (one conversion for the FCD reader and the

@@ -122,11 +122,6 @@ struct PlannerOptions {
                                        // the iterate is below this (m); re-selected every iterate
   // Modes.
   double min_mode_probability = 0.05;
-  // Agents whose forecast carries their own (marginal) mode probabilities: a mode the agent
-  // is given less than this is replaced by the agent's most probable mode before planning
-  // (its probability moves there), for the constraints, the branches and the checks alike.
-  // 0 = every mode constrains the root, as the paper has it (and the joint-only forecasts).
-  double min_agent_mode_probability = 0.0;
   double merge_distance_m = 0.5;
   int max_branches = 6;
   // SQP.

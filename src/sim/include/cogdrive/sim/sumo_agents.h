@@ -11,8 +11,9 @@
 //      seed, task, layout and the run's generate_config.json beside its shard):
 //      generate::PrepareTask builds the network and writes the demand (drivers and rare
 //      behaviours) exactly as the generator did, into a work folder removed afterwards.
-//   2. SUMO is started (libtraci::Simulation::start) with the generator's command line
-//      (generate::SumoArguments, without FCD output) and stepped to the scene's start step.
+//   2. A sumo process is started (generate::StartProcess) with the generator's command line
+//      (generate::SumoArguments, without FCD output, plus a free TraCI port), connected to
+//      (libtraci::Simulation::init) once it listens, and stepped to the scene's start step.
 //      There every vehicle and person SUMO has must be within max_start_error_m of its
 //      logged state (the log is SUMO's own FCD, smoothed over +-0.3 s), otherwise the run
 //      fails naming the scene, the agent and the error: the rebuilt simulation is not the
