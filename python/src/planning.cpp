@@ -164,6 +164,7 @@ void BindPlannerOptions(py::module_& m) {
       .def_readwrite("corridor_margin_m", &planner::PlannerOptions::corridor_margin_m)
       .def_readwrite("risk_beta", &planner::PlannerOptions::risk_beta)
       .def_readwrite("max_back_off_m", &planner::PlannerOptions::max_back_off_m)
+      .def_readwrite("back_off_hold_s", &planner::PlannerOptions::back_off_hold_s)
       .def_readwrite("min_mode_probability", &planner::PlannerOptions::min_mode_probability)
       .def_readwrite("max_branches", &planner::PlannerOptions::max_branches)
       .def_readwrite("max_sqp_iterations", &planner::PlannerOptions::max_sqp_iterations)

@@ -128,7 +128,9 @@ def test_long_calls_release_the_gil(av2_dir):
     predictor = cogdrive.Predictor("cogdrive" if cogdrive.HAS_MODEL else "lane-following", threads=1)
     for call in (lambda: cogdrive.simulate(scene, predictor=predictor, duration_s=6.0),
                  lambda: cogdrive.evaluate(predictor, av2_dir),
-                 lambda: [predictor.predict(s) for s in cogdrive.iter_scenarios(av2_dir)]):
+                 # Three passes: one over the 4 scenes takes about 0.05 s, the span's floor.
+                 lambda: [predictor.predict(s) for _ in range(3)
+                          for s in cogdrive.iter_scenarios(av2_dir)]):
         span, longest = longest_pause_beside(call)
         # Released, the pauses are the interpreter's 5 ms switch interval, not the call.
         assert span > 0.05 and longest < 0.5 * span, (span, longest)

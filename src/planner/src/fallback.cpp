@@ -30,7 +30,7 @@ bool Planner::Impl::VerifyTree(const TrajectoryTree& tree, const JointForecast& 
     failed->t_s = r.worst_time_s;
     failed->amount = -r.min_clearance_m;
   };
-  const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb, opt.responsibility);
+  const SafetyReport root = SafetyCheck(tree.root, f, opt.geometry, {}, 0.0, tb, opt.responsibility, &right_of_way);
   margins->collision_m = root.min_clearance_m;
   ok = ok && root.collision_free;
   note(root);
@@ -40,7 +40,7 @@ bool Planner::Impl::VerifyTree(const TrajectoryTree& tree, const JointForecast& 
     const Trajectory path = tree.Path(static_cast<int>(b));
     if (!tree.branches[b].modes.empty()) {
       const SafetyReport r = SafetyCheck(path, f, opt.geometry, tree.branches[b].modes,
-                                         tb + 1e-6, kInf, opt.responsibility);
+                                         tb + 1e-6, kInf, opt.responsibility, &right_of_way);
       margins->collision_m = std::min(margins->collision_m, r.min_clearance_m);
       ok = ok && r.collision_free;
       note(r);
@@ -76,7 +76,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   s->message = why;
   const JointForecast& f = problem.forecast;
   auto check = [&](const Trajectory& traj, ConstraintMargins* m) {
-    const SafetyReport r = SafetyCheck(traj, f, opt.geometry, {}, 0.0, kInf, opt.responsibility);
+    const SafetyReport r = SafetyCheck(traj, f, opt.geometry, {}, 0.0, kInf, opt.responsibility, &right_of_way);
     m->collision_m = r.min_clearance_m;
     m->corridor_m = CorridorMargin(traj);
     m->limits = CheckLimits(traj, opt.limits, opt.geometry, 1e-6);

@@ -14,14 +14,16 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
     for (int k = 0; k < K; ++k)
       for (int n = 0; n <= N; ++n) {
         const ForecastState s = f.At(a, k, n * opt.dt_s);
+        const ForecastState sc = f.At(a, k, std::min(n * opt.dt_s, opt.back_off_hold_s));
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.corners = ab.box.Corners();
         ab.reach = 0.5 * std::hypot(track.length_m, track.width_m);
         ab.speed = ForecastSpeed(f, a, k, n * opt.dt_s);
-        ab.cov_xx = s.cov_xx;
-        ab.cov_xy = s.cov_xy;
-        ab.cov_yy = s.cov_yy;
+        ab.cov_xx = sc.cov_xx;
+        ab.cov_xy = sc.cov_xy;
+        ab.cov_yy = sc.cov_yy;
+        ab.yields = right_of_way.Excused(a, k, n * opt.dt_s);
       }
   }
   // Relevance: an agent matters when some mode brings its box, at some step, within
@@ -95,6 +97,63 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
   }
 }
 
+void Planner::Impl::PrepareNudge(const JointForecast& f) {
+  nudge_path = -1;
+  constexpr double kSpacing = 1.0, kSpare = 0.2, kSlope = 0.2, kStanding = 1.0;
+  const int S = static_cast<int>(ref.length() / kSpacing) + 1;
+  if (S < 2 || M == 0) return;
+  std::vector<double> lo(S, 0.0), hi(S, 0.0);  // required centre offset: >= lo > 0, <= hi < 0
+  const double half = 0.5 * opt.geometry.width_m + opt.clearance_m + kSpare;
+  // Held a pure-pursuit look-ahead (Controller) beyond the box each way: the tracking
+  // controller cuts in towards its target point that far ahead.
+  const double along = 0.5 * opt.geometry.length_m + kSpare + std::max(4.0, 1.2 * v_des);
+  bool any = false;
+  for (int a = 0; a < M; ++a) {
+    if (!relevant[a]) continue;
+    const std::vector<double>& p = f.agents[a].Probabilities(f.mode_probabilities);
+    const int k = static_cast<int>(std::max_element(p.begin(), p.end()) - p.begin());
+    const AgentBox& first = Agent(a, k, 0);
+    if (Distance(first.box.center, Agent(a, k, N).box.center) > kStanding) continue;
+    int hint = 0;
+    const ReferencePath::Point pr = ref.ProjectNearest(first.box.center, &hint);
+    const Vec2 tangent{pr.normal.y, -pr.normal.x};
+    double lat_lo = kInf, lat_hi = -kInf, s_lo = kInf, s_hi = -kInf;
+    for (const Vec2& c : first.corners) {
+      lat_lo = std::min(lat_lo, Dot(c - pr.point, pr.normal));
+      lat_hi = std::max(lat_hi, Dot(c - pr.point, pr.normal));
+      s_lo = std::min(s_lo, pr.s + Dot(c - pr.point, tangent));
+      s_hi = std::max(s_hi, pr.s + Dot(c - pr.point, tangent));
+    }
+    if (lat_lo >= half || lat_hi <= -half || s_hi < 0.0 || s_lo > ref.length()) continue;
+    const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
+    const int i0 = std::max(0, static_cast<int>(std::floor((s_lo - along) / kSpacing)));
+    const int i1 = std::min(S - 1, static_cast<int>(std::ceil((s_hi + along) / kSpacing)));
+    for (int i = i0; i <= i1; ++i) {
+      if (left <= -right) lo[i] = std::max(lo[i], left);
+      else hi[i] = std::min(hi[i], right);
+    }
+    any = true;
+  }
+  if (!any) return;
+  // Ramps in and out at kSlope, then one offset per sample (a squeeze from both sides: none).
+  for (int pass = 0; pass < 2; ++pass)
+    for (int j = 1; j < S; ++j) {
+      const int i = pass == 0 ? j : S - 1 - j, prev = pass == 0 ? j - 1 : S - j;
+      lo[i] = std::max(lo[i], lo[prev] - kSlope * kSpacing);
+      hi[i] = std::min(hi[i], hi[prev] + kSlope * kSpacing);
+    }
+  Polyline line;
+  int hint = 0;
+  for (int i = 0; i < S; ++i) {
+    const ReferencePath::Point pr = ref.Project(ref.PointAt(i * kSpacing), &hint);
+    const double d = lo[i] > 0.0 && hi[i] < 0.0 ? 0.0 : lo[i] > 0.0 ? lo[i] : hi[i];
+    line.push_back(pr.point + d * pr.normal);
+  }
+  nominal_paths.emplace_back();
+  nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5);
+  nudge_path = static_cast<int>(nominal_paths.size()) - 1;
+}
+
 std::vector<double> Planner::Impl::SpeedsAlong(const Polyline& line) const {
   std::vector<double> v;
   for (size_t n = 0; n + 1 < line.size(); ++n)
@@ -103,7 +162,7 @@ std::vector<double> Planner::Impl::SpeedsAlong(const Polyline& line) const {
 }
 
 double Planner::Impl::EgoLateralStd(int i, Vec2 n) const {
-  const double t = nodes[i].step * opt.dt_s;
+  const double t = std::min(nodes[i].step * opt.dt_s, opt.back_off_hold_s);
   if (!ego_forecast) return opt.ego_lateral_std_m + opt.ego_lateral_std_rate * t;
   if (nodes[i].step == 0) return 0.0;
   const ForecastState m = ego_forecast->Mean(t);

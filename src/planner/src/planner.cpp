@@ -29,10 +29,14 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!limits.IsValid(why) || !geometry.IsValid(why) || !weights.IsValid(why)) return false;
   if (!NonNegative(clearance_m) || !NonNegative(corridor_margin_m) || !NonNegative(risk_beta) ||
       !NonNegative(ego_lateral_std_m) || !NonNegative(ego_lateral_std_rate) ||
-      !NonNegative(max_back_off_m) || !NonNegative(max_ego_lateral_std_m))
-    return Fail(why, "clearance_m/corridor_margin_m/risk_beta/max_back_off_m/*ego_lateral_std*: must be >= 0");
+      !NonNegative(max_back_off_m) || !NonNegative(max_ego_lateral_std_m) ||
+      !NonNegative(back_off_hold_s))
+    return Fail(why, "clearance_m/corridor_margin_m/risk_beta/max_back_off_m/back_off_hold_s/*ego_lateral_std*: must be >= 0");
   if (!NonNegative(responsibility.stopped_speed_mps) || !NonNegative(responsibility.moving_speed_mps))
     return Fail(why, "responsibility.*: must be >= 0");
+  if (!Positive(responsibility.yield_deceleration_mps2) ||
+      !NonNegative(responsibility.min_yielding_length_m))
+    return Fail(why, "responsibility.yield_deceleration_mps2 / min_yielding_length_m: must be > 0 / >= 0");
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
   if (!NonNegative(relevance_margin_m)) return Fail(why, "relevance_margin_m: must be >= 0");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
@@ -176,25 +180,36 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   ref.Build(problem.corridor, origin, 1.0);
   ego_segment = 0;
   ref.ProjectNearest({0.0, 0.0}, &ego_segment);
+  right_of_way = ProblemRightOfWay(problem, opt);
   PrepareForecast(problem.forecast);
   SelectBranches(problem.forecast);
   BuildTree();
   PrepareNominal(problem.ego_forecast);
+  PrepareNudge(problem.forecast);
 }
 
-SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
+RightOfWay ProblemRightOfWay(const PlanningProblem& problem, const PlannerOptions& o) {
+  // The ego's path strip: half its width plus the clearance either side of the route.
+  return YieldingModes(problem.forecast, problem.corridor.centerline,
+                       0.5 * o.geometry.width_m + o.clearance_m, {problem.ego.x, problem.ego.y},
+                       o.responsibility);
+}
+
+SafetyReport ExecutedClearance(const PlanSummary& plan, const PlanningProblem& problem,
                                const PlannerOptions& o) {
+  const JointForecast& forecast = problem.forecast;
+  const RightOfWay row = ProblemRightOfWay(problem, o);
   const bool tree = !plan.used_fallback() && !plan.tree.branches.empty();
   const double tb = o.branch_time_s;
   SafetyReport r = SafetyCheck(plan.execute, forecast, o.geometry, {}, 0.0, tree ? tb : kInf,
-                               o.responsibility);
+                               o.responsibility, &row);
   if (!tree) return r;
   // The executed branch is the most probable one (the first, on ties; Impl::BestBranch).
   const auto best = std::max_element(plan.tree.branches.begin(), plan.tree.branches.end(),
                                      [](const auto& a, const auto& b) { return a.probability < b.probability; });
   if (best->modes.empty()) return r;
   const SafetyReport b = SafetyCheck(plan.execute, forecast, o.geometry, best->modes, tb + 1e-6, kInf,
-                                     o.responsibility);
+                                     o.responsibility, &row);
   return b.min_clearance_m < r.min_clearance_m ? b : r;
 }
 

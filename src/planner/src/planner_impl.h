@@ -67,6 +67,7 @@ struct AgentBox {
   double reach;  // half diagonal, m (quick rejection)
   double speed;  // m/s, from the forecast
   double cov_xx, cov_xy, cov_yy;
+  bool yields;   // the agent yields to the ego here: no rows (RightOfWay, safety.h)
 };
 
 // Row tags: what a soft row constrains (why a cycle failed).
@@ -78,6 +79,9 @@ struct RowTag {
 
 }  // namespace detail
 using namespace detail;  // private header: the planner's own files only
+
+// The right of way of a planning problem (safety.h) with the options' strip.
+RightOfWay ProblemRightOfWay(const PlanningProblem& problem, const PlannerOptions& o);
 
 struct Planner::Impl {
   explicit Impl(const PlannerOptions& o) : opt(o), tree_solver(o.tree_qp) {}
@@ -107,6 +111,7 @@ struct Planner::Impl {
   double ego_reach = 0.0;                // half diagonal, m
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
+  RightOfWay right_of_way;               // which modes yield to the ego, from when (safety.h)
   // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
   // local projections of the ego's own states start. A search from the path's start can stop
   // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).
@@ -117,6 +122,7 @@ struct Planner::Impl {
   const EgoForecast* ego_forecast = nullptr;
   std::vector<double> nominal_speed;
   std::vector<int> nominal_path_of;
+  int nudge_path = -1;
   std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
   RowTag worst_tag, worst_tag_try, build_tag;
@@ -152,6 +158,7 @@ struct Planner::Impl {
   // followers excused; a standing ego excused after the branching time, or throughout when
   // it is at rest now (Responsibility in safety.h).
   bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
+    if (ab.yields) return false;
     const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps;
     return EgoResponsible({zi[kX], zi[kY]}, zi[kPsi], zi[kV], opt.geometry.length_m, ab.box.center,
                           ab.box.heading, ab.speed, opt.responsibility, stopped_excuse);
@@ -166,6 +173,15 @@ struct Planner::Impl {
   // tracked only when it moves (>= 2 m) and stays inside the corridor: a forecast of the ego
   // that leaves the route (another turn, a model's stray mode) leaves the lane reference alone.
   void PrepareNominal(const EgoForecast& ef);
+
+  // The nudge: the lane reference shifted sideways past the agents that stand in or beside
+  // the ego's lane (their most probable mode moves < 1 m over the horizon), with
+  // clearance_m + 0.2 m to spare, on the side needing the smaller shift, entered and left at
+  // 0.2 m per metre. Cold candidates also follow it (nudge_path: its index in
+  // nominal_paths, -1 when no standing agent is in the way): from behind a parked car the
+  // separating planes point along the road, so the SQP started on the lane centre stays
+  // behind it even where a pass exists (the witness: the logged driver).
+  void PrepareNudge(const JointForecast& f);
 
   // Speed from step n to n + 1 of a path sampled at dt, capped at the speed limit.
   std::vector<double> SpeedsAlong(const Polyline& line) const;
@@ -213,12 +229,14 @@ struct Planner::Impl {
 
   // Rolls the tracking controller out over the tree; the input at node i aims at speed
   // v_node[i], along the nominal paths when follow_nominal.
-  void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
+  // path_override >= 0: every node follows that path of nominal_paths instead.
+  void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal, int path_override,
                          std::vector<StateVector>* zo, std::vector<InputVector>* uo);
 
   // Smallest clearance (box gap less the clearance) of a single controller chain at target
-  // speed v against `modes`, over the agents the ego is responsible for.
-  double ChainClearance(double v, const std::vector<int>& modes);
+  // speed v against `modes`, over the agents the ego is responsible for; along `path` of
+  // nominal_paths (-1: the lane reference).
+  double ChainClearance(double v, const std::vector<int>& modes, int path = -1);
 
   // --- trajectories ----------------------------------------------------------------------
   TrajectoryPoint PointOf(int i) const;

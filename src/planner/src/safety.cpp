@@ -23,6 +23,80 @@ OrientedBox ForecastBox(const AgentForecastTrack& agent, const ForecastState& s)
   return {{s.x, s.y}, s.heading, agent.length_m, agent.width_m};
 }
 
+namespace {
+
+// Half extent of a box (length l, width w) across a line at relative heading rel.
+double HalfExtentAcross(double l, double w, double rel) {
+  return 0.5 * (l * std::abs(std::sin(rel)) + w * std::abs(std::cos(rel)));
+}
+
+}  // namespace
+
+RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double strip_half_width_m,
+                         Vec2 ego_position, const Responsibility& rule) {
+  RightOfWay row;
+  row.num_modes = f.NumModes();
+  row.excused_from_s.assign(f.agents.size() * static_cast<size_t>(row.num_modes), kInf);
+  if (!rule.excuse_yielding || cl.size() < 2 || !(rule.yield_deceleration_mps2 > 0.0)) return row;
+  const double kOncomingCos = std::cos(135.0 * M_PI / 180.0);
+  // Turning towards the ego's path by 10 deg (its velocity's share across the path, in the
+  // path's frame where the agent starts, grows by sin 10 deg towards it), or moving across by
+  // kLeaveM towards it: the agent leaves its line (a straight car on a path that bends
+  // towards it does neither). Half of each: where it starts to.
+  const double kTurn = std::sin(10.0 * M_PI / 180.0), kLeaveM = 0.5;
+  const double length = Length(cl);
+  const double s_ego = Project(cl, ego_position).s;
+  auto inside = [&](const Projection& pr, double half_extent) {
+    return pr.s > 0.0 && pr.s < length && std::abs(pr.lateral) - half_extent < strip_half_width_m;
+  };
+  for (size_t a = 0; a < f.agents.size(); ++a) {
+    const AgentForecastTrack& agent = f.agents[a];
+    if (agent.length_m < rule.min_yielding_length_m) continue;
+    for (int k = 0; k < row.num_modes; ++k) {
+      const std::vector<ForecastState>& states = agent.modes[k];
+      if (states.size() < 2) continue;
+      const ForecastState& s0 = states[0];
+      const Projection p0 = Project(cl, {s0.x, s0.y});
+      const double theta0 = HeadingAt(cl, p0.s);
+      const double rel0 = WrapAngle(s0.heading - theta0);
+      const Vec2 normal0{-std::sin(theta0), std::cos(theta0)};
+      if (p0.s <= s_ego) continue;  // not ahead of the ego
+      const double v0 = std::hypot(states[1].x - s0.x, states[1].y - s0.y) / f.dt_s;
+      const double side = p0.lateral > 0.0 ? 1.0 : -1.0;
+      double& from = row.excused_from_s[a * row.num_modes + k];
+      // Waiting (parked, or at a side road; its centre outside the strip: not a queue ahead
+      // in the lane) or oncoming in its own lane; nothing else is excused.
+      const bool waiting = v0 < rule.moving_speed_mps;
+      if (waiting ? std::abs(p0.lateral) < strip_half_width_m
+                  : inside(p0, HalfExtentAcross(agent.length_m, agent.width_m, rel0)) ||
+                        std::cos(rel0) > kOncomingCos)
+        continue;
+      // Excused when it enters the strip by leaving its line towards the ego (a parked car
+      // already reaching into the lane must pull out), while it could still stop before.
+      const double stop_m = v0 * v0 / (2.0 * rule.yield_deceleration_mps2);
+      double path_m = 0.0;
+      size_t turn_start = 0;  // the first step it starts to leave its line
+      for (size_t n = 1; n < states.size(); ++n) {
+        const ForecastState& s = states[n];
+        path_m += std::hypot(s.x - states[n - 1].x, s.y - states[n - 1].y);
+        const double towards = side * Dot(Vec2{s0.x - s.x, s0.y - s.y}, normal0);
+        const double turned = -side * (std::sin(s.heading - theta0) - std::sin(rel0));
+        if (turn_start == 0 && (towards > 0.5 * kLeaveM || turned > 0.5 * kTurn)) turn_start = n;
+        const Projection p = Project(cl, {s.x, s.y});
+        if (std::abs(p.lateral) > 30.0) continue;  // far from the centreline: cannot be inside
+        const double rel = WrapAngle(s.heading - HeadingAt(cl, p.s));
+        if (!inside(p, HalfExtentAcross(agent.length_m, agent.width_m, rel))) continue;
+        const bool leaves = towards > kLeaveM || turned > kTurn;
+        if (waiting && !leaves) continue;  // inside without pulling out (yet): not its entry
+        // The entry: excused from the step it started to leave its line.
+        if (leaves && path_m >= stop_m) from = (std::min(turn_start, n) + 1) * f.dt_s;
+        break;
+      }
+    }
+  }
+  return row;
+}
+
 double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s) {
   const double h = 0.5 * f.dt_s;
   const double t0 = std::max(t_s - h, f.dt_s), t1 = std::max(t_s + h, t0 + f.dt_s);
@@ -32,7 +106,8 @@ double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s) {
 
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes,
-                         double t_begin, double t_end, const Responsibility& rule) {
+                         double t_begin, double t_end, const Responsibility& rule,
+                         const RightOfWay* right_of_way) {
   SafetyReport report;
   std::vector<int> all;
   const std::vector<int>* list = &modes;
@@ -48,6 +123,7 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
       const AgentForecastTrack& agent = forecast.agents[a];
       const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
       for (int k : *list) {
+        if (right_of_way && right_of_way->Excused(static_cast<int>(a), k, p.t)) continue;
         const ForecastState s = forecast.At(static_cast<int>(a), k, p.t);
         const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
         if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum

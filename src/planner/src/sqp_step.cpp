@@ -38,7 +38,8 @@ InputVector Planner::Impl::Controller(const StateVector& zi, double v_target, in
 }
 
 void Planner::Impl::ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
-                                      std::vector<StateVector>* zo, std::vector<InputVector>* uo) {
+                                      int path_override, std::vector<StateVector>* zo,
+                                      std::vector<InputVector>* uo) {
   std::vector<int> h(nodes.size(), ego_segment);
   (*zo)[0] = z_init;
   for (size_t i = 0; i < nodes.size(); ++i) {
@@ -48,19 +49,20 @@ void Planner::Impl::ControllerRollout(const std::vector<double>& v_node, bool fo
       h[i] = h[p];
     }
     if (has_children[i]) {
-      (*uo)[i] = Controller((*zo)[i], v_node[i], &h[i], follow_nominal ? nominal_path_of[i] : -1);
+      const int path = path_override >= 0 ? path_override : follow_nominal ? nominal_path_of[i] : -1;
+      (*uo)[i] = Controller((*zo)[i], v_node[i], &h[i], path);
     } else {
       (*uo)[i].setZero();
     }
   }
 }
 
-double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes) {
+double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes, int path) {
   StateVector zc = z_init;
   int h = ego_segment;
   double best = kInf;
   for (int n = 1; n <= N; ++n) {
-    const InputVector uc = Controller(zc, v, &h);
+    const InputVector uc = Controller(zc, v, &h, path);
     zc = Step(zc, uc, opt.dt_s, opt.geometry.wheelbase_m);
     for (int k : modes)
       for (int a = 0; a < M; ++a) {
@@ -103,6 +105,14 @@ void Planner::Impl::ColdStart(Cycle* cycle) {
   const Candidate extra[4] = {{v_des, true}, {0.0, true}, {0.5 * v_root, false},
                               {0.5 * (v_root + v_des), true}};
   for (int c = 0; c < opt.num_candidates; ++c) cands.push_back(extra[c]);
+  // Along the nudge, also the fastest fraction of v_des whose chain clears every mode.
+  if (nudge_path >= 0)
+    for (double frac : {1.0, 0.75, 0.5, 0.25})
+      if (ChainClearance(frac * v_des, all_modes, nudge_path) >= 0) {
+        cands.push_back({frac * v_des, true});
+        break;
+      }
+  const size_t num_nominal = speeds.size();
   for (const Candidate& c : cands) {
     std::vector<double> vn(nodes.size());
     for (size_t i = 0; i < nodes.size(); ++i)
@@ -110,9 +120,13 @@ void Planner::Impl::ColdStart(Cycle* cycle) {
     // A root node's children include the first node of every branch: the root target.
     speeds.push_back(std::move(vn));
   }
-  for (size_t c = 0; c < speeds.size(); ++c) {
-    // The nominal and its half-speed perturbation follow the nominal's paths.
-    ControllerRollout(speeds[c], ego_forecast && c < 2, &z_try, &u_try);
+  // The nominal and its half-speed perturbation follow the nominal's paths; with a nudge,
+  // the lane-based speeds are also tried along it.
+  for (size_t c = 0; c < speeds.size() * (nudge_path >= 0 ? 2 : 1); ++c) {
+    const bool nudged = c >= speeds.size();
+    const size_t j = nudged ? c - speeds.size() : c;
+    if (nudged && j < num_nominal) continue;
+    ControllerRollout(speeds[j], ego_forecast && j < 2, nudged ? nudge_path : -1, &z_try, &u_try);
     double viol, cost_try;
     const double mt = EvaluateTry(&viol, &cost_try);
     if (mt < merit) {

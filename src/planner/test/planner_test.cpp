@@ -346,33 +346,126 @@ TEST(Safety, ResponsibilityExcusesFollowersAndAStoppedEgoOnly) {
   EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
 }
 
-// A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap
-// beside them is 0.5 m at the lane centre, wide enough with boxes, not with two circles per box.
-PlanningProblem ParkedCarsScene(double ego_v) {
+// Right of way (safety.h): a straight road along +x, the ego at the origin, its strip 1.25 m
+// either side of y = 0 (half of 1.9 m plus 0.3 m).
+namespace {
+AgentForecastTrack CarAlong(const Polyline& path, double v0, double accel, double v_max) {
+  AgentForecastTrack a;
+  a.length_m = 4.5;
+  a.width_m = 1.9;
+  a.modes = {AgentAlongPath(path, 0.0, v0, accel, v_max, 50, 0.1, 0.0, 0.1, 0.0)};
+  return a;
+}
+RightOfWay RowOf(const std::vector<AgentForecastTrack>& agents, const Polyline& centreline,
+                 const Responsibility& rule = {}) {
+  JointForecast f;
+  f.mode_probabilities = {1.0};
+  f.agents = agents;
+  return YieldingModes(f, centreline, 0.95 + 0.3, {0.0, 0.0}, rule);
+}
+}  // namespace
+
+TEST(Safety, RightOfWayExcusesATurnAcrossAndAPullOutOnly) {
+  const Polyline road = {{-10.0, 0.0}, {150.0, 0.0}};
+  // An oncoming car in its lane (y = 3.5) at 6 m/s: straight on, never excused.
+  const AgentForecastTrack straight = CarAlong({{40.0, 3.5}, {-100.0, 3.5}}, 6.0, 0.0, 6.0);
+  // The same car turning left across the ego's lane at x = 20 (a right angle after 15 m):
+  // it could stop in 6^2 / 8 = 4.5 m, so it yields, from where its turn starts (the corner,
+  // 15 m at 6 m/s: t = 2.5 s) and not before.
+  const AgentForecastTrack turner = CarAlong({{40.0, 3.5}, {25.0, 3.5}, {25.0, -30.0}}, 6.0, 0.0, 6.0);
+  RightOfWay row = RowOf({straight, turner}, road);
+  EXPECT_FALSE(row.Excused(0, 0, 5.0));
+  EXPECT_FALSE(row.Excused(1, 0, 2.3));
+  EXPECT_TRUE(row.Excused(1, 0, 2.7));
+  // At 14 m/s the same turn begins 1.1 s ahead (15 m) and its stopping distance is 24.5 m:
+  // it has committed, so the ego keeps clear of it.
+  row = RowOf({CarAlong({{40.0, 3.5}, {25.0, 3.5}, {25.0, -30.0}}, 14.0, 0.0, 14.0)}, road);
+  EXPECT_FALSE(row.Excused(0, 0, 3.0));
+  // The ego turning left across the lane of a straight oncoming car: the ego gives way.
+  const Polyline left_turn = {{-10.0, 0.0}, {20.0, 0.0}, {20.0, 60.0}};
+  row = RowOf({CarAlong({{40.0, 3.5}, {-100.0, 3.5}}, 6.0, 0.0, 6.0)}, left_turn);
+  EXPECT_FALSE(row.Excused(0, 0, 4.0));
+  // A car waiting at a side road on the right (nose at y = -3), pulling out: it yields once it
+  // moves; the same car waiting in the ego's lane ahead (a queue) is never excused.
+  const AgentForecastTrack pull_out = CarAlong({{20.0, -5.5}, {20.0, 30.0}}, 0.0, 2.0, 8.0);
+  const AgentForecastTrack queue = CarAlong({{20.0, 0.0}, {120.0, 0.0}}, 0.0, 2.0, 8.0);
+  row = RowOf({pull_out, queue}, road);
+  EXPECT_TRUE(row.Excused(0, 0, 2.0));
+  EXPECT_FALSE(row.Excused(1, 0, 2.0));
+  // A pedestrian (a short box) keeps its way; and the rule can be switched off.
+  AgentForecastTrack walker = pull_out;
+  walker.length_m = 0.6;
+  walker.width_m = 0.6;
+  EXPECT_FALSE(RowOf({walker}, road).Excused(0, 0, 2.0));
+  Responsibility off;
+  off.excuse_yielding = false;
+  EXPECT_FALSE(RowOf({turner}, road, off).Excused(0, 0, 4.0));
+  // The independent check follows it: the turner crosses the ego's standing box at x = 25
+  // ... and is excused there; without the rule it is a collision.
+  JointForecast f;
+  f.mode_probabilities = {1.0};
+  f.agents = {turner};
+  Trajectory t(1);
+  t[0] = TrajectoryPoint{3.1, 25.0, 0.0, 1.0, 0.0};
+  row = RowOf({turner}, road);
+  EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+  EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}, {}, 0.0, kInf, {}, &row).collision_free);
+}
+
+// Cars (4.5 x 1.9 m) parked along the right edge of a straight lane lane_width_m wide, their
+// left sides `into_m` into it, every `spacing_m` from x = x0; K equal modes standing still,
+// position std 0.05 m + sigma_rate per second.
+struct ParkedRow {
+  double lane_width_m = 3.6, into_m = 0.3, x0 = 12.0, spacing_m = 6.5, sigma_rate = 0.0;
+  int cars = 5, modes = 3;
+};
+PlanningProblem ParkedCarsScene(double ego_v, const ParkedRow& row = {}) {
   PlanningProblem p;
   p.ego.v = ego_v;
-  p.corridor = StraightCorridor(-10.0, 150.0, 3.6);
+  p.corridor = StraightCorridor(-10.0, 150.0, row.lane_width_m);
   p.desired_speed_mps = 8.0;
   p.forecast.dt_s = 0.1;
-  p.forecast.mode_probabilities = {1.0 / 3, 1.0 / 3, 1.0 / 3};
-  for (int c = 0; c < 5; ++c) {
+  p.forecast.mode_probabilities.assign(row.modes, 1.0 / row.modes);
+  for (int c = 0; c < row.cars; ++c) {
     AgentForecastTrack a;
     a.id = "parked" + std::to_string(c);
     a.length_m = 4.5;
     a.width_m = 1.9;
-    const double x = 12.0 + 6.5 * c, y = -1.8 - 0.95 + 0.3;
-    for (int k = 0; k < 3; ++k)
-      a.modes.push_back(AgentAlongPath({{x, y}, {x + 1.0, y}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0));
+    const double x = row.x0 + row.spacing_m * c, y = -0.5 * row.lane_width_m - 0.95 + row.into_m;
+    for (int k = 0; k < row.modes; ++k)
+      a.modes.push_back(AgentAlongPath({{x, y}, {x + 1.0, y}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0,
+                                       0.05, row.sigma_rate));
     p.forecast.agents.push_back(a);
   }
   return p;
 }
 
-TEST(Planner, PassesParkedCarsInANarrowLane) {
-  PlanningProblem problem = ParkedCarsScene(8.0);
+PlannerOptions WorkBudgetOptions() {
   PlannerOptions o;
   o.time_budget_s = 0.0;
   o.work_budget_qp_iterations = 2000;
+  return o;
+}
+
+// Replans `cycles` times, the ego moved to each plan's next state; fails on any fallback.
+// Returns the ego's final state.
+EgoState DriveClosedLoop(PlanningProblem q, const PlannerOptions& o, int cycles) {
+  Planner loop(o);
+  for (int cycle = 0; cycle < cycles; ++cycle) {
+    const PlanSummary c = loop.Plan(q);
+    EXPECT_FALSE(c.used_fallback()) << "cycle " << cycle << ": " << c.BriefReport() << " " << c.blocker.Describe();
+    if (c.used_fallback()) break;
+    const TrajectoryPoint& n = c.execute[1];
+    q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+  }
+  return q.ego;
+}
+
+// A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap
+// beside them is 0.5 m at the lane centre, wide enough with boxes, not with two circles per box.
+TEST(Planner, PassesParkedCarsInANarrowLane) {
+  const PlanningProblem problem = ParkedCarsScene(8.0);
+  const PlannerOptions o = WorkBudgetOptions();
   Planner planner(o);
   const PlanSummary s = planner.Plan(problem);
   ASSERT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
@@ -382,15 +475,31 @@ TEST(Planner, PassesParkedCarsInANarrowLane) {
   EXPECT_GT(s.execute.back().x, 35.0);
   EXPECT_GT(s.execute.back().v, 6.0);
   // Closed loop through the row: every cycle a plan.
-  Planner loop(o);
-  PlanningProblem q = problem;
-  for (int cycle = 0; cycle < 30; ++cycle) {
-    const PlanSummary c = loop.Plan(q);
-    ASSERT_FALSE(c.used_fallback()) << "cycle " << cycle << ": " << c.BriefReport() << " " << c.blocker.Describe();
-    const TrajectoryPoint& n = c.execute[1];
-    q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
-  }
-  EXPECT_GT(q.ego.x, 20.0);
+  EXPECT_GT(DriveClosedLoop(problem, o, 30).x, 20.0);
+}
+
+// A 4.6 m lane (a parking strip inside it, as in AV2 maps) with cars parked 1.6 m into it from
+// the right: the lane centre is 0.25 m inside their boxes, so the ego must pass 0.55 m or more
+// left of it; their forecast std grows to 1.25 m at 5 s (a learned model's pull-out modes
+// do). The logged driver of f4eaa49a passed such a row; started on the lane centre, the
+// separating planes point along the road and the SQP stopped behind the first car. The nudge
+// (a cold candidate shifted past them) and the back-off held from 1 s get it through.
+TEST(Planner, NudgesPastCarsParkedIntoTheLane) {
+  // lane 4.6 m, 1.6 m into it, from x = 20 every 6 m, std +0.25 m/s, 4 cars, 1 mode
+  const PlanningProblem p = ParkedCarsScene(6.0, ParkedRow{4.6, 1.6, 20.0, 6.0, 0.25, 4, 1});
+  const PlannerOptions o = WorkBudgetOptions();
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(p);
+  ASSERT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+  EXPECT_TRUE(s.verified_safe);
+  EXPECT_GT(s.execute.back().x, 20.0);  // beside the first car in 5 s, not stopped behind it
+  double max_y = -kInf;
+  for (const TrajectoryPoint& q : s.execute) max_y = std::max(max_y, q.y);
+  EXPECT_GT(max_y, 0.55);  // beside them, left of the lane centre
+  // 6 s of closed loop: along the whole row (the last car at x = 38), still at speed.
+  const EgoState end = DriveClosedLoop(p, o, 60);
+  EXPECT_GT(end.x, 38.0);
+  EXPECT_GT(end.v, 6.0);
 }
 
 // The ego's own forecast: one mode along the lane at speed v, covariance sigma^2.
@@ -505,11 +614,11 @@ TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
     EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
     return s;
   };
-  const PlanSummary narrow = plan(0.15), wide = plan(0.01);
-  // Left corner allowed up to 1.75 - 0.1 - sigma: 1.20 m once sigma reaches 0.45 (3 s), so
-  // the ego (left side at 0.6 + 0.95 = 1.55 m) moves right by ~0.35 m; with sigma <= 0.05
-  // it need not move.
-  EXPECT_LT(narrow.execute.back().y, 1.75 - 0.1 - 0.45 - 0.95 + 0.05);
+  const PlanSummary narrow = plan(0.3), wide = plan(0.01);
+  // Left corner allowed up to 1.75 - 0.1 - sigma: 1.35 m once sigma reaches 0.3 (1 s, then
+  // held: back_off_hold_s), so the ego (left side at 0.6 + 0.95 = 1.55 m) moves right by
+  // ~0.2 m; with sigma <= 0.01 it need not move.
+  EXPECT_LT(narrow.execute.back().y, 1.75 - 0.1 - 0.3 - 0.95 + 0.05);
   EXPECT_GT(wide.execute.back().y, 0.6 - 0.05);
 }
 

@@ -90,9 +90,13 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
                   {"max_sqp_iterations", p.max_sqp_iterations}, {"max_sqp_iterations_warm", p.max_sqp_iterations_warm},
                   {"time_budget_s", p.time_budget_s}, {"work_budget_qp_iterations", p.work_budget_qp_iterations},
                   {"budget", BudgetDescription(p)}, {"max_back_off_m", p.max_back_off_m},
+                  {"back_off_hold_s", p.back_off_hold_s},
                   {"max_ego_lateral_std_m", p.max_ego_lateral_std_m}, {"nominal_weight", p.weights.nominal},
                   {"excuse_followers", p.responsibility.excuse_followers},
-                  {"excuse_stopped_ego", p.responsibility.excuse_stopped_ego}};
+                  {"excuse_stopped_ego", p.responsibility.excuse_stopped_ego},
+                  {"excuse_yielding", p.responsibility.excuse_yielding},
+                  {"yield_deceleration_mps2", p.responsibility.yield_deceleration_mps2},
+                  {"min_yielding_length_m", p.responsibility.min_yielding_length_m}};
   auto limits = [](const planner::VehicleLimits& l) {
     return nlohmann::ordered_json{{"max_speed_mps", l.max_speed_mps}, {"max_acceleration", l.max_acceleration},
                                   {"max_deceleration", l.max_deceleration}, {"max_jerk", l.max_jerk},

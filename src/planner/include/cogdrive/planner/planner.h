@@ -12,7 +12,9 @@
 // the previous tree shifted by one replanning period (real-time iteration: at most
 // max_sqp_iterations_warm SQP iterations once the iterate meets the constraints, so
 // convergence continues over the following cycles); otherwise the best by merit of a
-// mode-weighted nominal guess and a few perturbed candidates (cold start).
+// mode-weighted nominal guess and a few perturbed candidates (cold start), the lane-based
+// ones also along the nudge: the lane reference shifted sideways past standing cars in or
+// beside the lane (from behind one, the separating planes alone keep the SQP behind it).
 //
 // Nominal (the fusion): with the ego's own forecast (PlanningProblem::ego_forecast), the
 // root tracks the path of X̄(t) = sum_k p_k Y^k_ego(t) and branch b that of the mean over its
@@ -28,7 +30,8 @@
 //     a c_j(z) >= max_i a corner_i(agent) + clearance + min(beta sqrt(a Sigma a'), max_back_off)
 //     (Sigma: the agent's predicted covariance); on nodes safe against several modes, modes
 //     whose normals agree within ~8 deg share one row with the larger bound (conservative);
-//     agents the ego is not responsible for (followers, Responsibility in safety.h) get none;
+//     agents the ego is not responsible for (followers; modes that yield to it by right of
+//     way, from their entry into its corridor on; Responsibility in safety.h) get none;
 //   corridor: the lateral offset of the ego's four corners within the lane boundaries, less a
 //     margin and beta times the ego's lateral std (its predicted covariance, see options);
 //     acceptance tolerates the margin on the root and the whole back-off after T_b (there
@@ -105,10 +108,16 @@ struct PlannerOptions {
   double risk_beta = 1.0;          // standard deviations of back-off (covariance tightening)
   double max_back_off_m = 1.0;     // cap of an agent's back-off risk_beta sqrt(n' Sigma n), m
                                    // (a 5 s forecast's Sigma would otherwise close the road)
+  double back_off_hold_s = 1.0;    // the back-offs' Sigma (agents' and the ego's lateral std
+                                   // below) is the forecast's at min(t, this), s: the executed
+                                   // root (T_b = 1 s) is backed off as forecast; a branch,
+                                   // replanned before it is driven, keeps the root's end value
+                                   // (a parked car's 5 s Sigma of 1-1.5 m in its pull-out modes
+                                   // closed the pass its logged driver took, docs/PLANNER.md)
   // The ego's lateral standard deviation for the corridor back-off: from the ego's predicted
   // covariance (PlanningProblem::ego_forecast, sqrt(n' Sigma n) across the path), capped at
   // max_ego_lateral_std_m; without an ego forecast the hand-set
-  // ego_lateral_std_m + ego_lateral_std_rate * t.
+  // ego_lateral_std_m + ego_lateral_std_rate * t; both at t = min(t, back_off_hold_s).
   double max_ego_lateral_std_m = 0.5;
   double ego_lateral_std_m = 0.05;
   double ego_lateral_std_rate = 0.02;
@@ -222,9 +231,10 @@ struct PlanSummary {
 
 // The independent check of what a Summary executes, against the modes it answers for: a
 // tree's executed path (root + most probable branch) against every mode up to the branching
-// time, then that branch's own modes; a fallback against every mode. Its worst agent is
-// what came closest.
-SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
+// time, then that branch's own modes; a fallback against every mode; modes that yield to
+// the ego (RightOfWay, from the problem's corridor) from their entry on, as the planner.
+// Its worst agent is what came closest.
+SafetyReport ExecutedClearance(const PlanSummary& plan, const PlanningProblem& problem,
                                const PlannerOptions& options);
 
 class Planner {

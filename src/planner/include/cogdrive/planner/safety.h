@@ -16,6 +16,13 @@
 // The planner's rows apply the second excuse only after the branching time, and on the root
 // only when the ego is already at rest: it never plans to stop in an agent's way now because
 // a standing ego would not be to blame.
+// Right of way (RightOfWay below; the planner and its checks only, the closed-loop at-fault
+// metric stays without it): a vehicle that must give way to the ego, and in a mode does not,
+// while it could still stop, is not kept clear of from where it starts to take the way:
+//   - oncoming, turning across the ego's path (a left turn across through traffic);
+//   - waiting beside the ego's path (parked, or at a side road), pulling out into it.
+// The excuse lapses, cycle by cycle, once the agent can no longer stop: then the ego keeps
+// clear of it (the proper response of RSS: right of way is given, not taken).
 #pragma once
 
 #include <vector>
@@ -31,7 +38,43 @@ struct Responsibility {
   bool excuse_stopped_ego = true;
   double stopped_speed_mps = 0.05;  // as sim::MetricsOptions::stopped_speed_mps
   double moving_speed_mps = 0.5;    // as sim::MetricsOptions::stationary_speed_mps
+  bool excuse_yielding = true;           // the right-of-way rule (RightOfWay)
+  double yield_deceleration_mps2 = 4.0;  // it can stop when v^2 / (2 b) <= its path to the ego's
+                                         // strip (RSS's reasonable braking of the other car)
+  double min_yielding_length_m = 3.0;    // vehicles only: shorter boxes (pedestrians, cyclists)
+                                         // are always kept clear of
 };
+
+// Which modes of which agents take the ego's right of way (Responsibility above), and from
+// when. Computed once per planning cycle from the forecast and the ego's corridor.
+struct RightOfWay {
+  int num_modes = 0;
+  std::vector<double> excused_from_s;  // [agent * num_modes + mode], s after the forecast's
+                                       // origin; kInf (or empty): the ego is always held
+  bool Excused(int agent, int mode, double t_s) const {
+    const size_t i = static_cast<size_t>(agent) * num_modes + mode;
+    return i < excused_from_s.size() && t_s >= excused_from_s[i];
+  }
+};
+
+// Mode k of agent a is excused from the step it starts to leave its line (it has moved 0.25 m
+// towards the ego's path, or turned 5 deg towards it), when at the first step t_in at which
+// its box overlaps the ego's path strip (strip_half_width_m either side of `centerline`,
+// map frame, the ego's lane route; the planner uses half the ego's width plus its clearance;
+// lane boundaries are not used: in junctions they are virtual and widened) all hold:
+//   - it is a vehicle (box length >= min_yielding_length_m) ahead of the ego along the
+//     centreline and, at the first step, either
+//       waiting: slower than moving_speed_mps, its centre outside the strip (a queue ahead
+//       in the lane is never excused), or
+//       oncoming: its box outside the strip, heading against the centreline (> 135 deg);
+//   - it got there by leaving its line towards the ego: by 0.5 m, or turned by 10 deg (a
+//     straight oncoming car on a path that bends across its lane, an ego turning left, is
+//     never excused; nor is a parked car reaching into the lane that only rolls on);
+//   - braking at yield_deceleration_mps2 from its first-step speed, it stops within its path
+//     to t_in.
+// Everything kInf when rule.excuse_yielding is false or the centreline has under 2 points.
+RightOfWay YieldingModes(const JointForecast& forecast, const Polyline& centerline,
+                         double strip_half_width_m, Vec2 ego_position, const Responsibility& rule);
 
 // True when the ego (pose, speed v, box length) must keep clear of an agent at `agent`
 // (centre, heading) moving at agent_speed_mps; stopped_excuse applies the stopped-ego excuse.
@@ -52,11 +95,13 @@ struct SafetyReport {
 };
 
 // Checks the points of `trajectory` with t in [t_begin, t_end] against the listed modes
-// (all modes when `modes` is empty). The ego footprint comes from `geometry`.
+// (all modes when `modes` is empty). The ego footprint comes from `geometry`; modes that
+// `right_of_way` excuses (when given) are not checked from their entry on.
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes = {},
                          double t_begin = 0.0, double t_end = kInf,
-                         const Responsibility& rule = {});
+                         const Responsibility& rule = {},
+                         const RightOfWay* right_of_way = nullptr);
 
 struct LimitReport {
   bool within_limits = true;
