@@ -162,12 +162,25 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanCommandOptions& plan) {
   plan_cmd->add_option("--out", plan.out_png, "draw the tree over the forecasts to this PNG");
   plan_cmd->add_option("--half-width", plan.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
   plan_cmd->add_flag("--json", plan.json, "one JSON object instead of the summary line");
+  plan_cmd->add_option("--config", plan.config, "JSON file whose \"planner\" section sets planner options (docs/SIM.md)");
   AddLoadOptions(plan_cmd, &plan.load);
   return plan_cmd;
 }
 
 CLI::App* AddSimCommand(CLI::App& app, SimCommandOptions& sim) {
   auto* sim_cmd = app.add_subcommand("sim", "closed-loop log-replay simulation: predict + plan every 0.1 s, metrics, pictures");
+  // First: CLI11 runs the callbacks in the order the options are added, so the flags given
+  // beside --config set their options after the file did. A bad file ends the parse (exit 1).
+  sim_cmd->add_option_function<std::string>(
+      "--config",
+      [&sim](const std::string& path) {
+        try {
+          sim::ApplyConfigFile(path, &sim.batch.sim);
+        } catch (const Error& e) {
+          throw CLI::ValidationError(std::string("error: ") + e.what(), kExitError);
+        }
+      },
+      "JSON file of planner / idm / sim options (docs/SIM.md; flags given beside it win)");
   sim_cmd->add_option("scenes", sim.batch.paths, "scenario files or folders (none with --merge)");
   sim_cmd->add_option("--ego", sim.batch.sim.ego_id, "ego track id (default: the scene's ego, else its focal agent)");
   sim_cmd->add_option("--start", sim.batch.sim.start_s, "ego control starts at this time, s (default 4.0)")

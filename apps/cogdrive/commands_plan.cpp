@@ -6,6 +6,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/planner/planner.h"
+#include "cogdrive/sim/batch.h"
 #include "cogdrive/predict/scene_prediction.h"
 #include "cogdrive/sim/plan_step.h"
 #include "cogdrive/viz/scene_render.h"
@@ -38,7 +39,8 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   planner::ScenarioProblemOptions problem_options;
   problem_options.ego_id = options.ego_id;
   problem_options.target_speed_mps = options.target_speed_mps;
-  const planner::PlannerOptions planner_options = sim::SingleCyclePlannerOptions();
+  planner::PlannerOptions planner_options = sim::SingleCyclePlannerOptions();
+  if (!options.config.empty()) sim::ApplyPlannerConfigFile(options.config, &planner_options);
   std::unique_ptr<predict::Predictor> predictor;
   std::string model = options.model;
   if (model.empty() && options.predictor.empty() && options.model_factory) model = DefaultModelPath();

@@ -2,13 +2,142 @@
 // config.json.
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <set>
+#include <type_traits>
 
 #include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/core/file_util.h"
 #include "cogdrive/sim/batch.h"
 
 namespace cogdrive::sim {
+namespace {
+
+using OrderedJson = nlohmann::ordered_json;
+
+// j[a][b]... = value for the dotted name "a.b...".
+void SetDotted(OrderedJson* j, const std::string& name, OrderedJson value) {
+  OrderedJson* at = j;
+  size_t begin = 0;
+  for (size_t dot; (dot = name.find('.', begin)) != std::string::npos; begin = dot + 1)
+    at = &(*at)[name.substr(begin, dot - begin)];
+  (*at)[name.substr(begin)] = std::move(value);
+}
+
+// An options struct's fields (ForEachField) as a JSON object, nested at the dots.
+template <class Options>
+OrderedJson FieldsJson(const Options& o) {
+  OrderedJson j = OrderedJson::object();
+  o.ForEachField([&](const char* name, const auto& v) {
+    using T = std::decay_t<decltype(v)>;
+    if constexpr (std::is_same_v<T, planner::QpBackendType>)
+      SetDotted(&j, name, v == planner::QpBackendType::kIpopt ? "ipopt" : "tree");
+    else
+      SetDotted(&j, name, v);
+  });
+  return j;
+}
+
+// Every leaf of an object by its dotted name.
+using Leaves = std::map<std::string, const nlohmann::json*>;
+void Flatten(const nlohmann::json& j, const std::string& prefix, Leaves* out) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string name = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (it->is_object()) Flatten(*it, name, out);
+    else (*out)[name] = &*it;
+  }
+}
+
+// Sets the fields of `o` that `leaves` names (key: `section.name`, for the errors); removes
+// them from `leaves`.
+template <class Options>
+void ApplyFields(Leaves* leaves, const std::string& file, const std::string& section, Options* o) {
+  o->ForEachField([&](const char* name, auto& field) {
+    const auto it = leaves->find(name);
+    if (it == leaves->end()) return;
+    const nlohmann::json& v = *it->second;
+    const std::string key = section.empty() ? std::string(name) : section + "." + name;
+    auto wrong = [&](const char* expected) {
+      return ConfigError(file, key + ": expected " + expected + ", got " + v.dump());
+    };
+    using T = std::decay_t<decltype(field)>;
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!v.is_boolean()) throw wrong("true or false");
+      field = v.get<bool>();
+    } else if constexpr (std::is_same_v<T, int>) {
+      if (!v.is_number_integer() || v.get<int64_t>() < INT32_MIN || v.get<int64_t>() > INT32_MAX)
+        throw wrong("an integer");
+      field = static_cast<int>(v.get<int64_t>());
+    } else if constexpr (std::is_same_v<T, double>) {
+      if (!v.is_number()) throw wrong("a number");
+      field = v.get<double>();
+    } else if constexpr (std::is_same_v<T, planner::QpBackendType>) {
+      if (v == "tree") field = planner::QpBackendType::kTree;
+      else if (v == "ipopt") field = planner::QpBackendType::kIpopt;
+      else throw wrong("\"tree\" or \"ipopt\"");
+    }
+    leaves->erase(it);
+  });
+}
+
+nlohmann::json ReadConfigObject(const std::string& path) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(ReadFileText(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw InputError(path, "", std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object()) throw InputError(path, "", "expected a JSON object, got " + std::string(j.type_name()));
+  return j;
+}
+
+// The planner section's fields; an unknown one is an error.
+void ApplyPlannerSection(const nlohmann::json& section, const std::string& path, planner::PlannerOptions* o) {
+  if (!section.is_object()) throw ConfigError(path, "planner: expected an object of planner options");
+  Leaves leaves;
+  Flatten(section, "", &leaves);
+  ApplyFields(&leaves, path, "planner", o);
+  if (!leaves.empty())
+    throw ConfigError(path, "planner." + leaves.begin()->first + ": no such planner option (planner.h PlannerOptions)");
+  std::string why;
+  if (!o->IsValid(&why)) throw ConfigError(path, "planner: " + why);
+}
+
+}  // namespace
+
+void ApplyPlannerConfigFile(const std::string& path, planner::PlannerOptions* options) {
+  const nlohmann::json j = ReadConfigObject(path);
+  for (auto it = j.begin(); it != j.end(); ++it)
+    if (it.key() != "planner") throw ConfigError(path, it.key() + ": only a \"planner\" section is read here");
+  if (j.contains("planner")) ApplyPlannerSection(j["planner"], path, options);
+}
+
+void ApplyConfigFile(const std::string& path, SimOptions* options) {
+  const nlohmann::json j = ReadConfigObject(path);
+  Leaves top;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (it.key() == "planner") {
+      ApplyPlannerSection(*it, path, &options->planner);
+    } else if (it.key() == "idm") {
+      if (!it->is_object()) throw ConfigError(path, "idm: expected an object of IDM options");
+      Leaves leaves;
+      Flatten(*it, "", &leaves);
+      ApplyFields(&leaves, path, "idm", &options->idm);
+      if (!leaves.empty()) throw ConfigError(path, "idm." + leaves.begin()->first + ": no such IDM option (sim/agents.h)");
+    } else {
+      top[it.key()] = &*it;
+    }
+  }
+  ApplyFields(&top, path, "", options);
+  if (!top.empty())
+    throw ConfigError(path, top.begin()->first + ": not an option a config file sets (planner, idm, start_s, "
+                            "duration_s, route_length_m, intersection_widening_m, agent_radius_m, "
+                            "ignore_followers; the rest are flags)");
+  std::string why;
+  if (!options->IsValid(&why)) throw ConfigError(path, why);
+}
 
 double TargetSpeedFor(const std::string& spec, const std::string& scenario_id) {
   if (spec.empty()) return -1.0;
@@ -70,42 +199,19 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   nlohmann::ordered_json j;
   j["paths"] = batch.paths;
   j["ego"] = s.ego_id;
-  j["start_s"] = s.start_s;
-  j["duration_s"] = s.duration_s;
   j["target_speed"] = target_speed.empty() ? "auto (logged speed clamped to [3, 15] m/s)" : target_speed;
   j["route"] = s.route;
   j["route_source"] = route_source;
   j["agents"] = agents;
-  s.idm.ForEachField([&](const char* name, double value) { j["idm"][name] = value; });
+  j["idm"] = FieldsJson(s.idm);
   s.sumo.ForEachField([&](const char* name, const auto& value) { j["sumo"][name] = value; });
-  j["route_length_m"] = s.route_length_m;
-  j["agent_radius_m"] = s.agent_radius_m;
-  j["ignore_followers"] = s.ignore_followers;
+  s.ForEachField([&](const char* name, const auto& value) { j[name] = value; });
   nlohmann::ordered_json v = nlohmann::ordered_json::array();
   for (const auto& x : variants) v.push_back({{"predictor", x.predictor}, {"planner", ToString(x.planner)}});
   j["variants"] = v;
-  j["planner"] = {{"horizon_steps", p.horizon_steps}, {"dt_s", p.dt_s}, {"branch_time_s", p.branch_time_s},
-                  {"clearance_m", p.clearance_m}, {"risk_beta", p.risk_beta},
-                  {"min_mode_probability", p.min_mode_probability}, {"max_branches", p.max_branches},
-                  {"max_sqp_iterations", p.max_sqp_iterations}, {"max_sqp_iterations_warm", p.max_sqp_iterations_warm},
-                  {"time_budget_s", p.time_budget_s}, {"work_budget_qp_iterations", p.work_budget_qp_iterations},
-                  {"budget", BudgetDescription(p)}, {"max_back_off_m", p.max_back_off_m},
-                  {"back_off_hold_s", p.back_off_hold_s},
-                  {"max_ego_lateral_std_m", p.max_ego_lateral_std_m}, {"nominal_weight", p.weights.nominal},
-                  {"excuse_followers", p.responsibility.excuse_followers},
-                  {"excuse_stopped_ego", p.responsibility.excuse_stopped_ego},
-                  {"excuse_yielding", p.responsibility.excuse_yielding},
-                  {"yield_deceleration_mps2", p.responsibility.yield_deceleration_mps2},
-                  {"min_yielding_length_m", p.responsibility.min_yielding_length_m}};
-  auto limits = [](const planner::VehicleLimits& l) {
-    return nlohmann::ordered_json{{"max_speed_mps", l.max_speed_mps}, {"max_acceleration", l.max_acceleration},
-                                  {"max_deceleration", l.max_deceleration}, {"max_jerk", l.max_jerk},
-                                  {"max_steering_rad", l.max_steering_rad}, {"max_steering_rate", l.max_steering_rate},
-                                  {"max_curvature", l.max_curvature}};
-  };
-  j["planner"]["limits"] = limits(p.limits);
-  j["plant_limits"] = limits(s.plant_limits);
-  j["ego_geometry"] = {{"length_m", p.geometry.length_m}, {"width_m", p.geometry.width_m}, {"wheelbase_m", p.geometry.wheelbase_m}};
+  j["budget"] = BudgetDescription(p);
+  j["planner"] = FieldsJson(p);  // every planner option (planner.h ForEachField)
+  j["plant_limits"] = FieldsJson(s.plant_limits);
   return j.dump(2) + "\n";
 }
 

@@ -161,7 +161,80 @@ struct PlannerOptions {
   }();
 
   bool IsValid(std::string* why) const;
+
+  // The one field list: f(name, field) for every option above, nested ones as
+  // "weights.speed", "limits.max_jerk", ...; field is an int, double, bool or QpBackendType
+  // reference (const in the const overload). Config files are read and written through it
+  // (sim/batch_config.h); IsValid checks the values.
+  template <class F>
+  void ForEachField(F&& f) { VisitFields(*this, f); }
+  template <class F>
+  void ForEachField(F&& f) const { VisitFields(*this, f); }
+
+ private:
+  template <class Self, class F>
+  static void VisitFields(Self& o, F& f);
 };
+
+template <class Self, class F>
+void PlannerOptions::VisitFields(Self& o, F& f) {
+  f("horizon_steps", o.horizon_steps);
+  f("dt_s", o.dt_s);
+  f("branch_time_s", o.branch_time_s);
+  f("replan_period_s", o.replan_period_s);
+  o.limits.ForEachField([&](const char* name, auto& v) { f(("limits." + std::string(name)).c_str(), v); });
+  f("geometry.length_m", o.geometry.length_m);
+  f("geometry.width_m", o.geometry.width_m);
+  f("geometry.wheelbase_m", o.geometry.wheelbase_m);
+  f("weights.speed", o.weights.speed);
+  f("weights.lateral", o.weights.lateral);
+  f("weights.heading", o.weights.heading);
+  f("weights.acceleration", o.weights.acceleration);
+  f("weights.steering", o.weights.steering);
+  f("weights.jerk", o.weights.jerk);
+  f("weights.steering_rate", o.weights.steering_rate);
+  f("weights.comfort", o.weights.comfort);
+  f("weights.nominal", o.weights.nominal);
+  f("weights.constraint_penalty", o.weights.constraint_penalty);
+  f("clearance_m", o.clearance_m);
+  f("corridor_margin_m", o.corridor_margin_m);
+  f("risk_beta", o.risk_beta);
+  f("max_back_off_m", o.max_back_off_m);
+  f("back_off_hold_s", o.back_off_hold_s);
+  f("max_ego_lateral_std_m", o.max_ego_lateral_std_m);
+  f("ego_lateral_std_m", o.ego_lateral_std_m);
+  f("ego_lateral_std_rate", o.ego_lateral_std_rate);
+  f("responsibility.excuse_followers", o.responsibility.excuse_followers);
+  f("responsibility.excuse_stopped_ego", o.responsibility.excuse_stopped_ego);
+  f("responsibility.stopped_speed_mps", o.responsibility.stopped_speed_mps);
+  f("responsibility.moving_speed_mps", o.responsibility.moving_speed_mps);
+  f("responsibility.excuse_yielding", o.responsibility.excuse_yielding);
+  f("responsibility.yield_deceleration_mps2", o.responsibility.yield_deceleration_mps2);
+  f("responsibility.min_yielding_length_m", o.responsibility.min_yielding_length_m);
+  f("comfort_deceleration", o.comfort_deceleration);
+  f("relevance_margin_m", o.relevance_margin_m);
+  f("activation_distance_m", o.activation_distance_m);
+  f("min_mode_probability", o.min_mode_probability);
+  f("merge_distance_m", o.merge_distance_m);
+  f("max_branches", o.max_branches);
+  f("max_sqp_iterations", o.max_sqp_iterations);
+  f("max_sqp_iterations_warm", o.max_sqp_iterations_warm);
+  f("sqp_tolerance", o.sqp_tolerance);
+  f("sqp_merit_tolerance", o.sqp_merit_tolerance);
+  f("constraint_tolerance", o.constraint_tolerance);
+  f("time_budget_s", o.time_budget_s);
+  f("work_budget_qp_iterations", o.work_budget_qp_iterations);
+  f("num_candidates", o.num_candidates);
+  f("backend", o.backend);
+  f("tree_qp.max_iterations", o.tree_qp.max_iterations);
+  f("tree_qp.tolerance", o.tree_qp.tolerance);
+  f("tree_qp.step_fraction", o.tree_qp.step_fraction);
+  f("tree_qp.min_initial_slack", o.tree_qp.min_initial_slack);
+  f("tree_qp.initial_mu", o.tree_qp.initial_mu);
+  f("tree_qp.stall_iterations", o.tree_qp.stall_iterations);
+  f("ipopt_qp.tolerance", o.ipopt_qp.tolerance);
+  f("ipopt_qp.max_iterations", o.ipopt_qp.max_iterations);
+}
 
 enum class PlanStatus {
   kConverged,            // SQP converged; the plan passed every check

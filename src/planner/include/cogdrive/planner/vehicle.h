@@ -26,6 +26,23 @@ struct VehicleLimits {
   double max_steering_rate = 0.5;      // |d steering/dt| <= this, rad/s
   double max_curvature = 0.2;          // 1/m; with the wheelbase it caps |steering| too
   bool IsValid(std::string* why) const;
+  // f(name, field) for every field (config files; PlannerOptions::ForEachField).
+  template <class F>
+  void ForEachField(F&& f) { VisitFields(*this, f); }
+  template <class F>
+  void ForEachField(F&& f) const { VisitFields(*this, f); }
+
+ private:
+  template <class Self, class F>
+  static void VisitFields(Self& o, F& f) {
+    f("max_speed_mps", o.max_speed_mps);
+    f("max_acceleration", o.max_acceleration);
+    f("max_deceleration", o.max_deceleration);
+    f("max_jerk", o.max_jerk);
+    f("max_steering_rad", o.max_steering_rad);
+    f("max_steering_rate", o.max_steering_rate);
+    f("max_curvature", o.max_curvature);
+  }
 };
 
 struct EgoGeometry {

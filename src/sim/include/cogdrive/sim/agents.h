@@ -111,6 +111,12 @@ struct IdmOptions {
     COGDRIVE_IDM_OPTION_FIELDS(COGDRIVE_IDM_FIELD)
 #undef COGDRIVE_IDM_FIELD
   }
+  template <class F>
+  void ForEachField(F&& f) {  // the same, writable (config files)
+#define COGDRIVE_IDM_FIELD(name, value) f(#name, name);
+    COGDRIVE_IDM_OPTION_FIELDS(COGDRIVE_IDM_FIELD)
+#undef COGDRIVE_IDM_FIELD
+  }
   // False with *why naming the field when a value is out of range.
   bool IsValid(std::string* why) const;
 };

@@ -64,6 +64,21 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
 // (its config differs), a folder without part.json.
 BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::string& out_dir);
 
+// Config files (`cogdrive sim --config`, `cogdrive plan --config`): one JSON object with
+//   "planner": PlannerOptions by its field list (planner.h ForEachField), nested
+//              ({"weights": {"speed": 2.0}}) or dotted ({"weights.speed": 2.0});
+//              "backend" is "tree" or "ipopt";
+//   "idm":     IdmOptions by name;
+//   the SimOptions scalars by name at the top level (start_s, duration_s, route_length_m,
+//   intersection_widening_m, agent_radius_m, ignore_followers).
+// Only what the file names changes. The "planner" and "idm" sections of a run's resolved
+// config.json (BatchConfigJson) are such sections. Throws InputError naming the file when it
+// does not parse, ConfigError naming the file and the key on an unknown key, a value of the
+// wrong type, or options that fail IsValid.
+void ApplyConfigFile(const std::string& path, SimOptions* options);
+// Only the "planner" section (and nothing else may be in the file).
+void ApplyPlannerConfigFile(const std::string& path, planner::PlannerOptions* options);
+
 // The desired speed of scene `scenario_id` (m/s) from a spec "V" (every scene) or
 // "PREFIX=V,PREFIX=V,...,*=V" (the first entry whose prefix starts the id; "*": the rest);
 // -1 (auto: BatchOptions::target_speed's rule) for an empty spec or when no entry matches.

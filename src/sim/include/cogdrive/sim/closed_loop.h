@@ -102,6 +102,22 @@ struct SimOptions {
 
   // False with *why naming the field when an option is out of range.
   bool IsValid(std::string* why) const;
+
+  // f(name, field) for the scalar options a config file sets (batch.h ApplyConfigFile); the
+  // planner's and the IDM agents' have their own lists (PlannerOptions, IdmOptions).
+  template <class F>
+  void ForEachField(F&& f) {
+    f("start_s", start_s);
+    f("duration_s", duration_s);
+    f("route_length_m", route_length_m);
+    f("intersection_widening_m", intersection_widening_m);
+    f("agent_radius_m", agent_radius_m);
+    f("ignore_followers", ignore_followers);
+  }
+  template <class F>
+  void ForEachField(F&& f) const {
+    const_cast<SimOptions*>(this)->ForEachField([&](const char* name, const auto& v) { f(name, v); });
+  }
 };
 
 // The simulated ego at one step (box centre, as the planner's state).
