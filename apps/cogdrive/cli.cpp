@@ -132,8 +132,8 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalFlags& flags) {
   eval_cmd->add_flag("!--no-progress", eval.progress, "no progress lines on stderr");
   AddLoadOptions(eval_cmd, &eval.load);
 #ifdef COGDRIVE_HAVE_TORCH
-  eval_cmd->add_option("--device", flags.device, "--model: cpu | cuda");
-  eval_cmd->add_option("--threads", flags.threads, "--model: CPU threads of a forward pass (default 2; 0 = torch's default)")
+  eval_cmd->add_option("--device", flags.command.device, "--model: cpu | cuda");
+  eval_cmd->add_option("--threads", flags.command.threads, "--model: CPU threads of a forward pass (default 2; 0 = torch's default)")
       ->check(CLI::NonNegativeNumber);
 #endif
   return eval_cmd;

@@ -41,8 +41,6 @@ const GenerateCommandOptions& ResolveGenerateFlags(GenerateFlags& flags);
 struct EvalFlags {
   EvalCommandOptions command;
   std::string targets = "focal";  // focal | scored | all (eval::ParseEvalTargets)
-  std::string device = "cpu";     // --model: cpu | cuda
-  int threads = 2;  // --model: row blocks of a forward pass, torch's pool at 1 thread (model_predictor.h)
 };
 CLI::App* AddEvalCommand(CLI::App& app, EvalFlags& flags);
 const EvalCommandOptions& ResolveEvalFlags(EvalFlags& flags);
@@ -64,14 +62,9 @@ int RunTrain(TrainFlags& flags, int argc, char** argv);
 
 struct PredictFlags {
   PredictCommandOptions command;
-  model::ModelPredictorOptions model{"", "cpu", 2};  // --device, --threads
 };
 CLI::App* AddPredictCommand(CLI::App& app, PredictFlags& flags);
 
-// The learned model's factories: eval's and predict's from their flags; sim, demo and plan
-// run each forward pass in 2 row blocks on the CPU.
-void BindModelFactories(EvalFlags& eval_flags, PredictFlags& predict_flags, SimCommandOptions& sim,
-                        DemoOptions& demo, PlanCommandOptions& plan);
 #endif
 
 }  // namespace cogdrive::app

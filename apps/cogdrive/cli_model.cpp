@@ -1,5 +1,5 @@
-// The learned model's part of the command line (builds with LibTorch only): train, predict
-// and the model factories of eval, predict, sim, demo and plan.
+// The learned model's part of the command line (builds with LibTorch only): train and
+// predict (the model itself is made through predict::MakePredictor: main registers it).
 #include <iostream>
 
 #include "cli.h"
@@ -53,31 +53,10 @@ CLI::App* AddPredictCommand(CLI::App& app, PredictFlags& flags) {
   predict_cmd->add_option("--scenario", predict.scenario_id, "scene id to draw");
   predict_cmd->add_option("--half-width", predict.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
   predict_cmd->add_option("--ego", predict.ego_id, "track the forecast is conditioned on (default: the scene's ego, AV2 AV; else the focal)");
-  predict_cmd->add_option("--device", flags.model.device, "cpu | cuda");
-  predict_cmd->add_option("--threads", flags.model.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
+  predict_cmd->add_option("--device", predict.device, "cpu | cuda");
+  predict_cmd->add_option("--threads", predict.threads, "CPU threads of a forward pass (default 2; 0 = leave)")->check(CLI::NonNegativeNumber);
   AddLoadOptions(predict_cmd, &predict.load);
   return predict_cmd;
 }
 
-void BindModelFactories(EvalFlags& eval_flags, PredictFlags& predict_flags, SimCommandOptions& sim,
-                        DemoOptions& demo, PlanCommandOptions& plan) {
-  const model::ModelPredictorOptions& predict_model = predict_flags.model;
-  predict_flags.command.model_factory = [&predict_model](const std::string& checkpoint) -> std::unique_ptr<predict::Predictor> {
-    model::ModelPredictorOptions o = predict_model;
-    o.checkpoint_path = checkpoint;
-    return std::make_unique<model::ModelPredictor>(o);
-  };
-  eval_flags.command.model_factory = [&eval_flags](const std::string& checkpoint) -> std::unique_ptr<predict::Predictor> {
-    return std::make_unique<model::ModelPredictor>(
-        model::ModelPredictorOptions{checkpoint, eval_flags.device, eval_flags.threads});
-  };
-  // Closed loop: each forward pass in 2 row blocks (the calling thread and one inter-op
-  // worker), torch's intra-op pool and BLAS on one thread each.
-  auto closed_loop_model = [](const std::string& checkpoint) -> std::unique_ptr<predict::Predictor> {
-    return std::make_unique<model::ModelPredictor>(model::ModelPredictorOptions{checkpoint, "cpu", 2});
-  };
-  sim.model_factory = closed_loop_model;
-  demo.model_factory = closed_loop_model;
-  plan.model_factory = closed_loop_model;
-}
 }  // namespace cogdrive::app

@@ -82,8 +82,7 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
     throw ConfigError("--part-file", "required with --parts > 1: where this part's results go for `eval --merge`");
   std::unique_ptr<predict::Predictor> predictor;
   if (!options.model.empty()) {
-    if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
-    predictor = options.model_factory(options.model);
+    predictor = predict::MakePredictor(predict::PredictorSpec{"", options.model, options.device, options.threads});
   } else if (!options.predictor.empty()) {
     predictor = predict::MakePredictor(options.predictor);
   }
@@ -127,6 +126,10 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   if (options.json)
     for (const auto& [id, reason] : report.excluded) err << "excluded: " << id << ": " << reason << "\n";
   return report.NumSkipped() > 0 ? kExitSkipped : kExitOk;
+}
+
+predict::PredictorSpec ClosedLoopModel(const std::string& checkpoint) {
+  return predict::PredictorSpec{"", checkpoint, "cpu", 2};
 }
 
 std::string DefaultModelPath() {

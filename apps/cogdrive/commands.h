@@ -55,7 +55,6 @@ struct DemoOptions {
   std::string data_dir;  // default: the shared data folder the build was configured with
   std::string out_dir = "out/demo";
   int num_scenes = 8;    // generated scenes (one per layout)
-  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err);
 
@@ -77,7 +76,9 @@ struct EvalCommandOptions {
   std::string data;              // scenario file or folder
   std::string predictor;         // --predictor NAME (predict::MakePredictor)
   std::string predictions;       // --predictions FILE: .parquet a submission (eval/submission.h), else JSON (eval/predictions.h)
-  std::string model;             // --model CKPT, made by model_factory
+  std::string model;             // --model CKPT (predict::MakePredictor of a PredictorSpec)
+  std::string device = "cpu";    // --model: its device and CPU threads per forward pass
+  int threads = 2;
   std::string save_predictions;  // --save-predictions FILE: what was scored, atomically (format by extension, eval::SavePredictions)
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
@@ -87,9 +88,6 @@ struct EvalCommandOptions {
   bool progress = true;
   eval::EvalOptions eval;
   io::LoadOptions load;
-  // Makes the learned model's predictor from a checkpoint. Empty (the default) in builds
-  // without model support: --model then fails with "--model: no model support in this build".
-  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err);
 
@@ -111,8 +109,8 @@ struct PredictCommandOptions {
   std::string model;
   InteractionModeOptions interaction;  // neighbours and threshold of the labels
   io::LoadOptions load;
-  // Makes the model's predictor from a checkpoint (builds with model support only).
-  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
+  std::string device = "cpu";  // the model's device and CPU threads per forward pass
+  int threads = 2;
 };
 int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostream& err);
 
@@ -128,14 +126,13 @@ struct PlanCommandOptions {
   // --predictor NAME; both empty: the shipped model (DefaultModelPath) when present and the
   // build has model support, else lane-following.
   std::string predictor;
-  std::string model;              // --model CKPT, made by model_factory
+  std::string model;              // --model CKPT
   std::string out_png;            // empty: no picture
   bool json = false;
   std::string config;             // --config: a JSON file's "planner" section (sim/batch.h)
   double target_speed_mps = -1.0; // < 0: the ego's current speed clamped to [3, 15] m/s
   double half_width_m = 0.0;      // view half-width; 0 = fit the plan and nearby agents
   io::LoadOptions load;
-  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err);
 
@@ -166,12 +163,14 @@ struct SimCommandOptions {
   // Instead of simulating, combine these part folders (written with batch.parts > 1) into
   // batch.out_dir's summary.json, summary.csv and table, as one run over every scene writes them.
   std::vector<std::string> merge;
-  std::function<std::unique_ptr<predict::Predictor>(const std::string& checkpoint)> model_factory;
 };
 int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err);
 
 // The shipped checkpoint (models/cogdrive.pt in the source tree) when it exists, else "".
 std::string DefaultModelPath();
+// The learned model in the closed loop (plan, sim, demo): each forward pass in 2 row blocks
+// on the CPU (the calling thread and one inter-op worker; model_predictor.h).
+predict::PredictorSpec ClosedLoopModel(const std::string& checkpoint);
 // The shipped checkpoint whose timing fits a scene observed for `observed_steps` steps: the
 // INTERACTION-timed models/cogdrive_interaction.pt (10 observed steps) when the scene has
 // fewer than the AV2 model's 50 and that file exists, else DefaultModelPath().

@@ -14,7 +14,7 @@
 namespace cogdrive::app {
 
 int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostream& err) {
-  if (!options.model_factory) throw ConfigError("predict", "no model support in this build");
+  if (!predict::CheckpointsSupported()) throw ConfigError("predict", "no model support in this build");
   bool skipped = false;
   const std::optional<Scenario> chosen =
       SelectScene(options.path, options.load, options.scene_index, options.scenario_id, err, &skipped);
@@ -22,7 +22,8 @@ int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostrea
   const Scenario& scene = *chosen;
   const std::string model = options.model.empty() ? DefaultModelPathFor(scene.num_observed) : options.model;
   if (model.empty()) throw ConfigError("--model", "no shipped checkpoint (models/cogdrive.pt); give one");
-  const std::unique_ptr<predict::Predictor> predictor = options.model_factory(model);
+  const std::unique_ptr<predict::Predictor> predictor =
+      predict::MakePredictor(predict::PredictorSpec{"", model, options.device, options.threads});
   const predict::ScenePrediction p = predict::PredictScene(scene, *predictor, options.ego_id, options.interaction);
   viz::SceneRenderOptions render;
   render.draw_future = scene.num_timesteps > scene.num_observed;
@@ -43,15 +44,11 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   if (!options.config.empty()) sim::ApplyPlannerConfigFile(options.config, &planner_options);
   std::unique_ptr<predict::Predictor> predictor;
   std::string model = options.model;
-  if (model.empty() && options.predictor.empty() && options.model_factory) model = DefaultModelPath();
+  if (model.empty() && options.predictor.empty() && predict::CheckpointsSupported()) model = DefaultModelPath();
   if (!model.empty() && !options.predictor.empty())
     throw ConfigError("--model", "give --model or --predictor, not both");
-  if (!model.empty()) {
-    if (!options.model_factory) throw ConfigError("--model", "no model support in this build");
-    predictor = options.model_factory(model);
-  } else {
-    predictor = predict::MakePredictor(options.predictor.empty() ? "lane-following" : options.predictor);
-  }
+  predictor = model.empty() ? predict::MakePredictor(options.predictor.empty() ? "lane-following" : options.predictor)
+                            : predict::MakePredictor(ClosedLoopModel(model));
   planner::Planner planner(planner_options);
   std::string why;
   const auto step_plan =

@@ -27,8 +27,8 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
     throw ConfigError("--model", "give --model or --predictor, not both (or --compare)");
   sim::TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
   std::string model = options.model;
-  if (model.empty() && options.predictors.empty() && options.model_factory) model = DefaultModelPath();  // none: lane-following
-  if (!model.empty() && !options.model_factory) throw ConfigError("--model", "no model support in this build");
+  if (model.empty() && options.predictors.empty() && predict::CheckpointsSupported()) model = DefaultModelPath();  // none: lane-following
+  if (!model.empty() && !predict::CheckpointsSupported()) throw ConfigError("--model", "no model support in this build");
 
   // "model": the checkpoint `model`; the predictors, made once.
   const std::vector<sim::NamedVariant> variants = sim::SelectVariants(
@@ -39,7 +39,7 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   for (size_t i = 0; i < variants.size(); ++i) {
     const std::string& name = variants[i].predictor;
     if (!predictors.count(name))
-      predictors[name] = name == "model" ? options.model_factory(model) : predict::MakePredictor(name);
+      predictors[name] = name == "model" ? predict::MakePredictor(ClosedLoopModel(model)) : predict::MakePredictor(name);
     batch_variants.push_back({predictors[name].get(), variants[i].planner});
     if (name == "model") named[i].predictor = model;
   }
@@ -94,7 +94,6 @@ int Demo(const DemoOptions& options, std::ostream& out, std::ostream& err) {
   sim_options.batch.out_dir = options.out_dir + "/generated";
   sim_options.batch.pictures = 2;
   sim_options.progress = false;
-  sim_options.model_factory = options.model_factory;
   out << "\n== closed loop on the generated scenes (ego = focal agent, from 4.0 s for 6 s)\n";
   int status = Sim(sim_options, out, err);
 

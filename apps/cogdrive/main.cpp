@@ -31,7 +31,7 @@ int main(int argc, char** argv) {
   app::PredictFlags predict;
   CLI::App* train_cmd = app::AddTrainCommand(cli, train);
   CLI::App* predict_cmd = app::AddPredictCommand(cli, predict);
-  app::BindModelFactories(eval, predict, sim, demo, plan);
+  cogdrive::model::RegisterModelPredictor();
 #endif
 
   CLI11_PARSE(cli, argc, argv);

@@ -8,9 +8,6 @@
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/eval/predictions.h"
 #include "cogdrive/eval/submission.h"
-#ifdef COGDRIVE_HAVE_TORCH
-#include "cogdrive/model/model_predictor.h"
-#endif
 
 namespace cogdrive::python {
 
@@ -150,7 +147,7 @@ Forecast Predictor::Predict(const ScenePtr& scene, int step, const std::string& 
   request.ego_id = ego;
   const int future = scene->num_timesteps - 1 - request.current_step;
   request.horizon_steps = horizon > 0 ? horizon : (future > 0 ? future : 60);
-  if (impl->MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, impl->MaxHorizonSteps());
+  request.horizon_steps = predict::ClampHorizon(*impl, request.horizon_steps);
   Forecast out;
   out.scene = scene;
   {
@@ -164,19 +161,15 @@ Forecast Predictor::Predict(const ScenePtr& scene, int step, const std::string& 
 std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, const std::string& device) {
   auto p = std::make_shared<Predictor>();
   p->spec = spec;
-  const bool checkpoint = spec == "cogdrive" || EndsWith(spec, ".pt");
-  if (!checkpoint) {
-    p->impl = predict::MakePredictor(spec);
-    return p;
+  predict::PredictorSpec made{spec, "", device, threads};
+  if (spec == "cogdrive" || EndsWith(spec, ".pt")) {
+    made.checkpoint = spec == "cogdrive" ? ShippedModel() : spec;
+    if (!predict::CheckpointsSupported())
+      throw ConfigError("Predictor", "'" + spec + "': this build has no model support (LibTorch)");
+    if (!std::filesystem::exists(made.checkpoint)) throw InputError(made.checkpoint, "", "checkpoint not found");
   }
-#ifdef COGDRIVE_HAVE_TORCH
-  const std::string path = spec == "cogdrive" ? ShippedModel() : spec;
-  if (!std::filesystem::exists(path)) throw InputError(path, "", "checkpoint not found");
   py::gil_scoped_release release;
-  p->impl = std::make_unique<model::ModelPredictor>(model::ModelPredictorOptions{path, device, threads});
-#else
-  throw ConfigError("Predictor", "'" + spec + "': this build has no model support (LibTorch)");
-#endif
+  p->impl = predict::MakePredictor(made);
   return p;
 }
 

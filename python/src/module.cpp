@@ -9,6 +9,9 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/map/map.h"
+#ifdef COGDRIVE_HAVE_TORCH
+#include "cogdrive/model/model_predictor.h"
+#endif
 
 namespace cogdrive::python {
 
@@ -270,6 +273,9 @@ void BindScene(py::module_& m) {
 PYBIND11_MODULE(_cogdrive, m) {
   namespace py = pybind11;
   m.doc() = "CogDrive's C++ core (see the cogdrive package docstring)";
+#ifdef COGDRIVE_HAVE_TORCH
+  cogdrive::model::RegisterModelPredictor();  // checkpoints through predict::MakePredictor
+#endif
   static py::exception<cogdrive::Error> error(m, "Error", PyExc_RuntimeError);
   static py::exception<cogdrive::InputError> input_error(m, "InputError", error.ptr());
   static py::exception<cogdrive::ConfigError> config_error(m, "ConfigError", error.ptr());

@@ -203,4 +203,10 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
   return result;
 }
 
+void RegisterModelPredictor() {
+  predict::RegisterCheckpointFactory([](const predict::PredictorSpec& spec) -> std::unique_ptr<predict::Predictor> {
+    return std::make_unique<ModelPredictor>(ModelPredictorOptions{spec.checkpoint, spec.device, spec.threads});
+  });
+}
+
 }  // namespace cogdrive::model

@@ -58,7 +58,7 @@ ScenePrediction PredictScene(const Scenario& scene, Predictor& predictor, const 
   if (request.ego_id.empty())
     if (const Track* ego = scene.Ego(); ego && ego->ValidAt(current)) request.ego_id = ego->id;
   if (request.horizon_steps < 1) request.horizon_steps = 60;
-  if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
+  request.horizon_steps = ClampHorizon(predictor, request.horizon_steps);
   out.ego_id = request.ego_id;
   out.forecast = predictor.Predict(request);
   const JointForecast& forecast = out.forecast;

@@ -89,6 +89,26 @@ TEST(ConstantVelocity, CovarianceFollowsTheDocumentedModel) {
   EXPECT_GT(f.agents[0].modes[0][59].cov_xx, st.cov_xx);
 }
 
+TEST(Predictor, OneSpecMakesABuiltInOrAModelAndOneClampSetsTheHorizon) {
+  // A name makes the registered built-in; the model's device and threads do not matter there.
+  EXPECT_EQ(MakePredictor(PredictorSpec{"lane-following", "", "cuda", 8})->Name(), "lane-following");
+  EXPECT_THROW(MakePredictor(PredictorSpec{"no-such"}), ConfigError);
+  // A checkpoint needs the model library's factory: this test binary has none.
+  ASSERT_FALSE(CheckpointsSupported());
+  try {
+    MakePredictor(PredictorSpec{"", "models/cogdrive.pt"});
+    ADD_FAILURE() << "a checkpoint made without model support";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("--model: no model support"), std::string::npos) << e.what();
+  }
+  struct Short : ConstantVelocityPredictor {
+    int MaxHorizonSteps() const override { return 30; }
+  } short_horizon;
+  EXPECT_EQ(ClampHorizon(short_horizon, 60), 30);
+  EXPECT_EQ(ClampHorizon(short_horizon, 20), 20);
+  EXPECT_EQ(ClampHorizon(ConstantVelocityPredictor{}, 60), 60);  // 0: any horizon
+}
+
 TEST(Predictor, MalformedRequestsThrow) {
   const Scenario s = StraightScene({0, 0}, {1, 0});
   ConstantVelocityPredictor cv;

@@ -203,7 +203,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   request.track_ids = planner::ForecastTracks(observed, t, nearby);
   request.horizon_steps = options.planner.horizon_steps;
   request.ego_id = run.ego_id;
-  if (predictor.MaxHorizonSteps() > 0) request.horizon_steps = std::min(request.horizon_steps, predictor.MaxHorizonSteps());
+  request.horizon_steps = predict::ClampHorizon(predictor, request.horizon_steps);
   JointForecast forecast;
   forecast.dt_s = run.dt_s;
   forecast.origin_step = t;

@@ -27,8 +27,7 @@ std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Pre
     request.track_ids = planner::ForecastTracks(scene, step, problem_options);
     request.horizon_steps = planner.options().horizon_steps;
     request.ego_id = out.ego_id;
-    if (predictor->MaxHorizonSteps() > 0)
-      request.horizon_steps = std::min(request.horizon_steps, predictor->MaxHorizonSteps());
+    request.horizon_steps = predict::ClampHorizon(*predictor, request.horizon_steps);
     if (!request.track_ids.empty()) {
       made = predictor->Predict(request);
     } else {

@@ -57,4 +57,8 @@ class ModelPredictor : public predict::Predictor {
   std::unique_ptr<Impl> impl_;
 };
 
+// Registers ModelPredictor as predict's checkpoint factory (predict::MakePredictor of a
+// PredictorSpec naming a .pt file); call once at start-up in programs built with the model.
+void RegisterModelPredictor();
+
 }  // namespace cogdrive::model

@@ -63,6 +63,7 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/fields.h"
 #include "cogdrive/planner/ipopt_qp.h"
 #include "cogdrive/planner/problem.h"
 #include "cogdrive/planner/safety.h"
@@ -94,7 +95,7 @@ struct PlannerWeights {
 
 enum class QpBackendType { kTree, kIpopt };
 
-struct PlannerOptions {
+struct PlannerOptions : Fields<PlannerOptions> {
   int horizon_steps = 50;       // T = horizon_steps * dt
   double dt_s = 0.1;            // s
   double branch_time_s = 1.0;   // T_b; must exceed replan_period_s and be < T
@@ -162,16 +163,10 @@ struct PlannerOptions {
 
   bool IsValid(std::string* why) const;
 
-  // The one field list: f(name, field) for every option above, nested ones as
-  // "weights.speed", "limits.max_jerk", ...; field is an int, double, bool or QpBackendType
-  // reference (const in the const overload). Config files are read and written through it
-  // (sim/batch_config.h); IsValid checks the values.
-  template <class F>
-  void ForEachField(F&& f) { VisitFields(*this, f); }
-  template <class F>
-  void ForEachField(F&& f) const { VisitFields(*this, f); }
-
- private:
+  // The one field list (core/fields.h: ForEachField): every option above, nested ones as
+  // "weights.speed", "limits.max_jerk", ...; a field is an int, double, bool or
+  // QpBackendType. Config files are read and written through it (sim/batch.h); IsValid
+  // checks the values.
   template <class Self, class F>
   static void VisitFields(Self& o, F& f);
 };

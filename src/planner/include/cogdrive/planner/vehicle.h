@@ -12,12 +12,13 @@
 
 #include <string>
 
+#include "cogdrive/core/fields.h"
 #include "cogdrive/planner/problem.h"
 #include "cogdrive/planner/tree_qp.h"
 
 namespace cogdrive::planner {
 
-struct VehicleLimits {
+struct VehicleLimits : Fields<VehicleLimits> {
   double max_speed_mps = 30.0;         // v <= this (and v >= 0)
   double max_acceleration = 2.5;       // m/s^2, comfortable throttle
   double max_deceleration = 8.0;       // m/s^2 (> 0), emergency braking
@@ -26,13 +27,7 @@ struct VehicleLimits {
   double max_steering_rate = 0.5;      // |d steering/dt| <= this, rad/s
   double max_curvature = 0.2;          // 1/m; with the wheelbase it caps |steering| too
   bool IsValid(std::string* why) const;
-  // f(name, field) for every field (config files; PlannerOptions::ForEachField).
-  template <class F>
-  void ForEachField(F&& f) { VisitFields(*this, f); }
-  template <class F>
-  void ForEachField(F&& f) const { VisitFields(*this, f); }
-
- private:
+  // The field list (core/fields.h; config files, PlannerOptions' "limits.*").
   template <class Self, class F>
   static void VisitFields(Self& o, F& f) {
     f("max_speed_mps", o.max_speed_mps);

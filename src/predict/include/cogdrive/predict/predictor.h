@@ -47,6 +47,26 @@ class Predictor {
   virtual std::string TimingMismatch(const Scenario& /*scenario*/) const { return {}; }
 };
 
+// The horizon a request for `wanted` steps may ask of `predictor`: at most its
+// MaxHorizonSteps (when > 0). The one clamp: consumers hold the last state beyond it.
+int ClampHorizon(const Predictor& predictor, int wanted);
+
+// Which predictor to make, as every command and binding names one: a registered name, or a
+// learned model's checkpoint with the model's device and threads.
+struct PredictorSpec {
+  std::string name;           // "lane-following", "constant-velocity" (when no checkpoint)
+  std::string checkpoint;     // a model checkpoint (`cogdrive train`); wins over name
+  std::string device = "cpu"; // the model's: "cpu" or "cuda[:N]"
+  int threads = 2;            // the model's CPU threads per forward pass (0: leave torch's pools)
+};
+// A checkpoint goes to the registered checkpoint factory (the model library's,
+// model::RegisterModelPredictor; ConfigError("--model", "no model support in this build")
+// without one); a name to MakePredictor(name).
+std::unique_ptr<Predictor> MakePredictor(const PredictorSpec& spec);
+using CheckpointFactory = std::function<std::unique_ptr<Predictor>(const PredictorSpec&)>;
+void RegisterCheckpointFactory(CheckpointFactory factory);
+bool CheckpointsSupported();  // a checkpoint factory is registered
+
 // Registry of predictors by name. Built in: "constant-velocity" (K = 1) and
 // "lane-following" (K = 6), with default options (cogdrive/predict/baselines.h).
 // Throws ConfigError("predictor", ...) listing the known names for an unknown one.

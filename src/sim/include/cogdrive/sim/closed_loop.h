@@ -36,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/fields.h"
 #include "cogdrive/core/forecast.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/planner/planner.h"
@@ -62,7 +63,7 @@ enum class RouteSource { kLog, kMap };
 // "log" | "map"; throws ConfigError naming `field` otherwise.
 RouteSource ParseRouteSource(const std::string& name, const std::string& field = "--route-source");
 
-struct SimOptions {
+struct SimOptions : Fields<SimOptions> {
   std::string ego_id;           // empty: the scenario's ego track, else its focal track
   double start_s = 4.0;         // ego control starts at this time from the log's first step
   double duration_s = 6.0;      // closed-loop length (clipped to the end of the log)
@@ -103,20 +104,16 @@ struct SimOptions {
   // False with *why naming the field when an option is out of range.
   bool IsValid(std::string* why) const;
 
-  // f(name, field) for the scalar options a config file sets (batch.h ApplyConfigFile); the
+  // The scalar options a config file sets (core/fields.h; batch.h ApplyConfigFile); the
   // planner's and the IDM agents' have their own lists (PlannerOptions, IdmOptions).
-  template <class F>
-  void ForEachField(F&& f) {
-    f("start_s", start_s);
-    f("duration_s", duration_s);
-    f("route_length_m", route_length_m);
-    f("intersection_widening_m", intersection_widening_m);
-    f("agent_radius_m", agent_radius_m);
-    f("ignore_followers", ignore_followers);
-  }
-  template <class F>
-  void ForEachField(F&& f) const {
-    const_cast<SimOptions*>(this)->ForEachField([&](const char* name, const auto& v) { f(name, v); });
+  template <class Self, class F>
+  static void VisitFields(Self& o, F& f) {
+    f("start_s", o.start_s);
+    f("duration_s", o.duration_s);
+    f("route_length_m", o.route_length_m);
+    f("intersection_widening_m", o.intersection_widening_m);
+    f("agent_radius_m", o.agent_radius_m);
+    f("ignore_followers", o.ignore_followers);
   }
 };
 
