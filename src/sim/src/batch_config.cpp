@@ -126,6 +126,8 @@ void ApplyConfigFile(const std::string& path, SimOptions* options) {
       Flatten(*it, "", &leaves);
       ApplyFields(&leaves, path, "idm", &options->idm);
       if (!leaves.empty()) throw ConfigError(path, "idm." + leaves.begin()->first + ": no such IDM option (sim/agents.h)");
+    } else if (it->is_object()) {
+      Flatten(*it, it.key(), &top);
     } else {
       top[it.key()] = &*it;
     }
@@ -133,8 +135,7 @@ void ApplyConfigFile(const std::string& path, SimOptions* options) {
   ApplyFields(&top, path, "", options);
   if (!top.empty())
     throw ConfigError(path, top.begin()->first + ": not an option a config file sets (planner, idm, start_s, "
-                            "duration_s, route_length_m, intersection_widening_m, agent_radius_m, "
-                            "ignore_followers; the rest are flags)");
+                            "duration_s, scene.*; the rest are flags)");
   std::string why;
   if (!options->IsValid(&why)) throw ConfigError(path, why);
 }
@@ -205,7 +206,7 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   j["agents"] = agents;
   j["idm"] = FieldsJson(s.idm);
   s.sumo.ForEachField([&](const char* name, const auto& value) { j["sumo"][name] = value; });
-  s.ForEachField([&](const char* name, const auto& value) { j[name] = value; });
+  j.update(FieldsJson(s));  // start_s, duration_s, "scene": {...}
   nlohmann::ordered_json v = nlohmann::ordered_json::array();
   for (const auto& x : variants) v.push_back({{"predictor", x.predictor}, {"planner", ToString(x.planner)}});
   j["variants"] = v;

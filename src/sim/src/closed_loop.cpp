@@ -108,11 +108,8 @@ bool SimOptions::IsValid(std::string* why) const {
   if (!(start_s >= 0) || !std::isfinite(start_s)) return fail("start_s: expected a finite value >= 0");
   if (!(duration_s > 0) || !std::isfinite(duration_s)) return fail("duration_s: expected a finite value > 0");
   if (!std::isfinite(target_speed_mps)) return fail("target_speed_mps: expected a finite value");
-  if (!(route_length_m > 0) || !std::isfinite(route_length_m)) return fail("route_length_m: expected > 0");
-  if (!(intersection_widening_m >= 0) || !std::isfinite(intersection_widening_m))
-    return fail("intersection_widening_m: expected >= 0");
-  if (!(agent_radius_m >= 0) || !std::isfinite(agent_radius_m)) return fail("agent_radius_m: expected >= 0");
   std::string inner;
+  if (!scene.IsValid(&inner)) return fail("scene." + inner);
   if (!planner.IsValid(&inner)) return fail("planner." + inner);
   if (!plant_limits.IsValid(&inner)) return fail("plant_limits." + inner);
   if (!idm.IsValid(&inner)) return fail("idm." + inner);
@@ -160,17 +157,20 @@ void ChooseRoute(const Scenario& scenario, const LaneGraph& graph, const RunSpan
       for (int k = span.start; k < static_cast<int>(span.ego_track->states.size()); ++k)
         if (span.ego_track->states[k].valid) logged_path.push_back(span.ego_track->states[k].position());
     // Where junction connectors overlap, the lane the logged path takes (LaneGraph::LaneAlongPath).
-    auto lane = graph.LaneAlongPath(s0.position(), 5.0, s0.heading, logged_path);
-    if (!lane) lane = graph.NearestLane(s0.position(), 5.0, s0.heading);
-    if (!lane) throw Error("scene " + scenario.id + ": ego '" + run->ego_id + "' is not within 5 m of a lane at the start");
-    run->route = logged_path.size() >= 2
-                     ? graph.RouteAlongPath(lane->lane_id, logged_path, options.route_length_m, lane->s)
-                     : graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
+    const double radius = options.scene.lane_search_radius_m;
+    auto lane = graph.LaneAlongPath(s0.position(), radius, s0.heading, logged_path);
+    if (!lane) lane = graph.NearestLane(s0.position(), radius, s0.heading);
+    if (!lane)
+      throw Error("scene " + scenario.id + ": ego '" + run->ego_id + "' is not within " + std::to_string(radius) +
+                  " m (scene.lane_search_radius_m) of a lane at the start");
+    const double length = options.scene.route_length_m;
+    run->route = logged_path.size() >= 2 ? graph.RouteAlongPath(lane->lane_id, logged_path, length, lane->s)
+                                         : graph.RouteAlongSuccessors(lane->lane_id, length, lane->s);
     run->route_source = logged_path.size() >= 2 ? "log" : "map";
   } else {
     run->route_source = "given";
   }
-  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.intersection_widening_m);
+  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.scene.intersection_widening_m);
   if (!corridor)
     throw Error("scene " + scenario.id + ": the reference route has no usable corridor (lanes missing from the map?)");
   run->corridor = *corridor;
@@ -305,17 +305,18 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.y = s0.y;
   ego.heading = s0.heading;
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
-  run.target_speed_mps = options.target_speed_mps >= 0 ? options.target_speed_mps : std::clamp(ego.v, 3.0, 15.0);
+  run.target_speed_mps = options.target_speed_mps >= 0
+                             ? options.target_speed_mps
+                             : std::clamp(ego.v, options.scene.min_auto_speed_mps, options.scene.max_auto_speed_mps);
 
   const LaneGraph graph(scenario.map);
   ChooseRoute(scenario, graph, span, options, &run);
   Track* observed_ego = nullptr;
   Scenario observed = ObservedAtStart(scenario, run, ego, &observed_ego);
 
-  planner::ScenarioProblemOptions nearby;
+  planner::ScenarioProblemOptions nearby = options.scene;
   nearby.ego_id = ego_id;
-  nearby.agent_radius_m = options.agent_radius_m;
-  nearby.ignore_followers = options.ignore_followers;
+  nearby.target_speed_mps = run.target_speed_mps;
   nearby.ego_length_m = run.geometry.length_m;
 
   planner::Planner planner(options.planner);

@@ -109,19 +109,19 @@ TEST(ConfigFile, ARunsResolvedPlannerAndIdmSectionsSetEveryField) {
   EXPECT_GT(Perturb(&batch.sim.planner), 50);
   EXPECT_GT(Perturb(&batch.sim.idm), 10);
   batch.sim.start_s = 3.0;
-  batch.sim.route_length_m = 170.0;
+  batch.sim.scene.route_length_m = 170.0;
   // Keep the perturbed options valid where IsValid relates fields.
   batch.sim.planner.horizon_steps = 40;
   batch.sim.planner.branch_time_s = 1.2;
   const auto resolved = nlohmann::json::parse(BatchConfigJson(batch, {}, "", "log", "log"));
   nlohmann::json file = {{"planner", resolved["planner"]}, {"idm", resolved["idm"]},
-                         {"start_s", resolved["start_s"]}, {"route_length_m", resolved["route_length_m"]}};
+                         {"start_s", resolved["start_s"]}, {"scene", resolved["scene"]}};
   SimOptions read;
   ApplyConfigFile(WriteTemp("roundtrip", file.dump()), &read);
   EXPECT_TRUE(Differences(read.planner, batch.sim.planner).empty()) << Differences(read.planner, batch.sim.planner)[0];
   EXPECT_TRUE(Differences(read.idm, batch.sim.idm).empty());
   EXPECT_EQ(read.start_s, 3.0);
-  EXPECT_EQ(read.route_length_m, 170.0);
+  EXPECT_EQ(read.scene.route_length_m, 170.0);
   // Only what a file names changes; dotted and nested names are the same key.
   SimOptions some;
   ApplyConfigFile(WriteTemp("some", R"({"planner": {"weights.speed": 3.0, "responsibility": {"excuse_yielding": false}}})"), &some);

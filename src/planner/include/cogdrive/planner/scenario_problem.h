@@ -15,13 +15,14 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/fields.h"
 #include "cogdrive/core/forecast.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/planner/problem.h"
 
 namespace cogdrive::planner {
 
-struct ScenarioProblemOptions {
+struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   std::string ego_id;              // empty: the scenario's ego track (AV2: "AV")
   double target_speed_mps = -1.0;  // desired speed; < 0: the ego's speed clamped to
                                    // [min_auto_speed_mps, max_auto_speed_mps]
@@ -39,6 +40,19 @@ struct ScenarioProblemOptions {
   double follower_lateral_m = 2.0;
   double ego_length_m = 4.8;
   bool IsValid(std::string* why) const;
+  // The field list (core/fields.h) of what a config file sets; ego_id, target_speed_mps and
+  // ego_length_m are the run's (SimOptions, the plant's geometry).
+  template <class Self, class F>
+  static void VisitFields(Self& o, F& f) {
+    f("min_auto_speed_mps", o.min_auto_speed_mps);
+    f("max_auto_speed_mps", o.max_auto_speed_mps);
+    f("lane_search_radius_m", o.lane_search_radius_m);
+    f("route_length_m", o.route_length_m);
+    f("intersection_widening_m", o.intersection_widening_m);
+    f("agent_radius_m", o.agent_radius_m);
+    f("ignore_followers", o.ignore_followers);
+    f("follower_lateral_m", o.follower_lateral_m);
+  }
 };
 
 // Ids of the tracks valid at `step` within options.agent_radius_m of the ego (the ego and,

@@ -69,8 +69,8 @@ BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::st
 //              ({"weights": {"speed": 2.0}}) or dotted ({"weights.speed": 2.0});
 //              "backend" is "tree" or "ipopt";
 //   "idm":     IdmOptions by name;
-//   the SimOptions scalars by name at the top level (start_s, duration_s, route_length_m,
-//   intersection_widening_m, agent_radius_m, ignore_followers).
+//   at the top level start_s, duration_s and "scene": the scene adapter's options
+//   (planner::ScenarioProblemOptions: lane_search_radius_m, route_length_m, ...).
 // Only what the file names changes. The "planner" and "idm" sections of a run's resolved
 // config.json (BatchConfigJson) are such sections. Throws InputError naming the file when it
 // does not parse, ConfigError naming the file and the key on an unknown key, a value of the

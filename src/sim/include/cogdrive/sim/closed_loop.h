@@ -74,8 +74,15 @@ struct SimOptions : Fields<SimOptions> {
   // hands its planners the expert's route; only lane ids, never its trajectory), else kMap,
   // the straightest successors. kLog falls back to kMap when the ego has no logged future.
   RouteSource route_source = RouteSource::kLog;
-  double route_length_m = 250.0;
-  double intersection_widening_m = 1.0;  // junction lane boundaries moved out (CorridorFromRoute)
+  // The scene adapter's options, as `plan` uses them (planner/scenario_problem.h): the ego's
+  // lane search, the route's length (the sim's default 250 m: a 6 s run at up to 15 m/s stays
+  // on it with a 5 s horizon ahead), junction widening, the agents forecast (radius,
+  // followers). Its ego_id and target speed come from the fields above and below per run.
+  planner::ScenarioProblemOptions scene = [] {
+    planner::ScenarioProblemOptions o;
+    o.route_length_m = 250.0;
+    return o;
+  }();
   PlannerVariant variant = PlannerVariant::kTree;
   AgentPolicy agents = AgentPolicy::kLog;  // the other agents: log replay or reactive (agents.h)
   IdmOptions idm;                           // the reactive agents' model
@@ -93,10 +100,6 @@ struct SimOptions : Fields<SimOptions> {
     return o;
   }();
   planner::VehicleLimits plant_limits;  // the plant's own limits (default: the planner's)
-  // Agents forecast and planned against: within this radius of the ego, followers left out
-  // (see planner::ScenarioProblemOptions).
-  double agent_radius_m = 60.0;
-  bool ignore_followers = true;
   // Keep every cycle's forecast and plan tree in the run (pictures, animations); batch
   // benchmarks turn it off to save memory.
   bool keep_cycle_details = true;
@@ -104,16 +107,14 @@ struct SimOptions : Fields<SimOptions> {
   // False with *why naming the field when an option is out of range.
   bool IsValid(std::string* why) const;
 
-  // The scalar options a config file sets (core/fields.h; batch.h ApplyConfigFile); the
-  // planner's and the IDM agents' have their own lists (PlannerOptions, IdmOptions).
+  // What a config file sets here (core/fields.h; batch.h ApplyConfigFile): the run's span
+  // and the scene adapter's options ("scene.*"); the planner's and the IDM agents' have
+  // their own lists (PlannerOptions, IdmOptions).
   template <class Self, class F>
   static void VisitFields(Self& o, F& f) {
     f("start_s", o.start_s);
     f("duration_s", o.duration_s);
-    f("route_length_m", o.route_length_m);
-    f("intersection_widening_m", o.intersection_widening_m);
-    f("agent_radius_m", o.agent_radius_m);
-    f("ignore_followers", o.ignore_followers);
+    o.scene.ForEachField([&](const char* name, auto& v) { f(("scene." + std::string(name)).c_str(), v); });
   }
 };
 
