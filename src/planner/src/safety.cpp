@@ -11,8 +11,8 @@ namespace cogdrive::planner {
 bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
                     Vec2 agent_center, double /*agent_heading*/, double agent_speed_mps,
                     const Responsibility& rule, bool stopped_excuse) {
-  if (agent_speed_mps < rule.moving_speed_mps) return true;
   if (stopped_excuse && rule.excuse_stopped_ego && ego_v < rule.stopped_speed_mps) return false;
+  if (agent_speed_mps < rule.moving_speed_mps) return true;
   if (!rule.excuse_followers) return true;
   const Vec2 d = agent_center - ego_center;
   const double along = d.x * std::cos(ego_heading) + d.y * std::sin(ego_heading);

@@ -341,9 +341,13 @@ TEST(Safety, ResponsibilityExcusesFollowersAndAStoppedEgoOnly) {
   // ... unless the ego stands: then the moving agent drives into it.
   t[0].v = 0.0;
   EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
-  // A parked (not moving) agent is never excused, behind or not.
+  // A parked (not moving) agent is not excused from behind: the ego backed or drove into it.
   f.agents[0].modes[0] = {ForecastState{-4.0, 0.0, 0.0}, ForecastState{-4.0, 0.0, 0.0}};
+  t[0].v = 5.0;
   EXPECT_FALSE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+  // A standing ego is excused from any agent, moving or not (the metric's stopped_ego).
+  t[0].v = 0.0;
+  EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
 }
 
 // Right of way (safety.h): a straight road along +x, the ego at the origin, its strip 1.25 m

@@ -9,10 +9,11 @@
 // tightens the planner's own constraints; this check is the plain geometric one.
 //
 // Responsibility: the at-fault rule of the closed-loop metrics (sim/metrics.h). The ego is
-// not held to keep clear of a moving agent (>= moving_speed_mps)
-//   - from behind: its centre more than a quarter of the ego's length behind the ego's
-//     centre (a rear-end by it is the agent's fault);
-//   - when the ego stands (v < stopped_speed_mps): the agent drives into a stopped car.
+// not held to keep clear of
+//   - any agent when the ego stands (v < stopped_speed_mps): an agent drives, walks or
+//     stops into a stopped car (the metric's stopped_ego, whatever the agent's speed);
+//   - a moving agent (>= moving_speed_mps) from behind: its centre more than a quarter of
+//     the ego's length behind the ego's centre (a rear-end by it is the agent's fault).
 // The planner's rows apply the second excuse only after the branching time, and on the root
 // only when the ego is already at rest: it never plans to stop in an agent's way now because
 // a standing ego would not be to blame.
