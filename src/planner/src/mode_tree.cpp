@@ -14,7 +14,8 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
     for (int k = 0; k < K; ++k)
       for (int n = 0; n <= N; ++n) {
         const ForecastState s = f.At(a, k, n * opt.dt_s);
-        const ForecastState sc = f.At(a, k, std::min(n * opt.dt_s, opt.back_off_hold_s));
+        const ForecastState sc =  // the back-off's covariance, held from back_off_hold_s on
+            n * opt.dt_s <= opt.back_off_hold_s ? s : f.At(a, k, opt.back_off_hold_s);
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.corners = ab.box.Corners();

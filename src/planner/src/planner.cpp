@@ -127,6 +127,7 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   if (!problem.IsValid(&why)) throw ConfigError("problem", why);
   Setup(problem);
   c.s.num_modes_kept = static_cast<int>(branches.size());
+  c.s.right_of_way = right_of_way;
   TreeQpBackend* backend = &tree_solver;
   if (opt.backend == QpBackendType::kIpopt) {
     if (!ipopt_solver) ipopt_solver = std::make_unique<IpoptQpSolver>(opt.ipopt_qp);
@@ -180,7 +181,10 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   ref.Build(problem.corridor, origin, 1.0);
   ego_segment = 0;
   ref.ProjectNearest({0.0, 0.0}, &ego_segment);
-  right_of_way = ProblemRightOfWay(problem, opt);
+  // The ego's path strip: half its width plus the clearance either side of the route.
+  right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
+                               0.5 * opt.geometry.width_m + opt.clearance_m,
+                               {problem.ego.x, problem.ego.y}, opt.responsibility);
   PrepareForecast(problem.forecast);
   SelectBranches(problem.forecast);
   BuildTree();
@@ -188,17 +192,9 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   PrepareNudge(problem.forecast);
 }
 
-RightOfWay ProblemRightOfWay(const PlanningProblem& problem, const PlannerOptions& o) {
-  // The ego's path strip: half its width plus the clearance either side of the route.
-  return YieldingModes(problem.forecast, problem.corridor.centerline,
-                       0.5 * o.geometry.width_m + o.clearance_m, {problem.ego.x, problem.ego.y},
-                       o.responsibility);
-}
-
-SafetyReport ExecutedClearance(const PlanSummary& plan, const PlanningProblem& problem,
+SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
                                const PlannerOptions& o) {
-  const JointForecast& forecast = problem.forecast;
-  const RightOfWay row = ProblemRightOfWay(problem, o);
+  const RightOfWay& row = plan.right_of_way;
   const bool tree = !plan.used_fallback() && !plan.tree.branches.empty();
   const double tb = o.branch_time_s;
   SafetyReport r = SafetyCheck(plan.execute, forecast, o.geometry, {}, 0.0, tree ? tb : kInf,

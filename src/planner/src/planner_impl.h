@@ -80,9 +80,6 @@ struct RowTag {
 }  // namespace detail
 using namespace detail;  // private header: the planner's own files only
 
-// The right of way of a planning problem (safety.h) with the options' strip.
-RightOfWay ProblemRightOfWay(const PlanningProblem& problem, const PlannerOptions& o);
-
 struct Planner::Impl {
   explicit Impl(const PlannerOptions& o) : opt(o), tree_solver(o.tree_qp) {}
 

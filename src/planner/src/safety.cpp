@@ -30,6 +30,12 @@ double HalfExtentAcross(double l, double w, double rel) {
   return 0.5 * (l * std::abs(std::sin(rel)) + w * std::abs(std::cos(rel)));
 }
 
+// Heading of the polyline's segment a projection fell on.
+double SegmentHeading(const Polyline& line, const Projection& pr) {
+  const Vec2 d = line[pr.segment + 1] - line[pr.segment];
+  return std::atan2(d.y, d.x);
+}
+
 }  // namespace
 
 RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double strip_half_width_m,
@@ -57,7 +63,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       if (states.size() < 2) continue;
       const ForecastState& s0 = states[0];
       const Projection p0 = Project(cl, {s0.x, s0.y});
-      const double theta0 = HeadingAt(cl, p0.s);
+      const double theta0 = SegmentHeading(cl, p0);
       const double rel0 = WrapAngle(s0.heading - theta0);
       const Vec2 normal0{-std::sin(theta0), std::cos(theta0)};
       if (p0.s <= s_ego) continue;  // not ahead of the ego
@@ -74,7 +80,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       // Excused when it enters the strip by leaving its line towards the ego (a parked car
       // already reaching into the lane must pull out), while it could still stop before.
       const double stop_m = v0 * v0 / (2.0 * rule.yield_deceleration_mps2);
-      double path_m = 0.0;
+      double path_m = 0.0, s_prev = p0.s;
       size_t turn_start = 0;  // the first step it starts to leave its line
       for (size_t n = 1; n < states.size(); ++n) {
         const ForecastState& s = states[n];
@@ -82,9 +88,12 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
         const double towards = side * Dot(Vec2{s0.x - s.x, s0.y - s.y}, normal0);
         const double turned = -side * (std::sin(s.heading - theta0) - std::sin(rel0));
         if (turn_start == 0 && (towards > 0.5 * kLeaveM || turned > 0.5 * kTurn)) turn_start = n;
-        const Projection p = Project(cl, {s.x, s.y});
+        // Near the previous step's projection: a step moves the agent a few metres at most.
+        const Projection p = ProjectWithin(cl, {s.x, s.y}, s_prev - 20.0, s_prev + 20.0);
+        if (!std::isfinite(p.distance)) continue;
+        s_prev = p.s;
         if (std::abs(p.lateral) > 30.0) continue;  // far from the centreline: cannot be inside
-        const double rel = WrapAngle(s.heading - HeadingAt(cl, p.s));
+        const double rel = WrapAngle(s.heading - SegmentHeading(cl, p));
         if (!inside(p, HalfExtentAcross(agent.length_m, agent.width_m, rel))) continue;
         const bool leaves = towards > kLeaveM || turned > kTurn;
         if (waiting && !leaves) continue;  // inside without pulling out (yet): not its entry

@@ -105,28 +105,14 @@ void Planner::Impl::ColdStart(Cycle* cycle) {
   const Candidate extra[4] = {{v_des, true}, {0.0, true}, {0.5 * v_root, false},
                               {0.5 * (v_root + v_des), true}};
   for (int c = 0; c < opt.num_candidates; ++c) cands.push_back(extra[c]);
-  // Along the nudge, also the fastest fraction of v_des whose chain clears every mode.
-  if (nudge_path >= 0)
-    for (double frac : {1.0, 0.75, 0.5, 0.25})
-      if (ChainClearance(frac * v_des, all_modes, nudge_path) >= 0) {
-        cands.push_back({frac * v_des, true});
-        break;
-      }
-  const size_t num_nominal = speeds.size();
-  for (const Candidate& c : cands) {
+  auto node_speeds = [&](const Candidate& c) {
     std::vector<double> vn(nodes.size());
     for (size_t i = 0; i < nodes.size(); ++i)
       vn[i] = nodes[i].branch < 0 || c.uniform ? c.v_root : v_branch[nodes[i].branch];
-    // A root node's children include the first node of every branch: the root target.
-    speeds.push_back(std::move(vn));
-  }
-  // The nominal and its half-speed perturbation follow the nominal's paths; with a nudge,
-  // the lane-based speeds are also tried along it.
-  for (size_t c = 0; c < speeds.size() * (nudge_path >= 0 ? 2 : 1); ++c) {
-    const bool nudged = c >= speeds.size();
-    const size_t j = nudged ? c - speeds.size() : c;
-    if (nudged && j < num_nominal) continue;
-    ControllerRollout(speeds[j], ego_forecast && j < 2, nudged ? nudge_path : -1, &z_try, &u_try);
+    return vn;  // a root node's children include the first node of every branch: the root target
+  };
+  auto try_rollout = [&](const std::vector<double>& v_node, bool follow_nominal, int path) {
+    ControllerRollout(v_node, follow_nominal, path, &z_try, &u_try);
     double viol, cost_try;
     const double mt = EvaluateTry(&viol, &cost_try);
     if (mt < merit) {
@@ -134,7 +120,19 @@ void Planner::Impl::ColdStart(Cycle* cycle) {
       cost = cost_try;
       AcceptTry(viol);
     }
-  }
+  };
+  // The nominal and its half-speed perturbation follow the nominal's paths; the lane-based
+  // candidates the lane reference, and with a nudge also the nudge, where the fastest
+  // fraction of v_des whose chain clears every mode is tried too.
+  for (const std::vector<double>& v_node : speeds) try_rollout(v_node, true, -1);
+  for (const Candidate& c : cands) try_rollout(node_speeds(c), false, -1);
+  if (nudge_path < 0) return;
+  for (const Candidate& c : cands) try_rollout(node_speeds(c), false, nudge_path);
+  for (double frac : {1.0, 0.75, 0.5, 0.25})
+    if (ChainClearance(frac * v_des, all_modes, nudge_path) >= 0) {
+      try_rollout(node_speeds({frac * v_des, true}), false, nudge_path);
+      break;
+    }
 }
 
 void Planner::Impl::WarmStart(Cycle* c) {

@@ -27,7 +27,7 @@ struct Closest {
 };
 Closest ClosestAgent(const StepPlan& step_plan, const planner::PlannerOptions& options) {
   Closest c;
-  c.report = planner::ExecutedClearance(step_plan.summary, step_plan.problem, options);
+  c.report = planner::ExecutedClearance(step_plan.summary, step_plan.problem.forecast, options);
   if (c.report.worst_agent >= 0) c.id = step_plan.problem.forecast.agents[c.report.worst_agent].id;
   return c;
 }

@@ -286,6 +286,7 @@ struct PlanSummary {
   TrajectoryTree tree;         // empty branches when a fallback is returned
   Trajectory execute;          // the trajectory to execute: root + most probable branch
   ConstraintMargins margins;
+  RightOfWay right_of_way;     // the modes this cycle excused by right of way (safety.h)
   double cost = 0.0;           // the planner's objective (no penalties) of the returned tree;
                                // 0 when a fallback is returned
   int sqp_iterations = 0;
@@ -299,10 +300,10 @@ struct PlanSummary {
 
 // The independent check of what a Summary executes, against the modes it answers for: a
 // tree's executed path (root + most probable branch) against every mode up to the branching
-// time, then that branch's own modes; a fallback against every mode; modes that yield to
-// the ego (RightOfWay, from the problem's corridor) from their entry on, as the planner.
+// time, then that branch's own modes; a fallback against every mode; the modes the cycle
+// excused by right of way (plan.right_of_way) from their entry on, as the planner did.
 // Its worst agent is what came closest.
-SafetyReport ExecutedClearance(const PlanSummary& plan, const PlanningProblem& problem,
+SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
                                const PlannerOptions& options);
 
 class Planner {
