@@ -5,7 +5,8 @@
 # work budget; per run progress against the logged AV, at-fault collisions, fallbacks and the
 # whole cycle's p50 / p99; then one line per variant.
 # MODEL=CHECKPOINT: the learned variants' model (default the shipped one).
-# Usage: [AGENTS=log|idm] [MODEL=...] tools/real_scene_table.sh [OUT_DIR] [DATA] [START ...]   (default out/real_table, 3.0 4.0 5.0)
+# SIM_FLAGS="...": more `cogdrive sim` flags, e.g. "--work-budget 60" or "--config FILE".
+# Usage: [AGENTS=log|idm] [MODEL=...] [SIM_FLAGS=...] tools/real_scene_table.sh [OUT_DIR] [DATA] [START ...]   (default out/real_table, 3.0 4.0 5.0)
 set -euo pipefail
 out=${1:-out/real_table}
 data=${2:-../shared/data/av2}
@@ -18,7 +19,7 @@ agents=${AGENTS:-log}   # AGENTS=idm: reactive agents (issue 15)
 speeds=24520ce8=4,f4eaa49a=8,08a8b0c9=8,624a047f=8,*=8
 dirs=()
 for st in "${starts[@]}"; do
-  "$bin" sim "$data" --compare --agents "$agents" ${MODEL:+--model "$MODEL"} --start "$st" --target-speed "$speeds" --pictures 0 --out "$out/start_$st" \
+  "$bin" sim "$data" --compare --agents "$agents" ${MODEL:+--model "$MODEL"} --start "$st" --target-speed "$speeds" --pictures 0 ${SIM_FLAGS:-} --out "$out/start_$st" \
     > "$out.start_$st.log" 2>&1 || { cat "$out.start_$st.log"; exit 1; }
   dirs+=("$out/start_$st")
 done

@@ -102,7 +102,7 @@ py::object Simulate(const ScenePtr& scene, const py::object& predictor_obj, cons
     py::gil_scoped_release release;
     std::lock_guard<std::mutex> lock(predictor->mutex);
     const sim::SimRun run = sim::RunClosedLoop(*scene, *predictor->impl, o);
-    if (!pictures.empty()) {
+    if (!pictures.empty() && run.no_reference.empty()) {  // an undriven run has nothing to draw
       std::filesystem::create_directories(pictures);
       sim::WriteSnapshotFigure(run, {}, pictures + "/snapshots.png");
       sim::WriteAnimation(run, {}, pictures + "/run.gif");
@@ -202,6 +202,7 @@ void BindPlanResult(py::module_& m) {
       .def_property_readonly("sqp_iterations", [](const PlanResult& r) { return r.summary.sqp_iterations; })
       .def_property_readonly("qp_iterations", [](const PlanResult& r) { return r.summary.qp_iterations; })
       .def_property_readonly("warm_started", [](const PlanResult& r) { return r.summary.warm_started; })
+      .def_property_readonly("budget_exhausted", [](const PlanResult& r) { return r.summary.budget_exhausted; })
       .def_property_readonly("solve_time_s", [](const PlanResult& r) { return r.summary.total_time_s; })
       .def_property_readonly("ego_id", [](const PlanResult& r) { return r.ego_id; })
       .def_property_readonly("step", [](const PlanResult& r) { return r.step; })

@@ -148,7 +148,12 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     initial_guess = MakeTree();
     const SqpEnd end = RunSqp(problem, backend, warm, &c, &status);
     if (end == SqpEnd::kSolverFailure) return c.s;
-    if (end == SqpEnd::kBudget) return BudgetFallback(problem, &c);
+    // Out of budget: an iterate that meets the constraints is verified and driven like any
+    // other (the SQP goes on from it next cycle); only an infeasible one falls back.
+    if (end == SqpEnd::kBudget) {
+      c.s.budget_exhausted = true;
+      break;
+    }
     // A warm start whose SQP ends infeasible (the shifted plan led it into a poor local
     // point, e.g. when an agent enters the horizon's end): once more from the cold
     // candidates, within the same cycle.
@@ -159,7 +164,10 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     }
     break;
   }
-  if (OverBudget(c)) return BudgetFallback(problem, &c);
+  if (OverBudget(c)) {
+    c.s.budget_exhausted = true;
+    if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
+  }
   return Finish(problem, status, &c);
 }
 

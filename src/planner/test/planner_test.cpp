@@ -150,27 +150,61 @@ TEST(Planner, InfeasibleSceneFallsBackToVerifiedBraking) {
   EXPECT_FALSE(s.verified_safe);
 }
 
-TEST(Planner, TimeBudgetFallsBackToShiftedPreviousPlan) {
+TEST(Planner, OutOfBudgetDrivesAnIterateThatMeetsTheConstraints) {
   PlannerOptions o;
-  o.time_budget_s = 1e-9;  // no cycle can finish in time
+  o.time_budget_s = 1e-9;  // no cycle can finish in time: the SQP stops after one step
   Planner planner(o);
-  const PlanSummary s0 = planner.Plan(CrossingScene());
-  EXPECT_EQ(s0.status, PlanStatus::kFallbackTimeBudget);
-  // No previous plan yet: braking within the comfort bounds stops it well before the crossing.
-  EXPECT_EQ(s0.fallback, FallbackKind::kComfortableBraking);
-  EXPECT_TRUE(s0.verified_safe) << s0.BriefReport();
-  // Next cycle, 0.1 s later, the ego where the fallback put it: the previous trajectory,
-  // shifted, is re-checked against the new forecast and reused.
-  PlanningProblem next = CrossingScene(50, 0.1);
+  const PlanningProblem problem = CrossingScene();
+  const PlanSummary s = planner.Plan(problem);
+  EXPECT_TRUE(s.budget_exhausted);
+  EXPECT_EQ(s.sqp_iterations, 1);
+  EXPECT_EQ(s.status, PlanStatus::kIterationLimit) << s.BriefReport();
+  EXPECT_FALSE(s.used_fallback());
+  EXPECT_TRUE(s.verified_safe);
+  EXPECT_TRUE(ExecutedClearance(s, problem.forecast, o).collision_free);
+  ExpectWithinLimits(s.execute, o);
+  // With the budget it needs, the same cycle is not out of budget.
+  o.time_budget_s = 10.0;
+  EXPECT_FALSE(Planner(o).Plan(problem).budget_exhausted);
+}
+
+TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPlan) {
+  PlannerOptions o;
+  o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+  Planner planner(o);
+  PlanningProblem first = CrossingScene();
+  first.forecast.agents.clear();  // an open road
+  const PlanSummary s0 = planner.Plan(first);
+  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  // Next cycle, 0.1 s later, the ego where the plan put it. Two parked cars flank the plan
+  // 0.8 s ahead, too close to stop before, 0.1 m from the ego's box on each side: the rows'
+  // clearance (0.3 m) cannot be met, but the boxes do not touch, so the previous
+  // trajectory, shifted, passes the independent check and is reused.
+  PlanningProblem next = first;
   const TrajectoryPoint& p = s0.execute[1];
   next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  const TrajectoryPoint& q = s0.execute[9];
+  for (double side : {-1.0, 1.0}) {
+    AgentForecastTrack parked;
+    parked.id = side < 0 ? "right" : "left";
+    parked.length_m = 4.0;
+    parked.width_m = 1.8;
+    const double offset = 0.5 * o.geometry.width_m + 0.1 + 0.5 * parked.width_m;
+    const double nx = -std::sin(q.heading), ny = std::cos(q.heading);
+    const Polyline spot = {{q.x + side * offset * nx, q.y + side * offset * ny},
+                           {q.x + side * offset * nx + std::cos(q.heading), q.y + side * offset * ny + std::sin(q.heading)}};
+    for (int k = 0; k < 2; ++k)
+      parked.modes.push_back(AgentAlongPath(spot, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.1, 0.05, 0.0));
+    next.forecast.agents.push_back(parked);
+  }
   const PlanSummary s1 = planner.Plan(next);
-  EXPECT_EQ(s1.status, PlanStatus::kFallbackTimeBudget);
+  EXPECT_TRUE(s1.budget_exhausted);
+  EXPECT_EQ(s1.status, PlanStatus::kFallbackTimeBudget) << s1.BriefReport();
+  EXPECT_EQ(s1.blocker.kind, "budget");
   EXPECT_EQ(s1.fallback, FallbackKind::kPreviousPlan) << s1.BriefReport();
   EXPECT_TRUE(s1.verified_safe);
   EXPECT_TRUE(AllFinite(s1.execute));
   ASSERT_GE(s1.execute.size(), 2u);
-  EXPECT_NEAR(s1.execute[0].x, s0.execute[1].x, 1e-12);
   EXPECT_NEAR(s1.execute.back().t, o.horizon_steps * o.dt_s, 1e-9);
   EXPECT_TRUE(SafetyCheck(s1.execute, next.forecast, o.geometry).collision_free);
   ExpectWithinLimits(s1.execute, o);

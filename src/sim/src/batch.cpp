@@ -115,7 +115,7 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
         const RunMetrics m = ComputeMetrics(run);
         std::filesystem::create_directories(dir);
         WriteFileAtomic(done_path, MetricsJson(m) + "\n");
-        if (pictures) {
+        if (pictures && run.no_reference.empty()) {
           WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");
           WriteAnimation(run, options.picture, dir + "/run.gif");
         }

@@ -146,9 +146,9 @@ RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const S
   return span;
 }
 
-// The reference route and its corridor, fixed for the run (into run.route, route_source, corridor).
-void ChooseRoute(const Scenario& scenario, const LaneGraph& graph, const RunSpan& span, const SimOptions& options,
-                 SimRun* run) {
+// The reference route and its corridor, fixed for the run (into run.route, route_source,
+// corridor); when there is none, why (and run->no_reference).
+bool ChooseRoute(const LaneGraph& graph, const RunSpan& span, const SimOptions& options, SimRun* run) {
   const AgentState& s0 = span.ego_track->states[span.start];
   run->route = options.route;
   if (run->route.empty()) {
@@ -160,9 +160,13 @@ void ChooseRoute(const Scenario& scenario, const LaneGraph& graph, const RunSpan
     const double radius = options.scene.lane_search_radius_m;
     auto lane = graph.LaneAlongPath(s0.position(), radius, s0.heading, logged_path);
     if (!lane) lane = graph.NearestLane(s0.position(), radius, s0.heading);
-    if (!lane)
-      throw Error("scene " + scenario.id + ": ego '" + run->ego_id + "' is not within " + std::to_string(radius) +
-                  " m (scene.lane_search_radius_m) of a lane at the start");
+    if (!lane) {
+      char buf[160];
+      std::snprintf(buf, sizeof(buf), "ego '%s' is not within %.1f m (scene.lane_search_radius_m) of a lane at the start",
+                    run->ego_id.c_str(), radius);
+      run->no_reference = buf;
+      return false;
+    }
     const double length = options.scene.route_length_m;
     run->route = logged_path.size() >= 2 ? graph.RouteAlongPath(lane->lane_id, logged_path, length, lane->s)
                                          : graph.RouteAlongSuccessors(lane->lane_id, length, lane->s);
@@ -171,9 +175,12 @@ void ChooseRoute(const Scenario& scenario, const LaneGraph& graph, const RunSpan
     run->route_source = "given";
   }
   const auto corridor = planner::CorridorFromRoute(graph, run->route, options.scene.intersection_widening_m);
-  if (!corridor)
-    throw Error("scene " + scenario.id + ": the reference route has no usable corridor (lanes missing from the map?)");
+  if (!corridor) {
+    run->no_reference = "the reference route has no usable corridor (lanes missing from the map?)";
+    return false;
+  }
   run->corridor = *corridor;
+  return true;
 }
 
 // The scene the predictor observes: nothing after the start step, the ego's box the planner's.
@@ -241,6 +248,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->sqp_iterations = plan.sqp_iterations;
   cycle->qp_iterations = plan.qp_iterations;
   cycle->warm_started = plan.warm_started;
+  cycle->budget_exhausted = plan.budget_exhausted;
   cycle->blocker = plan.blocker;
   cycle->predict_s = Seconds(c0, c1);
   cycle->plan_s = Seconds(c1, c2);
@@ -310,7 +318,15 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
                              : std::clamp(ego.v, options.scene.min_auto_speed_mps, options.scene.max_auto_speed_mps);
 
   const LaneGraph graph(scenario.map);
-  ChooseRoute(scenario, graph, span, options, &run);
+  if (!ChooseRoute(graph, span, options, &run)) {
+    run.ego.push_back(ego);
+    run.agents.policy = ToString(options.agents);
+    run.logged_ego = *span.ego_track;
+    run.scene.id = scenario.id;
+    run.scene.source = scenario.source;
+    run.scene.tags = scenario.tags;
+    return run;
+  }
   Track* observed_ego = nullptr;
   Scenario observed = ObservedAtStart(scenario, run, ego, &observed_ego);
 

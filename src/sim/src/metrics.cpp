@@ -327,6 +327,7 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
   std::vector<double> predict;
   for (const CycleRecord& cy : run.cycles) {
     ++m.statuses[planner::ToString(cy.status)];
+    if (cy.budget_exhausted) ++m.budget_exhausted;
     if (cy.fallback != planner::FallbackKind::kNone) {
       ++m.fallbacks;
       if (!cy.verified_safe) ++m.unverified_fallbacks;
@@ -350,6 +351,8 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   if (run.ego.empty()) throw Error("closed-loop run of " + run.scenario_id + ": no ego samples");
   RunMetrics m;
   SetRunIdentity(run, &m);
+  m.no_reference = run.no_reference;
+  if (!m.no_reference.empty()) return m;
   AddSampleMetrics(run, o, &m);
   AddProgressMetrics(run, &m);
   AddComfortMetrics(run, o, &m);
@@ -362,6 +365,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["scenario_id"] = m.scenario_id;
   j["layout"] = m.layout;
   j["rare"] = m.rare;
+  j["no_reference"] = m.no_reference;
   j["ego"] = m.ego_id;
   j["predictor"] = m.predictor;
   j["planner"] = m.variant;
@@ -408,6 +412,7 @@ std::string MetricsJson(const RunMetrics& m) {
                   {"violations", m.comfort_violations}};
   j["fallbacks"] = m.fallbacks;
   j["unverified_fallbacks"] = m.unverified_fallbacks;
+  j["budget_exhausted"] = m.budget_exhausted;
   j["planner_statuses"] = m.statuses;
   j["budget"] = m.budget;
   j["blocker_kinds"] = m.blocker_kinds;
@@ -475,6 +480,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.scenario_id = str(j, "scenario_id");
   m.layout = str(j, "layout");
   m.rare = j.contains("rare") ? str(j, "rare") : "";
+  m.no_reference = j.contains("no_reference") ? str(j, "no_reference") : "";
   m.ego_id = str(j, "ego");
   m.predictor = str(j, "predictor");
   m.variant = str(j, "planner");
@@ -523,6 +529,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.comfort_violations = field(c, "violations").get<std::vector<std::string>>();
   m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
+  m.budget_exhausted = static_cast<int>(num(j, "budget_exhausted", 0));
   if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
   if (j.contains("budget") && j.at("budget").is_string()) m.budget = j.at("budget").get<std::string>();
   if (j.contains("blocker_kinds")) m.blocker_kinds = j.at("blocker_kinds").get<std::map<std::string, int>>();
@@ -550,6 +557,11 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
 
 std::string MetricsLine(const RunMetrics& m) {
   char buf[400];
+  if (!m.no_reference.empty()) {
+    std::snprintf(buf, sizeof(buf), "%-12.12s %-18.18s %-11s not driven, no reference: %s", m.scenario_id.c_str(),
+                  m.predictor.c_str(), m.variant.c_str(), m.no_reference.c_str());
+    return buf;
+  }
   std::snprintf(buf, sizeof(buf),
                 "%-12.12s %-18.18s %-11s %s  min dist %5.2f m  min TTC %5s s  progress %5.1f m%s  "
                 "off-road %.1f s  %s  fallbacks %d/%d  plan p50 %.1f ms",
@@ -587,6 +599,10 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
     }
     AggregateRow& r = rows[i];
     Acc& a = acc[i];
+    if (!m.no_reference.empty()) {
+      ++r.no_reference_runs;
+      continue;
+    }
     ++r.runs;
     r.collision_runs += m.collided();
     r.at_fault_runs += m.at_fault_collision();
@@ -606,7 +622,7 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
   for (size_t i = 0; i < rows.size(); ++i) {
     AggregateRow& r = rows[i];
     const Acc& a = acc[i];
-    const double n = r.runs;
+    const double n = std::max(r.runs, 1);
     r.mean_min_distance_m = a.dist_n ? a.min_dist / a.dist_n : kInfinity;
     r.ttc_violation_rate /= n;
     r.mean_progress_m /= n;
@@ -635,12 +651,16 @@ std::string AggregateTable(const std::vector<AggregateRow>& rows) {
     std::snprintf(buf, sizeof(buf),
                   "%-20.20s %-11s %-6s %5d %8.1f%% %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %6.1f%% "
                   "%7.2fms %7.2fms\n",
-                  r.predictor.c_str(), r.variant.c_str(), r.agents.c_str(), r.runs, 100.0 * r.collision_runs / r.runs,
-                  100.0 * r.at_fault_runs / r.runs, 100.0 * r.agent_fault_runs / r.runs, r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
+                  r.predictor.c_str(), r.variant.c_str(), r.agents.c_str(), r.runs, 100.0 * r.collision_runs / std::max(r.runs, 1),
+                  100.0 * r.at_fault_runs / std::max(r.runs, 1), 100.0 * r.agent_fault_runs / std::max(r.runs, 1), r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
                   r.mean_progress_m, r.mean_progress_ratio, 100.0 * r.off_drivable_rate,
                   100.0 * r.comfortable_rate, 100.0 * r.fallback_rate, r.plan_p50_ms, r.plan_p90_ms);
     out << buf;
   }
+  for (const AggregateRow& r : rows)
+    if (r.no_reference_runs > 0)
+      out << r.predictor << " " << r.variant << " " << r.agents << ": " << r.no_reference_runs
+          << " more run(s) not driven for want of a reference (their metrics.json say why)\n";
   return out.str();
 }
 
@@ -660,8 +680,9 @@ nlohmann::ordered_json RowsJson(const std::vector<AggregateRow>& rows) {
                      {"planner", r.variant},
                      {"agents", r.agents},
                      {"runs", r.runs},
-                     {"collision_rate", static_cast<double>(r.collision_runs) / r.runs},
-                     {"at_fault_collision_rate", static_cast<double>(r.at_fault_runs) / r.runs},
+                     {"no_reference_runs", r.no_reference_runs},
+                     {"collision_rate", static_cast<double>(r.collision_runs) / std::max(r.runs, 1)},
+                     {"at_fault_collision_rate", static_cast<double>(r.at_fault_runs) / std::max(r.runs, 1)},
                      {"collision_runs", r.collision_runs},
                      {"at_fault_runs", r.at_fault_runs},
                      {"agent_fault_runs", r.agent_fault_runs},
@@ -698,8 +719,14 @@ std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
   out << "scenario_id,layout,rare,predictor,planner,agents,cycles,collision,at_fault_collision,agent_fault_collisions,"
          "min_distance_m,min_ttc_s,"
          "ttc_below_threshold_s,off_drivable_s,progress_m,progress_ratio,mean_speed_mps,comfortable,"
-         "max_abs_lon_jerk,max_abs_lat_accel,fallbacks,plan_p50_ms,plan_p90_ms,plan_max_ms\n";
+         "max_abs_lon_jerk,max_abs_lat_accel,fallbacks,plan_p50_ms,plan_p90_ms,plan_max_ms,no_reference\n";
   auto num = [](double x) { return std::isfinite(x) ? std::to_string(x) : std::string(); };
+  auto text = [](const std::string& s) {  // RFC 4180: quoted when it holds a comma, quote or line break
+    if (s.find_first_of(",\"\r\n") == std::string::npos) return s;
+    std::string q = "\"";
+    for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+    return q + "\"";
+  };
   for (const RunMetrics& m : runs)
     out << m.scenario_id << "," << m.layout << "," << m.rare << "," << m.predictor << "," << m.variant << ","
         << m.agents << "," << m.num_cycles << "," << m.collided() << "," << m.at_fault_collision() << ","
@@ -708,7 +735,7 @@ std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
         << num(m.progress_m) << "," << num(m.progress_ratio) << "," << num(m.mean_speed_mps) << ","
         << m.comfortable << "," << num(m.max_abs_lon_jerk) << "," << num(m.max_abs_lat_accel) << ","
         << m.fallbacks << "," << num(m.plan_ms.p50) << "," << num(m.plan_ms.p90) << "," << num(m.plan_ms.max)
-        << "\n";
+        << "," << text(m.no_reference) << "\n";
   return out.str();
 }
 

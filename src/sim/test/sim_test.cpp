@@ -263,6 +263,39 @@ TEST(SimClosedLoop, BadInputIsAClearError) {
   EXPECT_THROW(ParsePlannerVariant("greedy"), ConfigError);
 }
 
+TEST(SimClosedLoop, NoLaneNearTheEgoIsAnUndrivenRunNotASkippedScene) {
+  Scenario scene = CrossingScene();
+  scene.id = "off_the_map";
+  for (Track& t : scene.tracks)
+    if (t.id == "ego")
+      for (AgentState& s : t.states) s.y += 30.0;  // 30 m beside every lane
+  ScriptedCrossingPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 2.0;
+  const SimRun run = RunClosedLoop(scene, predictor, o);
+  EXPECT_NE(run.no_reference.find("scene.lane_search_radius_m"), std::string::npos) << run.no_reference;
+  EXPECT_TRUE(run.cycles.empty());
+  const RunMetrics m = ComputeMetrics(run);
+  EXPECT_EQ(m.no_reference, run.no_reference);
+  EXPECT_NE(MetricsLine(m).find("not driven, no reference"), std::string::npos) << MetricsLine(m);
+  const RunMetrics back = MetricsFromJson(MetricsJson(m), "test");
+  EXPECT_EQ(back.no_reference, m.no_reference);
+  EXPECT_EQ(back.scenario_id, "off_the_map");
+  // Aggregates count it apart: the rates are over the driven runs.
+  const RunMetrics driven = ComputeMetrics(RunClosedLoop(CrossingScene(), predictor, o));
+  const std::vector<AggregateRow> rows = Aggregate({driven, m});
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0].runs, 1);
+  EXPECT_EQ(rows[0].no_reference_runs, 1);
+  EXPECT_DOUBLE_EQ(rows[0].mean_progress_m, driven.progress_m);
+  EXPECT_NE(AggregateTable(rows).find("1 more run(s) not driven"), std::string::npos) << AggregateTable(rows);
+  EXPECT_NE(AggregateCsv({m}).find(m.no_reference), std::string::npos);
+  // A wider lane search finds the road: the same scene is driven.
+  o.scene.lane_search_radius_m = 40.0;
+  EXPECT_TRUE(RunClosedLoop(scene, predictor, o).no_reference.empty());
+}
+
 bool Finite(const EgoSample& e) {
   return std::isfinite(e.x) && std::isfinite(e.y) && std::isfinite(e.v) && std::isfinite(e.heading) &&
          std::isfinite(e.acceleration) && std::isfinite(e.steering);

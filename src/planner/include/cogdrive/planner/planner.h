@@ -234,9 +234,11 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
 enum class PlanStatus {
   kConverged,            // SQP converged; the plan passed every check
   kIterationLimit,       // SQP stopped at max_sqp_iterations (or, warm-started, at
-                         // max_sqp_iterations_warm); the plan passed every check
+                         // max_sqp_iterations_warm, or at the budget with an iterate that
+                         // meets the constraints: budget_exhausted); the plan passed every check
   kFallbackInfeasible,   // no plan met the constraints: fallback returned
-  kFallbackTimeBudget,   // budget exceeded (wall clock or work, see the options): fallback returned
+  kFallbackTimeBudget,   // budget exceeded (wall clock or work, see the options) with an iterate
+                         // that does not meet the constraints: fallback returned
   kFallbackSolverFailure // the QP solver failed: fallback returned
 };
 const char* ToString(PlanStatus status);
@@ -293,6 +295,8 @@ struct PlanSummary {
   int qp_iterations = 0;       // interior-point (or Ipopt) iterations, summed
   int num_modes_kept = 0;
   bool warm_started = false;   // the previous plan, shifted, was the initial guess
+  bool budget_exhausted = false;  // the SQP stopped at the cycle's budget (work or time);
+                                  // its iterate was driven if it met the constraints
   double total_time_s = 0.0, qp_time_s = 0.0, setup_time_s = 0.0, check_time_s = 0.0;
   bool used_fallback() const { return fallback != FallbackKind::kNone; }
   std::string BriefReport() const;

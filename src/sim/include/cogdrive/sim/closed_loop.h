@@ -141,6 +141,7 @@ struct CycleRecord {
   double qp_s = 0, setup_s = 0, check_s = 0;
   int sqp_iterations = 0, qp_iterations = 0;
   bool warm_started = false;
+  bool budget_exhausted = false;  // the SQP stopped at the budget (PlanSummary)
   planner::Blocker blocker;  // what blocked the plan (fallback cycles)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)
@@ -150,6 +151,10 @@ struct CycleRecord {
 
 struct SimRun {
   std::string scenario_id, ego_id, predictor, variant;
+  // Not empty: the run has no reference and was not driven; why (the ego not within
+  // scene.lane_search_radius_m of a lane at the start, or a route without a usable
+  // corridor). Such a run has the start sample only and no cycles: a result, not an error.
+  std::string no_reference;
   int start_step = 0, end_step = 0;
   double dt_s = 0.1;
   double target_speed_mps = 0;
@@ -169,10 +174,12 @@ struct SimRun {
   Track logged_ego;  // the ego's track as logged (progress against the log)
 };
 
-// Runs one closed-loop simulation. Throws ConfigError for invalid options, cogdrive::Error
-// naming the scene when it cannot be simulated (no map, the ego missing or invalid at the
-// start, the start outside the log, no lane near the ego, a predictor failure; with sumo: not
-// a generated scene, its simulation not rebuilt, SUMO failing — sumo_agents.h).
+// Runs one closed-loop simulation. No lane near the ego or no usable corridor is a result:
+// the run comes back undriven with SimRun::no_reference saying why. Throws ConfigError for
+// invalid options, cogdrive::Error naming the scene when the input cannot be simulated (no
+// map, the ego missing or invalid at the start, the start outside the log, a predictor
+// failure; with sumo: not a generated scene, its simulation not rebuilt, SUMO failing —
+// sumo_agents.h).
 SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor,
                      const SimOptions& options);
 

@@ -99,6 +99,8 @@ struct RunMetrics {
   double sumo_start_error_m = 0;  // sumo: SUMO vs the log at the start, largest distance
   int agent_fault_collisions() const;
   std::string rare;  // generated scenes: the rare behaviour involved ("none"); real data: ""
+  std::string no_reference;  // not empty: the run was not driven, why (SimRun::no_reference);
+                             // the metrics below are then empty and aggregates leave it out
   int num_cycles = 0;
   double duration_s = 0.0;
   // Safety.
@@ -128,6 +130,7 @@ struct RunMetrics {
   // Planner.
   int fallbacks = 0;             // cycles that returned a fallback
   int unverified_fallbacks = 0;  // of which not verified safe
+  int budget_exhausted = 0;      // cycles whose SQP stopped at the budget (driven or not)
   std::map<std::string, int> statuses;  // cycles per planner status (planner::ToString)
   // Why the ego fell back: one entry per fallback cycle (planner::Blocker), and counts per
   // kind ("collision", "corridor", "speed", "limits", "budget", "solver") and per blocking
@@ -158,7 +161,8 @@ std::string MetricsLine(const RunMetrics& m);
 // Aggregates per (predictor, variant, agents) group, in order of first appearance.
 struct AggregateRow {
   std::string predictor, variant, agents;
-  int runs = 0;
+  int runs = 0;              // driven runs (the rates below are over these)
+  int no_reference_runs = 0; // runs not driven for want of a reference (RunMetrics::no_reference)
   int collision_runs = 0, at_fault_runs = 0;
   int agent_fault_runs = 0;  // runs with a collision caused by a reactive agent
   double mean_min_distance_m = 0;   // over runs (finite values)
