@@ -32,6 +32,17 @@ ForecastState InterpolateSteps(const std::vector<ForecastState>& states, double 
   return s;
 }
 
+Vec2 InterpolatePosition(const std::vector<ForecastState>& states, double dt_s, double t_s) {
+  const double f = t_s / dt_s - 1.0;
+  if (f <= 0.0) return {states.front().x, states.front().y};
+  const size_t i = static_cast<size_t>(f);
+  if (i + 1 >= states.size()) return {states.back().x, states.back().y};
+  const double u = f - static_cast<double>(i);
+  const ForecastState& a = states[i];
+  const ForecastState& b = states[i + 1];
+  return {a.x + u * (b.x - a.x), a.y + u * (b.y - a.y)};
+}
+
 ForecastState JointForecast::At(int agent, int mode, double t_s) const {
   return InterpolateSteps(agents[agent].modes[mode], dt_s, t_s);
 }

@@ -87,6 +87,45 @@ Projection Project(const Polyline& line, Vec2 p) {
   return ProjectWithin(line, p, -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
 }
 
+IndexedPolyline::IndexedPolyline(const Polyline& line) : line_(&line) {
+  if (line.size() < 2) return;
+  s_.assign(line.size(), 0.0);
+  len_.assign(line.size() - 1, 0.0);
+  for (size_t i = 0; i + 1 < line.size(); ++i) {
+    const Vec2 d = line[i + 1] - line[i];
+    len_[i] = std::sqrt(Dot(d, d));
+    s_[i + 1] = s_[i] + len_[i];
+  }
+}
+
+Projection IndexedPolyline::Project(Vec2 p) const {
+  return ProjectWithin(p, -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
+}
+
+Projection IndexedPolyline::ProjectWithin(Vec2 p, double s_lo, double s_hi) const {
+  const Polyline& line = *line_;
+  if (line.size() < 2) return cogdrive::ProjectWithin(line, p, s_lo, s_hi);
+  Projection best;
+  best.distance = std::numeric_limits<double>::infinity();
+  // Segment i overlaps [s_lo, s_hi] when s_[i + 1] >= s_lo and s_[i] <= s_hi.
+  const size_t first = static_cast<size_t>(std::lower_bound(s_.begin() + 1, s_.end(), s_lo) - s_.begin()) - 1;
+  for (size_t i = first; i + 1 < line.size() && !(s_[i] > s_hi); ++i) {  // NaN bounds: as ProjectWithin
+    const Vec2 a = line[i], d = line[i + 1] - line[i];
+    const double len2 = Dot(d, d), len = len_[i];
+    const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
+    const Vec2 q = a + u * d;
+    const double dist = Distance(p, q);
+    if (dist < best.distance) {
+      best.distance = dist;
+      best.point = q;
+      best.s = s_[i] + u * len;
+      best.segment = static_cast<int>(i);
+      best.lateral = len > 0 ? Cross(d, p - a) / len : 0.0;
+    }
+  }
+  return best;
+}
+
 Projection ProjectWithin(const Polyline& line, Vec2 p, double s_lo, double s_hi) {
   Projection best;
   if (line.empty()) return best;

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/map.h"
@@ -9,6 +10,8 @@
 
 namespace cogdrive {
 namespace {
+
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
 TEST(Polyline, LengthInterpolateAndHeading) {
   // An L: (0,0) -> (3,0) -> (3,4); length 7.
@@ -48,6 +51,38 @@ TEST(Polyline, ProjectGivesSignedLateralAndArcLength) {
   const Projection beyond = Project(l, {13, 4});
   EXPECT_DOUBLE_EQ(beyond.s, 10.0);
   EXPECT_DOUBLE_EQ(beyond.distance, 5.0);
+}
+
+TEST(Polyline, IndexedProjectionEqualsProjectWithinBitForBit) {
+  // A path that comes back near itself, with a repeated vertex (a zero-length segment).
+  Polyline line;
+  for (int i = 0; i <= 40; ++i) line.push_back({0.7 * i, 3.0 * std::sin(0.3 * i)});
+  line.push_back(line.back());
+  for (int i = 40; i >= 0; --i) line.push_back({0.7 * i, 2.0 + 3.0 * std::sin(0.3 * i)});
+  const IndexedPolyline indexed(line);
+  EXPECT_EQ(indexed.length(), ProjectWithin(line, line.back(), -1e300, 1e300).s);
+  int checked = 0;
+  for (int i = 0; i < 200; ++i) {
+    const Vec2 p{-3.0 + 0.17 * i, -5.0 + 0.061 * i};
+    for (double lo : {-kInfinity, -5.0, 0.0, 10.0, 27.9, 60.0, 200.0})
+      for (double width : {0.0, 1.0, 40.0, kInfinity}) {
+        const Projection a = ProjectWithin(line, p, lo, lo + width), b = indexed.ProjectWithin(p, lo, lo + width);
+        ASSERT_EQ(a.distance, b.distance) << i << " " << lo << " " << width;
+        if (!std::isfinite(a.distance)) continue;
+        ASSERT_EQ(a.s, b.s);
+        ASSERT_EQ(a.lateral, b.lateral);
+        ASSERT_EQ(a.segment, b.segment);
+        ASSERT_EQ(a.point.x, b.point.x);
+        ++checked;
+      }
+    const Projection a = Project(line, p), b = indexed.Project(p);
+    ASSERT_EQ(a.s, b.s);
+    ASSERT_EQ(a.segment, b.segment);
+  }
+  EXPECT_GT(checked, 3000);
+  // Fewer than two points: as ProjectWithin.
+  const Polyline one = {{1.0, 2.0}};
+  EXPECT_EQ(IndexedPolyline(one).Project({4.0, 6.0}).distance, 5.0);
 }
 
 TEST(Map, MidpointLineMatchesTheOfficialDefinition) {

@@ -11,11 +11,12 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
   agent_boxes.resize(static_cast<size_t>(M) * K * (N + 1));
   for (int a = 0; a < M; ++a) {
     const AgentForecastTrack& track = f.agents[a];
-    for (int k = 0; k < K; ++k)
+    for (int k = 0; k < K; ++k) {
+      const ForecastState held = f.At(a, k, opt.back_off_hold_s);
       for (int n = 0; n <= N; ++n) {
         const ForecastState s = f.At(a, k, n * opt.dt_s);
-        const ForecastState sc =  // the back-off's covariance, held from back_off_hold_s on
-            n * opt.dt_s <= opt.back_off_hold_s ? s : f.At(a, k, opt.back_off_hold_s);
+        const ForecastState& sc =  // the back-off's covariance, held from back_off_hold_s on
+            n * opt.dt_s <= opt.back_off_hold_s ? s : held;
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.corners = ab.box.Corners();
@@ -26,6 +27,7 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
         ab.cov_yy = sc.cov_yy;
         ab.yields = right_of_way.Excused(a, k, n * opt.dt_s);
       }
+    }
   }
   // Relevance: an agent matters when some mode brings its box, at some step, within
   // relevance_margin_m of the corridor (across the path) and of the stretch of it the ego

@@ -51,7 +51,8 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
   // towards it does neither). Half of each: where it starts to.
   const double kTurn = std::sin(10.0 * M_PI / 180.0), kLeaveM = 0.5;
   const double length = Length(cl);
-  const double s_ego = Project(cl, ego_position).s;
+  const IndexedPolyline path(cl);  // every agent step is projected onto it
+  const double s_ego = path.Project(ego_position).s;
   auto inside = [&](const Projection& pr, double half_extent) {
     return pr.s > 0.0 && pr.s < length && std::abs(pr.lateral) - half_extent < strip_half_width_m;
   };
@@ -62,7 +63,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       const std::vector<ForecastState>& states = agent.modes[k];
       if (states.size() < 2) continue;
       const ForecastState& s0 = states[0];
-      const Projection p0 = Project(cl, {s0.x, s0.y});
+      const Projection p0 = path.Project({s0.x, s0.y});
       const double theta0 = SegmentHeading(cl, p0);
       const double rel0 = WrapAngle(s0.heading - theta0);
       const Vec2 normal0{-std::sin(theta0), std::cos(theta0)};
@@ -89,7 +90,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
         const double turned = -side * (std::sin(s.heading - theta0) - std::sin(rel0));
         if (turn_start == 0 && (towards > 0.5 * kLeaveM || turned > 0.5 * kTurn)) turn_start = n;
         // Near the previous step's projection: a step moves the agent a few metres at most.
-        const Projection p = ProjectWithin(cl, {s.x, s.y}, s_prev - 20.0, s_prev + 20.0);
+        const Projection p = path.ProjectWithin({s.x, s.y}, s_prev - 20.0, s_prev + 20.0);
         if (!std::isfinite(p.distance)) continue;
         s_prev = p.s;
         if (std::abs(p.lateral) > 30.0) continue;  // far from the centreline: cannot be inside
@@ -109,7 +110,8 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
 double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s) {
   const double h = 0.5 * f.dt_s;
   const double t0 = std::max(t_s - h, f.dt_s), t1 = std::max(t_s + h, t0 + f.dt_s);
-  const ForecastState a = f.At(agent, mode, t0), b = f.At(agent, mode, t1);
+  const std::vector<ForecastState>& states = f.agents[agent].modes[mode];
+  const Vec2 a = InterpolatePosition(states, f.dt_s, t0), b = InterpolatePosition(states, f.dt_s, t1);
   return std::hypot(b.x - a.x, b.y - a.y) / (t1 - t0);
 }
 

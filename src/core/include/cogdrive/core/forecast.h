@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "cogdrive/core/geometry.h"
+
 namespace cogdrive {
 
 // One predicted state: mean pose and 2x2 position covariance (m^2).
@@ -39,6 +41,8 @@ struct AgentForecastTrack {
 // heading along the shorter arc, the nearest step held before the first and after the last.
 // `states` must not be empty.
 ForecastState InterpolateSteps(const std::vector<ForecastState>& states, double dt_s, double t_s);
+// Its position only (the same x, y, bit for bit, without the heading and covariance).
+Vec2 InterpolatePosition(const std::vector<ForecastState>& states, double dt_s, double t_s);
 
 struct JointForecast {
   double dt_s = 0.1;

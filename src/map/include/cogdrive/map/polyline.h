@@ -40,6 +40,21 @@ Projection Project(const Polyline& line, Vec2 p);
 // distance is +inf when no segment overlaps.
 Projection ProjectWithin(const Polyline& line, Vec2 p, double s_lo, double s_hi);
 
+// ProjectWithin for many points on one line: the segments' lengths once, then only the
+// segments in [s_lo, s_hi] are visited (binary search). The same results, bit for bit, as
+// ProjectWithin / Project on the line. Keeps a pointer: `line` must outlive it, unchanged.
+class IndexedPolyline {
+ public:
+  explicit IndexedPolyline(const Polyline& line);
+  Projection ProjectWithin(Vec2 p, double s_lo, double s_hi) const;
+  Projection Project(Vec2 p) const;
+  double length() const { return s_.empty() ? 0.0 : s_.back(); }
+
+ private:
+  const Polyline* line_;
+  std::vector<double> s_, len_;  // s_[i]: arc length at vertex i as ProjectWithin sums it
+};
+
 Polyline Reversed(const Polyline& line);
 
 }  // namespace cogdrive
