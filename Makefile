@@ -1,7 +1,7 @@
 # CogDrive — two commands on a fresh Debian 12 machine:
 #   make demo   installs missing packages, builds, runs the main job on built-in defaults
 #   make test   installs missing packages, builds, runs every test
-# Also: make build | bench | test-sanitize | fuzz | format | clean
+# Also: make build | bench | test-sanitize | fuzz | check-all | format | clean
 SHELL := /bin/bash
 BUILD ?= build
 JOBS ?= $(shell nproc)
@@ -15,7 +15,7 @@ PACKAGES := cmake g++ make pkg-config ccache libgtest-dev libbenchmark-dev \
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 CMAKE_FLAGS ?=
 
-.PHONY: deps configure build test test-sanitize bench demo fuzz format clean
+.PHONY: deps configure build test test-sanitize bench demo fuzz check-all format clean
 
 deps:
 	@missing=$$(for p in $(PACKAGES); do dpkg-query -W -f='$${Status}\n' $$p 2>/dev/null | grep -q 'install ok installed' || echo $$p; done); \
@@ -44,6 +44,9 @@ bench: build
 
 fuzz: deps
 	@tools/fuzz.sh
+
+check-all:
+	@tools/check_all.sh
 
 demo: build
 	$(BUILD)/bin/cogdrive demo --out out/demo
