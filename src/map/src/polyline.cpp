@@ -87,6 +87,25 @@ Projection Project(const Polyline& line, Vec2 p) {
   return ProjectWithin(line, p, -std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity());
 }
 
+namespace {
+
+// Segment i from a along d (len2 = |d|^2, len = |d|, s0 its start's arc length): keeps the
+// closer of *best and p's closest point on it.
+inline void ClosestOnSegment(Vec2 a, Vec2 d, double len2, double len, double s0, int i, Vec2 p, Projection* best) {
+  const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
+  const Vec2 q = a + u * d;
+  const double dist = Distance(p, q);
+  if (dist < best->distance) {
+    best->distance = dist;
+    best->point = q;
+    best->s = s0 + u * len;
+    best->segment = i;
+    best->lateral = len > 0 ? Cross(d, p - a) / len : 0.0;
+  }
+}
+
+}  // namespace
+
 IndexedPolyline::IndexedPolyline(const Polyline& line) : line_(&line) {
   if (line.size() < 2) return;
   s_.assign(line.size(), 0.0);
@@ -110,18 +129,8 @@ Projection IndexedPolyline::ProjectWithin(Vec2 p, double s_lo, double s_hi) cons
   // Segment i overlaps [s_lo, s_hi] when s_[i + 1] >= s_lo and s_[i] <= s_hi.
   const size_t first = static_cast<size_t>(std::lower_bound(s_.begin() + 1, s_.end(), s_lo) - s_.begin()) - 1;
   for (size_t i = first; i + 1 < line.size() && !(s_[i] > s_hi); ++i) {  // NaN bounds: as ProjectWithin
-    const Vec2 a = line[i], d = line[i + 1] - line[i];
-    const double len2 = Dot(d, d), len = len_[i];
-    const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
-    const Vec2 q = a + u * d;
-    const double dist = Distance(p, q);
-    if (dist < best.distance) {
-      best.distance = dist;
-      best.point = q;
-      best.s = s_[i] + u * len;
-      best.segment = static_cast<int>(i);
-      best.lateral = len > 0 ? Cross(d, p - a) / len : 0.0;
-    }
+    const Vec2 d = line[i + 1] - line[i];
+    ClosestOnSegment(line[i], d, Dot(d, d), len_[i], s_[i], static_cast<int>(i), p, &best);
   }
   return best;
 }
@@ -143,16 +152,7 @@ Projection ProjectWithin(const Polyline& line, Vec2 p, double s_lo, double s_hi)
       s0 += len;
       continue;
     }
-    const double u = len2 > 0 ? std::clamp(Dot(p - a, d) / len2, 0.0, 1.0) : 0.0;
-    const Vec2 q = a + u * d;
-    const double dist = Distance(p, q);
-    if (dist < best.distance) {
-      best.distance = dist;
-      best.point = q;
-      best.s = s0 + u * len;
-      best.segment = static_cast<int>(i);
-      best.lateral = len > 0 ? Cross(d, p - a) / len : 0.0;
-    }
+    ClosestOnSegment(a, d, len2, len, s0, static_cast<int>(i), p, &best);
     s0 += len;
   }
   return best;
