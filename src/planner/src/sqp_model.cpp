@@ -65,10 +65,13 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
   m->z0 = z_init;
   // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a
   // narrow lane), or pointing out of it (a logged pose at an angle to the route), cannot be
-  // inside it 0.1 s later: each side's initial excess, plus the outward excursion of
-  // straightening a heading error d at half the curvature limit (d^2 / (2 kappa), over d /
-  // kappa metres), is allowed, then shrinks with the distance travelled, so the rows ask
-  // for a recovery, not the impossible.
+  // inside it 0.1 s later: each side's initial excess over the lane boundary plus the node's
+  // back-off, plus the outward excursion of straightening a heading error d at half the
+  // curvature limit (d^2 / (2 kappa), over d / kappa metres), is allowed, then shrinks with
+  // the distance travelled, so the rows ask for a recovery, not the impossible. The node's
+  // back-off, not the start's: it grows with the ego's predicted sigma up to
+  // back_off_hold_s, and a slow ego cannot move sideways by that growth (a creeping ego
+  // near the lane edge was infeasible from 1 s on, cycle after cycle).
   double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
   double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
   {
@@ -84,10 +87,9 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       const Vec2 o = ego_corners[j];
       int hint = 0;
       const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
-      const double back_off0 = opt.corridor_margin_m + opt.risk_beta * EgoLateralStd(0, pc.normal);
       if (j == 0) s_start = pc.s;
-      if (o.y > 0) excess_left = std::max(excess_left, pc.lateral + back_off0 - pc.left);
-      else excess_right = std::max(excess_right, -pc.lateral + back_off0 - pc.right);
+      if (o.y > 0) excess_left = std::max(excess_left, pc.lateral - pc.left);
+      else excess_right = std::max(excess_right, -pc.lateral - pc.right);
     }
   }
   for (size_t i = 0; i < nodes.size(); ++i) {
@@ -226,11 +228,11 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       const double ds = std::max(0.0, pc.s - s_start);
       if (ego_corners[j].y > 0) {
         const double allowed = std::max(
-            0.0, excess_left + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
+            0.0, excess_left + back_off + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
         add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
       } else {
         const double allowed = std::max(
-            0.0, excess_right + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
+            0.0, excess_right + back_off + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
         add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
       }
     }

@@ -660,6 +660,31 @@ TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
   EXPECT_GT(wide.execute.back().y, 0.6 - 0.05);
 }
 
+TEST(Planner, AStandingEgoIsNotAskedToOutrunItsGrowingSigma) {
+  // The lane and ego of the test above, but the ego stands (a queue ahead holds it): the
+  // growing back-off asks the left corner to be 0.2 m further right at 1 s, which a car at
+  // rest cannot do. The corridor rows allow the start's excess over each node's back-off
+  // (less the recovery per metre driven), so the wait is a plan, not an infeasible cycle.
+  PlanningProblem problem;
+  problem.ego.y = 0.6;
+  problem.ego.v = 0.0;
+  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
+  problem.desired_speed_mps = 8.0;
+  problem.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack queue;
+  queue.id = "queue";
+  queue.modes = {AgentAlongPath({{6.0, 0.6}, {7.0, 0.6}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
+  problem.forecast.agents = {queue};
+  problem.ego_forecast = StraightEgoForecast(0.0, 0.0, 0.3);
+  for (auto& st : problem.ego_forecast.modes[0]) st.y = 0.6;
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  const PlanSummary s = Planner(o).Plan(problem);
+  EXPECT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+  EXPECT_TRUE(s.verified_safe);
+}
+
 // A hairpin-like left turn (150 deg, radius 10 m) after an 80 m approach: the exit leg runs back
 // beside the approach, so the distance to a point 20 m up the exit leg first falls, then rises
 // along the approach, then falls again.
