@@ -26,10 +26,12 @@ def main(dirs):
     print("| scene | start (s) | forecasts + planner | progress × log | at-fault | collisions (not at fault) "
           "| fallback cycles | unverified | comfortable | cycle p50 / p99 (ms) |")
     print("|---|---|---|---|---|---|---|---|---|---|")
+    undriven = [(m, start) for m, start in rows if m.get("no_reference")]
+    rows = [(m, start) for m, start in rows if not m.get("no_reference")]
     for m, start in rows:
         faults = sum(c["at_fault"] for c in m["collisions"])
         other = len(m["collisions"]) - faults
-        ratio = m["progress_ratio"]
+        ratio = m["progress_ratio"] if m["progress_ratio"] is not None else float("nan")
         print(f"| {m['scenario_id'][:8]} | {start:.1f} | {m['predictor']} + {m['planner']} | "
               f"{ratio:.2f} ({m['progress_m']:.1f} / {m['logged_progress_m']:.1f} m) | {faults} | {other} | "
               f"{m['fallbacks']}/{m['cycles']} | {m['unverified_fallbacks']} | "
@@ -44,8 +46,13 @@ def main(dirs):
     for m, _ in rows:
         groups.setdefault((f"{m['predictor']} + {m['planner']}", m.get("agents", "log")), []).append(m)
     for name, ms in groups.items():
-        ratios = sorted(m["progress_ratio"] for m in ms)
-        median = ratios[len(ratios) // 2] if len(ratios) % 2 else 0.5 * (ratios[len(ratios) // 2 - 1] + ratios[len(ratios) // 2])
+        ratios = sorted(m["progress_ratio"] for m in ms if m["progress_ratio"] is not None)
+        if not ratios:
+            median = float("nan")
+        elif len(ratios) % 2:
+            median = ratios[len(ratios) // 2]
+        else:
+            median = 0.5 * (ratios[len(ratios) // 2 - 1] + ratios[len(ratios) // 2])
         cycles = sum(m["cycles"] for m in ms)
         fb = sum(m["fallbacks"] for m in ms)
         times = sorted(t for m in ms for t in m["cycle_times_ms"])
@@ -56,6 +63,10 @@ def main(dirs):
         print(f"| {name[0]} | {name[1]} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
               f"{sum(m['at_fault_collision'] for m in ms)} | {behind} | {by_agent} | {ttc} | {100.0 * fb / cycles:.1f} % | "
               f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | {p99:.1f} |")
+
+    for m, start in undriven:
+        print(f"\nnot driven: {m['scenario_id'][:8]} from {start:.1f} s, {m['predictor']} + {m['planner']}: "
+              f"no reference ({m['no_reference']})")
 
 
 if __name__ == "__main__":

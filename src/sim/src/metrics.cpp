@@ -529,7 +529,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.comfort_violations = field(c, "violations").get<std::vector<std::string>>();
   m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
-  m.budget_exhausted = static_cast<int>(num(j, "budget_exhausted", 0));
+  m.budget_exhausted = j.contains("budget_exhausted") ? static_cast<int>(num(j, "budget_exhausted", 0)) : 0;
   if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
   if (j.contains("budget") && j.at("budget").is_string()) m.budget = j.at("budget").get<std::string>();
   if (j.contains("blocker_kinds")) m.blocker_kinds = j.at("blocker_kinds").get<std::map<std::string, int>>();
