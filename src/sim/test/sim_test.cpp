@@ -282,6 +282,13 @@ TEST(SimClosedLoop, NoLaneNearTheEgoIsAnUndrivenRunNotASkippedScene) {
   const RunMetrics back = MetricsFromJson(MetricsJson(m), "test");
   EXPECT_EQ(back.no_reference, m.no_reference);
   EXPECT_EQ(back.scenario_id, "off_the_map");
+  // A metrics.json written before these fields (resume) still reads: neither is required.
+  nlohmann::json older = nlohmann::json::parse(MetricsJson(m));
+  older.erase("no_reference");
+  older.erase("budget_exhausted");
+  const RunMetrics old_run = MetricsFromJson(older.dump(), "older");
+  EXPECT_TRUE(old_run.no_reference.empty());
+  EXPECT_EQ(old_run.budget_exhausted, 0);
   // Aggregates count it apart: the rates are over the driven runs.
   const RunMetrics driven = ComputeMetrics(RunClosedLoop(CrossingScene(), predictor, o));
   const std::vector<AggregateRow> rows = Aggregate({driven, m});
