@@ -630,25 +630,36 @@ TEST(Planner, TheComfortCostSoftensBraking) {
   EXPECT_GT(soft, plain + 0.2) << "plain " << plain << " soft " << soft;
 }
 
-TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
-  // An empty straight lane 3.5 m wide; the ego 0.6 m left of its centre and nothing pulling
-  // it to the centre: only the corridor's back-off (risk_beta times the ego's predicted
-  // lateral std) moves it.
+// An empty straight lane 3.5 m wide, the ego 0.6 m left of its centre at speed v (desired
+// 8 m/s), its own forecast straight on at v along that line, the std growing from 0 by
+// sigma_rate per second; the planner with a deterministic budget.
+PlanningProblem OffCentreEgo(double v, double sigma_rate) {
   PlanningProblem problem;
   problem.ego.y = 0.6;
-  problem.ego.v = 8.0;
+  problem.ego.v = v;
   problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
   problem.desired_speed_mps = 8.0;
+  problem.ego_forecast = StraightEgoForecast(v, 0.0, sigma_rate);
+  for (auto& st : problem.ego_forecast.modes[0]) st.y = 0.6;
+  return problem;
+}
+
+PlannerOptions DeterministicPlanner() {
   PlannerOptions o;
   o.time_budget_s = 0.0;
   o.work_budget_qp_iterations = 2000;
+  return o;
+}
+
+TEST(Planner, ALargerPredictedSigmaNarrowsTheCorridor) {
+  // Nothing pulls the ego to the centre: only the corridor's back-off (risk_beta times the
+  // ego's predicted lateral std) moves it.
+  PlannerOptions o = DeterministicPlanner();
   o.weights.lateral = 0.0;
   o.weights.nominal = 0.0;
-  auto plan = [&](double sigma_rate) {  // std growing from 0 by sigma_rate per second
-    problem.ego_forecast = StraightEgoForecast(8.0, 0.0, sigma_rate);
-    for (auto& st : problem.ego_forecast.modes[0]) st.y = 0.6;
+  auto plan = [&](double sigma_rate) {
     Planner planner(o);
-    const PlanSummary s = planner.Plan(problem);
+    const PlanSummary s = planner.Plan(OffCentreEgo(8.0, sigma_rate));
     EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
     return s;
   };
@@ -665,22 +676,13 @@ TEST(Planner, AStandingEgoIsNotAskedToOutrunItsGrowingSigma) {
   // growing back-off asks the left corner to be 0.2 m further right at 1 s, which a car at
   // rest cannot do. The corridor rows allow the start's excess over each node's back-off
   // (less the recovery per metre driven), so the wait is a plan, not an infeasible cycle.
-  PlanningProblem problem;
-  problem.ego.y = 0.6;
-  problem.ego.v = 0.0;
-  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
-  problem.desired_speed_mps = 8.0;
+  PlanningProblem problem = OffCentreEgo(0.0, 0.3);
   problem.forecast.mode_probabilities = {1.0};
   AgentForecastTrack queue;
   queue.id = "queue";
   queue.modes = {AgentAlongPath({{6.0, 0.6}, {7.0, 0.6}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
   problem.forecast.agents = {queue};
-  problem.ego_forecast = StraightEgoForecast(0.0, 0.0, 0.3);
-  for (auto& st : problem.ego_forecast.modes[0]) st.y = 0.6;
-  PlannerOptions o;
-  o.time_budget_s = 0.0;
-  o.work_budget_qp_iterations = 2000;
-  const PlanSummary s = Planner(o).Plan(problem);
+  const PlanSummary s = Planner(DeterministicPlanner()).Plan(problem);
   EXPECT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
   EXPECT_TRUE(s.verified_safe);
 }
