@@ -28,7 +28,6 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   sim::TargetSpeedFor(options.target_speed, "");  // malformed specs fail before any work
   std::string model = options.model;
   if (model.empty() && options.predictors.empty() && predict::CheckpointsSupported()) model = DefaultModelPath();  // none: lane-following
-  if (!model.empty() && !predict::CheckpointsSupported()) throw ConfigError("--model", "no model support in this build");
 
   // "model": the checkpoint `model`; the predictors, made once.
   const std::vector<sim::NamedVariant> variants = sim::SelectVariants(

@@ -150,10 +150,7 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     if (end == SqpEnd::kSolverFailure) return c.s;
     // Out of budget: an iterate that meets the constraints is verified and driven like any
     // other (the SQP goes on from it next cycle); only an infeasible one falls back.
-    if (end == SqpEnd::kBudget) {
-      c.s.budget_exhausted = true;
-      break;
-    }
+    if (end == SqpEnd::kBudget) break;
     // A warm start whose SQP ends infeasible (the shifted plan led it into a poor local
     // point, e.g. when an agent enters the horizon's end): once more from the cold
     // candidates, within the same cycle.

@@ -64,10 +64,10 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       if (states.size() < 2) continue;
       const ForecastState& s0 = states[0];
       const Projection p0 = path.Project({s0.x, s0.y});
+      if (p0.s <= s_ego) continue;  // not ahead of the ego
       const double theta0 = SegmentHeading(cl, p0);
       const double rel0 = WrapAngle(s0.heading - theta0);
       const Vec2 normal0{-std::sin(theta0), std::cos(theta0)};
-      if (p0.s <= s_ego) continue;  // not ahead of the ego
       const double v0 = std::hypot(states[1].x - s0.x, states[1].y - s0.y) / f.dt_s;
       const double side = p0.lateral > 0.0 ? 1.0 : -1.0;
       double& from = row.excused_from_s[a * row.num_modes + k];

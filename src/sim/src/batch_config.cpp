@@ -93,14 +93,20 @@ nlohmann::json ReadConfigObject(const std::string& path) {
   return j;
 }
 
-// The planner section's fields; an unknown one is an error.
-void ApplyPlannerSection(const nlohmann::json& section, const std::string& path, planner::PlannerOptions* o) {
-  if (!section.is_object()) throw ConfigError(path, "planner: expected an object of planner options");
+// A section's fields (`what`: "planner option (planner.h PlannerOptions)"); an unknown one
+// is an error.
+template <class Options>
+void ApplySection(const nlohmann::json& section, const std::string& path, const std::string& name,
+                  const std::string& what, Options* o) {
+  if (!section.is_object()) throw ConfigError(path, name + ": expected an object of " + what + "s");
   Leaves leaves;
   Flatten(section, "", &leaves);
-  ApplyFields(&leaves, path, "planner", o);
-  if (!leaves.empty())
-    throw ConfigError(path, "planner." + leaves.begin()->first + ": no such planner option (planner.h PlannerOptions)");
+  ApplyFields(&leaves, path, name, o);
+  if (!leaves.empty()) throw ConfigError(path, name + "." + leaves.begin()->first + ": no such " + what);
+}
+
+void ApplyPlannerSection(const nlohmann::json& section, const std::string& path, planner::PlannerOptions* o) {
+  ApplySection(section, path, "planner", "planner option (planner.h PlannerOptions)", o);
   std::string why;
   if (!o->IsValid(&why)) throw ConfigError(path, "planner: " + why);
 }
@@ -121,11 +127,7 @@ void ApplyConfigFile(const std::string& path, SimOptions* options) {
     if (it.key() == "planner") {
       ApplyPlannerSection(*it, path, &options->planner);
     } else if (it.key() == "idm") {
-      if (!it->is_object()) throw ConfigError(path, "idm: expected an object of IDM options");
-      Leaves leaves;
-      Flatten(*it, "", &leaves);
-      ApplyFields(&leaves, path, "idm", &options->idm);
-      if (!leaves.empty()) throw ConfigError(path, "idm." + leaves.begin()->first + ": no such IDM option (sim/agents.h)");
+      ApplySection(*it, path, "idm", "IDM option (sim/agents.h)", &options->idm);
     } else if (it->is_object()) {
       Flatten(*it, it.key(), &top);
     } else {

@@ -6,6 +6,8 @@
 // (sim/batch.h), so a field added to the list is read, written and round-trip tested at once.
 #pragma once
 
+#include <string>
+
 namespace cogdrive {
 
 template <class Derived>
@@ -19,5 +21,11 @@ struct Fields {
     Derived::VisitFields(static_cast<const Derived&>(*this), f);
   }
 };
+
+// Inside a VisitFields: visits a nested options struct's fields as "prefix.name".
+template <class Sub, class F>
+void VisitNested(const char* prefix, Sub& sub, F& f) {
+  sub.ForEachField([&](const char* name, auto& v) { f((std::string(prefix) + "." + name).c_str(), v); });
+}
 
 }  // namespace cogdrive

@@ -177,7 +177,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("dt_s", o.dt_s);
   f("branch_time_s", o.branch_time_s);
   f("replan_period_s", o.replan_period_s);
-  o.limits.ForEachField([&](const char* name, auto& v) { f(("limits." + std::string(name)).c_str(), v); });
+  VisitNested("limits", o.limits, f);
   f("geometry.length_m", o.geometry.length_m);
   f("geometry.width_m", o.geometry.width_m);
   f("geometry.wheelbase_m", o.geometry.wheelbase_m);

@@ -114,7 +114,7 @@ struct SimOptions : Fields<SimOptions> {
   static void VisitFields(Self& o, F& f) {
     f("start_s", o.start_s);
     f("duration_s", o.duration_s);
-    o.scene.ForEachField([&](const char* name, auto& v) { f(("scene." + std::string(name)).c_str(), v); });
+    VisitNested("scene", o.scene, f);
   }
 };
 
