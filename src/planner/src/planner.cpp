@@ -39,6 +39,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
     return Fail(why, "responsibility.yield_deceleration_mps2 / min_yielding_length_m: must be > 0 / >= 0");
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
   if (!NonNegative(relevance_margin_m)) return Fail(why, "relevance_margin_m: must be >= 0");
+  if (!NonNegative(speed_ramp_deceleration)) return Fail(why, "speed_ramp_deceleration: must be >= 0");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -185,7 +186,8 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   z_init[kDelta] = std::clamp(z_init[kDelta], -steer_max, steer_max);
   ref.Build(problem.corridor, origin, 1.0);
   ego_segment = 0;
-  ref.ProjectNearest({0.0, 0.0}, &ego_segment);
+  s_ego = ref.ProjectNearest({0.0, 0.0}, &ego_segment).s;
+  cap_deceleration = z_init[kV] > ref.SpeedCap(s_ego) ? ref.RequiredDeceleration(s_ego, z_init[kV]) : 0.0;
   // The ego's path strip: half its width plus the clearance either side of the route.
   right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
                                0.5 * opt.geometry.width_m + opt.clearance_m,

@@ -8,6 +8,10 @@
 
 namespace cogdrive::planner {
 
+namespace {
+constexpr double kCurvatureSmoothing_m = 5.0;  // half-width of the moving average for the cap
+}  // namespace
+
 void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_m,
                           double max_lateral_accel, double comfort_decel) {
   const Polyline line = ResampleBySpacing(corridor.centerline, spacing_m);
@@ -37,17 +41,39 @@ void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_
     left_.push_back(cogdrive::Project(left, p_[i]).distance);
     right_.push_back(cogdrive::Project(right, p_[i]).distance);
   }
-  // Curvature over +-2 samples (smooths the polyline's corners), its speed cap, then a
-  // backward pass so the cap falls no faster than braking at comfort_decel allows.
+  // Curvature from the path smoothed by a moving average over +-kCurvatureSmoothing_m
+  // (ends shortened symmetrically), then over +-2 samples of its heading; its speed cap;
+  // then a backward pass so the cap falls no faster than braking at comfort_decel allows.
+  // The smoothing is for the cap only: lane polylines jog by a few degrees where segments
+  // join (a 3 deg S-jog over 6 m on a straight generated highway read as a 60 m radius and
+  // capped 28 m/s to 13.5), which no car follows at speed; a real curve keeps its curvature
+  // (an arc of radius R reads as R - O(W^2 / R), slightly tighter: the cap errs low).
   const int n = static_cast<int>(p_.size());
+  std::vector<Vec2> smooth(n);
+  for (int i = 0; i < n; ++i) {
+    int lo = i, hi = i;
+    while (lo > 0 && hi < n - 1 && s_[i] - s_[lo - 1] <= kCurvatureSmoothing_m &&
+           s_[hi + 1] - s_[i] <= kCurvatureSmoothing_m)
+      --lo, ++hi;
+    Vec2 sum{0.0, 0.0};
+    for (int j = lo; j <= hi; ++j) sum = sum + p_[j];
+    smooth[i] = (1.0 / (hi - lo + 1)) * sum;
+  }
+  std::vector<double> smooth_heading(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    const int j = std::min(i, n - 2);
+    const Vec2 d = smooth[j + 1] - smooth[j];
+    smooth_heading[i] = Norm(d) > 1e-9 ? std::atan2(d.y, d.x) : heading_[i];
+  }
   speed_cap_.assign(n, 1e3);
   for (int i = 0; i < n; ++i) {
     const int a = std::max(0, i - 2), b = std::min(n - 1, i + 2);
     const double ds = s_[b] - s_[a];
     if (b - a < 2 || ds < 1e-6) continue;
-    const double kappa = std::abs(WrapAngle(heading_[std::min(b, n - 2)] - heading_[a])) / ds;
+    const double kappa = std::abs(WrapAngle(smooth_heading[std::min(b, n - 2)] - smooth_heading[a])) / ds;
     if (kappa > 1e-6) speed_cap_[i] = std::sqrt(max_lateral_accel / kappa);
   }
+  raw_cap_ = speed_cap_;
   for (int i = n - 2; i >= 0; --i)
     speed_cap_[i] = std::min(speed_cap_[i], std::sqrt(speed_cap_[i + 1] * speed_cap_[i + 1] +
                                                       2.0 * comfort_decel * (s_[i + 1] - s_[i])));
@@ -58,6 +84,15 @@ double ReferencePath::SpeedCap(double s) const {
   const auto it = std::upper_bound(s_.begin(), s_.end(), s);
   const int i = std::clamp(static_cast<int>(it - s_.begin()) - 1, 0, static_cast<int>(s_.size()) - 1);
   return speed_cap_[i];
+}
+
+double ReferencePath::RequiredDeceleration(double s0, double v0) const {
+  double b = 0.0;
+  for (size_t j = 0; j < s_.size(); ++j) {
+    if (s_[j] <= s0 || raw_cap_[j] >= v0) continue;
+    b = std::max(b, (v0 * v0 - raw_cap_[j] * raw_cap_[j]) / (2.0 * std::max(s_[j] - s0, 1.0)));
+  }
+  return b;
 }
 
 Vec2 ReferencePath::PointAt(double s) const {

@@ -34,6 +34,10 @@ class ReferencePath {
   // Speed cap at arc length s (m/s): sqrt(max_lateral_accel / |curvature|) of the path,
   // lowered ahead of curves so that braking at comfort_decel reaches it (set by Build).
   double SpeedCap(double s) const;
+  // The constant deceleration (m/s^2, >= 0) that takes speed v0 at arc length s0 under the
+  // curvature cap of every point ahead (before the lead-in pass; a point closer than 1 m
+  // counts as 1 m away): what an ego already faster than SpeedCap must brake at, uniformly.
+  double RequiredDeceleration(double s0, double v0) const;
   // Point (and heading) at arc length s, clamped.
   Vec2 PointAt(double s) const;
   int num_segments() const { return static_cast<int>(p_.size()) - 1; }
@@ -41,6 +45,7 @@ class ReferencePath {
  private:
   std::vector<Vec2> p_;
   std::vector<double> s_, left_, right_, heading_, speed_cap_;
+  std::vector<double> raw_cap_;  // the cap of each point's own curvature (no lead-in)
 };
 
 }  // namespace cogdrive::planner

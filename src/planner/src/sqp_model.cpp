@@ -125,8 +125,9 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // starts no earlier than the parent's segment.
     hints[i] = std::max(hints[i], hints[p]);
     const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
-    // The desired speed, capped on curves (ReferencePath::SpeedCap).
-    const double v_ref = std::min(v_des, ref.SpeedCap(pr.s));
+    // The desired speed, reached from a faster start at speed_ramp_deceleration, capped on
+    // curves (ReferencePath::SpeedCap).
+    const double v_ref = SpeedReference(pr.s, node.step);
     const double dv = zi[kV] - v_ref;
     const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
     cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +

@@ -732,6 +732,118 @@ TEST(ReferencePath, ProjectNearestIsNotCaughtInALocalMinimum) {
   EXPECT_NEAR(ref.Project(q, &h).s, nearest.s, 1e-9);
 }
 
+// A corridor along `c` (a centreline), boundaries 1.75 m either side.
+Corridor CorridorAlong(const Polyline& c) {
+  Corridor corridor{c, {}, {}};
+  for (size_t i = 0; i < c.size(); ++i) {
+    const Vec2 d = c[std::min(i + 1, c.size() - 1)] - c[i == c.size() - 1 ? i - 1 : i];
+    const Vec2 n = Vec2{-d.y, d.x} * (1.0 / Norm(d));
+    corridor.left_boundary.push_back(c[i] + n * 1.75);
+    corridor.right_boundary.push_back(c[i] - n * 1.75);
+  }
+  return corridor;
+}
+
+TEST(ReferencePath, ASegmentJoinJogIsNotACurveButARealCurveIs) {
+  // A straight lane whose polyline jogs 3 deg out and back over 6 m (0.16 m sideways), as
+  // lane segments join on a generated highway: no car slows for it. The old estimate over
+  // +-2 samples read it as a ~60 m radius (a 13 m/s cap); now no cap below 25 m/s.
+  Polyline jog = {{0.0, 0.0}, {100.0, 0.0}};
+  const double a = 3.0 * kPi / 180.0;
+  jog.push_back(jog.back() + Vec2{3.0 * std::cos(a), 3.0 * std::sin(a)});
+  jog.push_back(jog.back() + Vec2{3.0 * std::cos(a), -3.0 * std::sin(a)});
+  jog.push_back(jog.back() + Vec2{100.0, 0.0});
+  ReferencePath straight;
+  straight.Build(CorridorAlong(jog), {0.0, 0.0}, 1.0);
+  double lowest = kInf;
+  for (double s = 0.0; s < straight.length(); s += 0.5) lowest = std::min(lowest, straight.SpeedCap(s));
+  EXPECT_GT(lowest, 25.0);
+  // A 90 deg turn of radius 20 m keeps its cap sqrt(3 m/s^2 * 20 m) = 7.75 m/s: the smoothing
+  // reads an arc as a slightly tighter one (the cap errs low, within 10 %).
+  Polyline turn = {{-60.0, 0.0}};
+  double h = 0.0;
+  for (int i = 0; i < 120; ++i) turn.push_back(turn.back() + Vec2{0.5, 0.0});
+  for (int i = 0; i < 63; ++i) {
+    h += 0.5 / 20.0;
+    turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  }
+  for (int i = 0; i < 120; ++i) turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  ReferencePath curve;
+  curve.Build(CorridorAlong(turn), {0.0, 0.0}, 1.0);
+  double in_turn = kInf;
+  for (double s = 0.0; s < curve.length(); s += 0.5) in_turn = std::min(in_turn, curve.SpeedCap(s));
+  EXPECT_LT(in_turn, std::sqrt(3.0 * 20.0) * 1.001);
+  EXPECT_GT(in_turn, std::sqrt(3.0 * 20.0) * 0.9);
+  // 100 m before the turn at 20 m/s: v^2 = 400 down to 60 over ~60 m (the cap holds from
+  // about 40 m before the arc's middle on the smoothed path) asks for about 2.5-3.5 m/s^2.
+  const double b = curve.RequiredDeceleration(0.0, 20.0);
+  EXPECT_GT(b, 2.0);
+  EXPECT_LT(b, 4.0);
+  EXPECT_DOUBLE_EQ(curve.RequiredDeceleration(0.0, 7.0), 0.0);  // under every cap
+}
+
+// The hardest braking anywhere in the plan's tree (m/s^2, <= 0).
+double HardestBraking(const PlanSummary& s) {
+  double a_min = 0.0;
+  for (size_t b = 0; b < s.tree.branches.size(); ++b)
+    for (const TrajectoryPoint& p : s.tree.Path(static_cast<int>(b))) a_min = std::min(a_min, p.acceleration);
+  return a_min;
+}
+
+TEST(Planner, AnEgoFasterThanDesiredSlowsComfortably) {
+  // An empty straight lane, the ego at 25 m/s, desired 15: the speed reference falls at
+  // speed_ramp_deceleration (2 m/s^2), so the plan brakes gently; the old step reference
+  // (speed_ramp_deceleration 0) braked much harder.
+  PlanningProblem problem;
+  problem.ego.v = 25.0;
+  problem.corridor = StraightCorridor(-10.0, 300.0, 3.6);
+  problem.desired_speed_mps = 15.0;
+  PlannerOptions o = DeterministicPlanner();
+  Planner ramp(o);
+  const PlanSummary gentle = ramp.Plan(problem);
+  ASSERT_FALSE(gentle.used_fallback()) << gentle.BriefReport();
+  EXPECT_GT(HardestBraking(gentle), -2.6);
+  EXPECT_LT(gentle.execute.back().v, 25.0 - 2.0 * 4.0);  // it does slow down
+  o.speed_ramp_deceleration = 0.0;
+  Planner step(o);
+  const PlanSummary hard = step.Plan(problem);
+  ASSERT_FALSE(hard.used_fallback()) << hard.BriefReport();
+  EXPECT_LT(HardestBraking(hard), HardestBraking(gentle) - 1.5);
+}
+
+TEST(Planner, AnEgoTooFastForACurveBrakesUniformly) {
+  // 20 m/s, 50 m before a 90 deg turn of radius 20 m (cap 7.75 m/s) on an otherwise empty
+  // road: already above the cap's 2 m/s^2 lead-in, the reference follows the one uniform
+  // deceleration that meets the cap, not the lead-in from where the ego is (a step).
+  Polyline turn = {{-10.0, 0.0}};
+  double h = 0.0;
+  for (int i = 0; i < 160; ++i) turn.push_back(turn.back() + Vec2{0.5, 0.0});
+  for (int i = 0; i < 63; ++i) {
+    h += 0.5 / 20.0;
+    turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  }
+  for (int i = 0; i < 200; ++i) turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  PlanningProblem problem;
+  problem.ego.x = 20.0;
+  problem.ego.v = 20.0;
+  problem.corridor = CorridorAlong(turn);
+  problem.desired_speed_mps = 20.0;
+  Planner planner(DeterministicPlanner());
+  const PlanSummary s = planner.Plan(problem);
+  ASSERT_FALSE(s.used_fallback()) << s.BriefReport();
+  const double needed = (20.0 * 20.0 - 60.0) / (2.0 * 50.0);  // 3.4 m/s^2 to the arc's start
+  EXPECT_GT(HardestBraking(s), -needed - 1.0) << "needed " << needed;
+  // ... and it slows down for the turn: inside the arc (heading past 0.2 rad) within nuPlan's
+  // comfortable lateral acceleration, v^2 / 20 m <= 4.89 m/s^2.
+  int in_arc = 0;
+  for (const TrajectoryPoint& p : s.execute)
+    if (p.heading > 0.2) {
+      ++in_arc;
+      EXPECT_LT(p.v * p.v / 20.0, 4.89) << "x " << p.x << " v " << p.v;
+    }
+  EXPECT_GT(in_arc, 0);
+}
+
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {
   auto map = std::make_shared<Map>();
   LaneSegment l1, l2;

@@ -114,7 +114,8 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
         const SimRun run = RunClosedLoop(scene, *v.predictor, so);
         const RunMetrics m = ComputeMetrics(run);
         std::filesystem::create_directories(dir);
-        WriteFileAtomic(done_path, MetricsJson(m) + "\n");
+        if (run.no_reference.empty()) WriteFileAtomic(dir + "/trace.csv", TraceCsv(run));
+        WriteFileAtomic(done_path, MetricsJson(m) + "\n");  // last: it marks the run done (resume)
         if (pictures && run.no_reference.empty()) {
           WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");
           WriteAnimation(run, options.picture, dir + "/run.gif");

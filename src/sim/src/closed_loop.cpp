@@ -343,11 +343,18 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     observed.num_observed = t + 1;
     CycleRecord cycle;
     const planner::PlanSummary plan = PlanCycle(observed, t, ego, run, predictor, planner, nearby, options, &cycle);
-    // Execute the first input through the plant.
-    run.ego.back().jerk = plan.execute[0].jerk;
+    // Execute the first input through the plant. The longitudinal input takes the plant to
+    // the plan's acceleration at the next step: the plan's own first jerk when the plan starts
+    // from the plant's acceleration (every solved plan), and an ease towards the plan when a
+    // fallback continues a previous plan from where the plant now is (replaying that plan's
+    // jerks instead, a braking plan's ease-off at rest, after the plant had stopped a step
+    // earlier than the plan, rolled the car forward into a vehicle; docs/SIM.md).
+    const double jerk = plan.execute.size() > 1
+                            ? (plan.execute[1].acceleration - run.ego.back().acceleration) / dt
+                            : plan.execute[0].jerk;
+    run.ego.back().jerk = jerk;
     run.ego.back().steering_rate = plan.execute[0].steering_rate;
-    ego = PlantStep(run.ego.back(), plan.execute[0].jerk, plan.execute[0].steering_rate, dt,
-                    options.plant_limits, run.geometry);
+    ego = PlantStep(run.ego.back(), jerk, plan.execute[0].steering_rate, dt, options.plant_limits, run.geometry);
     run.ego.push_back(ego);
     // The agents advance (log or reaction to the ego at t), the ego from the plant.
     const EgoView before = ViewOf(run.ego[run.ego.size() - 2], run.geometry), after = ViewOf(ego, run.geometry);

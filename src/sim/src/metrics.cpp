@@ -275,10 +275,12 @@ void AddProgressMetrics(const SimRun& run, RunMetrics* out) {
   }
 }
 
-// Comfort, from the motion itself (speed and heading samples), as nuPlan computes it:
-// smoothed derivatives over 15 samples, each extreme checked against its threshold.
-void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
-  RunMetrics& m = *out;
+// The comfort signals of a run's ego samples, as nuPlan computes them: smoothed derivatives
+// over 15 samples of the speed and the (unwrapped) heading.
+struct ComfortSignals {
+  std::vector<double> lon, yaw_rate, lat, lon_jerk, lat_jerk, yaw_accel;
+};
+ComfortSignals ComputeComfortSignals(const SimRun& run) {
   const double dt = run.dt_s;
   const auto& E = run.ego;
   constexpr int kHalfWindow = 7;
@@ -287,21 +289,29 @@ void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* o
     speed.push_back(E[k].v);
     heading.push_back(k == 0 ? E[0].heading : heading.back() + WrapAngle(E[k].heading - E[k - 1].heading));
   }
-  const std::vector<double> lon = SmoothDerivative(speed, dt, kHalfWindow);
-  const std::vector<double> yaw_rate = SmoothDerivative(heading, dt, kHalfWindow);
-  std::vector<double> lat(E.size());
-  for (size_t k = 0; k < E.size(); ++k) lat[k] = speed[k] * yaw_rate[k];
-  const std::vector<double> lon_jerk = SmoothDerivative(lon, dt, kHalfWindow);
-  const std::vector<double> lat_jerk = SmoothDerivative(lat, dt, kHalfWindow);
-  const std::vector<double> yaw_accel = SmoothDerivative(yaw_rate, dt, kHalfWindow);
-  for (size_t k = 0; k < E.size(); ++k) {
-    m.min_lon_accel = std::min(m.min_lon_accel, lon[k]);
-    m.max_lon_accel = std::max(m.max_lon_accel, lon[k]);
-    m.max_abs_lat_accel = std::max(m.max_abs_lat_accel, std::abs(lat[k]));
-    m.max_abs_yaw_rate = std::max(m.max_abs_yaw_rate, std::abs(yaw_rate[k]));
-    m.max_abs_yaw_accel = std::max(m.max_abs_yaw_accel, std::abs(yaw_accel[k]));
-    m.max_abs_lon_jerk = std::max(m.max_abs_lon_jerk, std::abs(lon_jerk[k]));
-    m.max_abs_jerk = std::max(m.max_abs_jerk, std::hypot(lon_jerk[k], lat_jerk[k]));
+  ComfortSignals c;
+  c.lon = SmoothDerivative(speed, dt, kHalfWindow);
+  c.yaw_rate = SmoothDerivative(heading, dt, kHalfWindow);
+  c.lat.resize(E.size());
+  for (size_t k = 0; k < E.size(); ++k) c.lat[k] = speed[k] * c.yaw_rate[k];
+  c.lon_jerk = SmoothDerivative(c.lon, dt, kHalfWindow);
+  c.lat_jerk = SmoothDerivative(c.lat, dt, kHalfWindow);
+  c.yaw_accel = SmoothDerivative(c.yaw_rate, dt, kHalfWindow);
+  return c;
+}
+
+// Comfort, from the motion itself, each extreme of ComfortSignals against its threshold.
+void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
+  RunMetrics& m = *out;
+  const ComfortSignals s = ComputeComfortSignals(run);
+  for (size_t k = 0; k < run.ego.size(); ++k) {
+    m.min_lon_accel = std::min(m.min_lon_accel, s.lon[k]);
+    m.max_lon_accel = std::max(m.max_lon_accel, s.lon[k]);
+    m.max_abs_lat_accel = std::max(m.max_abs_lat_accel, std::abs(s.lat[k]));
+    m.max_abs_yaw_rate = std::max(m.max_abs_yaw_rate, std::abs(s.yaw_rate[k]));
+    m.max_abs_yaw_accel = std::max(m.max_abs_yaw_accel, std::abs(s.yaw_accel[k]));
+    m.max_abs_lon_jerk = std::max(m.max_abs_lon_jerk, std::abs(s.lon_jerk[k]));
+    m.max_abs_jerk = std::max(m.max_abs_jerk, std::hypot(s.lon_jerk[k], s.lat_jerk[k]));
   }
   const ComfortThresholds& c = o.comfort;
   auto check = [&](const char* name, double value, double limit, bool below) {
@@ -553,6 +563,35 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.plan_times_ms = numbers("plan_times_ms");
   m.cycle_times_ms = numbers("cycle_times_ms");
   return m;
+}
+
+std::string TraceCsv(const SimRun& run) {
+  const ComfortSignals c = ComputeComfortSignals(run);
+  auto quoted = [](const std::string& text) {  // RFC 4180: quotes doubled inside quotes
+    std::string q = "\"";
+    for (char ch : text) q += ch == '"' ? std::string("\"\"") : std::string(1, ch);
+    return q + "\"";
+  };
+  std::ostringstream out;
+  out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
+         "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,blocker\n";
+  char buf[512];
+  for (size_t k = 0; k < run.ego.size(); ++k) {
+    const EgoSample& e = run.ego[k];
+    std::snprintf(buf, sizeof(buf), "%d,%.2f,%.3f,%.3f,%.5f,%.4f,%.4f,%.4f,%.5f,%.5f,%.4f,%.4f,%.4f,%.4f,", e.step,
+                  e.t_s, e.x, e.y, e.heading, e.v, e.acceleration, e.jerk, e.steering, e.yaw_rate, c.lon[k],
+                  c.lon_jerk[k], c.lat[k], c.yaw_accel[k]);
+    out << buf;
+    if (k < run.cycles.size()) {
+      const CycleRecord& cy = run.cycles[k];
+      out << planner::ToString(cy.status) << "," << planner::ToString(cy.fallback) << ","
+          << (cy.verified_safe ? 1 : 0) << "," << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
+    } else {
+      out << ",,,";  // the last sample: no cycle planned from it
+    }
+    out << "\n";
+  }
+  return out.str();
 }
 
 std::string MetricsLine(const RunMetrics& m) {

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iterator>
 #include <memory>
+#include <sstream>
 
 #include <nlohmann/json.hpp>
 
@@ -119,6 +120,39 @@ TEST(SimMetrics, CollisionClassesOffRoadAndComfort) {
   EXPECT_FALSE(ma.comfortable);
   ASSERT_EQ(ma.comfort_violations.size(), 1u);
   EXPECT_NE(ma.comfort_violations[0].find("max_lon_accel"), std::string::npos);
+}
+
+TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
+  // Speed linear in time (3 m/s^2): the trace's lon_accel is 3 everywhere, its jerk 0.
+  SimRun run = ConstructedRun(5.0, {});
+  for (size_t k = 0; k < run.ego.size(); ++k) run.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+  run.cycles[4].status = planner::PlanStatus::kFallbackInfeasible;
+  run.cycles[4].fallback = planner::FallbackKind::kComfortableBraking;
+  run.cycles[4].verified_safe = true;
+  run.cycles[4].blocker.kind = "collision";
+  run.cycles[4].blocker.agent_id = "car, \"7\"";  // a comma and quotes: the field is quoted
+  std::istringstream in(TraceCsv(run));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line.rfind("step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,lon_accel,lon_jerk", 0), 0u);
+  std::vector<std::string> rows;
+  while (std::getline(in, line)) rows.push_back(line);
+  ASSERT_EQ(rows.size(), run.ego.size());
+  auto field = [](const std::string& row, int i) {  // unquoted fields only
+    std::istringstream r(row);
+    std::string f;
+    for (int j = 0; j <= i; ++j) std::getline(r, f, ',');
+    return f;
+  };
+  for (const std::string& row : rows) {
+    EXPECT_NEAR(std::stod(field(row, 10)), 3.0, 1e-3) << row;  // lon_accel
+    EXPECT_NEAR(std::stod(field(row, 11)), 0.0, 1e-3) << row;  // lon_jerk
+  }
+  EXPECT_EQ(field(rows[4], 15), "comfortable_braking");
+  EXPECT_EQ(field(rows[4], 16), "1");
+  EXPECT_NE(rows[4].find("\"collision with car, \"\"7\"\""), std::string::npos) << rows[4];
+  EXPECT_EQ(field(rows[3], 17), "");  // a plan: no blocker
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 4), ",,,,");  // the last sample: no cycle
 }
 
 TEST(SimMetrics, Percentiles) {

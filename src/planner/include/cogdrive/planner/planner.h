@@ -73,9 +73,11 @@
 namespace cogdrive::planner {
 
 struct PlannerWeights {
-  double speed = 1.0;           // (v - v_ref)^2, per node, (m/s)^-2; v_ref = min(v_des,
+  double speed = 1.0;           // (v - v_ref)^2, per node, (m/s)^-2; v_ref = min(v_ramp(t),
                                 // sqrt(3 m/s^2 / |path curvature|)), lowered ahead of curves
-                                // for 2 m/s^2 braking (reference_path.h)
+                                // for 2 m/s^2 braking (reference_path.h); v_ramp(t) =
+                                // max(v_des, v_0 - speed_ramp_deceleration * t): an ego faster
+                                // than desired is asked to slow down comfortably, not at once
   double lateral = 2.0;         // (lateral offset from the reference)^2, m^-2
   double heading = 4.0;         // (heading - reference heading)^2, rad^-2
   double acceleration = 0.5;    // a^2
@@ -123,6 +125,11 @@ struct PlannerOptions : Fields<PlannerOptions> {
   double ego_lateral_std_m = 0.05;
   double ego_lateral_std_rate = 0.02;
   Responsibility responsibility;   // which agents the ego must keep clear of (safety.h)
+  double speed_ramp_deceleration = 2.0;  // m/s^2: the speed reference falls from the start
+                                         // speed to a lower desired speed at this rate (the
+                                         // curve lead-in's); 0: a step to the desired speed
+                                         // (on generated highway starts at 28 m/s against a
+                                         // desired 15, the step braked at 8 m/s^2)
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -206,6 +213,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("responsibility.excuse_yielding", o.responsibility.excuse_yielding);
   f("responsibility.yield_deceleration_mps2", o.responsibility.yield_deceleration_mps2);
   f("responsibility.min_yielding_length_m", o.responsibility.min_yielding_length_m);
+  f("speed_ramp_deceleration", o.speed_ramp_deceleration);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);

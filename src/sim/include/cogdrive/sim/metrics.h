@@ -155,6 +155,14 @@ std::string MetricsJson(const RunMetrics& m);
 // Reads MetricsJson's output back (how `cogdrive sim --resume` reuses finished runs). Throws
 // cogdrive::Error naming `source` and the field when a field is missing or mistyped.
 RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
+// The run step by step (what `cogdrive sim` writes as trace.csv beside metrics.json), one
+// row per ego sample after a header: step, t_s (s since the log's start), x, y (map frame,
+// m), heading (rad), v (m/s), acceleration (plant state, m/s^2), jerk (applied, m/s^3),
+// steering (rad), yaw_rate (rad/s); the comfort signals the metrics check (lon_accel m/s^2,
+// lon_jerk m/s^3, lat_accel m/s^2, yaw_accel rad/s^2: the filtered derivatives); and the
+// cycle planned from the sample: status, fallback kind, verified (1/0), the blocker
+// (quoted; empty when the cycle returned a plan). The last sample has no cycle (empty).
+std::string TraceCsv(const SimRun& run);
 // One line for the terminal.
 std::string MetricsLine(const RunMetrics& m);
 
