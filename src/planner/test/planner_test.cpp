@@ -687,6 +687,18 @@ TEST(Planner, AStandingEgoIsNotAskedToOutrunItsGrowingSigma) {
   EXPECT_TRUE(s.verified_safe);
 }
 
+// A corridor along `c` (a centreline), boundaries 1.75 m either side.
+Corridor CorridorAlong(const Polyline& c) {
+  Corridor corridor{c, {}, {}};
+  for (size_t i = 0; i < c.size(); ++i) {
+    const Vec2 d = c[std::min(i + 1, c.size() - 1)] - c[i == c.size() - 1 ? i - 1 : i];
+    const Vec2 n = Vec2{-d.y, d.x} * (1.0 / Norm(d));
+    corridor.left_boundary.push_back(c[i] + n * 1.75);
+    corridor.right_boundary.push_back(c[i] - n * 1.75);
+  }
+  return corridor;
+}
+
 // A hairpin-like left turn (150 deg, radius 10 m) after an 80 m approach: the exit leg runs back
 // beside the approach, so the distance to a point 20 m up the exit leg first falls, then rises
 // along the approach, then falls again.
@@ -701,14 +713,7 @@ Corridor SharpTurnCorridor() {
   const double arc = 10.0 * 5.0 * kPi / 6.0;
   for (int i = 0; i < 40; ++i) step(arc / 40, 0.1);
   for (int i = 0; i < 120; ++i) step(0.5, 0.0);
-  Corridor corridor{c, {}, {}};
-  for (size_t i = 0; i < c.size(); ++i) {
-    const Vec2 d = c[std::min(i + 1, c.size() - 1)] - c[i == c.size() - 1 ? i - 1 : i];
-    const Vec2 n = Vec2{-d.y, d.x} * (1.0 / Norm(d));
-    corridor.left_boundary.push_back(c[i] + n * 1.75);
-    corridor.right_boundary.push_back(c[i] - n * 1.75);
-  }
-  return corridor;
+  return CorridorAlong(c);
 }
 
 TEST(ReferencePath, ProjectNearestIsNotCaughtInALocalMinimum) {
@@ -732,16 +737,16 @@ TEST(ReferencePath, ProjectNearestIsNotCaughtInALocalMinimum) {
   EXPECT_NEAR(ref.Project(q, &h).s, nearest.s, 1e-9);
 }
 
-// A corridor along `c` (a centreline), boundaries 1.75 m either side.
-Corridor CorridorAlong(const Polyline& c) {
-  Corridor corridor{c, {}, {}};
-  for (size_t i = 0; i < c.size(); ++i) {
-    const Vec2 d = c[std::min(i + 1, c.size() - 1)] - c[i == c.size() - 1 ? i - 1 : i];
-    const Vec2 n = Vec2{-d.y, d.x} * (1.0 / Norm(d));
-    corridor.left_boundary.push_back(c[i] + n * 1.75);
-    corridor.right_boundary.push_back(c[i] - n * 1.75);
-  }
-  return corridor;
+// Along +x from x0 for `approach` m, a 90 deg left turn of radius 20 m, then `exit` m
+// straight on; points every 0.5 m.
+Polyline LeftTurn(double x0, double approach, double exit) {
+  Polyline turn = {{x0, 0.0}};
+  double h = 0.0;
+  auto step = [&] { turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)}); };
+  for (int i = 0; i < static_cast<int>(approach / 0.5); ++i) step();
+  for (int i = 0; i < 63; ++i) h += 0.5 / 20.0, step();
+  for (int i = 0; i < static_cast<int>(exit / 0.5); ++i) step();
+  return turn;
 }
 
 TEST(ReferencePath, ASegmentJoinJogIsNotACurveButARealCurveIs) {
@@ -760,14 +765,7 @@ TEST(ReferencePath, ASegmentJoinJogIsNotACurveButARealCurveIs) {
   EXPECT_GT(lowest, 25.0);
   // A 90 deg turn of radius 20 m keeps its cap sqrt(3 m/s^2 * 20 m) = 7.75 m/s: the smoothing
   // reads an arc as a slightly tighter one (the cap errs low, within 10 %).
-  Polyline turn = {{-60.0, 0.0}};
-  double h = 0.0;
-  for (int i = 0; i < 120; ++i) turn.push_back(turn.back() + Vec2{0.5, 0.0});
-  for (int i = 0; i < 63; ++i) {
-    h += 0.5 / 20.0;
-    turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
-  }
-  for (int i = 0; i < 120; ++i) turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  const Polyline turn = LeftTurn(-60.0, 60.0, 60.0);
   ReferencePath curve;
   curve.Build(CorridorAlong(turn), {0.0, 0.0}, 1.0);
   double in_turn = kInf;
@@ -815,14 +813,7 @@ TEST(Planner, AnEgoTooFastForACurveBrakesUniformly) {
   // 20 m/s, 50 m before a 90 deg turn of radius 20 m (cap 7.75 m/s) on an otherwise empty
   // road: already above the cap's 2 m/s^2 lead-in, the reference follows the one uniform
   // deceleration that meets the cap, not the lead-in from where the ego is (a step).
-  Polyline turn = {{-10.0, 0.0}};
-  double h = 0.0;
-  for (int i = 0; i < 160; ++i) turn.push_back(turn.back() + Vec2{0.5, 0.0});
-  for (int i = 0; i < 63; ++i) {
-    h += 0.5 / 20.0;
-    turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
-  }
-  for (int i = 0; i < 200; ++i) turn.push_back(turn.back() + Vec2{0.5 * std::cos(h), 0.5 * std::sin(h)});
+  const Polyline turn = LeftTurn(-10.0, 80.0, 100.0);
   PlanningProblem problem;
   problem.ego.x = 20.0;
   problem.ego.v = 20.0;
