@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 
+#include "cogdrive/map/drivable_surface.h"
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/map/polyline.h"
@@ -83,6 +84,33 @@ TEST(Polyline, IndexedProjectionEqualsProjectWithinBitForBit) {
   // Fewer than two points: as ProjectWithin.
   const Polyline one = {{1.0, 2.0}};
   EXPECT_EQ(IndexedPolyline(one).Project({4.0, 6.0}).distance, 5.0);
+}
+
+TEST(DrivableSurface, OneLaneAcrossASegmentJoinButNotTwoLanesSideBySide) {
+  // Lane 1 (x 0..20) continues as lane 2 (x 20..40), y in [-2, 2]; lane 3 beside them, y in
+  // [2, 6], x 0..40. No drivable areas: the lanes are the surface.
+  Map map;
+  auto lane = [](int64_t id, double x0, double x1, double y_right) {
+    LaneSegment l;
+    l.id = id;
+    l.left_boundary = {{x0, y_right + 4.0}, {x1, y_right + 4.0}};
+    l.right_boundary = {{x0, y_right}, {x1, y_right}};
+    return l;
+  };
+  map.lane_segments = {lane(1, 0, 20, -2), lane(2, 20, 40, -2), lane(3, 0, 40, 2)};
+  map.lane_segments[0].successors = {2};
+  map.lane_segments[1].predecessors = {1};
+  const DrivableSurface surface(&map);
+  auto box = [](double x, double y) {  // a 4.8 x 1.9 box's corners
+    return std::vector<Vec2>{{x + 2.4, y + 0.95}, {x - 2.4, y + 0.95}, {x - 2.4, y - 0.95}, {x + 2.4, y - 0.95}};
+  };
+  EXPECT_TRUE(surface.WithinOneLane(box(10, 0), 0.0));   // inside lane 1
+  EXPECT_TRUE(surface.WithinOneLane(box(20, 0), 0.0));   // across the join of 1 and 2
+  EXPECT_FALSE(surface.WithinOneLane(box(10, 2), 0.0));  // straddling lanes 1 and 3
+  EXPECT_TRUE(surface.WithinOneLane(box(10, 1.2), 0.3)); // 0.15 m over the line: tolerated
+  EXPECT_FALSE(surface.WithinOneLane(box(50, 0), 0.0));  // off every lane
+  EXPECT_TRUE(surface.Contains({10, 2}, 0.0));
+  EXPECT_TRUE(DrivableSurface(nullptr).WithinOneLane(box(0, 0), 0.0));  // no lanes: no verdict
 }
 
 TEST(Map, MidpointLineMatchesTheOfficialDefinition) {

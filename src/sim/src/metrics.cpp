@@ -1,6 +1,7 @@
 #include "cogdrive/sim/metrics.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -168,7 +169,7 @@ void SetRunIdentity(const SimRun& run, RunMetrics* out) {
 // A collision of the ego sample `e` with agent `t` in state `s`: its kind by where the agent
 // touches the ego (ego frame) and who moves, and who is at fault.
 CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Track& t, const AgentState& s,
-                                 double agent_speed, const MetricsOptions& o) {
+                                 double agent_speed, const DrivableSurface& surface, const MetricsOptions& o) {
   CollisionEvent c;
   c.step = e.step;
   c.t_s = e.t_s;
@@ -187,7 +188,16 @@ CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Tr
   } else {
     c.kind = "lateral";
   }
-  c.at_fault = c.kind != "stopped_ego" && c.kind != "rear";
+  // nuPlan's rule: a lateral contact is the ego's fault only when it straddles lanes or is
+  // off the drivable surface (changing lanes, cutting a corner), not in its own lane.
+  if (c.kind == "lateral" && !surface.empty()) {
+    const std::array<Vec2, 4> corners = EgoBox(e, run.geometry).Corners();
+    const std::vector<Vec2> pts(corners.begin(), corners.end());
+    bool off = false;
+    for (const Vec2& p : pts) off = off || !surface.Contains(p, o.off_drivable_tolerance_m);
+    c.ego_out_of_lane = off || !surface.WithinOneLane(pts, o.off_drivable_tolerance_m);
+  }
+  c.at_fault = c.kind != "stopped_ego" && c.kind != "rear" && (c.kind != "lateral" || c.ego_out_of_lane);
   c.agent_fault = !c.at_fault && run.agents.reactive_ids.count(t.id) > 0;
   return c;
 }
@@ -232,7 +242,7 @@ void AddSampleMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* ou
           m.initial_overlaps.push_back(t.id);
           continue;
         }
-        m.collisions.push_back(ClassifyCollision(run, e, t, s, agent_speed, o));
+        m.collisions.push_back(ClassifyCollision(run, e, t, s, agent_speed, surface, o));
         continue;
       }
       // Time to collision under constant velocities.
@@ -397,6 +407,7 @@ std::string MetricsJson(const RunMetrics& m) {
   for (const auto& c : m.collisions)
     events.push_back({{"step", c.step}, {"t_s", c.t_s}, {"agent", c.agent_id}, {"type", c.agent_type},
                       {"kind", c.kind}, {"at_fault", c.at_fault}, {"agent_fault", c.agent_fault},
+                      {"ego_out_of_lane", c.ego_out_of_lane},
                       {"ego_speed_mps", c.ego_speed_mps}});
   j["collisions"] = events;
   j["initial_overlaps"] = m.initial_overlaps;
@@ -512,6 +523,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
     e.kind = str(c, "kind");
     e.at_fault = boolean(c, "at_fault");
     e.agent_fault = c.contains("agent_fault") && boolean(c, "agent_fault");
+    e.ego_out_of_lane = c.contains("ego_out_of_lane") && boolean(c, "ego_out_of_lane");
     e.ego_speed_mps = num(c, "ego_speed_mps", 0);
     m.collisions.push_back(e);
   }

@@ -122,6 +122,38 @@ TEST(SimMetrics, CollisionClassesOffRoadAndComfort) {
   EXPECT_NE(ma.comfort_violations[0].find("max_lon_accel"), std::string::npos);
 }
 
+TEST(SimMetrics, ALateralContactIsAtFaultOnlyWithTheEgoOutOfItsLane) {
+  // A car beside the ego (same x, 10 m/s) drifts towards it at 1 m/s. nuPlan's rule: a
+  // lateral contact is the ego's fault only when the ego straddles lanes or leaves the
+  // drivable surface. The lane (StraightRoadMap, id 1) is 4 m wide, the ego 1.9 m.
+  auto drifting = [](double y0) {
+    Track t = StraightTrack("drifter", 31, 0.0, y0, 0.0, 10.0, 0.1);
+    for (size_t k = 0; k < t.states.size(); ++k) {
+      t.states[k].y = y0 - 0.1 * k;
+      t.states[k].vy = -1.0;
+    }
+    return t;
+  };
+  // The ego in the middle of its lane: the car's box (2 m wide) touches it at y < 1.95.
+  const RunMetrics in_lane = ComputeMetrics(ConstructedRun(10.0, {drifting(3.5)}));
+  ASSERT_EQ(in_lane.collisions.size(), 1u);
+  EXPECT_EQ(in_lane.collisions[0].kind, "lateral");
+  EXPECT_FALSE(in_lane.collisions[0].ego_out_of_lane);
+  EXPECT_FALSE(in_lane.collisions[0].at_fault);
+  // The ego 1.5 m left of the centre: its left corners are 0.45 m over the lane's edge (more
+  // than the 0.3 m tolerance): the same contact is at fault.
+  SimRun out = ConstructedRun(10.0, {drifting(5.0)});
+  for (EgoSample& e : out.ego) e.y = 1.5;
+  const RunMetrics over = ComputeMetrics(out);
+  ASSERT_EQ(over.collisions.size(), 1u);
+  EXPECT_EQ(over.collisions[0].kind, "lateral");
+  EXPECT_TRUE(over.collisions[0].ego_out_of_lane);
+  EXPECT_TRUE(over.collisions[0].at_fault);
+  // Read back from metrics.json as written.
+  const RunMetrics back = MetricsFromJson(MetricsJson(over), "test");
+  EXPECT_TRUE(back.collisions[0].ego_out_of_lane);
+}
+
 TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   // Speed linear in time (3 m/s^2): the trace's lon_accel is 3 everywhere, its jerk 0.
   SimRun run = ConstructedRun(5.0, {});

@@ -19,14 +19,22 @@ class DrivableSurface {
   bool empty() const { return rings_.empty(); }
   // Inside some polygon, or within `tolerance` (m) of one's boundary.
   bool Contains(Vec2 p, double tolerance) const;
+  // True when one lane, with its predecessors and successors (the same lane across segment
+  // joins), holds every point (each inside or within `tolerance` of the lane polygon of one of
+  // them); also true when the map has no lanes. False: the points straddle lanes side by
+  // side, or lie off every lane (nuPlan's "ego in multiple lanes", with off-drivable).
+  bool WithinOneLane(const std::vector<Vec2>& points, double tolerance) const;
 
  private:
   struct Bounds {
     Vec2 lo, hi;
   };
   void Add(const Polyline& ring);
+  bool RingContains(size_t ring, Vec2 p, double tolerance) const;
   std::vector<Polyline> rings_;
   std::vector<Bounds> bounds_;
+  size_t first_lane_ring_ = 0;           // rings_[first_lane_ring_ ..] are lanes, in order
+  std::vector<std::vector<size_t>> lane_chain_;  // per lane: its ring and its neighbours' along it
 };
 
 }  // namespace cogdrive

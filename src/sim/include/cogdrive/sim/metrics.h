@@ -10,7 +10,10 @@
 //                    initial_overlaps instead: the log, not the planner, put them there). At fault unless the ego was stopped (v < 0.05 m/s) or the agent
 //                    came from behind (its centre behind the ego's rear quarter point,
 //                    x_ego_frame < -L/4, and it was moving); hitting a stationary agent
-//                    (v < 0.5 m/s) or one ahead is at fault (nuPlan's classes, simplified).
+//                    (v < 0.5 m/s) or one ahead is at fault; a lateral contact (the agent
+//                    beside the ego, moving) only when the ego straddles lanes side by side
+//                    or has a corner off the drivable surface (nuPlan's classes and its
+//                    lateral rule; front / lateral by the agent's centre, simplified).
 //                    With reactive agents (SimOptions::agents = idm or sumo), a "rear" or
 //                    "stopped_ego" contact by a reactive agent is that agent model's fault:
 //                    agent_fault = true, counted in agent_fault_collisions, so a defect in
@@ -82,6 +85,8 @@ struct CollisionEvent {
   bool at_fault = false;
   std::string kind;  // "stopped_ego", "rear", "stationary_agent", "front", "lateral"
   bool agent_fault = false;  // a reactive agent drove into the ego ("rear", "stopped_ego")
+  bool ego_out_of_lane = false;  // "lateral": the ego straddled lanes or was off the drivable
+                                 // surface (then, and only then, a lateral contact is at fault)
   double ego_speed_mps = 0.0;
 };
 
