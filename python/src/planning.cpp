@@ -6,6 +6,7 @@
 
 #include "bindings.h"
 #include "cogdrive/core/error.h"
+#include "cogdrive/core/file_util.h"
 #include "cogdrive/planner/planner.h"
 #include "cogdrive/planner/scenario_problem.h"
 #include "cogdrive/sim/closed_loop.h"
@@ -106,6 +107,7 @@ py::object Simulate(const ScenePtr& scene, const py::object& predictor_obj, cons
       std::filesystem::create_directories(pictures);
       sim::WriteSnapshotFigure(run, {}, pictures + "/snapshots.png");
       sim::WriteAnimation(run, {}, pictures + "/run.gif");
+      WriteFileAtomic(pictures + "/trace.csv", sim::TraceCsv(run));
     }
     metrics = sim::MetricsJson(sim::ComputeMetrics(run));
   }
@@ -250,7 +252,8 @@ void BindPlanning(py::module_& m) {
         py::arg("ego") = "", py::arg("route_source") = "log", py::arg("pictures") = py::none(),
         py::arg("planner_options") = py::none(),
         "A closed-loop run as `cogdrive sim` makes it (same defaults, deterministic budget); returns "
-        "its metrics.json as a dict. pictures: a folder for snapshots.png and run.gif.");
+        "its metrics.json as a dict. pictures: a folder for snapshots.png, run.gif and trace.csv (the run "
+        "step by step, as cogdrive sim writes it).");
   m.def("render", &Render, py::arg("scenario"), py::arg("path"), py::arg("t") = -1, py::arg("future") = false,
         py::arg("half_width") = 0.0, py::arg("forecast") = py::none(), py::arg("plan") = py::none(),
         py::arg("title") = "",

@@ -126,11 +126,28 @@ def test_long_calls_release_the_gil(av2_dir):
     assert longest > 0.5 * span, ("the measurement does not see a held GIL", span, longest)
     scene = cogdrive.load_scenario(av2_scenes()[0])
     predictor = cogdrive.Predictor("cogdrive" if cogdrive.HAS_MODEL else "lane-following", threads=1)
-    for call in (lambda: cogdrive.simulate(scene, predictor=predictor, duration_s=6.0),
-                 lambda: cogdrive.evaluate(predictor, av2_dir),
-                 # Three passes: one over the 4 scenes takes about 0.05 s, the span's floor.
-                 lambda: [predictor.predict(s) for _ in range(3)
-                          for s in cogdrive.iter_scenarios(av2_dir)]):
-        span, longest = longest_pause_beside(call)
-        # Released, the pauses are the interpreter's 5 ms switch interval, not the call.
-        assert span > 0.05 and longest < 0.5 * span, (span, longest)
+    def predict_passes():
+        for _ in range(3):
+            for s in cogdrive.iter_scenarios(av2_dir):
+                predictor.predict(s)
+
+    for name, unit in (("simulate", lambda: cogdrive.simulate(scene, predictor=predictor, duration_s=6.0)),
+                       ("evaluate", lambda: cogdrive.evaluate(predictor, av2_dir)),
+                       ("predict", predict_passes)):
+        # The unit again and again for 0.3 s, each timed: a held GIL pauses the loop beside it
+        # for a whole unit. One unit can be as short as 0.04 s on a quiet machine, so the
+        # floor is on the unit (20 ms: the interpreter's 5 ms switch interval stays well under
+        # half of it), not on the whole span (a span floor of 0.05 s failed at 0.043 s).
+        units = []
+
+        def repeated():
+            start = time.perf_counter()
+            while not units or time.perf_counter() - start < 0.3:
+                t0 = time.perf_counter()
+                unit()
+                units.append(time.perf_counter() - t0)
+
+        span, longest = longest_pause_beside(repeated)
+        shortest = min(units)
+        # Released, the pauses are the interpreter's switch interval, not a unit.
+        assert shortest > 0.02 and longest < 0.5 * shortest, (name, shortest, longest)

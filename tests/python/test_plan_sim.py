@@ -67,6 +67,10 @@ def test_simulate_equals_cli(tmp_path):
     assert got == ref
     assert (tmp_path / "pics" / "snapshots.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "pics" / "run.gif").read_bytes()[:6] == b"GIF89a"
+    # The step-by-step trace is the CLI's, byte for byte (no wall times in it).
+    cli_trace = next(out.glob("*/lane-following+tree/trace.csv")).read_text()
+    assert (tmp_path / "pics" / "trace.csv").read_text() == cli_trace
+    assert len(cli_trace.splitlines()) == 1 + 21  # header, 2 s of 0.1 s steps and the start
     with pytest.raises(cogdrive.ConfigError, match="agents"):
         cogdrive.simulate(scene, agents="telepathic")
 
