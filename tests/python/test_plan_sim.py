@@ -1,12 +1,14 @@
 """Planning, closed-loop simulation and pictures from Python: the same plans and metrics as
 `cogdrive plan --json` and `cogdrive sim`."""
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
 import cogdrive
-from conftest import av2_scenes, cli_json, needs_model, run_cli
+from conftest import ROOT, av2_scenes, cli_json, needs_model, run_cli
 
 WALL_TIME_FIELDS = {"plan_ms", "predict_ms", "cycle_ms", "plan_times_ms", "cycle_times_ms"}
 
@@ -71,6 +73,13 @@ def test_simulate_equals_cli(tmp_path):
     cli_trace = next(out.glob("*/lane-following+tree/trace.csv")).read_text()
     assert (tmp_path / "pics" / "trace.csv").read_text() == cli_trace
     assert len(cli_trace.splitlines()) == 1 + 21  # header, 2 s of 0.1 s steps and the start
+    # tools/plot_trace.py draws it, and names a file that is not a trace.
+    plot = [sys.executable, str(ROOT / "tools" / "plot_trace.py")]
+    subprocess.run(plot + [str(tmp_path / "trace.png"), f"run={tmp_path / 'pics' / 'trace.csv'}"], check=True)
+    assert (tmp_path / "trace.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = subprocess.run(plot + [str(tmp_path / "bad.png"), f"x={out / 'summary.json'}"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "summary.json: not a cogdrive trace.csv" in bad.stderr
+    assert not (tmp_path / "bad.png").exists()
     with pytest.raises(cogdrive.ConfigError, match="agents"):
         cogdrive.simulate(scene, agents="telepathic")
 
