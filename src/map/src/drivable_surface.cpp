@@ -13,7 +13,6 @@ DrivableSurface::DrivableSurface(const Map* map) {
   if (!map) return;
   for (const auto& a : map->drivable_areas)
     if (a.boundary.size() >= 3) Add(a.boundary);
-  first_lane_ring_ = rings_.size();
   std::unordered_map<int64_t, size_t> ring_of;  // lane id -> its ring
   std::vector<const LaneSegment*> lanes;
   for (const auto& lane : map->lane_segments) {
@@ -58,17 +57,12 @@ bool DrivableSurface::Contains(Vec2 p, double tolerance) const {
 }
 
 bool DrivableSurface::WithinOneLane(const std::vector<Vec2>& points, double tolerance) const {
-  if (lane_chain_.empty() || points.empty()) return true;
-  for (const std::vector<size_t>& chain : lane_chain_) {
-    bool all = true;
-    for (const Vec2& p : points) {
-      bool held = false;
-      for (size_t ring : chain) held = held || RingContains(ring, p, tolerance);
-      all = all && held;
-    }
-    if (all) return true;
-  }
-  return false;
+  if (lane_chain_.empty()) return true;
+  return std::any_of(lane_chain_.begin(), lane_chain_.end(), [&](const std::vector<size_t>& chain) {
+    return std::all_of(points.begin(), points.end(), [&](Vec2 p) {
+      return std::any_of(chain.begin(), chain.end(), [&](size_t ring) { return RingContains(ring, p, tolerance); });
+    });
+  });
 }
 
 void DrivableSurface::Add(const Polyline& ring) {

@@ -168,7 +168,12 @@ PlanSummary Planner::Impl::BudgetFallback(const PlanningProblem& problem, Cycle*
   s.blocker = Blocker{};
   s.blocker.kind = "budget";
   char buf[120];
-  std::snprintf(buf, sizeof(buf), "%d QP iterations, %.1f ms", s.qp_iterations, 1e3 * Since(c->t_start));
+  // The wall time only where a wall-clock budget was set: under the work budget alone the
+  // detail (metrics.json, trace.csv) stays the same on any machine.
+  if (opt.time_budget_s > 0)
+    std::snprintf(buf, sizeof(buf), "%d QP iterations, %.1f ms", s.qp_iterations, 1e3 * Since(c->t_start));
+  else
+    std::snprintf(buf, sizeof(buf), "%d QP iterations", s.qp_iterations);
   s.blocker.detail = buf;
   Fallback(problem, PlanStatus::kFallbackTimeBudget, "SQP exceeded the budget", &s);
   s.total_time_s = Since(c->t_start);

@@ -90,7 +90,7 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
     usable[path] = inside && length >= 2.0;
     nominal_speed_of.push_back(SpeedsAlong(line));
     nominal_paths.emplace_back();
-    nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5);
+    nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
   }
   for (size_t i = 0; i < count; ++i) {
     const Node& node = nodes[i];
@@ -153,7 +153,7 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     line.push_back(pr.point + d * pr.normal);
   }
   nominal_paths.emplace_back();
-  nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5);
+  nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
   nudge_path = static_cast<int>(nominal_paths.size()) - 1;
 }
 

@@ -186,8 +186,7 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   z_init[kDelta] = std::clamp(z_init[kDelta], -steer_max, steer_max);
   ref.Build(problem.corridor, origin, 1.0);
   ego_segment = 0;
-  s_ego = ref.ProjectNearest({0.0, 0.0}, &ego_segment).s;
-  cap_deceleration = z_init[kV] > ref.SpeedCap(s_ego) ? ref.RequiredDeceleration(s_ego, z_init[kV]) : 0.0;
+  ref.SetStart(ref.ProjectNearest({0.0, 0.0}, &ego_segment).s, z_init[kV]);
   // The ego's path strip: half its width plus the clearance either side of the route.
   right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
                                0.5 * opt.geometry.width_m + opt.clearance_m,

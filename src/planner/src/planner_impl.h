@@ -235,20 +235,14 @@ struct Planner::Impl {
   // nominal_paths (-1: the lane reference).
   double ChainClearance(double v, const std::vector<int>& modes, int path = -1);
   // The speed the cost tracks at arc length s (m along ref) and node step: the desired speed,
-  // reached from a faster start at speed_ramp_deceleration, capped on curves (m/s).
-  // An ego already faster than the curve cap's lead-in follows a uniform deceleration
-  // instead (cap_deceleration: ReferencePath::RequiredDeceleration), never above a raw cap.
+  // reached from a faster start at speed_ramp_deceleration, capped on curves (m/s; the cap
+  // knows the ego's start: ReferencePath::SetStart).
   double SpeedReference(double s, int step) const {
     double v = v_des;
     if (opt.speed_ramp_deceleration > 0)
       v = std::max(v, z_init[kV] - opt.speed_ramp_deceleration * step * opt.dt_s);
-    double cap = ref.SpeedCap(s);
-    if (cap_deceleration > 0 && s > s_ego)
-      cap = std::max(cap, std::sqrt(std::max(0.0, z_init[kV] * z_init[kV] - 2.0 * cap_deceleration * (s - s_ego))));
-    return std::min(v, cap);
+    return std::min(v, ref.SpeedCap(s));
   }
-  double s_ego = 0.0;             // the ego's arc length on ref (Setup)
-  double cap_deceleration = 0.0;  // RequiredDeceleration at the ego when above the lead-in
 
   // --- trajectories ----------------------------------------------------------------------
   TrajectoryPoint PointOf(int i) const;

@@ -49,6 +49,10 @@ void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_
   // capped 28 m/s to 13.5), which no car follows at speed; a real curve keeps its curvature
   // (an arc of radius R reads as R - O(W^2 / R), slightly tighter: the cap errs low).
   const int n = static_cast<int>(p_.size());
+  start_deceleration_ = 0.0;
+  raw_cap_.clear();
+  speed_cap_.clear();
+  if (!(max_lateral_accel > 0)) return;
   std::vector<Vec2> smooth(n);
   for (int i = 0; i < n; ++i) {
     int lo = i, hi = i;
@@ -83,12 +87,22 @@ double ReferencePath::SpeedCap(double s) const {
   if (speed_cap_.empty()) return 1e3;
   const auto it = std::upper_bound(s_.begin(), s_.end(), s);
   const int i = std::clamp(static_cast<int>(it - s_.begin()) - 1, 0, static_cast<int>(s_.size()) - 1);
-  return speed_cap_[i];
+  const double cap = speed_cap_[i];
+  if (start_deceleration_ > 0 && s > start_s_)
+    return std::max(cap, std::sqrt(std::max(0.0, start_v_ * start_v_ - 2.0 * start_deceleration_ * (s - start_s_))));
+  return cap;
+}
+
+void ReferencePath::SetStart(double s0, double v0) {
+  start_deceleration_ = 0.0;  // SpeedCap below is the built cap
+  start_s_ = s0;
+  start_v_ = v0;
+  if (v0 > SpeedCap(s0)) start_deceleration_ = RequiredDeceleration(s0, v0);
 }
 
 double ReferencePath::RequiredDeceleration(double s0, double v0) const {
   double b = 0.0;
-  for (size_t j = 0; j < s_.size(); ++j) {
+  for (size_t j = 0; j < raw_cap_.size(); ++j) {
     if (s_[j] <= s0 || raw_cap_[j] >= v0) continue;
     b = std::max(b, (v0 * v0 - raw_cap_[j] * raw_cap_[j]) / (2.0 * std::max(s_[j] - s0, 1.0)));
   }

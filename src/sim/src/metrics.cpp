@@ -166,6 +166,12 @@ void SetRunIdentity(const SimRun& run, RunMetrics* out) {
   m.target_speed_mps = run.target_speed_mps;
 }
 
+// Whether a corner of the box lies off the drivable surface (beyond the tolerance).
+bool OffDrivable(const DrivableSurface& surface, const OrientedBox& box, double tolerance) {
+  const std::array<Vec2, 4> corners = box.Corners();
+  return std::any_of(corners.begin(), corners.end(), [&](Vec2 c) { return !surface.Contains(c, tolerance); });
+}
+
 // A collision of the ego sample `e` with agent `t` in state `s`: its kind by where the agent
 // touches the ego (ego frame) and who moves, and who is at fault.
 CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Track& t, const AgentState& s,
@@ -191,11 +197,10 @@ CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Tr
   // nuPlan's rule: a lateral contact is the ego's fault only when it straddles lanes or is
   // off the drivable surface (changing lanes, cutting a corner), not in its own lane.
   if (c.kind == "lateral" && !surface.empty()) {
-    const std::array<Vec2, 4> corners = EgoBox(e, run.geometry).Corners();
-    const std::vector<Vec2> pts(corners.begin(), corners.end());
-    bool off = false;
-    for (const Vec2& p : pts) off = off || !surface.Contains(p, o.off_drivable_tolerance_m);
-    c.ego_out_of_lane = off || !surface.WithinOneLane(pts, o.off_drivable_tolerance_m);
+    const OrientedBox box = EgoBox(e, run.geometry);
+    const std::array<Vec2, 4> corners = box.Corners();
+    c.ego_out_of_lane = OffDrivable(surface, box, o.off_drivable_tolerance_m) ||
+                        !surface.WithinOneLane({corners.begin(), corners.end()}, o.off_drivable_tolerance_m);
   }
   c.at_fault = c.kind != "stopped_ego" && c.kind != "rear" && (c.kind != "lateral" || c.ego_out_of_lane);
   c.agent_fault = !c.at_fault && run.agents.reactive_ids.count(t.id) > 0;
@@ -254,11 +259,7 @@ void AddSampleMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* ou
     }
     m.min_ttc_s = std::min(m.min_ttc_s, step_ttc);
     if (step_ttc < o.ttc_threshold_s) m.ttc_below_threshold_s += dt;
-    if (!surface.empty()) {
-      bool off = false;
-      for (const Vec2& c : ego.Corners()) off = off || !surface.Contains(c, o.off_drivable_tolerance_m);
-      if (off) m.off_drivable_s += dt;
-    }
+    if (!surface.empty() && OffDrivable(surface, ego, o.off_drivable_tolerance_m)) m.off_drivable_s += dt;
     speed_sum += e.v;
     m.max_speed_mps = std::max(m.max_speed_mps, e.v);
   }

@@ -33,7 +33,6 @@ class DrivableSurface {
   bool RingContains(size_t ring, Vec2 p, double tolerance) const;
   std::vector<Polyline> rings_;
   std::vector<Bounds> bounds_;
-  size_t first_lane_ring_ = 0;           // rings_[first_lane_ring_ ..] are lanes, in order
   std::vector<std::vector<size_t>> lane_chain_;  // per lane: its ring and its neighbours' along it
 };
 
