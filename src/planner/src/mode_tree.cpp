@@ -66,6 +66,12 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
   nominal_hint.assign(count, 0);
   nominal_paths.clear();
   if (!ego_forecast) return;
+  // The mean covariance per step, held after back_off_hold_s (EgoLateralStd, every iterate).
+  ego_cov.assign(N + 1, {0.0, 0.0, 0.0});
+  for (int n = 1; n <= N; ++n) {
+    const ForecastState m = ef.Mean(std::min(n * opt.dt_s, opt.back_off_hold_s));
+    ego_cov[n] = {m.cov_xx, m.cov_xy, m.cov_yy};
+  }
   const bool joint = static_cast<int>(ef.modes.size()) == K && K > 0;
   static const std::vector<int> kAll;
   auto subset_of = [&](int path) -> const std::vector<int>& {
@@ -90,7 +96,7 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
     usable[path] = inside && length >= 2.0;
     nominal_speed_of.push_back(SpeedsAlong(line));
     nominal_paths.emplace_back();
-    nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
+    nominal_paths.back().Build(Corridor{line, {}, {}}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
   }
   for (size_t i = 0; i < count; ++i) {
     const Node& node = nodes[i];
@@ -153,7 +159,7 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     line.push_back(pr.point + d * pr.normal);
   }
   nominal_paths.emplace_back();
-  nominal_paths.back().Build(Corridor{line, line, line}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
+  nominal_paths.back().Build(Corridor{line, {}, {}}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
   nudge_path = static_cast<int>(nominal_paths.size()) - 1;
 }
 
@@ -168,8 +174,8 @@ double Planner::Impl::EgoLateralStd(int i, Vec2 n) const {
   const double t = std::min(nodes[i].step * opt.dt_s, opt.back_off_hold_s);
   if (!ego_forecast) return opt.ego_lateral_std_m + opt.ego_lateral_std_rate * t;
   if (nodes[i].step == 0) return 0.0;
-  const ForecastState m = ego_forecast->Mean(t);
-  const double var = n.x * n.x * m.cov_xx + 2 * n.x * n.y * m.cov_xy + n.y * n.y * m.cov_yy;
+  const std::array<double, 3>& c = ego_cov[nodes[i].step];
+  const double var = n.x * n.x * c[0] + 2 * n.x * n.y * c[1] + n.y * n.y * c[2];
   return std::min(std::sqrt(std::max(var, 0.0)), opt.max_ego_lateral_std_m);
 }
 

@@ -122,6 +122,7 @@ struct Planner::Impl {
   int nudge_path = -1;
   std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
+  std::vector<std::array<double, 3>> ego_cov;  // [N + 1]: the ego forecast's mean xx, xy, yy
   RowTag worst_tag, worst_tag_try, build_tag;
   TrajectoryTree initial_guess;
   std::vector<BranchInfo> branches;

@@ -38,8 +38,8 @@ void ReferencePath::Build(const Corridor& corridor, Vec2 origin, double spacing_
     const size_t j = std::min(i, p_.size() - 2);
     const Vec2 d = p_[j + 1] - p_[j];
     heading_.push_back(std::atan2(d.y, d.x));
-    left_.push_back(cogdrive::Project(left, p_[i]).distance);
-    right_.push_back(cogdrive::Project(right, p_[i]).distance);
+    left_.push_back(left.empty() ? 0.0 : cogdrive::Project(left, p_[i]).distance);
+    right_.push_back(right.empty() ? 0.0 : cogdrive::Project(right, p_[i]).distance);
   }
   // Curvature from the path smoothed by a moving average over +-kCurvatureSmoothing_m
   // (ends shortened symmetrically), then over +-2 samples of its heading; its speed cap;

@@ -21,7 +21,9 @@ class ReferencePath {
     double right = 0.0;      // distance from the path to the right boundary, m
   };
   // Resamples corridor.centerline (minus `origin`) every spacing_m metres. max_lateral_accel
-  // 0: no speed cap (SpeedCap is unbounded; paths that are only tracked laterally).
+  // 0: no speed cap (SpeedCap is unbounded; paths that are only tracked laterally). An empty
+  // boundary gives half-widths of 0 on its side (paths without a corridor of their own: the
+  // nominal and the nudge; projecting every sample onto a boundary is O(samples x vertices)).
   void Build(const Corridor& corridor, Vec2 origin, double spacing_m,
              double max_lateral_accel = 3.0, double comfort_decel = 2.0);
   // Projection of p; *hint is the segment to start the local search from (updated).

@@ -587,7 +587,8 @@ std::string TraceCsv(const SimRun& run) {
   };
   std::ostringstream out;
   out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
-         "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,blocker\n";
+         "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,warm,branches,sqp_iterations,"
+         "qp_iterations,blocker\n";
   char buf[512];
   for (size_t k = 0; k < run.ego.size(); ++k) {
     const EgoSample& e = run.ego[k];
@@ -598,9 +599,10 @@ std::string TraceCsv(const SimRun& run) {
     if (k < run.cycles.size()) {
       const CycleRecord& cy = run.cycles[k];
       out << planner::ToString(cy.status) << "," << planner::ToString(cy.fallback) << ","
-          << (cy.verified_safe ? 1 : 0) << "," << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
+          << (cy.verified_safe ? 1 : 0) << "," << (cy.warm_started ? 1 : 0) << "," << cy.branches << ","
+          << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
     } else {
-      out << ",,,";  // the last sample: no cycle planned from it
+      out << ",,,,,,,";  // the last sample: no cycle planned from it
     }
     out << "\n";
   }

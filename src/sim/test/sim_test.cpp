@@ -163,6 +163,10 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   run.cycles[4].verified_safe = true;
   run.cycles[4].blocker.kind = "collision";
   run.cycles[4].blocker.agent_id = "car, \"7\"";  // a comma and quotes: the field is quoted
+  run.cycles[3].warm_started = true;
+  run.cycles[3].branches = 4;
+  run.cycles[3].sqp_iterations = 2;
+  run.cycles[3].qp_iterations = 37;
   std::istringstream in(TraceCsv(run));
   std::string line;
   std::getline(in, line);
@@ -183,8 +187,13 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   EXPECT_EQ(field(rows[4], 15), "comfortable_braking");
   EXPECT_EQ(field(rows[4], 16), "1");
   EXPECT_NE(rows[4].find("\"collision with car, \"\"7\"\""), std::string::npos) << rows[4];
-  EXPECT_EQ(field(rows[3], 17), "");  // a plan: no blocker
-  EXPECT_EQ(rows.back().substr(rows.back().size() - 4), ",,,,");  // the last sample: no cycle
+  EXPECT_EQ(field(rows[3], 17), "1");  // warm
+  EXPECT_EQ(field(rows[3], 18), "4");  // branches
+  EXPECT_EQ(field(rows[3], 19), "2");  // SQP iterations
+  EXPECT_EQ(field(rows[3], 20), "37"); // QP iterations
+  EXPECT_EQ(field(rows[4], 17), "0");
+  EXPECT_EQ(field(rows[3], 21), "");  // a plan: no blocker
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 8), ",,,,,,,,");  // the last sample: no cycle
 }
 
 TEST(SimMetrics, Percentiles) {

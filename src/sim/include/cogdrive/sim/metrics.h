@@ -165,8 +165,11 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // m), heading (rad), v (m/s), acceleration (plant state, m/s^2), jerk (applied, m/s^3),
 // steering (rad), yaw_rate (rad/s); the comfort signals the metrics check (lon_accel m/s^2,
 // lon_jerk m/s^3, lat_accel m/s^2, yaw_accel rad/s^2: the filtered derivatives); and the
-// cycle planned from the sample: status, fallback kind, verified (1/0), the blocker
-// (quoted; empty when the cycle returned a plan). The last sample has no cycle (empty).
+// cycle planned from the sample: status, fallback kind, verified (1/0), its work (warm: 1 when
+// warm-started from the previous plan; branches; sqp_iterations; qp_iterations, the interior-
+// point iterations the work budget counts), the blocker (quoted; empty when the cycle
+// returned a plan). The last sample has no cycle (empty). Every column is deterministic
+// under a work budget: no wall times.
 std::string TraceCsv(const SimRun& run);
 // One line for the terminal.
 std::string MetricsLine(const RunMetrics& m);
