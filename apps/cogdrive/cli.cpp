@@ -208,7 +208,7 @@ CLI::App* AddSimCommand(CLI::App& app, SimCommandOptions& sim) {
                       "planner budget per cycle in QP iterations: deterministic (default 200; 0 = none)")
       ->check(CLI::NonNegativeNumber);
   sim_cmd->add_option("--max-branches", sim.batch.sim.planner.max_branches,
-                      "tree: at most this many branches, the most probable modes (default 6; the root stays safe against every mode)")
+                      "tree: at most this many branches, the most probable modes (default 3; the other modes constrain the root, which stays safe against every mode)")
       ->check(CLI::PositiveNumber);
   sim_cmd->add_option("--wall-budget", sim.batch.sim.planner.time_budget_s,
                       "wall-clock planner budget per cycle, s, as deployed (default 0 = none; results then depend on load)")

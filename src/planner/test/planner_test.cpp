@@ -261,6 +261,7 @@ TEST(Planner, WarmStartCutsIterations) {
 TEST(Planner, EveryLimitHoldsOnTheBenchmarkScene) {
   PlannerOptions o;
   o.time_budget_s = 10.0;
+  o.max_branches = 6;  // the paper's tree: one branch per mode
   const PlanningProblem problem = BenchmarkScene(6, 50);
   Planner planner(o);
   const PlanSummary s = planner.Plan(problem);
@@ -299,6 +300,36 @@ TEST(Planner, PrunesRareModesAndMergesDuplicates) {
   }
   // The pruned mode still constrains the root.
   EXPECT_TRUE(SafetyCheck(s.tree.root, problem.forecast, o.geometry, {3}).collision_free);
+}
+
+TEST(Planner, ModesBeyondTheBranchCapConstrainTheRootOnly) {
+  // Four distinct modes of the crossing car (yield, and "go" on three paths 3 m apart), each
+  // above min_mode_probability: the default cap gives the three most probable a branch.
+  PlanningProblem problem = CrossingScene();
+  auto& modes = problem.forecast.agents[0].modes;
+  modes.push_back(modes[1]);
+  modes.push_back(modes[1]);
+  for (ForecastState& st : modes[2]) st.x += 3.0;
+  for (ForecastState& st : modes[3]) st.x += 6.0;
+  problem.forecast.mode_probabilities = {0.4, 0.25, 0.2, 0.15};
+  PlannerOptions o;
+  o.time_budget_s = 10.0;
+  EXPECT_EQ(o.max_branches, 3);
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(problem);
+  ASSERT_FALSE(s.used_fallback()) << s.BriefReport();
+  ASSERT_EQ(s.tree.branches.size(), 3u);
+  for (size_t b = 0; b < 3; ++b) {
+    EXPECT_EQ(s.tree.branches[b].modes, std::vector<int>{static_cast<int>(b)});
+    EXPECT_NEAR(s.tree.branches[b].probability, problem.forecast.mode_probabilities[b] / 0.85, 1e-12);
+  }
+  ExpectTreeSafe(s, problem, o);  // the root against all four modes, each branch its own
+  // Raising the cap gives the fourth mode its branch.
+  o.max_branches = 4;
+  Planner four(o);
+  const PlanSummary s4 = four.Plan(problem);
+  ASSERT_FALSE(s4.used_fallback()) << s4.BriefReport();
+  EXPECT_EQ(s4.tree.branches.size(), 4u);
 }
 
 TEST(Planner, InvalidInputThrowsNamingTheField) {

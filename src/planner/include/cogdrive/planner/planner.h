@@ -44,8 +44,12 @@
 // Mode rule: modes with p < min_mode_probability lose their branch but still constrain the
 // root; modes whose every agent stays within merge_distance_m of a more probable mode (at
 // every step) are merged into it (probabilities add; the branch stays safe against both);
-// at most max_branches branches are kept (the most probable); branch weights are the kept
-// probabilities renormalised to sum to 1.
+// at most max_branches branches are kept (the most probable; a mode beyond them, like one
+// under min_mode_probability, constrains the root only); branch weights are the kept
+// probabilities renormalised to sum to 1. The default of 3 branches (the paper: one per
+// mode, K = 6) halves the tree's nodes and its whole-cycle p99 on the real scenes, with
+// fewer at-fault runs and more progress on the generated benchmark (docs/PLANNER.md,
+// "Three branches"; docs/DEPARTURES.md).
 //
 // Fallback (status kFallback*): the previous plan's executed trajectory shifted by the
 // elapsed time and continued with maximum braking, if it passes the checks against the new
@@ -140,7 +144,7 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // Modes.
   double min_mode_probability = 0.05;
   double merge_distance_m = 0.5;
-  int max_branches = 6;
+  int max_branches = 3;
   // SQP.
   int max_sqp_iterations = 8;
   int max_sqp_iterations_warm = 1;   // real-time iteration: SQP iterations of a warm-started
