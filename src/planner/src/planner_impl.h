@@ -67,7 +67,9 @@ struct AgentBox {
   double reach;  // half diagonal, m (quick rejection)
   double speed;  // m/s, from the forecast
   double cov_xx, cov_xy, cov_yy;
-  bool yields;   // the agent yields to the ego here: no rows (RightOfWay, safety.h)
+  // Right of way (safety.h): a waiting mode that gives way has the box, speed 0 and
+  // covariance of where it stands from then on; any other mode that gives way, yields.
+  bool yields;   // the agent yields to the ego here: no rows
 };
 
 // Row tags: what a soft row constrains (why a cycle failed).

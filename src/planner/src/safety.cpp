@@ -43,6 +43,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
   RightOfWay row;
   row.num_modes = f.NumModes();
   row.excused_from_s.assign(f.agents.size() * static_cast<size_t>(row.num_modes), kInf);
+  row.waits.assign(row.excused_from_s.size(), 0);
   if (!rule.excuse_yielding || cl.size() < 2 || !(rule.yield_deceleration_mps2 > 0.0)) return row;
   const double kOncomingCos = std::cos(135.0 * M_PI / 180.0);
   // Turning towards the ego's path by 10 deg (its velocity's share across the path, in the
@@ -74,6 +75,7 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       // Waiting (parked, or at a side road; its centre outside the strip: not a queue ahead
       // in the lane) or oncoming in its own lane; nothing else is excused.
       const bool waiting = v0 < rule.moving_speed_mps;
+      row.waits[a * row.num_modes + k] = waiting;
       if (waiting ? std::abs(p0.lateral) < strip_half_width_m
                   : inside(p0, HalfExtentAcross(agent.length_m, agent.width_m, rel0)) ||
                         std::cos(rel0) > kOncomingCos)
@@ -134,14 +136,18 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
       const AgentForecastTrack& agent = forecast.agents[a];
       const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
       for (int k : *list) {
-        if (right_of_way && right_of_way->Excused(static_cast<int>(a), k, p.t)) continue;
-        const ForecastState s = forecast.At(static_cast<int>(a), k, p.t);
+        // A mode that gives way: not checked from then on, or, when it was waiting, checked
+        // where it stood then (RightOfWay::Holds).
+        const double yield_from = right_of_way ? right_of_way->ExcusedFrom(static_cast<int>(a), k) : kInf;
+        const bool waits = p.t >= yield_from;
+        if (waits && !right_of_way->Holds(static_cast<int>(a), k)) continue;
+        const ForecastState s = forecast.At(static_cast<int>(a), k, waits ? yield_from : p.t);
         const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
         if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
         const double gap = SeparateBoxes(ego, ForecastBox(agent, s)).distance;
         if (gap >= report.min_clearance_m) continue;
         if (!EgoResponsible(ego.center, p.heading, p.v, geometry.length_m, {s.x, s.y}, s.heading,
-                            ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule, true))
+                            waits ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule, true))
           continue;
         report.min_clearance_m = gap;
         report.worst_agent = static_cast<int>(a);

@@ -481,6 +481,38 @@ TEST(Safety, RightOfWayExcusesATurnAcrossAndAPullOutOnly) {
   EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}, {}, 0.0, kInf, {}, &row).collision_free);
 }
 
+TEST(Safety, AGivingWayCarWaitsWhereItStands) {
+  // A car parked at x = 20 with its left side 0.1 m into the ego's path (centre y = -1.8,
+  // box up to y = -0.85; the ego's box spans +-0.95 about y = 0), and a forecast that pulls
+  // out towards the lane from standstill: excused once it starts to (RightOfWay), but it
+  // gives way by waiting where it stands then, not by vanishing.
+  const Polyline road = {{-10.0, 0.0}, {150.0, 0.0}};
+  const AgentForecastTrack pull_out =
+      CarAlong({{20.0, -1.8}, {22.0, -1.8}, {26.0, -0.3}, {60.0, -0.3}}, 0.0, 1.0, 3.0);
+  const RightOfWay row = RowOf({pull_out}, road);
+  ASSERT_LT(row.ExcusedFrom(0, 0), 2.5);  // where its bend starts, 2 m on
+  EXPECT_TRUE(row.Excused(0, 0, 4.0));
+  JointForecast f;
+  f.dt_s = 0.1;
+  f.mode_probabilities = {1.0};
+  f.agents = {pull_out};
+  auto straight = [](double y) {  // 5 m/s along the lane at offset y: x = 20 at t = 4 s
+    Trajectory t;
+    for (int n = 0; n <= 60; ++n) t.push_back(TrajectoryPoint{0.1 * n, 5.0 * 0.1 * n, y, 5.0, 0.0});
+    return t;
+  };
+  // On the lane centre the ego runs into the part of the parked car that stands in the lane.
+  EXPECT_FALSE(SafetyCheck(straight(0.0), f, EgoGeometry{}, {}, 0.0, kInf, {}, &row).collision_free);
+  // 0.1 m left of where the car waits (its box when it starts to give way) the ego is clear,
+  // though not of where its forecast goes (y = -0.3, the box up to 0.65).
+  double top = -kInf;
+  for (const Vec2& c : ForecastBox(pull_out, f.At(0, 0, row.ExcusedFrom(0, 0))).Corners()) top = std::max(top, c.y);
+  ASSERT_LT(top, 0.0);
+  const double y_clear = top + 0.5 * EgoGeometry{}.width_m + 0.1;
+  EXPECT_TRUE(SafetyCheck(straight(y_clear), f, EgoGeometry{}, {}, 0.0, kInf, {}, &row).collision_free);
+  EXPECT_FALSE(SafetyCheck(straight(y_clear), f, EgoGeometry{}).collision_free);
+}
+
 // Cars (4.5 x 1.9 m) parked along the right edge of a straight lane lane_width_m wide, their
 // left sides `into_m` into it, every `spacing_m` from x = x0; K equal modes standing still,
 // position std 0.05 m + sigma_rate per second.

@@ -52,9 +52,21 @@ struct RightOfWay {
   int num_modes = 0;
   std::vector<double> excused_from_s;  // [agent * num_modes + mode], s after the forecast's
                                        // origin; kInf (or empty): the ego is always held
-  bool Excused(int agent, int mode, double t_s) const {
+  // [agent * num_modes + mode]: 1 when the mode was waiting at the forecast's origin (a parked
+  // car, a car at a side road): it gives way by staying where it stands, so the ego keeps
+  // clear of its box there (Holds); an oncoming car that turns across is not checked from
+  // its turn on.
+  std::vector<char> waits;
+  bool Excused(int agent, int mode, double t_s) const { return t_s >= ExcusedFrom(agent, mode); }
+  // When mode `mode` of `agent` starts to give way (kInf: never).
+  double ExcusedFrom(int agent, int mode) const {
     const size_t i = static_cast<size_t>(agent) * num_modes + mode;
-    return i < excused_from_s.size() && t_s >= excused_from_s[i];
+    return i < excused_from_s.size() ? excused_from_s[i] : kInf;
+  }
+  // A waiting mode that gives way: from ExcusedFrom on it stands where it was then.
+  bool Holds(int agent, int mode) const {
+    const size_t i = static_cast<size_t>(agent) * num_modes + mode;
+    return i < waits.size() && waits[i] && excused_from_s[i] < kInf;
   }
 };
 
@@ -96,8 +108,10 @@ struct SafetyReport {
 };
 
 // Checks the points of `trajectory` with t in [t_begin, t_end] against the listed modes
-// (all modes when `modes` is empty). The ego footprint comes from `geometry`; modes that
-// `right_of_way` excuses (when given) are not checked from their entry on.
+// (all modes when `modes` is empty). The ego footprint comes from `geometry`; a mode that
+// `right_of_way` excuses (when given) is not checked from the time it starts to give way,
+// but a waiting one (RightOfWay::Holds) is checked as standing where it was then: a parked
+// car whose forecast drifts into the lane is still kept clear of where it stands.
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes = {},
                          double t_begin = 0.0, double t_end = kInf,
