@@ -275,14 +275,24 @@ TEST(Planner, EveryLimitHoldsOnTheBenchmarkScene) {
   EXPECT_NEAR(total, 1.0, 1e-12);
 }
 
-TEST(Planner, PrunesRareModesAndMergesDuplicates) {
+namespace {
+// The crossing scene with four modes of its car: yield (0), go (1), then mode 2 a copy of
+// mode copy2 shifted dx2 metres along x and mode 3 a copy of copy3 shifted dx3; probabilities p.
+PlanningProblem FourModeCrossing(int copy2, double dx2, int copy3, double dx3, std::vector<double> p) {
   PlanningProblem problem = CrossingScene();
-  // Mode 2: a copy of mode 1 ("go"); mode 3: a rare mode (p = 0.01).
   auto& modes = problem.forecast.agents[0].modes;
-  modes.push_back(modes[1]);
-  modes.push_back(modes[0]);
-  for (ForecastState& st : modes[3]) st.x += 3.0;
-  problem.forecast.mode_probabilities = {0.45, 0.3, 0.24, 0.01};
+  modes.push_back(modes[copy2]);
+  modes.push_back(modes[copy3]);
+  for (ForecastState& st : modes[2]) st.x += dx2;
+  for (ForecastState& st : modes[3]) st.x += dx3;
+  problem.forecast.mode_probabilities = std::move(p);
+  return problem;
+}
+}  // namespace
+
+TEST(Planner, PrunesRareModesAndMergesDuplicates) {
+  // Mode 2: a copy of mode 1 ("go"); mode 3: a rare mode (p = 0.01).
+  const PlanningProblem problem = FourModeCrossing(1, 0.0, 0, 3.0, {0.45, 0.3, 0.24, 0.01});
   PlannerOptions o;
   o.time_budget_s = 10.0;
   Planner planner(o);
@@ -305,13 +315,7 @@ TEST(Planner, PrunesRareModesAndMergesDuplicates) {
 TEST(Planner, ModesBeyondTheBranchCapConstrainTheRootOnly) {
   // Four distinct modes of the crossing car (yield, and "go" on three paths 3 m apart), each
   // above min_mode_probability: the default cap gives the three most probable a branch.
-  PlanningProblem problem = CrossingScene();
-  auto& modes = problem.forecast.agents[0].modes;
-  modes.push_back(modes[1]);
-  modes.push_back(modes[1]);
-  for (ForecastState& st : modes[2]) st.x += 3.0;
-  for (ForecastState& st : modes[3]) st.x += 6.0;
-  problem.forecast.mode_probabilities = {0.4, 0.25, 0.2, 0.15};
+  const PlanningProblem problem = FourModeCrossing(1, 3.0, 1, 6.0, {0.4, 0.25, 0.2, 0.15});
   PlannerOptions o;
   o.time_budget_s = 10.0;
   EXPECT_EQ(o.max_branches, 3);
