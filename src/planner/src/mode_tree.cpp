@@ -13,25 +13,22 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
     const AgentForecastTrack& track = f.agents[a];
     for (int k = 0; k < K; ++k) {
       const ForecastState held = f.At(a, k, opt.back_off_hold_s);
-      // A mode that gives way (RightOfWay): no rows from then on, or, when it was waiting,
-      // rows against where it stood then.
-      const double yield_from = right_of_way.ExcusedFrom(a, k);
-      const bool holds = right_of_way.Holds(a, k);
-      const ForecastState waiting = f.At(a, k, std::min(yield_from, N * opt.dt_s));
       for (int n = 0; n <= N; ++n) {
-        const bool waits = holds && n * opt.dt_s >= yield_from;
-        const ForecastState s = waits ? waiting : f.At(a, k, n * opt.dt_s);
+        // A mode that gives way (RightOfWay::Seen): no rows from then on, or, when it was
+        // waiting, rows against where it stood then.
+        const RightOfWay::View view = right_of_way.Seen(a, k, n * opt.dt_s);
+        const ForecastState s = f.At(a, k, view.at_s);
         const ForecastState& sc =  // the back-off's covariance, held from back_off_hold_s on
-            waits || n * opt.dt_s <= opt.back_off_hold_s ? s : held;
+            view.standing || view.at_s <= opt.back_off_hold_s ? s : held;
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.corners = ab.box.Corners();
         ab.reach = 0.5 * std::hypot(track.length_m, track.width_m);
-        ab.speed = waits ? 0.0 : ForecastSpeed(f, a, k, n * opt.dt_s);
+        ab.speed = view.standing ? 0.0 : ForecastSpeed(f, a, k, n * opt.dt_s);
         ab.cov_xx = sc.cov_xx;
         ab.cov_xy = sc.cov_xy;
         ab.cov_yy = sc.cov_yy;
-        ab.yields = !holds && n * opt.dt_s >= yield_from;
+        ab.yields = !view.checked;
       }
     }
   }

@@ -136,18 +136,17 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
       const AgentForecastTrack& agent = forecast.agents[a];
       const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
       for (int k : *list) {
-        // A mode that gives way: not checked from then on, or, when it was waiting, checked
-        // where it stood then (RightOfWay::Holds).
-        const double yield_from = right_of_way ? right_of_way->ExcusedFrom(static_cast<int>(a), k) : kInf;
-        const bool waits = p.t >= yield_from;
-        if (waits && !right_of_way->Holds(static_cast<int>(a), k)) continue;
-        const ForecastState s = forecast.At(static_cast<int>(a), k, waits ? yield_from : p.t);
+        const RightOfWay::View view =
+            right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
+        if (!view.checked) continue;
+        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
         const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
         if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
         const double gap = SeparateBoxes(ego, ForecastBox(agent, s)).distance;
         if (gap >= report.min_clearance_m) continue;
         if (!EgoResponsible(ego.center, p.heading, p.v, geometry.length_m, {s.x, s.y}, s.heading,
-                            waits ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule, true))
+                            view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule,
+                            true))
           continue;
         report.min_clearance_m = gap;
         report.worst_agent = static_cast<int>(a);

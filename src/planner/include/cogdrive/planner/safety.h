@@ -68,6 +68,20 @@ struct RightOfWay {
     const size_t i = static_cast<size_t>(agent) * num_modes + mode;
     return i < waits.size() && waits[i] && excused_from_s[i] < kInf;
   }
+  // How the ego must see mode `mode` of `agent` at t_s (the planner's rows and SafetyCheck
+  // both read it): `checked` false once the mode yields; else the forecast read at `at_s`,
+  // which is ExcusedFrom when the mode stands where it waits (`standing`: speed 0).
+  struct View {
+    bool checked = true;
+    double at_s = 0.0;
+    bool standing = false;
+  };
+  View Seen(int agent, int mode, double t_s) const {
+    const double from = ExcusedFrom(agent, mode);
+    if (t_s < from) return {true, t_s, false};
+    if (Holds(agent, mode)) return {true, from, true};
+    return {false, t_s, false};
+  }
 };
 
 // Mode k of agent a is excused from the step it starts to leave its line (it has moved 0.25 m
