@@ -99,7 +99,10 @@ std::string PlanSummary::BriefReport() const {
                 sqp_iterations, qp_iterations, num_modes_kept, 1e3 * total_time_s,
                 1e3 * qp_time_s, margins.collision_m, margins.corridor_m, margins.max_slack,
                 message.empty() ? "" : "; ", message.c_str());
-  return buf;
+  std::string out = buf;
+  for (size_t i = 0; i < excused_contacts.size(); ++i)
+    out += (i == 0 ? "; contact made by " : ", ") + excused_contacts[i] + (i + 1 == excused_contacts.size() ? " (excused)" : "");
+  return out;
 }
 
 std::string Blocker::Describe() const {
@@ -129,6 +132,7 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   Setup(problem);
   c.s.num_modes_kept = static_cast<int>(branches.size());
   c.s.right_of_way = right_of_way;
+  c.s.excused_contacts = contacts_excused;
   TreeQpBackend* backend = &tree_solver;
   if (opt.backend == QpBackendType::kIpopt) {
     if (!ipopt_solver) ipopt_solver = std::make_unique<IpoptQpSolver>(opt.ipopt_qp);
@@ -191,11 +195,35 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
                                0.5 * opt.geometry.width_m + opt.clearance_m,
                                {problem.ego.x, problem.ego.y}, opt.responsibility);
+  ExcuseContacts(problem);
   PrepareForecast(problem.forecast);
   SelectBranches(problem.forecast);
   BuildTree();
   PrepareNominal(problem.ego_forecast);
   PrepareNudge(problem.forecast);
+}
+
+// An agent already in contact with the ego cannot be kept clear of: held to it, every plan
+// is infeasible and every fallback unverified for as long as the contact lasts (in log
+// replay a logged follower drives on through the ego). When the contact is the agent's
+// (blameless at its start, as the at-fault metric judges it), the ego is not held to that
+// agent while the boxes overlap, nor while it stays behind within kContactReleaseM (a
+// collider stopped right behind the ego keeps modes that nudge into it again). A contact the
+// ego is to blame for stays a constraint (the fallback brakes).
+void Planner::Impl::ExcuseContacts(const PlanningProblem& problem) {
+  const JointForecast& f = problem.forecast;
+  const std::vector<Contact> contact = Contacts(f, problem.ego, opt.geometry, opt.responsibility);
+  std::vector<std::string> kept;
+  for (size_t a = 0; a < f.agents.size(); ++a) {
+    const Contact& c = contact[a];
+    const std::string& id = f.agents[a].id;
+    const bool before = std::find(contacts_excused.begin(), contacts_excused.end(), id) != contacts_excused.end();
+    const bool lasts = c.clearance_m < 0.0 || (c.clearance_m < kContactReleaseM && c.behind);
+    if (!(before ? lasts : c.blameless)) continue;
+    right_of_way.ExcuseAgent(static_cast<int>(a), static_cast<int>(f.agents.size()));
+    kept.push_back(id);
+  }
+  contacts_excused = std::move(kept);
 }
 
 SafetyReport ExecutedClearance(const PlanSummary& plan, const JointForecast& forecast,
@@ -229,6 +257,7 @@ void Planner::Reset() {
   impl_->has_previous = false;
   impl_->previous.clear();
   impl_->previous_tree = TrajectoryTree{};
+  impl_->contacts_excused.clear();
 }
 const PlannerOptions& Planner::options() const { return impl_->opt; }
 const TreeQp& Planner::last_qp() const { return impl_->qp; }

@@ -111,6 +111,9 @@ struct Planner::Impl {
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
   RightOfWay right_of_way;               // which modes yield to the ego, from when (safety.h)
+  // Agents in a contact they made (AgentsInContact): excused while it lasts (ids, kept
+  // across cycles: the at-fault call is made at the contact's start).
+  std::vector<std::string> contacts_excused;
   // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
   // local projections of the ego's own states start. A search from the path's start can stop
   // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).
@@ -282,6 +285,7 @@ struct Planner::Impl {
   // The cycle's fixed parts from the problem: the local frame at the ego, its initial state,
   // the reference path, the forecast's boxes and relevance, the branches, the tree, the nominal.
   void Setup(const PlanningProblem& problem);
+  void ExcuseContacts(const PlanningProblem& problem);
 
   bool OverBudget(const Cycle& c) const;
   PlanSummary BudgetFallback(const PlanningProblem& problem, Cycle* c);

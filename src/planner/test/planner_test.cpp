@@ -566,6 +566,67 @@ EgoState DriveClosedLoop(PlanningProblem q, const PlannerOptions& o, int cycles)
   return q.ego;
 }
 
+// Contacts (safety.h): an ego at the origin doing 5 m/s along +x (its box at the first step
+// centred at x = 0.5), one agent of 4.5 x 1.9 m per case.
+namespace {
+PlanningProblem ContactScene(double x0, double v) {
+  PlanningProblem p;
+  p.ego.v = 5.0;
+  p.corridor = StraightCorridor(-20.0, 200.0);
+  p.desired_speed_mps = 5.0;
+  p.forecast.dt_s = 0.1;
+  p.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack a;
+  a.id = "other";
+  a.length_m = 4.5;
+  a.width_m = 1.9;
+  a.modes = {AgentAlongPath({{x0, 0.0}, {x0 + 300.0, 0.0}}, 0.0, v, 0.0, v, 50, 0.1, 0.0, 0.1, 0.0)};
+  p.forecast.agents = {a};
+  return p;
+}
+}  // namespace
+
+TEST(Safety, AContactFromBehindIsTheAgentsAndOneAheadIsTheEgos) {
+  const EgoGeometry g;
+  // From behind at 10 m/s: at 0.1 s its centre is at -3.5 + 1.0 = -2.5, its box reaching
+  // -0.25, the ego's box (length g.length_m) from 0.5 - length/2: overlapping.
+  const PlanningProblem rear = ContactScene(-3.5, 10.0);
+  const std::vector<Contact> c = Contacts(rear.forecast, rear.ego, g, Responsibility{});
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_LT(c[0].clearance_m, 0.0);
+  EXPECT_TRUE(c[0].blameless);
+  EXPECT_TRUE(c[0].behind);
+  // A slower car just ahead that the ego has run into: the ego's contact.
+  const PlanningProblem lead = ContactScene(3.5, 2.0);
+  const std::vector<Contact> d = Contacts(lead.forecast, lead.ego, g, Responsibility{});
+  EXPECT_LT(d[0].clearance_m, 0.0);
+  EXPECT_FALSE(d[0].blameless);
+  EXPECT_FALSE(d[0].behind);
+  // 10 m ahead: no contact.
+  const PlanningProblem apart = ContactScene(12.0, 5.0);
+  EXPECT_GT(Contacts(apart.forecast, apart.ego, g, Responsibility{})[0].clearance_m, 3.0);
+}
+
+TEST(Planner, AContactTheEgoIsNotToBlameForDoesNotStopItPlanning) {
+  const PlannerOptions o = WorkBudgetOptions();
+  // The rear-ender passes through the ego: the planner plans (held to it, every plan would be
+  // infeasible and every fallback unverified), and the same plan keeps clear of the rest.
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(ContactScene(-3.5, 10.0));
+  EXPECT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+  EXPECT_TRUE(s.verified_safe);
+  // The excuse holds on the next cycle, the follower's centre now beside the ego's (a fresh
+  // observation would call this contact the ego's: the agent is not behind any more) ...
+  PlanningProblem next = ContactScene(-1.0, 10.0);
+  const PlanSummary s2 = planner.Plan(next);
+  EXPECT_FALSE(s2.used_fallback()) << s2.BriefReport() << " " << s2.blocker.Describe();
+  // ... and the ego's own contact with a slower car ahead is a constraint: it brakes.
+  Planner other(o);
+  const PlanSummary t = other.Plan(ContactScene(3.5, 2.0));
+  EXPECT_TRUE(t.used_fallback());
+  EXPECT_EQ(t.blocker.agent_id, "other");
+}
+
 // A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap
 // beside them is 0.5 m at the lane centre, wide enough with boxes, not with two circles per box.
 TEST(Planner, PassesParkedCarsInANarrowLane) {

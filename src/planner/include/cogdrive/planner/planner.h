@@ -301,6 +301,8 @@ struct PlanSummary {
   Trajectory execute;          // the trajectory to execute: root + most probable branch
   ConstraintMargins margins;
   RightOfWay right_of_way;     // the modes this cycle excused by right of way (safety.h)
+                               // or by a contact the agent made (Contacts in safety.h)
+  std::vector<std::string> excused_contacts;  // ids of the agents excused by a contact
   double cost = 0.0;           // the planner's objective (no penalties) of the returned tree;
                                // 0 when a fallback is returned
   int sqp_iterations = 0;

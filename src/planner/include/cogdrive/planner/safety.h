@@ -17,6 +17,8 @@
 // The planner's rows apply the second excuse only after the branching time, and on the root
 // only when the ego is already at rest: it never plans to stop in an agent's way now because
 // a standing ego would not be to blame.
+// Contact (Contacts below; the planner only): an agent already overlapping the ego through a
+// contact it made is excused, rows and checks, until the boxes part.
 // Right of way (RightOfWay below; the planner and its checks only, the closed-loop at-fault
 // metric stays without it): a vehicle that must give way to the ego, and in a mode does not,
 // while it could still stop, is not kept clear of from where it starts to take the way:
@@ -76,6 +78,9 @@ struct RightOfWay {
     double at_s = 0.0;
     bool standing = false;
   };
+  // Not held to any mode of `agent` for the whole cycle (a contact the agent made,
+  // AgentsInContact below): excused from t = 0, never standing.
+  void ExcuseAgent(int agent, int num_agents);
   View Seen(int agent, int mode, double t_s) const {
     const double from = ExcusedFrom(agent, mode);
     if (t_s < from) return {true, t_s, false};
@@ -102,6 +107,27 @@ struct RightOfWay {
 // Everything kInf when rule.excuse_yielding is false or the centreline has under 2 points.
 RightOfWay YieldingModes(const JointForecast& forecast, const Polyline& centerline,
                          double strip_half_width_m, Vec2 ego_position, const Responsibility& rule);
+
+// Contact between the ego and each agent at the forecast's first step (dt_s after the
+// origin): the agent's box in each mode against the ego's box dead-reckoned from `ego` at
+// constant speed and heading (within one step no control moves the ego more than a few cm
+// from that). Below 0 clearance no trajectory keeps clear of the agent.
+struct Contact {
+  double clearance_m = kInf;  // smallest over the modes, m (negative: overlap)
+  bool blameless = false;     // overlapping, and for every overlapping mode the ego is not
+                              // responsible for it there (EgoResponsible: it came from
+                              // behind, or the ego stands; or, seen first mid-contact, its
+                              // centre is behind the ego's and it is faster along the
+                              // ego's heading by moving_speed_mps: it drives into the ego)
+  bool behind = true;         // every mode within kContactReleaseM has its centre more than
+                              // a quarter of the ego's length behind the ego's centre
+};
+// The planner excuses an agent from a blameless contact's start until the boxes have parted
+// by kContactReleaseM, or, parted by less, it is no longer behind: the at-fault call is made
+// at the start, as the closed-loop metric makes it.
+constexpr double kContactReleaseM = 1.0;
+std::vector<Contact> Contacts(const JointForecast& forecast, const EgoState& ego,
+                              const EgoGeometry& geometry, const Responsibility& rule);
 
 // True when the ego (pose, speed v, box length) must keep clear of an agent at `agent`
 // (centre, heading) moving at agent_speed_mps; stopped_excuse applies the stopped-ego excuse.
