@@ -46,6 +46,9 @@ constexpr double kSpeedRowBand = 5.0;
 // Lateral offset (m) per metre travelled along the path by which an initial corridor excess
 // must be recovered (BuildModel): about a 9 deg approach; a stopped ego recovers nothing.
 constexpr double kCorridorRecoveryPerMetre = 0.15;
+// Lateral acceleration (m/s^2) of the curvature an initial heading error is straightened
+// with, for the corridor's allowed swing (BuildModel): the reference's curve speed cap's.
+constexpr double kSwingLateralAccel = 3.0;
 // The comfortable braking fallback: inside nuPlan's comfort bounds (-4.05 m/s^2, 4.13 m/s^3).
 constexpr double kComfortableDeceleration = 3.5;
 constexpr double kComfortableJerk = 4.0;

@@ -75,7 +75,12 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
   double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
   double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
   {
-    const double kappa = 0.5 * opt.limits.max_curvature;
+    // The curvature of the straightening: half the limit, and no more than the curve speed
+    // cap's lateral acceleration allows at the ego's speed (at 20 m/s a heading error of
+    // 10 deg swings 2.4 m out, not the 0.17 m of half the curvature limit: a logged pose
+    // at a ramp's end was infeasible, cycle after cycle, until the ego had braked to a stop).
+    const double v0 = std::max(z_init[kV], 1.0);
+    const double kappa = std::min(0.5 * opt.limits.max_curvature, kSwingLateralAccel / (v0 * v0));
     int hint0 = 0;
     const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
     swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;

@@ -627,6 +627,25 @@ TEST(Planner, AContactTheEgoIsNotToBlameForDoesNotStopItPlanning) {
   EXPECT_EQ(t.blocker.agent_id, "other");
 }
 
+// An ego handed over at 20 m/s pointing 10 deg out of its lane (a logged pose at a ramp's
+// end): straightening that heading takes it about 2 m sideways at a comfortable lateral
+// acceleration, so the corridor allows the swing; a swing allowance from half the curvature
+// limit (0.17 m) made every cycle infeasible until the ego had braked to a stop.
+TEST(Planner, AFastEgoPointingOutOfItsLaneIsAllowedTheSwingOfStraightening) {
+  PlanningProblem p;
+  p.ego.v = 20.0;
+  p.ego.heading = 0.18;
+  p.corridor = StraightCorridor(-10.0, 300.0, 3.5);
+  p.desired_speed_mps = 20.0;
+  p.forecast.dt_s = 0.1;
+  const PlannerOptions o = WorkBudgetOptions();
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(p);
+  EXPECT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+  // It straightens: the heading is back within 1 deg of the lane's by the horizon's end.
+  EXPECT_LT(std::abs(s.execute.back().heading), 1.0 * kPi / 180.0);
+}
+
 // A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap
 // beside them is 0.5 m at the lane centre, wide enough with boxes, not with two circles per box.
 TEST(Planner, PassesParkedCarsInANarrowLane) {
