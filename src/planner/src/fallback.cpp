@@ -155,6 +155,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   previous_tree = s->tree;
   previous = chosen;
   has_previous = true;
+  previous_fell_back = true;
   s->check_time_s += Since(t0);
 }
 
@@ -234,6 +235,7 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   previous_tree = s.tree;
   previous = s.execute;
   has_previous = true;
+  previous_fell_back = false;
   s.total_time_s = Since(t_start);
   return s;
 }

@@ -48,6 +48,8 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (max_sqp_iterations < 1) return Fail(why, "max_sqp_iterations: must be >= 1");
   if (max_sqp_iterations_warm < 1 || max_sqp_iterations_warm > max_sqp_iterations)
     return Fail(why, "max_sqp_iterations_warm: must be in [1, max_sqp_iterations]");
+  if (max_sqp_iterations_after_fallback < 1 || max_sqp_iterations_after_fallback > max_sqp_iterations)
+    return Fail(why, "max_sqp_iterations_after_fallback: must be in [1, max_sqp_iterations]");
   if (!Positive(sqp_tolerance)) return Fail(why, "sqp_tolerance: must be > 0");
   if (!NonNegative(sqp_merit_tolerance)) return Fail(why, "sqp_merit_tolerance: must be >= 0");
   if (!Positive(constraint_tolerance)) return Fail(why, "constraint_tolerance: must be > 0");
@@ -257,6 +259,7 @@ void Planner::Reset() {
   impl_->has_previous = false;
   impl_->previous.clear();
   impl_->previous_tree = TrajectoryTree{};
+  impl_->previous_fell_back = false;
   impl_->contacts_excused.clear();
 }
 const PlannerOptions& Planner::options() const { return impl_->opt; }

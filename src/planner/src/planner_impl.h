@@ -117,6 +117,7 @@ struct Planner::Impl {
   // Agents in a contact they made (AgentsInContact): excused while it lasts (ids, kept
   // across cycles: the at-fault call is made at the contact's start).
   std::vector<std::string> contacts_excused;
+  bool previous_fell_back = false;       // the previous cycle returned a fallback
   // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
   // local projections of the ego's own states start. A search from the path's start can stop
   // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).

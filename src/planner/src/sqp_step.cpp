@@ -276,6 +276,11 @@ Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, Tree
     if (warm && it + 1 >= opt.max_sqp_iterations_warm &&
         max_violation <= opt.constraint_tolerance)
       break;
+    // A warm start from a fallback (the ego is braking on it) that is still infeasible after
+    // max_sqp_iterations_after_fallback gives up early: the cold candidates get the rest.
+    if (warm && previous_fell_back && it + 1 >= opt.max_sqp_iterations_after_fallback &&
+        max_violation > opt.constraint_tolerance)
+      break;
     if (OverBudget(*c)) return SqpEnd::kBudget;
   }
   return SqpEnd::kDone;

@@ -210,6 +210,31 @@ TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPla
   ExpectWithinLimits(s1.execute, o);
 }
 
+// The blocked scene replanned on its own fallback, 0.1 s later: the warm start from the
+// fallback is infeasible too, and gives up after max_sqp_iterations_after_fallback SQP
+// iterations before the cold restart, instead of after max_sqp_iterations.
+TEST(Planner, AWarmStartFromAFallbackGivesUpEarly) {
+  auto second_cycle = [](int after_fallback) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.max_sqp_iterations_after_fallback = after_fallback;
+    Planner planner(o);
+    PlanningProblem q = BlockedScene();
+    const PlanSummary s0 = planner.Plan(q);
+    EXPECT_TRUE(s0.used_fallback());
+    const TrajectoryPoint& n = s0.execute[1];
+    q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+    const PlanSummary s1 = planner.Plan(q);
+    EXPECT_TRUE(s1.used_fallback()) << s1.BriefReport();
+    return s1.sqp_iterations;
+  };
+  const PlannerOptions d;
+  const int early = second_cycle(2), late = second_cycle(d.max_sqp_iterations);
+  EXPECT_LE(early, 2 + d.max_sqp_iterations);
+  EXPECT_LT(early, late);
+}
+
 TEST(Planner, ClosedLoopReplanIsWarmStarted) {
   PlannerOptions o;
   o.time_budget_s = 10.0;

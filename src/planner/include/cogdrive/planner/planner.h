@@ -150,6 +150,11 @@ struct PlannerOptions : Fields<PlannerOptions> {
   int max_sqp_iterations_warm = 1;   // real-time iteration: SQP iterations of a warm-started
                                      // cycle once its iterate meets constraint_tolerance (it
                                      // goes on, up to max_sqp_iterations, while it does not)
+  int max_sqp_iterations_after_fallback = 2;  // a warm start from the previous cycle's
+                                     // fallback that is still infeasible after this many SQP
+                                     // iterations restarts cold at once (otherwise after
+                                     // max_sqp_iterations): a braking ego's infeasible cycles
+                                     // were the slowest, 20-29 ms of planning each
   double sqp_tolerance = 1e-2;       // stop when max |input change| (jerk, steering rate)
                                      // scaled by the limits falls below this ...
   double sqp_merit_tolerance = 1e-4; // ... or the merit decreases by less than this fraction
@@ -226,6 +231,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("max_branches", o.max_branches);
   f("max_sqp_iterations", o.max_sqp_iterations);
   f("max_sqp_iterations_warm", o.max_sqp_iterations_warm);
+  f("max_sqp_iterations_after_fallback", o.max_sqp_iterations_after_fallback);
   f("sqp_tolerance", o.sqp_tolerance);
   f("sqp_merit_tolerance", o.sqp_merit_tolerance);
   f("constraint_tolerance", o.constraint_tolerance);
