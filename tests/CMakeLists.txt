@@ -20,7 +20,11 @@ if(COGDRIVE_PYTHON_DIR)
   foreach(_t scenes forecast_eval plan_sim install readme)
     add_test(NAME python.${_t}
              COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_${_t}.py)
-    set_tests_properties(python.${_t} PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
+    # One lock for every test that imports the build tree's package: python.install's
+    # `pip install` rebuilds the Python targets in this build folder, and an import at that
+    # moment failed (python.example.plan_and_simulate in 0.04 s, once in a -j2 run).
+    set_tests_properties(python.${_t} PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600
+                         RESOURCE_LOCK cogdrive_python_package)
   endforeach()
   if(TARGET cogdrive_model)  # the examples use the shipped model
   set(_scene ${COGDRIVE_SHARED_DATA}/av2/624a047f-598b-4d2f-ba4b-27e6699896dc)
@@ -32,7 +36,7 @@ if(COGDRIVE_PYTHON_DIR)
   add_test(NAME python.example.plan_and_simulate
            COMMAND ${COGDRIVE_PYTHON_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/plan_and_simulate.py ${_scene} ${_ex_out})
   set_tests_properties(python.example.plot_scene python.example.predict_and_score python.example.plan_and_simulate
-                       PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600)
+                       PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 600 RESOURCE_LOCK cogdrive_python_package)
   endif()
 endif()
 

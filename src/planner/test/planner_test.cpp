@@ -595,19 +595,7 @@ EgoState DriveClosedLoop(PlanningProblem q, const PlannerOptions& o, int cycles)
 // centred at x = 0.5), one agent of 4.5 x 1.9 m per case.
 namespace {
 PlanningProblem ContactScene(double x0, double v) {
-  PlanningProblem p;
-  p.ego.v = 5.0;
-  p.corridor = StraightCorridor(-20.0, 200.0);
-  p.desired_speed_mps = 5.0;
-  p.forecast.dt_s = 0.1;
-  p.forecast.mode_probabilities = {1.0};
-  AgentForecastTrack a;
-  a.id = "other";
-  a.length_m = 4.5;
-  a.width_m = 1.9;
-  a.modes = {AgentAlongPath({{x0, 0.0}, {x0 + 300.0, 0.0}}, 0.0, v, 0.0, v, 50, 0.1, 0.0, 0.1, 0.0)};
-  p.forecast.agents = {a};
-  return p;
+  return OneAgentAhead(5.0, -20.0, 200.0, "other", 4.5, 1.9, x0, v);
 }
 }  // namespace
 

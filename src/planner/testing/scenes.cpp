@@ -96,21 +96,26 @@ PlanningProblem MergeScene(int num_steps, double time_offset_s) {
   return p;
 }
 
-PlanningProblem BlockedScene(int num_steps) {
+PlanningProblem OneAgentAhead(double ego_v, double x_begin, double x_end, const char* id,
+                              double length_m, double width_m, double x0, double v, int num_steps,
+                              double sigma0) {
   PlanningProblem p;
-  p.ego = Ego(15.0);
-  p.corridor = StraightCorridor(-10.0, 150.0);
-  p.desired_speed_mps = 15.0;
+  p.ego = Ego(ego_v);
+  p.corridor = StraightCorridor(x_begin, x_end);
+  p.desired_speed_mps = ego_v;
   p.forecast.dt_s = 0.1;
   p.forecast.mode_probabilities = {1.0};
   AgentForecastTrack a;
-  a.id = "blocking";
-  a.length_m = 2.0;
-  a.width_m = 4.0;
-  const Polyline path = {{12.0, 0.0}, {13.0, 0.0}};
-  a.modes.push_back(AgentAlongPath(path, 0.0, 0.0, 0.0, 0.0, num_steps, 0.1, 0.0, 0.05, 0.0));
+  a.id = id;
+  a.length_m = length_m;
+  a.width_m = width_m;
+  a.modes.push_back(AgentAlongPath({{x0, 0.0}, {x0 + 300.0, 0.0}}, 0.0, v, 0.0, v, num_steps, 0.1, 0.0, sigma0, 0.0));
   p.forecast.agents.push_back(a);
   return p;
+}
+
+PlanningProblem BlockedScene(int num_steps) {
+  return OneAgentAhead(15.0, -10.0, 150.0, "blocking", 2.0, 4.0, 12.0, 0.0, num_steps, 0.05);
 }
 
 PlanningProblem BenchmarkScene(int num_modes, int num_steps, double time_offset_s) {

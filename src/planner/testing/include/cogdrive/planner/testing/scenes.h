@@ -34,6 +34,13 @@ PlanningProblem CrossingScene(int num_steps = 50, double time_offset_s = 0.0);
 // mode 1 "stay" (p = 0.4): it brakes on the ramp and stops at its end.
 PlanningProblem MergeScene(int num_steps = 50, double time_offset_s = 0.0);
 
+// An ego at the origin doing ego_v towards +x (also the desired speed) on a straight
+// corridor from x_begin to x_end, one agent of length x width m (id `id`) moving along +x
+// from x0 at v (K = 1, dt 0.1 s, position std sigma0).
+PlanningProblem OneAgentAhead(double ego_v, double x_begin, double x_end, const char* id,
+                              double length_m, double width_m, double x0, double v,
+                              int num_steps = 50, double sigma0 = 0.1);
+
 // A wide static obstacle blocking the lane 9 m ahead of an ego doing 15 m/s: no trajectory
 // within the limits avoids it.
 PlanningProblem BlockedScene(int num_steps = 50);
