@@ -29,43 +29,6 @@ double ClosestFraction(Vec2 p, Vec2 a, Vec2 b) {
 }
 
 
-// Derivative of uniformly sampled values by local quadratic least-squares fits over up to
-// 2 * half_window + 1 samples (a Savitzky-Golay filter of order 2, the window shifted
-// inside the series at its ends, as nuPlan's comfort metrics filter with window 15).
-std::vector<double> SmoothDerivative(const std::vector<double>& v, double dt, int half_window) {
-  const int n = static_cast<int>(v.size());
-  std::vector<double> d(n, 0.0);
-  if (n < 2) return d;
-  const int w = std::min(half_window, (n - 1) / 2);
-  for (int k = 0; k < n; ++k) {
-    const int lo = std::clamp(k - w, 0, std::max(0, n - 1 - 2 * w)), hi = std::min(n - 1, lo + 2 * std::max(w, 1));
-    // Fit v ~ a + b x + c x^2 with x = (j - k) dt on [lo, hi]; the derivative at k is b.
-    double S[5] = {0, 0, 0, 0, 0}, T[3] = {0, 0, 0};
-    for (int j = lo; j <= hi; ++j) {
-      const double x = (j - k) * dt;
-      double p = 1;
-      for (int e = 0; e < 5; ++e) S[e] += p, p *= x;
-      T[0] += v[j], T[1] += v[j] * x, T[2] += v[j] * x * x;
-    }
-    if (hi - lo < 2) {  // two samples: a plain difference
-      d[k] = (v[hi] - v[lo]) / ((hi - lo) * dt);
-      continue;
-    }
-    // Normal equations [S0 S1 S2; S1 S2 S3; S2 S3 S4] [a b c]' = T (Cramer's rule for b).
-    const double A[3][3] = {{S[0], S[1], S[2]}, {S[1], S[2], S[3]}, {S[2], S[3], S[4]}};
-    auto det3 = [](const double M[3][3]) {
-      return M[0][0] * (M[1][1] * M[2][2] - M[1][2] * M[2][1]) - M[0][1] * (M[1][0] * M[2][2] - M[1][2] * M[2][0]) +
-             M[0][2] * (M[1][0] * M[2][1] - M[1][1] * M[2][0]);
-    };
-    double B[3][3];
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) B[r][c] = c == 1 ? T[r] : A[r][c];
-    const double det = det3(A);
-    d[k] = std::abs(det) > 1e-18 ? det3(B) / det : 0.0;
-  }
-  return d;
-}
-
 // Arc length gained along `route` by the samples, tracked locally (each projection searched
 // from the previous one, within [s - 5 m, s + 50 m]), so a route that loops or passes near
 // itself (a roundabout) is not short-cut to a later lap.
@@ -103,6 +66,56 @@ nlohmann::ordered_json PercentilesJson(const Percentiles& p) {
 }
 
 }  // namespace
+
+std::vector<double> SavitzkyGolay(const std::vector<double>& v, int window, int order, int deriv, double dt) {
+  const int n = static_cast<int>(v.size());
+  std::vector<double> out(n, 0.0);
+  if (n == 0) return out;
+  const int w = std::min(window, n);
+  const int p = std::min(order, w - 1);
+  if (deriv > p) return out;
+  double fact = 1.0;
+  for (int i = 2; i <= deriv; ++i) fact *= i;
+  const double scale = fact / std::pow(dt, deriv);
+  const int half = w / 2;
+  for (int k = 0; k < n; ++k) {
+    // scipy: the first and last `half` samples read the polynomial fitted to the first or
+    // last w samples at their own positions; the others the window's polynomial at its
+    // centre, which for an even w is half a sample after k (window [k - half + 1, k + half]).
+    const bool interior = k >= half && k < n - half;
+    const bool even = w % 2 == 0;
+    const int lo = interior ? k - half + (even ? 1 : 0) : (k < half ? 0 : n - w);
+    const double at = interior && even ? k + 0.5 : k;
+    // Normal equations of the fit v ~ sum_i c_i x^i, x = j - at (samples), solved by
+    // Gaussian elimination with partial pivoting (at most 4 x 4).
+    double A[4][5] = {};
+    for (int j = lo; j < lo + w; ++j) {
+      const double x = j - at;
+      double pw[7];
+      pw[0] = 1.0;
+      for (int e = 1; e <= 2 * p; ++e) pw[e] = pw[e - 1] * x;
+      for (int r = 0; r <= p; ++r) {
+        for (int c = 0; c <= p; ++c) A[r][c] += pw[r + c];
+        A[r][p + 1] += pw[r] * v[j];
+      }
+    }
+    for (int c = 0; c <= p; ++c) {
+      int piv = c;
+      for (int r = c + 1; r <= p; ++r)
+        if (std::abs(A[r][c]) > std::abs(A[piv][c])) piv = r;
+      for (int e = 0; e <= p + 1; ++e) std::swap(A[c][e], A[piv][e]);
+      if (std::abs(A[c][c]) < 1e-300) continue;
+      for (int r = 0; r <= p; ++r) {
+        if (r == c) continue;
+        const double f = A[r][c] / A[c][c];
+        for (int e = c; e <= p + 1; ++e) A[r][e] -= f * A[c][e];
+      }
+    }
+    out[k] = std::abs(A[deriv][deriv]) > 1e-300 ? scale * A[deriv][p + 1] / A[deriv][deriv] : 0.0;
+  }
+  return out;
+}
+
 
 OrientedBox EgoBox(const EgoSample& e, const planner::EgoGeometry& g) {
   return {{e.x, e.y}, e.heading, g.length_m, g.width_m};
@@ -286,28 +299,34 @@ void AddProgressMetrics(const SimRun& run, RunMetrics* out) {
   }
 }
 
-// The comfort signals of a run's ego samples, as nuPlan computes them: smoothed derivatives
-// over 15 samples of the speed and the (unwrapped) heading.
+// The comfort signals of a run's ego samples, as nuPlan's metrics extract them
+// (nuplan-devkit nuplan/planning/metrics/utils/state_extractors.py): the longitudinal and
+// lateral acceleration and its magnitude from the ego's state, smoothed (Savitzky-Golay,
+// order 2, window 8); jerk the derivative of the smoothed acceleration (order 2, window
+// 15); yaw rate and yaw acceleration derivatives of the unwrapped heading (window 5: nuPlan
+// does not pass its window argument on; order 2, and order 3 for the second derivative).
+// The state's acceleration is the plant's (tangential a, and v * yaw_rate across, at the
+// box centre; the rear-axle offset terms are left out).
 struct ComfortSignals {
-  std::vector<double> lon, yaw_rate, lat, lon_jerk, lat_jerk, yaw_accel;
+  std::vector<double> lon, yaw_rate, lat, lon_jerk, jerk, yaw_accel;
 };
 ComfortSignals ComputeComfortSignals(const SimRun& run) {
   const double dt = run.dt_s;
   const auto& E = run.ego;
-  constexpr int kHalfWindow = 7;
-  std::vector<double> speed, heading;
+  std::vector<double> acc, lat, mag, heading;
   for (size_t k = 0; k < E.size(); ++k) {  // heading unwrapped
-    speed.push_back(E[k].v);
+    acc.push_back(E[k].acceleration);
+    lat.push_back(E[k].v * E[k].yaw_rate);
+    mag.push_back(std::hypot(acc.back(), lat.back()));
     heading.push_back(k == 0 ? E[0].heading : heading.back() + WrapAngle(E[k].heading - E[k - 1].heading));
   }
   ComfortSignals c;
-  c.lon = SmoothDerivative(speed, dt, kHalfWindow);
-  c.yaw_rate = SmoothDerivative(heading, dt, kHalfWindow);
-  c.lat.resize(E.size());
-  for (size_t k = 0; k < E.size(); ++k) c.lat[k] = speed[k] * c.yaw_rate[k];
-  c.lon_jerk = SmoothDerivative(c.lon, dt, kHalfWindow);
-  c.lat_jerk = SmoothDerivative(c.lat, dt, kHalfWindow);
-  c.yaw_accel = SmoothDerivative(c.yaw_rate, dt, kHalfWindow);
+  c.lon = SavitzkyGolay(acc, 8, 2, 0, dt);
+  c.lat = SavitzkyGolay(lat, 8, 2, 0, dt);
+  c.lon_jerk = SavitzkyGolay(c.lon, 15, 2, 1, dt);
+  c.jerk = SavitzkyGolay(SavitzkyGolay(mag, 8, 2, 0, dt), 15, 2, 1, dt);
+  c.yaw_rate = SavitzkyGolay(heading, 5, 2, 1, dt);
+  c.yaw_accel = SavitzkyGolay(heading, 5, 3, 2, dt);
   return c;
 }
 
@@ -322,7 +341,7 @@ void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* o
     m.max_abs_yaw_rate = std::max(m.max_abs_yaw_rate, std::abs(s.yaw_rate[k]));
     m.max_abs_yaw_accel = std::max(m.max_abs_yaw_accel, std::abs(s.yaw_accel[k]));
     m.max_abs_lon_jerk = std::max(m.max_abs_lon_jerk, std::abs(s.lon_jerk[k]));
-    m.max_abs_jerk = std::max(m.max_abs_jerk, std::hypot(s.lon_jerk[k], s.lat_jerk[k]));
+    m.max_abs_jerk = std::max(m.max_abs_jerk, std::abs(s.jerk[k]));
   }
   const ComfortThresholds& c = o.comfort;
   auto check = [&](const char* name, double value, double limit, bool below) {

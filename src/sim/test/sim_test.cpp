@@ -113,13 +113,60 @@ TEST(SimMetrics, CollisionClassesOffRoadAndComfort) {
 
   // Constant acceleration 3 m/s^2 (speed linear in time) exceeds nuPlan's 2.4.
   SimRun accel = ConstructedRun(5.0, {});
-  for (size_t k = 0; k < accel.ego.size(); ++k) accel.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+  for (size_t k = 0; k < accel.ego.size(); ++k) {
+    accel.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+    accel.ego[k].acceleration = 3.0;
+  }
   const RunMetrics ma = ComputeMetrics(accel);
   EXPECT_NEAR(ma.max_lon_accel, 3.0, 1e-9);
   EXPECT_NEAR(ma.max_abs_lon_jerk, 0.0, 1e-6);
   EXPECT_FALSE(ma.comfortable);
   ASSERT_EQ(ma.comfort_violations.size(), 1u);
   EXPECT_NE(ma.comfort_violations[0].find("max_lon_accel"), std::string::npos);
+}
+
+// Golden values from scipy 1.10.1 (Debian's python3-scipy), an independent reference:
+//   v = [0, 0, 0, 1, 3, 2, 5, 4, 4, 6, 8, 7]; savgol_filter(v, 8, 2),
+//   savgol_filter(v, 5, 2, deriv=1, delta=0.1), savgol_filter(v, 5, 3, deriv=2, delta=0.1),
+//   savgol_filter(v, 12, 2, deriv=1, delta=0.1) (nuPlan's window 15 clamped to 12 samples).
+TEST(SimMetrics, SavitzkyGolayMatchesScipy) {
+  const std::vector<double> v = {0, 0, 0, 1, 3, 2, 5, 4, 4, 6, 8, 7};
+  const std::vector<std::vector<double>> want = {
+      {-0.375, 0.10119047619, 0.660714285714, 1.303571428571, 2.71875, 3.40625, 3.84375, 4.65625,
+       5.029761904762, 5.839285714286, 6.732142857143, 7.708333333333},
+      {-7.285714285714, -0.142857142857, 7.0, 7.0, 11.0, 8.0, 4.0, 7.0, 8.0, 10.0, 7.142857142857,
+       4.285714285714},
+      {-28.571428571428, 21.428571428572, 71.428571428571, -14.285714285714, 14.285714285714,
+       -28.571428571429, -28.571428571429, -14.285714285714, 114.285714285714, -28.571428571429,
+       -278.571428571429, -528.571428571429},
+      {5.819180819181, 6.108891108891, 6.398601398601, 6.688311688312, 6.978021978022,
+       7.267732267732, 7.557442557443, 7.847152847153, 8.136863136863, 8.426573426573,
+       8.716283716284, 9.005994005994}};
+  const std::vector<std::vector<double>> got = {
+      SavitzkyGolay(v, 8, 2, 0, 0.1), SavitzkyGolay(v, 5, 2, 1, 0.1), SavitzkyGolay(v, 5, 3, 2, 0.1),
+      SavitzkyGolay(v, 15, 2, 1, 0.1)};
+  for (size_t c = 0; c < want.size(); ++c) {
+    ASSERT_EQ(got[c].size(), v.size());
+    for (size_t k = 0; k < v.size(); ++k) EXPECT_NEAR(got[c][k], want[c][k], 1e-8) << "case " << c << " sample " << k;
+  }
+}
+
+// The comfort signals read the ego state's acceleration, as nuPlan reads
+// dynamic_car_state.center_acceleration_2d, not a derivative of the speed samples: a run
+// whose state says 3 m/s^2 throughout is over nuPlan's 2.4 even where its speed samples do
+// not change (they are not what is read), and its lateral acceleration is v * yaw_rate.
+TEST(SimMetrics, ComfortReadsTheStatesAccelerationAsNuPlanDoes) {
+  SimRun run = ConstructedRun(10.0, {});
+  for (EgoSample& e : run.ego) {
+    e.acceleration = 3.0;
+    e.yaw_rate = 0.4;  // 10 m/s * 0.4 rad/s = 4 m/s^2 across, within 4.89
+  }
+  const RunMetrics m = ComputeMetrics(run);
+  EXPECT_NEAR(m.max_lon_accel, 3.0, 1e-9);
+  EXPECT_NEAR(m.max_abs_lat_accel, 4.0, 1e-9);
+  EXPECT_NEAR(m.max_abs_lon_jerk, 0.0, 1e-9);
+  ASSERT_EQ(m.comfort_violations.size(), 1u);
+  EXPECT_NE(m.comfort_violations[0].find("max_lon_accel"), std::string::npos);
 }
 
 TEST(SimMetrics, ALateralContactIsAtFaultOnlyWithTheEgoOutOfItsLane) {
@@ -157,7 +204,10 @@ TEST(SimMetrics, ALateralContactIsAtFaultOnlyWithTheEgoOutOfItsLane) {
 TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   // Speed linear in time (3 m/s^2): the trace's lon_accel is 3 everywhere, its jerk 0.
   SimRun run = ConstructedRun(5.0, {});
-  for (size_t k = 0; k < run.ego.size(); ++k) run.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+  for (size_t k = 0; k < run.ego.size(); ++k) {
+    run.ego[k].v = 5.0 + 3.0 * 0.1 * k;
+    run.ego[k].acceleration = 3.0;
+  }
   run.cycles[4].status = planner::PlanStatus::kFallbackInfeasible;
   run.cycles[4].fallback = planner::FallbackKind::kComfortableBraking;
   run.cycles[4].verified_safe = true;

@@ -30,12 +30,15 @@
 //   off_drivable_s   time with a corner of the ego's box outside the drivable surface
 //                    (the union of drivable-area polygons and lane polygons),
 //                    corners allowed off_drivable_tolerance_m outside.
-//   comfort          from the simulated motion (speed and heading samples), derivatives by
-//                    local quadratic fits over 15 samples (Savitzky-Golay order 2, as nuPlan
-//                    filters): longitudinal acceleration and jerk, yaw rate and yaw
-//                    acceleration, lateral acceleration v * yaw_rate, the jerk magnitude
-//                    |d(a_lon, a_lat)/dt|, against nuPlan's ego_is_comfortable thresholds
-//                    (ComfortThresholds); comfortable = all within.
+//   comfort          as nuPlan's metrics extract it (state_extractors.py): the ego
+//                    state's longitudinal and lateral acceleration (the plant's a, and
+//                    v * yaw_rate) and its magnitude smoothed by Savitzky-Golay (order 2,
+//                    window 8); longitudinal jerk and the jerk of the magnitude, derivatives
+//                    of those (order 2, window 15); yaw rate and yaw acceleration,
+//                    derivatives of the unwrapped heading (window 5, order 2 and 3); against
+//                    nuPlan's ego_is_comfortable thresholds (ComfortThresholds);
+//                    comfortable = all within. (Before 2026-12-23: derivatives of the speed
+//                    samples over 15, which overshoot at a run's ends.)
 //   latency          planner and predictor wall time per cycle: p50, p90, p99, max.
 #pragma once
 
@@ -171,6 +174,14 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // returned a plan). The last sample has no cycle (empty). Every column is deterministic
 // under a work budget: no wall times.
 std::string TraceCsv(const SimRun& run);
+
+// scipy.signal.savgol_filter(v, window, order, deriv, delta = dt) in its default mode
+// "interp": the least-squares polynomial of `order` over `window` samples around each
+// sample (for an even window read half a sample after it, as scipy does), the first and
+// last window / 2 samples from the polynomial of the first or last `window` samples; the
+// window clamped to the series, the order below it. Its deriv-th derivative, in units of v
+// per s^deriv.
+std::vector<double> SavitzkyGolay(const std::vector<double>& v, int window, int order, int deriv, double dt);
 // One line for the terminal.
 std::string MetricsLine(const RunMetrics& m);
 
