@@ -193,6 +193,7 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   ref.Build(problem.corridor, origin, 1.0);
   ego_segment = 0;
   ref.SetStart(ref.ProjectNearest({0.0, 0.0}, &ego_segment).s, z_init[kV]);
+  PrepareCorridorStart();
   // The ego's path strip: half its width plus the clearance either side of the route.
   right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
                                0.5 * opt.geometry.width_m + opt.clearance_m,
@@ -222,7 +223,7 @@ void Planner::Impl::ExcuseContacts(const PlanningProblem& problem) {
     const bool before = std::find(contacts_excused.begin(), contacts_excused.end(), id) != contacts_excused.end();
     const bool lasts = c.clearance_m < 0.0 || (c.clearance_m < kContactReleaseM && c.behind);
     if (!(before ? lasts : c.blameless)) continue;
-    right_of_way.ExcuseAgent(static_cast<int>(a), static_cast<int>(f.agents.size()));
+    right_of_way.ExcuseAgent(static_cast<int>(a));
     kept.push_back(id);
   }
   contacts_excused = std::move(kept);

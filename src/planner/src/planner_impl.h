@@ -114,7 +114,7 @@ struct Planner::Impl {
   std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
   RightOfWay right_of_way;               // which modes yield to the ego, from when (safety.h)
-  // Agents in a contact they made (AgentsInContact): excused while it lasts (ids, kept
+  // Agents in a contact they made (Contacts, safety.h): excused while it lasts (ids, kept
   // across cycles: the at-fault call is made at the contact's start).
   std::vector<std::string> contacts_excused;
   bool previous_fell_back = false;       // the previous cycle returned a fallback
@@ -132,6 +132,13 @@ struct Planner::Impl {
   std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
   std::vector<std::array<double, 3>> ego_cov;  // [N + 1]: the ego forecast's mean xx, xy, yy
+  // The corridor rows' allowance for the start (PrepareCorridorStart): each side's initial
+  // excess over the lane boundary (m), the outward swing of straightening the heading (m)
+  // and the arc length it takes (m), from s_start (the ego's arc length on the reference).
+  struct CorridorStart {
+    double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
+    double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
+  } corridor_start;
   RowTag worst_tag, worst_tag_try, build_tag;
   TrajectoryTree initial_guess;
   std::vector<BranchInfo> branches;
@@ -290,6 +297,7 @@ struct Planner::Impl {
   // the reference path, the forecast's boxes and relevance, the branches, the tree, the nominal.
   void Setup(const PlanningProblem& problem);
   void ExcuseContacts(const PlanningProblem& problem);
+  void PrepareCorridorStart();
 
   bool OverBudget(const Cycle& c) const;
   PlanSummary BudgetFallback(const PlanningProblem& problem, Cycle* c);

@@ -19,14 +19,12 @@ bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double eg
   return along >= -0.25 * ego_length_m;
 }
 
-void RightOfWay::ExcuseAgent(int agent, int num_agents) {
-  const size_t n = static_cast<size_t>(num_agents) * num_modes;
-  if (excused_from_s.size() < n) excused_from_s.resize(n, kInf);
-  if (waits.size() < n) waits.resize(n, 0);
+void RightOfWay::ExcuseAgent(int agent) {
   for (int k = 0; k < num_modes; ++k) {
     const size_t i = static_cast<size_t>(agent) * num_modes + k;
+    if (i >= excused_from_s.size()) return;
     excused_from_s[i] = 0.0;
-    waits[i] = 0;
+    if (i < waits.size()) waits[i] = 0;
   }
 }
 
@@ -45,15 +43,14 @@ std::vector<Contact> Contacts(const JointForecast& f, const EgoState& ego, const
     for (int k = 0; k < f.NumModes(); ++k) {
       const ForecastState s = f.At(static_cast<int>(a), k, t);
       const double gap = SeparateBoxes(box, ForecastBox(f.agents[a], s)).distance;
+      const double along = Dot(Vec2{s.x, s.y} - c, forward);  // its centre ahead of the ego's, m
       o.clearance_m = std::min(o.clearance_m, gap);
-      if (gap < kContactReleaseM && Dot(Vec2{s.x, s.y} - c, forward) >= -0.25 * geometry.length_m)
-        o.behind = false;
+      if (gap < kContactReleaseM && along >= -0.25 * geometry.length_m) o.behind = false;
       if (gap >= 0.0) continue;
       // Seen first mid-contact (a track that starts inside the ego, a rear-ender at 10 Hz):
       // an agent from behind the ego's centre, faster along the ego's heading, drives into it.
       const double speed = ForecastSpeed(f, static_cast<int>(a), k, t);
-      const bool overtaking = Dot(Vec2{s.x, s.y} - c, forward) < 0.0 &&
-                              speed * std::cos(s.heading - ego.heading) > v + rule.moving_speed_mps;
+      const bool overtaking = along < 0.0 && speed * std::cos(s.heading - ego.heading) > v + rule.moving_speed_mps;
       if (!overtaking && EgoResponsible(c, ego.heading, v, geometry.length_m, {s.x, s.y}, s.heading, speed, rule, true))
         all_blameless = false;
     }

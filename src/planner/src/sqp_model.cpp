@@ -55,6 +55,41 @@ void Planner::Impl::AcceptTry(double violation) {
   std::swap(qp, qp_try);
 }
 
+// An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a narrow
+// lane), or pointing out of it (a logged pose at an angle to the route), cannot be inside it
+// 0.1 s later: each side's initial excess over the lane boundary plus the node's back-off,
+// plus the outward excursion of straightening a heading error d at curvature kappa
+// (d^2 / (2 kappa), over d / kappa metres), is allowed, then shrinks with the distance
+// travelled, so the rows ask for a recovery, not the impossible. kappa is half the
+// curvature limit, and no more than the curve speed cap's lateral acceleration allows at the
+// ego's speed (at 20 m/s a heading error of 10 deg swings 2.4 m out, not the 0.17 m of half
+// the curvature limit: a logged pose at a ramp's end was infeasible, cycle after cycle,
+// until the ego had braked to a stop). BuildModel adds the node's back-off, not the start's:
+// it grows with the ego's predicted sigma up to back_off_hold_s, and a slow ego cannot move
+// sideways by that growth (a creeping ego near the lane edge was infeasible from 1 s on).
+// Depends on the start only: once per cycle (Setup), not per iterate.
+void Planner::Impl::PrepareCorridorStart() {
+  CorridorStart& cs = corridor_start;
+  cs = CorridorStart{};
+  const double v0 = std::max(z_init[kV], 1.0);
+  const double kappa = std::min(0.5 * opt.limits.max_curvature, kSwingLateralAccel / (v0 * v0));
+  int hint0 = 0;
+  const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
+  cs.swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+  cs.s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
+  cs.swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
+  cs.s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
+  const Pose2 pose0{{z_init[kX], z_init[kY]}, z_init[kPsi]};
+  for (int j = 0; j < 4; ++j) {
+    const Vec2 o = ego_corners[j];
+    int hint = 0;
+    const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
+    if (j == 0) cs.s_start = pc.s;
+    if (o.y > 0) cs.excess_left = std::max(cs.excess_left, pc.lateral - pc.left);
+    else cs.excess_right = std::max(cs.excess_right, -pc.lateral - pc.right);
+  }
+}
+
 double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::vector<InputVector>& ub,
                                  TreeQp* m, double* max_viol, double* cost_out) {
   const PlannerWeights& W = opt.weights;
@@ -63,40 +98,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
   double cost = 0.0, penalty = 0.0, worst = 0.0;
   build_tag = RowTag{};
   m->z0 = z_init;
-  // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a
-  // narrow lane), or pointing out of it (a logged pose at an angle to the route), cannot be
-  // inside it 0.1 s later: each side's initial excess over the lane boundary plus the node's
-  // back-off, plus the outward excursion of straightening a heading error d at half the
-  // curvature limit (d^2 / (2 kappa), over d / kappa metres), is allowed, then shrinks with
-  // the distance travelled, so the rows ask for a recovery, not the impossible. The node's
-  // back-off, not the start's: it grows with the ego's predicted sigma up to
-  // back_off_hold_s, and a slow ego cannot move sideways by that growth (a creeping ego
-  // near the lane edge was infeasible from 1 s on, cycle after cycle).
-  double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
-  double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
-  {
-    // The curvature of the straightening: half the limit, and no more than the curve speed
-    // cap's lateral acceleration allows at the ego's speed (at 20 m/s a heading error of
-    // 10 deg swings 2.4 m out, not the 0.17 m of half the curvature limit: a logged pose
-    // at a ramp's end was infeasible, cycle after cycle, until the ego had braked to a stop).
-    const double v0 = std::max(z_init[kV], 1.0);
-    const double kappa = std::min(0.5 * opt.limits.max_curvature, kSwingLateralAccel / (v0 * v0));
-    int hint0 = 0;
-    const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
-    swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
-    s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
-    swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
-    s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
-    const Pose2 pose0{{z_init[kX], z_init[kY]}, z_init[kPsi]};
-    for (int j = 0; j < 4; ++j) {
-      const Vec2 o = ego_corners[j];
-      int hint = 0;
-      const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
-      if (j == 0) s_start = pc.s;
-      if (o.y > 0) excess_left = std::max(excess_left, pc.lateral - pc.left);
-      else excess_right = std::max(excess_right, -pc.lateral - pc.right);
-    }
-  }
+  // The corridor's allowance for a start outside it or pointing out of it (PrepareCorridorStart).
+  const CorridorStart& cs0 = corridor_start;
   for (size_t i = 0; i < nodes.size(); ++i) {
     TreeQpNode& q = m->nodes[i];
     const Node& node = nodes[i];
@@ -231,14 +234,14 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       const double tolerated = node.step > nb ? back_off : opt.corridor_margin_m;
       const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
       const double e0 = pc.lateral - gl.dot(zi);
-      const double ds = std::max(0.0, pc.s - s_start);
+      const double ds = std::max(0.0, pc.s - cs0.s_start);
       if (ego_corners[j].y > 0) {
         const double allowed = std::max(
-            0.0, excess_left + back_off + swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_left));
+            0.0, cs0.excess_left + back_off + cs0.swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - cs0.s_swing_left));
         add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
       } else {
         const double allowed = std::max(
-            0.0, excess_right + back_off + swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing_right));
+            0.0, cs0.excess_right + back_off + cs0.swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - cs0.s_swing_right));
         add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
       }
     }

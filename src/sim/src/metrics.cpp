@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include <Eigen/Dense>
 #include <nlohmann/json.hpp>
 
 #include "cogdrive/core/error.h"
@@ -78,40 +79,24 @@ std::vector<double> SavitzkyGolay(const std::vector<double>& v, int window, int 
   for (int i = 2; i <= deriv; ++i) fact *= i;
   const double scale = fact / std::pow(dt, deriv);
   const int half = w / 2;
+  const bool even = w % 2 == 0;
+  Eigen::MatrixXd V(w, p + 1);
+  Eigen::VectorXd y(w);
   for (int k = 0; k < n; ++k) {
     // scipy: the first and last `half` samples read the polynomial fitted to the first or
     // last w samples at their own positions; the others the window's polynomial at its
     // centre, which for an even w is half a sample after k (window [k - half + 1, k + half]).
     const bool interior = k >= half && k < n - half;
-    const bool even = w % 2 == 0;
     const int lo = interior ? k - half + (even ? 1 : 0) : (k < half ? 0 : n - w);
     const double at = interior && even ? k + 0.5 : k;
-    // Normal equations of the fit v ~ sum_i c_i x^i, x = j - at (samples), solved by
-    // Gaussian elimination with partial pivoting (at most 4 x 4).
-    double A[4][5] = {};
-    for (int j = lo; j < lo + w; ++j) {
-      const double x = j - at;
-      double pw[7];
-      pw[0] = 1.0;
-      for (int e = 1; e <= 2 * p; ++e) pw[e] = pw[e - 1] * x;
-      for (int r = 0; r <= p; ++r) {
-        for (int c = 0; c <= p; ++c) A[r][c] += pw[r + c];
-        A[r][p + 1] += pw[r] * v[j];
-      }
+    // Least squares v ~ sum_e c_e x^e, x = j - at (samples); d^deriv/dx^deriv at 0 is deriv! c_deriv.
+    for (int r = 0; r < w; ++r) {
+      const double x = lo + r - at;
+      double pw = 1.0;
+      for (int e = 0; e <= p; ++e, pw *= x) V(r, e) = pw;
+      y(r) = v[lo + r];
     }
-    for (int c = 0; c <= p; ++c) {
-      int piv = c;
-      for (int r = c + 1; r <= p; ++r)
-        if (std::abs(A[r][c]) > std::abs(A[piv][c])) piv = r;
-      for (int e = 0; e <= p + 1; ++e) std::swap(A[c][e], A[piv][e]);
-      if (std::abs(A[c][c]) < 1e-300) continue;
-      for (int r = 0; r <= p; ++r) {
-        if (r == c) continue;
-        const double f = A[r][c] / A[c][c];
-        for (int e = c; e <= p + 1; ++e) A[r][e] -= f * A[c][e];
-      }
-    }
-    out[k] = std::abs(A[deriv][deriv]) > 1e-300 ? scale * A[deriv][p + 1] / A[deriv][deriv] : 0.0;
+    out[k] = scale * V.colPivHouseholderQr().solve(y)(deriv);
   }
   return out;
 }

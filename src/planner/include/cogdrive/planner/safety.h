@@ -79,8 +79,9 @@ struct RightOfWay {
     bool standing = false;
   };
   // Not held to any mode of `agent` for the whole cycle (a contact the agent made,
-  // AgentsInContact below): excused from t = 0, never standing.
-  void ExcuseAgent(int agent, int num_agents);
+  // Contacts below): excused from t = 0, never standing. The vectors must be sized (as
+  // YieldingModes sizes them); an agent beyond them is left as it is.
+  void ExcuseAgent(int agent);
   View Seen(int agent, int mode, double t_s) const {
     const double from = ExcusedFrom(agent, mode);
     if (t_s < from) return {true, t_s, false};
