@@ -40,6 +40,8 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!Positive(activation_distance_m)) return Fail(why, "activation_distance_m: must be > 0");
   if (!NonNegative(relevance_margin_m)) return Fail(why, "relevance_margin_m: must be >= 0");
   if (!NonNegative(speed_ramp_deceleration)) return Fail(why, "speed_ramp_deceleration: must be >= 0");
+  if (!NonNegative(speed_up_acceleration) || !NonNegative(speed_up_jerk))
+    return Fail(why, "speed_up_acceleration/speed_up_jerk: must be >= 0 (0: a step to the desired speed)");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -194,6 +196,7 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   ego_segment = 0;
   ref.SetStart(ref.ProjectNearest({0.0, 0.0}, &ego_segment).s, z_init[kV]);
   PrepareCorridorStart();
+  PrepareSpeedUp();
   // The ego's path strip: half its width plus the clearance either side of the route.
   right_of_way = YieldingModes(problem.forecast, problem.corridor.centerline,
                                0.5 * opt.geometry.width_m + opt.clearance_m,
@@ -262,6 +265,8 @@ void Planner::Reset() {
   impl_->previous_tree = TrajectoryTree{};
   impl_->previous_fell_back = false;
   impl_->contacts_excused.clear();
+  impl_->speed_up.clear();
+  impl_->speed_up_accel.clear();
 }
 const PlannerOptions& Planner::options() const { return impl_->opt; }
 const TreeQp& Planner::last_qp() const { return impl_->qp; }

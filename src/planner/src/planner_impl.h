@@ -256,10 +256,25 @@ struct Planner::Impl {
   // knows the ego's start: ReferencePath::SetStart).
   double SpeedReference(double s, int step) const {
     double v = v_des;
-    if (opt.speed_ramp_deceleration > 0)
+    if (!speed_up.empty())
+      v = speed_up[std::clamp<size_t>(static_cast<size_t>(std::max(step, 0)), 0, speed_up.size() - 1)];
+    else if (opt.speed_ramp_deceleration > 0)
       v = std::max(v, z_init[kV] - opt.speed_ramp_deceleration * step * opt.dt_s);
     return std::min(v, ref.SpeedCap(s));
   }
+  // The acceleration the cost refers to at a node whose speed reference is v_ref: the
+  // speed-up profile's while it is the reference, else 0 (m/s^2).
+  double AccelerationReference(double v_ref, int step) const {
+    if (speed_up.empty()) return 0.0;
+    const size_t k = std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
+    return v_ref >= speed_up[k] - 1e-9 ? speed_up_accel[k] : 0.0;
+  }
+  // The jerk-limited rise of the speed reference from a start slower than v_des
+  // (speed_up_acceleration / speed_up_jerk), per step 0..N; empty: none (a start at or above
+  // v_des, or the options off).
+  std::vector<double> speed_up, speed_up_accel;  // m/s, m/s^2 per step
+  double speed_up_v_des = -1.0;                   // the v_des they were made for
+  void PrepareSpeedUp();
 
   // --- trajectories ----------------------------------------------------------------------
   TrajectoryPoint PointOf(int i) const;

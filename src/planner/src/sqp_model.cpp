@@ -55,6 +55,39 @@ void Planner::Impl::AcceptTry(double violation) {
   std::swap(qp, qp_try);
 }
 
+// The speed reference of a start slower than v_des: a from a_0 towards
+// min(speed_up_acceleration, sqrt(2 J (v_des - v))) at |da/dt| <= J = speed_up_jerk, so that
+// it reaches v_des with a = 0 (the speed still gained while a falls to 0 at J is a^2 / 2J).
+// Time-consistent: a cycle continues the previous cycle's profile, shifted by the replanning
+// period, while the ego is within kSpeedUpResetMps of it (re-anchored at the ego's speed and
+// max(a_0, 0) every cycle, the QP's lag behind the reference compounded and the ego crept).
+void Planner::Impl::PrepareSpeedUp() {
+  constexpr double kSpeedUpResetMps = 0.5;
+  const double J = opt.speed_up_jerk, a_max = opt.speed_up_acceleration, dt = opt.dt_s;
+  std::vector<double> previous_v = std::move(speed_up), previous_a = std::move(speed_up_accel);
+  speed_up.clear();
+  speed_up_accel.clear();
+  if (!(J > 0 && a_max > 0) || z_init[kV] >= v_des) return;
+  double v = z_init[kV], a = std::max(0.0, z_init[kA]);
+  const size_t shift = static_cast<size_t>(std::lround(opt.replan_period_s / dt));
+  if (has_previous && shift < previous_v.size() && std::abs(speed_up_v_des - v_des) < 1e-9 &&
+      std::abs(previous_v[shift] - v) < kSpeedUpResetMps) {
+    v = previous_v[shift];
+    a = previous_a[shift];
+  }
+  speed_up_v_des = v_des;
+  speed_up.resize(static_cast<size_t>(N) + 1);
+  speed_up_accel.resize(speed_up.size());
+  for (size_t k = 0; k < speed_up.size(); ++k) {
+    speed_up[k] = v;
+    speed_up_accel[k] = a;
+    const double target = std::min(a_max, std::sqrt(2.0 * J * std::max(0.0, v_des - v)));
+    const double a_next = std::clamp(target, a - J * dt, a + J * dt);
+    v = std::clamp(v + 0.5 * (a + a_next) * dt, 0.0, v_des);
+    a = v >= v_des ? 0.0 : a_next;
+  }
+}
+
 // An ego that starts outside the tightened corridor (a closed-loop ego drifted, or a narrow
 // lane), or pointing out of it (a logged pose at an angle to the route), cannot be inside it
 // 0.1 s later: each side's initial excess over the lane boundary plus the node's back-off,
@@ -136,10 +169,14 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // The desired speed, reached from a faster start at speed_ramp_deceleration, capped on
     // curves (ReferencePath::SpeedCap).
     const double v_ref = SpeedReference(pr.s, node.step);
-    const double dv = zi[kV] - v_ref;
+    // The acceleration cost is about the speed-up profile's acceleration while the profile
+    // is the reference (not capped by a curve): (v, a) referenced alike, the QP follows its
+    // jerk-limited rise instead of front-loading it.
+    const double a_ref = AccelerationReference(v_ref, node.step);
+    const double dv = zi[kV] - v_ref, da = zi[kA] - a_ref;
     const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
     cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +
-                 W.heading * dpsi * dpsi + W.acceleration * zi[kA] * zi[kA] +
+                 W.heading * dpsi * dpsi + W.acceleration * da * da +
                  W.steering * zi[kDelta] * zi[kDelta]);
     q.Q(kV, kV) += 2 * w * W.speed;
     q.q(kV) -= 2 * w * W.speed * v_ref;
@@ -149,6 +186,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     q.Q(kPsi, kPsi) += 2 * w * W.heading;
     q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
     q.Q(kA, kA) += 2 * w * W.acceleration;
+    q.q(kA) -= 2 * w * W.acceleration * a_ref;
     q.Q(kDelta, kDelta) += 2 * w * W.steering;
     // Tracking of the nominal's path (the ego's own forecast): its lateral offset, where
     // the node projects inside the path.

@@ -235,6 +235,36 @@ TEST(Planner, AWarmStartFromAFallbackGivesUpEarly) {
   EXPECT_LT(early, late);
 }
 
+// A standstill start on a free road, replanned for 4 s: with the speed-up profile the
+// executed jerk stays near speed_up_jerk and the ego still gets going; without it the step
+// to the desired speed is met at the jerk limit.
+TEST(Planner, TheSpeedUpProfileStartsGently) {
+  auto drive = [](double speed_up_jerk, double* max_jerk) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.speed_up_jerk = speed_up_jerk;
+    Planner planner(o);
+    PlanningProblem q = OneAgentAhead(0.0, -10, 400, "far", 4.5, 1.8, 300.0, 10.0);
+    q.desired_speed_mps = 8.0;
+    *max_jerk = 0.0;
+    for (int cycle = 0; cycle < 40; ++cycle) {
+      const PlanSummary s = planner.Plan(q);
+      EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+      const TrajectoryPoint& n = s.execute[1];
+      *max_jerk = std::max(*max_jerk, std::abs(n.acceleration - q.ego.acceleration) / 0.1);
+      q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+    }
+    return q.ego.v;
+  };
+  double gentle_jerk = 0, step_jerk = 0;
+  const double gentle_v = drive(2.0, &gentle_jerk), step_v = drive(PlannerOptions{}.speed_up_jerk, &step_jerk);
+  EXPECT_LE(gentle_jerk, 3.0);  // 1.5 x speed_up_jerk: the QP trades a little
+  EXPECT_GE(step_jerk, 7.9);
+  EXPECT_GT(gentle_v, 5.0);
+  EXPECT_GT(step_v, gentle_v);
+}
+
 TEST(Planner, ClosedLoopReplanIsWarmStarted) {
   PlannerOptions o;
   o.time_budget_s = 10.0;

@@ -134,6 +134,15 @@ struct PlannerOptions : Fields<PlannerOptions> {
                                          // curve lead-in's); 0: a step to the desired speed
                                          // (on generated highway starts at 28 m/s against a
                                          // desired 15, the step braked at 8 m/s^2)
+  // speed_up_jerk > 0: a start slower than v_des is given a jerk-limited speed reference,
+  // rising from (v_0, max(a_0, 0)) with |da/dt| <= speed_up_jerk and a <= speed_up_acceleration
+  // and easing off to a = 0 at v_des; the acceleration cost then refers to its acceleration.
+  // Only the reference is shaped: constraints may still use up to limits.max_jerk.
+  // 0 (default): a step to the desired speed, met at the jerk limit. Off because on the real
+  // log it cost progress (speed_up_jerk 3: 10/12 runs >= 0.8 x, median 1.16 x, 7 unverified
+  // fallbacks, against 11/12, 1.33, 0) for 2 more comfortable runs (docs/PLANNER.md).
+  double speed_up_acceleration = 2.0;  // m/s^2
+  double speed_up_jerk = 0.0;          // m/s^3
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -223,6 +232,8 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("responsibility.yield_deceleration_mps2", o.responsibility.yield_deceleration_mps2);
   f("responsibility.min_yielding_length_m", o.responsibility.min_yielding_length_m);
   f("speed_ramp_deceleration", o.speed_ramp_deceleration);
+  f("speed_up_acceleration", o.speed_up_acceleration);
+  f("speed_up_jerk", o.speed_up_jerk);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);
