@@ -257,7 +257,7 @@ struct Planner::Impl {
   double SpeedReference(double s, int step) const {
     double v = v_des;
     if (!speed_up.empty())
-      v = speed_up[std::clamp<size_t>(static_cast<size_t>(std::max(step, 0)), 0, speed_up.size() - 1)];
+      v = speed_up[SpeedUpIndex(step)];
     else if (opt.speed_ramp_deceleration > 0)
       v = std::max(v, z_init[kV] - opt.speed_ramp_deceleration * step * opt.dt_s);
     return std::min(v, ref.SpeedCap(s));
@@ -266,8 +266,11 @@ struct Planner::Impl {
   // speed-up profile's while it is the reference, else 0 (m/s^2).
   double AccelerationReference(double v_ref, int step) const {
     if (speed_up.empty()) return 0.0;
-    const size_t k = std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
+    const size_t k = SpeedUpIndex(step);
     return v_ref >= speed_up[k] - 1e-9 ? speed_up_accel[k] : 0.0;
+  }
+  size_t SpeedUpIndex(int step) const {
+    return std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
   }
   // The jerk-limited rise of the speed reference from a start slower than v_des
   // (speed_up_acceleration / speed_up_jerk), per step 0..N; empty: none (a start at or above

@@ -84,7 +84,7 @@ struct PlannerWeights {
                                 // than desired is asked to slow down comfortably, not at once
   double lateral = 2.0;         // (lateral offset from the reference)^2, m^-2
   double heading = 4.0;         // (heading - reference heading)^2, rad^-2
-  double acceleration = 0.5;    // a^2
+  double acceleration = 0.5;    // a^2; (a - a_up)^2 where the speed-up profile (speed_up_jerk) is the reference
   double steering = 10.0;       // steering^2
   double jerk = 0.05;           // jerk^2 (must be > 0: keeps the QP strictly convex)
   double steering_rate = 5.0;   // steering_rate^2 (must be > 0)
