@@ -33,10 +33,19 @@ def train_info(name):
     m = re.search(r"training (\d+) parameters", text)
     if m:
         params = f"{int(m.group(1)) / 1e3:.0f} k"
-    m = re.search(r"in (\S+) \(([\d.]+) scenes/s\)", text)
-    if m:
-        wall = f"{m.group(1)} ({m.group(2)}/s)"
+    # one "trained steps A..B ... in T (R scenes/s)" line per segment (a resumed row has several)
+    segments = re.findall(r"in (\S+) \(([\d.]+) scenes/s\)", text)
+    if len(segments) == 1:
+        wall = f"{segments[0][0]} ({segments[0][1]}/s)"
+    elif segments:
+        total = sum(seconds(t) for t, _ in segments)
+        wall = f"{int(total // 60)}m{int(total % 60):02d}s in {len(segments)} segments"
     return params, wall
+
+
+def seconds(text):
+    """'1h02m03s' / '39m02s' / '52s' -> seconds."""
+    return sum(float(v) * {"h": 3600, "m": 60, "s": 1}[u] for v, u in re.findall(r"([\d.]+)([hms])", text))
 
 
 def main():
