@@ -132,12 +132,20 @@ struct Planner::Impl {
   std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
   std::vector<std::array<double, 3>> ego_cov;  // [N + 1]: the ego forecast's mean xx, xy, yy
-  // The corridor rows' allowance for the start (PrepareCorridorStart): each side's initial
-  // excess over the lane boundary (m), the outward swing of straightening the heading (m)
-  // and the arc length it takes (m), from s_start (the ego's arc length on the reference).
+  // The corridor rows' allowance for the start (PrepareCorridorStart), per side (0 left,
+  // 1 right): the initial excess over the lane boundary (m), the outward swing of
+  // straightening the heading (m) and the arc length it takes (m), counted from s_start
+  // (the ego's arc length on the reference).
   struct CorridorStart {
-    double excess_left = -kInf, excess_right = -kInf, s_start = 0.0;
-    double swing_left = 0.0, swing_right = 0.0, s_swing_left = 0.0, s_swing_right = 0.0;
+    struct Side {
+      double excess = -kInf, swing = 0.0, s_swing = 0.0;
+      // What a row ds metres past the start may exceed the boundary by, with the node's
+      // back-off: the excess and the swing, shrinking once the swing is done.
+      double Allowed(double back_off, double ds) const {
+        return std::max(0.0, excess + back_off + swing - kCorridorRecoveryPerMetre * std::max(0.0, ds - s_swing));
+      }
+    } side[2];
+    double s_start = 0.0;
   } corridor_start;
   RowTag worst_tag, worst_tag_try, build_tag;
   TrajectoryTree initial_guess;

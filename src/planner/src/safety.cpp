@@ -24,7 +24,7 @@ void RightOfWay::ExcuseAgent(int agent) {
     const size_t i = static_cast<size_t>(agent) * num_modes + k;
     if (i >= excused_from_s.size()) return;
     excused_from_s[i] = 0.0;
-    if (i < waits.size()) waits[i] = 0;
+    waits[i] = 0;  // sized as excused_from_s
   }
 }
 

@@ -108,18 +108,19 @@ void Planner::Impl::PrepareCorridorStart() {
   const double kappa = std::min(0.5 * opt.limits.max_curvature, kSwingLateralAccel / (v0 * v0));
   int hint0 = 0;
   const double dpsi = WrapAngle(z_init[kPsi] - ref.ProjectNearest({z_init[kX], z_init[kY]}, &hint0).heading);
-  cs.swing_left = dpsi > 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
-  cs.s_swing_left = dpsi > 0 ? dpsi / kappa : 0.0;
-  cs.swing_right = dpsi < 0 ? dpsi * dpsi / (2 * kappa) : 0.0;
-  cs.s_swing_right = dpsi < 0 ? -dpsi / kappa : 0.0;
+  CorridorStart::Side& towards = cs.side[dpsi > 0 ? 0 : 1];  // the side the heading points to
+  if (dpsi != 0.0) {
+    towards.swing = dpsi * dpsi / (2 * kappa);
+    towards.s_swing = std::abs(dpsi) / kappa;
+  }
   const Pose2 pose0{{z_init[kX], z_init[kY]}, z_init[kPsi]};
   for (int j = 0; j < 4; ++j) {
     const Vec2 o = ego_corners[j];
     int hint = 0;
     const ReferencePath::Point pc = ref.ProjectNearest(pose0.ToParent(o), &hint);
     if (j == 0) cs.s_start = pc.s;
-    if (o.y > 0) cs.excess_left = std::max(cs.excess_left, pc.lateral - pc.left);
-    else cs.excess_right = std::max(cs.excess_right, -pc.lateral - pc.right);
+    if (o.y > 0) cs.side[0].excess = std::max(cs.side[0].excess, pc.lateral - pc.left);
+    else cs.side[1].excess = std::max(cs.side[1].excess, -pc.lateral - pc.right);
   }
 }
 
@@ -273,15 +274,10 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       const StateRow gl = pc.normal.x * gx[j] + pc.normal.y * gy[j];
       const double e0 = pc.lateral - gl.dot(zi);
       const double ds = std::max(0.0, pc.s - cs0.s_start);
-      if (ego_corners[j].y > 0) {
-        const double allowed = std::max(
-            0.0, cs0.excess_left + back_off + cs0.swing_left - kCorridorRecoveryPerMetre * std::max(0.0, ds - cs0.s_swing_left));
-        add_row(gl, pc.left - back_off - e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
-      } else {
-        const double allowed = std::max(
-            0.0, cs0.excess_right + back_off + cs0.swing_right - kCorridorRecoveryPerMetre * std::max(0.0, ds - cs0.s_swing_right));
-        add_row(-gl, pc.right - back_off + e0 + allowed, RowKind::kCorridor, -1, -1, tolerated);
-      }
+      if (ego_corners[j].y > 0)
+        add_row(gl, pc.left - back_off - e0 + cs0.side[0].Allowed(back_off, ds), RowKind::kCorridor, -1, -1, tolerated);
+      else
+        add_row(-gl, pc.right - back_off + e0 + cs0.side[1].Allowed(back_off, ds), RowKind::kCorridor, -1, -1, tolerated);
     }
     // Separating hyperplanes between the ego's box and each agent's box, per group of modes.
     // The normal A points from the agent's closest point to the ego's at the iterate; the
