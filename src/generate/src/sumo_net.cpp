@@ -140,6 +140,13 @@ SumoNet ReadSumoNet(const std::string& path) {
       seg.centerline = ParseShape(lane.attribute("shape").as_string(), path, "lane " + lane_id);
       if (seg.centerline.size() < 2) throw InputError(path, "lane " + lane_id, "shape has fewer than 2 points");
       const double width = lane.attribute("width").as_double(3.2);  // SUMO's default width
+      if (const pugi::xml_attribute speed = lane.attribute("speed")) {  // m/s, SUMO's lane limit
+        const double v = speed.as_double(-1.0);
+        if (!(v > 0) || !std::isfinite(v))
+          throw InputError(path, "lane " + lane_id + " speed",
+                           "expected a positive speed in m/s, got \"" + std::string(speed.value()) + "\"");
+        seg.speed_limit_mps = v;
+      }
       seg.left_boundary = DropBackwardSteps(OffsetPolyline(seg.centerline, width / 2), seg.centerline);
       seg.right_boundary = DropBackwardSteps(OffsetPolyline(seg.centerline, -width / 2), seg.centerline);
       lanes_of_edge[idx] = static_cast<int>(map.lane_segments.size());

@@ -66,6 +66,11 @@ TEST(SumoNet, ReadsLanesBoundariesSuccessorsAndNeighbours) {
   const LaneSegment* right = graph.Find(sumo.lane_ids.at("A_B_0"));
   const LaneSegment* left = graph.Find(sumo.lane_ids.at("A_B_1"));
   ASSERT_TRUE(right && left);
+  // The lanes' `speed` (m/s): the edge's limit, drawn in [16.7, 30.6] for this layout.
+  ASSERT_TRUE(right->speed_limit_mps && left->speed_limit_mps);
+  EXPECT_GE(*right->speed_limit_mps, 16.7);
+  EXPECT_LE(*right->speed_limit_mps, 30.6);
+  EXPECT_DOUBLE_EQ(*left->speed_limit_mps, *right->speed_limit_mps);
   EXPECT_EQ(right->left_neighbor, left->id);  // SUMO index 0 is the rightmost lane
   EXPECT_EQ(left->right_neighbor, right->id);
   EXPECT_FALSE(right->right_neighbor.has_value());

@@ -9,6 +9,9 @@
 //   names opposing lanes as neighbours). Crosswalk lanelets become crossings, walkway and
 //   stairs lanelets are dropped. Each lane is also one drivable-area polygon (Lanelet2 has no
 //   separate drivable area; their union is the road). Mark types: see MarkType.
+// - Speed limits: a lanelet's speed_limit regulatory elements (their sign_type, the lowest
+//   when several), else its speed_limit tag; see ParseSpeedLimit. Lanelet2's defaults by
+//   subtype and location are not inferred: no tag, no limit.
 // - Scenes: one per case (case_id files) from the case's first frame; otherwise windows of
 //   observed+future frames every window_stride frames from the recording's first frame, wholly
 //   inside the recording. A scene needs a track valid at every step: the focal track is the
@@ -123,7 +126,35 @@ struct Lanelet {
   std::string subtype;
   Bound left, right;
   Polyline centerline;  // from a `centerline` member, else derived
+  std::optional<double> speed_limit_mps;  // its speed_limit regulatory elements, else its tag
 };
+
+// A Lanelet2 speed limit: a number with an optional unit ("50 km/h", "30 mph", "13.9 mps",
+// "13.9 m/s"; no unit: km/h, as Lanelet2 reads it), in m/s. nullopt for a traffic-sign code
+// that does not start with a digit ("de274-50": country-specific, Lanelet2's traffic rules
+// decode it; here the limit stays unknown). Anything else that starts with a digit but is
+// not one of these is bad input (*why says what).
+std::optional<double> ParseSpeedLimit(std::string_view text, bool* bad, std::string* why) {
+  *bad = false;
+  text = Trim(text);
+  if (text.empty() || !(std::isdigit(static_cast<unsigned char>(text.front())) || text.front() == '.'))
+    return std::nullopt;
+  size_t n = 0;
+  while (n < text.size() && (std::isdigit(static_cast<unsigned char>(text[n])) || text[n] == '.')) ++n;
+  double value = 0;
+  if (!ParseDouble(text.substr(0, n), &value) || !(value > 0) || !std::isfinite(value)) {
+    *bad = true;
+    *why = "expected a positive speed, got " + Quoted(text);
+    return std::nullopt;
+  }
+  const std::string_view unit = Trim(text.substr(n));
+  if (unit.empty() || unit == "km/h" || unit == "kmh" || unit == "kph") return value / 3.6;
+  if (unit == "mph") return value * 0.44704;
+  if (unit == "mps" || unit == "m/s") return value;
+  *bad = true;
+  *why = "unknown speed unit " + Quoted(unit) + " (km/h, kmh, kph, mph, mps, m/s)";
+  return std::nullopt;
+}
 
 // Lanelet2 line types -> Argoverse 2 mark types. line_thin / line_thick with subtype
 // solid, dashed, solid_solid, dashed_dashed, solid_dashed, dashed_solid -> SOLID_, DASHED_,
@@ -196,6 +227,7 @@ class OsmReader {
     if (!osm) Fail("xml", "no <osm> root element");
     ReadNodes(osm);
     ReadWays(osm);
+    ReadSpeedLimits(osm);
     ReadLanelets(osm);
     if (lanelets_.empty()) Fail("relation", "no lanelets (relations tagged type=lanelet)");
     return BuildMap();
@@ -311,6 +343,47 @@ class OsmReader {
     return bound;
   }
 
+  // Regulatory elements of subtype speed_limit with a sign_type tag (Lanelet2's
+  // RegulatoryElementTagging); a sign_type that is a sign code leaves the limit unknown.
+  void ReadSpeedLimits(const pugi::xml_node& osm) {
+    for (const pugi::xml_node& e : osm.children("relation")) {
+      if (Deleted(e)) continue;
+      const auto tags = Tags(e);
+      const auto type = tags.find("type"), subtype = tags.find("subtype"), sign = tags.find("sign_type");
+      if (type == tags.end() || type->second != "regulatory_element" || subtype == tags.end() ||
+          subtype->second != "speed_limit" || sign == tags.end())
+        continue;
+      const int64_t id = Id(e, "id", "relation");
+      bool bad = false;
+      std::string why;
+      const auto limit = ParseSpeedLimit(sign->second, &bad, &why);
+      if (bad) Fail("relation " + std::to_string(id) + " sign_type", why);
+      if (limit) speed_limits_[id] = *limit;
+    }
+  }
+
+  // The lowest speed limit among a lanelet's regulatory elements, else its `speed_limit`
+  // tag (as Autoware's Lanelet2 maps carry it; km/h without a unit).
+  std::optional<double> LaneletSpeedLimit(const pugi::xml_node& e, const std::map<std::string, std::string>& tags,
+                                          const std::string& where) const {
+    std::optional<double> limit;
+    for (const pugi::xml_node& m : e.children("member")) {
+      if (std::string_view(m.attribute("role").value()) != "regulatory_element") continue;
+      int64_t ref = 0;
+      if (!ParseInt64(m.attribute("ref").value(), &ref)) continue;
+      const auto it = speed_limits_.find(ref);
+      if (it != speed_limits_.end()) limit = limit ? std::min(*limit, it->second) : it->second;
+    }
+    if (limit) return limit;
+    const auto tag = tags.find("speed_limit");
+    if (tag == tags.end()) return std::nullopt;
+    bool bad = false;
+    std::string why;
+    const auto parsed = ParseSpeedLimit(tag->second, &bad, &why);
+    if (bad) Fail(where + " speed_limit", why);
+    return parsed;
+  }
+
   void ReadLanelets(const pugi::xml_node& osm) {
     for (const pugi::xml_node& e : osm.children("relation")) {
       if (Deleted(e)) continue;
@@ -321,6 +394,7 @@ class OsmReader {
       ll.id = Id(e, "id", "relation");
       const std::string where = "relation " + std::to_string(ll.id);
       if (tags.count("subtype")) ll.subtype = tags.at("subtype");
+      ll.speed_limit_mps = LaneletSpeedLimit(e, tags, where);
       ll.left = *Member(e, where, "left", true);
       ll.right = *Member(e, where, "right", true);
       Align(&ll.left, &ll.right);
@@ -375,6 +449,7 @@ class OsmReader {
       seg.right_boundary = ll.right.points;
       seg.left_mark_type = MarkType(ways_.at(ll.left.way), ll.left.reversed);
       seg.right_mark_type = MarkType(ways_.at(ll.right.way), ll.right.reversed);
+      seg.speed_limit_mps = ll.speed_limit_mps;
       map->lane_segments.push_back(std::move(seg));
       DrivableArea area{ll.id, ll.left.points};
       area.boundary.insert(area.boundary.end(), ll.right.points.rbegin(), ll.right.points.rend());
@@ -413,6 +488,7 @@ class OsmReader {
   std::unordered_map<int64_t, Vec2> nodes_;  // metres, map frame
   std::unordered_map<int64_t, OsmWay> ways_;
   std::vector<Lanelet> lanelets_;  // by id
+  std::unordered_map<int64_t, double> speed_limits_;  // speed_limit regulatory elements, m/s
 };
 
 // ---------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@
 #include <zstd.h>
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 
@@ -166,7 +167,7 @@ class Decoder {
   size_t pos_ = 0;
 };
 
-Map DecodeMap(Decoder& d) {
+Map DecodeMap(Decoder& d, uint32_t version) {
   Map map;
   map.lane_segments.resize(d.Count(8));
   for (auto& lane : map.lane_segments) {
@@ -184,6 +185,11 @@ Map DecodeMap(Decoder& d) {
     lane.successors = d.Ids();
     lane.left_neighbor = d.OptI64();
     lane.right_neighbor = d.OptI64();
+    if (version >= 2) {
+      lane.speed_limit_mps = d.OptF64();
+      if (lane.speed_limit_mps && !(*lane.speed_limit_mps > 0 && std::isfinite(*lane.speed_limit_mps)))
+        d.Fail("lane " + std::to_string(lane.id) + ": speed limit must be positive and finite");
+    }
   }
   map.crossings.resize(d.Count(8));
   for (auto& c : map.crossings) {
@@ -202,7 +208,7 @@ Map DecodeMap(Decoder& d) {
 
 }  // namespace
 
-std::string EncodeMap(const Map& map) {
+std::string EncodeMap(const Map& map, uint32_t version) {
   Encoder e;
   e.U32(static_cast<uint32_t>(map.lane_segments.size()));
   for (const auto& lane : map.lane_segments) {
@@ -218,6 +224,7 @@ std::string EncodeMap(const Map& map) {
     e.Ids(lane.successors);
     e.OptI64(lane.left_neighbor);
     e.OptI64(lane.right_neighbor);
+    if (version >= 2) e.OptF64(lane.speed_limit_mps);
   }
   e.U32(static_cast<uint32_t>(map.crossings.size()));
   for (const auto& c : map.crossings) {
@@ -281,8 +288,11 @@ std::string EncodeScenario(const Scenario& s, uint32_t map_index) {
 
 // ---- writer ------------------------------------------------------------------------------
 
-ShardWriter::ShardWriter(std::string path, int zstd_level)
-    : file_(std::move(path)), zstd_level_(zstd_level) {
+ShardWriter::ShardWriter(std::string path, int zstd_level, uint32_t version)
+    : file_(std::move(path)), zstd_level_(zstd_level), version_(version) {
+  if (version < kOldestShardVersion || version > kShardVersion)
+    throw ConfigError("shard version", std::to_string(version) + ": this build writes " +
+                      std::to_string(kOldestShardVersion) + " to " + std::to_string(kShardVersion));
   out_ = std::fopen(file_.temp_path().c_str(), "wb");
   if (!out_) throw Error(file_.path() + ": cannot write: " + std::strerror(errno));
   const std::string zeros(kHeaderSize, '\0');  // the header is filled in by Finish()
@@ -319,7 +329,7 @@ void ShardWriter::Add(const Scenario& scenario) {
     if (it != map_by_pointer_.end()) {
       map_index = it->second;
     } else {
-      std::string raw = EncodeMap(*scenario.map);
+      std::string raw = EncodeMap(*scenario.map, version_);
       auto found = map_by_content_.find(raw);
       if (found != map_by_content_.end()) {
         map_index = found->second;
@@ -357,7 +367,7 @@ void ShardWriter::Finish() {
 
   Encoder header;
   header.bytes().append(kMagic, 8);
-  header.U32(kShardVersion);
+  header.U32(version_);
   header.U32(kHeaderSize);
   header.U64(scene_entries_.size());
   header.U64(map_entries_.size());
@@ -401,9 +411,11 @@ ShardReader::ShardReader(std::string path) : path_(std::move(path)) {
     Decoder h(header, path_, "header");
     for (int i = 0; i < 8; ++i) h.U8();
     const uint32_t version = h.U32();
-    if (version != kShardVersion)
+    if (version < kOldestShardVersion || version > kShardVersion)
       close_and_throw("header", "unsupported version " + std::to_string(version) + " (this build reads " +
+                                    std::to_string(kOldestShardVersion) + " to " +
                                     std::to_string(kShardVersion) + ")");
+    version_ = version;
     if (h.U32() != kHeaderSize) close_and_throw("header", "bad header size");
     const uint64_t num_scenes = h.U64(), num_maps = h.U64(), index_offset = h.U64();
     if (h.U32() != Crc32(header.data(), 40)) close_and_throw("header", "checksum mismatch");
@@ -461,7 +473,7 @@ std::shared_ptr<const Map> ShardReader::MapAt(uint32_t index, const std::string&
     const std::string map_what = "map " + std::to_string(index);
     const std::string raw = ReadRecord(maps_[index], map_what);
     Decoder d(raw, path_, map_what);
-    map_cache_[index] = std::make_shared<const Map>(DecodeMap(d));
+    map_cache_[index] = std::make_shared<const Map>(DecodeMap(d, version_));
   }
   return map_cache_[index];
 }

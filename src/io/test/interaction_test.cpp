@@ -235,6 +235,51 @@ TEST(InteractionMap, ReversedSolidDashedWaySwapsItsLines) {
   EXPECT_EQ(l100.left_mark_type, "DASH_SOLID_WHITE");
 }
 
+TEST(InteractionMap, SpeedLimitsFromRegulatoryElementsAndTags) {
+  // 100 references two speed_limit regulatory elements (50 km/h and 30 mph: the lower wins)
+  // and also has a tag the elements override; 101 has only the tag (no unit: km/h); 102
+  // references a sign code (unknown); 103 has nothing.
+  auto with = [](std::string xml, int lanelet, const std::string& extra) {
+    const std::string head = "<relation id=\"" + std::to_string(lanelet) + "\">";
+    xml.replace(xml.find(head), head.size(), head + extra);
+    return xml;
+  };
+  auto element = [](int id, const std::string& sign) {
+    return "<relation id=\"" + std::to_string(id) +
+           "\"><tag k=\"type\" v=\"regulatory_element\"/><tag k=\"subtype\" v=\"speed_limit\"/>"
+           "<tag k=\"sign_type\" v=\"" + sign + "\"/></relation>\n";
+  };
+  auto ref = [](int id) {
+    return "<member type=\"relation\" ref=\"" + std::to_string(id) + "\" role=\"regulatory_element\"/>";
+  };
+  std::string xml = LocalMapXml();
+  xml = with(xml, 100, ref(900) + ref(901) + "<tag k=\"speed_limit\" v=\"100\"/>");
+  xml = with(xml, 101, "<tag k=\"speed_limit\" v=\"36\"/>");
+  xml = with(xml, 102, ref(902));
+  xml.replace(xml.find("</osm>"), 6, element(900, "50 km/h") + element(901, "30 mph") +
+                                         element(902, "de274-50") + "</osm>");
+  const fs::path dir = TempDir("interaction_speed_limits");
+  Write(dir / "limits.osm", xml);
+  const auto map = ReadLanelet2Map((dir / "limits.osm").string());
+  ASSERT_TRUE(Lane(*map, 100).speed_limit_mps.has_value());
+  EXPECT_NEAR(*Lane(*map, 100).speed_limit_mps, 30 * 0.44704, 1e-12);  // 13.41 < 13.89
+  ASSERT_TRUE(Lane(*map, 101).speed_limit_mps.has_value());
+  EXPECT_NEAR(*Lane(*map, 101).speed_limit_mps, 10.0, 1e-12);
+  EXPECT_FALSE(Lane(*map, 102).speed_limit_mps.has_value());
+  EXPECT_FALSE(Lane(*map, 103).speed_limit_mps.has_value());
+
+  std::string bad_unit = xml;
+  bad_unit.replace(bad_unit.find("30 mph"), 6, "30 knots");
+  Write(dir / "bad_unit.osm", bad_unit);
+  ExpectInputError([&] { ReadLanelet2Map((dir / "bad_unit.osm").string()); },
+                   {"bad_unit.osm", "relation 901 sign_type", "unknown speed unit 'knots'"});
+  std::string bad_tag = xml;
+  bad_tag.replace(bad_tag.find("v=\"36\""), 6, "v=\"0\"");
+  Write(dir / "bad_tag.osm", bad_tag);
+  ExpectInputError([&] { ReadLanelet2Map((dir / "bad_tag.osm").string()); },
+                   {"bad_tag.osm", "relation 101 speed_limit", "positive speed"});
+}
+
 TEST(InteractionMap, MalformedOsmNamesFileAndProblem) {
   const std::string real = ReadFileText(InteractionOsm());
   const fs::path dir = TempDir("interaction_bad_osm");

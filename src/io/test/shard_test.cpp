@@ -31,6 +31,7 @@ std::shared_ptr<Map> SmallMap(double offset) {
   a.successors = {2};
   a.left_neighbor = 3;
   a.left_mark_type = "DASHED_WHITE";
+  a.speed_limit_mps = 13.89;
   LaneSegment b = a;
   b.id = 2;
   b.is_intersection = true;
@@ -38,6 +39,7 @@ std::shared_ptr<Map> SmallMap(double offset) {
   b.predecessors = {1};
   b.successors.clear();
   b.left_neighbor.reset();
+  b.speed_limit_mps.reset();
   map->lane_segments = {a, b};
   Crossing c;
   c.id = 7;
@@ -122,6 +124,36 @@ TEST(Shard, RoundTripsScenesAndSharesMaps) {
   EXPECT_FALSE(r.ReadScene(1).tracks[1].states[0].valid);
   EXPECT_EQ(r.ReadScene(1).tracks[1].width_m, std::nullopt);
   EXPECT_THROW(r.ReadScene(5), std::out_of_range);
+}
+
+TEST(Shard, ReadsVersionOneWithoutSpeedLimits) {
+  // A version-1 shard (what builds before the speed limits wrote) still reads: its lanes
+  // have no speed limit and everything else is the same. Version 2 keeps the limit.
+  const std::string dir = TempDir();
+  const Scenario scene = SmallScene("a", SmallMap(0));
+  for (uint32_t version : {1u, 2u}) {
+    const std::string path = dir + "/v" + std::to_string(version) + ".cdshard";
+    {
+      ShardWriter w(path, 3, version);
+      w.Add(scene);
+      w.Finish();
+    }
+    const Scenario back = ShardReader(path).ReadScene(0);
+    ASSERT_NE(back.map, nullptr);
+    const auto& lanes = back.map->lane_segments;
+    ASSERT_EQ(lanes.size(), 2u);
+    if (version == 1) {
+      EXPECT_FALSE(lanes[0].speed_limit_mps.has_value());
+      Map without = *scene.map;
+      for (auto& lane : without.lane_segments) lane.speed_limit_mps.reset();
+      EXPECT_EQ(EncodeMap(*back.map), EncodeMap(without));
+    } else {
+      ASSERT_TRUE(lanes[0].speed_limit_mps.has_value());
+      EXPECT_DOUBLE_EQ(*lanes[0].speed_limit_mps, 13.89);
+      EXPECT_FALSE(lanes[1].speed_limit_mps.has_value());
+    }
+  }
+  EXPECT_THROW(ShardWriter(dir + "/v3.cdshard", 3, 3), ConfigError);
 }
 
 TEST(Shard, SourceFileOfLeavesOtherPathsAlone) {

@@ -313,12 +313,16 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.y = s0.y;
   ego.heading = s0.heading;
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
-  run.target_speed_mps = options.target_speed_mps >= 0
-                             ? options.target_speed_mps
-                             : std::clamp(ego.v, options.scene.min_auto_speed_mps, options.scene.max_auto_speed_mps);
-
   const LaneGraph graph(scenario.map);
-  if (!ChooseRoute(graph, span, options, &run)) {
+  const bool routed = ChooseRoute(graph, span, options, &run);
+  if (options.target_speed_mps >= 0) {
+    run.target_speed_mps = options.target_speed_mps;
+    run.target_speed_source = "given";
+  } else {
+    run.target_speed_mps = planner::AutoTargetSpeed(ego.v, routed && !run.route.empty() ? graph.Find(run.route.front()) : nullptr,
+                                                    options.scene, &run.target_speed_source);
+  }
+  if (!routed) {
     run.ego.push_back(ego);
     run.agents.policy = ToString(options.agents);
     run.logged_ego = *span.ego_track;

@@ -162,6 +162,7 @@ void SetRunIdentity(const SimRun& run, RunMetrics* out) {
   m.num_cycles = static_cast<int>(run.cycles.size());
   m.duration_s = (run.ego.size() - 1) * run.dt_s;
   m.target_speed_mps = run.target_speed_mps;
+  m.target_speed_source = run.target_speed_source;
 }
 
 // Whether a corner of the box lies off the drivable surface (beyond the tolerance).
@@ -425,6 +426,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["logged_progress_m"] = Num(m.logged_progress_m);
   j["progress_ratio"] = Num(m.progress_ratio);
   j["target_speed_mps"] = m.target_speed_mps;
+  j["target_speed_source"] = m.target_speed_source;
   j["mean_speed_mps"] = m.mean_speed_mps;
   j["max_speed_mps"] = m.max_speed_mps;
   j["comfort"] = {{"comfortable", m.comfortable},
@@ -542,6 +544,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.logged_progress_m = num(j, "logged_progress_m", std::numeric_limits<double>::quiet_NaN());
   m.progress_ratio = num(j, "progress_ratio", std::numeric_limits<double>::quiet_NaN());
   m.target_speed_mps = num(j, "target_speed_mps", 0);
+  if (j.contains("target_speed_source")) m.target_speed_source = str(j, "target_speed_source");  // older files: none
   m.mean_speed_mps = num(j, "mean_speed_mps", 0);
   m.max_speed_mps = num(j, "max_speed_mps", 0);
   const nlohmann::json& c = field(j, "comfort");

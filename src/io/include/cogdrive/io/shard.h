@@ -2,7 +2,7 @@
 // random access by index.
 //
 // File layout (all integers little-endian):
-//   header  48 bytes: magic "CDSHARD\0", u32 version (kShardVersion), u32 header size (48),
+//   header  48 bytes: magic "CDSHARD\0", u32 version (kShardVersion; 1 is still read), u32 header size (48),
 //           u64 scene count, u64 map count, u64 index offset, u32 CRC-32 of the preceding
 //           40 bytes, u32 reserved (0)
 //   records map and scene records in the order they were added, each one zstd frame of the
@@ -41,7 +41,10 @@
 
 namespace cogdrive::io {
 
-inline constexpr uint32_t kShardVersion = 1;
+// Version 2 adds each lane's speed limit (an optional f64 after its right neighbour);
+// readers still read version 1 (no speed limits).
+inline constexpr uint32_t kShardVersion = 2;
+inline constexpr uint32_t kOldestShardVersion = 1;
 inline constexpr const char* kShardExtension = ".cdshard";
 
 // A shard's scenes carry source_path "FILE#INDEX" (ShardReader::ReadScene). The file a
@@ -50,13 +53,16 @@ std::string ShardScenePath(const std::string& shard_path, int index);
 std::string SourceFileOf(const std::string& source_path);
 
 // Binary encodings of one record (uncompressed), exposed for tests and tools.
-std::string EncodeMap(const Map& map);
+// `version` 1 leaves out the lanes' speed limits (for readers of older builds).
+std::string EncodeMap(const Map& map, uint32_t version = kShardVersion);
 std::string EncodeScenario(const Scenario& scenario, uint32_t map_index);
 
 class ShardWriter {
  public:
-  // zstd_level: 1 (fast) .. 19 (small); 3 is zstd's default trade-off.
-  explicit ShardWriter(std::string path, int zstd_level = 3);
+  // zstd_level: 1 (fast) .. 19 (small); 3 is zstd's default trade-off. version:
+  // kOldestShardVersion .. kShardVersion (an older one for readers of older builds; what
+  // it cannot hold, such as speed limits in version 1, is left out). Throws ConfigError.
+  explicit ShardWriter(std::string path, int zstd_level = 3, uint32_t version = kShardVersion);
   ~ShardWriter();  // without Finish(): the temporary is removed, nothing appears at path
   ShardWriter(const ShardWriter&) = delete;
   ShardWriter& operator=(const ShardWriter&) = delete;
@@ -76,6 +82,7 @@ class ShardWriter {
   AtomicFile file_;
   std::FILE* out_ = nullptr;
   int zstd_level_;
+  uint32_t version_;
   uint64_t offset_ = 0;
   std::vector<Entry> map_entries_, scene_entries_;
   std::unordered_map<const Map*, uint32_t> map_by_pointer_;
@@ -110,6 +117,7 @@ class ShardReader {
 
   std::string path_;
   int fd_ = -1;
+  uint32_t version_ = kShardVersion;
   std::vector<Entry> maps_, scenes_;
   mutable std::mutex mutex_;
   mutable std::vector<std::shared_ptr<const Map>> map_cache_;

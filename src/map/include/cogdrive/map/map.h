@@ -30,6 +30,9 @@ struct LaneSegment {
   std::vector<int64_t> successors;
   std::optional<int64_t> left_neighbor;
   std::optional<int64_t> right_neighbor;
+  // The legal speed limit (m/s) where the source gives one: SUMO lane `speed`, Lanelet2
+  // `speed_limit` regulatory elements and lanelet tags. Argoverse 2 maps carry none.
+  std::optional<double> speed_limit_mps;
 };
 
 // A pedestrian crossing: two roughly parallel edges of two points each.

@@ -18,16 +18,17 @@
 #include "cogdrive/core/fields.h"
 #include "cogdrive/core/forecast.h"
 #include "cogdrive/core/scenario.h"
+#include "cogdrive/map/map.h"
 #include "cogdrive/planner/problem.h"
 
 namespace cogdrive::planner {
 
 struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   std::string ego_id;              // empty: the scenario's ego track (AV2: "AV")
-  double target_speed_mps = -1.0;  // desired speed; < 0: the ego's speed clamped to
-                                   // [min_auto_speed_mps, max_auto_speed_mps]
+  double target_speed_mps = -1.0;  // desired speed; < 0: AutoTargetSpeed
   double min_auto_speed_mps = 3.0;
-  double max_auto_speed_mps = 15.0;
+  double max_auto_speed_mps = 15.0;  // the automatic target's ceiling where the map has no limit
+  bool use_speed_limits = true;      // the ego lane's speed limit, where the map has one, is the ceiling
   double lane_search_radius_m = 5.0;  // the ego's lane: nearest (with heading) within this
   double route_length_m = 150.0;      // route ahead of the ego along successors, m
   double intersection_widening_m = 1.0;  // virtual lane boundaries in junctions moved out (CorridorFromRoute)
@@ -46,6 +47,7 @@ struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   static void VisitFields(Self& o, F& f) {
     f("min_auto_speed_mps", o.min_auto_speed_mps);
     f("max_auto_speed_mps", o.max_auto_speed_mps);
+    f("use_speed_limits", o.use_speed_limits);
     f("lane_search_radius_m", o.lane_search_radius_m);
     f("route_length_m", o.route_length_m);
     f("intersection_widening_m", o.intersection_widening_m);
@@ -65,6 +67,14 @@ std::vector<std::string> NearbyAgents(const Scenario& scenario, int step,
 // planner's nominal, PlanningProblem::ego_forecast), then NearbyAgents.
 std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
                                         const ScenarioProblemOptions& options);
+
+// The desired speed (m/s) when the run gives none: the ego's speed `ego_speed_mps`, clamped
+// to [min_auto_speed_mps, ceiling]. The ceiling is the speed limit of `ego_lane` (the lane
+// the ego starts on) where the map gives one and options.use_speed_limits, else
+// max_auto_speed_mps (Argoverse 2 maps carry no limits). A ceiling below the minimum wins.
+// *source (optional) says which: "speed limit" or "ego speed".
+double AutoTargetSpeed(double ego_speed_mps, const LaneSegment* ego_lane,
+                       const ScenarioProblemOptions& options, std::string* source = nullptr);
 
 // The ego track's id under `options` (options.ego_id or the scenario's ego track).
 std::string EgoId(const Scenario& scenario, const ScenarioProblemOptions& options);

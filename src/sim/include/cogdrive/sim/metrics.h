@@ -128,6 +128,7 @@ struct RunMetrics {
   double logged_progress_m = std::numeric_limits<double>::quiet_NaN();  // NaN: no logged ego
   double progress_ratio = std::numeric_limits<double>::quiet_NaN();
   double target_speed_mps = 0.0;
+  std::string target_speed_source;  // "given", "speed limit", "ego speed" (SimRun)
   // Speed and comfort.
   double mean_speed_mps = 0.0, max_speed_mps = 0.0;
   double min_lon_accel = 0.0, max_lon_accel = 0.0, max_abs_lat_accel = 0.0;
