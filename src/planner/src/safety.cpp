@@ -219,6 +219,11 @@ LimitReport CheckLimits(const Trajectory& trajectory, const VehicleLimits& limit
     r.acceleration_margin = std::min(r.acceleration_margin, note(m, "acceleration", p.t));
     m = steer_max - std::abs(p.steering);
     r.steering_margin = std::min(r.steering_margin, note(m, "steering", p.t));
+    if (i > 0) {  // the lateral-acceleration bound at this speed (reachable from the last point)
+      const TrajectoryPoint& o = trajectory[i - 1];
+      m = SteeringBoundAt(limits, geometry, p.v, o.steering, p.t - o.t) - std::abs(p.steering);
+      r.steering_margin = std::min(r.steering_margin, note(m, "lateral acceleration", p.t));
+    }
     m = limits.max_curvature - std::abs(std::tan(p.steering)) / geometry.wheelbase_m;
     r.curvature_margin = std::min(r.curvature_margin, note(m, "curvature", p.t));
     if (i + 1 < trajectory.size()) {
@@ -289,7 +294,8 @@ Trajectory MaxBrakingAlongPath(const EgoState& ego, const Polyline& path, int nu
     double steer_next = std::atan(kappa * geometry.wheelbase_m);
     steer_next = std::clamp(steer_next, steering - limits.max_steering_rate * dt,
                             steering + limits.max_steering_rate * dt);
-    steer_next = std::clamp(steer_next, -steer_max, steer_max);
+    const double steer_at = SteeringBoundAt(limits, geometry, v_next, steering, dt);  // at the next speed
+    steer_next = std::clamp(steer_next, -steer_at, steer_at);
     p.jerk = (a_next - a) / dt;
     p.steering_rate = (steer_next - steering) / dt;
     out.push_back(p);

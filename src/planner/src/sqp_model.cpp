@@ -24,8 +24,10 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
       if (!ui.allFinite()) ui.setZero();
       const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / dt);
       const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / dt);
-      const double wlo = std::max(-L.max_steering_rate, (-steer_max - zi[kDelta]) / dt);
-      const double whi = std::min(L.max_steering_rate, (steer_max - zi[kDelta]) / dt);
+      // The steering bound at the next node's speed (v + dt a, exactly what Step gives).
+      const double steer_next = SteeringBoundAt(L, opt.geometry, zi[kV] + dt * zi[kA], zi[kDelta], dt);
+      const double wlo = std::max(-L.max_steering_rate, (-steer_next - zi[kDelta]) / dt);
+      const double whi = std::min(L.max_steering_rate, (steer_next - zi[kDelta]) / dt);
       ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
       ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
     }
@@ -34,7 +36,8 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
     const int p = nodes[i].parent;
     StateVector zn = Step((*zout)[p], (*uout)[p], dt, opt.geometry.wheelbase_m);
     zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
-    zn[kDelta] = std::clamp(zn[kDelta], -steer_max, steer_max);
+    const double steer_at = SteeringBoundAt(L, opt.geometry, zn[kV], (*zout)[p][kDelta], dt);
+    zn[kDelta] = std::clamp(zn[kDelta], -steer_at, steer_at);
     zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
     (*zout)[i] = zn;
   }
@@ -142,8 +145,12 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     q.Q.setZero();
     q.q.setZero();
     q.soft.clear();
-    q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_max;
-    q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_max;
+    // Steering within the lateral-acceleration bound at the iterate's speed (reachable from
+    // its parent's steering; node 0 is the fixed start).
+    const double steer_i =
+        i == 0 ? steer_max : SteeringBoundAt(L, opt.geometry, zi[kV], zb[node.parent][kDelta], opt.dt_s);
+    q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_i;
+    q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_i;
     q.u_lower << -L.max_jerk, -L.max_steering_rate;
     q.u_upper << L.max_jerk, L.max_steering_rate;
     const double w = node.weight;

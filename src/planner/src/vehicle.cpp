@@ -22,6 +22,8 @@ bool VehicleLimits::IsValid(std::string* why) const {
     return Fail(why, "limits.max_steering_rad: must be in (0, 1.5)");
   if (!Positive(max_steering_rate)) return Fail(why, "limits.max_steering_rate: must be > 0");
   if (!Positive(max_curvature)) return Fail(why, "limits.max_curvature: must be > 0");
+  if (!(max_lateral_acceleration >= 0) || !std::isfinite(max_lateral_acceleration))
+    return Fail(why, "limits.max_lateral_acceleration: must be >= 0 (0: no bound)");
   return true;
 }
 
@@ -33,6 +35,15 @@ bool EgoGeometry::IsValid(std::string* why) const {
 
 double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry) {
   return std::min(limits.max_steering_rad, std::atan(limits.max_curvature * geometry.wheelbase_m));
+}
+
+double SteeringBoundAt(const VehicleLimits& limits, const EgoGeometry& geometry, double v,
+                       double from, double dt) {
+  const double bound = SteeringBound(limits, geometry);
+  if (!(limits.max_lateral_acceleration > 0) || !(v > 0)) return bound;
+  const double lateral = std::atan(limits.max_lateral_acceleration * geometry.wheelbase_m / (v * v));
+  const double reachable = std::abs(from) - limits.max_steering_rate * dt;
+  return std::min(bound, std::max(lateral, reachable));
 }
 
 StateVector ToState(const EgoState& ego) {

@@ -687,6 +687,23 @@ TEST(Planner, AFastEgoPointingOutOfItsLaneIsAllowedTheSwingOfStraightening) {
   EXPECT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
   // It straightens: the heading is back within 1 deg of the lane's by the horizon's end.
   EXPECT_LT(std::abs(s.execute.back().heading), 1.0 * kPi / 180.0);
+  // Within the lateral-acceleration limit (v^2 tan(steering) / wheelbase, 8 m/s^2): without
+  // it the plan straightened at 15.7 m/s^2, which no car's tyres give.
+  double lateral = 0.0;
+  for (const TrajectoryPoint& q : s.execute)
+    lateral = std::max(lateral, q.v * q.v * std::abs(std::tan(q.steering)) / o.geometry.wheelbase_m);
+  EXPECT_LE(lateral, o.limits.max_lateral_acceleration + 1e-6);
+  EXPECT_GT(lateral, 0.5 * o.limits.max_lateral_acceleration);  // it does use it
+  EXPECT_TRUE(CheckLimits(s.execute, o.limits, o.geometry).within_limits);
+  // The limit checks see a trajectory that breaks it.
+  Trajectory swerve = s.execute;
+  for (TrajectoryPoint& q : swerve) {  // a steady -0.1 rad: 14 m/s^2 at 20 m/s
+    q.steering = -0.1;
+    q.steering_rate = 0.0;
+  }
+  const LimitReport r = CheckLimits(swerve, o.limits, o.geometry);
+  EXPECT_FALSE(r.within_limits);
+  EXPECT_NE(r.first_violation.find("lateral acceleration"), std::string::npos) << r.first_violation;
 }
 
 // A lane 3.6 m wide with cars parked along its right edge, 0.3 m into the lane: the gap

@@ -41,7 +41,6 @@ EgoSample PlantStep(const EgoSample& s, double jerk, double steering_rate, doubl
                     const planner::VehicleLimits& lim, const planner::EgoGeometry& geo) {
   const double j = std::clamp(jerk, -lim.max_jerk, lim.max_jerk);
   const double sr = std::clamp(steering_rate, -lim.max_steering_rate, lim.max_steering_rate);
-  const double steer_max = planner::SteeringBound(lim, geo);
   EgoSample n = s;
   const double h = 0.5 * dt;
   for (int sub = 0; sub < 2; ++sub) {
@@ -50,6 +49,7 @@ EgoSample PlantStep(const EgoSample& s, double jerk, double steering_rate, doubl
     n.heading = WrapAngle(n.heading + h * n.v * std::tan(n.steering) / geo.wheelbase_m);
     n.v = std::clamp(n.v + h * n.acceleration, 0.0, lim.max_speed_mps);
     n.acceleration = std::clamp(n.acceleration + h * j, -lim.max_deceleration, lim.max_acceleration);
+    const double steer_max = planner::SteeringBoundAt(lim, geo, n.v, n.steering, h);  // at the new speed
     n.steering = std::clamp(n.steering + h * sr, -steer_max, steer_max);
     // At rest the brakes hold the car: no negative acceleration accumulates.
     if (n.v <= 0.0 && n.acceleration < 0.0) n.acceleration = 0.0;

@@ -7,7 +7,8 @@
 //   v'   = v + dt a                     heading' = heading + dt v tan(steering) / wheelbase
 //   a'   = a + dt jerk                  steering' = steering + dt steering_rate
 // (x, y) is the box centre; the zero-slip form is adequate at the 0.1 s scale. Acceleration,
-// steering and speed are linear in the inputs, so their limits hold exactly along a rollout.
+// steering and speed are linear in the inputs, so their limits hold exactly along a rollout;
+// the lateral-acceleration limit is a steering bound at each node's speed (SteeringBoundAt).
 #pragma once
 
 #include <string>
@@ -26,6 +27,12 @@ struct VehicleLimits : Fields<VehicleLimits> {
   double max_steering_rad = 0.6;       // |steering| <= this (about 34 deg)
   double max_steering_rate = 0.5;      // |d steering/dt| <= this, rad/s
   double max_curvature = 0.2;          // 1/m; with the wheelbase it caps |steering| too
+  // v^2 |tan(steering)| / wheelbase <= this, m/s^2 (0: no bound): about what tyres give on
+  // dry asphalt (0.8 g). Without it the kinematic bicycle turned at 29 m/s^2 at 30 m/s. 0.5 g,
+  // where a kinematic bicycle stops being a consistent model (Polack et al., IV 2017), made
+  // more fallbacks (docs/PLANNER.md, *A lateral-acceleration limit*). Lane following stays
+  // below it: the speed reference's curve cap is 3 m/s^2.
+  double max_lateral_acceleration = 8.0;
   bool IsValid(std::string* why) const;
   // The field list (core/fields.h; config files, PlannerOptions' "limits.*").
   template <class Self, class F>
@@ -37,6 +44,7 @@ struct VehicleLimits : Fields<VehicleLimits> {
     f("max_steering_rad", o.max_steering_rad);
     f("max_steering_rate", o.max_steering_rate);
     f("max_curvature", o.max_curvature);
+    f("max_lateral_acceleration", o.max_lateral_acceleration);
   }
 };
 
@@ -49,6 +57,12 @@ struct EgoGeometry {
 
 // The steering bound implied by max_steering_rad and max_curvature.
 double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry);
+// The steering bound at speed v (m/s): SteeringBound, lowered to what
+// max_lateral_acceleration allows at v. `from` (rad): the steering a step of dt (s) earlier;
+// the bound is never below what the steering rate limit can reach from it, so a car that
+// speeds up in a bend unwinds its steering at the rate limit instead of being clamped.
+double SteeringBoundAt(const VehicleLimits& limits, const EgoGeometry& geometry, double v,
+                       double from = 0.0, double dt = 0.0);
 
 StateVector ToState(const EgoState& ego);
 // z' = f(z, u) as above.
