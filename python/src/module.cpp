@@ -101,6 +101,12 @@ void BindMap(py::module_& m) {
         for (size_t i = 0; i < map.lane_segments.size(); ++i) a.mutable_data()[i] = map.lane_segments[i].is_intersection;
         return a;
       }, "bool [L]")
+      .def_property_readonly("speed_limits", [](const Map& map) {
+        py::array_t<double> a(map.lane_segments.size());
+        for (size_t i = 0; i < map.lane_segments.size(); ++i)
+          a.mutable_data()[i] = map.lane_segments[i].speed_limit_mps.value_or(std::numeric_limits<double>::quiet_NaN());
+        return a;
+      }, "float64 [L]: speed limit, m/s; NaN where the map gives none (Argoverse 2 maps never do)")
       .def_property_readonly("centerlines", LaneField(&LaneSegment::centerline), "list of float64 [n, 2] per lane, in the direction of travel")
       .def_property_readonly("left_boundaries", LaneField(&LaneSegment::left_boundary), "list of float64 [n, 2] per lane")
       .def_property_readonly("right_boundaries", LaneField(&LaneSegment::right_boundary), "list of float64 [n, 2] per lane")

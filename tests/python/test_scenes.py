@@ -33,6 +33,7 @@ def test_av2_scene_matches_inspect(folder):
     assert len(m.centerlines) == len(m.lane_ids) == len(m.successors)
     assert all(c.ndim == 2 and c.shape[1] == 2 and len(c) >= 2 for c in m.centerlines)
     assert m.crossings.shape == (ref["num_crossings"], 2, 2, 2)
+    assert m.speed_limits.shape == (len(m.lane_ids),) and np.all(np.isnan(m.speed_limits))  # AV2: none
 
 
 def test_iter_scenarios_matches_inspect(av2_dir, interaction_dir):
