@@ -42,6 +42,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!NonNegative(speed_ramp_deceleration)) return Fail(why, "speed_ramp_deceleration: must be >= 0");
   if (!NonNegative(speed_up_acceleration) || !NonNegative(speed_up_jerk))
     return Fail(why, "speed_up_acceleration/speed_up_jerk: must be >= 0 (0: a step to the desired speed)");
+  if (!NonNegative(braking_onset_jerk)) return Fail(why, "braking_onset_jerk: must be >= 0 (0: off)");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");

@@ -277,6 +277,22 @@ struct Planner::Impl {
     const size_t k = SpeedUpIndex(step);
     return v_ref >= speed_up[k] - 1e-9 ? speed_up_accel[k] : 0.0;
   }
+  // The braking onset's floor under the speed reference at node step (braking_onset_jerk):
+  // v_0 + a_0 t - J t^2 / 2 with a_0 = min(a_0, 0), and its acceleration in *a (m/s, m/s^2);
+  // -inf when off.
+  double BrakingOnsetFloor(int step, double* a) const {
+    const double J = opt.braking_onset_jerk, t = step * opt.dt_s, a0 = std::min(z_init[kA], 0.0);
+    if (!(J > 0)) return -kInf;
+    // The onset's deceleration grows to speed_ramp_deceleration (D), then stays there.
+    const double D = std::max(opt.speed_ramp_deceleration, -a0);
+    const double t1 = std::max(0.0, (D + a0) / J);  // when a0 - J t reaches -D
+    if (t <= t1) {
+      *a = a0 - J * t;
+      return z_init[kV] + a0 * t - 0.5 * J * t * t;
+    }
+    *a = -D;
+    return z_init[kV] + a0 * t1 - 0.5 * J * t1 * t1 - D * (t - t1);
+  }
   size_t SpeedUpIndex(int step) const {
     return std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
   }

@@ -265,6 +265,35 @@ TEST(Planner, TheSpeedUpProfileStartsGently) {
   EXPECT_GT(step_v, gentle_v);
 }
 
+// A start faster than desired (16 m/s for 10) on a free road: the ramp down starts as a step
+// in acceleration, met at the jerk limit; braking_onset_jerk eases into it.
+TEST(Planner, ABrakingOnsetEasesIntoTheRampDown) {
+  auto drive = [](double onset_jerk, double* max_jerk) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.braking_onset_jerk = onset_jerk;
+    Planner planner(o);
+    PlanningProblem q = OneAgentAhead(16.0, -10, 400, "far", 4.5, 1.8, 300.0, 10.0);
+    q.desired_speed_mps = 10.0;
+    *max_jerk = 0.0;
+    for (int cycle = 0; cycle < 30; ++cycle) {
+      const PlanSummary s = planner.Plan(q);
+      EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+      const TrajectoryPoint& n = s.execute[1];
+      *max_jerk = std::max(*max_jerk, std::abs(n.acceleration - q.ego.acceleration) / 0.1);
+      q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+    }
+    return q.ego.v;
+  };
+  double eased_jerk = 0, step_jerk = 0;
+  const double eased_v = drive(2.0, &eased_jerk), step_v = drive(PlannerOptions{}.braking_onset_jerk, &step_jerk);
+  EXPECT_LE(eased_jerk, 3.0);  // 1.5 x braking_onset_jerk
+  EXPECT_GE(step_jerk, 5.0);
+  EXPECT_LT(eased_v, 16.0 - 2.0);         // it does slow down,
+  EXPECT_NEAR(eased_v, step_v, 1.0) << step_jerk;  // about as the step does after 3 s
+}
+
 TEST(Planner, ClosedLoopReplanIsWarmStarted) {
   PlannerOptions o;
   o.time_budget_s = 10.0;

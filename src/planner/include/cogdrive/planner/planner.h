@@ -143,6 +143,13 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // fallbacks, against 11/12, 1.33, 0) for 2 more comfortable runs (docs/PLANNER.md).
   double speed_up_acceleration = 2.0;  // m/s^2
   double speed_up_jerk = 0.0;          // m/s^3
+  // braking_onset_jerk > 0: the speed reference never falls faster than a braking onset from
+  // the ego's start: a = min(a_0, 0) - J t down to -max(speed_ramp_deceleration, -a_0), then
+  // that deceleration (the acceleration cost then refers to the onset's a where it is the
+  // reference). The ramp down to a lower desired speed and the curve cap's deceleration
+  // otherwise start as a step in acceleration, which the QP meets at the jerk limit. 0: off
+  // (measured, not kept: docs/PLANNER.md *A braking onset*).
+  double braking_onset_jerk = 0.0;     // m/s^3
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -234,6 +241,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("speed_ramp_deceleration", o.speed_ramp_deceleration);
   f("speed_up_acceleration", o.speed_up_acceleration);
   f("speed_up_jerk", o.speed_up_jerk);
+  f("braking_onset_jerk", o.braking_onset_jerk);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);
