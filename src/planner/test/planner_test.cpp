@@ -235,62 +235,57 @@ TEST(Planner, AWarmStartFromAFallbackGivesUpEarly) {
   EXPECT_LT(early, late);
 }
 
+// Replans `cycles` times on a free road from speed v0 towards v_des, the ego moved to each
+// plan's next state; *max_jerk: the largest executed |da/dt|. Returns the final speed.
+double DriveFreeRoad(const PlannerOptions& o, double v0, double v_des, int cycles, double* max_jerk) {
+  Planner planner(o);
+  PlanningProblem q = OneAgentAhead(v0, -10, 400, "far", 4.5, 1.8, 300.0, 10.0);
+  q.desired_speed_mps = v_des;
+  *max_jerk = 0.0;
+  for (int cycle = 0; cycle < cycles; ++cycle) {
+    const PlanSummary s = planner.Plan(q);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    const TrajectoryPoint& n = s.execute[1];
+    *max_jerk = std::max(*max_jerk, std::abs(n.acceleration - q.ego.acceleration) / 0.1);
+    q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+  }
+  return q.ego.v;
+}
+
+PlannerOptions FreeRoadOptions() {
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  return o;
+}
+
 // A standstill start on a free road, replanned for 4 s: with the speed-up profile the
 // executed jerk stays near speed_up_jerk and the ego still gets going; without it the step
 // to the desired speed is met at the jerk limit.
 TEST(Planner, TheSpeedUpProfileStartsGently) {
-  auto drive = [](double speed_up_jerk, double* max_jerk) {
-    PlannerOptions o;
-    o.time_budget_s = 0.0;
-    o.work_budget_qp_iterations = 2000;
-    o.speed_up_jerk = speed_up_jerk;
-    Planner planner(o);
-    PlanningProblem q = OneAgentAhead(0.0, -10, 400, "far", 4.5, 1.8, 300.0, 10.0);
-    q.desired_speed_mps = 8.0;
-    *max_jerk = 0.0;
-    for (int cycle = 0; cycle < 40; ++cycle) {
-      const PlanSummary s = planner.Plan(q);
-      EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
-      const TrajectoryPoint& n = s.execute[1];
-      *max_jerk = std::max(*max_jerk, std::abs(n.acceleration - q.ego.acceleration) / 0.1);
-      q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
-    }
-    return q.ego.v;
-  };
+  PlannerOptions gentle = FreeRoadOptions();
+  gentle.speed_up_jerk = 2.0;
   double gentle_jerk = 0, step_jerk = 0;
-  const double gentle_v = drive(2.0, &gentle_jerk), step_v = drive(PlannerOptions{}.speed_up_jerk, &step_jerk);
+  const double gentle_v = DriveFreeRoad(gentle, 0.0, 8.0, 40, &gentle_jerk);
+  const double step_v = DriveFreeRoad(FreeRoadOptions(), 0.0, 8.0, 40, &step_jerk);
   EXPECT_LE(gentle_jerk, 3.0);  // 1.5 x speed_up_jerk: the QP trades a little
   EXPECT_GE(step_jerk, 7.9);
   EXPECT_GT(gentle_v, 5.0);
   EXPECT_GT(step_v, gentle_v);
 }
 
-// A start faster than desired (16 m/s for 10) on a free road: the ramp down starts as a step
-// in acceleration, met at the jerk limit; braking_onset_jerk eases into it.
+// A start faster than desired (16 m/s for 10) on a free road, replanned for 3 s: the ramp
+// down starts as a step in acceleration, met at the jerk limit; braking_onset_jerk eases
+// into it.
 TEST(Planner, ABrakingOnsetEasesIntoTheRampDown) {
-  auto drive = [](double onset_jerk, double* max_jerk) {
-    PlannerOptions o;
-    o.time_budget_s = 0.0;
-    o.work_budget_qp_iterations = 2000;
-    o.braking_onset_jerk = onset_jerk;
-    Planner planner(o);
-    PlanningProblem q = OneAgentAhead(16.0, -10, 400, "far", 4.5, 1.8, 300.0, 10.0);
-    q.desired_speed_mps = 10.0;
-    *max_jerk = 0.0;
-    for (int cycle = 0; cycle < 30; ++cycle) {
-      const PlanSummary s = planner.Plan(q);
-      EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
-      const TrajectoryPoint& n = s.execute[1];
-      *max_jerk = std::max(*max_jerk, std::abs(n.acceleration - q.ego.acceleration) / 0.1);
-      q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
-    }
-    return q.ego.v;
-  };
+  PlannerOptions eased = FreeRoadOptions();
+  eased.braking_onset_jerk = 2.0;
   double eased_jerk = 0, step_jerk = 0;
-  const double eased_v = drive(2.0, &eased_jerk), step_v = drive(PlannerOptions{}.braking_onset_jerk, &step_jerk);
+  const double eased_v = DriveFreeRoad(eased, 16.0, 10.0, 30, &eased_jerk);
+  const double step_v = DriveFreeRoad(FreeRoadOptions(), 16.0, 10.0, 30, &step_jerk);
   EXPECT_LE(eased_jerk, 3.0);  // 1.5 x braking_onset_jerk
   EXPECT_GE(step_jerk, 5.0);
-  EXPECT_LT(eased_v, 16.0 - 2.0);         // it does slow down,
+  EXPECT_LT(eased_v, 16.0 - 2.0);                  // it does slow down,
   EXPECT_NEAR(eased_v, step_v, 1.0) << step_jerk;  // about as the step does after 3 s
 }
 
