@@ -18,6 +18,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/map/map.h"
+#include "cogdrive/predict/baselines.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
@@ -338,6 +339,29 @@ TEST(SimClosedLoop, TreePlannerAvoidsTheLowProbabilityCrossingSingleModeHitsIt) 
   EXPECT_GT(mt.progress_m, 25.0);
   for (const CycleRecord& c : tree.cycles) EXPECT_GE(c.num_modes, 2);
   for (const CycleRecord& c : single.cycles) EXPECT_LE(c.num_modes, 1);
+}
+
+// Without a target speed the ego keeps its start speed, up to its lane's speed limit where
+// the map has one (metrics.json says which).
+TEST(SimClosedLoop, TheAutomaticTargetSpeedStopsAtTheLanesSpeedLimit) {
+  Scenario scene = CrossingScene();  // the ego at 10 m/s along lane 1
+  predict::ConstantVelocityPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 0.2;
+  const RunMetrics free_run = ComputeMetrics(RunClosedLoop(scene, predictor, o));
+  EXPECT_DOUBLE_EQ(free_run.target_speed_mps, 10.0);
+  EXPECT_EQ(free_run.target_speed_source, "ego speed");
+  auto map = std::make_shared<Map>(*scene.map);
+  for (auto& lane : map->lane_segments) lane.speed_limit_mps = 8.0;
+  scene.map = map;
+  const RunMetrics limited = ComputeMetrics(RunClosedLoop(scene, predictor, o));
+  EXPECT_DOUBLE_EQ(limited.target_speed_mps, 8.0);
+  EXPECT_EQ(limited.target_speed_source, "speed limit");
+  o.scene.use_speed_limits = false;
+  EXPECT_DOUBLE_EQ(ComputeMetrics(RunClosedLoop(scene, predictor, o)).target_speed_mps, 10.0);
+  o.target_speed_mps = 6.0;
+  EXPECT_EQ(ComputeMetrics(RunClosedLoop(scene, predictor, o)).target_speed_source, "given");
 }
 
 TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
