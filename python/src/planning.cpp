@@ -3,6 +3,8 @@
 // the `cogdrive` Python package.
 #include <algorithm>
 #include <filesystem>
+#include <string>
+#include <type_traits>
 
 #include "bindings.h"
 #include "cogdrive/core/error.h"
@@ -143,38 +145,77 @@ void Render(const ScenePtr& scene, const py::object& path_obj, int t, bool futur
   canvas.WritePng(path);
 }
 
+// The fields of an options struct (core/fields.h) that Python can hold: numbers, bools and
+// strings (an enum such as PlannerOptions::backend is left to the config files).
+template <class V>
+constexpr bool kPythonField = std::is_arithmetic_v<V> || std::is_same_v<V, std::string>;
+
+// Every top-level field of T as a read-write property, and fields() / set(name, value) for
+// all of them, nested ones by their dotted config name ("weights.jerk"): the one field list
+// the config files use, so a new option reaches Python without another list here.
+template <class T, class Cls>
+void BindFields(Cls& cls) {
+  T probe;
+  probe.ForEachField([&](const char* name, auto& probe_value) {
+    using V = std::decay_t<decltype(probe_value)>;
+    const std::string key = name;
+    if constexpr (kPythonField<V>) {
+      if (key.find('.') != std::string::npos) return;
+      cls.def_property(
+          name,
+          [key](const T& o) {
+            V out{};
+            o.ForEachField([&](const char* k, const auto& v) {
+              if constexpr (std::is_same_v<std::decay_t<decltype(v)>, V>)
+                if (key == k) out = v;
+            });
+            return out;
+          },
+          [key](T& o, V value) {
+            o.ForEachField([&](const char* k, auto& v) {
+              if constexpr (std::is_same_v<std::decay_t<decltype(v)>, V>)
+                if (key == k) v = value;
+            });
+          });
+    }
+  });
+  cls.def("fields", [](const T& o) {
+    py::dict out;
+    o.ForEachField([&](const char* k, const auto& v) {
+      if constexpr (kPythonField<std::decay_t<decltype(v)>>) out[k] = v;
+    });
+    return out;
+  }, "dict: every option by its config-file name (nested ones dotted, e.g. 'weights.jerk')");
+  cls.def("set", [](T& o, const std::string& key, py::object value) {
+    bool found = false;
+    o.ForEachField([&](const char* k, auto& v) {
+      using V = std::decay_t<decltype(v)>;
+      if constexpr (kPythonField<V>) {
+        if (key != k) return;
+        found = true;
+        try {
+          v = value.cast<V>();
+        } catch (const py::cast_error&) {
+          throw ConfigError(key, "expected a " + std::string(py::str(py::type::of(py::cast(v)).attr("__name__"))) +
+                                     ", got " + std::string(py::str(value)));
+        }
+      }
+    });
+    if (!found) throw ConfigError(key, "no such option (fields() lists them)");
+  }, py::arg("name"), py::arg("value"), "Sets one option by its config-file name; raises ConfigError for an unknown name or a wrong type.");
+}
+
 void BindPlannerOptions(py::module_& m) {
-  py::class_<planner::VehicleLimits>(m, "VehicleLimits", "The ego's limits (SI units, rad).")
-      .def(py::init<>())
-      .def_readwrite("max_speed_mps", &planner::VehicleLimits::max_speed_mps)
-      .def_readwrite("max_acceleration", &planner::VehicleLimits::max_acceleration)
-      .def_readwrite("max_deceleration", &planner::VehicleLimits::max_deceleration)
-      .def_readwrite("max_jerk", &planner::VehicleLimits::max_jerk)
-      .def_readwrite("max_steering_rad", &planner::VehicleLimits::max_steering_rad)
-      .def_readwrite("max_steering_rate", &planner::VehicleLimits::max_steering_rate)
-      .def_readwrite("max_curvature", &planner::VehicleLimits::max_curvature);
-  py::class_<planner::PlannerOptions>(m, "PlannerOptions",
+  py::class_<planner::VehicleLimits> limits(m, "VehicleLimits", "The ego's limits (SI units, rad; cogdrive/planner/vehicle.h).");
+  limits.def(py::init<>());
+  BindFields<planner::VehicleLimits>(limits);
+  py::class_<planner::PlannerOptions> options(m, "PlannerOptions",
       "The trajectory-tree planner's options (cogdrive/planner/planner.h; defaults as there: a "
       "wall-clock budget of time_budget_s; set time_budget_s = 0 and work_budget_qp_iterations "
-      "for a deterministic budget).")
-      .def(py::init<>())
-      .def_readwrite("horizon_steps", &planner::PlannerOptions::horizon_steps)
-      .def_readwrite("dt_s", &planner::PlannerOptions::dt_s)
-      .def_readwrite("branch_time_s", &planner::PlannerOptions::branch_time_s)
-      .def_readwrite("replan_period_s", &planner::PlannerOptions::replan_period_s)
-      .def_readwrite("clearance_m", &planner::PlannerOptions::clearance_m)
-      .def_readwrite("corridor_margin_m", &planner::PlannerOptions::corridor_margin_m)
-      .def_readwrite("risk_beta", &planner::PlannerOptions::risk_beta)
-      .def_readwrite("max_back_off_m", &planner::PlannerOptions::max_back_off_m)
-      .def_readwrite("back_off_hold_s", &planner::PlannerOptions::back_off_hold_s)
-      .def_readwrite("min_mode_probability", &planner::PlannerOptions::min_mode_probability)
-      .def_readwrite("max_branches", &planner::PlannerOptions::max_branches)
-      .def_readwrite("max_sqp_iterations", &planner::PlannerOptions::max_sqp_iterations)
-      .def_readwrite("max_sqp_iterations_warm", &planner::PlannerOptions::max_sqp_iterations_warm)
-      .def_readwrite("time_budget_s", &planner::PlannerOptions::time_budget_s)
-      .def_readwrite("work_budget_qp_iterations", &planner::PlannerOptions::work_budget_qp_iterations)
-      .def_readwrite("num_candidates", &planner::PlannerOptions::num_candidates)
-      .def_readwrite("limits", &planner::PlannerOptions::limits);
+      "for a deterministic budget). Every top-level option is a property; nested ones through "
+      "set('weights.jerk', 8.0) and fields().");
+  options.def(py::init<>()).def_readwrite("limits", &planner::PlannerOptions::limits);
+  BindFields<planner::PlannerOptions>(options);
 }
 
 void BindPlanResult(py::module_& m) {

@@ -97,3 +97,23 @@ def test_render(tmp_path):
     assert len(set(sizes.values())) == 3  # three different pictures
     with pytest.raises(cogdrive.Error, match="step"):
         cogdrive.render(scene, str(tmp_path / "x.png"), t=10_000)
+
+
+def test_every_planner_option_reaches_python():
+    """The options' one field list (the config files') is what Python sees: every top-level
+    option a property, nested ones through set()/fields(), bad names and types refused."""
+    o = cogdrive.PlannerOptions()
+    fields = o.fields()
+    assert "braking_onset_jerk" in fields and "weights.jerk" in fields and "limits.max_lateral_acceleration" in fields
+    for name, value in fields.items():
+        if "." not in name:
+            assert getattr(o, name) == value
+    o.speed_up_jerk = 3.0
+    o.set("weights.jerk", 8.0)
+    o.limits.max_lateral_acceleration = 6.0
+    after = o.fields()
+    assert (after["speed_up_jerk"], after["weights.jerk"], after["limits.max_lateral_acceleration"]) == (3.0, 8.0, 6.0)
+    with pytest.raises(cogdrive.ConfigError, match="no such option"):
+        o.set("weights.nope", 1.0)
+    with pytest.raises(cogdrive.ConfigError, match="max_branches"):
+        o.set("max_branches", "three")
