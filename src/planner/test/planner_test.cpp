@@ -252,41 +252,43 @@ double DriveFreeRoad(const PlannerOptions& o, double v0, double v_des, int cycle
   return q.ego.v;
 }
 
-PlannerOptions FreeRoadOptions() {
-  PlannerOptions o;
-  o.time_budget_s = 0.0;
-  o.work_budget_qp_iterations = 2000;
-  return o;
+// A shaped start against the default's step: both driven on the free road from v0 towards
+// v_des; the executed jerk and the final speed of each.
+struct ShapedStart {
+  double shaped_jerk = 0, step_jerk = 0, shaped_v = 0, step_v = 0;
+};
+ShapedStart CompareWithTheStep(void (*shape)(PlannerOptions*), double v0, double v_des, int cycles) {
+  PlannerOptions step;
+  step.time_budget_s = 0.0;
+  step.work_budget_qp_iterations = 2000;
+  PlannerOptions shaped = step;
+  shape(&shaped);
+  ShapedStart r;
+  r.shaped_v = DriveFreeRoad(shaped, v0, v_des, cycles, &r.shaped_jerk);
+  r.step_v = DriveFreeRoad(step, v0, v_des, cycles, &r.step_jerk);
+  return r;
 }
 
 // A standstill start on a free road, replanned for 4 s: with the speed-up profile the
 // executed jerk stays near speed_up_jerk and the ego still gets going; without it the step
 // to the desired speed is met at the jerk limit.
 TEST(Planner, TheSpeedUpProfileStartsGently) {
-  PlannerOptions gentle = FreeRoadOptions();
-  gentle.speed_up_jerk = 2.0;
-  double gentle_jerk = 0, step_jerk = 0;
-  const double gentle_v = DriveFreeRoad(gentle, 0.0, 8.0, 40, &gentle_jerk);
-  const double step_v = DriveFreeRoad(FreeRoadOptions(), 0.0, 8.0, 40, &step_jerk);
-  EXPECT_LE(gentle_jerk, 3.0);  // 1.5 x speed_up_jerk: the QP trades a little
-  EXPECT_GE(step_jerk, 7.9);
-  EXPECT_GT(gentle_v, 5.0);
-  EXPECT_GT(step_v, gentle_v);
+  const ShapedStart r = CompareWithTheStep([](PlannerOptions* o) { o->speed_up_jerk = 2.0; }, 0.0, 8.0, 40);
+  EXPECT_LE(r.shaped_jerk, 3.0);  // 1.5 x speed_up_jerk: the QP trades a little
+  EXPECT_GE(r.step_jerk, 7.9);
+  EXPECT_GT(r.shaped_v, 5.0);
+  EXPECT_GT(r.step_v, r.shaped_v);
 }
 
 // A start faster than desired (16 m/s for 10) on a free road, replanned for 3 s: the ramp
 // down starts as a step in acceleration, met at the jerk limit; braking_onset_jerk eases
 // into it.
 TEST(Planner, ABrakingOnsetEasesIntoTheRampDown) {
-  PlannerOptions eased = FreeRoadOptions();
-  eased.braking_onset_jerk = 2.0;
-  double eased_jerk = 0, step_jerk = 0;
-  const double eased_v = DriveFreeRoad(eased, 16.0, 10.0, 30, &eased_jerk);
-  const double step_v = DriveFreeRoad(FreeRoadOptions(), 16.0, 10.0, 30, &step_jerk);
-  EXPECT_LE(eased_jerk, 3.0);  // 1.5 x braking_onset_jerk
-  EXPECT_GE(step_jerk, 5.0);
-  EXPECT_LT(eased_v, 16.0 - 2.0);                  // it does slow down,
-  EXPECT_NEAR(eased_v, step_v, 1.0) << step_jerk;  // about as the step does after 3 s
+  const ShapedStart r = CompareWithTheStep([](PlannerOptions* o) { o->braking_onset_jerk = 2.0; }, 16.0, 10.0, 30);
+  EXPECT_LE(r.shaped_jerk, 3.0);  // 1.5 x braking_onset_jerk
+  EXPECT_GE(r.step_jerk, 5.0);
+  EXPECT_LT(r.shaped_v, 16.0 - 2.0);                      // it does slow down,
+  EXPECT_NEAR(r.shaped_v, r.step_v, 1.0) << r.step_jerk;  // about as the step does after 3 s
 }
 
 TEST(Planner, ClosedLoopReplanIsWarmStarted) {
