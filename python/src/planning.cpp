@@ -196,8 +196,10 @@ void BindFields(Cls& cls) {
         try {
           v = value.cast<V>();
         } catch (const py::cast_error&) {
-          throw ConfigError(key, "expected a " + std::string(py::str(py::type::of(py::cast(v)).attr("__name__"))) +
-                                     ", got " + std::string(py::str(value)));
+          const char* what = std::is_same_v<V, bool> ? "true or false"
+                             : std::is_same_v<V, std::string> ? "a string"
+                             : std::is_integral_v<V> ? "an integer" : "a number";
+          throw ConfigError(key, std::string("expected ") + what + ", got " + std::string(py::str(value)));
         }
       }
     });

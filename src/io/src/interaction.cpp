@@ -10,7 +10,7 @@
 //   stairs lanelets are dropped. Each lane is also one drivable-area polygon (Lanelet2 has no
 //   separate drivable area; their union is the road). Mark types: see MarkType.
 // - Speed limits: a lanelet's speed_limit regulatory elements (their sign_type, the lowest
-//   when several), else its speed_limit tag; see ParseSpeedLimit. Lanelet2's defaults by
+//   when several), else its speed_limit tag; see OsmReader::SpeedLimit. Lanelet2's defaults by
 //   subtype and location are not inferred: no tag, no limit.
 // - Scenes: one per case (case_id files) from the case's first frame; otherwise windows of
 //   observed+future frames every window_stride frames from the recording's first frame, wholly
@@ -128,33 +128,6 @@ struct Lanelet {
   Polyline centerline;  // from a `centerline` member, else derived
   std::optional<double> speed_limit_mps;  // its speed_limit regulatory elements, else its tag
 };
-
-// A Lanelet2 speed limit: a number with an optional unit ("50 km/h", "30 mph", "13.9 mps",
-// "13.9 m/s"; no unit: km/h, as Lanelet2 reads it), in m/s. nullopt for a traffic-sign code
-// that does not start with a digit ("de274-50": country-specific, Lanelet2's traffic rules
-// decode it; here the limit stays unknown). Anything else that starts with a digit but is
-// not one of these is bad input (*why says what).
-std::optional<double> ParseSpeedLimit(std::string_view text, bool* bad, std::string* why) {
-  *bad = false;
-  text = Trim(text);
-  if (text.empty() || !(std::isdigit(static_cast<unsigned char>(text.front())) || text.front() == '.'))
-    return std::nullopt;
-  size_t n = 0;
-  while (n < text.size() && (std::isdigit(static_cast<unsigned char>(text[n])) || text[n] == '.')) ++n;
-  double value = 0;
-  if (!ParseDouble(text.substr(0, n), &value) || !(value > 0) || !std::isfinite(value)) {
-    *bad = true;
-    *why = "expected a positive speed, got " + Quoted(text);
-    return std::nullopt;
-  }
-  const std::string_view unit = Trim(text.substr(n));
-  if (unit.empty() || unit == "km/h" || unit == "kmh" || unit == "kph") return value / 3.6;
-  if (unit == "mph") return value * 0.44704;
-  if (unit == "mps" || unit == "m/s") return value;
-  *bad = true;
-  *why = "unknown speed unit " + Quoted(unit) + " (km/h, kmh, kph, mph, mps, m/s)";
-  return std::nullopt;
-}
 
 // Lanelet2 line types -> Argoverse 2 mark types. line_thin / line_thick with subtype
 // solid, dashed, solid_solid, dashed_dashed, solid_dashed, dashed_solid -> SOLID_, DASHED_,
@@ -343,6 +316,27 @@ class OsmReader {
     return bound;
   }
 
+  // A Lanelet2 speed limit, in m/s: a number with an optional unit ("50 km/h", "30 mph",
+  // "13.9 mps", "13.9 m/s"; no unit: km/h, as Lanelet2 reads it). nullopt for a traffic-sign
+  // code that does not start with a digit ("de274-50": country-specific, Lanelet2's traffic
+  // rules decode it; here the limit stays unknown). Anything else that starts with a digit
+  // but is not one of these fails, naming `where`.
+  std::optional<double> SpeedLimit(std::string_view text, const std::string& where) const {
+    text = Trim(text);
+    auto digit = [](char c) { return std::isdigit(static_cast<unsigned char>(c)) || c == '.'; };
+    if (text.empty() || !digit(text.front())) return std::nullopt;
+    size_t n = 0;
+    while (n < text.size() && digit(text[n])) ++n;
+    double value = 0;
+    if (!ParseDouble(text.substr(0, n), &value) || !(value > 0) || !std::isfinite(value))
+      Fail(where, "expected a positive speed, got " + Quoted(text));
+    const std::string_view unit = Trim(text.substr(n));
+    if (unit.empty() || unit == "km/h" || unit == "kmh" || unit == "kph") return value / 3.6;
+    if (unit == "mph") return value * 0.44704;
+    if (unit == "mps" || unit == "m/s") return value;
+    Fail(where, "unknown speed unit " + Quoted(unit) + " (km/h, kmh, kph, mph, mps, m/s)");
+  }
+
   // Regulatory elements of subtype speed_limit with a sign_type tag (Lanelet2's
   // RegulatoryElementTagging); a sign_type that is a sign code leaves the limit unknown.
   void ReadSpeedLimits(const pugi::xml_node& osm) {
@@ -354,11 +348,8 @@ class OsmReader {
           subtype->second != "speed_limit" || sign == tags.end())
         continue;
       const int64_t id = Id(e, "id", "relation");
-      bool bad = false;
-      std::string why;
-      const auto limit = ParseSpeedLimit(sign->second, &bad, &why);
-      if (bad) Fail("relation " + std::to_string(id) + " sign_type", why);
-      if (limit) speed_limits_[id] = *limit;
+      if (const auto limit = SpeedLimit(sign->second, "relation " + std::to_string(id) + " sign_type"))
+        speed_limits_[id] = *limit;
     }
   }
 
@@ -377,11 +368,7 @@ class OsmReader {
     if (limit) return limit;
     const auto tag = tags.find("speed_limit");
     if (tag == tags.end()) return std::nullopt;
-    bool bad = false;
-    std::string why;
-    const auto parsed = ParseSpeedLimit(tag->second, &bad, &why);
-    if (bad) Fail(where + " speed_limit", why);
-    return parsed;
+    return SpeedLimit(tag->second, where + " speed_limit");
   }
 
   void ReadLanelets(const pugi::xml_node& osm) {

@@ -259,42 +259,42 @@ struct Planner::Impl {
   // speed v against `modes`, over the agents the ego is responsible for; along `path` of
   // nominal_paths (-1: the lane reference).
   double ChainClearance(double v, const std::vector<int>& modes, int path = -1);
-  // The speed the cost tracks at arc length s (m along ref) and node step: the desired speed,
-  // reached from a faster start at speed_ramp_deceleration, capped on curves (m/s; the cap
-  // knows the ego's start: ReferencePath::SetStart).
-  double SpeedReference(double s, int step) const {
-    double v = v_des;
-    if (!speed_up.empty())
-      v = speed_up[SpeedUpIndex(step)];
-    else if (opt.speed_ramp_deceleration > 0)
-      v = std::max(v, z_init[kV] - opt.speed_ramp_deceleration * step * opt.dt_s);
-    return std::min(v, ref.SpeedCap(s));
-  }
-  // The acceleration the cost refers to at a node whose speed reference is v_ref: the
-  // speed-up profile's while it is the reference, else 0 (m/s^2).
-  double AccelerationReference(double v_ref, int step) const {
-    if (speed_up.empty()) return 0.0;
-    const size_t k = SpeedUpIndex(step);
-    return v_ref >= speed_up[k] - 1e-9 ? speed_up_accel[k] : 0.0;
+  // What the cost tracks at arc length s (m along ref) and node step: the speed (m/s) and
+  // the acceleration (m/s^2). The speed: the desired speed, reached from a faster start at
+  // speed_ramp_deceleration (or along the speed-up profile from a slower one), capped on
+  // curves (the cap knows the ego's start: ReferencePath::SetStart), and never below the
+  // braking onset (BrakingOnsetFloor). The acceleration: the speed-up profile's or the
+  // onset's where that is the speed reference, else 0; (v, a) referenced alike, the QP
+  // follows the shaped profile instead of front-loading it.
+  struct SpeedTarget {
+    double v = 0.0, a = 0.0;
+  };
+  SpeedTarget Reference(double s, int step) const {
+    SpeedTarget r{v_des, 0.0};
+    const double cap = ref.SpeedCap(s);
+    if (!speed_up.empty()) {
+      const size_t k = std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
+      r = {speed_up[k], speed_up_accel[k]};
+    } else if (opt.speed_ramp_deceleration > 0) {
+      r.v = std::max(r.v, z_init[kV] - opt.speed_ramp_deceleration * step * opt.dt_s);
+    }
+    if (cap < r.v) r = {cap, 0.0};
+    double a_onset = 0.0;
+    const double onset = BrakingOnsetFloor(step, &a_onset);
+    if (onset > r.v) r = {onset, a_onset};
+    return r;
   }
   // The braking onset's floor under the speed reference at node step (braking_onset_jerk):
-  // v_0 + a_0 t - J t^2 / 2 with a_0 = min(a_0, 0), and its acceleration in *a (m/s, m/s^2);
-  // -inf when off.
+  // its deceleration grows from min(a_0, 0) at J to D = max(speed_ramp_deceleration, -a_0),
+  // then stays at D; the speed in m/s, its acceleration in *a (m/s^2); -inf when off.
   double BrakingOnsetFloor(int step, double* a) const {
     const double J = opt.braking_onset_jerk, t = step * opt.dt_s, a0 = std::min(z_init[kA], 0.0);
     if (!(J > 0)) return -kInf;
-    // The onset's deceleration grows to speed_ramp_deceleration (D), then stays there.
     const double D = std::max(opt.speed_ramp_deceleration, -a0);
     const double t1 = std::max(0.0, (D + a0) / J);  // when a0 - J t reaches -D
-    if (t <= t1) {
-      *a = a0 - J * t;
-      return z_init[kV] + a0 * t - 0.5 * J * t * t;
-    }
-    *a = -D;
-    return z_init[kV] + a0 * t1 - 0.5 * J * t1 * t1 - D * (t - t1);
-  }
-  size_t SpeedUpIndex(int step) const {
-    return std::min(static_cast<size_t>(std::max(step, 0)), speed_up.size() - 1);
+    const double tt = std::min(t, t1);
+    *a = t <= t1 ? a0 - J * t : -D;
+    return z_init[kV] + a0 * tt - 0.5 * J * tt * tt - D * (t - tt);
   }
   // The jerk-limited rise of the speed reference from a start slower than v_des
   // (speed_up_acceleration / speed_up_jerk), per step 0..N; empty: none (a start at or above

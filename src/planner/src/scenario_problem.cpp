@@ -118,19 +118,18 @@ std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int
                                   " has no usable corridor");
   problem.corridor = *corridor;
 
-  problem.desired_speed_mps = options.target_speed_mps >= 0
-                                  ? options.target_speed_mps
-                                  : AutoTargetSpeed(problem.ego.v, graph.Find(lane->lane_id), options);
+  problem.desired_speed_mps = TargetSpeed(options.target_speed_mps, problem.ego.v, graph.Find(lane->lane_id), options);
 
   problem.forecast = forecast;
   problem.ego_forecast = TakeEgoForecast(&problem.forecast, ego_id);
   return problem;
 }
 
-double AutoTargetSpeed(double ego_speed_mps, const LaneSegment* ego_lane,
-                       const ScenarioProblemOptions& options, std::string* source) {
+double TargetSpeed(double given_mps, double ego_speed_mps, const LaneSegment* ego_lane,
+                   const ScenarioProblemOptions& options, std::string* source) {
   const bool limited = options.use_speed_limits && ego_lane && ego_lane->speed_limit_mps;
-  if (source) *source = limited ? "speed limit" : "ego speed";
+  if (source) *source = given_mps >= 0 ? "given" : limited ? "speed limit" : "ego speed";
+  if (given_mps >= 0) return given_mps;
   const double ceiling = limited ? *ego_lane->speed_limit_mps : options.max_auto_speed_mps;
   return std::min(std::max(ego_speed_mps, options.min_auto_speed_mps), ceiling);
 }

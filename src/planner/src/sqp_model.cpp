@@ -174,19 +174,10 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // starts no earlier than the parent's segment.
     hints[i] = std::max(hints[i], hints[p]);
     const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
-    // The desired speed, reached from a faster start at speed_ramp_deceleration, capped on
-    // curves (ReferencePath::SpeedCap).
-    double v_ref = SpeedReference(pr.s, node.step);
-    // The acceleration cost is about the speed-up profile's acceleration while the profile
-    // is the reference (not capped by a curve): (v, a) referenced alike, the QP follows its
-    // jerk-limited rise instead of front-loading it. The same for a braking onset.
-    double a_ref = AccelerationReference(v_ref, node.step);
-    double a_onset = 0.0;
-    const double onset = BrakingOnsetFloor(node.step, &a_onset);
-    if (onset > v_ref) {
-      v_ref = onset;
-      a_ref = a_onset;
-    }
+    // The speed and acceleration the cost tracks (Reference: desired speed, ramp, speed-up
+    // profile, curve cap, braking onset).
+    const SpeedTarget target = Reference(pr.s, node.step);
+    const double v_ref = target.v, a_ref = target.a;
     const double dv = zi[kV] - v_ref, da = zi[kA] - a_ref;
     const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
     cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +

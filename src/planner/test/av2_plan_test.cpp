@@ -73,22 +73,24 @@ TEST_P(Av2PlanTest, PlansAtStep49WithConstantVelocityForecasts) {
   }
 }
 
-TEST(AutoTargetSpeed, TheLaneSpeedLimitIsTheCeilingWhereTheMapHasOne) {
+TEST(TargetSpeed, TheLaneSpeedLimitIsTheCeilingWhereTheMapHasOne) {
   ScenarioProblemOptions o;  // [3, 15] without a limit
   LaneSegment lane;
   std::string source;
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(25.0, &lane, o, &source), 15.0);  // AV2: no limit
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 25.0, &lane, o, &source), 15.0);  // AV2: no limit
   EXPECT_EQ(source, "ego speed");
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(1.0, nullptr, o), 3.0);
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 1.0, nullptr, o), 3.0);
   lane.speed_limit_mps = 27.8;  // a SUMO motorway lane
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(25.0, &lane, o, &source), 25.0);  // keeps its speed
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 25.0, &lane, o, &source), 25.0);  // keeps its speed
   EXPECT_EQ(source, "speed limit");
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(31.0, &lane, o), 27.8);             // eases to the limit
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 31.0, &lane, o), 27.8);             // eases to the limit
   lane.speed_limit_mps = 2.0;                                          // below the minimum
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(5.0, &lane, o), 2.0);
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 5.0, &lane, o), 2.0);
   o.use_speed_limits = false;
-  EXPECT_DOUBLE_EQ(AutoTargetSpeed(25.0, &lane, o, &source), 15.0);
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 25.0, &lane, o, &source), 15.0);
   EXPECT_EQ(source, "ego speed");
+  EXPECT_DOUBLE_EQ(TargetSpeed(6.0, 25.0, &lane, o, &source), 6.0);  // a given target wins
+  EXPECT_EQ(source, "given");
 }
 
 INSTANTIATE_TEST_SUITE_P(Scenes, Av2PlanTest, ::testing::ValuesIn(cogdrive::testing::kAv2Ids),

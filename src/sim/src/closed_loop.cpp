@@ -315,13 +315,9 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
   const LaneGraph graph(scenario.map);
   const bool routed = ChooseRoute(graph, span, options, &run);
-  if (options.target_speed_mps >= 0) {
-    run.target_speed_mps = options.target_speed_mps;
-    run.target_speed_source = "given";
-  } else {
-    run.target_speed_mps = planner::AutoTargetSpeed(ego.v, routed && !run.route.empty() ? graph.Find(run.route.front()) : nullptr,
-                                                    options.scene, &run.target_speed_source);
-  }
+  run.target_speed_mps =
+      planner::TargetSpeed(options.target_speed_mps, ego.v, routed && !run.route.empty() ? graph.Find(run.route.front()) : nullptr,
+                           options.scene, &run.target_speed_source);
   if (!routed) {
     run.ego.push_back(ego);
     run.agents.policy = ToString(options.agents);

@@ -25,7 +25,7 @@ namespace cogdrive::planner {
 
 struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   std::string ego_id;              // empty: the scenario's ego track (AV2: "AV")
-  double target_speed_mps = -1.0;  // desired speed; < 0: AutoTargetSpeed
+  double target_speed_mps = -1.0;  // desired speed; < 0: automatic (TargetSpeed)
   double min_auto_speed_mps = 3.0;
   double max_auto_speed_mps = 15.0;  // the automatic target's ceiling where the map has no limit
   bool use_speed_limits = true;      // the ego lane's speed limit, where the map has one, is the ceiling
@@ -68,13 +68,13 @@ std::vector<std::string> NearbyAgents(const Scenario& scenario, int step,
 std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
                                         const ScenarioProblemOptions& options);
 
-// The desired speed (m/s) when the run gives none: the ego's speed `ego_speed_mps`, clamped
-// to [min_auto_speed_mps, ceiling]. The ceiling is the speed limit of `ego_lane` (the lane
-// the ego starts on) where the map gives one and options.use_speed_limits, else
-// max_auto_speed_mps (Argoverse 2 maps carry no limits). A ceiling below the minimum wins.
-// *source (optional) says which: "speed limit" or "ego speed".
-double AutoTargetSpeed(double ego_speed_mps, const LaneSegment* ego_lane,
-                       const ScenarioProblemOptions& options, std::string* source = nullptr);
+// The desired speed (m/s): `given_mps` where >= 0 (*source "given"); else the ego's speed
+// `ego_speed_mps` clamped to [min_auto_speed_mps, ceiling], where the ceiling is the speed
+// limit of `ego_lane` (the lane the ego starts on) where the map gives one and
+// options.use_speed_limits ("speed limit"), else max_auto_speed_mps ("ego speed"; Argoverse 2
+// maps carry no limits). A ceiling below the minimum wins. *source is optional.
+double TargetSpeed(double given_mps, double ego_speed_mps, const LaneSegment* ego_lane,
+                   const ScenarioProblemOptions& options, std::string* source = nullptr);
 
 // The ego track's id under `options` (options.ego_id or the scenario's ego track).
 std::string EgoId(const Scenario& scenario, const ScenarioProblemOptions& options);

@@ -67,7 +67,7 @@ struct SimOptions : Fields<SimOptions> {
   std::string ego_id;           // empty: the scenario's ego track, else its focal track
   double start_s = 4.0;         // ego control starts at this time from the log's first step
   double duration_s = 6.0;      // closed-loop length (clipped to the end of the log)
-  double target_speed_mps = -1; // < 0: planner::AutoTargetSpeed (the ego's logged speed at
+  double target_speed_mps = -1; // < 0: planner::TargetSpeed (the ego's logged speed at
                                 // the start, clamped to [3, the start lane's speed limit or 15])
   std::vector<int64_t> route;   // lane ids of the reference route; empty: chosen at the start
   // How the route is chosen when `route` is empty: kLog, the mission route of the logged ego
@@ -159,7 +159,7 @@ struct SimRun {
   int start_step = 0, end_step = 0;
   double dt_s = 0.1;
   double target_speed_mps = 0;
-  std::string target_speed_source;  // "given", "speed limit" or "ego speed" (AutoTargetSpeed)
+  std::string target_speed_source;  // "given", "speed limit" or "ego speed" (planner::TargetSpeed)
   std::vector<int64_t> route;
   std::string route_source;        // "log", "map" or "given"
   planner::Corridor corridor;      // the reference route's corridor (fixed for the run)
