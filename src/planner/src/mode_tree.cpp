@@ -285,4 +285,109 @@ int Planner::Impl::BestBranch() const {
   return best;
 }
 
+void Planner::Impl::PrepareFollow(const JointForecast& f) {
+  follow_v.clear();
+  follow_a.clear();
+  const FollowOptions& F = opt.follow;
+  if (!F.enabled || M == 0 || K == 0) return;
+  constexpr double kAligned = 0.7;   // |cos| of the heading against the path's: drives along it
+  constexpr double kStanding = 1.0;  // m over the horizon: a standing mode (PrepareNudge's)
+  const double strip = 0.5 * opt.geometry.width_m + F.lateral_margin_m;
+  const double ego_half = 0.5 * opt.geometry.length_m;
+  const double room = opt.geometry.width_m + 2.0 * opt.clearance_m;  // to pass a standing agent
+  // Per mode and step, the agents in the strip: arc length of the centre, half extent along
+  // the path, speed along it.
+  struct Ahead {
+    double s, half, v;
+  };
+  std::vector<std::vector<Ahead>> ahead(static_cast<size_t>(K) * (N + 1));
+  for (int a = 0; a < M; ++a) {
+    if (!relevant[a]) continue;
+    for (int k = 0; k < K; ++k) {
+      int hint = ego_segment;
+      if (Distance(Agent(a, k, 0).box.center, Agent(a, k, N).box.center) < kStanding) {
+        // A standing agent is followed only where the lane leaves no room to pass it.
+        const AgentBox& ab = Agent(a, k, 0);
+        if (ab.yields) continue;
+        const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
+        const Vec2 tangent{pr.normal.y, -pr.normal.x};
+        double lo = kInf, hi = -kInf, along = 0.0;
+        for (const Vec2& c : ab.corners) {
+          lo = std::min(lo, Dot(c - pr.point, pr.normal));
+          hi = std::max(hi, Dot(c - pr.point, pr.normal));
+          along = std::max(along, std::abs(Dot(c - ab.box.center, tangent)));
+        }
+        if (lo >= strip || hi <= -strip || pr.left - hi >= room || lo + pr.right >= room) continue;
+        for (int n = 0; n <= N; ++n) ahead[static_cast<size_t>(k) * (N + 1) + n].push_back({pr.s, along, 0.0});
+        continue;
+      }
+      for (int n = 0; n <= N; ++n) {
+        const AgentBox& ab = Agent(a, k, n);
+        if (ab.yields) continue;
+        const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
+        const double d = ab.box.heading - pr.heading;
+        const double c = std::cos(d), sn = std::abs(std::sin(d));
+        if (c < kAligned) continue;
+        const double lateral_half = 0.5 * (ab.box.length_m * sn + ab.box.width_m * c);
+        if (std::abs(pr.lateral) - lateral_half >= strip) continue;
+        ahead[static_cast<size_t>(k) * (N + 1) + n].push_back(
+            {pr.s, 0.5 * (ab.box.length_m * c + ab.box.width_m * sn), ab.speed * c});
+      }
+    }
+  }
+  // Per mode, the ego's rollout behind its leaders.
+  const VehicleLimits& L = opt.limits;
+  const double dt = opt.dt_s, sqrt_ab = std::sqrt(F.acceleration_mps2 * F.comfortable_deceleration_mps2);
+  std::vector<double> vk(static_cast<size_t>(K) * (N + 1)), ak(vk.size());
+  std::vector<char> led(K, 0);
+  for (int k = 0; k < K; ++k) {
+    double s = corridor_start.s_start, v = z_init[kV];
+    for (int n = 0; n <= N; ++n) {
+      const size_t at = static_cast<size_t>(k) * (N + 1) + n;
+      const Ahead* leader = nullptr;
+      for (const Ahead& c : ahead[at])
+        if (c.s > s && (!leader || c.s - c.half < leader->s - leader->half)) leader = &c;
+      const double v_free = FreeReference(s, n).v;
+      double term = v < v_free && v_free > 0 ? 1.0 - std::pow(v / v_free, 4) : 0.0;
+      if (leader) {
+        led[k] = 1;
+        const double gap = std::max(leader->s - leader->half - s - ego_half, 0.1);
+        const double s_star = F.min_gap_m + std::max(0.0, v * F.headway_s + v * (v - leader->v) / (2.0 * sqrt_ab));
+        term -= (s_star / gap) * (s_star / gap);
+      }
+      double acc = std::clamp(F.acceleration_mps2 * term, -L.max_deceleration, F.acceleration_mps2);
+      if (v + acc * dt < 0.0) acc = -v / dt;
+      vk[at] = v;
+      ak[at] = acc;
+      const double v_next = v + acc * dt;
+      s += 0.5 * (v + v_next) * dt;
+      v = v_next;
+    }
+  }
+  if (std::none_of(led.begin(), led.end(), [](char c) { return c != 0; })) return;
+  // Rows: each branch over its own modes, probability-weighted; the root over every mode
+  // only when follow.root (measured: the root's mean over every mode slowed the ego behind
+  // a car that, in its less probable modes, waits).
+  const bool follow_root = F.root;
+  const size_t rows = branches.size() + 1;
+  follow_v.assign(rows * (N + 1), kInf);
+  follow_a.assign(rows * (N + 1), 0.0);
+  for (size_t r = follow_root ? 0 : 1; r < rows; ++r) {
+    const std::vector<int>& modes = r == 0 ? all_modes : branches[r - 1].modes;
+    if (std::none_of(modes.begin(), modes.end(), [&](int k) { return led[k] != 0; })) continue;
+    double total = 0.0;
+    for (int k : modes) total += f.mode_probabilities[k];
+    for (int n = 0; n <= N; ++n) {
+      double v = 0.0, acc = 0.0;
+      for (int k : modes) {
+        const double w = total > 0 ? f.mode_probabilities[k] / total : 1.0 / modes.size();
+        v += w * vk[static_cast<size_t>(k) * (N + 1) + n];
+        acc += w * ak[static_cast<size_t>(k) * (N + 1) + n];
+      }
+      follow_v[r * (N + 1) + n] = v;
+      follow_a[r * (N + 1) + n] = acc;
+    }
+  }
+}
+
 }  // namespace cogdrive::planner

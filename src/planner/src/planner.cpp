@@ -13,6 +13,7 @@ bool PlannerWeights::IsValid(std::string* why) const {
   if (!Positive(constraint_penalty)) return Fail(why, "weights.constraint_penalty: must be > 0");
   if (!NonNegative(nominal)) return Fail(why, "weights.nominal: must be >= 0");
   if (!NonNegative(comfort)) return Fail(why, "weights.comfort: must be >= 0");
+  if (!NonNegative(excess_jerk)) return Fail(why, "weights.excess_jerk: must be >= 0");
   return true;
 }
 
@@ -43,6 +44,11 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!NonNegative(speed_up_acceleration) || !NonNegative(speed_up_jerk))
     return Fail(why, "speed_up_acceleration/speed_up_jerk: must be >= 0 (0: a step to the desired speed)");
   if (!NonNegative(braking_onset_jerk)) return Fail(why, "braking_onset_jerk: must be >= 0 (0: off)");
+  if (!NonNegative(follow.headway_s) || !NonNegative(follow.min_gap_m) || !NonNegative(follow.lateral_margin_m))
+    return Fail(why, "follow.headway_s/min_gap_m/lateral_margin_m: must be >= 0");
+  if (!Positive(follow.acceleration_mps2) || !Positive(follow.comfortable_deceleration_mps2))
+    return Fail(why, "follow.acceleration_mps2/comfortable_deceleration_mps2: must be > 0");
+  if (!NonNegative(comfortable_jerk)) return Fail(why, "comfortable_jerk: must be >= 0");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -208,6 +214,7 @@ void Planner::Impl::Setup(const PlanningProblem& problem) {
   BuildTree();
   PrepareNominal(problem.ego_forecast);
   PrepareNudge(problem.forecast);
+  PrepareFollow(problem.forecast);
 }
 
 // An agent already in contact with the ego cannot be kept clear of: held to it, every plan

@@ -269,7 +269,16 @@ struct Planner::Impl {
   struct SpeedTarget {
     double v = 0.0, a = 0.0;
   };
-  SpeedTarget Reference(double s, int step) const {
+  // On branch `branch` (-1: the root) the follow reference's (PrepareFollow) where it is lower.
+  SpeedTarget Reference(double s, int step, int branch) const {
+    SpeedTarget r = FreeReference(s, step);
+    if (follow_v.empty()) return r;
+    const size_t row = static_cast<size_t>(branch + 1) * (N + 1) + std::clamp(step, 0, N);
+    if (follow_v[row] < r.v) r = {follow_v[row], follow_a[row]};
+    return r;
+  }
+  // The reference without a leader.
+  SpeedTarget FreeReference(double s, int step) const {
     SpeedTarget r{v_des, 0.0};
     const double cap = ref.SpeedCap(s);
     if (!speed_up.empty()) {
@@ -284,6 +293,11 @@ struct Planner::Impl {
     if (onset > r.v) r = {onset, a_onset};
     return r;
   }
+  // The follow reference (FollowOptions, planner.h) per row (0: the root, b + 1: branch b)
+  // and step 0..N: speed (m/s, +inf where the row's modes have no leader) and acceleration
+  // (m/s^2); empty when off or no mode has a leader.
+  std::vector<double> follow_v, follow_a;
+  void PrepareFollow(const JointForecast& f);
   // The braking onset's floor under the speed reference at node step (braking_onset_jerk):
   // its deceleration grows from min(a_0, 0) at J to D = max(speed_ramp_deceleration, -a_0),
   // then stays at D; the speed in m/s, its acceleration in *a (m/s^2); -inf when off.

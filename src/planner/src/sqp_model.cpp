@@ -160,6 +160,15 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       q.R(1, 1) = 2 * w * W.steering_rate;
       q.r.setZero();
       cost += w * (W.jerk * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
+      // Jerk beyond comfortable_jerk costs weights.excess_jerk (|j| - j_c)^2 (one-sided,
+      // taken where the iterate is beyond it, as the comfort term below).
+      const double excess = std::abs(ub[i][0]) - opt.comfortable_jerk;
+      if (W.excess_jerk > 0 && excess > 0) {
+        const double sign = ub[i][0] > 0 ? 1.0 : -1.0;
+        cost += w * W.excess_jerk * excess * excess;
+        q.R(0, 0) += 2 * w * W.excess_jerk;
+        q.r(0) -= 2 * w * W.excess_jerk * opt.comfortable_jerk * sign;
+      }
     } else {
       q.R.setIdentity();
       q.r.setZero();
@@ -176,7 +185,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     const ReferencePath::Point pr = ref.Project({zi[kX], zi[kY]}, &hints[i]);
     // The speed and acceleration the cost tracks (Reference: desired speed, ramp, speed-up
     // profile, curve cap, braking onset).
-    const SpeedTarget target = Reference(pr.s, node.step);
+    const SpeedTarget target = Reference(pr.s, node.step, node.branch);
     const double v_ref = target.v, a_ref = target.a;
     const double dv = zi[kV] - v_ref, da = zi[kA] - a_ref;
     const double dpsi = WrapAngle(zi[kPsi] - pr.heading);

@@ -863,6 +863,66 @@ TEST(Planner, TheComfortCostSoftensBraking) {
   EXPECT_GT(soft, plain + 0.2) << "plain " << plain << " soft " << soft;
 }
 
+TEST(Planner, TheExcessJerkCostLowersThePeakJerk) {
+  // The standing car of TheComfortCostSoftensBraking: the plain plan brakes into it at the
+  // jerk limit; with weights.excess_jerk the jerk beyond comfortable_jerk costs.
+  PlanningProblem problem;
+  problem.ego.v = 12.0;
+  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
+  problem.desired_speed_mps = 12.0;
+  problem.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack car;
+  car.id = "stopped";
+  car.modes = {AgentAlongPath({{27.0, 0.0}, {28.0, 0.0}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
+  problem.forecast.agents = {car};
+  auto peak_jerk = [&](double weight) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.weights.excess_jerk = weight;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(problem);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    double peak = 0.0;
+    const auto path = s.tree.Path(0);
+    for (size_t i = 1; i < path.size(); ++i)
+      peak = std::max(peak, std::abs(path[i].acceleration - path[i - 1].acceleration) / o.dt_s);
+    return peak;
+  };
+  const double plain = peak_jerk(0.0), soft = peak_jerk(20.0);
+  EXPECT_GT(plain, 5.0);
+  EXPECT_LT(soft, plain - 1.0) << "plain " << plain << " soft " << soft;
+}
+
+TEST(Planner, TheFollowReferenceSlowsBehindASlowerLeaderEarlier) {
+  // A car 35 m ahead at 5 m/s in the ego's lane, the ego at 12 m/s (desired 12). Without the
+  // follow reference the speed reference is 12 m/s and the collision rows alone slow the
+  // ego; with it (follow.enabled) the branch tracks an IDM rollout behind the car, so the
+  // planned speed at the horizon's end is lower and nearer the car's.
+  PlanningProblem problem;
+  problem.ego.v = 12.0;
+  problem.corridor = StraightCorridor(-10.0, 200.0, 3.5);
+  problem.desired_speed_mps = 12.0;
+  problem.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack car;
+  car.id = "leader";
+  car.modes = {AgentAlongPath({{35.0, 0.0}, {200.0, 0.0}}, 0.0, 5.0, 0.0, 5.0, 50, 0.1, 0.0, 0.05, 0.0)};
+  problem.forecast.agents = {car};
+  auto end_speed = [&](bool follow) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.follow.enabled = follow;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(problem);
+    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    return s.tree.Path(0).back().v;
+  };
+  const double plain = end_speed(false), follow = end_speed(true);
+  EXPECT_LT(follow, plain - 0.5) << "plain " << plain << " follow " << follow;
+  EXPECT_LT(follow, 8.0);
+}
+
 // An empty straight lane 3.5 m wide, the ego 0.6 m left of its centre at speed v (desired
 // 8 m/s), its own forecast straight on at v along that line, the std growing from 0 by
 // sigma_rate per second; the planner with a deterministic budget.

@@ -93,6 +93,12 @@ struct PlannerWeights {
                                 // Off by default: 5 raised comfortable generated runs from
                                 // 69.6 % to 75.8 % but added an at-fault front contact
                                 // (docs/PLANNER.md)
+  double excess_jerk = 0.0;     // (|jerk| - comfortable_jerk)^2 where |jerk| > comfortable_jerk,
+                                // (m/s^3)^-2 per node: jerk beyond comfortable costs, while the
+                                // hard bound stays limits.max_jerk (a preference, never a
+                                // constraint). Off: 5 made the real runs less comfortable
+                                // (3/12), nuPlan's fit reads a gentle ramp from the handover
+                                // higher than a short steep one (docs/PLANNER.md)
   double nominal = 1.0;         // (lateral offset from the nominal's path)^2, m^-2: tracking
                                 // of the ego's own forecast X̄ (EgoForecast; none without one)
   double constraint_penalty = 1000.0;  // exact L1 penalty per unit violation (m or m/s)
@@ -100,6 +106,36 @@ struct PlannerWeights {
 };
 
 enum class QpBackendType { kTree, kIpopt };
+
+// The speed reference behind a leader (PlannerOptions::follow): per mode, a 1-D IDM rollout
+// of the ego along the reference path behind the nearest agent ahead in that mode (one that
+// drives along the path and overlaps the ego's strip; a standing one only where the lane
+// leaves no room to pass it), a = a_max [1 - (v/v_free)^4 - (s*/gap)^2] (the free term only
+// below v_free, the reference without a leader), s* = s0 + max(0, v T + v dv / (2 sqrt(a_max b))).
+// A branch tracks the probability-weighted mean of its own modes' rollouts (the root, with
+// `root`, the mean over every mode); the speed reference is the lower of it and the one
+// without a leader. A preference: the collision rows stay what keeps the ego clear.
+// Off: measured on the real and generated scenes, it did not make the runs more comfortable
+// (docs/PLANNER.md *A speed reference behind the leader*).
+struct FollowOptions : Fields<FollowOptions> {
+  bool enabled = false;
+  bool root = false;                            // the root tracks the mean over every mode too
+  double headway_s = 1.2;                       // T, s
+  double min_gap_m = 2.0;                       // s0, m (box to box)
+  double acceleration_mps2 = 2.0;               // a_max
+  double comfortable_deceleration_mps2 = 2.0;   // b
+  double lateral_margin_m = 0.3;                // strip: half the ego's width plus this, m
+  template <class Self, class F>
+  static void VisitFields(Self& o, F& f) {
+    f("enabled", o.enabled);
+    f("root", o.root);
+    f("headway_s", o.headway_s);
+    f("min_gap_m", o.min_gap_m);
+    f("acceleration_mps2", o.acceleration_mps2);
+    f("comfortable_deceleration_mps2", o.comfortable_deceleration_mps2);
+    f("lateral_margin_m", o.lateral_margin_m);
+  }
+};
 
 struct PlannerOptions : Fields<PlannerOptions> {
   int horizon_steps = 50;       // T = horizon_steps * dt
@@ -150,6 +186,8 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // otherwise start as a step in acceleration, which the QP meets at the jerk limit. 0: off
   // (measured, not kept: docs/PLANNER.md *A braking onset*).
   double braking_onset_jerk = 0.0;     // m/s^3
+  FollowOptions follow;                // the speed reference behind a leader (IDM; off)
+  double comfortable_jerk = 3.0;       // m/s^3: |jerk| beyond it is penalised (weights.excess_jerk)
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -221,6 +259,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("weights.jerk", o.weights.jerk);
   f("weights.steering_rate", o.weights.steering_rate);
   f("weights.comfort", o.weights.comfort);
+  f("weights.excess_jerk", o.weights.excess_jerk);
   f("weights.nominal", o.weights.nominal);
   f("weights.constraint_penalty", o.weights.constraint_penalty);
   f("clearance_m", o.clearance_m);
@@ -242,6 +281,8 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("speed_up_acceleration", o.speed_up_acceleration);
   f("speed_up_jerk", o.speed_up_jerk);
   f("braking_onset_jerk", o.braking_onset_jerk);
+  VisitNested("follow", o.follow, f);
+  f("comfortable_jerk", o.comfortable_jerk);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);
