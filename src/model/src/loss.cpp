@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace cogdrive::model {
 
@@ -16,7 +17,8 @@ bool LossOptions::IsValid(std::string* why) const {
   if (!(cls_ce_weight() >= 0)) return fail("cls_ce_weight: expected >= 0");
   if (!(nll_weight() >= 0)) return fail("nll_weight: expected >= 0");
   if (!(yaw_weight() >= 0)) return fail("yaw_weight: expected >= 0");
-  if (nll() != "laplace" && nll() != "gaussian") return fail("nll: expected \"laplace\" or \"gaussian\"");
+  if (nll() != "laplace" && nll() != "gaussian" && nll() != "gaussian_correlated")
+    return fail("nll: expected \"laplace\", \"gaussian\" or \"gaussian_correlated\"");
   if (cls_hinge() != "probability" && cls_hinge() != "logit")
     return fail("cls_hinge: expected \"probability\" or \"logit\"");
   if (!(mode_threshold_rad() >= 0)) return fail("mode_threshold_rad: expected >= 0");
@@ -115,10 +117,24 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto err = pw - gt;
   // Per agent-step terms [B, A, T], averaged over the steps selected by `w` [B, A, T].
   auto mse_t = (err / opt.position_scale_m()).pow(2).sum(-1) * 0.5;
-  // Laplace: ln 2b + |e| / b; Gaussian: ln sigma + e^2 / (2 sigma^2) (+ ln sqrt(2 pi)), per axis.
-  auto nll_t = (opt.nll() == "gaussian" ? (bw.log() + 0.5 * (err / bw).pow(2) + 0.9189385332046727)
-                                        : ((2.0 * bw).log() + err.abs() / bw))
-                   .sum(-1) * 0.5;
+  // Laplace: ln 2b + |e| / b; Gaussian: ln sigma + e^2 / (2 sigma^2) (+ ln sqrt(2 pi)), per
+  // axis; the correlated Gaussian: the bivariate NLL ln(2 pi sx sy sqrt(1 - rho^2)) +
+  // (zx^2 + zy^2 - 2 rho zx zy) / (2 (1 - rho^2)), z = e / sigma. Halved: per axis.
+  torch::Tensor nll_t;
+  if (opt.nll() == "gaussian_correlated") {
+    if (!out.correlation.defined())
+      throw std::invalid_argument("loss.nll \"gaussian_correlated\": the network has no correlation head");
+    auto rho = SelectMode(out.correlation, terms.agent_winner);        // [B, A, T]
+    auto z = err / bw;
+    auto zx = z.select(-1, 0), zy = z.select(-1, 1);
+    auto om = 1.0 - rho * rho;
+    nll_t = (bw.log().sum(-1) + 0.5 * om.log() + (zx * zx + zy * zy - 2.0 * rho * zx * zy) / (2.0 * om) +
+             2.0 * 0.9189385332046727) * 0.5;
+  } else {
+    nll_t = (opt.nll() == "gaussian" ? (bw.log() + 0.5 * (err / bw).pow(2) + 0.9189385332046727)
+                                     : ((2.0 * bw).log() + err.abs() / bw))
+                .sum(-1) * 0.5;
+  }
   auto yaw_t = (1.0 - torch::cos(yw - gt_yaw)) * 0.5;
   auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w, double count) {
     return (x * w).sum() / std::max(count, 1.0);

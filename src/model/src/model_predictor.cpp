@@ -128,8 +128,12 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
   const int64_t A = positions.size(1), K = positions.size(2), T = positions.size(3);
   const float* pp = positions.data_ptr<float>();
   const float* sp = scales.data_ptr<float>();
-  // Variance per axis: 2 b^2 (Laplace) or sigma^2 (Gaussian).
-  const double var_factor = cfg.net.output_distribution() == "gaussian" ? 1.0 : 2.0;
+  // Variance per axis: 2 b^2 (Laplace) or sigma^2 (Gaussian); covariance rho sx sy of the
+  // correlated Gaussian.
+  const double var_factor = cfg.net.output_distribution() == "laplace" ? 2.0 : 1.0;
+  torch::Tensor rho;
+  if (out.correlation.defined()) rho = out.correlation.to(torch::kCPU, torch::kFloat32).contiguous();
+  const float* rp = rho.defined() ? rho.data_ptr<float>() : nullptr;
   const float* yp = yaw.data_ptr<float>();
 
   std::vector<JointForecast> result;
@@ -186,13 +190,15 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
           const int64_t i = ((b * A + a) * K + k) * T + t;
           const Vec2 p = pose.ToParent({pp[2 * i], pp[2 * i + 1]});
           const double vx = var_factor * sp[2 * i] * sp[2 * i], vy = var_factor * sp[2 * i + 1] * sp[2 * i + 1];
+          const double cxy = rp ? rp[i] * sp[2 * i] * sp[2 * i + 1] : 0.0;
           ForecastState& st = mode[t];
           st.x = p.x;
           st.y = p.y;
           st.heading = WrapAngle(pose.heading + yp[i]);
-          st.cov_xx = c * c * vx + s * s * vy;
-          st.cov_xy = c * s * (vx - vy);
-          st.cov_yy = s * s * vx + c * c * vy;
+          // R Sigma R' with R the agent frame's rotation.
+          st.cov_xx = c * c * vx - 2.0 * c * s * cxy + s * s * vy;
+          st.cov_xy = c * s * (vx - vy) + (c * c - s * s) * cxy;
+          st.cov_yy = s * s * vx + 2.0 * c * s * cxy + c * c * vy;
         }
       }
       jf.agents.push_back(std::move(at));

@@ -120,8 +120,9 @@ bool CogDriveNetOptions::IsValid(std::string* why) const {
     return fail("history_encoder: expected \"flat\" or \"maxpool\"");
   if (history_steps() < 1) return fail("history_steps: expected >= 1");
   if (mode_score() != "focal" && mode_score() != "mean") return fail("mode_score: expected \"focal\" or \"mean\"");
-  if (output_distribution() != "laplace" && output_distribution() != "gaussian")
-    return fail("output_distribution: expected \"laplace\" or \"gaussian\"");
+  if (output_distribution() != "laplace" && output_distribution() != "gaussian" &&
+      output_distribution() != "gaussian_correlated")
+    return fail("output_distribution: expected \"laplace\", \"gaussian\" or \"gaussian_correlated\"");
   return true;
 }
 
@@ -143,6 +144,12 @@ torch::Tensor MlpImpl::FirstLayerBlock(const torch::Tensor& x, int64_t offset, b
 }
 
 torch::Tensor MlpImpl::Tail(const torch::Tensor& h) { return fc2(Hidden(h)); }
+
+void MlpImpl::ZeroOutput() {
+  torch::NoGradGuard no_grad;
+  fc2->weight.zero_();
+  fc2->bias.zero_();
+}
 
 torch::Tensor MlpImpl::Hidden(const torch::Tensor& h) { return torch::relu(norm(h)); }
 
@@ -411,6 +418,10 @@ DecoderImpl::DecoderImpl(const CogDriveNetOptions& o) : options_(o) {
   traj_head = register_module("traj_head", Mlp(D, 2 * D, T * 4));
   yaw_head = register_module("yaw_head", Mlp(D, D, T * 2));
   score_head = register_module("score_head", Mlp(D, D, 1));
+  if (o.output_distribution() == "gaussian_correlated") {
+    corr_head = register_module("corr_head", Mlp(D, D, T));
+    corr_head->ZeroOutput();  // rho = 0 at the start: the uncorrelated Gaussian
+  }
 }
 
 NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor& rel, const Batch& batch) {
@@ -469,6 +480,7 @@ NetOutput DecoderImpl::forward(const torch::Tensor& tokens, const torch::Tensor&
   // calls scalar log1pf / expf per element (~4 % of a forward pass), these ops vectorise.
   auto raw = traj.narrow(-1, 2, 2);
   out.scales = (torch::relu(raw) + torch::log1p(torch::exp(-raw.abs())) + 0.01) * (ps * 0.1);  // >= 1 cm
+  if (corr_head) out.correlation = 0.95 * torch::tanh(corr_head(q));  // [B, A, K, T]
   auto yaw = CatRows(yaw_blocks).view({B, A, K, T, 2});
   out.yaw = torch::atan2(yaw.select(-1, 1), yaw.select(-1, 0) + 1e-6);
   if (!options_.agent_scores() && options_.mode_score() == "focal") {

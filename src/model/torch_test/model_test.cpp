@@ -431,6 +431,20 @@ TEST_F(ModelTest, RegressionTermsMatchHandComputedValues) {
   // Gaussian NLL with sigma = the same scales: mean_t 0.5 * sum_axes (ln sigma + e^2 / (2 sigma^2)
   // + ln sqrt(2 pi)) = (0.5 (0.5 + 2 c) + 0.5 (2 ln 2 + 0.5 + 2 c)) / 2 = 1.515512, c = 0.918939.
   EXPECT_NEAR(ComputeLoss(out, b, LossOptions().focal_weight(0.0).nll("gaussian")).nll.item<double>(), 1.515512, 1e-5);
+  // The correlated Gaussian, per step 0.5 (ln sx + ln sy + 0.5 ln(1 - rho^2) + (zx^2 + zy^2 -
+  // 2 rho zx zy) / (2 (1 - rho^2)) + 2 c), z = e / sigma. With rho = 0 it is the Gaussian's.
+  // With the second error (2, 2) (z = (1, 1) at sigma 2) and rho = 0.5, -0.5:
+  //   step 0: 0.5 (0.5 ln 0.75 + 1 / 1.5 + 2 c) = 1.180351
+  //   step 1: 0.5 (2 ln 2 + 0.5 ln 0.75 + 3 / 1.5 + 2 c) = 2.540165 (the cross term counts)
+  const LossOptions corr = LossOptions().focal_weight(0.0).nll("gaussian_correlated");
+  out.correlation = torch::zeros({1, 1, 1, T});
+  EXPECT_NEAR(ComputeLoss(out, b, corr).nll.item<double>(), 1.515512, 1e-5);
+  out.positions[0][0][0][1][0] = 2.0;
+  out.correlation[0][0][0][0] = 0.5;
+  out.correlation[0][0][0][1] = -0.5;
+  EXPECT_NEAR(ComputeLoss(out, b, corr).nll.item<double>(), (1.180351 + 2.540165) / 2, 1e-5);
+  out.correlation = torch::Tensor();
+  EXPECT_THROW(ComputeLoss(out, b, corr), std::invalid_argument);
 }
 
 // Lmode by hand. The focal stays at the origin; the neighbour (pose (10, 0), heading pi/2)
@@ -573,15 +587,22 @@ TEST_F(ModelTest, PredictorGivesJointForecastInMapFrame) {
   EXPECT_NE(why.find("agents[1].mode_probabilities"), std::string::npos) << why;
 }
 
-// A checkpoint of an untrained tiny network (modality queries on or off).
-std::string TinyCheckpoint(const fs::path& dir, bool modality_queries) {
+// A checkpoint of an untrained tiny network (modality queries on or off; its output
+// distribution; "gaussian_correlated" with a random correlation head, not the zero start).
+std::string TinyCheckpoint(const fs::path& dir, bool modality_queries, const std::string& distribution = "laplace") {
   ModelConfig c = TinyConfig();
   c.net.modality_queries(modality_queries);
+  c.net.output_distribution(distribution);
   torch::manual_seed(3);
   CogDriveNet net(c.net);
+  if (distribution == "gaussian_correlated") {
+    torch::NoGradGuard no_grad;
+    for (auto& p : net->named_parameters())
+      if (p.key().rfind("decoder.corr_head.fc2", 0) == 0) p.value().normal_(0.0, 0.5);
+  }
   CheckpointState st;
   st.config_json = ToJson(c).dump();
-  const std::string path = (dir / (modality_queries ? "q.pt" : "noq.pt")).string();
+  const std::string path = (dir / ((modality_queries ? "q_" : "noq_") + distribution + ".pt")).string();
   SaveCheckpoint(path, net, nullptr, st);
   return path;
 }
@@ -622,6 +643,49 @@ TEST_F(ModelTest, ForwardPassIsInvariantToRotationAndTranslation) {
         EXPECT_NEAR(x.cov_xx + x.cov_yy, y.cov_xx + y.cov_yy, 1e-3 * (1 + x.cov_xx + x.cov_yy));  // trace is invariant
       }
   EXPECT_LT(worst, 2e-3) << "m";
+}
+
+// The correlated Gaussian's covariance is rotated whole into the map frame: the same scene
+// rotated by 0.7 rad gives R Sigma R' (the cross term included), and the correlation is not 0.
+TEST_F(ModelTest, TheCorrelatedCovarianceRotatesWithTheScene) {
+  ModelPredictor predictor({TinyCheckpoint(dir_, true, "gaussian_correlated"), "cpu", 0});
+  const Scenario a = Crossing(10, 5, 2, 0.02);
+  const double th = 0.7, c = std::cos(th), s = std::sin(th);
+  Scenario b = a;
+  for (auto& track : b.tracks)
+    for (auto& st : track.states) {
+      const double x = st.x, y = st.y, vx = st.vx, vy = st.vy;
+      st.x = c * x - s * y, st.y = s * x + c * y;
+      st.heading = WrapAngle(st.heading + th);
+      st.vx = c * vx - s * vy, st.vy = s * vx + c * vy;
+    }
+  auto map = std::make_shared<Map>(*a.map);
+  for (auto& lane : map->lane_segments)
+    for (auto& p : lane.centerline) p = Vec2{c * p.x - s * p.y, s * p.x + c * p.y};
+  b.map = map;
+  const JointForecast fa = predictor.Predict({&a, 9, {}, 20});
+  const JointForecast fb = predictor.Predict({&b, 9, {}, 20});
+  ASSERT_EQ(fa.agents.size(), fb.agents.size());
+  double largest_rho = 0.0;
+  for (size_t i = 0; i < fa.agents.size(); ++i)
+    for (int k = 0; k < fa.NumModes(); ++k)
+      for (int t = 0; t < fa.NumSteps(); ++t) {
+        const auto& x = fa.agents[i].modes[k][t];
+        const auto& y = fb.agents[i].modes[k][t];
+        // R Sigma_a R'
+        const double xx = c * c * x.cov_xx - 2 * c * s * x.cov_xy + s * s * x.cov_yy;
+        const double xy = c * s * (x.cov_xx - x.cov_yy) + (c * c - s * s) * x.cov_xy;
+        const double yy = s * s * x.cov_xx + 2 * c * s * x.cov_xy + c * c * x.cov_yy;
+        const double tol = 2e-3 * (1 + x.cov_xx + x.cov_yy);
+        EXPECT_NEAR(y.cov_xx, xx, tol);
+        EXPECT_NEAR(y.cov_xy, xy, tol);
+        EXPECT_NEAR(y.cov_yy, yy, tol);
+        // Positive definite, and how correlated.
+        const double det = x.cov_xx * x.cov_yy - x.cov_xy * x.cov_xy;
+        EXPECT_GT(det, 0.0);
+        largest_rho = std::max(largest_rho, std::abs(x.cov_xy) / std::sqrt(x.cov_xx * x.cov_yy));
+      }
+  EXPECT_GT(largest_rho, 0.1);
 }
 
 // The modality queries are conditioned on the planning ego: the same scene forecast for two
@@ -789,10 +853,10 @@ TEST_F(ModelTest, TrainInitCheckpointStartsFromItsWeights) {
   const char* shared = std::getenv("COGDRIVE_SHARED_DATA");
   const std::string data = std::string(shared ? shared : "../shared/data") + "/av2";
   if (!fs::exists(data)) GTEST_SKIP() << "no shared data at " << data;
-  auto write = [&](const std::string& name, int hidden, const std::string& extra) {
+  auto write = [&](const std::string& name, int hidden, const std::string& extra, const std::string& model_extra = "") {
     const std::string config = (dir_ / (name + ".json")).string();
     std::ofstream(config) << R"({"features": {"max_agents": 8, "max_lanes": 16, "num_neighbors": 4},
-      "model": {"hidden": )" << hidden << R"(, "heads": 2, "encoder_layers": 1, "decoder_layers": 1},
+      "model": {"hidden": )" << hidden << R"(, "heads": 2, "encoder_layers": 1, "decoder_layers": 1)" << model_extra << R"(},
       "data": {"train": ")" << data << R"("}, "optim": {"warmup_steps": 1)" << extra << R"(},
       "train": {"out_dir": ")" << (dir_ / name).string() << R"(", "steps": 2, "batch_size": 2, "seed": 5)"
                           << (name == "base" ? std::string() : R"(, "init_checkpoint": ")" + (dir_ / "base/checkpoint.pt").string() + '"')
@@ -812,6 +876,25 @@ TEST_F(ModelTest, TrainInitCheckpointStartsFromItsWeights) {
   auto b = LoadModel(tuned.checkpoint_path, torch::kCPU).net->parameters();
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::allclose(a[i], b[i], 0.0, 1e-12)) << "parameter " << i;
+
+  // Into the correlated Gaussian: the checkpoint's weights, and the new correlation head
+  // from its (zero-output) initialisation.
+  opt.config_path = write("correlated", 16, R"(, "lr": 1e-20, "weight_decay": 0.0)",
+                          R"(, "output_distribution": "gaussian_correlated")");
+  log.str("");
+  const train::TrainSummary corr = train::RunTraining(opt, log);
+  EXPECT_NE(log.str().find("new parameters (decoder.corr_head)"), std::string::npos) << log.str();
+  auto from = LoadModel((dir_ / "base/checkpoint.pt").string(), torch::kCPU).net->named_parameters();
+  int fresh = 0;
+  for (const auto& p : LoadModel(corr.checkpoint_path, torch::kCPU).net->named_parameters()) {
+    if (const torch::Tensor* v = from.find(p.key())) {
+      EXPECT_TRUE(torch::allclose(*v, p.value(), 0.0, 1e-12)) << p.key();
+    } else {
+      ++fresh;
+      EXPECT_EQ(p.key().rfind("decoder.corr_head.", 0), 0u) << p.key();
+    }
+  }
+  EXPECT_GT(fresh, 0);
 
   opt.config_path = write("wider", 32, "");
   try {

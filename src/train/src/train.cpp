@@ -444,9 +444,18 @@ void InitFromCheckpoint(const std::string& init, const json& mine, std::ostream&
   // The weights into this config's network (its options, the checkpoint's values).
   torch::NoGradGuard no_grad;
   auto from = loaded.net->named_parameters(), from_buffers = loaded.net->named_buffers();
-  for (auto& p : (*net)->named_parameters()) p.value().copy_(from[p.key()]);
+  // A head this network has and the checkpoint lacks (the correlation head, when the
+  // output becomes "gaussian_correlated") keeps its initialisation.
+  std::vector<std::string> fresh;
+  for (auto& p : (*net)->named_parameters()) {
+    if (const torch::Tensor* v = from.find(p.key())) p.value().copy_(*v);
+    else if (p.key().rfind("decoder.corr_head.", 0) == 0) fresh.push_back(p.key());
+    else throw ConfigError("train.init_checkpoint", init + " has no parameter " + p.key());
+  }
   for (auto& b : (*net)->named_buffers()) b.value().copy_(from_buffers[b.key()]);
-  log << "initialised from " << init << " (trained " << loaded.state.step << " steps)\n";
+  log << "initialised from " << init << " (trained " << loaded.state.step << " steps)";
+  if (!fresh.empty()) log << "; " << fresh.size() << " new parameters (decoder.corr_head) start from their initialisation";
+  log << "\n";
 }
 
 // An epoch: every scene once, rare-tagged ones data.rare_repeat times (in store order, to be

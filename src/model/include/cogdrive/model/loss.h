@@ -63,7 +63,7 @@ struct LossOptions {
   TORCH_ARG(double, margin) = 0.2;         // epsilon of the max-margin Lcls
   TORCH_ARG(double, cls_ce_weight) = 0.0;  // weight of the winner cross-entropy inside Lcls
   TORCH_ARG(std::string, cls_hinge) = "probability";  // "probability" (paper) or "logit"
-  // "laplace" or "gaussian": the NLL's form; set from model.output_distribution.
+  // "laplace", "gaussian" or "gaussian_correlated": the NLL's form; set from model.output_distribution.
   TORCH_ARG(std::string, nll) = "laplace";
   TORCH_ARG(double, nll_weight) = 1.0;     // weight of the Laplace NLL inside Lreg
   TORCH_ARG(double, yaw_weight) = 1.0;     // weight of (1 - cos) / 2 inside Lreg

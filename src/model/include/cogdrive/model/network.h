@@ -13,7 +13,7 @@
 //                                          agent self-attention (all agents of one joint
 //                                          mode k), cross-attention to the agent's encoder
 //                                          neighbourhood (keys F_j + r_ij), feed-forward
-//   decoder.traj_head / yaw_head / score_head
+//   decoder.traj_head / yaw_head / score_head (/ corr_head: "gaussian_correlated")
 //                                          Laplace mixture (mean, scale per step), yaw per
 //                                          step, one score per joint mode
 //
@@ -65,8 +65,10 @@ struct CogDriveNetOptions {
   // joint scores only (checkpoints written before this key).
   TORCH_ARG(bool, agent_scores) = false;
   // What the position scales are: "laplace" (b per agent-frame axis, variance 2 b^2; the
-  // shipped models) or "gaussian" (sigma per axis, variance sigma^2, no correlation). The
-  // loss's NLL and the predictor's covariances follow it.
+  // shipped models), "gaussian" (sigma per axis, variance sigma^2, no correlation) or
+  // "gaussian_correlated" (sigma per axis and the correlation rho of the two, from
+  // decoder.corr_head: the paper's Gaussian with a full 2 x 2 Sigma). The loss's NLL and the
+  // predictor's covariances follow it.
   TORCH_ARG(std::string, output_distribution) = "laplace";
   // T_h, set from features.history_steps by ParseModelConfig (the flat encoder's input).
   TORCH_ARG(int64_t, history_steps) = 50;
@@ -107,6 +109,9 @@ class MlpImpl : public torch::nn::Module {
   // The folded map itself, (weight fc2.W [n, hidden], weight fc2.b + bias [n]), for callers
   // that apply it to several row blocks.
   std::pair<torch::Tensor, torch::Tensor> Fold(const torch::Tensor& weight, const torch::Tensor& bias);
+  // Sets fc2's weight and bias to 0: the output starts at 0 (a new head added to a trained
+  // network, e.g. the correlation head, starts as the network was).
+  void ZeroOutput();
 
  private:
   torch::nn::Linear fc1{nullptr}, fc2{nullptr};
@@ -201,6 +206,8 @@ TORCH_MODULE(DecoderLayer);
 struct NetOutput {
   torch::Tensor positions;    // [B, A, K, T, 2] mean positions, m, agent frame
   torch::Tensor scales;       // [B, A, K, T, 2] Laplace b or Gaussian sigma (> 0), m (output_distribution)
+  torch::Tensor correlation;  // [B, A, K, T] rho of the agent-frame axes in (-0.95, 0.95)
+                              // ("gaussian_correlated"), else undefined
   torch::Tensor yaw;          // [B, A, K, T] heading relative to the current heading, rad
   torch::Tensor mode_logits;  // [B, K] joint-mode scores; softmax = mode probabilities
   torch::Tensor agent_logits; // [B, A, K] per-agent mode scores (agent_scores), else undefined
@@ -252,6 +259,7 @@ class DecoderImpl : public torch::nn::Module {
   Mlp query_mlp{nullptr}, context_mlp{nullptr};
   torch::nn::ModuleList layers;
   Mlp traj_head{nullptr}, yaw_head{nullptr}, score_head{nullptr};
+  Mlp corr_head{nullptr};  // "gaussian_correlated" only
 };
 TORCH_MODULE(Decoder);
 
