@@ -150,7 +150,6 @@ def main():
             st.setdefault("checkpoint_sha256", None)
             stages.append(st)
         stages[-1]["checkpoint_sha256"] = prior["sha256"]
-        stages[-1]["kept_checkpoint"] = config["train"].get("init_checkpoint") or None
         stages[-1].pop("init_checkpoint", None)
     for spec in a.stage:
         fields = spec.split(",")
@@ -166,6 +165,16 @@ def main():
                        "kept_checkpoint": ckpt if until is not None else None,
                        "seed": s_config["train"]["seed"], "wall_time_s": s_wall, "run_segments": s_segments,
                        "checkpoint_sha256": digest_s, "config": s_config})
+    # A stage's checkpoint is copied to where the next stage starts from (its config's
+    # init_checkpoint), unless that stage reads it from the run folder; a --stage with an
+    # UNTIL_STEP names its copy itself.
+    for i, st in enumerate(stages):
+        if st.get("until_step"):
+            continue
+        nxt = stages[i + 1]["config"] if i + 1 < len(stages) else config
+        init = nxt["train"].get("init_checkpoint") or None
+        own = os.path.join(st["run"], "checkpoint.pt")
+        st["kept_checkpoint"] = init if init and os.path.normpath(init) != os.path.normpath(own) else None
     stages.append({"run": a.run, "config_path": a.config_path, "steps": last_step, "seed": config["train"]["seed"],
                    "wall_time_s": wall, "run_segments": segments,
                    "init_checkpoint": config["train"].get("init_checkpoint", "")})
@@ -180,17 +189,32 @@ def main():
         digest = hashlib.sha256(f.read()).hexdigest()
     size_mb = os.path.getsize(a.checkpoint) / 1e6
 
-    train_dir = config["data"]["train"][0].rstrip("/")
+    # Every training directory of every stage, first seen first: its chunks (DIR/*/) or
+    # itself, each with the generate_config.json it was made with.
+    train_dirs = []
+    for st in stages:
+        for d in (st.get("config") or config)["data"]["train"]:
+            if d.rstrip("/") not in train_dirs:
+                train_dirs.append(d.rstrip("/"))
+    train_dir = train_dirs[0]
     data_root = os.path.dirname(train_dir)
-    parts = sorted(glob.glob(os.path.join(train_dir, "*", "generate_config.json")))
+    parts = []
+    for d in train_dirs:
+        own = os.path.join(d, "generate_config.json")
+        parts += [own] if os.path.exists(own) else sorted(glob.glob(os.path.join(d, "*", "generate_config.json")))
     train_cfgs = [load(p) for p in parts]
     held_cfg = load(os.path.join(data_root, "heldout", "generate_config.json"))
     n_train = sum(c["num_scenes"] for c in train_cfgs)
     seeds = sorted(c["seed"] for c in train_cfgs)
 
     def generate_command(out_dir, g):
+        # Track realism (generate --realism): "av2" is the only preset; any of its effects on is it
+        # (noise_correlation only shapes the noise).
+        realism = g.get("realism", {})
+        effects = ("position_noise_m", "late_start_share", "gap_share", "parked_vehicles")
+        flag = " --realism av2" if any(realism.get(k, 0) for k in effects) else ""
         return (f"cogdrive generate --out {out_dir} --scenes {g['num_scenes']} --seed {g['seed']} "
-                f"--timing {g['timing']} --rare-share {g['rare_share']}")
+                f"--timing {g['timing']} --rare-share {g['rare_share']}{flag}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]
     data_commands.append(generate_command(os.path.join(data_root, "heldout"), held_cfg))
     val_path = os.path.join(data_root, "val", "generate_config.json")  # model selection, if one was made

@@ -19,9 +19,16 @@
 #        stage 2  configs/cogdrive_cpu_continue.json  40 000 more steps; at BRANCH_STEP (22 500)
 #                 it stops once (--until-step) and its checkpoint is kept as stage 3's init
 #        stage 3  configs/cogdrive_cpu_rare.json      10 000 steps with rare behaviours 4x per epoch
+#        stage 4  configs/cogdrive_cpu_calibrate.json 12 000 steps: Lcls on probabilities (issue 14)
+#        stage 5  configs/cogdrive_cpu_marginal.json  10 000 steps: per-agent winners and scores
+#        stage 6  configs/cogdrive_cpu_realism.json    8 000 steps, with REALISM_SCENES more
+#                 scenes generated with track realism (--realism av2, seed REALISM_SEED) into
+#                 out/realism/train
 #   4. Validation set: VAL_SCENES scenes with seed VAL_SEED into out/shipped/val, and
-#      tools/select_on_validation.sh between stage 2's and stage 3's final checkpoints (the
-#      held-out set is not used for the choice).
+#      tools/select_on_validation.sh at each choice the shipped model went through (the
+#      held-out set is never used for a choice): stage 2 or 3 (RULE=mr), stage 3 or 4
+#      (RULE=brier), then stage 4, 5 or 6 (RULE=brier, TARGETS=scored). A stage that loses
+#      to the one before it ends the chain there (the later stages start from it).
 #   5. tools/ship_model.sh on the chosen run: `cogdrive eval` of the model and both baselines
 #      on the held-out set and the real AV2 scenarios into its eval/, then (SHIP=1, default)
 #      the checkpoint copied to models/cogdrive.pt with its card models/cogdrive.card.md
@@ -39,6 +46,12 @@ BIN_SRC=${COGDRIVE_BIN:-build/bin/cogdrive}
 CONFIG=${CONFIG:-configs/cogdrive_cpu.json}
 CONTINUE_CONFIG=configs/cogdrive_cpu_continue.json
 RARE_CONFIG=configs/cogdrive_cpu_rare.json
+CALIBRATE_CONFIG=configs/cogdrive_cpu_calibrate.json
+MARGINAL_CONFIG=configs/cogdrive_cpu_marginal.json
+REALISM_CONFIG=configs/cogdrive_cpu_realism.json
+REALISM_DATA=${REALISM_DATA:-out/realism/train}
+REALISM_SCENES=${REALISM_SCENES:-6000}
+REALISM_SEED=${REALISM_SEED:-1100}
 BRANCH_STEP=22500
 VAL_SCENES=${VAL_SCENES:-2000}
 VAL_SEED=${VAL_SEED:-9101}
@@ -64,13 +77,14 @@ cp -f "$BIN_SRC" "$DATA/bin/cogdrive.new" && mv -f "$DATA/bin/cogdrive.new" "$DA
 BIN="$DATA/bin/cogdrive"
 export COGDRIVE_THREADS=1 OMP_NUM_THREADS=1
 
-generate() {  # generate DIR SCENES SEED
+generate() {  # generate DIR SCENES SEED [MORE GENERATE FLAGS]
   local dir=$1 scenes=$2 seed=$3
+  shift 3
   if [ -f "$dir/.done" ]; then log "have $dir ($scenes scenes, seed $seed)"; return; fi
   rm -rf "$dir"
-  log "generating $dir: $scenes scenes, seed $seed"
+  log "generating $dir: $scenes scenes, seed $seed $*"
   $NICE "$BIN" generate --out "$dir" --scenes "$scenes" --seed "$seed" --timing av2 \
-    --rare-share "$RARE_SHARE" --threads "$GEN_THREADS" --no-progress
+    --rare-share "$RARE_SHARE" --threads "$GEN_THREADS" --no-progress "$@"
   touch "$dir/.done"
 }
 
@@ -105,16 +119,43 @@ if [ ! -f "$BRANCH" ]; then
 fi
 train "$CONTINUE_CONFIG"
 train "$RARE_CONFIG"
+ship() {  # ship RUN CONFIG "EARLIER STAGES" NOTES
+  log "shipping $1 (SHIP=$SHIP)"
+  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$2" NOTES="$4" \
+    STAGES="$3" bash tools/ship_model.sh "$1"
+}
+select_between() {  # select_between OUT_DIR NAME=CHECKPOINT...  (RULE / TARGETS from the caller)
+  local out=$1
+  shift
+  COGDRIVE_BIN="$BIN" bash tools/select_on_validation.sh "$out" "$DATA/val" "$@"
+}
+STAGE4=$(out_dir_of "$CALIBRATE_CONFIG") STAGE5=$(out_dir_of "$MARGINAL_CONFIG") STAGE6=$(out_dir_of "$REALISM_CONFIG")
+UP_TO_2="$STAGE1,$CONFIG" UP_TO_3="$STAGE1,$CONFIG $STAGE2,$CONTINUE_CONFIG,$BRANCH_STEP,$BRANCH"
 log "choosing between $STAGE2 and $STAGE3 on $DATA/val"
-chosen=$(COGDRIVE_BIN="$BIN" bash tools/select_on_validation.sh "$DATA/select" "$DATA/val" \
-           stage2_to_40000="$STAGE2/checkpoint.pt" stage3_rare="$STAGE3/checkpoint.pt")
-log "chosen: $chosen (SHIP=$SHIP)"
-if [ "$chosen" = stage3_rare ]; then
-  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$RARE_CONFIG" NOTES="$DATA/select/selection.md" \
-    STAGES="$STAGE1,$CONFIG $STAGE2,$CONTINUE_CONFIG,$BRANCH_STEP,$BRANCH" bash tools/ship_model.sh "$STAGE3"
+chosen=$(select_between "$DATA/select" stage2_to_40000="$STAGE2/checkpoint.pt" stage3_rare="$STAGE3/checkpoint.pt")
+log "chosen: $chosen"
+if [ "$chosen" != stage3_rare ]; then
+  ship "$STAGE2" "$CONTINUE_CONFIG" "$UP_TO_2" "$DATA/select/selection.md"
 else
-  COGDRIVE_BIN="$BIN" HELDOUT="$DATA/heldout" SHIP="$SHIP" CONFIG_PATH="$CONTINUE_CONFIG" NOTES="$DATA/select/selection.md" \
-    STAGES="$STAGE1,$CONFIG" bash tools/ship_model.sh "$STAGE2"
+  train "$CALIBRATE_CONFIG"
+  chosen=$(RULE=brier select_between "$DATA/select4" stage3="$STAGE3/checkpoint.pt" stage4="$STAGE4/checkpoint.pt")
+  log "chosen: $chosen"
+  if [ "$chosen" != stage4 ]; then
+    ship "$STAGE3" "$RARE_CONFIG" "$UP_TO_3" "$DATA/select4/selection.md"
+  else
+    train "$MARGINAL_CONFIG"
+    generate "$REALISM_DATA" "$REALISM_SCENES" "$REALISM_SEED" --realism av2
+    train "$REALISM_CONFIG"
+    chosen=$(RULE=brier TARGETS=scored select_between "$DATA/select6" stage4="$STAGE4/checkpoint.pt" \
+               stage5="$STAGE5/checkpoint.pt" stage6="$STAGE6/checkpoint.pt")
+    log "chosen: $chosen"
+    case "$chosen" in
+      stage4) ship "$STAGE4" "$CALIBRATE_CONFIG" "$UP_TO_3 $STAGE3,$RARE_CONFIG" "$DATA/select6/selection.md" ;;
+      stage5) ship "$STAGE5" "$MARGINAL_CONFIG" "$UP_TO_3 $STAGE3,$RARE_CONFIG $STAGE4,$CALIBRATE_CONFIG" "$DATA/select6/selection.md" ;;
+      *) ship "$STAGE6" "$REALISM_CONFIG" "$UP_TO_3 $STAGE3,$RARE_CONFIG $STAGE4,$CALIBRATE_CONFIG $STAGE5,$MARGINAL_CONFIG" \
+           "$DATA/select6/selection.md" ;;
+    esac
+  fi
 fi
 if [ "$STUDY" = 1 ]; then
   log "matched-budget study (tools/train_study.sh)"
