@@ -607,14 +607,10 @@ std::string TinyCheckpoint(const fs::path& dir, bool modality_queries, const std
   return path;
 }
 
-// The whole forward pass is invariant to where the scene lies: the same scene rotated by
-// 0.7 rad and moved by (123, -45) m gives the same forecasts, rotated and moved alike, and the
-// same probabilities.
-TEST_F(ModelTest, ForwardPassIsInvariantToRotationAndTranslation) {
-  ModelPredictor predictor({TinyCheckpoint(dir_, true), "cpu", 0});
-  const Scenario a = Crossing(10, 5, 2, 0.02);
-  const double th = 0.7, c = std::cos(th), s = std::sin(th);
-  const Vec2 shift{123.0, -45.0};
+// The scenario rotated by th (rad) about the origin, then moved by shift (m): tracks
+// (positions, headings, velocities) and lane centrelines.
+Scenario Moved(const Scenario& a, double th, Vec2 shift) {
+  const double c = std::cos(th), s = std::sin(th);
   auto move = [&](Vec2 p) { return Vec2{c * p.x - s * p.y + shift.x, s * p.x + c * p.y + shift.y}; };
   Scenario b = a;
   for (auto& track : b.tracks)
@@ -629,6 +625,19 @@ TEST_F(ModelTest, ForwardPassIsInvariantToRotationAndTranslation) {
   for (auto& lane : map->lane_segments)
     for (auto& p : lane.centerline) p = move(p);
   b.map = map;
+  return b;
+}
+
+// The whole forward pass is invariant to where the scene lies: the same scene rotated by
+// 0.7 rad and moved by (123, -45) m gives the same forecasts, rotated and moved alike, and the
+// same probabilities.
+TEST_F(ModelTest, ForwardPassIsInvariantToRotationAndTranslation) {
+  ModelPredictor predictor({TinyCheckpoint(dir_, true), "cpu", 0});
+  const Scenario a = Crossing(10, 5, 2, 0.02);
+  const double th = 0.7, c = std::cos(th), s = std::sin(th);
+  const Vec2 shift{123.0, -45.0};
+  auto move = [&](Vec2 p) { return Vec2{c * p.x - s * p.y + shift.x, s * p.x + c * p.y + shift.y}; };
+  const Scenario b = Moved(a, th, shift);
   const JointForecast fa = predictor.Predict({&a, 9, {}, 20});
   const JointForecast fb = predictor.Predict({&b, 9, {}, 20});
   ASSERT_EQ(fa.agents.size(), fb.agents.size());
@@ -651,18 +660,7 @@ TEST_F(ModelTest, TheCorrelatedCovarianceRotatesWithTheScene) {
   ModelPredictor predictor({TinyCheckpoint(dir_, true, "gaussian_correlated"), "cpu", 0});
   const Scenario a = Crossing(10, 5, 2, 0.02);
   const double th = 0.7, c = std::cos(th), s = std::sin(th);
-  Scenario b = a;
-  for (auto& track : b.tracks)
-    for (auto& st : track.states) {
-      const double x = st.x, y = st.y, vx = st.vx, vy = st.vy;
-      st.x = c * x - s * y, st.y = s * x + c * y;
-      st.heading = WrapAngle(st.heading + th);
-      st.vx = c * vx - s * vy, st.vy = s * vx + c * vy;
-    }
-  auto map = std::make_shared<Map>(*a.map);
-  for (auto& lane : map->lane_segments)
-    for (auto& p : lane.centerline) p = Vec2{c * p.x - s * p.y, s * p.x + c * p.y};
-  b.map = map;
+  const Scenario b = Moved(a, th, {0.0, 0.0});
   const JointForecast fa = predictor.Predict({&a, 9, {}, 20});
   const JointForecast fb = predictor.Predict({&b, 9, {}, 20});
   ASSERT_EQ(fa.agents.size(), fb.agents.size());

@@ -832,27 +832,42 @@ TEST(Planner, TheEgosForecastSetsTheNominal) {
   EXPECT_NEAR(two.Mean(2.0, {0}).x, 8.0, 1e-9);
 }
 
+// An ego doing 12 m/s (desired 12) on a straight lane, and one car ahead in its lane from x0
+// at speed v (0: standing), the forecast certain.
+PlanningProblem CarAheadInTheLane(double x0, double v) {
+  PlanningProblem problem;
+  problem.ego.v = 12.0;
+  problem.corridor = StraightCorridor(-10.0, 200.0, 3.5);
+  problem.desired_speed_mps = 12.0;
+  problem.forecast.mode_probabilities = {1.0};
+  AgentForecastTrack car;
+  car.id = v > 0 ? "leader" : "stopped";
+  car.modes = {AgentAlongPath({{x0, 0.0}, {200.0, 0.0}}, 0.0, v, 0.0, v, 50, 0.1, 0.0, 0.05, 0.0)};
+  problem.forecast.agents = {car};
+  return problem;
+}
+
+// The plan of `problem` with options changed by `set`, a deterministic budget; it must not
+// fall back.
+template <class Set>
+PlanSummary PlanWith(const PlanningProblem& problem, Set set) {
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  set(o);
+  Planner planner(o);
+  PlanSummary s = planner.Plan(problem);
+  EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+  return s;
+}
+
 TEST(Planner, TheComfortCostSoftensBraking) {
   // A car stands in the lane 27 m ahead of an ego doing 12 m/s: it must stop within ~22 m
   // (3.3 m/s^2 on average, more at the peak with the jerk limit). With weights.comfort the
   // braking beyond 3.5 m/s^2 costs, so the peak is gentler; the stop is still safe.
-  PlanningProblem problem;
-  problem.ego.v = 12.0;
-  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
-  problem.desired_speed_mps = 12.0;
-  problem.forecast.mode_probabilities = {1.0};
-  AgentForecastTrack car;
-  car.id = "stopped";
-  car.modes = {AgentAlongPath({{27.0, 0.0}, {28.0, 0.0}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
-  problem.forecast.agents = {car};
+  const PlanningProblem problem = CarAheadInTheLane(27.0, 0.0);
   auto hardest = [&](double comfort) {
-    PlannerOptions o;
-    o.time_budget_s = 0.0;
-    o.work_budget_qp_iterations = 2000;
-    o.weights.comfort = comfort;
-    Planner planner(o);
-    const PlanSummary s = planner.Plan(problem);
-    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    const PlanSummary s = PlanWith(problem, [&](PlannerOptions& o) { o.weights.comfort = comfort; });
     double a_min = 0.0;
     for (const auto& b : s.tree.branches)
       for (const auto& p : s.tree.Path(static_cast<int>(&b - s.tree.branches.data()))) a_min = std::min(a_min, p.acceleration);
@@ -866,27 +881,13 @@ TEST(Planner, TheComfortCostSoftensBraking) {
 TEST(Planner, TheExcessJerkCostLowersThePeakJerk) {
   // The standing car of TheComfortCostSoftensBraking: the plain plan brakes into it at the
   // jerk limit; with weights.excess_jerk the jerk beyond comfortable_jerk costs.
-  PlanningProblem problem;
-  problem.ego.v = 12.0;
-  problem.corridor = StraightCorridor(-10.0, 150.0, 3.5);
-  problem.desired_speed_mps = 12.0;
-  problem.forecast.mode_probabilities = {1.0};
-  AgentForecastTrack car;
-  car.id = "stopped";
-  car.modes = {AgentAlongPath({{27.0, 0.0}, {28.0, 0.0}}, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.0, 0.05, 0.0)};
-  problem.forecast.agents = {car};
+  const PlanningProblem problem = CarAheadInTheLane(27.0, 0.0);
   auto peak_jerk = [&](double weight) {
-    PlannerOptions o;
-    o.time_budget_s = 0.0;
-    o.work_budget_qp_iterations = 2000;
-    o.weights.excess_jerk = weight;
-    Planner planner(o);
-    const PlanSummary s = planner.Plan(problem);
-    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
+    const PlanSummary s = PlanWith(problem, [&](PlannerOptions& o) { o.weights.excess_jerk = weight; });
     double peak = 0.0;
     const auto path = s.tree.Path(0);
     for (size_t i = 1; i < path.size(); ++i)
-      peak = std::max(peak, std::abs(path[i].acceleration - path[i - 1].acceleration) / o.dt_s);
+      peak = std::max(peak, std::abs(path[i].acceleration - path[i - 1].acceleration) / (path[i].t - path[i - 1].t));
     return peak;
   };
   const double plain = peak_jerk(0.0), soft = peak_jerk(20.0);
@@ -899,24 +900,9 @@ TEST(Planner, TheFollowReferenceSlowsBehindASlowerLeaderEarlier) {
   // follow reference the speed reference is 12 m/s and the collision rows alone slow the
   // ego; with it (follow.enabled) the branch tracks an IDM rollout behind the car, so the
   // planned speed at the horizon's end is lower and nearer the car's.
-  PlanningProblem problem;
-  problem.ego.v = 12.0;
-  problem.corridor = StraightCorridor(-10.0, 200.0, 3.5);
-  problem.desired_speed_mps = 12.0;
-  problem.forecast.mode_probabilities = {1.0};
-  AgentForecastTrack car;
-  car.id = "leader";
-  car.modes = {AgentAlongPath({{35.0, 0.0}, {200.0, 0.0}}, 0.0, 5.0, 0.0, 5.0, 50, 0.1, 0.0, 0.05, 0.0)};
-  problem.forecast.agents = {car};
+  const PlanningProblem problem = CarAheadInTheLane(35.0, 5.0);
   auto end_speed = [&](bool follow) {
-    PlannerOptions o;
-    o.time_budget_s = 0.0;
-    o.work_budget_qp_iterations = 2000;
-    o.follow.enabled = follow;
-    Planner planner(o);
-    const PlanSummary s = planner.Plan(problem);
-    EXPECT_FALSE(s.used_fallback()) << s.BriefReport();
-    return s.tree.Path(0).back().v;
+    return PlanWith(problem, [&](PlannerOptions& o) { o.follow.enabled = follow; }).tree.Path(0).back().v;
   };
   const double plain = end_speed(false), follow = end_speed(true);
   EXPECT_LT(follow, plain - 0.5) << "plain " << plain << " follow " << follow;
