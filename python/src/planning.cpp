@@ -11,6 +11,7 @@
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/planner/planner.h"
 #include "cogdrive/planner/scenario_problem.h"
+#include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
 #include "cogdrive/sim/plan_step.h"
@@ -83,14 +84,23 @@ PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& pr
 }
 
 py::object Simulate(const ScenePtr& scene, const py::object& predictor_obj, const std::string& planner_name,
-                    const std::string& agents, double start_s, double duration_s, double target_speed,
-                    const std::string& ego, const std::string& route_source, const py::object& pictures_obj,
-                    const py::object& planner_options) {
+                    const std::string& agents, const py::object& start_s, const py::object& duration_s,
+                    double target_speed, const std::string& ego, const std::string& route_source,
+                    const py::object& pictures_obj, const py::object& planner_options, const py::object& config) {
   const std::string pictures = pictures_obj.is_none() ? std::string() : PathArg(pictures_obj);
   sim::SimOptions o;
+  // The config first (as `cogdrive sim --config`), then the arguments given beside it.
+  if (!config.is_none()) {
+    if (!planner_options.is_none() && config.contains("planner"))
+      throw ConfigError("simulate", "give planner_options or config[\"planner\"], not both");
+    const std::string text = py::module_::import("json").attr("dumps")(config).cast<std::string>();
+    sim::ApplyConfigText(text, "simulate(config=...)", &o);
+  }
   o.ego_id = ego;
-  o.start_s = start_s;
-  o.duration_s = duration_s;
+  if (!start_s.is_none()) o.start_s = start_s.cast<double>();
+  if (!duration_s.is_none()) o.duration_s = duration_s.cast<double>();
+  std::string why;
+  if (!o.IsValid(&why)) throw ConfigError("simulate", why);
   o.target_speed_mps = target_speed;
   o.variant = sim::ParsePlannerVariant(planner_name, "planner");
   o.agents = sim::ParseAgentPolicy(agents, "agents");
@@ -291,12 +301,15 @@ void BindPlanning(py::module_& m) {
       .def("reset", [](PyPlanner& p) { p.impl.Reset(); })
       .def_property_readonly("options", [](const PyPlanner& p) { return p.options; });
   m.def("simulate", &Simulate, py::arg("scenario"), py::arg("predictor") = "lane-following", py::arg("planner") = "tree",
-        py::arg("agents") = "log", py::arg("start_s") = 4.0, py::arg("duration_s") = 6.0, py::arg("target_speed") = -1.0,
-        py::arg("ego") = "", py::arg("route_source") = "log", py::arg("pictures") = py::none(),
-        py::arg("planner_options") = py::none(),
+        py::arg("agents") = "log", py::arg("start_s") = py::none(), py::arg("duration_s") = py::none(),
+        py::arg("target_speed") = -1.0, py::arg("ego") = "", py::arg("route_source") = "log",
+        py::arg("pictures") = py::none(), py::arg("planner_options") = py::none(), py::arg("config") = py::none(),
         "A closed-loop run as `cogdrive sim` makes it (same defaults, deterministic budget); returns "
-        "its metrics.json as a dict. pictures: a folder for snapshots.png, run.gif and trace.csv (the run "
-        "step by step, as cogdrive sim writes it).");
+        "its metrics.json as a dict. start_s / duration_s: None is the config's or 4.0 / 6.0 s. "
+        "pictures: a folder for snapshots.png, run.gif and trace.csv (the run step by step, as "
+        "cogdrive sim writes it). config: a dict of what a `cogdrive sim --config` file holds "
+        "({\"planner\": {...}, \"idm\": {...}, \"scene\": {...}, \"start_s\": ...}; docs/SIM.md); "
+        "the other arguments given beside it win.");
   m.def("render", &Render, py::arg("scenario"), py::arg("path"), py::arg("t") = -1, py::arg("future") = false,
         py::arg("half_width") = 0.0, py::arg("forecast") = py::none(), py::arg("plan") = py::none(),
         py::arg("title") = "",

@@ -84,6 +84,30 @@ def test_simulate_equals_cli(tmp_path):
         cogdrive.simulate(scene, agents="telepathic")
 
 
+def test_simulate_config_equals_cli_config(tmp_path):
+    # A config dict is what a `cogdrive sim --config` file holds: the same run either way.
+    folder = av2_scenes()[2]
+    config = {"planner": {"weights": {"speed": 2.0}, "clearance_m": 0.4}, "idm": {"max_accel_mps2": 1.2},
+              "duration_s": 2.0}
+    (tmp_path / "config.json").write_text(json.dumps(config))
+    out = tmp_path / "sim"
+    run_cli("sim", folder, "--predictor", "lane-following", "--planner", "tree", "--target-speed", 8,
+            "--config", tmp_path / "config.json", "--agents", "idm", "--pictures", 0, "--out", out, "--no-progress")
+    ref = json.loads(next(out.glob("*/lane-following+tree+idm/metrics.json")).read_text())
+    scene = cogdrive.load_scenario(folder)
+    got = cogdrive.simulate(scene, predictor="lane-following", agents="idm", target_speed=8.0, config=config)
+    plain = cogdrive.simulate(scene, predictor="lane-following", agents="idm", target_speed=8.0, duration_s=2.0)
+    for key in WALL_TIME_FIELDS:
+        for m in (ref, got, plain):
+            m.pop(key, None)
+    assert got == ref
+    assert got["cycles"] == 20 and plain != got  # the config's duration, and its options changed the run
+    with pytest.raises(cogdrive.ConfigError, match=r"simulate\(config=\.\.\.\).*planner.weights.sped"):
+        cogdrive.simulate(scene, config={"planner": {"weights": {"sped": 2.0}}})
+    with pytest.raises(cogdrive.ConfigError, match="not both"):
+        cogdrive.simulate(scene, config={"planner": {}}, planner_options=deterministic_options())
+
+
 def test_render(tmp_path):
     scene = cogdrive.load_scenario(av2_scenes()[0])
     png = b"\x89PNG\r\n\x1a\n"

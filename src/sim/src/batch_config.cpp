@@ -82,16 +82,19 @@ void ApplyFields(Leaves* leaves, const std::string& file, const std::string& sec
   });
 }
 
-nlohmann::json ReadConfigObject(const std::string& path) {
+// The config object in `text`, from `origin` (a file's path).
+nlohmann::json ParseConfigObject(const std::string& text, const std::string& origin) {
   nlohmann::json j;
   try {
-    j = nlohmann::json::parse(ReadFileText(path));
+    j = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
-    throw InputError(path, "", std::string("not valid JSON: ") + e.what());
+    throw InputError(origin, "", std::string("not valid JSON: ") + e.what());
   }
-  if (!j.is_object()) throw InputError(path, "", "expected a JSON object, got " + std::string(j.type_name()));
+  if (!j.is_object()) throw InputError(origin, "", "expected a JSON object, got " + std::string(j.type_name()));
   return j;
 }
+
+nlohmann::json ReadConfigObject(const std::string& path) { return ParseConfigObject(ReadFileText(path), path); }
 
 // A section's fields (`what`: "planner option (planner.h PlannerOptions)"); an unknown one
 // is an error.
@@ -121,7 +124,11 @@ void ApplyPlannerConfigFile(const std::string& path, planner::PlannerOptions* op
 }
 
 void ApplyConfigFile(const std::string& path, SimOptions* options) {
-  const nlohmann::json j = ReadConfigObject(path);
+  ApplyConfigText(ReadFileText(path), path, options);
+}
+
+void ApplyConfigText(const std::string& json_text, const std::string& path, SimOptions* options) {
+  const nlohmann::json j = ParseConfigObject(json_text, path);
   Leaves top;
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (it.key() == "planner") {

@@ -76,6 +76,8 @@ BatchSummary MergeBatch(const std::vector<std::string>& part_dirs, const std::st
 // does not parse, ConfigError naming the file and the key on an unknown key, a value of the
 // wrong type, or options that fail IsValid.
 void ApplyConfigFile(const std::string& path, SimOptions* options);
+// The same from JSON text; `origin` names it in errors (e.g. "simulate(config=...)").
+void ApplyConfigText(const std::string& json_text, const std::string& origin, SimOptions* options);
 // Only the "planner" section (and nothing else may be in the file).
 void ApplyPlannerConfigFile(const std::string& path, planner::PlannerOptions* options);
 
