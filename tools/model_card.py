@@ -213,6 +213,8 @@ def main():
         realism = g.get("realism", {})
         effects = ("position_noise_m", "late_start_share", "gap_share", "parked_vehicles")
         flag = " --realism av2" if any(realism.get(k, 0) for k in effects) else ""
+        if realism.get("lateral_offset_m", 0):
+            flag += f" --lateral-offset {realism['lateral_offset_m']:g}"
         return (f"cogdrive generate --out {out_dir} --scenes {g['num_scenes']} --seed {g['seed']} "
                 f"--timing {g['timing']} --rare-share {g['rare_share']}{flag}")
     data_commands = [generate_command(os.path.dirname(p), g) for p, g in zip(parts, train_cfgs)]

@@ -72,6 +72,10 @@ CLI::App* AddGenerateCommand(CLI::App& app, GenerateFlags& flags) {
                            "track realism: none (the simulation as is) | av2 (tracker noise, late starts, occlusion "
                            "gaps, parked cars; docs/GENERATE.md)")
       ->check(CLI::IsMember({"none", "av2"}));
+  generate_cmd->add_option("--lateral-offset", flags.lateral_offset_m,
+                           "drivers keep off the lane centre: every vehicle and bicycle track moved across its "
+                           "heading by a slowly varying offset of this sd, m (with or without --realism; docs/GENERATE.md)")
+      ->check(CLI::NonNegativeNumber);
   generate_cmd->add_option("--part", generate.part, "across machines: run part I of --parts (tasks I, I + M, ...) into --out")
       ->check(CLI::NonNegativeNumber);
   generate_cmd->add_option("--parts", generate.parts, "number of parts (default 1: the whole run)")->check(CLI::PositiveNumber);
@@ -89,7 +93,8 @@ const GenerateCommandOptions& ResolveGenerateFlags(GenerateFlags& flags) {
   // The merge takes the run's options from the part folders.
   static const std::vector<std::string> generate_run_flags = {"--scenes", "--seed", "--layouts", "--timing", "--rare-share",
                                                        "--mode-threshold", "--neighbors", "--collision-share",
-                                                       "--export", "--realism", "--part", "--parts", "--tasks"};
+                                                       "--export", "--realism", "--lateral-offset", "--part", "--parts",
+                                                       "--tasks"};
   if (!flags.command.merge.empty())
     for (const std::string& flag : generate_run_flags)
       if (flags.cmd->count(flag) > 0)
@@ -105,6 +110,7 @@ const GenerateCommandOptions& ResolveGenerateFlags(GenerateFlags& flags) {
   generate.timing = flags.timing == "av2" ? generate::Timing::kAv2 : generate::Timing::kInteraction;
   generate.export_interaction = flags.export_format == "interaction";
   if (flags.realism == "av2") generate.realism = generate::RealismOptions::Av2();
+  if (flags.cmd->count("--lateral-offset") > 0) generate.realism.lateral_offset_m = flags.lateral_offset_m;
   return flags.command;
 }
 

@@ -31,6 +31,7 @@ struct GenerateFlags {
   std::string timing = "av2";        // av2 | interaction
   std::string export_format;         // "" | interaction
   std::string realism = "none";      // none | av2 (generate::RealismOptions::Av2)
+  double lateral_offset_m = 0.0;     // --lateral-offset (RealismOptions::lateral_offset_m)
   CLI::App* cmd = nullptr;           // set by AddGenerateCommand (which flags were given)
 };
 CLI::App* AddGenerateCommand(CLI::App& app, GenerateFlags& flags);

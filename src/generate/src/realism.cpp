@@ -31,6 +31,23 @@ void AddNoise(const RealismOptions& o, Rng& rng, Track* t) {
   }
 }
 
+// Moves a road user's track across its heading by a slowly varying offset (lateral offsets).
+void AddLateralOffset(const RealismOptions& o, Rng& rng, Track* t) {
+  const double rho = o.lateral_correlation, innovation = o.lateral_offset_m * std::sqrt(1.0 - rho * rho);
+  double e = rng.Normal(0.0, o.lateral_offset_m);
+  for (AgentState& s : t->states) {
+    if (!s.valid) continue;
+    s.x -= std::sin(s.heading) * e;
+    s.y += std::cos(s.heading) * e;
+    e = rho * e + rng.Normal(0.0, innovation);
+  }
+}
+
+bool DrivesInLanes(ObjectType type) {
+  return type == ObjectType::kVehicle || type == ObjectType::kBus || type == ObjectType::kMotorcyclist ||
+         type == ObjectType::kCyclist;
+}
+
 // Drops the history steps [from, to) of a track (clamped below its last observed step).
 void Hide(Track* t, int from, int to) {
   for (int k = std::max(from, 0); k < to && k < static_cast<int>(t->states.size()); ++k) t->states[k].valid = false;
@@ -89,6 +106,9 @@ bool RealismOptions::IsValid(std::string* why) const {
   if (!(late_start_share >= 0 && late_start_share <= 1)) return Fail(why, "realism.late_start_share: expected in [0, 1]");
   if (!(gap_share >= 0 && gap_share <= 1)) return Fail(why, "realism.gap_share: expected in [0, 1]");
   if (parked_vehicles < 0) return Fail(why, "realism.parked_vehicles: expected >= 0");
+  if (!(lateral_offset_m >= 0) || !std::isfinite(lateral_offset_m)) return Fail(why, "realism.lateral_offset_m: expected >= 0");
+  if (!(lateral_correlation >= 0 && lateral_correlation < 1))
+    return Fail(why, "realism.lateral_correlation: expected in [0, 1)");
   return true;
 }
 
@@ -106,6 +126,10 @@ void ApplyRealism(const RealismOptions& o, uint64_t seed, Scenario* s) {
   if (!o.Any()) return;
   Rng rng(seed);
   const int observed = s->num_observed;
+  // Offsets first: the parked cars keep clear of where the tracks then are.
+  if (o.lateral_offset_m > 0)
+    for (Track& t : s->tracks)
+      if (DrivesInLanes(t.type)) AddLateralOffset(o, rng, &t);
   if (s->map && o.parked_vehicles > 0) {
     const Kerbs kerbs(*s->map);
     for (int k = 0, placed = 0; k < 4 * o.parked_vehicles && placed < o.parked_vehicles; ++k) {

@@ -82,6 +82,8 @@ void ForEachRunField(Options& o, Visitor& v) {
   v.Optional("/realism/late_start_share", r.late_start_share);
   v.Optional("/realism/gap_share", r.gap_share);
   v.Optional("/realism/parked_vehicles", r.parked_vehicles);
+  v.Optional("/realism/lateral_offset_m", r.lateral_offset_m);
+  v.Optional("/realism/lateral_correlation", r.lateral_correlation);
 }
 
 using Pointer = nlohmann::ordered_json::json_pointer;

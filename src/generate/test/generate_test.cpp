@@ -825,5 +825,51 @@ TEST(Generate, RealismAddsNoiseLateStartsAndParkedCarsBesideTheLanes) {
               max_noise);
 }
 
+// Lateral offsets (realism.h): every vehicle and bicycle track moved across its heading only
+// (nothing along it), pedestrians as simulated, the offsets' spread near lateral_offset_m.
+TEST(Generate, LateralOffsetsMoveRoadUsersAcrossTheirHeadingOnly) {
+  const TempDir dir("lateral");
+  GenerateOptions clean = SmallOptions(dir);
+  clean.layouts = {LayoutKind::kFourWayPriority};
+  GenerateOptions lateral = clean;
+  lateral.realism.lateral_offset_m = 0.3;
+  const std::vector<Scenario> a = RunTask(clean, 0, nullptr), b = RunTask(lateral, 0, nullptr);
+  ASSERT_FALSE(a.empty());
+  ASSERT_EQ(a.size(), b.size());
+  double sum2 = 0.0, worst_along = 0.0;
+  int moved = 0, n = 0, pedestrians = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    ASSERT_EQ(a[i].tracks.size(), b[i].tracks.size());
+    for (size_t j = 0; j < a[i].tracks.size(); ++j) {
+      const Track& t = b[i].tracks[j];
+      const Track& o = a[i].tracks[j];
+      for (int k = 0; k < b[i].num_timesteps; ++k) {
+        if (!t.states[k].valid) continue;
+        const double dx = t.states[k].x - o.states[k].x, dy = t.states[k].y - o.states[k].y;
+        if (t.type == ObjectType::kPedestrian) {
+          ++pedestrians;
+          EXPECT_EQ(dx, 0.0);
+          EXPECT_EQ(dy, 0.0);
+          continue;
+        }
+        const double h = o.states[k].heading;
+        worst_along = std::max(worst_along, std::abs(dx * std::cos(h) + dy * std::sin(h)));
+        const double across = -dx * std::sin(h) + dy * std::cos(h);
+        sum2 += across * across;
+        ++n;
+        moved += std::abs(across) > 1e-6;
+      }
+    }
+  }
+  ASSERT_GT(n, 0);
+  EXPECT_LT(worst_along, 1e-9);
+  EXPECT_GT(moved, n / 2);
+  const double sd = std::sqrt(sum2 / n);
+  EXPECT_GT(sd, 0.1);
+  EXPECT_LT(sd, 0.6);
+  std::printf("lateral offsets over %zu scenes: %d road-user steps, sd %.2f m (asked 0.3), %d pedestrian steps unmoved\n",
+              a.size(), n, sd, pedestrians);
+}
+
 }  // namespace
 }  // namespace cogdrive::generate

@@ -13,6 +13,11 @@
 //                    appear inside the history).
 //   occlusion gaps   gap_share of the non-focal tracks lose one run of 3-15 history steps,
 //                    never their last observed step.
+//   lateral offsets  every vehicle, bus, motorcycle and bicycle track (focal included) is moved
+//                    across its heading by an AR(1) offset, sd lateral_offset_m, coefficient
+//                    lateral_correlation per 0.1 s step: drivers who keep off the lane centre
+//                    (SUMO's follow it exactly). Off in the av2 preset (`generate
+//                    --lateral-offset M` turns it on).
 //   parked cars      up to parked_vehicles static vehicles beside the rightmost lanes (not in
 //                    junctions), off the drivable surface (map/drivable_surface.h: lanes and
 //                    junction areas; crossings lie on it), clear of every track by
@@ -36,8 +41,12 @@ struct RealismOptions {
   double late_start_share = 0.0;   // [0, 1]
   double gap_share = 0.0;          // [0, 1]
   int parked_vehicles = 0;         // >= 0, per scene (fewer where no room)
+  double lateral_offset_m = 0.0;   // sd of the drivers' offset across the heading, m
+  double lateral_correlation = 0.995;  // its AR(1) coefficient per step, [0, 1) (~20 s)
 
-  bool Any() const { return position_noise_m > 0 || late_start_share > 0 || gap_share > 0 || parked_vehicles > 0; }
+  bool Any() const {
+    return position_noise_m > 0 || late_start_share > 0 || gap_share > 0 || parked_vehicles > 0 || lateral_offset_m > 0;
+  }
   bool IsValid(std::string* why) const;
   // The preset of `generate --realism av2`: noise 0.10 m (0.9), late starts 0.3, gaps 0.1,
   // up to 6 parked cars. Eyeballed from the four AV2 scenes in ../shared/data (parked cars
