@@ -99,8 +99,6 @@ py::object Simulate(const ScenePtr& scene, const py::object& predictor_obj, cons
   o.ego_id = ego;
   if (!start_s.is_none()) o.start_s = start_s.cast<double>();
   if (!duration_s.is_none()) o.duration_s = duration_s.cast<double>();
-  std::string why;
-  if (!o.IsValid(&why)) throw ConfigError("simulate", why);
   o.target_speed_mps = target_speed;
   o.variant = sim::ParsePlannerVariant(planner_name, "planner");
   o.agents = sim::ParseAgentPolicy(agents, "agents");

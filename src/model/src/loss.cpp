@@ -117,23 +117,28 @@ LossTerms ComputeLoss(const NetOutput& out, const Batch& batch, const LossOption
   auto err = pw - gt;
   // Per agent-step terms [B, A, T], averaged over the steps selected by `w` [B, A, T].
   auto mse_t = (err / opt.position_scale_m()).pow(2).sum(-1) * 0.5;
-  // Laplace: ln 2b + |e| / b; Gaussian: ln sigma + e^2 / (2 sigma^2) (+ ln sqrt(2 pi)), per
-  // axis; the correlated Gaussian: the bivariate NLL ln(2 pi sx sy sqrt(1 - rho^2)) +
-  // (zx^2 + zy^2 - 2 rho zx zy) / (2 (1 - rho^2)), z = e / sigma. Halved: per axis.
+  // Laplace, per axis: ln 2b + |e| / b. The Gaussians: the bivariate NLL
+  // ln(2 pi sx sy sqrt(1 - rho^2)) + (zx^2 + zy^2 - 2 rho zx zy) / (2 (1 - rho^2)), z = e / sigma,
+  // rho from the correlation head ("gaussian_correlated") or 0 ("gaussian": the sum of the
+  // two axes' ln sigma + z^2 / 2 + ln sqrt(2 pi)). Halved: per axis.
   torch::Tensor nll_t;
-  if (opt.nll() == "gaussian_correlated") {
-    if (!out.correlation.defined())
+  if (opt.nll() == "laplace") {
+    nll_t = ((2.0 * bw).log() + err.abs() / bw).sum(-1) * 0.5;
+  } else {
+    const bool correlated = opt.nll() == "gaussian_correlated";
+    if (correlated && !out.correlation.defined())
       throw std::invalid_argument("loss.nll \"gaussian_correlated\": the network has no correlation head");
-    auto rho = SelectMode(out.correlation, terms.agent_winner);        // [B, A, T]
     auto z = err / bw;
     auto zx = z.select(-1, 0), zy = z.select(-1, 1);
-    auto om = 1.0 - rho * rho;
-    nll_t = (bw.log().sum(-1) + 0.5 * om.log() + (zx * zx + zy * zy - 2.0 * rho * zx * zy) / (2.0 * om) +
-             2.0 * 0.9189385332046727) * 0.5;
-  } else {
-    nll_t = (opt.nll() == "gaussian" ? (bw.log() + 0.5 * (err / bw).pow(2) + 0.9189385332046727)
-                                     : ((2.0 * bw).log() + err.abs() / bw))
-                .sum(-1) * 0.5;
+    auto quad = zx * zx + zy * zy;
+    auto log_det = bw.log().sum(-1);
+    if (correlated) {
+      auto rho = SelectMode(out.correlation, terms.agent_winner);  // [B, A, T]
+      auto om = 1.0 - rho * rho;
+      log_det = log_det + 0.5 * om.log();
+      quad = (quad - 2.0 * rho * zx * zy) / om;
+    }
+    nll_t = (log_det + 0.5 * quad + 2.0 * 0.9189385332046727) * 0.5;
   }
   auto yaw_t = (1.0 - torch::cos(yw - gt_yaw)) * 0.5;
   auto mean_over = [](const torch::Tensor& x, const torch::Tensor& w, double count) {

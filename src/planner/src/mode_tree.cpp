@@ -111,7 +111,7 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
 
 void Planner::Impl::PrepareNudge(const JointForecast& f) {
   nudge_path = -1;
-  constexpr double kSpacing = 1.0, kSpare = 0.2, kSlope = 0.2, kStanding = 1.0;
+  constexpr double kSpacing = 1.0, kSpare = 0.2, kSlope = 0.2;
   const int S = static_cast<int>(ref.length() / kSpacing) + 1;
   if (S < 2 || M == 0) return;
   std::vector<double> lo(S, 0.0), hi(S, 0.0);  // required centre offset: >= lo > 0, <= hi < 0
@@ -125,17 +125,9 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     const std::vector<double>& p = f.agents[a].Probabilities(f.mode_probabilities);
     const int k = static_cast<int>(std::max_element(p.begin(), p.end()) - p.begin());
     const AgentBox& first = Agent(a, k, 0);
-    if (Distance(first.box.center, Agent(a, k, N).box.center) > kStanding) continue;
+    if (Distance(first.box.center, Agent(a, k, N).box.center) > kStandingMotionM) continue;
     int hint = 0;
-    const ReferencePath::Point pr = ref.ProjectNearest(first.box.center, &hint);
-    const Vec2 tangent{pr.normal.y, -pr.normal.x};
-    double lat_lo = kInf, lat_hi = -kInf, s_lo = kInf, s_hi = -kInf;
-    for (const Vec2& c : first.corners) {
-      lat_lo = std::min(lat_lo, Dot(c - pr.point, pr.normal));
-      lat_hi = std::max(lat_hi, Dot(c - pr.point, pr.normal));
-      s_lo = std::min(s_lo, pr.s + Dot(c - pr.point, tangent));
-      s_hi = std::max(s_hi, pr.s + Dot(c - pr.point, tangent));
-    }
+    const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(ref.ProjectNearest(first.box.center, &hint), first.corners);
     if (lat_lo >= half || lat_hi <= -half || s_hi < 0.0 || s_lo > ref.length()) continue;
     const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
     const int i0 = std::max(0, static_cast<int>(std::floor((s_lo - along) / kSpacing)));
@@ -290,8 +282,7 @@ void Planner::Impl::PrepareFollow(const JointForecast& f) {
   follow_a.clear();
   const FollowOptions& F = opt.follow;
   if (!F.enabled || M == 0 || K == 0) return;
-  constexpr double kAligned = 0.7;   // |cos| of the heading against the path's: drives along it
-  constexpr double kStanding = 1.0;  // m over the horizon: a standing mode (PrepareNudge's)
+  constexpr double kAligned = 0.7;  // |cos| of the heading against the path's: drives along it
   const double strip = 0.5 * opt.geometry.width_m + F.lateral_margin_m;
   const double ego_half = 0.5 * opt.geometry.length_m;
   const double room = opt.geometry.width_m + 2.0 * opt.clearance_m;  // to pass a standing agent
@@ -305,20 +296,16 @@ void Planner::Impl::PrepareFollow(const JointForecast& f) {
     if (!relevant[a]) continue;
     for (int k = 0; k < K; ++k) {
       int hint = ego_segment;
-      if (Distance(Agent(a, k, 0).box.center, Agent(a, k, N).box.center) < kStanding) {
+      if (Distance(Agent(a, k, 0).box.center, Agent(a, k, N).box.center) < kStandingMotionM) {
         // A standing agent is followed only where the lane leaves no room to pass it.
         const AgentBox& ab = Agent(a, k, 0);
         if (ab.yields) continue;
         const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
-        const Vec2 tangent{pr.normal.y, -pr.normal.x};
-        double lo = kInf, hi = -kInf, along = 0.0;
-        for (const Vec2& c : ab.corners) {
-          lo = std::min(lo, Dot(c - pr.point, pr.normal));
-          hi = std::max(hi, Dot(c - pr.point, pr.normal));
-          along = std::max(along, std::abs(Dot(c - ab.box.center, tangent)));
-        }
-        if (lo >= strip || hi <= -strip || pr.left - hi >= room || lo + pr.right >= room) continue;
-        for (int n = 0; n <= N; ++n) ahead[static_cast<size_t>(k) * (N + 1) + n].push_back({pr.s, along, 0.0});
+        const PathExtent e = ExtentAbout(pr, ab.corners);
+        if (e.lat_lo >= strip || e.lat_hi <= -strip || pr.left - e.lat_hi >= room || e.lat_lo + pr.right >= room)
+          continue;
+        const Ahead standing{0.5 * (e.s_lo + e.s_hi), 0.5 * (e.s_hi - e.s_lo), 0.0};
+        for (int n = 0; n <= N; ++n) ahead[static_cast<size_t>(k) * (N + 1) + n].push_back(standing);
         continue;
       }
       for (int n = 0; n <= N; ++n) {
@@ -368,11 +355,10 @@ void Planner::Impl::PrepareFollow(const JointForecast& f) {
   // Rows: each branch over its own modes, probability-weighted; the root over every mode
   // only when follow.root (measured: the root's mean over every mode slowed the ego behind
   // a car that, in its less probable modes, waits).
-  const bool follow_root = F.root;
   const size_t rows = branches.size() + 1;
   follow_v.assign(rows * (N + 1), kInf);
   follow_a.assign(rows * (N + 1), 0.0);
-  for (size_t r = follow_root ? 0 : 1; r < rows; ++r) {
+  for (size_t r = F.root ? 0 : 1; r < rows; ++r) {
     const std::vector<int>& modes = r == 0 ? all_modes : branches[r - 1].modes;
     if (std::none_of(modes.begin(), modes.end(), [&](int k) { return led[k] != 0; })) continue;
     double total = 0.0;

@@ -52,6 +52,9 @@ constexpr double kSwingLateralAccel = 3.0;
 // The comfortable braking fallback: inside nuPlan's comfort bounds (-4.05 m/s^2, 4.13 m/s^3).
 constexpr double kComfortableDeceleration = 3.5;
 constexpr double kComfortableJerk = 4.0;
+// A mode whose box moves less than this over the horizon stands (m): the nudge passes
+// standing agents, the follow reference follows them only where the lane leaves no room.
+constexpr double kStandingMotionM = 1.0;
 // Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
 // ~8 deg) are merged into one conservative row.
 constexpr double kMergeCosine = 0.99;
@@ -74,6 +77,24 @@ struct AgentBox {
   // covariance of where it stands from then on; any other mode that gives way, yields.
   bool yields;   // the agent yields to the ego here: no rows
 };
+
+// Where a box's corners lie about the reference point pr (ReferencePath::Project): the
+// lateral offsets (m, + left) and the arc lengths (m) they span.
+struct PathExtent {
+  double lat_lo = kInf, lat_hi = -kInf, s_lo = kInf, s_hi = -kInf;
+};
+inline PathExtent ExtentAbout(const ReferencePath::Point& pr, const std::array<Vec2, 4>& corners) {
+  const Vec2 tangent{pr.normal.y, -pr.normal.x};
+  PathExtent e;
+  for (const Vec2& c : corners) {
+    const double lat = Dot(c - pr.point, pr.normal), s = pr.s + Dot(c - pr.point, tangent);
+    e.lat_lo = std::min(e.lat_lo, lat);
+    e.lat_hi = std::max(e.lat_hi, lat);
+    e.s_lo = std::min(e.s_lo, s);
+    e.s_hi = std::max(e.s_hi, s);
+  }
+  return e;
+}
 
 // Row tags: what a soft row constrains (why a cycle failed).
 enum class RowKind : unsigned char { kNone, kCollision, kCorridor, kSpeed };

@@ -162,8 +162,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       cost += w * (W.jerk * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
       // Jerk beyond comfortable_jerk costs weights.excess_jerk (|j| - j_c)^2 (one-sided,
       // taken where the iterate is beyond it, as the comfort term below).
-      const double excess = std::abs(ub[i][0]) - opt.comfortable_jerk;
-      if (W.excess_jerk > 0 && excess > 0) {
+      const double excess = W.excess_jerk > 0 ? std::abs(ub[i][0]) - opt.comfortable_jerk : 0.0;
+      if (excess > 0) {
         const double sign = ub[i][0] > 0 ? 1.0 : -1.0;
         cost += w * W.excess_jerk * excess * excess;
         q.R(0, 0) += 2 * w * W.excess_jerk;

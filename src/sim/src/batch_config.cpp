@@ -127,26 +127,26 @@ void ApplyConfigFile(const std::string& path, SimOptions* options) {
   ApplyConfigText(ReadFileText(path), path, options);
 }
 
-void ApplyConfigText(const std::string& json_text, const std::string& path, SimOptions* options) {
-  const nlohmann::json j = ParseConfigObject(json_text, path);
+void ApplyConfigText(const std::string& json_text, const std::string& origin, SimOptions* options) {
+  const nlohmann::json j = ParseConfigObject(json_text, origin);
   Leaves top;
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (it.key() == "planner") {
-      ApplyPlannerSection(*it, path, &options->planner);
+      ApplyPlannerSection(*it, origin, &options->planner);
     } else if (it.key() == "idm") {
-      ApplySection(*it, path, "idm", "IDM option (sim/agents.h)", &options->idm);
+      ApplySection(*it, origin, "idm", "IDM option (sim/agents.h)", &options->idm);
     } else if (it->is_object()) {
       Flatten(*it, it.key(), &top);
     } else {
       top[it.key()] = &*it;
     }
   }
-  ApplyFields(&top, path, "", options);
+  ApplyFields(&top, origin, "", options);
   if (!top.empty())
-    throw ConfigError(path, top.begin()->first + ": not an option a config file sets (planner, idm, start_s, "
+    throw ConfigError(origin, top.begin()->first + ": not an option a config file sets (planner, idm, start_s, "
                             "duration_s, scene.*; the rest are flags)");
   std::string why;
-  if (!options->IsValid(&why)) throw ConfigError(path, why);
+  if (!options->IsValid(&why)) throw ConfigError(origin, why);
 }
 
 double TargetSpeedFor(const std::string& spec, const std::string& scenario_id) {
