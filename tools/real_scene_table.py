@@ -16,6 +16,13 @@ def start_of(directory):
     return cfg.get("start_s")
 
 
+def logged_comfort(m):
+    """The logged ego's comfort over the run's steps (metrics.json logged_comfort): yes, no,
+    or – where it is not judged (the log ends within the margin of the run's end)."""
+    c = m.get("logged_comfort", {}).get("comfortable")
+    return "–" if c is None else ("yes" if c else "no")
+
+
 def main(dirs):
     rows = []
     for d in dirs:
@@ -24,8 +31,8 @@ def main(dirs):
             m = json.load(open(f))
             rows.append((m, start))
     print("| scene | start (s) | forecasts + planner | progress × log | at-fault | collisions (not at fault) "
-          "| fallback cycles | unverified | comfortable | cycle p50 / p99 (ms) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| fallback cycles | unverified | comfortable | logged AV comfortable | cycle p50 / p99 (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     undriven = [(m, start) for m, start in rows if m.get("no_reference")]
     rows = [(m, start) for m, start in rows if not m.get("no_reference")]
     for m, start in rows:
@@ -35,13 +42,13 @@ def main(dirs):
         print(f"| {m['scenario_id'][:8]} | {start:.1f} | {m['predictor']} + {m['planner']} | "
               f"{ratio:.2f} ({m['progress_m']:.1f} / {m['logged_progress_m']:.1f} m) | {faults} | {other} | "
               f"{m['fallbacks']}/{m['cycles']} | {m['unverified_fallbacks']} | "
-              f"{'yes' if m['comfort']['comfortable'] else 'no'} | "
+              f"{'yes' if m['comfort']['comfortable'] else 'no'} | {logged_comfort(m)} | "
               f"{m['cycle_ms']['p50']:.1f} / {m['cycle_ms']['p99']:.1f} |")
     print()
     print("| forecasts + planner | agents | runs | runs ≥ 0.8 × log | median × log | at-fault runs "
           "| stopped_ego / rear collisions | of which by a reactive agent | min TTC < 0.95 s | fallback cycles "
-          "| unverified | comfortable | cycle p99 (ms, all cycles) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "| unverified | comfortable | logged AV comfortable (judged) | cycle p99 (ms, all cycles) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     groups = {}
     for m, _ in rows:
         groups.setdefault((f"{m['predictor']} + {m['planner']}", m.get("agents", "log")), []).append(m)
@@ -62,7 +69,8 @@ def main(dirs):
         ttc = sum(m["ttc_below_threshold_s"] > 0 for m in ms)
         print(f"| {name[0]} | {name[1]} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
               f"{sum(m['at_fault_collision'] for m in ms)} | {behind} | {by_agent} | {ttc} | {100.0 * fb / cycles:.1f} % | "
-              f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | {p99:.1f} |")
+              f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | "
+              f"{sum(logged_comfort(m) == 'yes' for m in ms)}/{sum(logged_comfort(m) != '–' for m in ms)} | {p99:.1f} |")
 
     for m, start in undriven:
         print(f"\nnot driven: {m['scenario_id'][:8]} from {start:.1f} s, {m['predictor']} + {m['planner']}: "

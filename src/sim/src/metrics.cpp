@@ -296,15 +296,14 @@ void AddProgressMetrics(const SimRun& run, RunMetrics* out) {
 struct ComfortSignals {
   std::vector<double> lon, yaw_rate, lat, lon_jerk, jerk, yaw_accel;
 };
-ComfortSignals ComputeComfortSignals(const SimRun& run) {
-  const double dt = run.dt_s;
-  const auto& E = run.ego;
-  std::vector<double> acc, lat, mag, heading;
-  for (size_t k = 0; k < E.size(); ++k) {  // heading unwrapped
-    acc.push_back(E[k].acceleration);
-    lat.push_back(E[k].v * E[k].yaw_rate);
-    mag.push_back(std::hypot(acc.back(), lat.back()));
-    heading.push_back(k == 0 ? E[0].heading : heading.back() + WrapAngle(E[k].heading - E[k - 1].heading));
+// From the state's longitudinal and lateral acceleration (m/s^2) and its heading (rad, in
+// any branch: unwrapped here), one value per sample dt apart.
+ComfortSignals ComfortSignalsOf(const std::vector<double>& acc, const std::vector<double>& lat,
+                                const std::vector<double>& heading_any, double dt) {
+  std::vector<double> mag, heading;
+  for (size_t k = 0; k < acc.size(); ++k) {
+    mag.push_back(std::hypot(acc[k], lat[k]));
+    heading.push_back(k == 0 ? heading_any[0] : heading.back() + WrapAngle(heading_any[k] - heading_any[k - 1]));
   }
   ComfortSignals c;
   c.lon = SavitzkyGolay(acc, 8, 2, 0, dt);
@@ -315,36 +314,104 @@ ComfortSignals ComputeComfortSignals(const SimRun& run) {
   c.yaw_accel = SavitzkyGolay(heading, 5, 3, 2, dt);
   return c;
 }
-
-// Comfort, from the motion itself, each extreme of ComfortSignals against its threshold.
-void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
-  RunMetrics& m = *out;
-  const ComfortSignals s = ComputeComfortSignals(run);
-  for (size_t k = 0; k < run.ego.size(); ++k) {
-    m.min_lon_accel = std::min(m.min_lon_accel, s.lon[k]);
-    m.max_lon_accel = std::max(m.max_lon_accel, s.lon[k]);
-    m.max_abs_lat_accel = std::max(m.max_abs_lat_accel, std::abs(s.lat[k]));
-    m.max_abs_yaw_rate = std::max(m.max_abs_yaw_rate, std::abs(s.yaw_rate[k]));
-    m.max_abs_yaw_accel = std::max(m.max_abs_yaw_accel, std::abs(s.yaw_accel[k]));
-    m.max_abs_lon_jerk = std::max(m.max_abs_lon_jerk, std::abs(s.lon_jerk[k]));
-    m.max_abs_jerk = std::max(m.max_abs_jerk, std::abs(s.jerk[k]));
+ComfortSignals ComputeComfortSignals(const SimRun& run) {
+  std::vector<double> acc, lat, heading;
+  for (const EgoSample& e : run.ego) {
+    acc.push_back(e.acceleration);
+    lat.push_back(e.v * e.yaw_rate);
+    heading.push_back(e.heading);
   }
-  const ComfortThresholds& c = o.comfort;
+  return ComfortSignalsOf(acc, lat, heading, run.dt_s);
+}
+
+// The extremes of ComfortSignals and the thresholds they break.
+struct ComfortReading {
+  double min_lon_accel = 0, max_lon_accel = 0, max_abs_lat_accel = 0, max_abs_yaw_rate = 0;
+  double max_abs_yaw_accel = 0, max_abs_lon_jerk = 0, max_abs_jerk = 0;
+  std::vector<std::string> violations;  // e.g. "max_abs_lon_jerk 5.20 > 4.13"
+};
+ComfortReading ReadComfort(const ComfortSignals& s, const ComfortThresholds& c) {
+  ComfortReading r;
+  for (size_t k = 0; k < s.lon.size(); ++k) {
+    r.min_lon_accel = std::min(r.min_lon_accel, s.lon[k]);
+    r.max_lon_accel = std::max(r.max_lon_accel, s.lon[k]);
+    r.max_abs_lat_accel = std::max(r.max_abs_lat_accel, std::abs(s.lat[k]));
+    r.max_abs_yaw_rate = std::max(r.max_abs_yaw_rate, std::abs(s.yaw_rate[k]));
+    r.max_abs_yaw_accel = std::max(r.max_abs_yaw_accel, std::abs(s.yaw_accel[k]));
+    r.max_abs_lon_jerk = std::max(r.max_abs_lon_jerk, std::abs(s.lon_jerk[k]));
+    r.max_abs_jerk = std::max(r.max_abs_jerk, std::abs(s.jerk[k]));
+  }
   auto check = [&](const char* name, double value, double limit, bool below) {
     if (below ? value < limit : value > limit) {
       char buf[120];
       std::snprintf(buf, sizeof(buf), "%s %.2f %s %.2f", name, value, below ? "<" : ">", limit);
-      m.comfort_violations.push_back(buf);
+      r.violations.push_back(buf);
     }
   };
-  check("min_lon_accel", m.min_lon_accel, c.min_lon_accel, true);
-  check("max_lon_accel", m.max_lon_accel, c.max_lon_accel, false);
-  check("max_abs_lat_accel", m.max_abs_lat_accel, c.max_abs_lat_accel, false);
-  check("max_abs_yaw_rate", m.max_abs_yaw_rate, c.max_abs_yaw_rate, false);
-  check("max_abs_yaw_accel", m.max_abs_yaw_accel, c.max_abs_yaw_accel, false);
-  check("max_abs_lon_jerk", m.max_abs_lon_jerk, c.max_abs_lon_jerk, false);
-  check("max_abs_jerk", m.max_abs_jerk, c.max_abs_jerk, false);
+  check("min_lon_accel", r.min_lon_accel, c.min_lon_accel, true);
+  check("max_lon_accel", r.max_lon_accel, c.max_lon_accel, false);
+  check("max_abs_lat_accel", r.max_abs_lat_accel, c.max_abs_lat_accel, false);
+  check("max_abs_yaw_rate", r.max_abs_yaw_rate, c.max_abs_yaw_rate, false);
+  check("max_abs_yaw_accel", r.max_abs_yaw_accel, c.max_abs_yaw_accel, false);
+  check("max_abs_lon_jerk", r.max_abs_lon_jerk, c.max_abs_lon_jerk, false);
+  check("max_abs_jerk", r.max_abs_jerk, c.max_abs_jerk, false);
+  return r;
+}
+
+// Comfort, from the motion itself, each extreme of ComfortSignals against its threshold.
+void AddComfortMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
+  RunMetrics& m = *out;
+  const ComfortReading r = ReadComfort(ComputeComfortSignals(run), o.comfort);
+  m.min_lon_accel = r.min_lon_accel;
+  m.max_lon_accel = r.max_lon_accel;
+  m.max_abs_lat_accel = r.max_abs_lat_accel;
+  m.max_abs_yaw_rate = r.max_abs_yaw_rate;
+  m.max_abs_yaw_accel = r.max_abs_yaw_accel;
+  m.max_abs_lon_jerk = r.max_abs_lon_jerk;
+  m.max_abs_jerk = r.max_abs_jerk;
+  m.comfort_violations = r.violations;
   m.comfortable = m.comfort_violations.empty();
+}
+
+// The logged ego's comfort over the run's steps, read the same way (the reference a run's
+// comfort is compared with, as its progress is with the logged progress). The log holds no
+// acceleration: the longitudinal one is the central difference of the logged speed |v|, the
+// lateral one |v| times the central difference of the heading. Judged only when the log
+// holds the ego from the start step to log_comfort_margin_s past the end step.
+void AddLoggedComfort(const SimRun& run, const MetricsOptions& o, RunMetrics* out) {
+  RunMetrics& m = *out;
+  const auto& states = run.logged_ego.states;
+  const int margin = static_cast<int>(std::lround(o.log_comfort_margin_s / run.dt_s));
+  for (int k = run.start_step; k <= run.end_step + margin; ++k)
+    if (k >= static_cast<int>(states.size()) || !states[k].valid) {
+      char buf[200];
+      std::snprintf(buf, sizeof(buf), "the log does not hold the ego at step %d (needed from step %d to %d: the run's end and %.1f s more)",
+                    k, run.start_step, run.end_step + margin, o.log_comfort_margin_s);
+      m.logged_comfort_unjudged = buf;
+      return;
+    }
+  const int n = run.end_step - run.start_step + 1;
+  if (n < 3) {
+    m.logged_comfort_unjudged = "fewer than 3 steps";
+    return;
+  }
+  std::vector<double> speed, heading, acc, lat;
+  for (int k = run.start_step; k <= run.end_step; ++k) {
+    speed.push_back(std::hypot(states[k].vx, states[k].vy));
+    heading.push_back(states[k].heading);
+  }
+  auto central = [&](const std::vector<double>& v, int i, bool angle) {  // numpy.gradient's
+    const int a = std::max(i - 1, 0), b = std::min(i + 1, n - 1);
+    const double d = angle ? WrapAngle(v[b] - v[a]) : v[b] - v[a];
+    return d / ((b - a) * run.dt_s);
+  };
+  for (int i = 0; i < n; ++i) {
+    acc.push_back(central(speed, i, false));
+    lat.push_back(speed[i] * central(heading, i, true));
+  }
+  const ComfortReading r = ReadComfort(ComfortSignalsOf(acc, lat, heading, run.dt_s), o.comfort);
+  m.logged_comfortable = r.violations.empty() ? 1 : 0;
+  m.logged_comfort_violations = r.violations;
 }
 
 // Planner: statuses, fallbacks and their blockers, timings.
@@ -382,6 +449,7 @@ RunMetrics ComputeMetrics(const SimRun& run, const MetricsOptions& o) {
   AddSampleMetrics(run, o, &m);
   AddProgressMetrics(run, &m);
   AddComfortMetrics(run, o, &m);
+  AddLoggedComfort(run, o, &m);
   AddPlannerMetrics(run, &m);
   return m;
 }
@@ -438,6 +506,9 @@ std::string MetricsJson(const RunMetrics& m) {
                   {"max_abs_lon_jerk", m.max_abs_lon_jerk},
                   {"max_abs_jerk", m.max_abs_jerk},
                   {"violations", m.comfort_violations}};
+  j["logged_comfort"] = {{"comfortable", m.logged_comfortable < 0 ? nlohmann::ordered_json() : nlohmann::ordered_json(m.logged_comfortable == 1)},
+                         {"violations", m.logged_comfort_violations},
+                         {"unjudged", m.logged_comfort_unjudged}};
   j["fallbacks"] = m.fallbacks;
   j["unverified_fallbacks"] = m.unverified_fallbacks;
   j["budget_exhausted"] = m.budget_exhausted;
@@ -557,6 +628,13 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.max_abs_lon_jerk = num(c, "max_abs_lon_jerk", 0);
   m.max_abs_jerk = num(c, "max_abs_jerk", 0);
   m.comfort_violations = field(c, "violations").get<std::vector<std::string>>();
+  if (j.contains("logged_comfort")) {  // older files: none (not judged)
+    const nlohmann::json& l = field(j, "logged_comfort");
+    const nlohmann::json& lc = field(l, "comfortable");
+    if (!lc.is_null()) m.logged_comfortable = boolean(l, "comfortable") ? 1 : 0;
+    m.logged_comfort_violations = field(l, "violations").get<std::vector<std::string>>();
+    m.logged_comfort_unjudged = str(l, "unjudged");
+  }
   m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
   m.budget_exhausted = j.contains("budget_exhausted") ? static_cast<int>(num(j, "budget_exhausted", 0)) : 0;
@@ -643,6 +721,7 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
   struct Acc {
     double min_dist = 0, ratio = 0;
     int dist_n = 0, ratio_n = 0, cycles = 0, fallbacks = 0;
+    int logged_comfortable = 0, comfortable_where_logged = 0;
     std::vector<double> plan, cycle;
   };
   std::vector<Acc> acc;
@@ -674,6 +753,10 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
     if (std::isfinite(m.progress_ratio)) a.ratio += m.progress_ratio, ++a.ratio_n;
     r.off_drivable_rate += m.off_drivable_s > 0;
     r.comfortable_rate += m.comfortable;
+    if (m.logged_comfortable >= 0) {
+      ++r.logged_comfort_runs;
+      if (m.logged_comfortable == 1) ++a.logged_comfortable, a.comfortable_where_logged += m.comfortable;
+    }
     r.mean_speed_mps += m.mean_speed_mps;
     a.cycles += m.num_cycles;
     a.fallbacks += m.fallbacks;
@@ -690,6 +773,10 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
     r.mean_progress_ratio = a.ratio_n ? a.ratio / a.ratio_n : std::numeric_limits<double>::quiet_NaN();
     r.off_drivable_rate /= n;
     r.comfortable_rate /= n;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    r.logged_comfortable_rate = r.logged_comfort_runs ? static_cast<double>(a.logged_comfortable) / r.logged_comfort_runs : nan;
+    r.comfortable_where_logged_rate =
+        a.logged_comfortable ? static_cast<double>(a.comfortable_where_logged) / a.logged_comfortable : nan;
     r.mean_speed_mps /= n;
     r.fallback_rate = a.cycles ? static_cast<double>(a.fallbacks) / a.cycles : 0.0;
     const Percentiles p = ComputePercentiles(a.plan);
@@ -704,18 +791,20 @@ std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {
 std::string AggregateTable(const std::vector<AggregateRow>& rows) {
   std::ostringstream out;
   char buf[400];
-  std::snprintf(buf, sizeof(buf), "%-20s %-11s %-6s %5s %9s %9s %9s %8s %8s %9s %7s %8s %7s %7s %9s %9s\n",
+  std::snprintf(buf, sizeof(buf), "%-20s %-11s %-6s %5s %9s %9s %9s %8s %8s %9s %7s %8s %7s %7s %7s %9s %9s\n",
                 "predictor", "planner", "agents", "runs", "collide", "at-fault", "agent-flt", "mindist", "TTC<.95",
-                "progress", "x log", "offroad", "comfort", "fallbk", "plan p50", "plan p90");
+                "progress", "x log", "offroad", "comfort", "log cmf", "fallbk", "plan p50", "plan p90");
   out << buf;
   for (const AggregateRow& r : rows) {
+    char logged_cmf[16] = "-";  // the logged ego's comfortable share, where judged
+    if (std::isfinite(r.logged_comfortable_rate)) std::snprintf(logged_cmf, sizeof(logged_cmf), "%.1f%%", 100.0 * r.logged_comfortable_rate);
     std::snprintf(buf, sizeof(buf),
-                  "%-20.20s %-11s %-6s %5d %8.1f%% %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %6.1f%% "
+                  "%-20.20s %-11s %-6s %5d %8.1f%% %8.1f%% %8.1f%% %7.2fm %7.1f%% %8.1fm %7.2f %7.1f%% %6.1f%% %7s %6.1f%% "
                   "%7.2fms %7.2fms\n",
                   r.predictor.c_str(), r.variant.c_str(), r.agents.c_str(), r.runs, 100.0 * r.collision_runs / std::max(r.runs, 1),
                   100.0 * r.at_fault_runs / std::max(r.runs, 1), 100.0 * r.agent_fault_runs / std::max(r.runs, 1), r.mean_min_distance_m, 100.0 * r.ttc_violation_rate,
                   r.mean_progress_m, r.mean_progress_ratio, 100.0 * r.off_drivable_rate,
-                  100.0 * r.comfortable_rate, 100.0 * r.fallback_rate, r.plan_p50_ms, r.plan_p90_ms);
+                  100.0 * r.comfortable_rate, logged_cmf, 100.0 * r.fallback_rate, r.plan_p50_ms, r.plan_p90_ms);
     out << buf;
   }
   for (const AggregateRow& r : rows)
@@ -753,6 +842,9 @@ nlohmann::ordered_json RowsJson(const std::vector<AggregateRow>& rows) {
                      {"mean_progress_ratio", Num(r.mean_progress_ratio)},
                      {"off_drivable_rate", r.off_drivable_rate},
                      {"comfortable_rate", r.comfortable_rate},
+                     {"logged_comfort_runs", r.logged_comfort_runs},
+                     {"logged_comfortable_rate", Num(r.logged_comfortable_rate)},
+                     {"comfortable_where_logged_rate", Num(r.comfortable_where_logged_rate)},
                      {"mean_speed_mps", r.mean_speed_mps},
                      {"fallback_rate", r.fallback_rate},
                      {"plan_p50_ms", r.plan_p50_ms},
@@ -794,7 +886,8 @@ std::string AggregateCsv(const std::vector<RunMetrics>& runs) {
         << m.agent_fault_collisions() << "," << num(m.min_distance_m) << ","
         << num(m.min_ttc_s) << "," << num(m.ttc_below_threshold_s) << "," << num(m.off_drivable_s) << ","
         << num(m.progress_m) << "," << num(m.progress_ratio) << "," << num(m.mean_speed_mps) << ","
-        << m.comfortable << "," << num(m.max_abs_lon_jerk) << "," << num(m.max_abs_lat_accel) << ","
+        << m.comfortable << "," << (m.logged_comfortable < 0 ? std::string() : std::to_string(m.logged_comfortable)) << ","
+        << num(m.max_abs_lon_jerk) << "," << num(m.max_abs_lat_accel) << ","
         << m.fallbacks << "," << num(m.plan_ms.p50) << "," << num(m.plan_ms.p90) << "," << num(m.plan_ms.max)
         << "," << text(m.no_reference) << "\n";
   return out.str();

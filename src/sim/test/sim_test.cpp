@@ -170,6 +170,49 @@ TEST(SimMetrics, ComfortReadsTheStatesAccelerationAsNuPlanDoes) {
   EXPECT_NE(m.comfort_violations[0].find("max_lon_accel"), std::string::npos);
 }
 
+// The logged ego's comfort, read the same way over the run's steps: a log that brakes at
+// 6 m/s^2 from 1.0 s (its speed falling 0.6 m/s per step) is uncomfortable (its
+// acceleration the central difference of the logged speed: -6 inside the braking, -3 at its
+// first sample; golden value from numpy and scipy), a log at constant speed is comfortable, and a log that ends with the run
+// (no 0.5 s past its end) is not judged. The simulated ego's own comfort is unchanged.
+TEST(SimMetrics, TheLoggedEgosComfortIsReadTheSameWay) {
+  auto with_log = [](const Track& log) {
+    SimRun run = ConstructedRun(10.0, {});
+    run.logged_ego = log;
+    return run;
+  };
+  Track braking = StraightTrack("ego", 41, 0.0, 0.0, 0.0, 10.0, 0.1);
+  for (int k = 10; k < 41; ++k) {
+    const double v = std::max(10.0 - 0.6 * (k - 10), 0.0);
+    braking.states[k].vx = v;
+  }
+  const RunMetrics hard = ComputeMetrics(with_log(braking));
+  EXPECT_TRUE(hard.comfortable);
+  EXPECT_EQ(hard.logged_comfortable, 0);
+  ASSERT_FALSE(hard.logged_comfort_violations.empty());
+  // numpy.gradient(v, 0.1) then scipy.signal.savgol_filter(., 8, 2) (scipy 1.10.1): its
+  // minimum is -6.28125 at sample 12, the quadratic's overshoot at the braking's onset.
+  EXPECT_EQ(hard.logged_comfort_violations[0], "min_lon_accel -6.28 < -4.05");
+
+  const RunMetrics steady = ComputeMetrics(with_log(StraightTrack("ego", 41, 0.0, 0.0, 0.0, 10.0, 0.1)));
+  EXPECT_EQ(steady.logged_comfortable, 1);
+  EXPECT_TRUE(steady.logged_comfort_violations.empty());
+
+  const RunMetrics ends = ComputeMetrics(with_log(StraightTrack("ego", 31, 0.0, 0.0, 0.0, 10.0, 0.1)));
+  EXPECT_EQ(ends.logged_comfortable, -1);
+  EXPECT_NE(ends.logged_comfort_unjudged.find("step 31"), std::string::npos) << ends.logged_comfort_unjudged;
+
+  // metrics.json keeps all three; the aggregate counts the judged runs.
+  EXPECT_EQ(MetricsFromJson(MetricsJson(hard), "test").logged_comfortable, 0);
+  EXPECT_EQ(MetricsFromJson(MetricsJson(steady), "test").logged_comfortable, 1);
+  EXPECT_EQ(MetricsFromJson(MetricsJson(ends), "test").logged_comfortable, -1);
+  const std::vector<AggregateRow> rows = Aggregate({hard, steady, ends});
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_EQ(rows[0].logged_comfort_runs, 2);
+  EXPECT_NEAR(rows[0].logged_comfortable_rate, 0.5, 1e-12);
+  EXPECT_NEAR(rows[0].comfortable_where_logged_rate, 1.0, 1e-12);
+}
+
 TEST(SimMetrics, ALateralContactIsAtFaultOnlyWithTheEgoOutOfItsLane) {
   // A car beside the ego (same x, 10 m/s) drifts towards it at 1 m/s. nuPlan's rule: a
   // lateral contact is the ego's fault only when the ego straddles lanes or leaves the

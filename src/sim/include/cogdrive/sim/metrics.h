@@ -79,6 +79,11 @@ struct MetricsOptions {
   double off_drivable_tolerance_m = 0.3;
   double stopped_speed_mps = 0.05;    // ego below this: not at fault
   double stationary_speed_mps = 0.5;  // agent below this: stationary
+  // The logged ego's comfort (RunMetrics::logged_comfortable) is judged only when the log
+  // holds the ego this long past the run's end: a track's last samples are unreliable (the
+  // shared AV2 scenes: the AV's last velocity near 0, positions slowing over the last 0.7 s
+  // while the velocities do not).
+  double log_comfort_margin_s = 0.5;
 };
 
 struct CollisionEvent {
@@ -136,6 +141,13 @@ struct RunMetrics {
   double max_abs_lon_jerk = 0.0, max_abs_jerk = 0.0;
   bool comfortable = true;
   std::vector<std::string> comfort_violations;  // e.g. "max_abs_lon_jerk 5.2 > 4.13"
+  // The logged ego over the same steps, read the same way (its acceleration the central
+  // difference of the logged speed, and the speed times that of the heading): the reference
+  // the run's comfort is compared with. 1 comfortable, 0 not, -1 not judged (why in
+  // logged_comfort_unjudged: the log does not hold the ego over the span and the margin).
+  int logged_comfortable = -1;
+  std::vector<std::string> logged_comfort_violations;
+  std::string logged_comfort_unjudged;
   // Planner.
   int fallbacks = 0;             // cycles that returned a fallback
   int unverified_fallbacks = 0;  // of which not verified safe
@@ -198,6 +210,12 @@ struct AggregateRow {
   double mean_progress_m = 0, mean_progress_ratio = 0;  // ratio over runs that have one
   double off_drivable_rate = 0;     // runs with any time off the drivable area
   double comfortable_rate = 0;
+  // The logged ego's comfort where it is judged (RunMetrics::logged_comfortable): on how many
+  // runs, the share comfortable, and the share of the runs comfortable where the log is
+  // (NaN where there are none).
+  int logged_comfort_runs = 0;
+  double logged_comfortable_rate = 0;
+  double comfortable_where_logged_rate = 0;
   double mean_speed_mps = 0;
   double fallback_rate = 0;         // fallback cycles / cycles
   double plan_p50_ms = 0, plan_p90_ms = 0, plan_max_ms = 0;  // over all cycles
