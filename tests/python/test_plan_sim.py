@@ -67,6 +67,8 @@ def test_simulate_equals_cli(tmp_path):
     for key in WALL_TIME_FIELDS:
         ref.pop(key, None), got.pop(key, None)
     assert got == ref
+    # The logged ego's comfort over the same 2 s is judged (the log holds the AV past them).
+    assert got["logged_comfort"]["comfortable"] in (True, False), got["logged_comfort"]
     assert (tmp_path / "pics" / "snapshots.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "pics" / "run.gif").read_bytes()[:6] == b"GIF89a"
     # The step-by-step trace is the CLI's, byte for byte (no wall times in it).
