@@ -11,6 +11,16 @@ void AddLoadOptions(CLI::App* cmd, io::LoadOptions* load) {
                   "INTERACTION: explicit Lanelet2 map (default: found from the dataset layout)");
 }
 
+// --route-modes / --route-threshold (predict::RouteCompletionOptions).
+void AddRouteOptions(CLI::App* cmd, predict::RouteCompletionOptions* routes) {
+  cmd->add_option("--route-modes", routes->modes,
+                  "the predictor's M least probable modes per agent may be replaced by lane-following routes it has no mode for (default 0 = off; docs/MODEL.md section 11)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--route-threshold", routes->threshold_m,
+                  "--route-modes: a route counts as missing when its endpoint is farther than this from every mode's, m (default 1)")
+      ->check(CLI::NonNegativeNumber);
+}
+
 CLI::App* AddInspectCommand(CLI::App& app, InspectOptions& inspect) {
   auto* inspect_cmd = app.add_subcommand("inspect", "summarise scenario files or folders");
   inspect_cmd->add_option("path", inspect.path, "scenario file or folder")->required();
@@ -124,6 +134,7 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalFlags& flags) {
   eval_from->add_option("--model", eval.model, "learned model checkpoint");
   eval_from->add_option("--merge", eval.merge, "the part files of a split run (--part-file): their report, as one run over every scene gives it");
   eval_from->require_option(1);
+  AddRouteOptions(eval_cmd, &eval.routes);
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the predictions: FILE.parquet as an Argoverse 2 challenge submission (probabilities normalised), else JSON");
   eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
@@ -162,6 +173,7 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanCommandOptions& plan) {
   plan_cmd->add_option("--ego", plan.ego_id, "ego track id (default: the scene's ego, AV2 \"AV\")");
   plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following");
   plan_cmd->add_option("--model", plan.model, "learned model checkpoint (default: the shipped one when present, else --predictor lane-following)");
+  AddRouteOptions(plan_cmd, &plan.routes);
   plan_cmd->add_option("--target-speed", plan.target_speed_mps,
                        "desired speed, m/s (default: the ego's speed clamped to [3, 15])")
       ->check(CLI::NonNegativeNumber);
@@ -207,6 +219,7 @@ CLI::App* AddSimCommand(CLI::App& app, SimCommandOptions& sim) {
   sim_cmd->add_option("--predictor", sim.predictors, "built-in predictor(s): lane-following | constant-velocity")
       ->delimiter(',');
   sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
+  AddRouteOptions(sim_cmd, &sim.routes);
   sim_cmd->add_option("--horizon", sim.batch.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
       ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');

@@ -15,6 +15,7 @@
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/io/dataset.h"
+#include "cogdrive/predict/route_completion.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/batch.h"
 #include "cogdrive/sim/closed_loop.h"
@@ -79,6 +80,7 @@ struct EvalCommandOptions {
   std::string model;             // --model CKPT (predict::MakePredictor of a PredictorSpec)
   std::string device = "cpu";    // --model: its device and CPU threads per forward pass
   int threads = 2;
+  predict::RouteCompletionOptions routes;  // --route-modes / --route-threshold (route_completion.h)
   std::string save_predictions;  // --save-predictions FILE: what was scored, atomically (format by extension, eval::SavePredictions)
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
@@ -127,6 +129,7 @@ struct PlanCommandOptions {
   // build has model support, else lane-following.
   std::string predictor;
   std::string model;              // --model CKPT
+  predict::RouteCompletionOptions routes;  // --route-modes / --route-threshold (route_completion.h)
   std::string out_png;            // empty: no picture
   bool json = false;
   std::string config;             // --config: a JSON file's "planner" section (sim/batch.h)
@@ -155,6 +158,9 @@ struct SimCommandOptions {
   std::vector<std::string> predictors;  // built-in names; empty: the model when there is one,
                                         // else lane-following
   std::string model;                    // --model CKPT (default: the shipped model if present)
+  // --route-modes / --route-threshold: the model's modes completed with the map's routes
+  // (route_completion.h); the baselines of --compare stay as they are.
+  predict::RouteCompletionOptions routes;
   std::vector<std::string> planners;    // "tree" | "single-mode"; empty: tree
   bool compare = false;   // the three standard variants (tree+model, tree+lane-following,
                           // single-mode+model; without a model: tree+lane-following,

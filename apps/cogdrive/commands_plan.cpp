@@ -49,6 +49,7 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
     throw ConfigError("--model", "give --model or --predictor, not both");
   predictor = model.empty() ? predict::MakePredictor(options.predictor.empty() ? "lane-following" : options.predictor)
                             : predict::MakePredictor(ClosedLoopModel(model));
+  predictor = predict::WithLaneRoutes(std::move(predictor), options.routes);
   planner::Planner planner(planner_options);
   std::string why;
   const auto step_plan =

@@ -38,9 +38,13 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
   for (size_t i = 0; i < variants.size(); ++i) {
     const std::string& name = variants[i].predictor;
     if (!predictors.count(name))
-      predictors[name] = name == "model" ? predict::MakePredictor(ClosedLoopModel(model)) : predict::MakePredictor(name);
+      predictors[name] = name == "model" ? predict::WithLaneRoutes(predict::MakePredictor(ClosedLoopModel(model)), options.routes)
+                                         : predict::MakePredictor(name);
     batch_variants.push_back({predictors[name].get(), variants[i].planner});
-    if (name == "model") named[i].predictor = model;
+    if (name == "model")
+      named[i].predictor = options.routes.enabled() ? model + " +routes (modes " + std::to_string(options.routes.modes) +
+                                                          ", threshold " + std::to_string(options.routes.threshold_m) + " m)"
+                                                    : model;
   }
 
   sim::BatchOptions batch = options.batch;

@@ -10,6 +10,7 @@
 #include "cogdrive/map/map.h"
 #include "cogdrive/predict/baselines.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/predict/route_completion.h"
 
 namespace cogdrive::predict {
 namespace {
@@ -232,6 +233,99 @@ TEST(LaneFollowing, InvalidOptionsNameTheField) {
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("speed_profiles[1].prior"), std::string::npos) << why;
   EXPECT_THROW(LaneFollowingPredictor{o}, ConfigError);
+}
+
+}  // namespace
+}  // namespace cogdrive::predict
+
+namespace cogdrive::predict {
+namespace {
+
+// K modes of T steps for agent `id`, mode k ending at ends[k] (straight from the origin).
+AgentForecastTrack ModesEndingAt(const std::string& id, const std::vector<Vec2>& ends, int steps = 10) {
+  AgentForecastTrack a;
+  a.id = id;
+  for (const Vec2& e : ends) {
+    std::vector<ForecastState> mode;
+    for (int t = 1; t <= steps; ++t) mode.push_back({e.x * t / steps, e.y * t / steps, 0.0, 0.1 * t, 0.0, 0.1 * t});
+    a.modes.push_back(mode);
+  }
+  return a;
+}
+
+TEST(RouteCompletion, ReplacesTheLeastProbableModesByRoutesNoModeReaches) {
+  JointForecast f;
+  f.mode_probabilities = {0.3, 0.25, 0.2, 0.1, 0.1, 0.05};
+  const std::vector<Vec2> straight = {{15, 0}, {14, 0}, {13, 0}, {12, 0}, {11, 0}, {10, 0}};
+  f.agents = {ModesEndingAt("a", straight), ModesEndingAt("ego", straight), ModesEndingAt("far", straight)};
+  JointForecast routes;
+  routes.mode_probabilities = {0.5, 0.3, 0.2};
+  // Route 0 ends 0.5 m from a mode (not missing), 1 turns left, 2 turns right.
+  routes.agents = {ModesEndingAt("a", {{12.5, 0}, {8, 8}, {8, -8}}), ModesEndingAt("ego", {{8, 8}, {8, 8}, {8, 8}})};
+  const JointForecast before = f;
+  CompleteWithRoutes(routes, {2, 1.0}, "ego", &f);
+  // The left turn (more probable) takes the least probable mode 5, the right turn the next
+  // (mode 3: 0.1, before mode 4 in a tie); probabilities unchanged.
+  EXPECT_EQ(f.mode_probabilities, before.mode_probabilities);
+  EXPECT_NEAR(f.agents[0].modes[5].back().y, 8.0, 1e-12);
+  EXPECT_NEAR(f.agents[0].modes[3].back().y, -8.0, 1e-12);
+  for (int k : {0, 1, 2, 4}) EXPECT_NEAR(f.agents[0].modes[k].back().x, before.agents[0].modes[k].back().x, 0.0) << k;
+  EXPECT_NEAR(f.agents[0].modes[5][4].cov_xx, 0.5, 1e-12);  // the route's states, covariance too
+  // The planning ego keeps its own modes; an agent the routes lack stays as it was.
+  for (int k = 0; k < 6; ++k) {
+    EXPECT_NEAR(f.agents[1].modes[k].back().y, 0.0, 0.0) << k;
+    EXPECT_NEAR(f.agents[2].modes[k].back().y, 0.0, 0.0) << k;
+  }
+  // A threshold beyond every route's distance, or M = 0: nothing changes.
+  JointForecast g = before;
+  CompleteWithRoutes(routes, {2, 20.0}, "ego", &g);
+  CompleteWithRoutes(routes, {0, 1.0}, "ego", &g);
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(g.agents[0].modes[k].back().y, 0.0, 0.0) << k;
+  // Never the most probable mode: a single-mode forecast stays as it is.
+  JointForecast one;
+  one.mode_probabilities = {1.0};
+  one.agents = {ModesEndingAt("a", {{15, 0}})};
+  CompleteWithRoutes(routes, {3, 1.0}, "", &one);
+  EXPECT_NEAR(one.agents[0].modes[0].back().y, 0.0, 0.0);
+}
+
+// A predictor whose six modes all go straight on, completed with lane-following's routes on
+// the fork: the left branch appears in place of its least probable mode.
+TEST(RouteCompletion, TheWrapperAddsTheForksOtherBranch) {
+  class Straight : public Predictor {
+   public:
+    std::string Name() const override { return "straight"; }
+    int MaxHorizonSteps() const override { return 50; }
+    JointForecast Predict(const PredictionRequest& r) override {
+      JointForecast f;
+      f.dt_s = 0.1;
+      f.origin_step = r.current_step;
+      f.mode_probabilities = {0.3, 0.2, 0.2, 0.1, 0.1, 0.1};
+      const AgentState& s = r.scenario->tracks[0].states[r.current_step];
+      AgentForecastTrack a = ModesEndingAt("a", {{0, 0}, {0, 0}, {0, 0}, {0, 0}, {0, 0}, {0, 0}}, r.horizon_steps);
+      for (int k = 0; k < 6; ++k)
+        for (int t = 0; t < r.horizon_steps; ++t) {
+          a.modes[k][t].x = s.x + (4.0 + 0.2 * k) * 0.1 * (t + 1);
+          a.modes[k][t].y = s.y;
+        }
+      f.agents.push_back(a);
+      return f;
+    }
+  };
+  Scenario s = StraightScene({-14.5, 0.4}, {5.0, 0.0}, ObjectType::kVehicle, 100, 50);
+  s.map = ForkMap();
+  std::unique_ptr<Predictor> completed = WithLaneRoutes(std::make_unique<Straight>(), {1, 1.0});
+  EXPECT_EQ(completed->Name(), "straight+routes");
+  EXPECT_EQ(completed->MaxHorizonSteps(), 50);
+  const JointForecast f = completed->Predict(RequestFor(s));
+  std::string why;
+  ASSERT_TRUE(f.IsValid(&why)) << why;
+  int left = 0;
+  for (const auto& mode : f.agents[0].modes) left += mode.back().y > 2.0;
+  EXPECT_EQ(left, 1);
+  EXPECT_GT(f.agents[0].modes[3].back().y + f.agents[0].modes[4].back().y + f.agents[0].modes[5].back().y, 2.0);
+  EXPECT_THROW(WithLaneRoutes(std::make_unique<Straight>(), {-1, 1.0}), ConfigError);
+  EXPECT_EQ(WithLaneRoutes(std::make_unique<Straight>(), {0, 1.0})->Name(), "straight");  // off: the predictor itself
 }
 
 }  // namespace
