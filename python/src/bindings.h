@@ -19,6 +19,7 @@
 #include "cogdrive/core/geometry.h"
 #include "cogdrive/core/scenario.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/predict/route_completion.h"
 
 namespace cogdrive::python {
 
@@ -46,7 +47,8 @@ struct Predictor {
 };
 // Makes a predictor from a name ("constant-velocity", "lane-following", "cogdrive" = the
 // shipped model) or a checkpoint path (*.pt). Throws ConfigError for an unknown name.
-std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, const std::string& device);
+std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, const std::string& device,
+                                         const predict::RouteCompletionOptions& routes = {});
 
 // numpy helpers: a new C-contiguous float64 array of `shape` filled with `fill`.
 py::array_t<double> NewArray(const std::vector<py::ssize_t>& shape, double fill = 0.0);

@@ -158,7 +158,8 @@ Forecast Predictor::Predict(const ScenePtr& scene, int step, const std::string& 
   return out;
 }
 
-std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, const std::string& device) {
+std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, const std::string& device,
+                                         const predict::RouteCompletionOptions& routes) {
   auto p = std::make_shared<Predictor>();
   p->spec = spec;
   predict::PredictorSpec made{spec, "", device, threads};
@@ -169,7 +170,7 @@ std::shared_ptr<Predictor> MakePredictor(const std::string& spec, int threads, c
     if (!std::filesystem::exists(made.checkpoint)) throw InputError(made.checkpoint, "", "checkpoint not found");
   }
   py::gil_scoped_release release;
-  p->impl = predict::MakePredictor(made);
+  p->impl = predict::WithLaneRoutes(predict::MakePredictor(made), routes);
   return p;
 }
 
@@ -217,11 +218,15 @@ void BindForecast(py::module_& m) {
       });
 
   py::class_<Predictor, std::shared_ptr<Predictor>>(m, "Predictor",
-      "Predictor(spec, threads=2, device='cpu'): spec is 'constant-velocity', 'lane-following', "
-      "'cogdrive' (the shipped model) or a checkpoint path (*.pt) written by `cogdrive train`.")
-      .def(py::init([](const py::object& spec, int threads, const std::string& device) {
-             return MakePredictor(PathArg(spec), threads, device);
-           }), py::arg("spec"), py::arg("threads") = 2, py::arg("device") = "cpu")
+      "Predictor(spec, threads=2, device='cpu', route_modes=0, route_threshold_m=1.0): spec is "
+      "'constant-velocity', 'lane-following', 'cogdrive' (the shipped model) or a checkpoint path "
+      "(*.pt) written by `cogdrive train`; route_modes > 0 completes each agent's least probable "
+      "modes with lane-following routes it has no mode for (`--route-modes`, docs/MODEL.md section 11).")
+      .def(py::init([](const py::object& spec, int threads, const std::string& device, int route_modes,
+                       double route_threshold_m) {
+             return MakePredictor(PathArg(spec), threads, device, {route_modes, route_threshold_m});
+           }), py::arg("spec"), py::arg("threads") = 2, py::arg("device") = "cpu", py::arg("route_modes") = 0,
+           py::arg("route_threshold_m") = 1.0)
       .def("predict", [](Predictor& p, const ScenePtr& scene, int t, const std::string& ego,
                          const std::vector<std::string>& tracks, int horizon) {
         return p.Predict(scene, t, ego, tracks, horizon);

@@ -40,6 +40,23 @@ def test_predict_shapes_and_probabilities(spec, k):
         assert np.abs(f2.trajectories[order] - forecast.trajectories).max() > 1e-3
 
 
+@needs_model
+def test_route_completion_replaces_only_less_probable_modes():
+    # docs/MODEL.md section 11: at most route_modes modes per agent change, never the most
+    # probable one, and the probabilities stay; the default is the model itself.
+    scene = cogdrive.load_scenario(av2_scenes()[1])
+    plain = cogdrive.Predictor("cogdrive").predict(scene)
+    done = cogdrive.Predictor("cogdrive", route_modes=1).predict(scene)
+    assert done.track_ids == plain.track_ids
+    assert np.array_equal(done.agent_probabilities, plain.agent_probabilities)
+    changed = np.abs(done.trajectories - plain.trajectories).max(axis=(2, 3)) > 0  # [A, K]
+    assert changed.sum(axis=1).max() <= 1 and changed.any()
+    best = plain.agent_probabilities.argmax(axis=1)
+    assert not changed[np.arange(len(best)), best].any()
+    with pytest.raises(cogdrive.ConfigError, match="route-modes"):
+        cogdrive.Predictor("cogdrive", route_modes=-1)
+
+
 def test_evaluate_predictor_equals_cli(av2_dir):
     for targets in ("focal", "scored"):
         ref = cli_json("eval", "--predictor", "lane-following", "--targets", targets, "--json", "--data", av2_dir)
