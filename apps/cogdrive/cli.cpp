@@ -175,7 +175,7 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanCommandOptions& plan) {
   plan_cmd->add_option("--model", plan.model, "learned model checkpoint (default: the shipped one when present, else --predictor lane-following)");
   AddRouteOptions(plan_cmd, &plan.routes);
   plan_cmd->add_option("--target-speed", plan.target_speed_mps,
-                       "desired speed, m/s (default: the ego's speed clamped to [3, 15])")
+                       "desired speed, m/s (default: the ego's speed clamped to [3, the lane's limit], or to [8, 15] where the map has none)")
       ->check(CLI::NonNegativeNumber);
   plan_cmd->add_option("--out", plan.out_png, "draw the tree over the forecasts to this PNG");
   plan_cmd->add_option("--half-width", plan.half_width_m, "view half-width in metres")->check(CLI::NonNegativeNumber);
@@ -205,7 +205,7 @@ CLI::App* AddSimCommand(CLI::App& app, SimCommandOptions& sim) {
       ->check(CLI::NonNegativeNumber);
   sim_cmd->add_option("--duration", sim.batch.sim.duration_s, "closed-loop length, s (default 6.0)")->check(CLI::PositiveNumber);
   sim_cmd->add_option("--target-speed", sim.target_speed,
-                      "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, 15])");
+                      "desired speed, m/s: V, or PREFIX=V,...,*=V by scenario id (default: logged speed clamped to [3, the lane's limit], or to [8, 15] where the map has none)");
   sim_cmd->add_option("--route-source", sim.route_source,
                       "route when --route is not given: log (the logged ego's lanes at forks, its mission; default) | map (straightest successors)");
   sim_cmd->add_option("--agents", sim.agents,

@@ -133,7 +133,7 @@ struct PlanCommandOptions {
   std::string out_png;            // empty: no picture
   bool json = false;
   std::string config;             // --config: a JSON file's "planner" section (sim/batch.h)
-  double target_speed_mps = -1.0; // < 0: the ego's current speed clamped to [3, 15] m/s
+  double target_speed_mps = -1.0; // < 0: automatic (planner::TargetSpeed)
   double half_width_m = 0.0;      // view half-width; 0 = fit the plan and nearby agents
   io::LoadOptions load;
 };

@@ -295,7 +295,7 @@ void BindPlanning(py::module_& m) {
            py::arg("forecast") = py::none(), py::arg("ego") = "", py::arg("target_speed") = -1.0,
            "One cycle at observed step t (-1: last observed). predictor: a Predictor (default "
            "lane-following) or forecast: a Forecast made at t that includes the ego (its own modes "
-           "are the nominal). target_speed m/s (< 0: the ego's speed clamped to [3, 15]).")
+           "are the nominal). target_speed m/s (< 0: the ego's speed clamped to [3, the lane's limit], or to [8, 15] where the map has none).")
       .def("reset", [](PyPlanner& p) { p.impl.Reset(); })
       .def_property_readonly("options", [](const PyPlanner& p) { return p.options; });
   m.def("simulate", &Simulate, py::arg("scenario"), py::arg("predictor") = "lane-following", py::arg("planner") = "tree",

@@ -34,6 +34,8 @@ bool ScenarioProblemOptions::IsValid(std::string* why) const {
   if (!(min_auto_speed_mps >= 0) || !(max_auto_speed_mps >= min_auto_speed_mps) ||
       !std::isfinite(max_auto_speed_mps))
     return fail("min_auto_speed_mps/max_auto_speed_mps: need 0 <= min <= max, finite");
+  if (!(default_speed_mps >= 0) || !(default_speed_mps <= max_auto_speed_mps))
+    return fail("default_speed_mps: need 0 <= default_speed_mps <= max_auto_speed_mps");
   if (!(lane_search_radius_m > 0) || !std::isfinite(lane_search_radius_m))
     return fail("lane_search_radius_m: must be finite and > 0");
   if (!(route_length_m > 0) || !std::isfinite(route_length_m))
@@ -130,8 +132,9 @@ double TargetSpeed(double given_mps, double ego_speed_mps, const LaneSegment* eg
   const bool limited = options.use_speed_limits && ego_lane && ego_lane->speed_limit_mps;
   if (source) *source = given_mps >= 0 ? "given" : limited ? "speed limit" : "ego speed";
   if (given_mps >= 0) return given_mps;
+  const double floor = limited ? options.min_auto_speed_mps : options.default_speed_mps;
   const double ceiling = limited ? *ego_lane->speed_limit_mps : options.max_auto_speed_mps;
-  return std::min(std::max(ego_speed_mps, options.min_auto_speed_mps), ceiling);
+  return std::min(std::max(ego_speed_mps, floor), ceiling);
 }
 
 }  // namespace cogdrive::planner

@@ -74,12 +74,15 @@ TEST_P(Av2PlanTest, PlansAtStep49WithConstantVelocityForecasts) {
 }
 
 TEST(TargetSpeed, TheLaneSpeedLimitIsTheCeilingWhereTheMapHasOne) {
-  ScenarioProblemOptions o;  // [3, 15] without a limit
+  ScenarioProblemOptions o;  // [8, 15] without a limit, [3, limit] with one
   LaneSegment lane;
   std::string source;
   EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 25.0, &lane, o, &source), 15.0);  // AV2: no limit
   EXPECT_EQ(source, "ego speed");
-  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 1.0, nullptr, o), 3.0);
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 1.0, nullptr, o), 8.0);  // pulling away: the default cruise
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 11.0, nullptr, o), 11.0);
+  lane.speed_limit_mps = 13.9;  // a SUMO town lane: the floor is min_auto_speed_mps there
+  EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 1.0, &lane, o), 3.0);
   lane.speed_limit_mps = 27.8;  // a SUMO motorway lane
   EXPECT_DOUBLE_EQ(TargetSpeed(-1.0, 25.0, &lane, o, &source), 25.0);  // keeps its speed
   EXPECT_EQ(source, "speed limit");

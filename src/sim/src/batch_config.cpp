@@ -209,7 +209,7 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   nlohmann::ordered_json j;
   j["paths"] = batch.paths;
   j["ego"] = s.ego_id;
-  j["target_speed"] = target_speed.empty() ? "auto (logged speed clamped to [3, 15] m/s)" : target_speed;
+  j["target_speed"] = target_speed.empty() ? "auto (logged speed clamped to [3 m/s, the lane's limit], or to [8, 15] m/s where the map has none)" : target_speed;
   j["route"] = s.route;
   j["route_source"] = route_source;
   j["agents"] = agents;

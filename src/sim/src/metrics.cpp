@@ -711,8 +711,11 @@ std::string MetricsLine(const RunMetrics& m) {
                 std::isfinite(m.min_ttc_s) ? std::to_string(m.min_ttc_s).substr(0, 4).c_str() : "inf",
                 m.progress_m,
                 std::isfinite(m.progress_ratio) ? (" (" + std::to_string(m.progress_ratio).substr(0, 4) + " x log)").c_str() : "",
-                m.off_drivable_s, m.comfortable ? "comfortable" : "uncomfortable", m.fallbacks, m.num_cycles,
-                m.plan_ms.p50);
+                m.off_drivable_s,
+                (std::string(m.comfortable ? "comfortable" : "uncomfortable") +
+                 (m.logged_comfortable < 0 ? "" : m.logged_comfortable ? " (log: comfortable)" : " (log: uncomfortable)"))
+                    .c_str(),
+                m.fallbacks, m.num_cycles, m.plan_ms.p50);
   return buf;
 }
 

@@ -66,7 +66,7 @@ TEST(BatchConfigJson, RecordsTheVariantsAndTheFlagsAsGiven) {
   EXPECT_EQ(j["variants"][0]["planner"], "single-mode");
   EXPECT_EQ(j["route_source"], "map");
   EXPECT_EQ(j["agents"], "idm");
-  EXPECT_EQ(j["target_speed"], "auto (logged speed clamped to [3, 15] m/s)");
+  EXPECT_EQ(j["target_speed"], "auto (logged speed clamped to [3 m/s, the lane's limit], or to [8, 15] m/s where the map has none)");
   EXPECT_EQ(j["planner"]["horizon_steps"], batch.sim.planner.horizon_steps);
 }
 

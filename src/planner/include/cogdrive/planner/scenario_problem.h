@@ -26,7 +26,12 @@ namespace cogdrive::planner {
 struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   std::string ego_id;              // empty: the scenario's ego track (AV2: "AV")
   double target_speed_mps = -1.0;  // desired speed; < 0: automatic (TargetSpeed)
-  double min_auto_speed_mps = 3.0;
+  double min_auto_speed_mps = 3.0;   // the automatic target's floor where the map has a limit
+  // Where the map has no limit (Argoverse 2): the automatic target's floor, an urban cruise
+  // (DATA.md's 8 m/s). The ego's speed at the start says little about what it wants: an AV
+  // pulling away at 1.6 m/s had crawled at 3 m/s into a crossing car (docs/PLANNER.md
+  // *A target speed where the map gives none*).
+  double default_speed_mps = 8.0;
   double max_auto_speed_mps = 15.0;  // the automatic target's ceiling where the map has no limit
   bool use_speed_limits = true;      // the ego lane's speed limit, where the map has one, is the ceiling
   double lane_search_radius_m = 5.0;  // the ego's lane: nearest (with heading) within this
@@ -46,6 +51,7 @@ struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   template <class Self, class F>
   static void VisitFields(Self& o, F& f) {
     f("min_auto_speed_mps", o.min_auto_speed_mps);
+    f("default_speed_mps", o.default_speed_mps);
     f("max_auto_speed_mps", o.max_auto_speed_mps);
     f("use_speed_limits", o.use_speed_limits);
     f("lane_search_radius_m", o.lane_search_radius_m);
@@ -69,10 +75,10 @@ std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
                                         const ScenarioProblemOptions& options);
 
 // The desired speed (m/s): `given_mps` where >= 0 (*source "given"); else the ego's speed
-// `ego_speed_mps` clamped to [min_auto_speed_mps, ceiling], where the ceiling is the speed
-// limit of `ego_lane` (the lane the ego starts on) where the map gives one and
-// options.use_speed_limits ("speed limit"), else max_auto_speed_mps ("ego speed"; Argoverse 2
-// maps carry no limits). A ceiling below the minimum wins. *source is optional.
+// `ego_speed_mps` clamped to [min_auto_speed_mps, the speed limit of `ego_lane`] (the lane
+// the ego starts on) where the map gives one and options.use_speed_limits ("speed limit"),
+// else to [default_speed_mps, max_auto_speed_mps] ("ego speed"; Argoverse 2 maps carry no
+// limits). A ceiling below the floor wins. *source is optional.
 double TargetSpeed(double given_mps, double ego_speed_mps, const LaneSegment* ego_lane,
                    const ScenarioProblemOptions& options, std::string* source = nullptr);
 
