@@ -120,7 +120,8 @@ int Predict(const PredictCommandOptions& options, std::ostream& out, std::ostrea
 // scene's ego track, AV2 "AV", or --ego) follows a lane route of the map; the other agents
 // within ~60 m are forecast by the predictor; the trajectory tree is planned, its Summary
 // printed (with --json: one JSON object) and, with --out, drawn over the forecasts.
-// Exit 0 when a plan (not a fallback) was returned, 3 when the fallback was, 1 on error.
+// Exit 0 when the planner ran (a plan, or a fallback: its status is printed), 3 when the scene
+// has no planning problem (the ego off every lane, no corridor), 1 on bad input or options.
 struct PlanCommandOptions {
   std::string path;
   int step = 49;                  // observed step planned from (AV2: 49 = last observed)
