@@ -2,6 +2,7 @@
 #include "commands.h"
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <iomanip>
 #include <map>
@@ -41,10 +42,11 @@ int Sim(const SimCommandOptions& options, std::ostream& out, std::ostream& err) 
       predictors[name] = name == "model" ? predict::WithLaneRoutes(predict::MakePredictor(ClosedLoopModel(model)), options.routes)
                                          : predict::MakePredictor(name);
     batch_variants.push_back({predictors[name].get(), variants[i].planner});
-    if (name == "model")
-      named[i].predictor = options.routes.enabled() ? model + " +routes (modes " + std::to_string(options.routes.modes) +
-                                                          ", threshold " + std::to_string(options.routes.threshold_m) + " m)"
-                                                    : model;
+    if (name == "model") {
+      char routes[80];
+      std::snprintf(routes, sizeof(routes), " +routes (modes %d, threshold %g m)", options.routes.modes, options.routes.threshold_m);
+      named[i].predictor = options.routes.enabled() ? model + routes : model;
+    }
   }
 
   sim::BatchOptions batch = options.batch;

@@ -2,6 +2,7 @@
 // config.json.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <set>
 #include <type_traits>
@@ -209,7 +210,15 @@ std::string BatchConfigJson(const BatchOptions& batch, const std::vector<NamedVa
   nlohmann::ordered_json j;
   j["paths"] = batch.paths;
   j["ego"] = s.ego_id;
-  j["target_speed"] = target_speed.empty() ? "auto (logged speed clamped to [3 m/s, the lane's limit], or to [8, 15] m/s where the map has none)" : target_speed;
+  if (target_speed.empty()) {  // the rule planner::TargetSpeed applies, with this run's scene.* bounds
+    char rule[200];
+    std::snprintf(rule, sizeof(rule),
+                  "auto (logged speed clamped to [%g m/s, the lane's limit], or to [%g, %g] m/s where the map has none)",
+                  s.scene.min_auto_speed_mps, s.scene.default_speed_mps, s.scene.max_auto_speed_mps);
+    j["target_speed"] = rule;
+  } else {
+    j["target_speed"] = target_speed;
+  }
   j["route"] = s.route;
   j["route_source"] = route_source;
   j["agents"] = agents;
