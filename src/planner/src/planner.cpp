@@ -49,6 +49,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!Positive(follow.acceleration_mps2) || !Positive(follow.comfortable_deceleration_mps2))
     return Fail(why, "follow.acceleration_mps2/comfortable_deceleration_mps2: must be > 0");
   if (!NonNegative(comfortable_jerk)) return Fail(why, "comfortable_jerk: must be >= 0");
+  if (!NonNegative(smooth_jerk_weight)) return Fail(why, "smooth_jerk_weight: must be >= 0 (0: off)");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -155,7 +156,11 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   // mode; the horizon end is new), since the exact-penalty SQP repairs that in a step.
   // Cold: the best (by merit) of a mode-weighted nominal and a few perturbed candidates.
   bool warm = WarmStartUsable(problem.ego);
+  const bool warm_first = warm;
   PlanStatus status = PlanStatus::kIterationLimit;
+  // Jerk where it is needed (smooth_jerk_weight): the smooth solve first; one that ends
+  // infeasible is solved again with weights.jerk from the same kind of start.
+  jerk_weight = opt.smooth_jerk_weight > 0 ? opt.smooth_jerk_weight : opt.weights.jerk;
   for (int attempt = 0;; ++attempt) {
     c.merit = kInf;
     if (warm) WarmStart(&c);
@@ -167,6 +172,13 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     // Out of budget: an iterate that meets the constraints is verified and driven like any
     // other (the SQP goes on from it next cycle); only an infeasible one falls back.
     if (end == SqpEnd::kBudget) break;
+    if (max_violation > opt.constraint_tolerance && jerk_weight != opt.weights.jerk) {
+      jerk_weight = opt.weights.jerk;
+      warm = warm_first;
+      c.s.warm_started = false;  // set again by a warm start
+      c.s.sharp_retry = true;
+      continue;
+    }
     // A warm start whose SQP ends infeasible (the shifted plan led it into a poor local
     // point, e.g. when an agent enters the horizon's end): once more from the cold
     // candidates, within the same cycle.

@@ -139,6 +139,7 @@ struct Planner::Impl {
   // across cycles: the at-fault call is made at the contact's start).
   std::vector<std::string> contacts_excused;
   bool previous_fell_back = false;       // the previous cycle returned a fallback
+  double jerk_weight = 0.0;              // this solve's jerk weight (smooth_jerk_weight)
   // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
   // local projections of the ego's own states start. A search from the path's start can stop
   // in a local minimum on a sharp turn (the exit leg of a turn passing beside the approach).

@@ -156,10 +156,10 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     const double w = node.weight;
     if (has_children[i]) {
       q.R.setZero();
-      q.R(0, 0) = 2 * w * W.jerk;
+      q.R(0, 0) = 2 * w * jerk_weight;
       q.R(1, 1) = 2 * w * W.steering_rate;
       q.r.setZero();
-      cost += w * (W.jerk * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
+      cost += w * (jerk_weight * ub[i][0] * ub[i][0] + W.steering_rate * ub[i][1] * ub[i][1]);
       // Jerk beyond comfortable_jerk costs weights.excess_jerk (|j| - j_c)^2 (one-sided,
       // taken where the iterate is beyond it, as the comfort term below).
       const double excess = W.excess_jerk > 0 ? std::abs(ub[i][0]) - opt.comfortable_jerk : 0.0;

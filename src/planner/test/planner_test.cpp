@@ -895,6 +895,42 @@ TEST(Planner, TheExcessJerkCostLowersThePeakJerk) {
   EXPECT_LT(soft, plain - 1.0) << "plain " << plain << " soft " << soft;
 }
 
+TEST(Planner, JerkIsSpentOnlyWhereTheSmoothSolveCannotBeMadeSafe) {
+  // smooth_jerk_weight: each cycle is solved with it first, and again with weights.jerk only
+  // when that solve ends violating the constraints.
+  auto peak_jerk = [](const PlanSummary& s) {
+    double peak = 0.0;
+    const auto path = s.tree.Path(0);
+    for (size_t i = 1; i < path.size(); ++i)
+      peak = std::max(peak, std::abs(path[i].acceleration - path[i - 1].acceleration) / (path[i].t - path[i - 1].t));
+    return peak;
+  };
+  // A car that leaves room to brake comfortably (60 m ahead, standing): the smooth solve is
+  // safe and kept, and brakes with less jerk than the plain one.
+  const PlanningProblem roomy = CarAheadInTheLane(60.0, 0.0);
+  const PlanSummary plain = PlanWith(roomy, [](PlannerOptions&) {});
+  const PlanSummary smooth = PlanWith(roomy, [](PlannerOptions& o) { o.smooth_jerk_weight = 2.0; });
+  EXPECT_FALSE(smooth.sharp_retry);
+  EXPECT_FALSE(plain.sharp_retry);
+  EXPECT_LT(peak_jerk(smooth), peak_jerk(plain) - 1.0) << "plain " << peak_jerk(plain) << " smooth " << peak_jerk(smooth);
+  // A car standing 27 m ahead of the ego at 12 m/s needs the jerk limit. A smooth weight so
+  // large that its solve prefers the constraints' penalty ends infeasible; the cycle is then
+  // solved again with weights.jerk and plans the same safe stop as the plain planner.
+  const PlanningProblem tight = CarAheadInTheLane(27.0, 0.0);
+  const PlanSummary sharp = PlanWith(tight, [](PlannerOptions&) {});
+  const PlanSummary retried = PlanWith(tight, [](PlannerOptions& o) { o.smooth_jerk_weight = 1e5; });
+  EXPECT_TRUE(retried.sharp_retry);
+  EXPECT_TRUE(retried.verified_safe);
+  EXPECT_GT(retried.margins.collision_m, -1e-2);
+  EXPECT_NEAR(retried.tree.Path(0).back().x, sharp.tree.Path(0).back().x, 0.5);
+  // Without the retry that weight would not stop in time: the same weight as weights.jerk falls back.
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  o.work_budget_qp_iterations = 2000;
+  o.weights.jerk = 1e5;
+  EXPECT_TRUE(Planner(o).Plan(tight).used_fallback());
+}
+
 TEST(Planner, TheFollowReferenceSlowsBehindASlowerLeaderEarlier) {
   // A car 35 m ahead at 5 m/s in the ego's lane, the ego at 12 m/s (desired 12). Without the
   // follow reference the speed reference is 12 m/s and the collision rows alone slow the

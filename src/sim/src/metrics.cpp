@@ -421,6 +421,7 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
   for (const CycleRecord& cy : run.cycles) {
     ++m.statuses[planner::ToString(cy.status)];
     if (cy.budget_exhausted) ++m.budget_exhausted;
+    if (cy.sharp_retry) ++m.sharp_retries;
     if (cy.fallback != planner::FallbackKind::kNone) {
       ++m.fallbacks;
       if (!cy.verified_safe) ++m.unverified_fallbacks;
@@ -512,6 +513,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["fallbacks"] = m.fallbacks;
   j["unverified_fallbacks"] = m.unverified_fallbacks;
   j["budget_exhausted"] = m.budget_exhausted;
+  j["sharp_retries"] = m.sharp_retries;
   j["planner_statuses"] = m.statuses;
   j["budget"] = m.budget;
   j["blocker_kinds"] = m.blocker_kinds;
@@ -638,6 +640,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.fallbacks = static_cast<int>(num(j, "fallbacks", 0));
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
   m.budget_exhausted = j.contains("budget_exhausted") ? static_cast<int>(num(j, "budget_exhausted", 0)) : 0;
+  m.sharp_retries = j.contains("sharp_retries") ? static_cast<int>(num(j, "sharp_retries", 0)) : 0;
   if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
   if (j.contains("budget") && j.at("budget").is_string()) m.budget = j.at("budget").get<std::string>();
   if (j.contains("blocker_kinds")) m.blocker_kinds = j.at("blocker_kinds").get<std::map<std::string, int>>();
@@ -673,7 +676,7 @@ std::string TraceCsv(const SimRun& run) {
   std::ostringstream out;
   out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
          "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,warm,branches,sqp_iterations,"
-         "qp_iterations,blocker\n";
+         "qp_iterations,sharp,blocker\n";
   char buf[512];
   for (size_t k = 0; k < run.ego.size(); ++k) {
     const EgoSample& e = run.ego[k];
@@ -685,9 +688,10 @@ std::string TraceCsv(const SimRun& run) {
       const CycleRecord& cy = run.cycles[k];
       out << planner::ToString(cy.status) << "," << planner::ToString(cy.fallback) << ","
           << (cy.verified_safe ? 1 : 0) << "," << (cy.warm_started ? 1 : 0) << "," << cy.branches << ","
-          << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
+          << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.sharp_retry ? 1 : 0) << ","
+          << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
     } else {
-      out << ",,,,,,,";  // the last sample: no cycle planned from it
+      out << ",,,,,,,,";  // the last sample: no cycle planned from it
     }
     out << "\n";
   }

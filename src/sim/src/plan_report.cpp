@@ -61,6 +61,7 @@ std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& step
   j["sqp_iterations"] = plan.sqp_iterations;
   j["qp_iterations"] = plan.qp_iterations;
   j["budget_exhausted"] = plan.budget_exhausted;
+  j["sharp_retry"] = plan.sharp_retry;
   j["branches"] = plan.tree.branches.size();
   j["solve_time_ms"] = 1e3 * plan.total_time_s;
   j["qp_time_ms"] = 1e3 * plan.qp_time_s;

@@ -261,6 +261,7 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   run.cycles[3].branches = 4;
   run.cycles[3].sqp_iterations = 2;
   run.cycles[3].qp_iterations = 37;
+  run.cycles[4].sharp_retry = true;
   std::istringstream in(TraceCsv(run));
   std::string line;
   std::getline(in, line);
@@ -286,8 +287,10 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   EXPECT_EQ(field(rows[3], 19), "2");  // SQP iterations
   EXPECT_EQ(field(rows[3], 20), "37"); // QP iterations
   EXPECT_EQ(field(rows[4], 17), "0");
-  EXPECT_EQ(field(rows[3], 21), "");  // a plan: no blocker
-  EXPECT_EQ(rows.back().substr(rows.back().size() - 8), ",,,,,,,,");  // the last sample: no cycle
+  EXPECT_EQ(field(rows[3], 21), "0");  // solved once
+  EXPECT_EQ(field(rows[4], 21), "1");  // solved again with weights.jerk
+  EXPECT_EQ(field(rows[3], 22), "");  // a plan: no blocker
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 9), ",,,,,,,,,");  // the last sample: no cycle (one comma per cycle column)
 }
 
 TEST(SimMetrics, Percentiles) {

@@ -188,6 +188,13 @@ struct PlannerOptions : Fields<PlannerOptions> {
   double braking_onset_jerk = 0.0;     // m/s^3
   FollowOptions follow;                // the speed reference behind a leader (IDM; off)
   double comfortable_jerk = 3.0;       // m/s^3: |jerk| beyond it is penalised (weights.excess_jerk)
+  // smooth_jerk_weight > 0: jerk where it is needed. Each cycle is first solved with this
+  // jerk weight instead of weights.jerk; only a solve that ends violating the constraints is
+  // solved again (same start, same work budget) with weights.jerk. 0: off. Off because at 2
+  // it broke two bars that hold (6 unverified cycles on the real log table, 2 idm runs below
+  // 0.8 x) while it made 12/12 real runs and 65.4 % of the generated comfortable (8/12,
+  // 55.0 %): docs/PLANNER.md *Jerk where it is needed*.
+  double smooth_jerk_weight = 0.0;     // (m/s^3)^-2 per node, as weights.jerk
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -283,6 +290,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("braking_onset_jerk", o.braking_onset_jerk);
   VisitNested("follow", o.follow, f);
   f("comfortable_jerk", o.comfortable_jerk);
+  f("smooth_jerk_weight", o.smooth_jerk_weight);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);
@@ -375,6 +383,8 @@ struct PlanSummary {
   int qp_iterations = 0;       // interior-point (or Ipopt) iterations, summed
   int num_modes_kept = 0;
   bool warm_started = false;   // the previous plan, shifted, was the initial guess
+  bool sharp_retry = false;    // the smooth solve (smooth_jerk_weight) ended infeasible and
+                               // this cycle was solved again with weights.jerk
   bool budget_exhausted = false;  // the SQP stopped at the cycle's budget (work or time);
                                   // its iterate was driven if it met the constraints
   double total_time_s = 0.0, qp_time_s = 0.0, setup_time_s = 0.0, check_time_s = 0.0;

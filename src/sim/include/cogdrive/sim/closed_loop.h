@@ -143,6 +143,7 @@ struct CycleRecord {
   int sqp_iterations = 0, qp_iterations = 0;
   bool warm_started = false;
   bool budget_exhausted = false;  // the SQP stopped at the budget (PlanSummary)
+  bool sharp_retry = false;       // solved again with weights.jerk (PlanSummary)
   planner::Blocker blocker;  // what blocked the plan (fallback cycles)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)

@@ -152,6 +152,7 @@ struct RunMetrics {
   int fallbacks = 0;             // cycles that returned a fallback
   int unverified_fallbacks = 0;  // of which not verified safe
   int budget_exhausted = 0;      // cycles whose SQP stopped at the budget (driven or not)
+  int sharp_retries = 0;         // cycles solved again with weights.jerk (smooth_jerk_weight)
   std::map<std::string, int> statuses;  // cycles per planner status (planner::ToString)
   // Why the ego fell back: one entry per fallback cycle (planner::Blocker), and counts per
   // kind ("collision", "corridor", "speed", "limits", "budget", "solver") and per blocking
