@@ -151,8 +151,11 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
       if (!track) throw Error("prediction request for scenario " + r.scenario->id + ": no track '" + id + "'");
       AgentForecastTrack at;
       at.id = id;
-      if (track->length_m) at.length_m = *track->length_m;
-      if (track->width_m) at.width_m = *track->width_m;
+      // The box every check uses (core AgentBoxSize): the data's size, else the type's; AV2
+      // gives no sizes, and a pedestrian planned as forecast.h's 4.5 x 1.8 m car is not one.
+      const BoxSize box = AgentBoxSize(*track);
+      at.length_m = box.length_m;
+      at.width_m = box.width_m;
       auto it = std::find(f.agent_ids.begin(), f.agent_ids.end(), id);
       if (it == f.agent_ids.end()) {
         // Not valid at the current step: constant velocity from its last valid state.

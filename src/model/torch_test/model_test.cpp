@@ -541,9 +541,20 @@ TEST_F(ModelTest, PredictorGivesJointForecastInMapFrame) {
   ModelPredictor predictor({path, "cpu", 0});
   Scenario s = Crossing(10, 5, 1);
   s.tracks[2].states[9].valid = false;  // seen before the current step only: baseline fallback
+  s.tracks[1].type = ObjectType::kPedestrian;  // no size in the data (as AV2): the type's box
+  s.tracks[1].length_m.reset();
+  s.tracks[1].width_m.reset();
   predict::PredictionRequest req{&s, 9, {}, 15};
   JointForecast f = predictor.Predict(req);
   EXPECT_EQ(f.NumModes(), 6);
+  // Every forecast box is the one the checks use (core AgentBoxSize).
+  for (const AgentForecastTrack& a : f.agents) {
+    const BoxSize box = AgentBoxSize(*s.FindTrack(a.id));
+    EXPECT_EQ(a.length_m, box.length_m) << a.id;
+    EXPECT_EQ(a.width_m, box.width_m) << a.id;
+  }
+  EXPECT_EQ(f.agents[1].id, s.tracks[1].id);
+  EXPECT_EQ(f.agents[1].length_m, 0.7);
   EXPECT_EQ(f.NumSteps(), 15);
   EXPECT_EQ(f.agents.size(), 2u);  // the tracks valid at step 9
   double sum = 0;

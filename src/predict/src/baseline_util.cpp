@@ -87,16 +87,9 @@ void SetCovariance(double tau_s, double heading, const UncertaintyOptions& o, Fo
 AgentForecastTrack NewForecastTrack(const Track& track) {
   AgentForecastTrack f;
   f.id = track.id;
-  switch (track.type) {
-    case ObjectType::kPedestrian: f.length_m = 0.7, f.width_m = 0.7; break;
-    case ObjectType::kCyclist:
-    case ObjectType::kMotorcyclist:
-    case ObjectType::kRiderlessBicycle: f.length_m = 2.0, f.width_m = 0.8; break;
-    case ObjectType::kBus: f.length_m = 12.0, f.width_m = 2.5; break;
-    default: break;  // 4.5 x 1.8 (forecast.h)
-  }
-  if (track.length_m && *track.length_m > 0) f.length_m = *track.length_m;
-  if (track.width_m && *track.width_m > 0) f.width_m = *track.width_m;
+  const BoxSize box = AgentBoxSize(track);  // the one size table (core/scenario.h)
+  f.length_m = box.length_m;
+  f.width_m = box.width_m;
   return f;
 }
 

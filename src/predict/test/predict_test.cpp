@@ -58,6 +58,28 @@ TEST(ConstantVelocity, ReproducesAStraightLineExactly) {
   }
 }
 
+TEST(Baselines, ForecastBoxesAreTheBoxesTheChecksUse) {
+  // No size in the data (AV2): the type's box of core AgentBoxSize, the one the sim's
+  // collision metric uses; a size in the data (INTERACTION, generated) is kept.
+  for (ObjectType type : {ObjectType::kVehicle, ObjectType::kPedestrian, ObjectType::kCyclist, ObjectType::kBus,
+                          ObjectType::kStatic}) {
+    Scenario s = StraightScene({0.0, 0.0}, {1.0, 0.0}, type);
+    const BoxSize box = AgentBoxSize(s.tracks[0]);
+    for (const char* name : {"constant-velocity", "lane-following"}) {
+      const JointForecast f = MakePredictor(name)->Predict(RequestFor(s));
+      ASSERT_EQ(f.agents.size(), 1u);
+      EXPECT_EQ(f.agents[0].length_m, box.length_m) << name << " " << static_cast<int>(type);
+      EXPECT_EQ(f.agents[0].width_m, box.width_m) << name << " " << static_cast<int>(type);
+    }
+    s.tracks[0].length_m = 3.3;
+    s.tracks[0].width_m = 1.1;
+    const JointForecast f = MakePredictor("constant-velocity")->Predict(RequestFor(s));
+    EXPECT_EQ(f.agents[0].length_m, 3.3);
+    EXPECT_EQ(f.agents[0].width_m, 1.1);
+  }
+  EXPECT_EQ(AgentBoxSize(StraightScene({0, 0}, {1, 0}, ObjectType::kPedestrian).tracks[0]).length_m, 0.7);
+}
+
 TEST(ConstantVelocity, UsesThePositionDifferenceWhenTheVelocityIsInvalid) {
   Scenario s = StraightScene({0, 0}, {1.0, 0.0});
   s.tracks[0].states[49].vx = std::nan("");
