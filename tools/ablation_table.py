@@ -6,7 +6,6 @@ tracks and the real AV2 scenes, minFDE_6 / MR_6, with the calibration keys of `e
   python3 tools/ablation_table.py [--prefix full6]      # docs/MODEL.md section 12
 """
 import json
-import os
 import sys
 
 SETS = [("eval", "heldout"), ("heldout_scored", "heldout_scored"), ("av2", "av2"), ("av2_scored", "av2_scored")]

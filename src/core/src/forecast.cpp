@@ -4,8 +4,18 @@
 #include <cstddef>
 
 #include "cogdrive/core/geometry.h"
+#include "cogdrive/core/scenario.h"
 
 namespace cogdrive {
+
+AgentForecastTrack ForecastTrackFor(const Track& track) {
+  AgentForecastTrack f;
+  f.id = track.id;
+  const BoxSize box = AgentBoxSize(track);
+  f.length_m = box.length_m;
+  f.width_m = box.width_m;
+  return f;
+}
 
 namespace {
 bool Fail(std::string* why, const std::string& msg) {

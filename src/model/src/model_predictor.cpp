@@ -149,13 +149,7 @@ std::vector<JointForecast> ModelPredictor::PredictBatch(const std::vector<predic
     for (const auto& id : ids) {
       const Track* track = r.scenario->FindTrack(id);
       if (!track) throw Error("prediction request for scenario " + r.scenario->id + ": no track '" + id + "'");
-      AgentForecastTrack at;
-      at.id = id;
-      // The box every check uses (core AgentBoxSize): the data's size, else the type's; AV2
-      // gives no sizes, and a pedestrian planned as forecast.h's 4.5 x 1.8 m car is not one.
-      const BoxSize box = AgentBoxSize(*track);
-      at.length_m = box.length_m;
-      at.width_m = box.width_m;
+      AgentForecastTrack at = ForecastTrackFor(*track);  // the checks' box (AV2 gives none)
       auto it = std::find(f.agent_ids.begin(), f.agent_ids.end(), id);
       if (it == f.agent_ids.end()) {
         // Not valid at the current step: constant velocity from its last valid state.

@@ -84,14 +84,6 @@ void SetCovariance(double tau_s, double heading, const UncertaintyOptions& o, Fo
   state->cov_xy = c * s * (sl * sl - sc * sc);
 }
 
-AgentForecastTrack NewForecastTrack(const Track& track) {
-  AgentForecastTrack f;
-  f.id = track.id;
-  const BoxSize box = AgentBoxSize(track);  // the one size table (core/scenario.h)
-  f.length_m = box.length_m;
-  f.width_m = box.width_m;
-  return f;
-}
 
 double Travelled(double v0, double a, double v_max, double t) {
   v0 = std::clamp(v0, 0.0, v_max);

@@ -38,9 +38,6 @@ double MotionHeading(const StartState& start, double min_speed_mps);
 void SetCovariance(double tau_s, double heading, const UncertaintyOptions& options,
                    ForecastState* state);
 
-// A forecast track for `track` with its box size (core AgentBoxSize: the dataset's, else its type's).
-AgentForecastTrack NewForecastTrack(const Track& track);
-
 // Distance travelled after t seconds from speed v0 under constant acceleration a, the speed
 // clamped to [0, v_max] (v0 itself is clamped first).
 double Travelled(double v0, double a, double v_max, double t);

@@ -48,7 +48,7 @@ JointForecast ConstantVelocityPredictor::Predict(const PredictionRequest& reques
   for (const Track* track : detail::RequestedTracks(request)) {
     const detail::StartState start = detail::EstimateStart(*track, request.current_step, s.dt_s);
     const double heading = detail::MotionHeading(start, options_.min_speed_for_heading_mps);
-    AgentForecastTrack f = detail::NewForecastTrack(*track);
+    AgentForecastTrack f = ForecastTrackFor(*track);
     std::vector<ForecastState> mode(request.horizon_steps);
     for (int t = 0; t < request.horizon_steps; ++t) {
       const double tau = start.gap_s + (t + 1) * s.dt_s;

@@ -167,7 +167,7 @@ AgentForecastTrack KeepBestModes(std::vector<Candidate> candidates, const Track&
   double total = 0.0;
   for (const auto& c : kept) total += c.weight;
 
-  AgentForecastTrack f = detail::NewForecastTrack(track);
+  AgentForecastTrack f = ForecastTrackFor(track);
   probabilities->clear();
   for (const auto& c : kept) {
     f.modes.push_back(c.states);

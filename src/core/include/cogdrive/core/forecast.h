@@ -23,8 +23,8 @@ struct ForecastState {
 
 struct AgentForecastTrack {
   std::string id;           // the scenario's track id
-  double length_m = 4.5;    // box size used by planners and collision checks
-  double width_m = 1.8;
+  double length_m = 4.5;    // box size used by planners and collision checks; predictors
+  double width_m = 1.8;     // set it with ForecastTrackFor (the checks' AgentBoxSize)
   std::vector<std::vector<ForecastState>> modes;  // [K][T]
   // This agent's own (marginal) probability of each of its modes being its best, [K]
   // summing to 1; empty = the joint mode_probabilities (the baselines, joint-only models).
@@ -36,6 +36,11 @@ struct AgentForecastTrack {
     return mode_probabilities.empty() ? joint : mode_probabilities;
   }
 };
+
+struct Track;
+// An empty forecast track for `track`: its id and the box every check uses (AgentBoxSize,
+// core/scenario.h: the data's size, else its type's; Argoverse 2 gives none).
+AgentForecastTrack ForecastTrackFor(const Track& track);
 
 // The state of one mode's steps (step t at (t + 1) * dt_s) at t_s: linear interpolation,
 // heading along the shorter arc, the nearest step held before the first and after the last.
