@@ -1,0 +1,52 @@
+"""tools/planner_study.py against hand-computed rows: the tree + model runs only, the real
+columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99) and the
+generated ones."""
+import json
+import os
+import subprocess
+import sys
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..")
+
+
+def write_run(folder, name, **m):
+    run = {"planner": "tree", "predictor": "cogdrive", "no_reference": "", "progress_ratio": None,
+           "at_fault_collision": False, "cycles": 60, "fallbacks": 0, "unverified_fallbacks": 0,
+           "comfort": {"comfortable": True}, "cycle_times_ms": [1.0], "progress_m": 0.0}
+    run.update(m)
+    d = os.path.join(folder, name, f"{run['predictor']}+{run['planner']}")
+    os.makedirs(d)
+    with open(os.path.join(d, "metrics.json"), "w") as f:
+        json.dump(run, f)
+
+
+def test_rows_by_hand(tmp_path):
+    study = tmp_path / "lever"
+    log = str(study / "log" / "start_3.0")
+    write_run(log, "a", progress_ratio=1.2, cycles=60, fallbacks=3, unverified_fallbacks=1,
+              cycle_times_ms=[10.0, 20.0])
+    write_run(log, "b", progress_ratio=0.5, at_fault_collision=True, cycles=40, fallbacks=2,
+              comfort={"comfortable": False}, cycle_times_ms=[30.0])
+    # Not counted: another planner, another predictor, an undriven run.
+    write_run(log, "c", planner="single-mode", progress_ratio=0.1, at_fault_collision=True)
+    write_run(log, "d", predictor="lane-following", progress_ratio=0.1)
+    write_run(log, "e", no_reference="off the map", progress_ratio=0.1)
+    gen = str(study / "generated")
+    write_run(gen, "g1", at_fault_collision=True, cycles=50, fallbacks=1, unverified_fallbacks=2,
+              progress_m=10.0)
+    write_run(gen, "g2", cycles=50, comfort={"comfortable": False}, progress_m=20.0)
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "planner_study.py"), str(study)],
+                         check=True, capture_output=True, text=True).stdout
+    row = out.strip().splitlines()[-1]
+    # 1 of 2 runs >= 0.8 x; median (0.5 + 1.2) / 2; 5 of 100 cycles; p99 of [10, 20, 30] is 30;
+    # no idm or other-start runs; generated: 1 of 100 cycles, 1 of 2 comfortable, 15 m.
+    assert row == ("| lever | 1/2 / 0.85 / 1 / 5.0 % / 1 / 1/2 | 30.0 |  |  | "
+                   "1 / 1.00 % / 2 / 50.0 % / 15.00 m (2 runs) |")
+
+
+if __name__ == "__main__":  # without pytest (CMake falls back to a plain python3)
+    import pathlib
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        test_rows_by_hand(pathlib.Path(d))
+    print("ok")
