@@ -221,14 +221,19 @@ void Planner::Impl::SelectBranches(const JointForecast& f) {
 void Planner::Impl::BuildTree() {
   nodes.clear();
   for (int n = 0; n <= nb; ++n) nodes.push_back({n - 1, n, -1, 1.0});
+  const int span = opt.branch_step;
   for (size_t b = 0; b < branches.size(); ++b)
-    for (int n = nb + 1; n <= N; ++n) {
-      const int parent = n == nb + 1 ? nb : static_cast<int>(nodes.size()) - 1;
-      nodes.push_back({parent, n, static_cast<int>(b), branches[b].probability});
+    for (int n = nb + span; n <= N; n += span) {
+      const int parent = n == nb + span ? nb : static_cast<int>(nodes.size()) - 1;
+      nodes.push_back({parent, n, static_cast<int>(b), branches[b].probability, span});
     }
   const size_t count = nodes.size();
   has_children.assign(count, 0);
-  for (size_t i = 1; i < count; ++i) has_children[nodes[i].parent] = 1;
+  child_span.assign(count, 1);
+  for (size_t i = 1; i < count; ++i) {
+    has_children[nodes[i].parent] = 1;
+    child_span[nodes[i].parent] = nodes[i].span;
+  }
   hints.assign(count, ego_segment);
   qp.nodes.resize(count);
   qp_try.nodes.resize(count);
@@ -265,8 +270,29 @@ TrajectoryTree Planner::Impl::MakeTree() const {
     tree.branches[b].modes = branches[b].modes;
     tree.branches[b].probability = branches[b].probability;
   }
-  for (size_t i = nb + 1; i < nodes.size(); ++i)
-    tree.branches[nodes[i].branch].states.push_back(PointOf(static_cast<int>(i)));
+  for (size_t i = nb + 1; i < nodes.size(); ++i) {
+    const Node& node = nodes[i];
+    Trajectory& states = tree.branches[node.branch].states;
+    // A node more than one step from its parent: the steps between, rolled out from the
+    // parent with its held input, as Rollout steps them (the checks read every dt_s step).
+    StateVector zs = z[node.parent];
+    const InputVector& up = u[node.parent];
+    for (int j = 1; j < node.span; ++j) {
+      zs = StepClamped(zs, up);
+      TrajectoryPoint p;
+      p.t = (nodes[node.parent].step + j) * opt.dt_s;
+      p.x = zs[kX] + origin.x;
+      p.y = zs[kY] + origin.y;
+      p.v = zs[kV];
+      p.heading = WrapAngle(zs[kPsi]);
+      p.acceleration = zs[kA];
+      p.steering = zs[kDelta];
+      p.jerk = up[0];
+      p.steering_rate = up[1];
+      states.push_back(p);
+    }
+    states.push_back(PointOf(static_cast<int>(i)));
+  }
   return tree;
 }
 

@@ -27,6 +27,9 @@ bool PlannerOptions::IsValid(std::string* why) const {
   const int nb = static_cast<int>(std::lround(branch_time_s / dt_s));
   if (nb < 1 || nb >= horizon_steps)
     return Fail(why, "branch_time_s: must be at least dt_s and shorter than the horizon");
+  if (branch_step < 1 || (horizon_steps - nb) % branch_step != 0)
+    return Fail(why, "branch_step: must be >= 1 and divide the steps after branch_time_s (" +
+                         std::to_string(horizon_steps - nb) + ")");
   if (!limits.IsValid(why) || !geometry.IsValid(why) || !weights.IsValid(why)) return false;
   if (!NonNegative(clearance_m) || !NonNegative(corridor_margin_m) || !NonNegative(risk_beta) ||
       !NonNegative(ego_lateral_std_m) || !NonNegative(ego_lateral_std_rate) ||

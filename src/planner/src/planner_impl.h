@@ -58,6 +58,9 @@ constexpr double kStandingMotionM = 1.0;
 // Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
 // ~8 deg) are merged into one conservative row.
 constexpr double kMergeCosine = 0.99;
+// Collision rows inside a coarse node's interval (branch_step > 1): only for pairs whose
+// clearance there is below this at the iterate, m.
+constexpr double kBetweenActivationM = 2.0;
 
 // A separating hyperplane being assembled: normal . c_ego >= bound.
 struct Plane {
@@ -114,6 +117,7 @@ struct Planner::Impl {
     int step = 0;
     int branch = -1;    // -1: root chain
     double weight = 1;  // cost weight (1 on the root, p_b on branch b)
+    int span = 1;       // steps from its parent (options.branch_step on the branches)
   };
   struct BranchInfo {
     std::vector<int> modes;
@@ -175,6 +179,7 @@ struct Planner::Impl {
   std::vector<int> all_modes;
   std::vector<Node> nodes;
   std::vector<char> has_children;
+  std::vector<int> child_span;  // [node] the span of its children (1 where it has none)
   std::vector<int> hints;
   std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
   StateVector z_init;
@@ -246,6 +251,13 @@ struct Planner::Impl {
   // --- rollout and model -----------------------------------------------------------------
   // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
   // limits (and so that acceleration / steering stay within theirs), written to *uout.
+  // One dt_s step of the bicycle model with the plant's clamps (acceleration and steering
+  // within their bounds, no reversing), and `span` plain steps with the input held.
+  StateVector StepClamped(const StateVector& z, const InputVector& u) const;
+  StateVector StepSpan(const StateVector& z, const InputVector& u, int span) const;
+  // `steps` dt_s steps back from z (an approximate inverse of Step; BuildModel's rows
+  // inside a node's interval).
+  StateVector BackStep(const StateVector& z, int steps) const;
   void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
                std::vector<InputVector>* uout) const;
 

@@ -20,27 +20,57 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
     InputVector ui = InputVector::Zero();
     if (has_children[i]) {
       const StateVector& zi = (*zout)[i];
+      const double h = child_span[i] * dt;  // the input is held over the children's interval
       ui = uin[i];
       if (!ui.allFinite()) ui.setZero();
-      const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / dt);
-      const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / dt);
-      // The steering bound at the next node's speed (v + dt a, exactly what Step gives).
-      const double steer_next = SteeringBoundAt(L, opt.geometry, zi[kV] + dt * zi[kA], zi[kDelta], dt);
-      const double wlo = std::max(-L.max_steering_rate, (-steer_next - zi[kDelta]) / dt);
-      const double whi = std::min(L.max_steering_rate, (steer_next - zi[kDelta]) / dt);
+      const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / h);
+      const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / h);
+      // The steering bound at the next node's speed (v + h a, exactly what Step gives).
+      const double steer_next = SteeringBoundAt(L, opt.geometry, zi[kV] + h * zi[kA], zi[kDelta], h);
+      const double wlo = std::max(-L.max_steering_rate, (-steer_next - zi[kDelta]) / h);
+      const double whi = std::min(L.max_steering_rate, (steer_next - zi[kDelta]) / h);
       ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
       ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
     }
     (*uout)[i] = ui;
     if (i == 0) continue;
     const int p = nodes[i].parent;
-    StateVector zn = Step((*zout)[p], (*uout)[p], dt, opt.geometry.wheelbase_m);
-    zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
-    const double steer_at = SteeringBoundAt(L, opt.geometry, zn[kV], (*zout)[p][kDelta], dt);
-    zn[kDelta] = std::clamp(zn[kDelta], -steer_at, steer_at);
-    zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
+    StateVector zn = (*zout)[p];
+    for (int j = 0; j < nodes[i].span; ++j) zn = StepClamped(zn, (*uout)[p]);
     (*zout)[i] = zn;
   }
+}
+
+StateVector Planner::Impl::StepClamped(const StateVector& z, const InputVector& u) const {
+  const VehicleLimits& L = opt.limits;
+  const double dt = opt.dt_s;
+  StateVector zn = Step(z, u, dt, opt.geometry.wheelbase_m);
+  zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
+  const double steer_at = SteeringBoundAt(L, opt.geometry, zn[kV], z[kDelta], dt);
+  zn[kDelta] = std::clamp(zn[kDelta], -steer_at, steer_at);
+  zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
+  return zn;
+}
+
+StateVector Planner::Impl::BackStep(const StateVector& z, int steps) const {
+  // The bicycle model's step run backwards with the state's own speed, acceleration and
+  // steering (the steering rate over a step is ignored): within a few centimetres of the
+  // forward rollout over 0.1-0.2 s, and a function of the one state.
+  const double dt = opt.dt_s, L = opt.geometry.wheelbase_m;
+  StateVector b = z;
+  for (int j = 0; j < steps; ++j) {
+    b[kV] = std::max(0.0, b[kV] - dt * b[kA]);
+    b[kPsi] -= dt * b[kV] * std::tan(b[kDelta]) / L;
+    b[kX] -= dt * b[kV] * std::cos(b[kPsi]);
+    b[kY] -= dt * b[kV] * std::sin(b[kPsi]);
+  }
+  return b;
+}
+
+StateVector Planner::Impl::StepSpan(const StateVector& z, const InputVector& u, int span) const {
+  StateVector zn = z;
+  for (int j = 0; j < span; ++j) zn = Step(zn, u, opt.dt_s, opt.geometry.wheelbase_m);
+  return zn;
 }
 
 double Planner::Impl::EvaluateTry(double* violation, double* cost) {
@@ -148,12 +178,14 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // Steering within the lateral-acceleration bound at the iterate's speed (reachable from
     // its parent's steering; node 0 is the fixed start).
     const double steer_i =
-        i == 0 ? steer_max : SteeringBoundAt(L, opt.geometry, zi[kV], zb[node.parent][kDelta], opt.dt_s);
+        i == 0 ? steer_max : SteeringBoundAt(L, opt.geometry, zi[kV], zb[node.parent][kDelta], node.span * opt.dt_s);
     q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_i;
     q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_i;
     q.u_lower << -L.max_jerk, -L.max_steering_rate;
     q.u_upper << L.max_jerk, L.max_steering_rate;
-    const double w = node.weight;
+    // Cost weights integrate over time: the input's over its children's interval, the
+    // node's stage terms (below) over its own.
+    double w = node.weight * child_span[i];
     if (has_children[i]) {
       q.R.setZero();
       q.R(0, 0) = 2 * w * jerk_weight;
@@ -174,9 +206,22 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       q.r.setZero();
     }
     if (i == 0) continue;
-    // Dynamics linearised at the parent's iterate; zb[i] = f(zb[p], ub[p]).
+    w = node.weight * node.span;
+    // Dynamics linearised at the parent's iterate; zb[i] = f(zb[p], ub[p]) (node.span steps
+    // with the input held: the steps' Jacobians composed).
     const int p = node.parent;
     Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, &q.A, &q.B);
+    if (node.span > 1) {
+      StateVector zs = Step(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m);
+      StateMatrix As;
+      ControlMatrix Bs;
+      for (int j = 1; j < node.span; ++j) {
+        Linearize(zs, ub[p], opt.dt_s, opt.geometry.wheelbase_m, &As, &Bs);
+        q.B = (As * q.B + Bs).eval();
+        q.A = (As * q.A).eval();
+        zs = Step(zs, ub[p], opt.dt_s, opt.geometry.wheelbase_m);
+      }
+    }
     q.c = zi - q.A * zb[p] - q.B * ub[p];
     // Cost.
     // The node lies at or beyond its parent along the path (v >= 0): its local search
@@ -296,48 +341,85 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // The normal A points from the agent's closest point to the ego's at the iterate; the
     // row for ego corner j: A c_j(z) >= max_i A corner_i + clearance + back-off. On a node
     // safe against several modes (the root), a mode whose normal is within ~8 deg of an
-    // earlier row's joins that row (its bound becomes the larger of the two).
-    const Vec2 centre{zi[kX], zi[kY]};
-    const OrientedBox ego_box{centre, zi[kPsi], opt.geometry.length_m, opt.geometry.width_m};
-    for (int a = 0; a < M; ++a) {
-      if (!relevant[a]) continue;
-      plane_buffer.clear();
-      for (int k : ModesOf(static_cast<int>(i))) {
-        const AgentBox& ab = Agent(a, k, node.step);
-        if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m >
-            opt.activation_distance_m)
-          continue;
-        if (!Responsible(zi, ab, node.step)) continue;
-        const BoxSeparation sep = SeparateBoxes(ego_box, ab.box);
-        if (sep.distance - opt.clearance_m > opt.activation_distance_m) continue;
-        const Vec2 A = sep.normal;
-        auto bound = [&](Vec2 nn) {
-          const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
-          double mx = -kInf;
-          for (const Vec2& c : ab.corners) mx = std::max(mx, Dot(nn, c));
-          return mx + opt.clearance_m +
-                 std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
-        };
-        bool merged = false;
-        for (Plane& pl : plane_buffer)
-          if (Dot(pl.normal, A) > kMergeCosine) {
-            const double b = bound(pl.normal);
-            if (b > pl.bound) pl.bound = b, pl.mode = k;
-            merged = true;
-            break;
-          }
-        if (!merged) plane_buffer.push_back({A, bound(A), k});
+    // earlier row's joins that row (its bound becomes the larger of the two). `zp` is the
+    // ego's state at `step` (the node's own, or a step inside its interval), ecp its corners,
+    // and gxp, gyp, pp their linearisation in the node's state: c_j = (gxp_j, gyp_j) z + pp_j.
+    auto collision_rows = [&](const StateVector& zp, int step, const std::array<Vec2, 4>& ecp,
+                              const std::array<StateRow, 4>& gxp, const std::array<StateRow, 4>& gyp,
+                              const std::array<Vec2, 4>& pp, double activation_m, bool moving_only) {
+      const Vec2 centre{zp[kX], zp[kY]};
+      const OrientedBox ego_box{centre, zp[kPsi], opt.geometry.length_m, opt.geometry.width_m};
+      for (int a = 0; a < M; ++a) {
+        if (!relevant[a]) continue;
+        plane_buffer.clear();
+        for (int k : ModesOf(static_cast<int>(i))) {
+          const AgentBox& ab = Agent(a, k, step);
+          if (moving_only && ab.speed < opt.responsibility.moving_speed_mps) continue;
+          if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m > activation_m)
+            continue;
+          if (!Responsible(zp, ab, step)) continue;
+          const BoxSeparation sep = SeparateBoxes(ego_box, ab.box);
+          if (sep.distance - opt.clearance_m > activation_m) continue;
+          const Vec2 A = sep.normal;
+          auto bound = [&](Vec2 nn) {
+            const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
+            double mx = -kInf;
+            for (const Vec2& c : ab.corners) mx = std::max(mx, Dot(nn, c));
+            return mx + opt.clearance_m +
+                   std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
+          };
+          bool merged = false;
+          for (Plane& pl : plane_buffer)
+            if (Dot(pl.normal, A) > kMergeCosine) {
+              const double b = bound(pl.normal);
+              if (b > pl.bound) pl.bound = b, pl.mode = k;
+              merged = true;
+              break;
+            }
+          if (!merged) plane_buffer.push_back({A, bound(A), k});
+        }
+        // A (G_j z + p0_j) >= bound  <=>  -(A G_j) z <= A p0_j - bound, for the corners on
+        // the agent's side (within 1 m of the nearest along A).
+        for (const Plane& pl : plane_buffer) {
+          double lo = kInf;
+          for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, ecp[j]));
+          for (int j = 0; j < 4; ++j)
+            if (Dot(pl.normal, ecp[j]) <= lo + 1.0)
+              add_row(-(pl.normal.x * gxp[j] + pl.normal.y * gyp[j]), Dot(pl.normal, pp[j]) - pl.bound,
+                      RowKind::kCollision, a, pl.mode);
+        }
       }
-      // A (G_j z + p0_j) >= bound  <=>  -(A G_j) z <= A p0_j - bound, for the corners on
-      // the agent's side (within 1 m of the nearest along A).
-      for (const Plane& pl : plane_buffer) {
-        double lo = kInf;
-        for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, ec[j]));
-        for (int j = 0; j < 4; ++j)
-          if (Dot(pl.normal, ec[j]) <= lo + 1.0)
-            add_row(-(pl.normal.x * gx[j] + pl.normal.y * gy[j]), Dot(pl.normal, p0[j]) - pl.bound,
-                    RowKind::kCollision, a, pl.mode);
+    };
+    collision_rows(zi, node.step, ec, gx, gy, p0, opt.activation_distance_m, false);
+    // A node more than one step from its parent (branch_step): rows at the steps between
+    // too, on the node's own state, for the moving agents closer than kBetweenActivationM
+    // there (the node's rows shape the plan; these keep the gaps between nodes closed). A
+    // standing agent gets none: passing it, the smallest gap lies along the stretch where
+    // the boxes overlap lengthwise (their lengths summed, >= 5 m), which nodes 0.2 s apart
+    // sample up to 25 m/s. The independent check reads every step either way. The ego there is the node stepped back (BackStep), and
+    // its corners are linearised through that map (finite differences).
+    for (int back = node.span - 1; back >= 1; --back) {
+      const StateVector zm = BackStep(zi, back);
+      Eigen::Matrix<double, kNx, kNx> J;
+      for (int c = 0; c < kNx; ++c) {
+        StateVector zc = zi;
+        const double eps = 1e-6 * std::max(1.0, std::abs(zi[c]));
+        zc[c] += eps;
+        J.col(c) = (BackStep(zc, back) - zm) / eps;
       }
+      const double cm = std::cos(zm[kPsi]), sm = std::sin(zm[kPsi]);
+      const Pose2 pm{{zm[kX], zm[kY]}, zm[kPsi]};
+      std::array<Vec2, 4> ecm, pm0;
+      std::array<StateRow, 4> gxm, gym;
+      for (int j = 0; j < 4; ++j) {
+        const Vec2 o = ego_corners[j];
+        ecm[j] = pm.ToParent(o);
+        const Vec2 d{-sm * o.x - cm * o.y, cm * o.x - sm * o.y};  // d c_j / d psi at zm
+        gxm[j] = J.row(kX) + d.x * J.row(kPsi);
+        gym[j] = J.row(kY) + d.y * J.row(kPsi);
+        pm0[j] = {ecm[j].x - gxm[j].dot(zi), ecm[j].y - gym[j].dot(zi)};
+      }
+      collision_rows(zm, node.step - back, ecm, gxm, gym, pm0, kBetweenActivationM, true);
     }
   }
   *max_viol = worst;

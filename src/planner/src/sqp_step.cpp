@@ -45,7 +45,7 @@ void Planner::Impl::ControllerRollout(const std::vector<double>& v_node, bool fo
   for (size_t i = 0; i < nodes.size(); ++i) {
     if (i > 0) {
       const int p = nodes[i].parent;
-      (*zo)[i] = Step((*zo)[p], (*uo)[p], opt.dt_s, opt.geometry.wheelbase_m);
+      (*zo)[i] = StepSpan((*zo)[p], (*uo)[p], nodes[i].span);
       h[i] = h[p];
     }
     if (has_children[i]) {
@@ -192,13 +192,14 @@ void Planner::Impl::WarmStart(Cycle* c) {
   for (size_t i = 0; i < nodes.size(); ++i) {
     if (i > 0) {
       const int p = nodes[i].parent;
-      z_try[i] = Step(z_try[p], u_try[p], opt.dt_s, opt.geometry.wheelbase_m);
+      z_try[i] = StepSpan(z_try[p], u_try[p], nodes[i].span);
     }
     u_try[i] = InputVector::Zero();
     if (!has_children[i]) continue;
     // The children's branch (all children of a root node share the most probable one).
     const int child_branch = nodes[i].branch;
-    const TrajectoryPoint* next = source(child_branch, nodes[i].step + shift + 1);
+    const int span = child_span[i];  // the input is held that many steps
+    const TrajectoryPoint* next = source(child_branch, nodes[i].step + shift + span);
     const TrajectoryPoint* here = source(child_branch, nodes[i].step + shift);
     if (next && here) {
       // Feedback on the along-track, speed, lateral and heading errors to the reference.
@@ -210,8 +211,8 @@ void Planner::Impl::WarmStart(Cycle* c) {
           next->acceleration + 1.0 * (here->v - zi[kV]) + 0.5 * along;
       const double d_des = next->steering + 0.05 * lateral +
                            0.3 * WrapAngle(here->heading - zi[kPsi]);
-      u_try[i][0] = std::clamp((a_des - zi[kA]) / opt.dt_s, -L.max_jerk, L.max_jerk);
-      u_try[i][1] = std::clamp((d_des - zi[kDelta]) / opt.dt_s, -L.max_steering_rate,
+      u_try[i][0] = std::clamp((a_des - zi[kA]) / (span * opt.dt_s), -L.max_jerk, L.max_jerk);
+      u_try[i][1] = std::clamp((d_des - zi[kDelta]) / (span * opt.dt_s), -L.max_steering_rate,
                                L.max_steering_rate);
     }
   }

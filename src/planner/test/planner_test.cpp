@@ -89,6 +89,52 @@ TEST_P(PlannerBackendTest, CrossingYieldOrGo) {
   EXPECT_GE(s.margins.corridor_m, 0.0);
 }
 
+// branch_step 2: the branches' nodes every 0.2 s, each input held over its interval; the
+// output tree is rolled out back to every 0.1 s step, so that the checks see every step.
+TEST(Planner, ACoarserBranchGridHalvesTheBranchNodesAndKeepsEveryStep) {
+  const PlanningProblem problem = CrossingScene();
+  PlannerOptions o;
+  o.time_budget_s = 10.0;
+  o.branch_step = 2;
+  Planner planner(o);
+  const PlanSummary s = planner.Plan(problem);
+  ASSERT_FALSE(s.used_fallback()) << s.BriefReport();
+  EXPECT_TRUE(s.verified_safe);
+  const int nb = static_cast<int>(std::lround(o.branch_time_s / o.dt_s)), N = o.horizon_steps;
+  ASSERT_EQ(s.tree.branches.size(), 2u);
+  EXPECT_EQ(planner.last_qp().nodes.size(), static_cast<size_t>(nb + 1 + 2 * (N - nb) / 2));
+  ExpectTreeSafe(s, problem, o);
+  for (size_t b = 0; b < s.tree.branches.size(); ++b) {
+    const Trajectory& states = s.tree.branches[b].states;
+    ASSERT_EQ(states.size(), static_cast<size_t>(N - nb));
+    for (size_t j = 0; j < states.size(); ++j) EXPECT_NEAR(states[j].t, (nb + 1 + j) * o.dt_s, 1e-9);
+    // The input is held over each 0.2 s interval: a node's input (its point's) is the one
+    // of the step after it (the root's last node at 1.0 s, then the nodes at 1.2, 1.4, ...).
+    EXPECT_EQ(states[0].jerk, s.tree.root.back().jerk);
+    EXPECT_EQ(states[0].steering_rate, s.tree.root.back().steering_rate);
+    for (size_t j = 1; j + 1 < states.size(); j += 2) {
+      EXPECT_EQ(states[j].jerk, states[j + 1].jerk);
+      EXPECT_EQ(states[j].steering_rate, states[j + 1].steering_rate);
+    }
+    ExpectWithinLimits(s.tree.Path(static_cast<int>(b)), o);
+  }
+  // The same decision as on the fine grid (CrossingYieldOrGo): the "go" branch lets the
+  // crossing vehicle pass, behind the "yield" branch at t = 3 s.
+  const TrajectoryTree::Branch* yield = nullptr;
+  const TrajectoryTree::Branch* go = nullptr;
+  for (const auto& b : s.tree.branches) (b.modes[0] == 0 ? yield : go) = &b;
+  ASSERT_TRUE(yield && go);
+  const int i3 = 30 - nb - 1;
+  EXPECT_LT(go->states[i3].x, yield->states[i3].x - 2.0);
+  EXPECT_LT(go->states[i3].x, 30.0 - 3.0);
+  // The grid must divide the 40 steps after T_b.
+  PlannerOptions bad = o;
+  bad.branch_step = 3;
+  std::string why;
+  EXPECT_FALSE(bad.IsValid(&why));
+  EXPECT_NE(why.find("branch_step"), std::string::npos) << why;
+}
+
 TEST_P(PlannerBackendTest, MergeAheadOrStay) {
   const PlanningProblem problem = MergeScene();
   const PlannerOptions o = Options();

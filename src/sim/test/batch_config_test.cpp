@@ -113,6 +113,11 @@ TEST(ConfigFile, ARunsResolvedPlannerAndIdmSectionsSetEveryField) {
   // Keep the perturbed options valid where IsValid relates fields.
   batch.sim.planner.horizon_steps = 40;
   batch.sim.planner.branch_time_s = 1.2;
+  // The branch grid must divide the steps after T_b: the whole of them is one interval.
+  batch.sim.planner.branch_step =
+      batch.sim.planner.horizon_steps -
+      static_cast<int>(std::lround(batch.sim.planner.branch_time_s / batch.sim.planner.dt_s));
+  ASSERT_GT(batch.sim.planner.branch_step, 1);
   const auto resolved = nlohmann::json::parse(BatchConfigJson(batch, {}, "", "log", "log"));
   nlohmann::json file = {{"planner", resolved["planner"]}, {"idm", resolved["idm"]},
                          {"start_s", resolved["start_s"]}, {"scene", resolved["scene"]}};

@@ -141,6 +141,15 @@ struct PlannerOptions : Fields<PlannerOptions> {
   int horizon_steps = 50;       // T = horizon_steps * dt
   double dt_s = 0.1;            // s
   double branch_time_s = 1.0;   // T_b; must exceed replan_period_s and be < T
+  // The branches' nodes every branch_step * dt_s after T_b (1: every step). Each node's
+  // input is held over its interval (its dynamics: that many dt_s steps composed), its
+  // stage cost weighs the interval, its rows sit at the node (and, for moving agents near
+  // the ego there, at the steps between); the output tree is rolled out back to every dt_s
+  // step, which the checks read. (horizon_steps - T_b / dt_s) must be a multiple of it.
+  // 1 by default: at 2 the whole-cycle p99 on the real scenes falls from 35 to 26.5 ms, but
+  // 2 unverified cycles appear on the real log and 2 more at-fault runs on the generated
+  // scenes (docs/PLANNER.md *A coarser branch grid*).
+  int branch_step = 1;
   double replan_period_s = 0.1; // how far the previous plan is shifted for warm start/fallback
   VehicleLimits limits;
   EgoGeometry geometry;
@@ -253,6 +262,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("horizon_steps", o.horizon_steps);
   f("dt_s", o.dt_s);
   f("branch_time_s", o.branch_time_s);
+  f("branch_step", o.branch_step);
   f("replan_period_s", o.replan_period_s);
   VisitNested("limits", o.limits, f);
   f("geometry.length_m", o.geometry.length_m);
