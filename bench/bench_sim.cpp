@@ -144,7 +144,7 @@ std::unique_ptr<predict::Predictor> VariantPredictor(int variant) {
 }
 
 // args: start time x10 (30, 40, 50), variant (0 tree + model, 1 tree + lane-following,
-// 2 single-mode + model).
+// 2 single-mode + model, 3 tree + model on the coarser branch grid, planner.branch_step 2).
 void BM_RealSceneTable(benchmark::State& state) {
   const double start_s = 0.1 * static_cast<double>(state.range(0));
   const int variant = static_cast<int>(state.range(1));
@@ -158,6 +158,7 @@ void BM_RealSceneTable(benchmark::State& state) {
       o.start_s = start_s;
       o.target_speed_mps = rs.target_mps;
       o.variant = variant == 2 ? sim::PlannerVariant::kSingleMode : sim::PlannerVariant::kTree;
+      if (variant == 3) o.planner.branch_step = 2;
       o.keep_cycle_details = false;
       const sim::SimRun run = sim::RunClosedLoop(Scene(rs.id), *predictor, o);
       const sim::RunMetrics m = sim::ComputeMetrics(run);
@@ -172,7 +173,7 @@ void BM_RealSceneTable(benchmark::State& state) {
     }
   }
   state.SetLabel(std::string("start ") + std::to_string(start_s).substr(0, 3) + " s, " + predictor->Name() + " " +
-                 (variant == 2 ? "single-mode" : "tree"));
+                 (variant == 2 ? "single-mode" : variant == 3 ? "tree, branch_step 2" : "tree"));
   state.counters["progress_x_log"] = ratio_sum / runs;
   state.counters["worst_x_log"] = worst_ratio;
   state.counters["at_fault_runs"] = static_cast<double>(at_fault) / state.iterations();
@@ -182,7 +183,7 @@ void BM_RealSceneTable(benchmark::State& state) {
   state.counters["cycle_p50_ms"] = sim::ComputePercentiles(cycle_ms).p50;
 }
 BENCHMARK(BM_RealSceneTable)
-    ->ArgsProduct({{30, 40, 50}, {0, 1, 2}})
+    ->ArgsProduct({{30, 40, 50}, {0, 1, 2, 3}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
