@@ -199,10 +199,12 @@ struct PlannerOptions : Fields<PlannerOptions> {
   double comfortable_jerk = 3.0;       // m/s^3: |jerk| beyond it is penalised (weights.excess_jerk)
   // smooth_jerk_weight > 0: jerk where it is needed. Each cycle is first solved with this
   // jerk weight instead of weights.jerk; only a solve that ends violating the constraints is
-  // solved again (same start, same work budget) with weights.jerk. 0: off. Off because at 2
-  // it broke two bars that hold (6 unverified cycles on the real log table, 2 idm runs below
-  // 0.8 x) while it made 12/12 real runs and 65.4 % of the generated comfortable (8/12,
-  // 55.0 %): docs/PLANNER.md *Jerk where it is needed*.
+  // solved again (same start, same work budget) with weights.jerk. 0: off. At 2, with the
+  // checked boxes: 12/12 real runs and 65.4 % of the generated comfortable (7/12, 55.0 %),
+  // no at-fault run from any start, but 7.3 % fallback cycles on the real table (4.6) and a
+  // curve entered above the cap's lateral acceleration (the smooth solve is feasible, so
+  // nothing retries it): off until that is fixed (docs/PLANNER.md *Jerk where it is needed,
+  // with the checked boxes*).
   double smooth_jerk_weight = 0.0;     // (m/s^3)^-2 per node, as weights.jerk
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
