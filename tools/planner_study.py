@@ -15,6 +15,8 @@ import json
 import os
 import sys
 
+from real_scene_table import cycle_p99, median  # tools/, beside this script
+
 
 def tree_runs(folder, predictor="cogdrive"):
     runs = []
@@ -23,18 +25,6 @@ def tree_runs(folder, predictor="cogdrive"):
         if m.get("planner") == "tree" and m.get("predictor") == predictor and not m.get("no_reference"):
             runs.append(m)
     return runs
-
-
-def median(values):
-    v = sorted(values)
-    if not v:
-        return float("nan")
-    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
-
-
-def p99(runs):
-    times = sorted(t for m in runs for t in m["cycle_times_ms"])
-    return times[min(len(times) - 1, int(round(0.99 * (len(times) - 1))))] if times else float("nan")
 
 
 def real_row(runs):
@@ -63,7 +53,7 @@ def main(dirs):
     for d in dirs:
         cells = []
         log = tree_runs(os.path.join(d, "log"))
-        cells += [real_row(log) if log else "", f"{p99(log):.1f}" if log else ""]
+        cells += [real_row(log) if log else "", f"{cycle_p99(log):.1f}" if log else ""]
         for part in ("idm", "other"):
             runs = tree_runs(os.path.join(d, part))
             cells.append(real_row(runs) if runs else "")

@@ -9,8 +9,8 @@
 # Usage: tools/planner_study.sh OUT "SIM FLAGS" [GEN]
 #   OUT        output folder (a finished part is skipped: delete it to rerun)
 #   SIM FLAGS  extra `cogdrive sim` flags, e.g. "--config lever.json" or "--horizon 40"; "" for none
-#   GEN        generated scenes (default out/gen240sl, made by `cogdrive generate --out
-#              out/gen240sl --scenes 240 --seed 4242 --rare-share 0.2`, docs/PLANNER.md)
+#   GEN        generated scenes (default out/gen240sl): the 240 of `cogdrive generate --out
+#              DIR --scenes 240 --seed 4242 --rare-share 0.2` (README's Generate command)
 # COGDRIVE_BIN: the binary (default build/bin/cogdrive); copy it when rebuilding meanwhile.
 # Every column but the whole-cycle p99 is deterministic (the work budget); measure the p99
 # on a quiet machine.

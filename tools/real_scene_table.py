@@ -23,6 +23,20 @@ def logged_comfort(m):
     return "–" if c is None else ("yes" if c else "no")
 
 
+def median(values):
+    """The median (nan for none)."""
+    v = sorted(values)
+    if not v:
+        return float("nan")
+    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+
+
+def cycle_p99(runs):
+    """The whole-cycle p99 over every cycle of the runs, ms (nan for none)."""
+    times = sorted(t for m in runs for t in m["cycle_times_ms"])
+    return times[min(len(times) - 1, int(round(0.99 * (len(times) - 1))))] if times else float("nan")
+
+
 def main(dirs):
     rows = []
     for d in dirs:
@@ -53,21 +67,15 @@ def main(dirs):
     for m, _ in rows:
         groups.setdefault((f"{m['predictor']} + {m['planner']}", m.get("agents", "log")), []).append(m)
     for name, ms in groups.items():
-        ratios = sorted(m["progress_ratio"] for m in ms if m["progress_ratio"] is not None)
-        if not ratios:
-            median = float("nan")
-        elif len(ratios) % 2:
-            median = ratios[len(ratios) // 2]
-        else:
-            median = 0.5 * (ratios[len(ratios) // 2 - 1] + ratios[len(ratios) // 2])
+        ratios = [m["progress_ratio"] for m in ms if m["progress_ratio"] is not None]
+        mid = median(ratios)
         cycles = sum(m["cycles"] for m in ms)
         fb = sum(m["fallbacks"] for m in ms)
-        times = sorted(t for m in ms for t in m["cycle_times_ms"])
-        p99 = times[min(len(times) - 1, int(round(0.99 * (len(times) - 1))))] if times else float("nan")
+        p99 = cycle_p99(ms)
         behind = sum(c["kind"] in ("stopped_ego", "rear") for m in ms for c in m["collisions"])
         by_agent = sum(c.get("agent_fault", False) for m in ms for c in m["collisions"])
         ttc = sum(m["ttc_below_threshold_s"] > 0 for m in ms)
-        print(f"| {name[0]} | {name[1]} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {median:.2f} | "
+        print(f"| {name[0]} | {name[1]} | {len(ms)} | {sum(r >= 0.8 for r in ratios)} | {mid:.2f} | "
               f"{sum(m['at_fault_collision'] for m in ms)} | {behind} | {by_agent} | {ttc} | {100.0 * fb / cycles:.1f} % | "
               f"{sum(m['unverified_fallbacks'] for m in ms)} | {sum(m['comfort']['comfortable'] for m in ms)}/{len(ms)} | "
               f"{sum(logged_comfort(m) == 'yes' for m in ms)}/{sum(logged_comfort(m) != '–' for m in ms)} | {p99:.1f} |")

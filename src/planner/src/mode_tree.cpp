@@ -246,20 +246,24 @@ void Planner::Impl::BuildTree() {
   u_try.assign(count, InputVector::Zero());
 }
 
-TrajectoryPoint Planner::Impl::PointOf(int i) const {
+TrajectoryPoint Planner::Impl::PointAt(const StateVector& zs, int step, const InputVector* us) const {
   TrajectoryPoint p;
-  p.t = nodes[i].step * opt.dt_s;
-  p.x = z[i][kX] + origin.x;
-  p.y = z[i][kY] + origin.y;
-  p.v = z[i][kV];
-  p.heading = WrapAngle(z[i][kPsi]);
-  p.acceleration = z[i][kA];
-  p.steering = z[i][kDelta];
-  if (has_children[i]) {
-    p.jerk = u[i][0];
-    p.steering_rate = u[i][1];
+  p.t = step * opt.dt_s;
+  p.x = zs[kX] + origin.x;
+  p.y = zs[kY] + origin.y;
+  p.v = zs[kV];
+  p.heading = WrapAngle(zs[kPsi]);
+  p.acceleration = zs[kA];
+  p.steering = zs[kDelta];
+  if (us) {
+    p.jerk = (*us)[0];
+    p.steering_rate = (*us)[1];
   }
   return p;
+}
+
+TrajectoryPoint Planner::Impl::PointOf(int i) const {
+  return PointAt(z[i], nodes[i].step, has_children[i] ? &u[i] : nullptr);
 }
 
 TrajectoryTree Planner::Impl::MakeTree() const {
@@ -276,20 +280,9 @@ TrajectoryTree Planner::Impl::MakeTree() const {
     // A node more than one step from its parent: the steps between, rolled out from the
     // parent with its held input, as Rollout steps them (the checks read every dt_s step).
     StateVector zs = z[node.parent];
-    const InputVector& up = u[node.parent];
     for (int j = 1; j < node.span; ++j) {
-      zs = StepClamped(zs, up);
-      TrajectoryPoint p;
-      p.t = (nodes[node.parent].step + j) * opt.dt_s;
-      p.x = zs[kX] + origin.x;
-      p.y = zs[kY] + origin.y;
-      p.v = zs[kV];
-      p.heading = WrapAngle(zs[kPsi]);
-      p.acceleration = zs[kA];
-      p.steering = zs[kDelta];
-      p.jerk = up[0];
-      p.steering_rate = up[1];
-      states.push_back(p);
+      zs = StepClamped(zs, u[node.parent]);
+      states.push_back(PointAt(zs, nodes[node.parent].step + j, &u[node.parent]));
     }
     states.push_back(PointOf(static_cast<int>(i)));
   }

@@ -249,8 +249,6 @@ struct Planner::Impl {
   }
 
   // --- rollout and model -----------------------------------------------------------------
-  // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
-  // limits (and so that acceleration / steering stay within theirs), written to *uout.
   // One dt_s step of the bicycle model with the plant's clamps (acceleration and steering
   // within their bounds, no reversing), and `span` plain steps with the input held.
   StateVector StepClamped(const StateVector& z, const InputVector& u) const;
@@ -258,6 +256,9 @@ struct Planner::Impl {
   // `steps` dt_s steps back from z (an approximate inverse of Step; BuildModel's rows
   // inside a node's interval).
   StateVector BackStep(const StateVector& z, int steps) const;
+  // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
+  // limits (and so that acceleration / steering stay within theirs), written to *uout.
+  // A node span steps from its parent is reached by span StepClamped steps, input held.
   void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
                std::vector<InputVector>* uout) const;
 
@@ -352,6 +353,9 @@ struct Planner::Impl {
   void PrepareSpeedUp();
 
   // --- trajectories ----------------------------------------------------------------------
+  // The point of ego state zs at `step` in the map frame (with the input held from it, when
+  // given); PointOf: node i's.
+  TrajectoryPoint PointAt(const StateVector& zs, int step, const InputVector* us) const;
   TrajectoryPoint PointOf(int i) const;
 
   TrajectoryTree MakeTree() const;

@@ -299,24 +299,31 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       q.Q(kA, kA) += 2 * w * W.comfort;
       q.q(kA) += 2 * w * W.comfort * opt.comfort_deceleration;
     }
-    // Ego corners: c_j(z) = (x, y) + R(psi) o_j, linearised in psi.
-    const double cs = std::cos(zi[kPsi]), sn = std::sin(zi[kPsi]);
-    std::array<Vec2, 4> ec, dc;
-    std::array<StateRow, 4> gx, gy;
-    std::array<Vec2, 4> p0;
-    const Pose2 pose{{zi[kX], zi[kY]}, zi[kPsi]};
-    for (int j = 0; j < 4; ++j) {
-      const Vec2 o = ego_corners[j];
-      ec[j] = pose.ToParent(o);
-      dc[j] = {-sn * o.x - cs * o.y, cs * o.x - sn * o.y};  // d c_j / d psi
-      gx[j] = StateRow::Zero();
-      gx[j](kX) = 1.0;
-      gx[j](kPsi) = dc[j].x;
-      gy[j] = StateRow::Zero();
-      gy[j](kY) = 1.0;
-      gy[j](kPsi) = dc[j].y;
-      p0[j] = {ec[j].x - gx[j].dot(zi), ec[j].y - gy[j].dot(zi)};
-    }
+    // Ego corners c_j = (x, y) + R(psi) o_j of the ego state zp, linearised in the node's
+    // state through J = d zp / d zi: c_j ~ (gx_j, gy_j) zi + p0_j. For the node itself zp = zi
+    // and J = I (the rows in x, y and psi only).
+    struct Corners {
+      std::array<Vec2, 4> c, p0;
+      std::array<StateRow, 4> gx, gy;
+    };
+    auto corners = [&](const StateVector& zp, const Eigen::Matrix<double, kNx, kNx>& J) {
+      Corners k;
+      const double cs = std::cos(zp[kPsi]), sn = std::sin(zp[kPsi]);
+      const Pose2 pose{{zp[kX], zp[kY]}, zp[kPsi]};
+      for (int j = 0; j < 4; ++j) {
+        const Vec2 o = ego_corners[j];
+        k.c[j] = pose.ToParent(o);
+        const Vec2 d{-sn * o.x - cs * o.y, cs * o.x - sn * o.y};  // d c_j / d psi
+        k.gx[j] = J.row(kX) + d.x * J.row(kPsi);
+        k.gy[j] = J.row(kY) + d.y * J.row(kPsi);
+        k.p0[j] = {k.c[j].x - k.gx[j].dot(zi), k.c[j].y - k.gy[j].dot(zi)};
+      }
+      return k;
+    };
+    const Corners node_corners = corners(zi, Eigen::Matrix<double, kNx, kNx>::Identity());
+    const std::array<Vec2, 4>& ec = node_corners.c;
+    const std::array<StateRow, 4>& gx = node_corners.gx;
+    const std::array<StateRow, 4>& gy = node_corners.gy;
     // Corridor: the left corners' lateral offset e(z) = n'(c(z) - p_ref) <= left - back-off,
     // the right corners' >= -(right - back-off).
     for (int j = 0; j < 4; ++j) {
@@ -342,11 +349,9 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // row for ego corner j: A c_j(z) >= max_i A corner_i + clearance + back-off. On a node
     // safe against several modes (the root), a mode whose normal is within ~8 deg of an
     // earlier row's joins that row (its bound becomes the larger of the two). `zp` is the
-    // ego's state at `step` (the node's own, or a step inside its interval), ecp its corners,
-    // and gxp, gyp, pp their linearisation in the node's state: c_j = (gxp_j, gyp_j) z + pp_j.
-    auto collision_rows = [&](const StateVector& zp, int step, const std::array<Vec2, 4>& ecp,
-                              const std::array<StateRow, 4>& gxp, const std::array<StateRow, 4>& gyp,
-                              const std::array<Vec2, 4>& pp, double activation_m, bool moving_only) {
+    // ego's state at `step` (the node's own, or a step inside its interval), cn its corners.
+    auto collision_rows = [&](const StateVector& zp, int step, const Corners& cn, double activation_m,
+                              bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
       const OrientedBox ego_box{centre, zp[kPsi], opt.geometry.length_m, opt.geometry.width_m};
       for (int a = 0; a < M; ++a) {
@@ -382,22 +387,22 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
         // the agent's side (within 1 m of the nearest along A).
         for (const Plane& pl : plane_buffer) {
           double lo = kInf;
-          for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, ecp[j]));
+          for (int j = 0; j < 4; ++j) lo = std::min(lo, Dot(pl.normal, cn.c[j]));
           for (int j = 0; j < 4; ++j)
-            if (Dot(pl.normal, ecp[j]) <= lo + 1.0)
-              add_row(-(pl.normal.x * gxp[j] + pl.normal.y * gyp[j]), Dot(pl.normal, pp[j]) - pl.bound,
+            if (Dot(pl.normal, cn.c[j]) <= lo + 1.0)
+              add_row(-(pl.normal.x * cn.gx[j] + pl.normal.y * cn.gy[j]), Dot(pl.normal, cn.p0[j]) - pl.bound,
                       RowKind::kCollision, a, pl.mode);
         }
       }
     };
-    collision_rows(zi, node.step, ec, gx, gy, p0, opt.activation_distance_m, false);
+    collision_rows(zi, node.step, node_corners, opt.activation_distance_m, false);
     // A node more than one step from its parent (branch_step): rows at the steps between
     // too, on the node's own state, for the moving agents closer than kBetweenActivationM
     // there (the node's rows shape the plan; these keep the gaps between nodes closed). A
     // standing agent gets none: passing it, the smallest gap lies along the stretch where
     // the boxes overlap lengthwise (their lengths summed, >= 5 m), which nodes 0.2 s apart
-    // sample up to 25 m/s. The independent check reads every step either way. The ego there is the node stepped back (BackStep), and
-    // its corners are linearised through that map (finite differences).
+    // sample up to 25 m/s; the independent check reads every step either way. The ego there
+    // is the node stepped back (BackStep), linearised by finite differences.
     for (int back = node.span - 1; back >= 1; --back) {
       const StateVector zm = BackStep(zi, back);
       Eigen::Matrix<double, kNx, kNx> J;
@@ -407,19 +412,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
         zc[c] += eps;
         J.col(c) = (BackStep(zc, back) - zm) / eps;
       }
-      const double cm = std::cos(zm[kPsi]), sm = std::sin(zm[kPsi]);
-      const Pose2 pm{{zm[kX], zm[kY]}, zm[kPsi]};
-      std::array<Vec2, 4> ecm, pm0;
-      std::array<StateRow, 4> gxm, gym;
-      for (int j = 0; j < 4; ++j) {
-        const Vec2 o = ego_corners[j];
-        ecm[j] = pm.ToParent(o);
-        const Vec2 d{-sm * o.x - cm * o.y, cm * o.x - sm * o.y};  // d c_j / d psi at zm
-        gxm[j] = J.row(kX) + d.x * J.row(kPsi);
-        gym[j] = J.row(kY) + d.y * J.row(kPsi);
-        pm0[j] = {ecm[j].x - gxm[j].dot(zi), ecm[j].y - gym[j].dot(zi)};
-      }
-      collision_rows(zm, node.step - back, ecm, gxm, gym, pm0, kBetweenActivationM, true);
+      collision_rows(zm, node.step - back, corners(zm, J), kBetweenActivationM, true);
     }
   }
   *max_viol = worst;

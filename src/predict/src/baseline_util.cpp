@@ -84,7 +84,6 @@ void SetCovariance(double tau_s, double heading, const UncertaintyOptions& o, Fo
   state->cov_xy = c * s * (sl * sl - sc * sc);
 }
 
-
 double Travelled(double v0, double a, double v_max, double t) {
   v0 = std::clamp(v0, 0.0, v_max);
   if (t <= 0) return 0.0;
