@@ -53,6 +53,8 @@ bool PlannerOptions::IsValid(std::string* why) const {
     return Fail(why, "follow.acceleration_mps2/comfortable_deceleration_mps2: must be > 0");
   if (!NonNegative(comfortable_jerk)) return Fail(why, "comfortable_jerk: must be >= 0");
   if (!NonNegative(smooth_jerk_weight)) return Fail(why, "smooth_jerk_weight: must be >= 0 (0: off)");
+  if (!NonNegative(smooth_max_lateral_acceleration))
+    return Fail(why, "smooth_max_lateral_acceleration: must be >= 0 (0: only infeasibility retries)");
   if (!NonNegative(comfort_deceleration)) return Fail(why, "comfort_deceleration: must be >= 0");
   if (!(min_mode_probability >= 0 && min_mode_probability < 1))
     return Fail(why, "min_mode_probability: must be in [0, 1)");
@@ -162,7 +164,8 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   const bool warm_first = warm;
   PlanStatus status = PlanStatus::kIterationLimit;
   // Jerk where it is needed (smooth_jerk_weight): the smooth solve first; one that ends
-  // infeasible is solved again with weights.jerk from the same kind of start.
+  // infeasible, or turning harder than smooth_max_lateral_acceleration, is solved again with
+  // weights.jerk from the same kind of start.
   jerk_weight = opt.smooth_jerk_weight > 0 ? opt.smooth_jerk_weight : opt.weights.jerk;
   for (int attempt = 0;; ++attempt) {
     c.merit = kInf;
@@ -175,7 +178,8 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     // Out of budget: an iterate that meets the constraints is verified and driven like any
     // other (the SQP goes on from it next cycle); only an infeasible one falls back.
     if (end == SqpEnd::kBudget) break;
-    if (max_violation > opt.constraint_tolerance && jerk_weight != opt.weights.jerk) {
+    if (jerk_weight != opt.weights.jerk &&
+        (max_violation > opt.constraint_tolerance || TurnsTooHard())) {
       jerk_weight = opt.weights.jerk;
       warm = warm_first;
       c.s.warm_started = false;  // set again by a warm start
@@ -197,6 +201,14 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
   }
   return Finish(problem, status, &c);
+}
+
+bool Planner::Impl::TurnsTooHard() const {
+  const double bound = opt.smooth_max_lateral_acceleration;
+  if (!(bound > 0)) return false;
+  for (const StateVector& zi : z)
+    if (zi[kV] * zi[kV] * std::abs(std::tan(zi[kDelta])) > bound * opt.geometry.wheelbase_m) return true;
+  return false;
 }
 
 void Planner::Impl::Setup(const PlanningProblem& problem) {

@@ -232,7 +232,8 @@ struct Planner::Impl {
   // behind it even where a pass exists (the witness: the logged driver).
   void PrepareNudge(const JointForecast& f);
 
-  // Speed from step n to n + 1 of a path sampled at dt, capped at the speed limit.
+  // Speed from step n to n + 1 of a path sampled at dt, capped at the speed limit (step 0
+  // from the ego: only its part along the path's next step).
   std::vector<double> SpeedsAlong(const Polyline& line) const;
 
   // The ego's lateral standard deviation at node i across the unit normal n (corridor
@@ -394,6 +395,8 @@ struct Planner::Impl {
   void PrepareCorridorStart();
 
   bool OverBudget(const Cycle& c) const;
+  // Whether any node of the iterate turns harder than smooth_max_lateral_acceleration.
+  bool TurnsTooHard() const;
   PlanSummary BudgetFallback(const PlanningProblem& problem, Cycle* c);
 
   // Cold start: the nominal and its perturbations first (the ego's own forecast), then the

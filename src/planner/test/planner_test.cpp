@@ -277,7 +277,10 @@ TEST(Planner, AWarmStartFromAFallbackGivesUpEarly) {
   };
   const PlannerOptions d;
   const int early = second_cycle(2), late = second_cycle(d.max_sqp_iterations);
-  EXPECT_LE(early, 2 + d.max_sqp_iterations);
+  // Each warm attempt (the smooth solve's and, with smooth_jerk_weight, the sharp retry's)
+  // gives up after 2 iterations; the cold restart may use all of its own.
+  const int warm_attempts = d.smooth_jerk_weight > 0 ? 2 : 1;
+  EXPECT_LE(early, 2 * warm_attempts + d.max_sqp_iterations);
   EXPECT_LT(early, late);
 }
 
@@ -307,6 +310,7 @@ ShapedStart CompareWithTheStep(void (*shape)(PlannerOptions*), double v0, double
   PlannerOptions step;
   step.time_budget_s = 0.0;
   step.work_budget_qp_iterations = 2000;
+  step.smooth_jerk_weight = 0.0;  // the shapes are measured against the sharp solve's step
   PlannerOptions shaped = step;
   shape(&shaped);
   ShapedStart r;
@@ -813,8 +817,10 @@ TEST(Planner, NudgesPastCarsParkedIntoTheLane) {
   double max_y = -kInf;
   for (const TrajectoryPoint& q : s.execute) max_y = std::max(max_y, q.y);
   EXPECT_GT(max_y, 0.55);  // beside them, left of the lane centre
-  // 6 s of closed loop: along the whole row (the last car at x = 38), still at speed.
-  const EgoState end = DriveClosedLoop(p, o, 60);
+  // 7 s of closed loop: along the whole row (the last car at x = 38), still at speed. (The
+  // smooth solve, smooth_jerk_weight, slows to 4.9 m/s beside the first car and speeds up
+  // again more gently than the sharp one: x 36.2 m at 6 s, against 41.5.)
+  const EgoState end = DriveClosedLoop(p, o, 70);
   EXPECT_GT(end.x, 38.0);
   EXPECT_GT(end.v, 6.0);
 }
@@ -954,7 +960,7 @@ TEST(Planner, JerkIsSpentOnlyWhereTheSmoothSolveCannotBeMadeSafe) {
   // A car that leaves room to brake comfortably (60 m ahead, standing): the smooth solve is
   // safe and kept, and brakes with less jerk than the plain one.
   const PlanningProblem roomy = CarAheadInTheLane(60.0, 0.0);
-  const PlanSummary plain = PlanWith(roomy, [](PlannerOptions&) {});
+  const PlanSummary plain = PlanWith(roomy, [](PlannerOptions& o) { o.smooth_jerk_weight = 0.0; });
   const PlanSummary smooth = PlanWith(roomy, [](PlannerOptions& o) { o.smooth_jerk_weight = 2.0; });
   EXPECT_FALSE(smooth.sharp_retry);
   EXPECT_FALSE(plain.sharp_retry);
@@ -963,7 +969,7 @@ TEST(Planner, JerkIsSpentOnlyWhereTheSmoothSolveCannotBeMadeSafe) {
   // large that its solve prefers the constraints' penalty ends infeasible; the cycle is then
   // solved again with weights.jerk and plans the same safe stop as the plain planner.
   const PlanningProblem tight = CarAheadInTheLane(27.0, 0.0);
-  const PlanSummary sharp = PlanWith(tight, [](PlannerOptions&) {});
+  const PlanSummary sharp = PlanWith(tight, [](PlannerOptions& o) { o.smooth_jerk_weight = 0.0; });
   const PlanSummary retried = PlanWith(tight, [](PlannerOptions& o) { o.smooth_jerk_weight = 1e5; });
   EXPECT_TRUE(retried.sharp_retry);
   EXPECT_TRUE(retried.verified_safe);
@@ -974,6 +980,7 @@ TEST(Planner, JerkIsSpentOnlyWhereTheSmoothSolveCannotBeMadeSafe) {
   o.time_budget_s = 0.0;
   o.work_budget_qp_iterations = 2000;
   o.weights.jerk = 1e5;
+  o.smooth_jerk_weight = 0.0;
   EXPECT_TRUE(Planner(o).Plan(tight).used_fallback());
 }
 
@@ -1163,11 +1170,17 @@ TEST(Planner, AnEgoFasterThanDesiredSlowsComfortably) {
   ASSERT_FALSE(gentle.used_fallback()) << gentle.BriefReport();
   EXPECT_GT(HardestBraking(gentle), -2.6);
   EXPECT_LT(gentle.execute.back().v, 25.0 - 2.0 * 4.0);  // it does slow down
+  // The ramp against the step, both with the sharp solve (the smooth one, smooth_jerk_weight,
+  // softens the step too: -3.6 m/s^2).
+  o.smooth_jerk_weight = 0.0;
+  const PlanSummary sharp_gentle = Planner(o).Plan(problem);
+  ASSERT_FALSE(sharp_gentle.used_fallback()) << sharp_gentle.BriefReport();
+  EXPECT_GT(HardestBraking(sharp_gentle), -2.6);
   o.speed_ramp_deceleration = 0.0;
   Planner step(o);
   const PlanSummary hard = step.Plan(problem);
   ASSERT_FALSE(hard.used_fallback()) << hard.BriefReport();
-  EXPECT_LT(HardestBraking(hard), HardestBraking(gentle) - 1.5);
+  EXPECT_LT(HardestBraking(hard), HardestBraking(sharp_gentle) - 1.5);
 }
 
 TEST(Planner, AnEgoTooFastForACurveBrakesUniformly) {
@@ -1194,6 +1207,20 @@ TEST(Planner, AnEgoTooFastForACurveBrakesUniformly) {
       EXPECT_LT(p.v * p.v / 20.0, 4.89) << "x " << p.x << " v " << p.v;
     }
   EXPECT_GT(in_arc, 0);
+  // The smooth solve (smooth_jerk_weight, the default) is feasible here: the curve cap is a
+  // speed reference, and the smooth weight outweighs it. It is solved again sharp because its
+  // tree turns harder than smooth_max_lateral_acceleration; without that retry the ego
+  // enters the arc above nuPlan's comfortable lateral acceleration.
+  EXPECT_TRUE(s.sharp_retry);
+  PlannerOptions no_turn_retry = DeterministicPlanner();
+  no_turn_retry.smooth_max_lateral_acceleration = 0.0;
+  const PlanSummary smooth = Planner(no_turn_retry).Plan(problem);
+  ASSERT_FALSE(smooth.used_fallback()) << smooth.BriefReport();
+  EXPECT_FALSE(smooth.sharp_retry);
+  double peak_lateral = 0.0;
+  for (const TrajectoryPoint& p : smooth.execute)
+    if (p.heading > 0.2) peak_lateral = std::max(peak_lateral, p.v * p.v / 20.0);
+  EXPECT_GT(peak_lateral, 4.89);
 }
 
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {

@@ -198,14 +198,19 @@ struct PlannerOptions : Fields<PlannerOptions> {
   FollowOptions follow;                // the speed reference behind a leader (IDM; off)
   double comfortable_jerk = 3.0;       // m/s^3: |jerk| beyond it is penalised (weights.excess_jerk)
   // smooth_jerk_weight > 0: jerk where it is needed. Each cycle is first solved with this
-  // jerk weight instead of weights.jerk; only a solve that ends violating the constraints is
-  // solved again (same start, same work budget) with weights.jerk. 0: off. At 2, with the
-  // checked boxes: 12/12 real runs and 65.4 % of the generated comfortable (7/12, 55.0 %),
-  // no at-fault run from any start, but 7.3 % fallback cycles on the real table (4.6) and a
-  // curve entered above the cap's lateral acceleration (the smooth solve is feasible, so
-  // nothing retries it): off until that is fixed (docs/PLANNER.md *Jerk where it is needed,
-  // with the checked boxes*).
-  double smooth_jerk_weight = 0.0;     // (m/s^3)^-2 per node, as weights.jerk
+  // jerk weight instead of weights.jerk; a solve that ends violating the constraints, or
+  // turning harder than smooth_max_lateral_acceleration, is solved again (same start, same
+  // work budget) with weights.jerk. 0: off (every solve at weights.jerk). The default since
+  // 2026-12-24: 11/12 real runs and 63.8 % of the generated comfortable (7/12, 55.0 % off),
+  // no at-fault run from any start (2), but 7.3 % fallback cycles on the real table (4.6)
+  // and 0.93 x the logged progress (1.00) (docs/PLANNER.md *Jerk where it is needed, the
+  // default*).
+  double smooth_jerk_weight = 2.0;     // (m/s^3)^-2 per node, as weights.jerk
+  // A smooth solve that meets the constraints is also solved again when any node of its tree
+  // turns harder than this, v^2 tan(delta) / wheelbase (m/s^2): the curve cap is a speed
+  // reference, not a row, and the smooth jerk weight can outweigh it (nuPlan's comfort bound
+  // is 4.89). 0: only infeasibility retries.
+  double smooth_max_lateral_acceleration = 4.0;  // m/s^2
   double comfort_deceleration = 3.5;   // m/s^2: harder braking is penalised (weights.comfort);
                                        // max_deceleration stays the limit (0: no penalty)
   double relevance_margin_m = 3.0;     // agents whose boxes never come this close to the
@@ -303,6 +308,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   VisitNested("follow", o.follow, f);
   f("comfortable_jerk", o.comfortable_jerk);
   f("smooth_jerk_weight", o.smooth_jerk_weight);
+  f("smooth_max_lateral_acceleration", o.smooth_max_lateral_acceleration);
   f("comfort_deceleration", o.comfort_deceleration);
   f("relevance_margin_m", o.relevance_margin_m);
   f("activation_distance_m", o.activation_distance_m);
@@ -395,7 +401,8 @@ struct PlanSummary {
   int qp_iterations = 0;       // interior-point (or Ipopt) iterations, summed
   int num_modes_kept = 0;
   bool warm_started = false;   // the previous plan, shifted, was the initial guess
-  bool sharp_retry = false;    // the smooth solve (smooth_jerk_weight) ended infeasible and
+  bool sharp_retry = false;    // the smooth solve (smooth_jerk_weight) ended infeasible or
+                               // turning harder than smooth_max_lateral_acceleration, and
                                // this cycle was solved again with weights.jerk
   bool budget_exhausted = false;  // the SQP stopped at the cycle's budget (work or time);
                                   // its iterate was driven if it met the constraints
