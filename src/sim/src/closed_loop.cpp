@@ -146,6 +146,29 @@ RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const S
   return span;
 }
 
+// The ego's acceleration at `step` from its logged speeds (m/s^2): the least-squares slope of
+// the speed over the valid samples of the last 0.5 s (at least 3, consecutive up to step),
+// clamped to the plant's limits; 0 where the log has too few. Logs record velocity, not
+// acceleration: an ego started at 0 while its driver was braking meets a jerk that is the
+// start's, not the planner's.
+double LoggedAcceleration(const Track& track, int step, double dt, const planner::VehicleLimits& lim) {
+  constexpr int kSamples = 6;  // 0.5 s at 10 Hz
+  double sum_t = 0, sum_v = 0, sum_tt = 0, sum_tv = 0;
+  int n = 0;
+  for (int k = step; k >= 0 && k > step - kSamples && track.states[k].valid; --k) {
+    const double t = (k - step) * dt, v = std::hypot(track.states[k].vx, track.states[k].vy);
+    sum_t += t;
+    sum_v += v;
+    sum_tt += t * t;
+    sum_tv += t * v;
+    ++n;
+  }
+  if (n < 3) return 0.0;
+  const double slope = (n * sum_tv - sum_t * sum_v) / (n * sum_tt - sum_t * sum_t);
+  if (!std::isfinite(slope)) return 0.0;
+  return std::clamp(slope, -lim.max_deceleration, lim.max_acceleration);
+}
+
 // The reference route and its corridor, fixed for the run (into run.route, route_source,
 // corridor); when there is none, why (and run->no_reference).
 bool ChooseRoute(const LaneGraph& graph, const RunSpan& span, const SimOptions& options, SimRun* run) {
@@ -305,7 +328,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   run.geometry = options.planner.geometry;
   run.budget = BudgetDescription(options.planner);
 
-  // Initial ego state from the log: pose and speed (acceleration and steering not recorded).
+  // Initial ego state from the log: pose, speed and (start_at_logged_acceleration) the
+  // acceleration its speeds show (LoggedAcceleration); steering 0 (not recorded).
   const AgentState& s0 = span.ego_track->states[span.start];
   EgoSample ego;
   ego.step = span.start;
@@ -314,6 +338,9 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.y = s0.y;
   ego.heading = s0.heading;
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
+  if (options.start_at_logged_acceleration)
+    ego.acceleration = LoggedAcceleration(*span.ego_track, span.start, dt, options.plant_limits);
+  if (ego.v <= 0.0 && ego.acceleration < 0.0) ego.acceleration = 0.0;  // at rest, as the plant
   const LaneGraph graph(scenario.map);
   const bool routed = ChooseRoute(graph, span, options, &run);
   run.target_speed_mps =

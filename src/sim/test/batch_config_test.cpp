@@ -109,6 +109,7 @@ TEST(ConfigFile, ARunsResolvedPlannerAndIdmSectionsSetEveryField) {
   EXPECT_GT(Perturb(&batch.sim.planner), 50);
   EXPECT_GT(Perturb(&batch.sim.idm), 10);
   batch.sim.start_s = 3.0;
+  batch.sim.start_at_logged_acceleration = true;
   batch.sim.scene.route_length_m = 170.0;
   // Keep the perturbed options valid where IsValid relates fields.
   batch.sim.planner.horizon_steps = 40;
@@ -120,12 +121,14 @@ TEST(ConfigFile, ARunsResolvedPlannerAndIdmSectionsSetEveryField) {
   ASSERT_GT(batch.sim.planner.branch_step, 1);
   const auto resolved = nlohmann::json::parse(BatchConfigJson(batch, {}, "", "log", "log"));
   nlohmann::json file = {{"planner", resolved["planner"]}, {"idm", resolved["idm"]},
-                         {"start_s", resolved["start_s"]}, {"scene", resolved["scene"]}};
+                         {"start_s", resolved["start_s"]}, {"scene", resolved["scene"]},
+                         {"start_at_logged_acceleration", resolved["start_at_logged_acceleration"]}};
   SimOptions read;
   ApplyConfigFile(WriteTemp("roundtrip", file.dump()), &read);
   EXPECT_TRUE(Differences(read.planner, batch.sim.planner).empty()) << Differences(read.planner, batch.sim.planner)[0];
   EXPECT_TRUE(Differences(read.idm, batch.sim.idm).empty());
   EXPECT_EQ(read.start_s, 3.0);
+  EXPECT_TRUE(read.start_at_logged_acceleration);
   EXPECT_EQ(read.scene.route_length_m, 170.0);
   // Only what a file names changes; dotted and nested names are the same key.
   SimOptions some;

@@ -410,6 +410,29 @@ TEST(SimClosedLoop, TheAutomaticTargetSpeedStopsAtTheLanesSpeedLimit) {
   EXPECT_EQ(ComputeMetrics(RunClosedLoop(scene, predictor, o)).target_speed_source, "given");
 }
 
+TEST(SimClosedLoop, TheEgoStartsWithTheAccelerationItsLoggedSpeedsShow) {
+  // start_at_logged_acceleration: the crossing scene's ego, logged at a constant 10 m/s,
+  // starts at a = 0. Logged as braking at 2 m/s^2 up to the start (speeds 0.2 m/s apart,
+  // 0.1 s apart): it starts at -2, the least-squares slope of its last 0.5 s of speeds (at 0
+  // with the option off). One valid sample before the start is too few: 0.
+  Scenario scene = CrossingScene();
+  predict::ConstantVelocityPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 0.2;
+  o.target_speed_mps = 10.0;
+  o.start_at_logged_acceleration = true;
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().acceleration, 0.0);
+  Track& ego = scene.tracks[0];
+  for (int k = 0; k <= 10; ++k) ego.states[k].vx = 12.0 - 0.2 * k;
+  EXPECT_NEAR(RunClosedLoop(scene, predictor, o).ego.front().acceleration, -2.0, 1e-9);
+  o.start_at_logged_acceleration = false;  // the default: at 0
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().acceleration, 0.0);
+  o.start_at_logged_acceleration = true;
+  for (int k = 0; k < 9; ++k) ego.states[k].valid = false;
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().acceleration, 0.0);
+}
+
 TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
   // The default budget counts QP iterations, not seconds: two runs give the same ego, cycle
   // by cycle, whatever else the machine does (the wall clock enters only the timings).

@@ -75,6 +75,12 @@ struct SimOptions : Fields<SimOptions> {
   // hands its planners the expert's route; only lane ids, never its trajectory), else kMap,
   // the straightest successors. kLog falls back to kMap when the ego has no logged future.
   RouteSource route_source = RouteSource::kLog;
+  // true: the ego starts at the acceleration its logged speeds show (the least-squares slope
+  // of the last 0.5 s, m/s^2, clamped to plant_limits), as nuPlan starts from the log's
+  // dynamic state; false: at 0. Steering starts at 0 either way. Off: measured twice
+  // (2026-12-18, 2026-12-24), worse on more columns than better (docs/PLANNER.md *The ego
+  // starts at its logged acceleration*).
+  bool start_at_logged_acceleration = false;
   // The scene adapter's options, as `plan` uses them (planner/scenario_problem.h): the ego's
   // lane search, the route's length (the sim's default 250 m: a 6 s run at up to 15 m/s stays
   // on it with a 5 s horizon ahead), junction widening, the agents forecast (radius,
@@ -115,6 +121,7 @@ struct SimOptions : Fields<SimOptions> {
   static void VisitFields(Self& o, F& f) {
     f("start_s", o.start_s);
     f("duration_s", o.duration_s);
+    f("start_at_logged_acceleration", o.start_at_logged_acceleration);
     VisitNested("scene", o.scene, f);
   }
 };
