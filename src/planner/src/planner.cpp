@@ -206,8 +206,9 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
 bool Planner::Impl::TurnsTooHard() const {
   const double bound = opt.smooth_max_lateral_acceleration;
   if (!(bound > 0)) return false;
-  for (const StateVector& zi : z)
-    if (zi[kV] * zi[kV] * std::abs(std::tan(zi[kDelta])) > bound * opt.geometry.wheelbase_m) return true;
+  // From node 1: node 0 is the ego's state, which no solve chooses.
+  for (size_t i = 1; i < z.size(); ++i)
+    if (z[i][kV] * z[i][kV] * std::abs(std::tan(z[i][kDelta])) > bound * opt.geometry.wheelbase_m) return true;
   return false;
 }
 

@@ -395,7 +395,8 @@ struct Planner::Impl {
   void PrepareCorridorStart();
 
   bool OverBudget(const Cycle& c) const;
-  // Whether any node of the iterate turns harder than smooth_max_lateral_acceleration.
+  // Whether any node of the iterate after the ego's own turns harder than
+  // smooth_max_lateral_acceleration.
   bool TurnsTooHard() const;
   PlanSummary BudgetFallback(const PlanningProblem& problem, Cycle* c);
 
