@@ -8,6 +8,7 @@ Times (cycle p50 / p99) depend on the machine; every other column does not.
 import glob
 import json
 import os
+import statistics
 import sys
 
 
@@ -25,10 +26,8 @@ def logged_comfort(m):
 
 def median(values):
     """The median (nan for none)."""
-    v = sorted(values)
-    if not v:
-        return float("nan")
-    return v[len(v) // 2] if len(v) % 2 else 0.5 * (v[len(v) // 2 - 1] + v[len(v) // 2])
+    values = list(values)
+    return statistics.median(values) if values else float("nan")
 
 
 def cycle_p99(runs):

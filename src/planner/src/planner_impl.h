@@ -251,9 +251,10 @@ struct Planner::Impl {
 
   // --- rollout and model -----------------------------------------------------------------
   // One dt_s step of the bicycle model with the plant's clamps (acceleration and steering
-  // within their bounds, no reversing), and `span` plain steps with the input held.
+  // within their bounds, no reversing), and `span` steps with the input held (plain Step
+  // ones, or StepClamped ones).
   StateVector StepClamped(const StateVector& z, const InputVector& u) const;
-  StateVector StepSpan(const StateVector& z, const InputVector& u, int span) const;
+  StateVector StepSpan(const StateVector& z, const InputVector& u, int span, bool clamped = false) const;
   // `steps` dt_s steps back from z (an approximate inverse of Step; BuildModel's rows
   // inside a node's interval).
   StateVector BackStep(const StateVector& z, int steps) const;

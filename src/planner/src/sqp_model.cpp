@@ -35,9 +35,7 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
     (*uout)[i] = ui;
     if (i == 0) continue;
     const int p = nodes[i].parent;
-    StateVector zn = (*zout)[p];
-    for (int j = 0; j < nodes[i].span; ++j) zn = StepClamped(zn, (*uout)[p]);
-    (*zout)[i] = zn;
+    (*zout)[i] = StepSpan((*zout)[p], (*uout)[p], nodes[i].span, /*clamped=*/true);
   }
 }
 
@@ -67,9 +65,9 @@ StateVector Planner::Impl::BackStep(const StateVector& z, int steps) const {
   return b;
 }
 
-StateVector Planner::Impl::StepSpan(const StateVector& z, const InputVector& u, int span) const {
+StateVector Planner::Impl::StepSpan(const StateVector& z, const InputVector& u, int span, bool clamped) const {
   StateVector zn = z;
-  for (int j = 0; j < span; ++j) zn = Step(zn, u, opt.dt_s, opt.geometry.wheelbase_m);
+  for (int j = 0; j < span; ++j) zn = clamped ? StepClamped(zn, u) : Step(zn, u, opt.dt_s, opt.geometry.wheelbase_m);
   return zn;
 }
 

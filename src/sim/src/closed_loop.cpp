@@ -147,10 +147,10 @@ RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const S
 }
 
 // The ego's acceleration at `step` from its logged speeds (m/s^2): the least-squares slope of
-// the speed over the valid samples of the last 0.5 s (at least 3, consecutive up to step),
-// clamped to the plant's limits; 0 where the log has too few. Logs record velocity, not
-// acceleration: an ego started at 0 while its driver was braking meets a jerk that is the
-// start's, not the planner's.
+// the speed over the valid samples of the last 0.5 s (at least 3, consecutive up to step; in
+// closed form, exact for a constant speed), clamped to the plant's limits, and never negative
+// at rest (the plant's brakes hold the car); 0 where the log has too few. Logs record
+// velocity, not acceleration.
 double LoggedAcceleration(const Track& track, int step, double dt, const planner::VehicleLimits& lim) {
   constexpr int kSamples = 6;  // 0.5 s at 10 Hz
   double sum_t = 0, sum_v = 0, sum_tt = 0, sum_tv = 0;
@@ -165,7 +165,8 @@ double LoggedAcceleration(const Track& track, int step, double dt, const planner
   }
   if (n < 3) return 0.0;
   const double slope = (n * sum_tv - sum_t * sum_v) / (n * sum_tt - sum_t * sum_t);
-  if (!std::isfinite(slope)) return 0.0;
+  const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
+  if (!std::isfinite(slope) || (v_now <= 0.0 && slope < 0.0)) return 0.0;
   return std::clamp(slope, -lim.max_deceleration, lim.max_acceleration);
 }
 
@@ -340,7 +341,6 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
   if (options.start_at_logged_acceleration)
     ego.acceleration = LoggedAcceleration(*span.ego_track, span.start, dt, options.plant_limits);
-  if (ego.v <= 0.0 && ego.acceleration < 0.0) ego.acceleration = 0.0;  // at rest, as the plant
   const LaneGraph graph(scenario.map);
   const bool routed = ChooseRoute(graph, span, options, &run);
   run.target_speed_mps =
