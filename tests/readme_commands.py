@@ -54,10 +54,6 @@ ADAPTED = {
         "build/bin/cogdrive generate --out out/quick_train --scenes 16 --seed 11 --timing interaction",
         "16 scenes instead of 1200 (~3 min), enough for the training commands below",
     ),
-    "for i in 0 1 2; do build/bin/cogdrive generate --scenes 2000 --seed 7 --part $i --parts 3 --out out/gen_p$i; done   # resumable": (
-        "for i in 0 1 2; do build/bin/cogdrive generate --scenes 12 --seed 7 --part $i --parts 3 --out out/gen_p$i; done",
-        "12 scenes instead of 2000 (SUMO: most of an hour on two cores); the merge below then merges these",
-    ),
 }
 # Training commands: the same, stopped after two steps (the config's 1200 take minutes).
 TRAIN_UNTIL = " --until-step 2"
