@@ -61,9 +61,9 @@ if(NOT _python_test STREQUAL "")
   set_tests_properties(SubmissionPythonDecode PROPERTIES
     ENVIRONMENT "COGDRIVE_CLI=$<TARGET_FILE:cogdrive>;COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}"
     TIMEOUT 300)
-  # tools/planner_study.py's rows against hand-computed ones (no build products needed).
-  add_test(NAME PlannerStudyTable COMMAND ${_python_test} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_tools.py)
-  set_tests_properties(PlannerStudyTable PROPERTIES TIMEOUT 60)
+  # tools/planner_study.py and tools/ensemble_nms.py against hand-computed results (no build products needed).
+  add_test(NAME ToolsByHand COMMAND ${_python_test} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_tools.py)
+  set_tests_properties(ToolsByHand PROPERTIES TIMEOUT 60)
 endif()
 
 # Every shell command of README.md's code blocks runs as written (a few shortened or

@@ -1,6 +1,6 @@
 """tools/planner_study.py against hand-computed rows: the tree + model runs only, the real
 columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99) and the
-generated ones."""
+generated ones. tools/ensemble_nms.py against a hand-computed pooling."""
 import json
 import os
 import subprocess
@@ -44,9 +44,39 @@ def test_rows_by_hand(tmp_path):
                    "1 / 1.00 % / 2 / 50.0 % / 15.00 m (2 runs) |")
 
 
+def straight(end_x, steps=3):
+    return [[end_x * (s + 1) / steps, 0.0] for s in range(steps)]
+
+
+def test_ensemble_by_hand(tmp_path):
+    # Two inputs, K = 2, one track. Endpoints (x): A = {0: 10 (p 0.6), 1: 20 (0.4)},
+    # B = {0: 11 (0.5), 1: 40 (0.5)}; each input weighs 1/2, so the pool is
+    # 10: 0.3, 20: 0.2, 11: 0.25, 40: 0.25. Radius 2 m: 10 is kept and takes 11 (0.55);
+    # then 40 (0.25; ahead of 20 on the tie-free order 0.25 > 0.2). K reached: 20 is dropped.
+    # Normalised: 0.55 / 0.8 and 0.25 / 0.8. `mean`: the first mode's endpoint is
+    # (0.3 * 10 + 0.25 * 11) / 0.55.
+    a = {"s": {"t": {"probabilities": [0.6, 0.4], "trajectories": [straight(10), straight(20)]}}}
+    b = {"s": {"t": {"probabilities": [1.0, 1.0], "trajectories": [straight(11), straight(40)]}}}
+    paths = []
+    for name, d in (("a", a), ("b", b)):
+        paths.append(str(tmp_path / f"{name}.json"))
+        with open(paths[-1], "w") as f:
+            json.dump(d, f)
+    tool = os.path.join(ROOT, "tools", "ensemble_nms.py")
+    for how, first_end in (("pick", 10.0), ("mean", (0.3 * 10 + 0.25 * 11) / 0.55)):
+        out = str(tmp_path / f"{how}.json")
+        subprocess.run([sys.executable, tool, out, "2", how] + paths, check=True)
+        t = json.load(open(out))["s"]["t"]
+        assert [round(p, 9) for p in t["probabilities"]] == [round(0.55 / 0.8, 9), round(0.25 / 0.8, 9)]
+        assert abs(t["trajectories"][0][-1][0] - round(first_end, 3)) < 1e-9
+        assert t["trajectories"][1][-1][0] == 40.0
+
+
 if __name__ == "__main__":  # without pytest (CMake falls back to a plain python3)
     import pathlib
     import tempfile
     with tempfile.TemporaryDirectory() as d:
         test_rows_by_hand(pathlib.Path(d))
+    with tempfile.TemporaryDirectory() as d:
+        test_ensemble_by_hand(pathlib.Path(d))
     print("ok")
