@@ -6,7 +6,8 @@ suppression on the endpoints (docs/MODEL.md section 13: measured, not adopted).
   python3 tools/ensemble_nms.py OUT.json RADIUS_M pick|mean IN1.json IN2.json ...
   cogdrive eval --data DIR --predictions OUT.json --targets focal --json
 
-Every input's probabilities are normalised and weighted 1 / (number of inputs). The most
+Every input's probabilities are normalised and weighted 1 / (number of inputs that hold the
+track). The most
 probable remaining mode is kept; every remaining mode whose endpoint lies within RADIUS_M of
 its endpoint joins it (its probability is added; `mean`: the kept trajectory is the members'
 probability-weighted mean, `pick`: the kept mode's own). Repeated until K modes (the first

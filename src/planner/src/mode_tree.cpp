@@ -166,10 +166,10 @@ std::vector<double> Planner::Impl::SpeedsAlong(const Polyline& line) const {
   // forecast's first point is not speed. Only its part along the forecast's next step counts
   // (an 8 m/s forecast 0.6 m beside the ego read 10 m/s, a jerk spike in the nominal).
   if (line.size() >= 3) {
-    const Vec2 along = line[2] - line[1], first = line[1] - line[0];
-    const double len = std::hypot(along.x, along.y);
+    const Vec2 along = line[2] - line[1];
+    const double len = Norm(along);
     if (len > 1e-6)
-      v[0] = std::clamp((first.x * along.x + first.y * along.y) / len / opt.dt_s, 0.0, opt.limits.max_speed_mps);
+      v[0] = std::clamp(Dot(line[1] - line[0], along) / len / opt.dt_s, 0.0, opt.limits.max_speed_mps);
   }
   return v;
 }
