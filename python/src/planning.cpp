@@ -254,6 +254,7 @@ void BindPlanResult(py::module_& m) {
       .def_property_readonly("cost", [](const PlanResult& r) { return r.summary.cost; })
       .def_property_readonly("sqp_iterations", [](const PlanResult& r) { return r.summary.sqp_iterations; })
       .def_property_readonly("qp_iterations", [](const PlanResult& r) { return r.summary.qp_iterations; })
+      .def_property_readonly("qp_rows", [](const PlanResult& r) { return r.summary.qp_rows; })
       .def_property_readonly("warm_started", [](const PlanResult& r) { return r.summary.warm_started; })
       .def_property_readonly("budget_exhausted", [](const PlanResult& r) { return r.summary.budget_exhausted; })
       .def_property_readonly("sharp_retry", [](const PlanResult& r) { return r.summary.sharp_retry; },

@@ -26,8 +26,8 @@ def test_plan_equals_cli(folder):
     ref = cli_json("plan", folder, "--t", 49, "--predictor", "lane-following", "--json")
     plan = cogdrive.Planner(deterministic_options()).plan(scene, t=49, predictor=cogdrive.Predictor("lane-following"))
     assert (plan.status, plan.fallback, plan.verified_safe) == (ref["status"], ref["fallback"], ref["verified_safe"])
-    assert (plan.sqp_iterations, plan.qp_iterations, len(plan.branches)) == (
-        ref["sqp_iterations"], ref["qp_iterations"], ref["branches"])
+    assert (plan.sqp_iterations, plan.qp_iterations, plan.qp_rows, len(plan.branches)) == (
+        ref["sqp_iterations"], ref["qp_iterations"], ref["qp_rows"], ref["branches"])
     assert len(plan.agent_ids) == ref["num_agents"] and plan.ego_id == ref["ego"]
     ex = plan.execute
     assert ex.shape[1] == len(cogdrive.TRAJECTORY_COLUMNS) == 9 and np.all(np.isfinite(ex))

@@ -1,6 +1,7 @@
 """tools/planner_study.py against hand-computed rows: the tree + model runs only, the real
 columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99) and the
-generated ones. tools/ensemble_nms.py against a hand-computed pooling."""
+generated ones. tools/ensemble_nms.py against a hand-computed pooling; tools/slow_cycles.py
+against hand-summed cycles."""
 import json
 import os
 import subprocess
@@ -80,3 +81,29 @@ if __name__ == "__main__":  # without pytest (CMake falls back to a plain python
     with tempfile.TemporaryDirectory() as d:
         test_ensemble_by_hand(pathlib.Path(d))
     print("ok")
+
+
+def write_timing(folder, scene, variant, rows):
+    d = os.path.join(folder, scene, variant)
+    os.makedirs(d)
+    with open(os.path.join(d, "timing.csv"), "w") as f:
+        f.write("step,cycle_ms,predict_ms,plan_ms,qp_ms,setup_ms,check_ms,sqp_iterations,qp_iterations,qp_rows\n")
+        for r in rows:
+            f.write(",".join(str(x) for x in r) + "\n")
+
+
+def test_slow_cycles_by_hand(tmp_path):
+    # Three cycles over two runs; two over 25 ms: (40 = 8 + 30 (QP 20, setup 2, checks 1,
+    # rest 7) + 2) and (30 = 6 + 22 (QP 12, setup 2, checks 1, rest 7) + 2); mean 35 = 7 +
+    # 26 (16, 2, 1, 7) + 2.
+    write_timing(str(tmp_path), "sceneAAAAA", "cogdrive+tree", [
+        [40, 40.0, 8.0, 30.0, 20.0, 2.0, 1.0, 15, 200, 2400],
+        [41, 10.0, 7.0, 2.5, 1.0, 1.0, 0.2, 1, 8, 300]])
+    write_timing(str(tmp_path), "sceneBBBBB", "cogdrive+tree", [[50, 30.0, 6.0, 22.0, 12.0, 2.0, 1.0, 9, 120, 900]])
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "slow_cycles.py"), str(tmp_path), "--top", "2"],
+                         check=True, capture_output=True, text=True).stdout.strip().splitlines()
+    assert out[2] == "| sceneAAA | cogdrive+tree | 40 | 40.0 | 8.0 | 30.0 | 20.0 | 2.0 | 1.0 | 7.0 | 200 | 2400 |"
+    assert out[3] == "| sceneBBB | cogdrive+tree | 50 | 30.0 | 6.0 | 22.0 | 12.0 | 2.0 | 1.0 | 7.0 | 120 | 900 |"
+    assert len(out) == 6  # two rows, a blank line, the summary
+    assert out[5] == ("2 of 3 cycles over 25 ms; their mean (ms): cycle 35.0 = forecast 7.0 + plan 26.0 "
+                      "(QP 16.0, setup 2.0, checks 1.0, rest 7.0) + 2.0 other")

@@ -114,7 +114,10 @@ BatchSummary RunBatch(const BatchOptions& options, const std::vector<BatchVarian
         const SimRun run = RunClosedLoop(scene, *v.predictor, so);
         const RunMetrics m = ComputeMetrics(run);
         std::filesystem::create_directories(dir);
-        if (run.no_reference.empty()) WriteFileAtomic(dir + "/trace.csv", TraceCsv(run));
+        if (run.no_reference.empty()) {
+          WriteFileAtomic(dir + "/trace.csv", TraceCsv(run));
+          WriteFileAtomic(dir + "/timing.csv", TimingCsv(run));
+        }
         WriteFileAtomic(done_path, MetricsJson(m) + "\n");  // last: it marks the run done (resume)
         if (pictures && run.no_reference.empty()) {
           WriteSnapshotFigure(run, options.picture, dir + "/snapshots.png");

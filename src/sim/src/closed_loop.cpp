@@ -271,6 +271,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->check_s = plan.check_time_s;
   cycle->sqp_iterations = plan.sqp_iterations;
   cycle->qp_iterations = plan.qp_iterations;
+  cycle->qp_rows = plan.qp_rows;
   cycle->warm_started = plan.warm_started;
   cycle->budget_exhausted = plan.budget_exhausted;
   cycle->sharp_retry = plan.sharp_retry;

@@ -676,7 +676,7 @@ std::string TraceCsv(const SimRun& run) {
   std::ostringstream out;
   out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
          "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,warm,branches,sqp_iterations,"
-         "qp_iterations,sharp,blocker\n";
+         "qp_iterations,sharp,blocker,agents,modes,qp_rows\n";
   char buf[512];
   for (size_t k = 0; k < run.ego.size(); ++k) {
     const EgoSample& e = run.ego[k];
@@ -690,10 +690,24 @@ std::string TraceCsv(const SimRun& run) {
           << (cy.verified_safe ? 1 : 0) << "," << (cy.warm_started ? 1 : 0) << "," << cy.branches << ","
           << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.sharp_retry ? 1 : 0) << ","
           << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
+      out << "," << cy.num_agents << "," << cy.num_modes << "," << cy.qp_rows;
     } else {
-      out << ",,,,,,,,";  // the last sample: no cycle planned from it
+      out << ",,,,,,,,,,,";  // the last sample: no cycle planned from it
     }
     out << "\n";
+  }
+  return out.str();
+}
+
+std::string TimingCsv(const SimRun& run) {
+  std::ostringstream out;
+  out << "step,cycle_ms,predict_ms,plan_ms,qp_ms,setup_ms,check_ms,sqp_iterations,qp_iterations,qp_rows\n";
+  char buf[256];
+  for (const CycleRecord& cy : run.cycles) {
+    std::snprintf(buf, sizeof(buf), "%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%d,%d\n", cy.step, 1e3 * cy.cycle_s,
+                  1e3 * cy.predict_s, 1e3 * cy.plan_s, 1e3 * cy.qp_s, 1e3 * cy.setup_s, 1e3 * cy.check_s,
+                  cy.sqp_iterations, cy.qp_iterations, cy.qp_rows);
+    out << buf;
   }
   return out.str();
 }

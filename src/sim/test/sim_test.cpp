@@ -262,6 +262,15 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   run.cycles[3].sqp_iterations = 2;
   run.cycles[3].qp_iterations = 37;
   run.cycles[4].sharp_retry = true;
+  run.cycles[3].num_agents = 5;
+  run.cycles[3].num_modes = 18;
+  run.cycles[3].qp_rows = 812;
+  run.cycles[3].cycle_s = 0.0251;
+  run.cycles[3].predict_s = 0.0071;
+  run.cycles[3].plan_s = 0.0172;
+  run.cycles[3].qp_s = 0.0115;
+  run.cycles[3].setup_s = 0.0021;
+  run.cycles[3].check_s = 0.0004;
   std::istringstream in(TraceCsv(run));
   std::string line;
   std::getline(in, line);
@@ -290,7 +299,24 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   EXPECT_EQ(field(rows[3], 21), "0");  // solved once
   EXPECT_EQ(field(rows[4], 21), "1");  // solved again with weights.jerk
   EXPECT_EQ(field(rows[3], 22), "");  // a plan: no blocker
-  EXPECT_EQ(rows.back().substr(rows.back().size() - 9), ",,,,,,,,,");  // the last sample: no cycle (one comma per cycle column)
+  // The forecast's and the QP's size; no wall time (two runs give the same file).
+  EXPECT_EQ(field(rows[3], 23), "5");    // agents
+  EXPECT_EQ(field(rows[3], 24), "18");   // modes
+  EXPECT_EQ(field(rows[3], 25), "812");  // QP rows
+  const std::string trace = TraceCsv(run);
+  EXPECT_EQ(trace.substr(0, trace.find('\n')).find("_ms"), std::string::npos);
+  EXPECT_NE(trace.find(",agents,modes,qp_rows\n"), std::string::npos);
+  // The last sample: no cycle (one comma per cycle column: 11).
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 12), std::string(12, ','));
+  EXPECT_NE(rows.back()[rows.back().size() - 13], ',');
+  // timing.csv: where each cycle's wall time went.
+  std::istringstream timing(TimingCsv(run));
+  std::getline(timing, line);
+  EXPECT_EQ(line, "step,cycle_ms,predict_ms,plan_ms,qp_ms,setup_ms,check_ms,sqp_iterations,qp_iterations,qp_rows");
+  std::vector<std::string> cycles;
+  while (std::getline(timing, line)) cycles.push_back(line);
+  ASSERT_EQ(cycles.size(), run.cycles.size());
+  EXPECT_EQ(cycles[3], std::to_string(run.cycles[3].step) + ",25.100,7.100,17.200,11.500,2.100,0.400,2,37,812");
 }
 
 TEST(SimMetrics, Percentiles) {

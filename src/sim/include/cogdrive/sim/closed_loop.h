@@ -148,6 +148,7 @@ struct CycleRecord {
   // Inside plan_s (planner::PlanSummary): QP solves, model building, checks; iterations.
   double qp_s = 0, setup_s = 0, check_s = 0;
   int sqp_iterations = 0, qp_iterations = 0;
+  int qp_rows = 0;  // soft rows of the cycle's largest QP (PlanSummary::qp_rows)
   bool warm_started = false;
   bool budget_exhausted = false;  // the SQP stopped at the budget (PlanSummary)
   bool sharp_retry = false;       // solved again with weights.jerk (PlanSummary)

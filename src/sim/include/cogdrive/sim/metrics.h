@@ -188,6 +188,11 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // returned a plan). The last sample has no cycle (empty). Every column is deterministic
 // under a work budget: no wall times.
 std::string TraceCsv(const SimRun& run);
+// One row per cycle: where its wall time went (ms: the whole cycle, the forecast, the plan
+// and, inside the plan, the QP solves, the setup and the checks), with its SQP / QP
+// iterations and the soft rows of its largest QP. Wall times differ from run to run (which
+// is why they are not in trace.csv); `cogdrive sim` writes it as timing.csv.
+std::string TimingCsv(const SimRun& run);
 
 // scipy.signal.savgol_filter(v, window, order, deriv, delta = dt) in its default mode
 // "interp": the least-squares polynomial of `order` over `window` samples around each
