@@ -61,7 +61,7 @@ if(NOT _python_test STREQUAL "")
   set_tests_properties(SubmissionPythonDecode PROPERTIES
     ENVIRONMENT "COGDRIVE_CLI=$<TARGET_FILE:cogdrive>;COGDRIVE_SHARED_DATA=${COGDRIVE_SHARED_DATA}"
     TIMEOUT 300)
-  # tools/planner_study.py and tools/ensemble_nms.py against hand-computed results (no build products needed).
+  # tools/planner_study.py, ensemble_nms.py and slow_cycles.py against hand-computed results (no build products needed).
   add_test(NAME ToolsByHand COMMAND ${_python_test} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_tools.py)
   set_tests_properties(ToolsByHand PROPERTIES TIMEOUT 60)
 endif()

@@ -7,9 +7,8 @@ suppression on the endpoints (docs/MODEL.md section 13: measured, not adopted).
   cogdrive eval --data DIR --predictions OUT.json --targets focal --json
 
 Every input's probabilities are normalised and weighted 1 / (number of inputs that hold the
-track). The most
-probable remaining mode is kept; every remaining mode whose endpoint lies within RADIUS_M of
-its endpoint joins it (its probability is added; `mean`: the kept trajectory is the members'
+track). The most probable remaining mode is kept; every remaining mode whose endpoint lies
+within RADIUS_M of its endpoint joins it (its probability is added; `mean`: the kept trajectory is the members'
 probability-weighted mean, `pick`: the kept mode's own). Repeated until K modes (the first
 input's K); fewer clusters are filled with the most probable suppressed modes at
 probability 1e-6. The probabilities are normalised again.

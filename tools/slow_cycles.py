@@ -5,7 +5,7 @@ writes beside each run's metrics.json (docs/SIM.md).
 Usage: tools/slow_cycles.py SIM_OUT [SIM_OUT ...] [--top N] [--over MS]
 
 Prints the N slowest cycles (default 10) of every run under the folders, each with its
-scene, variant, step and the split of its wall time (ms): the forecast, the plan and,
+run (the scene's folder), variant, step and the split of its wall time (ms): the forecast, the plan and,
 inside the plan, the QP solves, the setup, the checks and the rest (linearisation, line
 search, initial guesses); then, over the cycles slower than MS (default 25), the mean of
 each part. Wall times depend on the machine and its load: compare runs made side by side.
@@ -28,7 +28,10 @@ def read_cycles(folders):
                 continue
             path = os.path.join(root, "timing.csv")
             variant = os.path.basename(root)
-            scene = os.path.basename(os.path.dirname(root))
+            # The scene folder (its id cut to 8 characters) under the folders between it and
+            # `top` (e.g. start_3.0/f4eaa49a): one scene from several start times stays apart.
+            where, scene = os.path.split(os.path.relpath(os.path.dirname(root), top))
+            scene = os.path.join(where, scene[:8])
             with open(path, newline="") as f:
                 reader = csv.DictReader(f)
                 need = {"step", "cycle_ms", "qp_iterations", "qp_rows", *PARTS}
@@ -53,10 +56,10 @@ def main():
     if not cycles:
         sys.exit(f"no timing.csv under {', '.join(a.folders)} (written by `cogdrive sim`)")
     cycles.sort(key=lambda c: (-c["cycle_ms"], c["scene"], c["variant"], c["step"]))
-    print("| scene | variant | step | cycle | forecast | plan | QP | setup | checks | rest | QP iterations | QP rows |")
+    print("| run | variant | step | cycle | forecast | plan | QP | setup | checks | rest | QP iterations | QP rows |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for c in cycles[:a.top]:
-        print(f"| {c['scene'][:8]} | {c['variant']} | {c['step']} | {c['cycle_ms']:.1f} | {c['predict_ms']:.1f} | "
+        print(f"| {c['scene']} | {c['variant']} | {c['step']} | {c['cycle_ms']:.1f} | {c['predict_ms']:.1f} | "
               f"{c['plan_ms']:.1f} | {c['qp_ms']:.1f} | {c['setup_ms']:.1f} | {c['check_ms']:.1f} | "
               f"{c['rest_ms']:.1f} | {c['qp_iterations']} | {c['qp_rows']} |")
     slow = [c for c in cycles if c["cycle_ms"] > a.over]

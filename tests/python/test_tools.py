@@ -73,16 +73,6 @@ def test_ensemble_by_hand(tmp_path):
         assert t["trajectories"][1][-1][0] == 40.0
 
 
-if __name__ == "__main__":  # without pytest (CMake falls back to a plain python3)
-    import pathlib
-    import tempfile
-    with tempfile.TemporaryDirectory() as d:
-        test_rows_by_hand(pathlib.Path(d))
-    with tempfile.TemporaryDirectory() as d:
-        test_ensemble_by_hand(pathlib.Path(d))
-    print("ok")
-
-
 def write_timing(folder, scene, variant, rows):
     d = os.path.join(folder, scene, variant)
     os.makedirs(d)
@@ -107,3 +97,15 @@ def test_slow_cycles_by_hand(tmp_path):
     assert len(out) == 6  # two rows, a blank line, the summary
     assert out[5] == ("2 of 3 cycles over 25 ms; their mean (ms): cycle 35.0 = forecast 7.0 + plan 26.0 "
                       "(QP 16.0, setup 2.0, checks 1.0, rest 7.0) + 2.0 other")
+
+
+if __name__ == "__main__":  # without pytest (CMake falls back to a plain python3)
+    import pathlib
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        test_rows_by_hand(pathlib.Path(d))
+    with tempfile.TemporaryDirectory() as d:
+        test_ensemble_by_hand(pathlib.Path(d))
+    with tempfile.TemporaryDirectory() as d:
+        test_slow_cycles_by_hand(pathlib.Path(d))
+    print("ok")

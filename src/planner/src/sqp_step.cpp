@@ -236,7 +236,6 @@ Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, Tree
     qp_start.z = z;
     qp_start.u = u;
     const TreeQpSummary qs = backend->Solve(qp, &qp_sol, &qp_start);
-    s.qp_nodes = std::max(s.qp_nodes, static_cast<int>(qp.nodes.size()));
     s.qp_rows = std::max(s.qp_rows, qp.NumSoftRows());
     ++s.sqp_iterations;
     s.qp_iterations += qs.iterations;

@@ -60,7 +60,6 @@ std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& step
   j["verified_safe"] = plan.verified_safe;
   j["sqp_iterations"] = plan.sqp_iterations;
   j["qp_iterations"] = plan.qp_iterations;
-  j["qp_nodes"] = plan.qp_nodes;
   j["qp_rows"] = plan.qp_rows;
   j["budget_exhausted"] = plan.budget_exhausted;
   j["sharp_retry"] = plan.sharp_retry;

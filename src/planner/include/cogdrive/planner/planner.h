@@ -399,9 +399,8 @@ struct PlanSummary {
                                // 0 when a fallback is returned
   int sqp_iterations = 0;
   int qp_iterations = 0;       // interior-point (or Ipopt) iterations, summed
-  int qp_nodes = 0, qp_rows = 0;  // size of the largest QP solved: tree nodes, soft rows
-                                  // (collision, corridor, speed); a QP iteration's cost
-                                  // grows with the rows
+  int qp_rows = 0;             // soft rows (collision, corridor, speed) of the largest QP
+                               // solved: a QP iteration's cost grows with them
   int num_modes_kept = 0;
   bool warm_started = false;   // the previous plan, shifted, was the initial guess
   bool sharp_retry = false;    // the smooth solve (smooth_jerk_weight) ended infeasible or
