@@ -259,6 +259,8 @@ void BindPlanResult(py::module_& m) {
       .def_property_readonly("budget_exhausted", [](const PlanResult& r) { return r.summary.budget_exhausted; })
       .def_property_readonly("sharp_retry", [](const PlanResult& r) { return r.summary.sharp_retry; },
                              "solved again with weights.jerk after the smooth solve (smooth_jerk_weight) ended infeasible")
+      .def_property_readonly("planned_stop", [](const PlanResult& r) { return r.summary.planned_stop; },
+                             "the plan is the last-resort stop (stop_candidate): no plan towards the desired speed met the constraints")
       .def_property_readonly("solve_time_s", [](const PlanResult& r) { return r.summary.total_time_s; })
       .def_property_readonly("ego_id", [](const PlanResult& r) { return r.ego_id; })
       .def_property_readonly("step", [](const PlanResult& r) { return r.step; })

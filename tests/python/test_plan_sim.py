@@ -28,6 +28,7 @@ def test_plan_equals_cli(folder):
     assert (plan.status, plan.fallback, plan.verified_safe) == (ref["status"], ref["fallback"], ref["verified_safe"])
     assert (plan.sqp_iterations, plan.qp_iterations, plan.qp_rows, len(plan.branches)) == (
         ref["sqp_iterations"], ref["qp_iterations"], ref["qp_rows"], ref["branches"])
+    assert plan.planned_stop == ref["planned_stop"]
     assert len(plan.agent_ids) == ref["num_agents"] and plan.ego_id == ref["ego"]
     ex = plan.execute
     assert ex.shape[1] == len(cogdrive.TRAJECTORY_COLUMNS) == 9 and np.all(np.isfinite(ex))

@@ -181,7 +181,8 @@ PlanSummary Planner::Impl::BudgetFallback(const PlanningProblem& problem, Cycle*
   return s;
 }
 
-PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c) {
+PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
+                                  bool all_modes_check) {
   const double cost = c->cost;
   PlanSummary& s = c->s;
   const auto t_start = c->t_start;
@@ -199,7 +200,28 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   TrajectoryTree tree = MakeTree();
   ConstraintMargins margins;
   Blocker failed_check;
-  const bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
+  bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
+  for (size_t b = 0; checks && all_modes_check && b < tree.branches.size(); ++b) {
+    const Trajectory path = tree.Path(static_cast<int>(b));
+    // A stop must stop: standing (under the stopped-ego speed) by the horizon's end.
+    if (path.empty() || !(path.back().v < opt.responsibility.stopped_speed_mps)) {
+      checks = false;
+      failed_check.kind = "speed";
+      failed_check.detail = "the planned stop does not come to a standstill";
+      break;
+    }
+    const SafetyReport r = SafetyCheck(path, problem.forecast, opt.geometry, {},
+                                       0.0, kInf, opt.responsibility, &right_of_way);
+    margins.collision_m = std::min(margins.collision_m, r.min_clearance_m);
+    if (!r.collision_free) {
+      checks = false;
+      failed_check.kind = "collision";
+      failed_check.agent_id = problem.forecast.agents[r.worst_agent].id;
+      failed_check.mode = r.worst_mode;
+      failed_check.t_s = r.worst_time_s;
+      failed_check.amount = -r.min_clearance_m;
+    }
+  }
   margins.max_slack = max_violation;
   s.check_time_s = Since(t_check);
   if (max_violation > opt.constraint_tolerance || !checks) {

@@ -72,6 +72,10 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (work_budget_qp_iterations < 0)
     return Fail(why, "work_budget_qp_iterations: must be >= 0 (0: no work budget)");
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
+  if (!(stop_deceleration_mps2 > 0 && stop_deceleration_mps2 <= limits.max_deceleration))
+    return Fail(why, "stop_deceleration_mps2: must be in (0, limits.max_deceleration]");
+  if (!(stop_jerk_mps3 > 0 && stop_jerk_mps3 <= limits.max_jerk))
+    return Fail(why, "stop_jerk_mps3: must be in (0, limits.max_jerk]");
   if (!tree_qp.IsValid(why) || !ipopt_qp.IsValid(why)) return false;
   return true;
 }
@@ -107,9 +111,9 @@ Trajectory TrajectoryTree::Path(int branch) const {
 std::string PlanSummary::BriefReport() const {
   char buf[400];
   std::snprintf(buf, sizeof(buf),
-                "%s%s%s%s: %d SQP / %d QP iterations, %d branches, %.2f ms (QP %.2f ms), "
+                "%s%s%s%s%s: %d SQP / %d QP iterations, %d branches, %.2f ms (QP %.2f ms), "
                 "clearance %.2f m, corridor %.2f m, slack %.2g%s%s",
-                ToString(status), used_fallback() ? " (" : "",
+                ToString(status), planned_stop ? " (a planned stop)" : "", used_fallback() ? " (" : "",
                 used_fallback() ? ToString(fallback) : "",
                 used_fallback() ? (verified_safe ? ", verified safe)" : ", NOT verified safe)")
                                 : "",
@@ -160,8 +164,11 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   // when it is slightly infeasible (the new root reaches one step further, against every
   // mode; the horizon end is new), since the exact-penalty SQP repairs that in a step.
   // Cold: the best (by merit) of a mode-weighted nominal and a few perturbed candidates.
-  bool warm = WarmStartUsable(problem.ego);
+  // After a last-resort stop (below) the next cycle starts cold: warm, the shifted stop is
+  // feasible and would hold the ego there after the way is clear.
+  bool warm = WarmStartUsable(problem.ego) && !previous_stopped;
   const bool warm_first = warm;
+  previous_stopped = false;
   PlanStatus status = PlanStatus::kIterationLimit;
   // Jerk where it is needed (smooth_jerk_weight): the smooth solve first; one that ends
   // infeasible, or turning harder than smooth_max_lateral_acceleration, is solved again with
@@ -200,7 +207,40 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     c.s.budget_exhausted = true;
     if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
   }
-  return Finish(problem, status, &c);
+  // The last resort before a fallback (stop_candidate): a stop, planned. Where only a
+  // standing ego is clear (the stopped-ego excuse after the branching time), the
+  // speed-tracking candidates creep on into the conflict and none becomes feasible. From the
+  // firm stop, the SQP plans the tree again with a speed reference of 0 (towards v_des it
+  // would pull the stop into a creep, which is no longer excused); the result meets the
+  // same rows and checks as any plan and, as a fallback must, clears every mode over the
+  // whole horizon, or the cycle falls back.
+  bool stopped = false;
+  if (opt.stop_candidate && max_violation > opt.constraint_tolerance) {
+    struct Stopping {
+      bool& flag;
+      ~Stopping() { flag = false; }
+    } guard{stopping};
+    stopping = true;
+    ControllerRollout({}, false, -1, &z_try, &u_try, /*firm_stop=*/true);
+    double viol, cost_try;
+    c.merit = EvaluateTry(&viol, &cost_try);
+    c.cost = cost_try;
+    AcceptTry(viol);
+    initial_guess = MakeTree();
+    const SqpEnd end = RunSqp(problem, backend, /*warm=*/false, &c, &status);
+    if (end == SqpEnd::kSolverFailure) return c.s;
+    if (OverBudget(c)) {
+      c.s.budget_exhausted = true;
+      if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
+    }
+    stopped = true;
+  }
+  PlanSummary s = Finish(problem, status, &c, /*all_modes_check=*/stopped);
+  if (stopped && !s.used_fallback()) {
+    s.planned_stop = true;
+    previous_stopped = true;
+  }
+  return s;
 }
 
 bool Planner::Impl::TurnsTooHard() const {
@@ -300,6 +340,7 @@ void Planner::Reset() {
   impl_->previous.clear();
   impl_->previous_tree = TrajectoryTree{};
   impl_->previous_fell_back = false;
+  impl_->previous_stopped = false;
   impl_->contacts_excused.clear();
   impl_->speed_up.clear();
   impl_->speed_up_accel.clear();

@@ -143,6 +143,8 @@ struct Planner::Impl {
   // across cycles: the at-fault call is made at the contact's start).
   std::vector<std::string> contacts_excused;
   bool previous_fell_back = false;       // the previous cycle returned a fallback
+  bool previous_stopped = false;         // ... or its last-resort stop (PlanSummary::planned_stop)
+  bool stopping = false;                 // the last-resort stop's SQP: the speed reference is 0
   double jerk_weight = 0.0;              // this solve's jerk weight (smooth_jerk_weight)
   // The reference path's segment nearest the ego (ReferencePath::ProjectNearest): where the
   // local projections of the ego's own states start. A search from the path's start can stop
@@ -289,8 +291,13 @@ struct Planner::Impl {
   // Rolls the tracking controller out over the tree; the input at node i aims at speed
   // v_node[i], along the nominal paths when follow_nominal.
   // path_override >= 0: every node follows that path of nominal_paths instead.
+  // firm_stop: v_node is not read; every node brakes by StopJerk (the last-resort stop,
+  // PlannerOptions::stop_candidate), steered by the lane controller.
   void ControllerRollout(const std::vector<double>& v_node, bool follow_nominal, int path_override,
-                         std::vector<StateVector>* zo, std::vector<InputVector>* uo);
+                         std::vector<StateVector>* zo, std::vector<InputVector>* uo,
+                         bool firm_stop = false);
+  // The firm stop's jerk (m/s^3) at state zi for an interval of dt (s).
+  double StopJerk(const StateVector& zi, double dt) const;
 
   // Smallest clearance (box gap less the clearance) of a single controller chain at target
   // speed v against `modes`, over the agents the ego is responsible for; along `path` of
@@ -308,6 +315,7 @@ struct Planner::Impl {
   };
   // On branch `branch` (-1: the root) the follow reference's (PrepareFollow) where it is lower.
   SpeedTarget Reference(double s, int step, int branch) const {
+    if (stopping) return {0.0, 0.0};
     SpeedTarget r = FreeReference(s, step);
     if (follow_v.empty()) return r;
     const size_t row = static_cast<size_t>(branch + 1) * (N + 1) + std::clamp(step, 0, N);
@@ -416,7 +424,10 @@ struct Planner::Impl {
 
   // Verification (model feasibility, then the independent geometric and limit checks) and
   // the result: the plan, or the fallback with what blocked the plan.
-  PlanSummary Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c);
+  // all_modes_check (the last-resort stop): every branch must also stand still by the
+  // horizon's end and clear every mode over the whole horizon, as a fallback must.
+  PlanSummary Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
+                     bool all_modes_check = false);
 };
 
 }  // namespace cogdrive::planner

@@ -39,8 +39,12 @@ InputVector Planner::Impl::Controller(const StateVector& zi, double v_target, in
 
 void Planner::Impl::ControllerRollout(const std::vector<double>& v_node, bool follow_nominal,
                                       int path_override, std::vector<StateVector>* zo,
-                                      std::vector<InputVector>* uo) {
-  std::vector<int> h(nodes.size(), ego_segment);
+                                      std::vector<InputVector>* uo, bool firm_stop) {
+  std::vector<int> h(nodes.size(), ego_segment), child_span;
+  if (firm_stop) {
+    child_span.assign(nodes.size(), 1);
+    for (size_t i = 1; i < nodes.size(); ++i) child_span[nodes[i].parent] = nodes[i].span;
+  }
   (*zo)[0] = z_init;
   for (size_t i = 0; i < nodes.size(); ++i) {
     if (i > 0) {
@@ -50,11 +54,26 @@ void Planner::Impl::ControllerRollout(const std::vector<double>& v_node, bool fo
     }
     if (has_children[i]) {
       const int path = path_override >= 0 ? path_override : follow_nominal ? nominal_path_of[i] : -1;
-      (*uo)[i] = Controller((*zo)[i], v_node[i], &h[i], path);
+      (*uo)[i] = Controller((*zo)[i], firm_stop ? 0.0 : v_node[i], &h[i], path);
+      if (firm_stop) (*uo)[i][0] = StopJerk((*zo)[i], child_span[i] * opt.dt_s);
     } else {
       (*uo)[i].setZero();
     }
   }
+}
+
+double Planner::Impl::StopJerk(const StateVector& zi, double dt) const {
+  const double b = opt.stop_deceleration_mps2, jerk = opt.stop_jerk_mps3;
+  // Over the interval dt the speed goes to v_next. The acceleration then reached is the most
+  // the stop allows from there: at most b; no more than a release at `jerk` can take back to
+  // 0 by v = 0 (a release from a loses a^2 / 2 jerk + |a| dt / 2 of speed in steps of dt);
+  // and never so low that the next step's speed would go below 0. Braking sets in at `jerk`;
+  // a late release may use up to limits.max_jerk.
+  const double v_next = zi[kV] + dt * zi[kA];
+  const double v_pos = std::max(v_next, 0.0);
+  const double a_release = jerk * (std::sqrt(0.25 * dt * dt + 2.0 * v_pos / jerk) - 0.5 * dt);
+  const double a_target = std::max(-std::min(b, a_release), -v_next / dt);
+  return std::clamp((a_target - zi[kA]) / dt, -jerk, opt.limits.max_jerk);
 }
 
 double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes, int path) {

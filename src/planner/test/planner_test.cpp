@@ -278,9 +278,11 @@ TEST(Planner, AWarmStartFromAFallbackGivesUpEarly) {
   const PlannerOptions d;
   const int early = second_cycle(2), late = second_cycle(d.max_sqp_iterations);
   // Each warm attempt (the smooth solve's and, with smooth_jerk_weight, the sharp retry's)
-  // gives up after 2 iterations; the cold restart may use all of its own.
+  // gives up after 2 iterations; the cold restart may use all of its own, and so may the
+  // last-resort stop (stop_candidate).
   const int warm_attempts = d.smooth_jerk_weight > 0 ? 2 : 1;
-  EXPECT_LE(early, 2 * warm_attempts + d.max_sqp_iterations);
+  const int last_attempts = d.stop_candidate ? 2 : 1;
+  EXPECT_LE(early, 2 * warm_attempts + last_attempts * d.max_sqp_iterations);
   EXPECT_LT(early, late);
 }
 
@@ -745,6 +747,54 @@ TEST(Planner, AContactTheEgoIsNotToBlameForDoesNotStopItPlanning) {
   EXPECT_TRUE(t.used_fallback());
   EXPECT_EQ(t.blocker.agent_id, "other");
 }
+
+// A cyclist crosses 3.1 m ahead of an ego at 1.5 m/s from 1.2 s on, through where any stop
+// leaves the ego's front (a cyclist is always kept clear of: no right-of-way excuse). Getting
+// the ego's centre past it first (a side contact behind that is the cyclist's) would take
+// more than the acceleration limit. Only an ego that stands still by then is clear of blame (the
+// stopped-ego excuse after the branching time). The speed-tracking candidates only approach
+// 0 and creep on into its path, so without the firm stop every plan is infeasible; with it
+// the planner plans the stop (no fallback), and what it executes stands before the cyclist
+// arrives.
+PlanningProblem CyclistCrossingAheadOfASlowEgo() {
+  PlanningProblem p = OneAgentAhead(1.5, -10.0, 150.0, "cyclist", 2.0, 0.7, 0.0, 0.0);
+  p.desired_speed_mps = 8.0;
+  AgentForecastTrack& a = p.forecast.agents[0];
+  // Its front reaches y = -1.3 (the ego's right side less the clearance) at 1.2 s.
+  a.modes[0] = AgentAlongPath({{3.1, -30.0}, {3.1, 30.0}}, 21.7, 5.0, 0.0, 5.0,
+                              static_cast<int>(a.modes[0].size()), 0.1, 0.0, 0.05, 0.0);
+  return p;
+}
+
+TEST(Planner, AFirmStopIsPlannedWhereOnlyAStandingEgoIsClear) {
+  const PlanningProblem q = CyclistCrossingAheadOfASlowEgo();
+  auto plan = [&q](bool stop_candidate) {
+    PlannerOptions o = WorkBudgetOptions();
+    o.stop_candidate = stop_candidate;
+    Planner planner(o);
+    return planner.Plan(q);
+  };
+  const PlanSummary without = plan(false);
+  EXPECT_TRUE(without.used_fallback()) << without.BriefReport();
+  EXPECT_EQ(without.blocker.agent_id, "cyclist") << without.blocker.Describe();
+  EXPECT_FALSE(without.planned_stop);
+  const PlanSummary with = plan(true);
+  EXPECT_FALSE(with.used_fallback()) << with.BriefReport() << " " << with.blocker.Describe();
+  EXPECT_TRUE(with.planned_stop);
+  EXPECT_TRUE(with.verified_safe);
+  ExpectWithinLimits(with.execute, PlannerOptions{});
+  // Checked here against the whole forecast, every time step: clear, the cyclist's passing
+  // through the standing ego excused. The ego stands (below the excuse's 0.05 m/s) once the
+  // cyclist is in the lane, and on.
+  const SafetyReport r = SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry);
+  EXPECT_TRUE(r.collision_free) << r.min_clearance_m << " at " << r.worst_time_s;
+  for (const TrajectoryPoint& p : with.execute)
+    if (p.t >= 1.4) {
+      EXPECT_LT(p.v, 0.05) << "t=" << p.t;
+    }
+  EXPECT_LT(with.execute.back().v, 1e-3);
+}
+
 
 // An ego handed over at 20 m/s pointing 10 deg out of its lane (a logged pose at a ramp's
 // end): straightening that heading takes it about 2 m sideways at a comfortable lateral

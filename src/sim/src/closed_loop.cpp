@@ -275,6 +275,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->warm_started = plan.warm_started;
   cycle->budget_exhausted = plan.budget_exhausted;
   cycle->sharp_retry = plan.sharp_retry;
+  cycle->planned_stop = plan.planned_stop;
   cycle->blocker = plan.blocker;
   cycle->predict_s = Seconds(c0, c1);
   cycle->plan_s = Seconds(c1, c2);

@@ -422,6 +422,7 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
     ++m.statuses[planner::ToString(cy.status)];
     if (cy.budget_exhausted) ++m.budget_exhausted;
     if (cy.sharp_retry) ++m.sharp_retries;
+    if (cy.planned_stop) ++m.planned_stops;
     if (cy.fallback != planner::FallbackKind::kNone) {
       ++m.fallbacks;
       if (!cy.verified_safe) ++m.unverified_fallbacks;
@@ -514,6 +515,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["unverified_fallbacks"] = m.unverified_fallbacks;
   j["budget_exhausted"] = m.budget_exhausted;
   j["sharp_retries"] = m.sharp_retries;
+  j["planned_stops"] = m.planned_stops;
   j["planner_statuses"] = m.statuses;
   j["budget"] = m.budget;
   j["blocker_kinds"] = m.blocker_kinds;
@@ -641,6 +643,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
   m.unverified_fallbacks = static_cast<int>(num(j, "unverified_fallbacks", 0));
   m.budget_exhausted = j.contains("budget_exhausted") ? static_cast<int>(num(j, "budget_exhausted", 0)) : 0;
   m.sharp_retries = j.contains("sharp_retries") ? static_cast<int>(num(j, "sharp_retries", 0)) : 0;
+  m.planned_stops = j.contains("planned_stops") ? static_cast<int>(num(j, "planned_stops", 0)) : 0;
   if (j.contains("planner_statuses")) m.statuses = j.at("planner_statuses").get<std::map<std::string, int>>();
   if (j.contains("budget") && j.at("budget").is_string()) m.budget = j.at("budget").get<std::string>();
   if (j.contains("blocker_kinds")) m.blocker_kinds = j.at("blocker_kinds").get<std::map<std::string, int>>();
@@ -676,7 +679,7 @@ std::string TraceCsv(const SimRun& run) {
   std::ostringstream out;
   out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
          "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,warm,branches,sqp_iterations,"
-         "qp_iterations,sharp,blocker,agents,modes,qp_rows\n";
+         "qp_iterations,sharp,blocker,agents,modes,qp_rows,stop\n";
   char buf[512];
   for (size_t k = 0; k < run.ego.size(); ++k) {
     const EgoSample& e = run.ego[k];
@@ -690,9 +693,9 @@ std::string TraceCsv(const SimRun& run) {
           << (cy.verified_safe ? 1 : 0) << "," << (cy.warm_started ? 1 : 0) << "," << cy.branches << ","
           << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.sharp_retry ? 1 : 0) << ","
           << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
-      out << "," << cy.num_agents << "," << cy.num_modes << "," << cy.qp_rows;
+      out << "," << cy.num_agents << "," << cy.num_modes << "," << cy.qp_rows << "," << (cy.planned_stop ? 1 : 0);
     } else {
-      out << ",,,,,,,,,,,";  // the last sample: no cycle planned from it
+      out << ",,,,,,,,,,,,";  // the last sample: no cycle planned from it
     }
     out << "\n";
   }

@@ -63,6 +63,7 @@ std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& step
   j["qp_rows"] = plan.qp_rows;
   j["budget_exhausted"] = plan.budget_exhausted;
   j["sharp_retry"] = plan.sharp_retry;
+  j["planned_stop"] = plan.planned_stop;
   j["branches"] = plan.tree.branches.size();
   j["solve_time_ms"] = 1e3 * plan.total_time_s;
   j["qp_time_ms"] = 1e3 * plan.qp_time_s;

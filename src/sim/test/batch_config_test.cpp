@@ -114,6 +114,8 @@ TEST(ConfigFile, ARunsResolvedPlannerAndIdmSectionsSetEveryField) {
   // Keep the perturbed options valid where IsValid relates fields.
   batch.sim.planner.horizon_steps = 40;
   batch.sim.planner.branch_time_s = 1.2;
+  batch.sim.planner.stop_jerk_mps3 = 0.5 * batch.sim.planner.limits.max_jerk;
+  batch.sim.planner.stop_deceleration_mps2 = 0.5 * batch.sim.planner.limits.max_deceleration;
   // The branch grid must divide the steps after T_b: the whole of them is one interval.
   batch.sim.planner.branch_step =
       batch.sim.planner.horizon_steps -

@@ -265,6 +265,7 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   run.cycles[3].num_agents = 5;
   run.cycles[3].num_modes = 18;
   run.cycles[3].qp_rows = 812;
+  run.cycles[3].planned_stop = true;
   run.cycles[3].cycle_s = 0.0251;
   run.cycles[3].predict_s = 0.0071;
   run.cycles[3].plan_s = 0.0172;
@@ -303,12 +304,14 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   EXPECT_EQ(field(rows[3], 23), "5");    // agents
   EXPECT_EQ(field(rows[3], 24), "18");   // modes
   EXPECT_EQ(field(rows[3], 25), "812");  // QP rows
+  EXPECT_EQ(field(rows[3], 26), "1");    // the last-resort stop
+  EXPECT_EQ(field(rows[4], 26), "0");
   const std::string trace = TraceCsv(run);
   EXPECT_EQ(trace.substr(0, trace.find('\n')).find("_ms"), std::string::npos);
-  EXPECT_NE(trace.find(",agents,modes,qp_rows\n"), std::string::npos);
-  // The last sample: no cycle (one comma per cycle column: 11).
-  EXPECT_EQ(rows.back().substr(rows.back().size() - 12), std::string(12, ','));
-  EXPECT_NE(rows.back()[rows.back().size() - 13], ',');
+  EXPECT_NE(trace.find(",agents,modes,qp_rows,stop\n"), std::string::npos);
+  // The last sample: no cycle (one comma per cycle column: 12).
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 13), std::string(13, ','));
+  EXPECT_NE(rows.back()[rows.back().size() - 14], ',');
   // timing.csv: where each cycle's wall time went.
   std::istringstream timing(TimingCsv(run));
   std::getline(timing, line);

@@ -242,6 +242,18 @@ struct PlannerOptions : Fields<PlannerOptions> {
   double time_budget_s = 0.08;        // wall clock, s
   int work_budget_qp_iterations = 0;  // interior-point iterations per cycle
   int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
+  // The last resort before a fallback: when every attempt ends infeasible, a firm stop (the
+  // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
+  // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration), refined by
+  // the SQP and checked like any plan (PlanSummary::planned_stop). The speed-tracking
+  // candidates only approach 0 and creep on, so where only a standing ego is clear (the
+  // stopped-ego excuse after the branching time) none of them becomes feasible. The cycle
+  // after such a stop starts cold. Off: measured on 1200 generated and 40 real runs, it
+  // trades the real comfort bar and two at-fault runs on the 240-scene benchmark for the
+  // real fallback bar (docs/PLANNER.md *A planned stop before the fallback*).
+  bool stop_candidate = false;
+  double stop_deceleration_mps2 = 5.0;  // m/s^2, <= limits.max_deceleration
+  double stop_jerk_mps3 = 8.0;          // m/s^3, <= limits.max_jerk
   QpBackendType backend = QpBackendType::kTree;
   TreeQpOptions tree_qp = [] {
     TreeQpOptions o;
@@ -324,6 +336,9 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("time_budget_s", o.time_budget_s);
   f("work_budget_qp_iterations", o.work_budget_qp_iterations);
   f("num_candidates", o.num_candidates);
+  f("stop_candidate", o.stop_candidate);
+  f("stop_deceleration_mps2", o.stop_deceleration_mps2);
+  f("stop_jerk_mps3", o.stop_jerk_mps3);
   f("backend", o.backend);
   f("tree_qp.max_iterations", o.tree_qp.max_iterations);
   f("tree_qp.tolerance", o.tree_qp.tolerance);
@@ -388,6 +403,7 @@ struct PlanSummary {
   Blocker blocker;             // filled when a fallback is returned
   FallbackKind fallback = FallbackKind::kNone;
   bool verified_safe = false;  // passed SafetyCheck (+ CheckLimits) on what is returned
+  bool planned_stop = false;   // the plan is the last-resort stop (PlannerOptions::stop_candidate)
   std::string message;
   TrajectoryTree tree;         // empty branches when a fallback is returned
   Trajectory execute;          // the trajectory to execute: root + most probable branch

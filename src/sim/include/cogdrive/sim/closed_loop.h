@@ -152,6 +152,7 @@ struct CycleRecord {
   bool warm_started = false;
   bool budget_exhausted = false;  // the SQP stopped at the budget (PlanSummary)
   bool sharp_retry = false;       // solved again with weights.jerk (PlanSummary)
+  bool planned_stop = false;      // the plan is the last-resort stop (PlanSummary)
   planner::Blocker blocker;  // what blocked the plan (fallback cycles)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)

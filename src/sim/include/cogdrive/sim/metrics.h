@@ -153,6 +153,7 @@ struct RunMetrics {
   int unverified_fallbacks = 0;  // of which not verified safe
   int budget_exhausted = 0;      // cycles whose SQP stopped at the budget (driven or not)
   int sharp_retries = 0;         // cycles solved again with weights.jerk (smooth_jerk_weight)
+  int planned_stops = 0;         // cycles whose plan is the last-resort stop (stop_candidate)
   std::map<std::string, int> statuses;  // cycles per planner status (planner::ToString)
   // Why the ego fell back: one entry per fallback cycle (planner::Blocker), and counts per
   // kind ("collision", "corridor", "speed", "limits", "budget", "solver") and per blocking
