@@ -95,10 +95,17 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
         q.t -= shift;
         shifted.push_back(q);
       }
+    // The plant follows the plan's accelerations, so a plan that comes to rest stops the ego
+    // only if the ego is as slow as the plan: a plant 0.1 m/s faster than a standing plan
+    // creeps on at 0.1 m/s, cycle after cycle, into whatever stands ahead. Such a plan is
+    // not continued; the braking below stops the ego where it is.
+    bool comes_to_rest = false;
+    for (const TrajectoryPoint& p : shifted) comes_to_rest = comes_to_rest || p.v < opt.responsibility.stopped_speed_mps;
+    const double speed_tolerance = comes_to_rest ? opt.responsibility.stopped_speed_mps : 0.5;
     const bool consistent =
         !shifted.empty() && std::abs(shifted[0].t) < 1e-6 &&
         Distance({shifted[0].x, shifted[0].y}, {problem.ego.x, problem.ego.y}) < 0.5 &&
-        std::abs(shifted[0].v - problem.ego.v) < 0.5;
+        std::abs(shifted[0].v - problem.ego.v) < speed_tolerance;
     if (consistent && shifted.size() >= 2) {
       const TrajectoryPoint& last = shifted.back();
       const int remaining = N - static_cast<int>(std::lround(last.t / opt.dt_s));
@@ -182,7 +189,7 @@ PlanSummary Planner::Impl::BudgetFallback(const PlanningProblem& problem, Cycle*
 }
 
 PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
-                                  bool all_modes_check) {
+                                  double stand_by_s) {
   const double cost = c->cost;
   PlanSummary& s = c->s;
   const auto t_start = c->t_start;
@@ -201,13 +208,17 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   ConstraintMargins margins;
   Blocker failed_check;
   bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
-  for (size_t b = 0; checks && all_modes_check && b < tree.branches.size(); ++b) {
+  for (size_t b = 0; checks && stand_by_s < kInf && b < tree.branches.size(); ++b) {
     const Trajectory path = tree.Path(static_cast<int>(b));
-    // A stop must stop: standing (under the stopped-ego speed) by the horizon's end.
-    if (path.empty() || !(path.back().v < opt.responsibility.stopped_speed_mps)) {
+    // A stop must stop: standing (under the stopped-ego speed) from stand_by_s on; a stop
+    // that levels off into a creep is not excused as a standing ego is.
+    bool standing = !path.empty();
+    for (const TrajectoryPoint& p : path)
+      if (p.t >= stand_by_s - 1e-9 && !(p.v < opt.responsibility.stopped_speed_mps)) standing = false;
+    if (!standing) {
       checks = false;
       failed_check.kind = "speed";
-      failed_check.detail = "the planned stop does not come to a standstill";
+      failed_check.detail = "the planned stop does not stand still in time";
       break;
     }
     const SafetyReport r = SafetyCheck(path, problem.forecast, opt.geometry, {},

@@ -215,6 +215,7 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   // same rows and checks as any plan and, as a fallback must, clears every mode over the
   // whole horizon, or the cycle falls back.
   bool stopped = false;
+  double stand_by_s = kInf;
   if (opt.stop_candidate && max_violation > opt.constraint_tolerance) {
     struct Stopping {
       bool& flag;
@@ -222,6 +223,12 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     } guard{stopping};
     stopping = true;
     ControllerRollout({}, false, -1, &z_try, &u_try, /*firm_stop=*/true);
+    // The refined stop must stand still at most kStopSlackS after the firm stop does.
+    constexpr double kStopSlackS = 1.0;
+    stand_by_s = N * opt.dt_s;
+    for (size_t i = 0; i < nodes.size(); ++i)
+      if (z_try[i][kV] < opt.responsibility.stopped_speed_mps)
+        stand_by_s = std::min(stand_by_s, nodes[i].step * opt.dt_s + kStopSlackS);
     double viol, cost_try;
     c.merit = EvaluateTry(&viol, &cost_try);
     c.cost = cost_try;
@@ -235,7 +242,7 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     }
     stopped = true;
   }
-  PlanSummary s = Finish(problem, status, &c, /*all_modes_check=*/stopped);
+  PlanSummary s = Finish(problem, status, &c, stopped ? stand_by_s : kInf);
   if (stopped && !s.used_fallback()) {
     s.planned_stop = true;
     previous_stopped = true;

@@ -424,10 +424,11 @@ struct Planner::Impl {
 
   // Verification (model feasibility, then the independent geometric and limit checks) and
   // the result: the plan, or the fallback with what blocked the plan.
-  // all_modes_check (the last-resort stop): every branch must also stand still by the
-  // horizon's end and clear every mode over the whole horizon, as a fallback must.
+  // stand_by_s < inf (the last-resort stop): every branch must also stand still from
+  // stand_by_s on (s after the cycle's start) and clear every mode over the whole horizon,
+  // as a fallback must.
   PlanSummary Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
-                     bool all_modes_check = false);
+                     double stand_by_s = kInf);
 };
 
 }  // namespace cogdrive::planner

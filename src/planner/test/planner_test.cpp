@@ -795,6 +795,31 @@ TEST(Planner, AFirmStopIsPlannedWhereOnlyAStandingEgoIsClear) {
   EXPECT_LT(with.execute.back().v, 1e-3);
 }
 
+// A fallback continues the previous plan only while following it takes the ego where the
+// plan goes: the plant follows the plan's accelerations, so an ego faster than a plan that
+// comes to rest would creep on at the difference. Replanned 0.1 s after a braking fallback
+// (the cyclist scene, no planned stop), at the plan's speed the fallback continues the plan;
+// 0.1 m/s faster it brakes from where the ego is.
+TEST(Planner, APlanThatComesToRestIsContinuedOnlyAtItsSpeed) {
+  auto second = [](double dv) {
+    PlannerOptions o = WorkBudgetOptions();
+    o.stop_candidate = false;
+    Planner planner(o);
+    PlanningProblem q = CyclistCrossingAheadOfASlowEgo();
+    const PlanSummary s0 = planner.Plan(q);
+    EXPECT_TRUE(s0.used_fallback()) << s0.BriefReport();
+    const TrajectoryPoint& n = s0.execute[1];
+    q.ego = {n.x, n.y, n.v + dv, n.heading, n.acceleration, n.steering};
+    return planner.Plan(q);
+  };
+  const PlanSummary same = second(0.0), faster = second(0.1);
+  ASSERT_TRUE(same.used_fallback()) << same.BriefReport();
+  EXPECT_EQ(same.fallback, FallbackKind::kPreviousPlan) << same.BriefReport();
+  ASSERT_TRUE(faster.used_fallback()) << faster.BriefReport();
+  EXPECT_NE(faster.fallback, FallbackKind::kPreviousPlan) << faster.BriefReport();
+  EXPECT_LT(faster.execute.back().v, 1e-6);
+}
+
 
 // An ego handed over at 20 m/s pointing 10 deg out of its lane (a logged pose at a ramp's
 // end): straightening that heading takes it about 2 m sideways at a comfortable lateral

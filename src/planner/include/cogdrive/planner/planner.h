@@ -244,14 +244,15 @@ struct PlannerOptions : Fields<PlannerOptions> {
   int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
   // The last resort before a fallback: when every attempt ends infeasible, a firm stop (the
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
-  // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration), refined by
-  // the SQP and checked like any plan (PlanSummary::planned_stop). The speed-tracking
-  // candidates only approach 0 and creep on, so where only a standing ego is clear (the
-  // stopped-ego excuse after the branching time) none of them becomes feasible. The cycle
-  // after such a stop starts cold. Off: measured on 1200 generated and 40 real runs, it
-  // trades the real comfort bar and two at-fault runs on the 240-scene benchmark for the
-  // real fallback bar (docs/PLANNER.md *A planned stop before the fallback*).
-  bool stop_candidate = false;
+  // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration) seeds the
+  // SQP with a speed reference of 0. The plan must meet the same rows and checks as any plan,
+  // stand still at most 1 s after the firm stop would, and clear every mode over the whole
+  // horizon as a fallback must (PlanSummary::planned_stop); else the cycle falls back. The
+  // speed-tracking candidates only approach 0 and creep on, so where only a standing ego is
+  // clear (the stopped-ego excuse after the branching time) none of them becomes feasible.
+  // The cycle after such a stop starts cold (docs/PLANNER.md *A planned stop before the
+  // fallback*).
+  bool stop_candidate = true;
   double stop_deceleration_mps2 = 5.0;  // m/s^2, <= limits.max_deceleration
   double stop_jerk_mps3 = 8.0;          // m/s^3, <= limits.max_jerk
   QpBackendType backend = QpBackendType::kTree;
