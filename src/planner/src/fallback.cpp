@@ -19,7 +19,7 @@ double Planner::Impl::CorridorMargin(const Trajectory& traj) const {
 }
 
 bool Planner::Impl::VerifyTree(const TrajectoryTree& tree, const JointForecast& f, ConstraintMargins* margins,
-                               Blocker* failed) const {
+                               Blocker* failed, double stand_by_s) const {
   const double tb = nb * opt.dt_s;
   bool ok = true;
   auto note = [&](const SafetyReport& r) {
@@ -53,6 +53,24 @@ bool Planner::Impl::VerifyTree(const TrajectoryTree& tree, const JointForecast& 
     if (!lr.within_limits && failed->kind.empty()) {
       failed->kind = "limits";
       failed->detail = lr.first_violation;
+    }
+    if (!(stand_by_s < kInf)) continue;
+    // A planned stop is also checked as a fallback is, every mode over the whole horizon,
+    // and it must stop: standing (under the stopped-ego speed) from stand_by_s on, since a
+    // stop that levels off into a creep is not excused as a standing ego is.
+    const SafetyReport all = SafetyCheck(path, f, opt.geometry, {}, 0.0, kInf, opt.responsibility, &right_of_way);
+    margins->collision_m = std::min(margins->collision_m, all.min_clearance_m);
+    ok = ok && all.collision_free;
+    note(all);
+    for (const TrajectoryPoint& p : path) {
+      if (p.t < stand_by_s - 1e-9 || p.v < opt.responsibility.stopped_speed_mps) continue;
+      ok = false;
+      if (failed->kind.empty()) {  // "speed at T s by X m/s": still moving then, over the excuse's speed
+        failed->kind = "speed";
+        failed->t_s = p.t;
+        failed->amount = p.v - opt.responsibility.stopped_speed_mps;
+      }
+      break;
     }
   }
   return ok;
@@ -207,32 +225,7 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   TrajectoryTree tree = MakeTree();
   ConstraintMargins margins;
   Blocker failed_check;
-  bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check);
-  for (size_t b = 0; checks && stand_by_s < kInf && b < tree.branches.size(); ++b) {
-    const Trajectory path = tree.Path(static_cast<int>(b));
-    // A stop must stop: standing (under the stopped-ego speed) from stand_by_s on; a stop
-    // that levels off into a creep is not excused as a standing ego is.
-    bool standing = !path.empty();
-    for (const TrajectoryPoint& p : path)
-      if (p.t >= stand_by_s - 1e-9 && !(p.v < opt.responsibility.stopped_speed_mps)) standing = false;
-    if (!standing) {
-      checks = false;
-      failed_check.kind = "speed";
-      failed_check.detail = "the planned stop does not stand still in time";
-      break;
-    }
-    const SafetyReport r = SafetyCheck(path, problem.forecast, opt.geometry, {},
-                                       0.0, kInf, opt.responsibility, &right_of_way);
-    margins.collision_m = std::min(margins.collision_m, r.min_clearance_m);
-    if (!r.collision_free) {
-      checks = false;
-      failed_check.kind = "collision";
-      failed_check.agent_id = problem.forecast.agents[r.worst_agent].id;
-      failed_check.mode = r.worst_mode;
-      failed_check.t_s = r.worst_time_s;
-      failed_check.amount = -r.min_clearance_m;
-    }
-  }
+  const bool checks = VerifyTree(tree, problem.forecast, &margins, &failed_check, stand_by_s);
   margins.max_slack = max_violation;
   s.check_time_s = Since(t_check);
   if (max_violation > opt.constraint_tolerance || !checks) {

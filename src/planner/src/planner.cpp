@@ -203,20 +203,15 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     }
     break;
   }
-  if (OverBudget(c)) {
-    c.s.budget_exhausted = true;
-    if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
-  }
   // The last resort before a fallback (stop_candidate): a stop, planned. Where only a
   // standing ego is clear (the stopped-ego excuse after the branching time), the
   // speed-tracking candidates creep on into the conflict and none becomes feasible. From the
   // firm stop, the SQP plans the tree again with a speed reference of 0 (towards v_des it
   // would pull the stop into a creep, which is no longer excused); the result meets the
-  // same rows and checks as any plan and, as a fallback must, clears every mode over the
-  // whole horizon, or the cycle falls back.
-  bool stopped = false;
-  double stand_by_s = kInf;
-  if (opt.stop_candidate && max_violation > opt.constraint_tolerance) {
+  // same rows and checks as any plan, stands still from stand_by_s on and, as a fallback
+  // must, clears every mode over the whole horizon (VerifyTree), or the cycle falls back.
+  double stand_by_s = kInf;  // kInf: no planned stop this cycle
+  if (opt.stop_candidate && max_violation > opt.constraint_tolerance && !OverBudget(c)) {
     struct Stopping {
       bool& flag;
       ~Stopping() { flag = false; }
@@ -234,16 +229,14 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     c.cost = cost_try;
     AcceptTry(viol);
     initial_guess = MakeTree();
-    const SqpEnd end = RunSqp(problem, backend, /*warm=*/false, &c, &status);
-    if (end == SqpEnd::kSolverFailure) return c.s;
-    if (OverBudget(c)) {
-      c.s.budget_exhausted = true;
-      if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
-    }
-    stopped = true;
+    if (RunSqp(problem, backend, /*warm=*/false, &c, &status) == SqpEnd::kSolverFailure) return c.s;
   }
-  PlanSummary s = Finish(problem, status, &c, stopped ? stand_by_s : kInf);
-  if (stopped && !s.used_fallback()) {
+  if (OverBudget(c)) {
+    c.s.budget_exhausted = true;
+    if (max_violation > opt.constraint_tolerance) return BudgetFallback(problem, &c);
+  }
+  PlanSummary s = Finish(problem, status, &c, stand_by_s);
+  if (stand_by_s < kInf && !s.used_fallback()) {
     s.planned_stop = true;
     previous_stopped = true;
   }

@@ -375,8 +375,11 @@ struct Planner::Impl {
   int BestBranch() const;
 
   // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
+  // stand_by_s < inf (the last-resort stop): every branch is also checked against every
+  // mode over the whole horizon, as a fallback is, and must stand still from stand_by_s on
+  // (s after the cycle's start).
   bool VerifyTree(const TrajectoryTree& tree, const JointForecast& f, ConstraintMargins* margins,
-                  Blocker* failed) const;
+                  Blocker* failed, double stand_by_s = kInf) const;
 
   static void Merge(const LimitReport& in, LimitReport* out);
 
@@ -423,10 +426,8 @@ struct Planner::Impl {
                 PlanStatus* status);
 
   // Verification (model feasibility, then the independent geometric and limit checks) and
-  // the result: the plan, or the fallback with what blocked the plan.
-  // stand_by_s < inf (the last-resort stop): every branch must also stand still from
-  // stand_by_s on (s after the cycle's start) and clear every mode over the whole horizon,
-  // as a fallback must.
+  // the result: the plan, or the fallback with what blocked the plan. stand_by_s: as
+  // VerifyTree's.
   PlanSummary Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
                      double stand_by_s = kInf);
 };

@@ -820,7 +820,6 @@ TEST(Planner, APlanThatComesToRestIsContinuedOnlyAtItsSpeed) {
   EXPECT_LT(faster.execute.back().v, 1e-6);
 }
 
-
 // An ego handed over at 20 m/s pointing 10 deg out of its lane (a logged pose at a ramp's
 // end): straightening that heading takes it about 2 m sideways at a comfortable lateral
 // acceleration, so the corridor allows the swing; a swing allowance from half the curvature
