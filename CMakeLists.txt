@@ -24,6 +24,16 @@ if(CCACHE_PROGRAM)
 endif()
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# No contraction of a*b+c into FMA by the compiler: a build for another instruction set
+# gives the same sums in the same order (the ISO mode's default, kept explicit).
+add_compile_options(-ffp-contract=off)
+
+# Instruction set (docs/BENCHMARKS.md, "Instruction set"). auto: x86-64-v3 (AVX2, FMA, BMI2;
+# Haswell and later, the OPENBLAS_CORETYPE the environment names) where the compiler takes the
+# flag and the building machine runs it, else the compiler's default; none: the compiler's
+# default (a portable binary); anything else is passed as -march=VALUE (e.g. native).
+set(COGDRIVE_ARCH "auto" CACHE STRING "instruction set: auto, none, or a -march value")
+include(cmake/Arch.cmake)
 if(COGDRIVE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)

@@ -74,6 +74,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
   if (!(stop_deceleration_mps2 > 0 && stop_deceleration_mps2 <= limits.max_deceleration))
     return Fail(why, "stop_deceleration_mps2: must be in (0, limits.max_deceleration]");
+  if (!NonNegative(stop_slack_s)) return Fail(why, "stop_slack_s: must be >= 0 s");
   if (!(stop_jerk_mps3 > 0 && stop_jerk_mps3 <= limits.max_jerk))
     return Fail(why, "stop_jerk_mps3: must be in (0, limits.max_jerk]");
   if (!tree_qp.IsValid(why) || !ipopt_qp.IsValid(why)) return false;
@@ -218,8 +219,8 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     } guard{stopping};
     stopping = true;
     ControllerRollout({}, false, -1, &z_try, &u_try, /*firm_stop=*/true);
-    // The refined stop must stand still at most kStopSlackS after the firm stop does.
-    constexpr double kStopSlackS = 1.0;
+    // The refined stop must stand still at most stop_slack_s after the firm stop does.
+    const double kStopSlackS = opt.stop_slack_s;
     stand_by_s = N * opt.dt_s;
     for (size_t i = 0; i < nodes.size(); ++i)
       if (z_try[i][kV] < opt.responsibility.stopped_speed_mps)

@@ -207,10 +207,12 @@ struct Planner::Impl {
 
   // Whether the ego at iterate state zi (at step `step`) must keep clear of agent box ab:
   // followers excused; a standing ego excused after the branching time, or throughout when
-  // it is at rest now (Responsibility in safety.h).
+  // it is at rest now, or in the planned stop when stop_standing_excuse is set
+  // (Responsibility in safety.h; PlannerOptions::stop_standing_excuse).
   bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
     if (ab.yields) return false;
-    const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps;
+    const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps ||
+                                (stopping && opt.stop_standing_excuse);
     return EgoResponsible({zi[kX], zi[kY]}, zi[kPsi], zi[kV], opt.geometry.length_m, ab.box.center,
                           ab.box.heading, ab.speed, opt.responsibility, stopped_excuse);
   }

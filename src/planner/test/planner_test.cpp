@@ -795,6 +795,50 @@ TEST(Planner, AFirmStopIsPlannedWhereOnlyAStandingEgoIsClear) {
   EXPECT_LT(with.execute.back().v, 1e-3);
 }
 
+// An ego creeping at 0.3 m/s (nearly stopped in a junction) and a cyclist that crosses
+// through the ego's own box, 1.5 m ahead of its centre, reaching its right side at 0.6 s,
+// inside the branching time: no plan can get out of its way, and only an ego that stands by
+// then is clear of blame. The braking fallback is verified (its check excuses a standing
+// ego, as the metric does); the planned stop is too when its rows excuse a standing ego on
+// the root as well (stop_standing_excuse), and without that every attempt falls back.
+TEST(Planner, APlannedStopIsKeptClearOnlyWhileItMoves) {
+  PlanningProblem q = OneAgentAhead(0.3, -10.0, 150.0, "cyclist", 2.0, 0.7, 0.0, 0.0);
+  q.desired_speed_mps = 8.0;
+  AgentForecastTrack& a = q.forecast.agents[0];
+  a.modes[0] = AgentAlongPath({{1.5, -30.0}, {1.5, 30.0}}, 24.7, 5.0, 0.0, 5.0,
+                              static_cast<int>(a.modes[0].size()), 0.1, 0.0, 0.05, 0.0);
+  auto plan = [&q](bool excuse) {
+    PlannerOptions o = WorkBudgetOptions();
+    o.stop_standing_excuse = excuse;
+    Planner planner(o);
+    return planner.Plan(q);
+  };
+  const PlanSummary without = plan(false);
+  EXPECT_TRUE(without.used_fallback()) << without.BriefReport();
+  EXPECT_TRUE(without.verified_safe) << without.BriefReport();
+  EXPECT_FALSE(without.planned_stop);
+  const PlanSummary with = plan(true);
+  EXPECT_FALSE(with.used_fallback()) << with.BriefReport() << " " << with.blocker.Describe();
+  EXPECT_TRUE(with.planned_stop);
+  EXPECT_TRUE(with.verified_safe);
+  ExpectWithinLimits(with.execute, PlannerOptions{});
+  // Checked here against the whole forecast: clear, the cyclist's passing through the
+  // standing ego excused, and it stands before the cyclist's box reaches the ego's side
+  // (y = -0.95, 0.35 m past the -1.3 it reaches at 0.6 s: at 0.67 s).
+  const SafetyReport r = SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry);
+  EXPECT_TRUE(r.collision_free) << r.min_clearance_m << " at " << r.worst_time_s;
+  for (const TrajectoryPoint& p : with.execute)
+    if (p.t >= 0.7) {
+      EXPECT_LT(p.v, 0.05) << "t=" << p.t;
+    }
+  // Held to the cyclist on the root, a stop is infeasible: the same plan, checked as the
+  // rows without the excuse check it (a standing ego excused only after the branching time),
+  // is not clear.
+  Responsibility strict;
+  strict.excuse_stopped_ego = false;
+  EXPECT_FALSE(SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry, {}, 0.0, 1.0, strict).collision_free);
+}
+
 // A fallback continues the previous plan only while following it takes the ego where the
 // plan goes: the plant follows the plan's accelerations, so an ego faster than a plan that
 // comes to rest would creep on at the difference. Replanned 0.1 s after a braking fallback

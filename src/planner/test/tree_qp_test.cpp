@@ -193,7 +193,12 @@ TEST(TreeQp, AgreesWithIpoptOnPlannerQp) {
 TEST(TreeQp, WarmStartFromOptimumCutsIterations) {
   const TreeQp qp = RandomTree(7, 10, 4, 20);
   TreeQpOptions options;
-  options.tolerance = 1e-9;
+  // 1e-8, not 1e-9: below mu ~ 1e-9 this problem's Newton systems lose the digits the dual
+  // residual needs (it rises from 6e-10 to 2e-8 while mu falls). With 1e-9 it converged or
+  // not by the last bits of the rounding: an x86-64-v3 build (Eigen's products with FMA)
+  // ended in a failed Riccati factorisation at mu 3e-16. The solutions then agree to the
+  // accuracy that tolerance gives, 1e-5 relative (as the Ipopt comparison below).
+  options.tolerance = 1e-8;
   TreeQpSolver solver(options);
   TreeQpSolution cold, warm;
   const TreeQpSummary sc = solver.Solve(qp, &cold, nullptr);
@@ -203,10 +208,10 @@ TEST(TreeQp, WarmStartFromOptimumCutsIterations) {
   TreeQpSolution fresh;
   const TreeQpSummary s_fresh = solver.Solve(next, &fresh, nullptr);
   const TreeQpSummary s_warm = solver.Solve(next, &warm, &cold);
-  ASSERT_EQ(sc.status, TreeQpStatus::kConverged);
+  ASSERT_EQ(sc.status, TreeQpStatus::kConverged) << sc.BriefReport();
   ASSERT_EQ(s_warm.status, TreeQpStatus::kConverged);
   EXPECT_LE(s_warm.iterations, s_fresh.iterations);
-  EXPECT_LT(RelativeDifference(warm, fresh), 1e-6);
+  EXPECT_LT(RelativeDifference(warm, fresh), 1e-5);
 }
 
 }  // namespace

@@ -246,13 +246,21 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
   // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration) seeds the
   // SQP with a speed reference of 0. The plan must meet the same rows and checks as any plan,
-  // stand still at most 1 s after the firm stop would, and clear every mode over the whole
+  // stand still at most stop_slack_s after the firm stop would, and clear every mode over the whole
   // horizon as a fallback must (PlanSummary::planned_stop); else the cycle falls back. The
   // speed-tracking candidates only approach 0 and creep on, so where only a standing ego is
   // clear (the stopped-ego excuse after the branching time) none of them becomes feasible.
   // The cycle after such a stop starts cold (docs/PLANNER.md *A planned stop before the
   // fallback*).
   bool stop_candidate = true;
+  // The planned stop's rows excuse a standing ego on the root too, as the checks of every
+  // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
+  // not of an agent that would drive into it once it stands. Off: on the root only an ego at
+  // rest at the cycle's start is excused, and a stop an agent would run into falls back to
+  // braking, whose check excuses it (docs/PLANNER.md *The planned stop stands where a
+  // fallback would*).
+  bool stop_standing_excuse = true;
+  double stop_slack_s = 0.5;  // s: the planned stop stands at most this long after the firm one
   double stop_deceleration_mps2 = 5.0;  // m/s^2, <= limits.max_deceleration
   double stop_jerk_mps3 = 8.0;          // m/s^3, <= limits.max_jerk
   QpBackendType backend = QpBackendType::kTree;
@@ -338,6 +346,8 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("work_budget_qp_iterations", o.work_budget_qp_iterations);
   f("num_candidates", o.num_candidates);
   f("stop_candidate", o.stop_candidate);
+  f("stop_standing_excuse", o.stop_standing_excuse);
+  f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);
   f("stop_jerk_mps3", o.stop_jerk_mps3);
   f("backend", o.backend);
