@@ -766,32 +766,41 @@ PlanningProblem CyclistCrossingAheadOfASlowEgo() {
   return p;
 }
 
+// One cycle of a fresh planner on q, WorkBudgetOptions() changed by set(options).
+template <typename Set>
+PlanSummary PlanOnce(const PlanningProblem& q, Set set) {
+  PlannerOptions o = WorkBudgetOptions();
+  set(o);
+  Planner planner(o);
+  return planner.Plan(q);
+}
+
+// A planned stop (no fallback, verified, within the limits), checked here against the whole
+// forecast, every time step: clear, an agent's passing through the standing ego excused; and
+// the ego stands (below the excuse's 0.05 m/s) from stand_from_s on.
+void ExpectAPlannedStopStandingFrom(const PlanSummary& with, const PlanningProblem& q, double stand_from_s) {
+  EXPECT_FALSE(with.used_fallback()) << with.BriefReport() << " " << with.blocker.Describe();
+  EXPECT_TRUE(with.planned_stop);
+  EXPECT_TRUE(with.verified_safe);
+  ExpectWithinLimits(with.execute, PlannerOptions{});
+  const SafetyReport r = SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry);
+  EXPECT_TRUE(r.collision_free) << r.min_clearance_m << " at " << r.worst_time_s;
+  for (const TrajectoryPoint& p : with.execute)
+    if (p.t >= stand_from_s) {
+      EXPECT_LT(p.v, 0.05) << "t=" << p.t;
+    }
+}
+
 TEST(Planner, AFirmStopIsPlannedWhereOnlyAStandingEgoIsClear) {
   const PlanningProblem q = CyclistCrossingAheadOfASlowEgo();
-  auto plan = [&q](bool stop_candidate) {
-    PlannerOptions o = WorkBudgetOptions();
-    o.stop_candidate = stop_candidate;
-    Planner planner(o);
-    return planner.Plan(q);
-  };
+  auto plan = [&q](bool on) { return PlanOnce(q, [on](PlannerOptions& o) { o.stop_candidate = on; }); };
   const PlanSummary without = plan(false);
   EXPECT_TRUE(without.used_fallback()) << without.BriefReport();
   EXPECT_EQ(without.blocker.agent_id, "cyclist") << without.blocker.Describe();
   EXPECT_FALSE(without.planned_stop);
   const PlanSummary with = plan(true);
-  EXPECT_FALSE(with.used_fallback()) << with.BriefReport() << " " << with.blocker.Describe();
-  EXPECT_TRUE(with.planned_stop);
-  EXPECT_TRUE(with.verified_safe);
-  ExpectWithinLimits(with.execute, PlannerOptions{});
-  // Checked here against the whole forecast, every time step: clear, the cyclist's passing
-  // through the standing ego excused. The ego stands (below the excuse's 0.05 m/s) once the
-  // cyclist is in the lane, and on.
-  const SafetyReport r = SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry);
-  EXPECT_TRUE(r.collision_free) << r.min_clearance_m << " at " << r.worst_time_s;
-  for (const TrajectoryPoint& p : with.execute)
-    if (p.t >= 1.4) {
-      EXPECT_LT(p.v, 0.05) << "t=" << p.t;
-    }
+  // The ego stands (below the excuse's 0.05 m/s) once the cyclist is in the lane, and on.
+  ExpectAPlannedStopStandingFrom(with, q, 1.4);
   EXPECT_LT(with.execute.back().v, 1e-3);
 }
 
@@ -807,30 +816,15 @@ TEST(Planner, APlannedStopIsKeptClearOnlyWhileItMoves) {
   AgentForecastTrack& a = q.forecast.agents[0];
   a.modes[0] = AgentAlongPath({{1.5, -30.0}, {1.5, 30.0}}, 24.7, 5.0, 0.0, 5.0,
                               static_cast<int>(a.modes[0].size()), 0.1, 0.0, 0.05, 0.0);
-  auto plan = [&q](bool excuse) {
-    PlannerOptions o = WorkBudgetOptions();
-    o.stop_standing_excuse = excuse;
-    Planner planner(o);
-    return planner.Plan(q);
-  };
+  auto plan = [&q](bool on) { return PlanOnce(q, [on](PlannerOptions& o) { o.stop_standing_excuse = on; }); };
   const PlanSummary without = plan(false);
   EXPECT_TRUE(without.used_fallback()) << without.BriefReport();
   EXPECT_TRUE(without.verified_safe) << without.BriefReport();
   EXPECT_FALSE(without.planned_stop);
   const PlanSummary with = plan(true);
-  EXPECT_FALSE(with.used_fallback()) << with.BriefReport() << " " << with.blocker.Describe();
-  EXPECT_TRUE(with.planned_stop);
-  EXPECT_TRUE(with.verified_safe);
-  ExpectWithinLimits(with.execute, PlannerOptions{});
-  // Checked here against the whole forecast: clear, the cyclist's passing through the
-  // standing ego excused, and it stands before the cyclist's box reaches the ego's side
-  // (y = -0.95, 0.35 m past the -1.3 it reaches at 0.6 s: at 0.67 s).
-  const SafetyReport r = SafetyCheck(with.execute, q.forecast, PlannerOptions{}.geometry);
-  EXPECT_TRUE(r.collision_free) << r.min_clearance_m << " at " << r.worst_time_s;
-  for (const TrajectoryPoint& p : with.execute)
-    if (p.t >= 0.7) {
-      EXPECT_LT(p.v, 0.05) << "t=" << p.t;
-    }
+  // It stands before the cyclist's box reaches the ego's side (y = -0.95, 0.35 m past the
+  // -1.3 it reaches at 0.6 s: at 0.67 s).
+  ExpectAPlannedStopStandingFrom(with, q, 0.7);
   // Held to the cyclist on the root, a stop is infeasible: the same plan, checked as the
   // rows without the excuse check it (a standing ego excused only after the branching time),
   // is not clear.
