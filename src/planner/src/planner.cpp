@@ -220,11 +220,10 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     stopping = true;
     ControllerRollout({}, false, -1, &z_try, &u_try, /*firm_stop=*/true);
     // The refined stop must stand still at most stop_slack_s after the firm stop does.
-    const double kStopSlackS = opt.stop_slack_s;
     stand_by_s = N * opt.dt_s;
     for (size_t i = 0; i < nodes.size(); ++i)
       if (z_try[i][kV] < opt.responsibility.stopped_speed_mps)
-        stand_by_s = std::min(stand_by_s, nodes[i].step * opt.dt_s + kStopSlackS);
+        stand_by_s = std::min(stand_by_s, nodes[i].step * opt.dt_s + opt.stop_slack_s);
     double viol, cost_try;
     c.merit = EvaluateTry(&viol, &cost_try);
     c.cost = cost_try;

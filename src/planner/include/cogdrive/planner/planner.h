@@ -246,8 +246,8 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
   // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration) seeds the
   // SQP with a speed reference of 0. The plan must meet the same rows and checks as any plan,
-  // stand still at most stop_slack_s after the firm stop would, and clear every mode over the whole
-  // horizon as a fallback must (PlanSummary::planned_stop); else the cycle falls back. The
+  // stand still at most stop_slack_s after the firm stop would, and clear every mode over the
+  // whole horizon as a fallback must (PlanSummary::planned_stop); else the cycle falls back. The
   // speed-tracking candidates only approach 0 and creep on, so where only a standing ego is
   // clear (the stopped-ego excuse after the branching time) none of them becomes feasible.
   // The cycle after such a stop starts cold (docs/PLANNER.md *A planned stop before the

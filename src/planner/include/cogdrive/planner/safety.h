@@ -14,9 +14,10 @@
 //     stops into a stopped car (the metric's stopped_ego, whatever the agent's speed);
 //   - a moving agent (>= moving_speed_mps) from behind: its centre more than a quarter of
 //     the ego's length behind the ego's centre (a rear-end by it is the agent's fault).
-// The planner's rows apply the second excuse only after the branching time, and on the root
-// only when the ego is already at rest: it never plans to stop in an agent's way now because
-// a standing ego would not be to blame.
+// The planner's rows apply the standing excuse after the branching time; on the root only
+// when the ego is already at rest, or in the planned stop (PlannerOptions::
+// stop_standing_excuse), which every fallback's check matches: no other attempt plans to stop
+// in an agent's way now because a standing ego would not be to blame.
 // Contact (Contacts below; the planner only): an agent already overlapping the ego through a
 // contact it made is excused, rows and checks, until the boxes part.
 // Right of way (RightOfWay below; the planner and its checks only, the closed-loop at-fault
