@@ -28,10 +28,8 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 # gives the same sums in the same order (the ISO mode's default, kept explicit).
 add_compile_options(-ffp-contract=off)
 
-# Instruction set (docs/BENCHMARKS.md, "Instruction set"). auto: x86-64-v3 (AVX2, FMA, BMI2;
-# Haswell and later, the OPENBLAS_CORETYPE the environment names) where the compiler takes the
-# flag and the building machine runs it, else the compiler's default; none: the compiler's
-# default (a portable binary); anything else is passed as -march=VALUE (e.g. native).
+# Instruction set: auto, none or a -march value (cmake/Arch.cmake says what each does;
+# docs/BENCHMARKS.md *Instruction set* what it measured).
 set(COGDRIVE_ARCH "auto" CACHE STRING "instruction set: auto, none, or a -march value")
 include(cmake/Arch.cmake)
 if(COGDRIVE_SANITIZE)

@@ -1,6 +1,5 @@
 # The instruction set every target is compiled for (COGDRIVE_ARCH, set in CMakeLists.txt).
-# Sets COGDRIVE_ARCH_FLAGS (cached, for tools/run_bench.sh and the README's build notes) and
-# adds them to every target.
+# Sets COGDRIVE_ARCH_FLAGS (cached: tools/run_bench.sh prints it) and adds it to every target.
 #   auto  -> -march=x86-64-v3 if the compiler accepts it and this machine runs it, else none
 #   none  -> the compiler's default (portable to any x86-64, or any CPU of the target)
 #   VALUE -> -march=VALUE, checked only by the compiler

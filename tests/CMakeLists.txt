@@ -66,6 +66,13 @@ if(NOT _python_test STREQUAL "")
   set_tests_properties(ToolsByHand PROPERTIES TIMEOUT 60)
 endif()
 
+# Every script in tools/ parses (bash -n): `make bench`, `make check-all` and the studies
+# run them, and no other test does.
+file(GLOB _tool_scripts CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/tools/*.sh)
+add_test(NAME tools.shell_syntax
+         COMMAND bash -c "for f in \"$@\"; do bash -n \"$f\" || exit 1; done" tools.shell_syntax ${_tool_scripts})
+set_tests_properties(tools.shell_syntax PROPERTIES TIMEOUT 30)
+
 # Every shell command of README.md's code blocks runs as written (a few shortened or
 # skipped, each with its reason in the script) from a scratch checkout beside the shared
 # data. Skipped (77) when this build's cogdrive has no model support. Minutes: closed-loop

@@ -10,7 +10,7 @@ mkdir -p "$out"
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
 echo "OPENBLAS_CORETYPE=${OPENBLAS_CORETYPE:-<unset>}  date: $(date -u +%F)"
 arch=$(sed -n 's/^COGDRIVE_ARCH_FLAGS:INTERNAL=//p' "$build/CMakeCache.txt" 2>/dev/null || true)
-echo "instruction set: ${arch:-the compiler's default} (COGDRIVE_ARCH; docs/BENCHMARKS.md)"
+echo "instruction set: ${arch:-compiler default} (COGDRIVE_ARCH; docs/BENCHMARKS.md)"
 for bin in "$build"/bin/cogdrive_bench*; do
   "$bin" --benchmark_filter="$filter" --benchmark_min_time=0.3 --benchmark_counters_tabular=true \
     --benchmark_out="$out/$(basename "$bin").json" --benchmark_out_format=json

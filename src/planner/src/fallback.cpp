@@ -117,8 +117,9 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     // only if the ego is as slow as the plan: a plant 0.1 m/s faster than a standing plan
     // creeps on at 0.1 m/s, cycle after cycle, into whatever stands ahead. Such a plan is
     // not continued; the braking below stops the ego where it is.
-    bool comes_to_rest = false;
-    for (const TrajectoryPoint& p : shifted) comes_to_rest = comes_to_rest || p.v < opt.responsibility.stopped_speed_mps;
+    const bool comes_to_rest = std::any_of(shifted.begin(), shifted.end(), [this](const TrajectoryPoint& p) {
+      return p.v < opt.responsibility.stopped_speed_mps;
+    });
     const double speed_tolerance = comes_to_rest ? opt.responsibility.stopped_speed_mps : 0.5;
     const bool consistent =
         !shifted.empty() && std::abs(shifted[0].t) < 1e-6 &&

@@ -197,7 +197,7 @@ TEST(TreeQp, WarmStartFromOptimumCutsIterations) {
   // residual needs (it rises from 6e-10 to 2e-8 while mu falls). With 1e-9 it converged or
   // not by the last bits of the rounding: an x86-64-v3 build (Eigen's products with FMA)
   // ended in a failed Riccati factorisation at mu 3e-16. The solutions then agree to the
-  // accuracy that tolerance gives, 1e-5 relative (as the Ipopt comparison below).
+  // accuracy that tolerance gives, 1e-5 relative (as in the Ipopt comparison above).
   options.tolerance = 1e-8;
   TreeQpSolver solver(options);
   TreeQpSolution cold, warm;
