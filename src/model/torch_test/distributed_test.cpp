@@ -13,6 +13,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -159,7 +160,8 @@ TEST_F(DistributedTest, ADeadRankStopsTheOthersAndTheRunResumes) {
   const int status = WaitFor(r0, 30.0);
   const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_NE(status, -1) << "rank 0 did not stop within 30 s";
-  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0)
+      << (WIFSIGNALED(status) ? std::string("killed by ") + strsignal(WTERMSIG(status)) : "exit 0");
   EXPECT_LE(took, 15.0);  // the 10 s timeout, plus the time to report
   const std::string log0 = Read(dir_ / "rank0.log");
   EXPECT_NE(log0.find("rank 0 of 2"), std::string::npos) << log0;

@@ -9,6 +9,7 @@
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
 
 #include <chrono>
+#include <csignal>
 #include <sstream>
 
 #include "cogdrive/core/error.h"
@@ -49,6 +50,10 @@ void Guarded(const DistributedOptions& o, const std::string& what, F&& f) {
 }  // namespace
 
 ProcessGroup::ProcessGroup(const DistributedOptions& options) : options_(options), impl_(std::make_unique<Impl>()) {
+  // A write to a peer that has died (Gloo's and the store's sockets) must fail with EPIPE,
+  // which Guarded reports with this rank and the collective, not end this process silently
+  // by SIGPIPE's default action (as Python, which PyTorch usually runs under, ignores it).
+  std::signal(SIGPIPE, SIG_IGN);
   const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(options.timeout_s * 1000));
   Guarded(options_, "the rendezvous", [&] {
     c10d::TCPStoreOptions so;
