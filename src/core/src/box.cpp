@@ -26,21 +26,17 @@ std::array<Vec2, 4> OrientedBox::Corners() const {
   return {center + a + b, center - a + b, center - a - b, center + a - b};
 }
 
-namespace {
-// A box's corners and its two unit axes, computed once.
-struct Frame {
-  std::array<Vec2, 4> corners;
-  Vec2 axes[2];
-};
-Frame FrameOf(const OrientedBox& box) {
+BoxFrame BoxFrame::Of(const OrientedBox& box) {
   const Vec2 f{std::cos(box.heading), std::sin(box.heading)}, l{-f.y, f.x};
   const Vec2 a = 0.5 * box.length_m * f, b = 0.5 * box.width_m * l;
-  return {{box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}};
+  return {box.center, {box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}};
 }
+
+namespace {
 // Separating-axis test; with `depth`, the least overlap (push a along +normal to separate).
-bool Overlap(const Frame& fa, const Frame& fb, double* depth, Vec2* normal) {
+bool Overlap(const BoxFrame& fa, const BoxFrame& fb, double* depth, Vec2* normal) {
   double best = kInfinity;
-  for (const Frame* frame : {&fa, &fb})
+  for (const BoxFrame* frame : {&fa, &fb})
     for (const Vec2& axis : frame->axes) {
       double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
       for (const Vec2& p : fa.corners) {
@@ -64,7 +60,7 @@ bool Overlap(const Frame& fa, const Frame& fb, double* depth, Vec2* normal) {
 }  // namespace
 
 bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b) {
-  return Overlap(FrameOf(a), FrameOf(b), nullptr, nullptr);
+  return Overlap(BoxFrame::Of(a), BoxFrame::Of(b), nullptr, nullptr);
 }
 
 double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
@@ -73,7 +69,10 @@ double BoxDistance(const OrientedBox& a, const OrientedBox& b) {
 }
 
 BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b) {
-  const Frame fa = FrameOf(a), fb = FrameOf(b);
+  return SeparateBoxes(BoxFrame::Of(a), BoxFrame::Of(b));
+}
+
+BoxSeparation SeparateBoxes(const BoxFrame& fa, const BoxFrame& fb) {
   const auto &ca = fa.corners, &cb = fb.corners;
   BoxSeparation out;
   double depth = 0.0;
@@ -97,7 +96,8 @@ BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b) {
   out.distance = std::sqrt(d2);
   const Vec2 n = pa - pb;
   const double len = Norm(n);
-  out.normal = len > 1e-12 ? (1.0 / len) * n : (1.0 / std::max(Norm(a.center - b.center), 1e-12)) * (a.center - b.center);
+  out.normal = len > 1e-12 ? (1.0 / len) * n
+                           : (1.0 / std::max(Norm(fa.center - fb.center), 1e-12)) * (fa.center - fb.center);
   return out;
 }
 

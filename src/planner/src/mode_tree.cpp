@@ -22,7 +22,7 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
             view.standing || view.at_s <= opt.back_off_hold_s ? s : held;
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
-        ab.corners = ab.box.Corners();
+        ab.frame = BoxFrame::Of(ab.box);
         ab.reach = 0.5 * std::hypot(track.length_m, track.width_m);
         ab.speed = view.standing ? 0.0 : ForecastSpeed(f, a, k, n * opt.dt_s);
         ab.cov_xx = sc.cov_xx;
@@ -127,7 +127,7 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     const AgentBox& first = Agent(a, k, 0);
     if (Distance(first.box.center, Agent(a, k, N).box.center) > kStandingMotionM) continue;
     int hint = 0;
-    const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(ref.ProjectNearest(first.box.center, &hint), first.corners);
+    const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(ref.ProjectNearest(first.box.center, &hint), first.frame.corners);
     if (lat_lo >= half || lat_hi <= -half || s_hi < 0.0 || s_lo > ref.length()) continue;
     const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
     const int i0 = std::max(0, static_cast<int>(std::floor((s_lo - along) / kSpacing)));
@@ -329,7 +329,7 @@ void Planner::Impl::PrepareFollow(const JointForecast& f) {
         const AgentBox& ab = Agent(a, k, 0);
         if (ab.yields) continue;
         const ReferencePath::Point pr = ref.Project(ab.box.center, &hint);
-        const PathExtent e = ExtentAbout(pr, ab.corners);
+        const PathExtent e = ExtentAbout(pr, ab.frame.corners);
         if (e.lat_lo >= strip || e.lat_hi <= -strip || pr.left - e.lat_hi >= room || e.lat_lo + pr.right >= room)
           continue;
         const Ahead standing{0.5 * (e.s_lo + e.s_hi), 0.5 * (e.s_hi - e.s_lo), 0.0};

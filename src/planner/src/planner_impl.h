@@ -72,7 +72,7 @@ struct Plane {
 // One agent's box at one step of one mode, in the planner's local frame.
 struct AgentBox {
   OrientedBox box;
-  std::array<Vec2, 4> corners;
+  BoxFrame frame;  // box's corners and axes
   double reach;  // half diagonal, m (quick rejection)
   double speed;  // m/s, from the forecast
   double cov_xx, cov_xy, cov_yy;

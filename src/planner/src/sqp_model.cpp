@@ -8,7 +8,7 @@ namespace cogdrive::planner {
 double Planner::Impl::Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const {
   if (Distance(c, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
   const OrientedBox ego{c, psi, opt.geometry.length_m, opt.geometry.width_m};
-  return SeparateBoxes(ego, ab.box).distance;
+  return SeparateBoxes(BoxFrame::Of(ego), ab.frame).distance;
 }
 
 void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
@@ -351,7 +351,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     auto collision_rows = [&](const StateVector& zp, int step, const Corners& cn, double activation_m,
                               bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
-      const OrientedBox ego_box{centre, zp[kPsi], opt.geometry.length_m, opt.geometry.width_m};
+      const BoxFrame ego_box = BoxFrame::Of({centre, zp[kPsi], opt.geometry.length_m, opt.geometry.width_m});
       for (int a = 0; a < M; ++a) {
         if (!relevant[a]) continue;
         plane_buffer.clear();
@@ -361,13 +361,13 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
           if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m > activation_m)
             continue;
           if (!Responsible(zp, ab, step)) continue;
-          const BoxSeparation sep = SeparateBoxes(ego_box, ab.box);
+          const BoxSeparation sep = SeparateBoxes(ego_box, ab.frame);
           if (sep.distance - opt.clearance_m > activation_m) continue;
           const Vec2 A = sep.normal;
           auto bound = [&](Vec2 nn) {
             const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
             double mx = -kInf;
-            for (const Vec2& c : ab.corners) mx = std::max(mx, Dot(nn, c));
+            for (const Vec2& c : ab.frame.corners) mx = std::max(mx, Dot(nn, c));
             return mx + opt.clearance_m +
                    std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
           };

@@ -154,32 +154,51 @@ struct NodeWork {
   InputVector u, du, rdu;
   // Boxes on v = (z, u): slacks t, duals y, masks (1 = finite bound), steps.
   Vec8 lo, up, act_lo, act_up, tl, yl, tu, yu, dtl, dyl, dtu, dyu, adtl, adyl, adtu, adyu;
-  Vec8 rpl, rpu, wl, wu;
+  // wl = yl / tl, inv_tl = 1 / tl, inv_yl = 1 / yl (0 where masked; Factor).
+  Vec8 rpl, rpu, wl, wu, inv_tl, inv_tu, inv_yl, inv_yu;
   // Riccati factor and accumulators.
   StateMatrix Qt, P, Hzz;
   InputMatrix Huu, Huu_inv;
   Eigen::Matrix<double, kNu, kNx> Huz, K;
   StateVector qt, gz, p;
   InputVector rt, gu, k;
+  // The node's soft rows are SoftArrays entries [soft_begin, soft_end). When they touch at
+  // most four state columns (cols; the planner's: x, y, v, heading) they are kept as
+  // 4-vectors (SoftArrays::g4), so every row costs 4-element work instead of 6.
   int soft_begin = 0, soft_end = 0;
-  // The node's soft rows touch at most four state columns (cols): they are kept as
-  // 4-vectors (SoftWork::g4), so every row costs 4-element work instead of 6.
   bool compact = false;
   int cols[4] = {0, 1, 2, 3};
   bool has_children = false;
+  bool accumulated = false;  // Factor: Hzz, Huz, Huu hold a child's terms
 };
-struct SoftWork {
-  Eigen::Vector4d g4;  // the row restricted to NodeWork::cols (compact nodes)
-  double h, penalty;
-  double s, t1, y1, y2, ds, dt1, dy1, dy2, ads, adt1, ady1, ady2;
-  double rp1, w1, w2, beta1, gamma;
+// The soft rows g' z <= h + s, s >= 0 of every node, as a structure of arrays (one entry per
+// row, node by node). What a row's step needs of its node (g' z, g' dz, and the sums of g
+// times a row term into the node's gradient and Hessian) is taken node by node; everything
+// else, with all the divisions, is one vectorised array expression over the rows.
+// Per row: slack s (dual y2, s >= 0) and the row's own slack t1 (dual y1), their steps, the
+// affine (predictor) steps a*, residual rp1, 1 / t1 and 1 / s, the condensed weights
+// w1 = y1 / t1, w2 = y2 / s, inv12 = 1 / (w1 + w2), omega = w1 w2 inv12, and the Newton
+// right-hand-side terms.
+struct SoftArrays {
+  std::vector<Eigen::Vector4d> g4;  // the row on NodeWork::cols (compact nodes)
+  Eigen::ArrayXd h, penalty, s, t1, y1, y2, ds, dt1, dy1, dy2, ads, adt1, ady1, ady2;
+  Eigen::ArrayXd rp1, inv_t1, inv_s, inv_y1, inv_y2, w1, w2, inv12, omega, beta1, gamma, rc2, gd, coef;
+  int size = 0;
+  void Resize(int n) {
+    size = n;
+    g4.resize(n);
+    for (Eigen::ArrayXd* a : {&h, &penalty, &s, &t1, &y1, &y2, &ds, &dt1, &dy1, &dy2, &ads, &adt1,
+                              &ady1, &ady2, &rp1, &inv_t1, &inv_s, &inv_y1, &inv_y2, &w1, &w2, &inv12, &omega, &beta1,
+                              &gamma, &rc2, &gd, &coef})
+      a->resize(n);
+  }
 };
 // Best iterate seen (smallest scaled KKT error) and the rolling error history, so that a
 // stalled solve returns its best point instead of its last.
 struct BestPoint {
   std::vector<StateVector> z;
   std::vector<InputVector> u;
-  std::vector<double> s;
+  Eigen::ArrayXd s;
   double error = kInf, primal = 0, dual = 0, mu = 0;
   int iteration = 0;
 };
@@ -187,7 +206,9 @@ struct BestPoint {
 
 struct TreeQpSolver::Workspace {
   std::vector<NodeWork> work;
-  std::vector<SoftWork> soft;
+  SoftArrays soft;
+  // Rows [rows_begin, soft.size) belong to nodes > 0; the root's rows (before) are ignored.
+  int rows_begin = 0;
   BestPoint best;
   std::vector<double> stall_history;
   int num_complementarity = 0;
@@ -223,6 +244,13 @@ inline Eigen::Vector4d Pick(const StateVector& v, const int cols[4]) {
   return {v[cols[0]], v[cols[1]], v[cols[2]], v[cols[3]]};
 }
 
+// Largest step in (0, 1] keeping x + alpha dx >= 0 over rows [b, b + n) (entries with
+// dx >= 0 do not limit), from inv_x = 1 / x (x > 0): 1 / max(1, max -dx / x).
+inline double StepLimit(const Eigen::ArrayXd& inv_x, const Eigen::ArrayXd& dx, int b, int n) {
+  if (n <= 0) return 1.0;
+  return 1.0 / std::max(1.0, (-dx.segment(b, n) * inv_x.segment(b, n)).maxCoeff());
+}
+
 // Largest step in (0, 1] keeping x + alpha dx >= 0 (entries with dx >= 0 do not limit).
 template <typename V>
 inline double StepLimit(const V& x, const V& dx) {
@@ -253,7 +281,9 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
   ws_->num_complementarity = 0;
   int soft_count = 0;
   for (size_t i = 0; i < n; ++i) soft_count += static_cast<int>(qp.nodes[i].soft.size());
-  ws_->soft.resize(soft_count);
+  SoftArrays& sa = ws_->soft;
+  sa.Resize(soft_count);
+  ws_->rows_begin = static_cast<int>(qp.nodes[0].soft.size());
   int k = 0;
   for (size_t i = 0; i < n; ++i) {
     const TreeQpNode& node = qp.nodes[i];
@@ -278,7 +308,8 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
     w.lo.tail<kNu>() = node.u_lower;
     w.up.tail<kNu>() = node.u_upper;
     Vec8 v;
-    v << w.z, w.u;
+    v.head<kNx>() = w.z;
+    v.tail<kNu>() = w.u;
     for (int j = 0; j < kNx + kNu; ++j) {
       const bool var_exists = (j < kNx) ? i > 0 : w.has_children;
       w.act_lo[j] = (var_exists && std::isfinite(w.lo[j])) ? 1.0 : 0.0;
@@ -300,19 +331,22 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
     if (i > 0) w.z = v.head<kNx>();
     w.soft_begin = k;
     for (const SoftRow& row : node.soft) {
-      SoftWork& s = ws_->soft[k++];
-      s.g4 = w.compact ? Eigen::Vector4d(row.g[w.cols[0]], row.g[w.cols[1]], row.g[w.cols[2]], row.g[w.cols[3]])
-                       : Eigen::Vector4d::Zero();
-      s.h = row.h;
-      s.penalty = row.penalty;
+      sa.g4[k] = w.compact ? Eigen::Vector4d(row.g[w.cols[0]], row.g[w.cols[1]], row.g[w.cols[2]], row.g[w.cols[3]])
+                           : Eigen::Vector4d::Zero();
+      sa.h[k] = row.h;
+      sa.penalty[k] = row.penalty;
       // Dual feasible for the slack's own row (y1 + y2 = penalty) and near the central path
       // of mu0: a row far from active starts with a small multiplier y1 and a small slack s.
       const double viol = row.g.dot(w.z) - row.h;
-      s.t1 = std::max(-viol, t0);
-      s.y1 = std::min(0.5 * row.penalty, mu0 / s.t1);
-      s.y2 = row.penalty - s.y1;
-      s.s = std::max(viol, 0.0) + std::max(mu0 / s.y2, 1e-3 * t0);
+      sa.t1[k] = std::max(-viol, t0);
+      sa.y1[k] = std::min(0.5 * row.penalty, mu0 / sa.t1[k]);
+      sa.y2[k] = row.penalty - sa.y1[k];
+      sa.s[k] = std::max(viol, 0.0) + std::max(mu0 / sa.y2[k], 1e-3 * t0);
+      // The root's rows are ignored: their steps stay zero.
+      sa.ds[k] = sa.dt1[k] = sa.dy1[k] = sa.dy2[k] = 0.0;
+      sa.ads[k] = sa.adt1[k] = sa.ady1[k] = sa.ady2[k] = 0.0;
       if (i > 0) ws_->num_complementarity += 2;
+      ++k;
     }
     w.soft_end = k;
   }
@@ -344,7 +378,8 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
       w.rdu.setZero();
     }
     Vec8 v;
-    v << w.z, w.u;
+    v.head<kNx>() = w.z;
+    v.tail<kNu>() = w.u;
     // Inactive entries: act = 0 and t = 1, y = 0 stay untouched, so the masks suffice.
     w.rpl = (w.lo - v + w.tl).cwiseProduct(w.act_lo);
     w.rpu = (v + w.tu - w.up).cwiseProduct(w.act_up);
@@ -358,28 +393,37 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
     w.rdu += ybox.tail<kNu>();
     comp += w.tl.cwiseProduct(w.yl).dot(w.act_lo) + w.tu.cwiseProduct(w.yu).dot(w.act_up);
     if (i == 0) continue;
+    // Soft rows: rp1 = g' z - s - h + t1, and their multipliers' share g y1 of the gradient.
+    const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
+    if (m == 0) continue;
+    SoftArrays& sa = ws_->soft;
     if (w.compact) {
       const Eigen::Vector4d z4 = Pick(w.z, w.cols);
       Eigen::Vector4d grad = Eigen::Vector4d::Zero();
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        s.rp1 = s.g4.dot(z4) - s.s - s.h + s.t1;
-        rp = std::max(rp, std::abs(s.rp1));
-        grad += s.g4 * s.y1;
-        rd = std::max(rd, std::abs(s.penalty - s.y1 - s.y2));
-        comp += s.t1 * s.y1 + s.s * s.y2;
+      for (int k = b; k < b + m; ++k) {
+        sa.rp1[k] = sa.g4[k].dot(z4) - sa.s[k] - sa.h[k] + sa.t1[k];
+        grad += sa.g4[k] * sa.y1[k];
       }
       for (int a = 0; a < 4; ++a) w.rdz[w.cols[a]] += grad[a];
     } else {
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        const SoftRow& row = node.soft[k - w.soft_begin];
-        s.rp1 = row.g.dot(w.z) - s.s - s.h + s.t1;
-        rp = std::max(rp, std::abs(s.rp1));
-        w.rdz += row.g.transpose() * s.y1;
-        rd = std::max(rd, std::abs(s.penalty - s.y1 - s.y2));
-        comp += s.t1 * s.y1 + s.s * s.y2;
+      for (int k = b; k < b + m; ++k) {
+        const SoftRow& row = node.soft[k - b];
+        sa.rp1[k] = row.g.dot(w.z) - sa.s[k] - sa.h[k] + sa.t1[k];
+        w.rdz += row.g.transpose() * sa.y1[k];
       }
+    }
+    rp = std::max(rp, sa.rp1.segment(b, m).abs().maxCoeff());
+  }
+  {
+    // The slacks' own dual rows (penalty = y1 + y2) and complementarity, rows of nodes > 0.
+    const SoftArrays& sa = ws_->soft;
+    const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
+    if (m > 0) {
+      rd = std::max(rd, (sa.penalty.segment(b, m) - sa.y1.segment(b, m) - sa.y2.segment(b, m))
+                            .abs()
+                            .maxCoeff());
+      comp += (sa.t1.segment(b, m) * sa.y1.segment(b, m) + sa.s.segment(b, m) * sa.y2.segment(b, m))
+                  .sum();
     }
   }
   // Equality multipliers eliminated: choose lam so that every z-row of the Lagrangian
@@ -404,44 +448,56 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
 
 bool TreeQpSolver::Factor(const TreeQp& qp) {
   const size_t n = qp.nodes.size();
-  for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = ws_->work[i];
-    w.Hzz.setZero();
-    w.Huz.setZero();
-    w.Huu.setZero();
+  // A node's accumulators (Hzz, Huz, Huu) are set by its first child processed (children
+  // come after their parent, and are processed first), added to by the others.
+  for (size_t i = 0; i < n; ++i) ws_->work[i].accumulated = false;
+  // The soft rows' condensed weights: eliminating s, t1 and their duals leaves
+  // omega = w1 w2 / (w1 + w2) on g g' (rows of nodes > 0).
+  SoftArrays& sa = ws_->soft;
+  {
+    const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
+    if (m > 0) {
+      sa.inv_t1.segment(b, m) = sa.t1.segment(b, m).inverse();
+      sa.inv_s.segment(b, m) = sa.s.segment(b, m).inverse();
+      sa.inv_y1.segment(b, m) = sa.y1.segment(b, m).inverse();
+      sa.inv_y2.segment(b, m) = sa.y2.segment(b, m).inverse();
+      sa.w1.segment(b, m) = sa.y1.segment(b, m) * sa.inv_t1.segment(b, m);
+      sa.w2.segment(b, m) = sa.y2.segment(b, m) * sa.inv_s.segment(b, m);
+      sa.inv12.segment(b, m) = (sa.w1.segment(b, m) + sa.w2.segment(b, m)).inverse();
+      sa.omega.segment(b, m) = sa.w1.segment(b, m) * sa.w2.segment(b, m) * sa.inv12.segment(b, m);
+    }
   }
   for (size_t ii = n; ii-- > 0;) {
     NodeWork& w = ws_->work[ii];
     const TreeQpNode& node = qp.nodes[ii];
-    w.wl = w.yl.cwiseQuotient(w.tl).cwiseProduct(w.act_lo);
-    w.wu = w.yu.cwiseQuotient(w.tu).cwiseProduct(w.act_up);
+    w.inv_tl = w.tl.cwiseInverse().cwiseProduct(w.act_lo);
+    w.inv_tu = w.tu.cwiseInverse().cwiseProduct(w.act_up);
+    w.wl = w.yl.cwiseProduct(w.inv_tl);
+    w.wu = w.yu.cwiseProduct(w.inv_tu);
+    w.inv_yl = (w.act_lo.array() > 0).select(w.yl.array().inverse(), 0.0);
+    w.inv_yu = (w.act_up.array() > 0).select(w.yu.array().inverse(), 0.0);
     const Vec8 wbox = w.wl + w.wu;
     w.Qt = node.Q;
     w.Qt.diagonal() += wbox.head<kNx>();
-    if (ii > 0) {
+    const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
+    if (ii > 0 && m > 0) {
+      // sum_k omega_k g_k g_k'
       if (w.compact) {
         Eigen::Matrix4d S = Eigen::Matrix4d::Zero();
-        for (int k = w.soft_begin; k < w.soft_end; ++k) {
-          SoftWork& s = ws_->soft[k];
-          s.w1 = s.y1 / s.t1;
-          s.w2 = s.y2 / s.s;
-          const double omega = s.w1 * s.w2 / (s.w1 + s.w2);
-          S.noalias() += (omega * s.g4) * s.g4.transpose();
-        }
+        for (int k = b; k < b + m; ++k) S.noalias() += (sa.omega[k] * sa.g4[k]) * sa.g4[k].transpose();
         for (int a = 0; a < 4; ++a)
-          for (int b = 0; b < 4; ++b) w.Qt(w.cols[a], w.cols[b]) += S(a, b);
+          for (int c = 0; c < 4; ++c) w.Qt(w.cols[a], w.cols[c]) += S(a, c);
       } else {
-        for (int k = w.soft_begin; k < w.soft_end; ++k) {
-          SoftWork& s = ws_->soft[k];
-          const SoftRow& row = node.soft[k - w.soft_begin];
-          s.w1 = s.y1 / s.t1;
-          s.w2 = s.y2 / s.s;
-          const double omega = s.w1 * s.w2 / (s.w1 + s.w2);
-          w.Qt.noalias() += omega * row.g.transpose() * row.g;
+        for (int k = b; k < b + m; ++k) {
+          const StateRow& g = node.soft[k - b].g;
+          w.Qt.noalias() += sa.omega[k] * g.transpose() * g;
         }
       }
     }
-    w.Hzz += w.Qt;
+    if (w.has_children)
+      w.Hzz += w.Qt;
+    else
+      w.Hzz = w.Qt;
     if (w.has_children) {
       w.Huu += node.R;
       w.Huu.diagonal() += wbox.tail<kNu>();
@@ -460,9 +516,16 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
       PA.noalias() = w.P * node.A;
       ControlMatrix PB;
       PB.noalias() = w.P * node.B;
-      p.Hzz.noalias() += node.A.transpose() * PA;
-      p.Huz.noalias() += node.B.transpose() * PA;
-      p.Huu.noalias() += node.B.transpose() * PB;
+      if (p.accumulated) {
+        p.Hzz.noalias() += node.A.transpose() * PA;
+        p.Huz.noalias() += node.B.transpose() * PA;
+        p.Huu.noalias() += node.B.transpose() * PB;
+      } else {
+        p.Hzz.noalias() = node.A.transpose() * PA;
+        p.Huz.noalias() = node.B.transpose() * PA;
+        p.Huu.noalias() = node.B.transpose() * PB;
+        p.accumulated = true;
+      }
     }
   }
   return true;
@@ -475,6 +538,24 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     ws_->work[i].gz.setZero();
     ws_->work[i].gu.setZero();
   }
+  // Soft rows (nodes > 0): complementarity residuals r_c1 = t1 y1 - sigma mu, r_c2 = s y2 -
+  // sigma mu (+ the affine steps' products); beta1 = (y1 r_p1 - r_c1) / t1, gamma = -(penalty -
+  // y1 - y2) + beta1 - r_c2 / s; the row's right-hand side coef = beta1 - w1 gamma / (w1 + w2).
+  SoftArrays& sa = ws_->soft;
+  const int rb = ws_->rows_begin, rm = sa.size - ws_->rows_begin;
+  if (rm > 0) {
+    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
+    if (corrector) {
+      seg(sa.beta1) = seg(sa.t1) * seg(sa.y1) - sigma_mu + seg(sa.adt1) * seg(sa.ady1);  // r_c1
+      seg(sa.rc2) = seg(sa.s) * seg(sa.y2) - sigma_mu + seg(sa.ads) * seg(sa.ady2);
+    } else {
+      seg(sa.beta1) = seg(sa.t1) * seg(sa.y1) - sigma_mu;
+      seg(sa.rc2) = seg(sa.s) * seg(sa.y2) - sigma_mu;
+    }
+    seg(sa.beta1) = (seg(sa.y1) * seg(sa.rp1) - seg(sa.beta1)) * seg(sa.inv_t1);
+    seg(sa.gamma) = seg(sa.y1) + seg(sa.y2) - seg(sa.penalty) + seg(sa.beta1) - seg(sa.rc2) * seg(sa.inv_s);
+    seg(sa.coef) = seg(sa.beta1) - seg(sa.w1) * seg(sa.gamma) * seg(sa.inv12);
+  }
   for (size_t ii = n; ii-- > 0;) {
     NodeWork& w = ws_->work[ii];
     const TreeQpNode& node = qp.nodes[ii];
@@ -485,36 +566,23 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
       rcl += w.adtl.cwiseProduct(w.adyl);
       rcu += w.adtu.cwiseProduct(w.adyu);
     }
-    const Vec8 bl = (w.yl.cwiseProduct(w.rpl) - rcl).cwiseQuotient(w.tl).cwiseProduct(w.act_lo);
-    const Vec8 bu = (w.yu.cwiseProduct(w.rpu) - rcu).cwiseQuotient(w.tu).cwiseProduct(w.act_up);
+    const Vec8 bl = (w.yl.cwiseProduct(w.rpl) - rcl).cwiseProduct(w.inv_tl);
+    const Vec8 bu = (w.yu.cwiseProduct(w.rpu) - rcu).cwiseProduct(w.inv_tu);
     // Stored for the recovery of the box steps.
     w.dtl = bl;
     w.dtu = bu;
     const Vec8 box = bu - bl;
     w.qt = w.rdz + box.head<kNx>();
     w.rt = w.rdu + box.tail<kNu>();
-    if (ii > 0) {
-      Eigen::Vector4d acc = Eigen::Vector4d::Zero();
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        double rc1 = s.t1 * s.y1 - sigma_mu;
-        double rc2 = s.s * s.y2 - sigma_mu;
-        if (corrector) {
-          rc1 += s.adt1 * s.ady1;
-          rc2 += s.ads * s.ady2;
-        }
-        s.beta1 = (s.y1 * s.rp1 - rc1) / s.t1;
-        const double rds = s.penalty - s.y1 - s.y2;
-        s.gamma = -rds + s.beta1 - rc2 / s.s;
-        s.dy2 = rc2;  // stash r_c2 for the recovery
-        const double coef = s.beta1 - s.w1 * s.gamma / (s.w1 + s.w2);
-        if (w.compact)
-          acc += s.g4 * coef;
-        else
-          w.qt += node.soft[k - w.soft_begin].g.transpose() * coef;
-      }
-      if (w.compact)
+    if (ii > 0 && w.soft_end > w.soft_begin) {
+      const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
+      if (w.compact) {
+        Eigen::Vector4d acc = Eigen::Vector4d::Zero();
+        for (int k = b; k < b + m; ++k) acc += sa.g4[k] * sa.coef[k];
         for (int a = 0; a < 4; ++a) w.qt[w.cols[a]] += acc[a];
+      } else {
+        for (int k = b; k < b + m; ++k) w.qt += node.soft[k - b].g.transpose() * sa.coef[k];
+      }
     }
     const StateVector gz = w.qt + w.gz;
     if (w.has_children) {
@@ -554,50 +622,49 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     // Box steps: lower a = -e_j: dt = -r_p + dv, dy = beta - w dv; upper: dt = -r_p - dv,
     // dy = beta + w dv.
     Vec8 dv;
-    dv << w.dz, w.du;
+    dv.head<kNx>() = w.dz;
+    dv.tail<kNu>() = w.du;
     const Vec8 bl = w.dtl, bu = w.dtu;
     w.dtl = (-w.rpl + dv).cwiseProduct(w.act_lo);
     w.dyl = (bl - w.wl.cwiseProduct(dv)).cwiseProduct(w.act_lo);
     w.dtu = (-w.rpu - dv).cwiseProduct(w.act_up);
     w.dyu = (bu + w.wu.cwiseProduct(dv)).cwiseProduct(w.act_up);
-    if (i > 0) {
-      const Eigen::Vector4d dz4 = Pick(w.dz, w.cols);
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        const double rc2 = s.dy2;
-        const double gd =
-            w.compact ? s.g4.dot(dz4) : node.soft[k - w.soft_begin].g.dot(w.dz);
-        s.ds = (s.w1 * gd + s.gamma) / (s.w1 + s.w2);
-        s.dt1 = -s.rp1 - (gd - s.ds);
-        s.dy1 = s.beta1 + s.w1 * (gd - s.ds);
-        s.dy2 = -rc2 / s.s - s.w2 * s.ds;
-      }
-    } else {
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        s.ds = s.dt1 = s.dy1 = s.dy2 = 0.0;
+    // The rows' g' dz (their steps follow below, row by row).
+    if (i > 0 && w.soft_end > w.soft_begin) {
+      const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
+      if (w.compact) {
+        const Eigen::Vector4d dz4 = Pick(w.dz, w.cols);
+        for (int k = b; k < b + m; ++k) sa.gd[k] = sa.g4[k].dot(dz4);
+      } else {
+        for (int k = b; k < b + m; ++k) sa.gd[k] = node.soft[k - b].g.dot(w.dz);
       }
     }
+  }
+  // Soft-row steps: ds = (w1 g'dz + gamma) / (w1 + w2), dt1 = -r_p1 - (g'dz - ds),
+  // dy1 = beta1 + w1 (g'dz - ds), dy2 = -r_c2 / s - w2 ds.
+  if (rm > 0) {
+    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
+    seg(sa.ds) = (seg(sa.w1) * seg(sa.gd) + seg(sa.gamma)) * seg(sa.inv12);
+    seg(sa.dt1) = -seg(sa.rp1) - (seg(sa.gd) - seg(sa.ds));
+    seg(sa.dy1) = seg(sa.beta1) + seg(sa.w1) * (seg(sa.gd) - seg(sa.ds));
+    seg(sa.dy2) = -seg(sa.rc2) * seg(sa.inv_s) - seg(sa.w2) * seg(sa.ds);
   }
 }
 
 double TreeQpSolver::MaxStep() const {
-  // Inactive box entries have zero steps (masked), so they never limit the step.
-  double alpha = 1.0;
+  // The largest ratio -dx / x over every slack and dual x (> 0) with its step dx; the step
+  // is 1 / that, at most 1. Inactive box entries have zero steps and inverses (masked), so
+  // they never limit it.
+  double ratio = 1.0;
   for (const NodeWork& w : ws_->work)
-    alpha = std::min({alpha, StepLimit(w.tl, w.dtl), StepLimit(w.yl, w.dyl),
-                      StepLimit(w.tu, w.dtu), StepLimit(w.yu, w.dyu)});
-  for (size_t i = 1; i < ws_->work.size(); ++i) {
-    const NodeWork& w = ws_->work[i];
-    for (int k = w.soft_begin; k < w.soft_end; ++k) {
-      const SoftWork& s = ws_->soft[k];
-      if (s.ds < 0) alpha = std::min(alpha, -s.s / s.ds);
-      if (s.dt1 < 0) alpha = std::min(alpha, -s.t1 / s.dt1);
-      if (s.dy1 < 0) alpha = std::min(alpha, -s.y1 / s.dy1);
-      if (s.dy2 < 0) alpha = std::min(alpha, -s.y2 / s.dy2);
-    }
-  }
-  return alpha;
+    ratio = std::max({ratio, (-w.dtl.array() * w.inv_tl.array()).maxCoeff(),
+                      (-w.dyl.array() * w.inv_yl.array()).maxCoeff(),
+                      (-w.dtu.array() * w.inv_tu.array()).maxCoeff(),
+                      (-w.dyu.array() * w.inv_yu.array()).maxCoeff()});
+  const SoftArrays& sa = ws_->soft;
+  const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
+  return std::min({1.0 / ratio, StepLimit(sa.inv_s, sa.ds, b, m), StepLimit(sa.inv_t1, sa.dt1, b, m),
+                   StepLimit(sa.inv_y1, sa.dy1, b, m), StepLimit(sa.inv_y2, sa.dy2, b, m)});
 }
 
 TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
@@ -626,7 +693,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
   ws_->best.error = kInf;
   ws_->best.z.resize(n);
   ws_->best.u.resize(n);
-  ws_->best.s.resize(ws_->soft.size());
+  ws_->best.s.resize(ws_->soft.size);
   std::vector<double>& history = ws_->stall_history;
   history.clear();
   summary.status = TreeQpStatus::kMaxIterations;
@@ -660,7 +727,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
         ws_->best.z[i] = ws_->work[i].z;
         ws_->best.u[i] = ws_->work[i].u;
       }
-      for (size_t k = 0; k < ws_->soft.size(); ++k) ws_->best.s[k] = ws_->soft[k].s;
+      ws_->best.s = ws_->soft.s;
     }
     history.push_back(ws_->best.error);
     const int window = options_.stall_iterations;
@@ -687,16 +754,17 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       w.adtu = w.dtu;
       w.adyu = w.dyu;
     }
-    for (size_t i = 1; i < n; ++i) {
-      for (int k = ws_->work[i].soft_begin; k < ws_->work[i].soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        comp_aff += (s.t1 + alpha_aff * s.dt1) * (s.y1 + alpha_aff * s.dy1) +
-                    (s.s + alpha_aff * s.ds) * (s.y2 + alpha_aff * s.dy2);
-        s.ads = s.ds;
-        s.adt1 = s.dt1;
-        s.ady1 = s.dy1;
-        s.ady2 = s.dy2;
-      }
+    SoftArrays& sa = ws_->soft;
+    const int rb = ws_->rows_begin, rm = sa.size - ws_->rows_begin;
+    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
+    if (rm > 0) {
+      comp_aff += ((seg(sa.t1) + alpha_aff * seg(sa.dt1)) * (seg(sa.y1) + alpha_aff * seg(sa.dy1)) +
+                   (seg(sa.s) + alpha_aff * seg(sa.ds)) * (seg(sa.y2) + alpha_aff * seg(sa.dy2)))
+                      .sum();
+      seg(sa.ads) = seg(sa.ds);
+      seg(sa.adt1) = seg(sa.dt1);
+      seg(sa.ady1) = seg(sa.dy1);
+      seg(sa.ady2) = seg(sa.dy2);
     }
     const double mu_aff = ws_->num_complementarity > 0 ? comp_aff / ws_->num_complementarity : 0.0;
     const double ratio = mu > 0 ? mu_aff / mu : 0.0;
@@ -712,28 +780,26 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       w.yl += alpha * w.dyl;
       w.tu += alpha * w.dtu;
       w.yu += alpha * w.dyu;
-      if (i == 0) continue;
-      for (int k = w.soft_begin; k < w.soft_end; ++k) {
-        SoftWork& s = ws_->soft[k];
-        s.s += alpha * s.ds;
-        s.t1 += alpha * s.dt1;
-        s.y1 += alpha * s.dy1;
-        s.y2 += alpha * s.dy2;
-      }
+    }
+    if (rm > 0) {
+      seg(sa.s) += alpha * seg(sa.ds);
+      seg(sa.t1) += alpha * seg(sa.dt1);
+      seg(sa.y1) += alpha * seg(sa.dy1);
+      seg(sa.y2) += alpha * seg(sa.dy2);
     }
   }
   // Output: the last iterate when converged, else the best one seen.
   const bool use_best = summary.status != TreeQpStatus::kConverged && ws_->best.error < kInf;
   solution->z.resize(n);
   solution->u.resize(n);
-  solution->slack.resize(ws_->soft.size());
+  solution->slack.resize(ws_->soft.size);
   for (size_t i = 0; i < n; ++i) {
     const StateVector& z = use_best ? ws_->best.z[i] : ws_->work[i].z;
     const InputVector& u = use_best ? ws_->best.u[i] : ws_->work[i].u;
     solution->z[i] = z;
     solution->u[i] = ws_->work[i].has_children ? u : InputVector::Zero();
     for (int k = ws_->work[i].soft_begin; k < ws_->work[i].soft_end; ++k)
-      solution->slack[k] = i > 0 ? std::max(0.0, use_best ? ws_->best.s[k] : ws_->soft[k].s) : 0.0;
+      solution->slack[k] = i > 0 ? std::max(0.0, use_best ? ws_->best.s[k] : ws_->soft.s[k]) : 0.0;
   }
   solution->z[0] = qp.z0;
   if (use_best && summary.status == TreeQpStatus::kMaxIterations) {

@@ -19,6 +19,16 @@ struct OrientedBox {
   std::array<Vec2, 4> Corners() const;  // front-left, rear-left, rear-right, front-right
 };
 
+// A box's corners (as OrientedBox::Corners) and its unit axes (along the heading, and to its
+// left), computed once: a box that meets many others (the planner's ego at a node, an agent
+// at a forecast step) pays its trigonometry once.
+struct BoxFrame {
+  Vec2 center;
+  std::array<Vec2, 4> corners;
+  Vec2 axes[2];
+  static BoxFrame Of(const OrientedBox& box);
+};
+
 // Separating-axis overlap test (touching counts as overlap).
 bool BoxesOverlap(const OrientedBox& a, const OrientedBox& b);
 // Euclidean gap between two boxes; 0 when they overlap.
@@ -32,6 +42,8 @@ struct BoxSeparation {
   Vec2 normal{1.0, 0.0};  // unit, from b towards a
 };
 BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b);
+// The same on frames (bit for bit the same result as on the boxes).
+BoxSeparation SeparateBoxes(const BoxFrame& a, const BoxFrame& b);
 
 // Distance from point p to segment [a, b].
 double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b);

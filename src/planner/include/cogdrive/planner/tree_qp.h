@@ -23,7 +23,9 @@
 // Cost: O(N) per Newton step for N nodes; memory is allocated once per tree shape and reused
 // (std::vector capacity), so solving every replanning cycle does not allocate. A node whose
 // soft rows touch at most four state columns (the planner's touch x, y, v, heading) keeps
-// them as 4-vectors: each row costs a 4x4 rank-1 update, not 6x6.
+// them as 4-vectors: each row costs a 4x4 rank-1 update, not 6x6. The rows' own work (every
+// division included) runs as array expressions over all rows at once, and the step to the
+// boundary multiplies by reciprocals of the slacks and duals taken once per iteration.
 // Start: the primal hint (else a zero-input rollout); slacks at least min_initial_slack from
 // their bounds; duals on the central path t * y = initial_mu. The solver keeps the iterate
 // with the smallest scaled KKT error and returns it (kMaxIterations, message "stalled" or
