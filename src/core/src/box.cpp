@@ -28,34 +28,42 @@ std::array<Vec2, 4> OrientedBox::Corners() const {
 
 BoxFrame BoxFrame::Of(const OrientedBox& box) {
   const Vec2 f{std::cos(box.heading), std::sin(box.heading)}, l{-f.y, f.x};
-  const Vec2 a = 0.5 * box.length_m * f, b = 0.5 * box.width_m * l;
-  return {box.center, {box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}};
+  const double hl = 0.5 * box.length_m, hw = 0.5 * box.width_m;
+  const Vec2 a = hl * f, b = hw * l;
+  return {box.center, {box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}, hl, hw};
 }
 
 namespace {
-// Separating-axis test; with `depth`, the least overlap (push a along +normal to separate).
+// Separating-axis test on the four box axes; with `depth`, the least overlap (push a along
+// +normal to separate). A box's extent along a unit axis n is its centre's +- (half length
+// |f.n| + half width |l.n|).
 bool Overlap(const BoxFrame& fa, const BoxFrame& fb, double* depth, Vec2* normal) {
   double best = kInfinity;
+  const Vec2 d = fa.center - fb.center;
   for (const BoxFrame* frame : {&fa, &fb})
     for (const Vec2& axis : frame->axes) {
-      double amin = kInfinity, amax = -kInfinity, bmin = kInfinity, bmax = -kInfinity;
-      for (const Vec2& p : fa.corners) {
-        const double d = Dot(p, axis);
-        amin = std::min(amin, d), amax = std::max(amax, d);
-      }
-      for (const Vec2& p : fb.corners) {
-        const double d = Dot(p, axis);
-        bmin = std::min(bmin, d), bmax = std::max(bmax, d);
-      }
-      if (amax < bmin || bmax < amin) return false;
+      const double ra = fa.half_length * std::abs(Dot(fa.axes[0], axis)) + fa.half_width * std::abs(Dot(fa.axes[1], axis));
+      const double rb = fb.half_length * std::abs(Dot(fb.axes[0], axis)) + fb.half_width * std::abs(Dot(fb.axes[1], axis));
+      const double c = Dot(d, axis);  // a's centre less b's along the axis
+      const double push_pos = rb + ra - c, push_neg = ra + rb + c;  // b_max - a_min, a_max - b_min
+      if (push_pos < 0 || push_neg < 0) return false;
       if (depth) {
-        const double push_pos = bmax - amin, push_neg = amax - bmin;
         if (push_pos < best) best = push_pos, *normal = axis;
         if (push_neg < best) best = push_neg, *normal = -1.0 * axis;
       }
     }
   if (depth) *depth = best;
   return true;
+}
+
+// Closest point of box `to` to point p (outside it), as p less that point: p in the box's
+// own frame, clamped to its half extents.
+Vec2 FromBox(Vec2 p, const BoxFrame& to) {
+  const Vec2 d = p - to.center;
+  const double u = Dot(d, to.axes[0]), v = Dot(d, to.axes[1]);
+  const double eu = u - std::clamp(u, -to.half_length, to.half_length);
+  const double ev = v - std::clamp(v, -to.half_width, to.half_width);
+  return eu * to.axes[0] + ev * to.axes[1];
 }
 }  // namespace
 
@@ -73,29 +81,26 @@ BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b) {
 }
 
 BoxSeparation SeparateBoxes(const BoxFrame& fa, const BoxFrame& fb) {
-  const auto &ca = fa.corners, &cb = fb.corners;
   BoxSeparation out;
   double depth = 0.0;
   if (Overlap(fa, fb, &depth, &out.normal)) {
     out.distance = -depth;
     return out;
   }
+  // Disjoint: the closest pair has a corner of one box, so the gap is the smallest distance
+  // from a corner of either box to the other box (pa - pb: from b's point to a's).
   double d2 = kInfinity;
-  Vec2 pa, pb;
-  for (int i = 0; i < 4; ++i)
-    for (int j = 0; j < 4; ++j) {
-      const Vec2 qb = ClosestOnSegment(ca[i], cb[j], cb[(j + 1) % 4]);
-      const Vec2 e1 = ca[i] - qb;
-      const double d1 = Dot(e1, e1);
-      if (d1 < d2) d2 = d1, pa = ca[i], pb = qb;
-      const Vec2 qa = ClosestOnSegment(cb[i], ca[j], ca[(j + 1) % 4]);
-      const Vec2 e2 = qa - cb[i];
-      const double dd = Dot(e2, e2);
-      if (dd < d2) d2 = dd, pa = qa, pb = cb[i];
-    }
+  Vec2 n{0.0, 0.0};
+  for (int i = 0; i < 4; ++i) {
+    const Vec2 ea = FromBox(fa.corners[i], fb);  // a's corner less b's closest point
+    const double da = Dot(ea, ea);
+    if (da < d2) d2 = da, n = ea;
+    const Vec2 eb = FromBox(fb.corners[i], fa);  // b's corner less a's closest point
+    const double db = Dot(eb, eb);
+    if (db < d2) d2 = db, n = -1.0 * eb;
+  }
   out.distance = std::sqrt(d2);
-  const Vec2 n = pa - pb;
-  const double len = Norm(n);
+  const double len = out.distance;
   out.normal = len > 1e-12 ? (1.0 / len) * n
                            : (1.0 / std::max(Norm(fa.center - fb.center), 1e-12)) * (fa.center - fb.center);
   return out;

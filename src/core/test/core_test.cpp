@@ -1,7 +1,11 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <random>
 
+#include "cogdrive/core/box.h"
 #include "cogdrive/core/error.h"
 #include "cogdrive/core/file_util.h"
 #include "cogdrive/core/geometry.h"
@@ -21,6 +25,65 @@ TEST(Geometry, WrapAngleAndPoseFrames) {
   const Vec2 back = pose.ToParent({0, 1});  // 1 m to its left = -x
   EXPECT_NEAR(back.x, 9.0, 1e-12);
   EXPECT_NEAR(back.y, 5.0, 1e-12);
+}
+
+// An independent reference for SeparateBoxes: the gap as the smallest distance between a
+// corner and an edge segment (both ways, 32 pairs), the overlap as the least push along the
+// four axes from the corners' projections.
+double ReferenceGap(const OrientedBox& a, const OrientedBox& b) {
+  const auto ca = a.Corners(), cb = b.Corners();
+  double d = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      d = std::min(d, PointSegmentDistance(ca[i], cb[j], cb[(j + 1) % 4]));
+      d = std::min(d, PointSegmentDistance(cb[i], ca[j], ca[(j + 1) % 4]));
+    }
+  return d;
+}
+double ReferenceDepth(const OrientedBox& a, const OrientedBox& b) {
+  const auto ca = a.Corners(), cb = b.Corners();
+  double best = std::numeric_limits<double>::infinity();
+  for (double h : {a.heading, b.heading})
+    for (double t : {h, h + kPi / 2}) {
+      const Vec2 n{std::cos(t), std::sin(t)};
+      double amin = 1e300, amax = -1e300, bmin = 1e300, bmax = -1e300;
+      for (const Vec2& c : ca) amin = std::min(amin, Dot(c, n)), amax = std::max(amax, Dot(c, n));
+      for (const Vec2& c : cb) bmin = std::min(bmin, Dot(c, n)), bmax = std::max(bmax, Dot(c, n));
+      if (amax < bmin || bmax < amin) return 0.0;  // separated along n
+      best = std::min({best, bmax - amin, amax - bmin});
+    }
+  return best;
+}
+
+// Random pairs of car-sized boxes, disjoint and overlapping: the gap and the depth agree with
+// the references, and moving a along the normal by the signed distance makes them touch.
+TEST(Box, SeparationAgreesWithCornerEdgeReference) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> pos(-8, 8), heading(-kPi, kPi), size(0.5, 5.0);
+  int disjoint = 0, overlapping = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const OrientedBox a{{pos(rng), pos(rng)}, heading(rng), size(rng), size(rng)};
+    const OrientedBox b{{pos(rng), pos(rng)}, heading(rng), size(rng), size(rng)};
+    const BoxSeparation s = SeparateBoxes(a, b);
+    const BoxSeparation sf = SeparateBoxes(BoxFrame::Of(a), BoxFrame::Of(b));
+    ASSERT_EQ(s.distance, sf.distance);
+    ASSERT_NEAR(Norm(s.normal), 1.0, 1e-12);
+    if (s.distance > 0) {
+      ++disjoint;
+      ASSERT_FALSE(BoxesOverlap(a, b));
+      ASSERT_NEAR(s.distance, ReferenceGap(a, b), 1e-9) << "trial " << trial;
+    } else {
+      ++overlapping;
+      ASSERT_TRUE(BoxesOverlap(a, b));
+      ASSERT_NEAR(-s.distance, ReferenceDepth(a, b), 1e-9) << "trial " << trial;
+    }
+    // a moved by -distance along the normal (towards b when apart, out of b when
+    // overlapping) just touches b.
+    const OrientedBox moved{a.center - s.distance * s.normal, a.heading, a.length_m, a.width_m};
+    ASSERT_NEAR(SeparateBoxes(moved, b).distance, 0.0, 1e-9) << "trial " << trial;
+  }
+  EXPECT_GT(disjoint, 1000);
+  EXPECT_GT(overlapping, 300);
 }
 
 TEST(Scenario, ObjectTypeNamesRoundTrip) {

@@ -209,12 +209,16 @@ struct Planner::Impl {
   // followers excused; a standing ego excused after the branching time, or throughout when
   // it is at rest now, or in the planned stop when stop_standing_excuse is set
   // (Responsibility in safety.h; PlannerOptions::stop_standing_excuse).
-  bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
+  // `forward`: the unit vector of zi's heading (cos, sin).
+  bool Responsible(const StateVector& zi, Vec2 forward, const AgentBox& ab, int step) const {
     if (ab.yields) return false;
     const bool stopped_excuse = step > nb || z_init[kV] < opt.responsibility.stopped_speed_mps ||
                                 (stopping && opt.stop_standing_excuse);
-    return EgoResponsible({zi[kX], zi[kY]}, zi[kPsi], zi[kV], opt.geometry.length_m, ab.box.center,
-                          ab.box.heading, ab.speed, opt.responsibility, stopped_excuse);
+    return EgoResponsible({zi[kX], zi[kY]}, forward, zi[kV], opt.geometry.length_m, ab.box.center,
+                          ab.speed, opt.responsibility, stopped_excuse);
+  }
+  bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
+    return Responsible(zi, {std::cos(zi[kPsi]), std::sin(zi[kPsi])}, ab, step);
   }
 
   // Gap between the ego's box at (x, y, psi) and agent box ab, or +inf when the centres are

@@ -14,8 +14,18 @@ bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double eg
   if (stopped_excuse && rule.excuse_stopped_ego && ego_v < rule.stopped_speed_mps) return false;
   if (agent_speed_mps < rule.moving_speed_mps) return true;
   if (!rule.excuse_followers) return true;
+  return EgoResponsible(ego_center, {std::cos(ego_heading), std::sin(ego_heading)}, ego_v, ego_length_m,
+                        agent_center, agent_speed_mps, rule, stopped_excuse);
+}
+
+bool EgoResponsible(Vec2 ego_center, Vec2 ego_forward, double ego_v, double ego_length_m,
+                    Vec2 agent_center, double agent_speed_mps, const Responsibility& rule,
+                    bool stopped_excuse) {
+  if (stopped_excuse && rule.excuse_stopped_ego && ego_v < rule.stopped_speed_mps) return false;
+  if (agent_speed_mps < rule.moving_speed_mps) return true;
+  if (!rule.excuse_followers) return true;
   const Vec2 d = agent_center - ego_center;
-  const double along = d.x * std::cos(ego_heading) + d.y * std::sin(ego_heading);
+  const double along = d.x * ego_forward.x + d.y * ego_forward.y;
   return along >= -0.25 * ego_length_m;
 }
 

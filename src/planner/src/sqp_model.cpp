@@ -360,7 +360,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
           if (moving_only && ab.speed < opt.responsibility.moving_speed_mps) continue;
           if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m > activation_m)
             continue;
-          if (!Responsible(zp, ab, step)) continue;
+          if (!Responsible(zp, ego_box.axes[0], ab, step)) continue;
           const BoxSeparation sep = SeparateBoxes(ego_box, ab.frame);
           if (sep.distance - opt.clearance_m > activation_m) continue;
           const Vec2 A = sep.normal;

@@ -329,6 +329,12 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
     }
     w.u = v.tail<kNu>();
     if (i > 0) w.z = v.head<kNx>();
+    // Inactive bounds (infinite, or of a variable that does not exist) become 0: the masked
+    // residuals stay finite (inf * 0 would be NaN).
+    for (int j = 0; j < kNx + kNu; ++j) {
+      if (w.act_lo[j] == 0) w.lo[j] = 0;
+      if (w.act_up[j] == 0) w.up[j] = 0;
+    }
     w.soft_begin = k;
     for (const SoftRow& row : node.soft) {
       sa.g4[k] = w.compact ? Eigen::Vector4d(row.g[w.cols[0]], row.g[w.cols[1]], row.g[w.cols[2]], row.g[w.cols[3]])
@@ -380,13 +386,10 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
     Vec8 v;
     v.head<kNx>() = w.z;
     v.tail<kNu>() = w.u;
-    // Inactive entries: act = 0 and t = 1, y = 0 stay untouched, so the masks suffice.
+    // Inactive entries: act = 0 and t = 1, y = 0 stay untouched, and their bounds were set
+    // to 0 (Initialize), so the masks suffice.
     w.rpl = (w.lo - v + w.tl).cwiseProduct(w.act_lo);
     w.rpu = (v + w.tu - w.up).cwiseProduct(w.act_up);
-    for (int j = 0; j < kNx + kNu; ++j) {  // inf * 0 = NaN for infinite bounds
-      if (w.act_lo[j] == 0) w.rpl[j] = 0;
-      if (w.act_up[j] == 0) w.rpu[j] = 0;
-    }
     rp = std::max({rp, w.rpl.lpNorm<Eigen::Infinity>(), w.rpu.lpNorm<Eigen::Infinity>()});
     const Vec8 ybox = w.yu.cwiseProduct(w.act_up) - w.yl.cwiseProduct(w.act_lo);
     w.rdz += ybox.head<kNx>();

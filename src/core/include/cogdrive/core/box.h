@@ -26,6 +26,7 @@ struct BoxFrame {
   Vec2 center;
   std::array<Vec2, 4> corners;
   Vec2 axes[2];
+  double half_length = 0.0, half_width = 0.0;
   static BoxFrame Of(const OrientedBox& box);
 };
 
@@ -42,7 +43,9 @@ struct BoxSeparation {
   Vec2 normal{1.0, 0.0};  // unit, from b towards a
 };
 BoxSeparation SeparateBoxes(const OrientedBox& a, const OrientedBox& b);
-// The same on frames (bit for bit the same result as on the boxes).
+// The same on frames (bit for bit the same result as on the boxes). Overlap: the four box
+// axes' extents from the half sizes; disjoint boxes: the nearest of the eight corners to the
+// other box, each in that box's own frame (no division, no trigonometry).
 BoxSeparation SeparateBoxes(const BoxFrame& a, const BoxFrame& b);
 
 // Distance from point p to segment [a, b].

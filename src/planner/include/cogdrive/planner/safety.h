@@ -136,6 +136,10 @@ std::vector<Contact> Contacts(const JointForecast& forecast, const EgoState& ego
 bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
                     Vec2 agent_center, double agent_heading, double agent_speed_mps,
                     const Responsibility& rule, bool stopped_excuse);
+// The same with the ego's heading as its unit vector (cos, sin), for a caller that has it.
+bool EgoResponsible(Vec2 ego_center, Vec2 ego_forward, double ego_v, double ego_length_m,
+                    Vec2 agent_center, double agent_speed_mps, const Responsibility& rule,
+                    bool stopped_excuse);
 
 // The agent's box of a forecast state and its speed there (finite difference over the
 // forecast's neighbouring steps), m/s.
