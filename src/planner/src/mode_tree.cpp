@@ -11,6 +11,7 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
   agent_boxes.resize(static_cast<size_t>(M) * K * (N + 1));
   for (int a = 0; a < M; ++a) {
     const AgentForecastTrack& track = f.agents[a];
+    const double reach = 0.5 * std::hypot(track.length_m, track.width_m);
     for (int k = 0; k < K; ++k) {
       const ForecastState held = f.At(a, k, opt.back_off_hold_s);
       for (int n = 0; n <= N; ++n) {
@@ -23,7 +24,7 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.frame = BoxFrame::Of(ab.box);
-        ab.reach = 0.5 * std::hypot(track.length_m, track.width_m);
+        ab.reach = reach;
         ab.speed = view.standing ? 0.0 : ForecastSpeed(f, a, k, n * opt.dt_s);
         ab.cov_xx = sc.cov_xx;
         ab.cov_xy = sc.cov_xy;
