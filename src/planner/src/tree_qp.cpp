@@ -183,9 +183,12 @@ struct SoftArrays {
   std::vector<Eigen::Vector4d> g4;  // the row on NodeWork::cols (compact nodes)
   Eigen::ArrayXd h, penalty, s, t1, y1, y2, ds, dt1, dy1, dy2, ads, adt1, ady1, ady2;
   Eigen::ArrayXd rp1, inv_t1, inv_s, inv_y1, inv_y2, w1, w2, inv12, omega, beta1, gamma, rc2, gd, coef;
+  // Rows [0, size) are in use; the arrays keep their largest size (an Eigen resize to another
+  // size reallocates), so a solve allocates only when a QP has more rows than any before.
   int size = 0;
   void Resize(int n) {
     size = n;
+    if (n <= static_cast<int>(h.size())) return;
     g4.resize(n);
     for (Eigen::ArrayXd* a : {&h, &penalty, &s, &t1, &y1, &y2, &ds, &dt1, &dy1, &dy2, &ads, &adt1,
                               &ady1, &ady2, &rp1, &inv_t1, &inv_s, &inv_y1, &inv_y2, &w1, &w2, &inv12, &omega, &beta1,
@@ -696,7 +699,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
   ws_->best.error = kInf;
   ws_->best.z.resize(n);
   ws_->best.u.resize(n);
-  ws_->best.s.resize(ws_->soft.size);
+  if (ws_->best.s.size() < ws_->soft.size) ws_->best.s.resize(ws_->soft.h.size());  // keeps its largest size
   std::vector<double>& history = ws_->stall_history;
   history.clear();
   summary.status = TreeQpStatus::kMaxIterations;
@@ -730,7 +733,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
         ws_->best.z[i] = ws_->work[i].z;
         ws_->best.u[i] = ws_->work[i].u;
       }
-      ws_->best.s = ws_->soft.s;
+      ws_->best.s.head(ws_->soft.size) = ws_->soft.s.head(ws_->soft.size);
     }
     history.push_back(ws_->best.error);
     const int window = options_.stall_iterations;
