@@ -81,13 +81,13 @@ double Objective(const TreeQp& qp, const TreeQpSolution& x) {
 
 double MaxViolation(const TreeQp& qp, const TreeQpSolution& x) {
   const std::vector<char> has_children = qp.HasChildren();
-  double v = (x.z[0] - qp.z0).lpNorm<Eigen::Infinity>();
+  double v = (x.z[0] - qp.z0).template lpNorm<Eigen::Infinity>();
   size_t k = 0;
   for (size_t i = 0; i < qp.nodes.size(); ++i) {
     const TreeQpNode& n = qp.nodes[i];
     if (i > 0) {
       const int p = n.parent;
-      v = std::max(v, (x.z[i] - n.A * x.z[p] - n.B * x.u[p] - n.c).lpNorm<Eigen::Infinity>());
+      v = std::max(v, (x.z[i] - n.A * x.z[p] - n.B * x.u[p] - n.c).template lpNorm<Eigen::Infinity>());
       v = std::max(v, (n.z_lower - x.z[i]).maxCoeff());
       v = std::max(v, (x.z[i] - n.z_upper).maxCoeff());
     }
@@ -148,14 +148,17 @@ bool TreeQpOptions::IsValid(std::string* why) const {
 // ----------------------------------------------------------------------------- solver
 
 namespace {
-using Vec8 = Eigen::Matrix<double, kNx + kNu, 1>;
+// NB: the box entries kept, the last NB of v = (z, u) (Core).
+template <int NB>
 struct NodeWork {
+  using VecB = Eigen::Matrix<double, NB, 1>;
   StateVector z, dz, lam, res, rdz;
   InputVector u, du, rdu;
-  // Boxes on v = (z, u): slacks t, duals y, masks (1 = finite bound), steps.
-  Vec8 lo, up, act_lo, act_up, tl, yl, tu, yu, dtl, dyl, dtu, dyu, adtl, adyl, adtu, adyu;
+  // Boxes on the last NB entries of v = (z, u): slacks t, duals y, masks (1 = finite
+  // bound), steps.
+  VecB lo, up, act_lo, act_up, tl, yl, tu, yu, dtl, dyl, dtu, dyu, adtl, adyl, adtu, adyu;
   // wl = yl / tl, inv_tl = 1 / tl, inv_yl = 1 / yl (0 where masked; Factor).
-  Vec8 rpl, rpu, wl, wu, inv_tl, inv_tu, inv_yl, inv_yu;
+  VecB rpl, rpu, wl, wu, inv_tl, inv_tu, inv_yl, inv_yu;
   // Riccati factor and accumulators.
   StateMatrix Qt, P, Hzz;
   InputMatrix Huu, Huu_inv;
@@ -208,7 +211,13 @@ struct BestPoint {
 }  // namespace
 
 struct TreeQpSolver::Workspace {
-  std::vector<NodeWork> work;
+  std::vector<NodeWork<8>> work8;
+  std::vector<NodeWork<4>> work4;
+  template <int NB>
+  std::vector<NodeWork<NB>>& Work() {
+    if constexpr (NB == 8) return work8;
+    else return work4;
+  }
   SoftArrays soft;
   // Rows [rows_begin, soft.size) belong to nodes > 0; the root's rows (before) are ignored.
   int rows_begin = 0;
@@ -254,15 +263,6 @@ inline double StepLimit(const Eigen::ArrayXd& inv_x, const Eigen::ArrayXd& dx, i
   return 1.0 / std::max(1.0, (-dx.segment(b, n) * inv_x.segment(b, n)).maxCoeff());
 }
 
-// Largest step in (0, 1] keeping x + alpha dx >= 0 (entries with dx >= 0 do not limit).
-template <typename V>
-inline double StepLimit(const V& x, const V& dx) {
-  double alpha = 1.0;
-  for (int j = 0; j < x.size(); ++j)
-    if (dx[j] < 0) alpha = std::min(alpha, -x[j] / dx[j]);
-  return alpha;
-}
-
 // Inverse of a symmetric positive definite 2x2 matrix; false when it is not.
 inline bool InvertSpd2(const InputMatrix& h, InputMatrix* inv) {
   const double a = h(0, 0), b = 0.5 * (h(0, 1) + h(1, 0)), d = h(1, 1);
@@ -274,9 +274,31 @@ inline bool InvertSpd2(const InputMatrix& h, InputMatrix* inv) {
 
 }  // namespace
 
-void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
+template <int NB>
+struct TreeQpSolver::Core {
+  using VecB = Eigen::Matrix<double, NB, 1>;
+  using NodeWorkB = NodeWork<NB>;
+  static constexpr int O = kNx + kNu - NB;  // the first box entry of v = (z, u)
+  static constexpr int NZ = kNx - O;        // box entries in z (its last NZ)
+  static_assert(NZ >= 0 && NZ <= kNx, "the box entries include the whole input");
+  Workspace* ws_;
+  const TreeQpOptions& options_;
+  std::vector<NodeWorkB>& work;
+
+  TreeQpSummary Solve(const TreeQp& qp, TreeQpSolution* solution, const TreeQpSolution* initial);
+  void Initialize(const TreeQp& qp, const TreeQpSolution* initial);
+  // Residuals; returns mu. Fills primal/dual residual norms.
+  double ComputeResiduals(const TreeQp& qp, double* primal, double* dual);
+  bool Factor(const TreeQp& qp);
+  // Solves the Newton system for complementarity targets (t*y - sigma_mu [+ affine term]).
+  void SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector);
+  double MaxStep() const;
+};
+
+template <int NB>
+void TreeQpSolver::Core<NB>::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
   const size_t n = qp.nodes.size();
-  ws_->work.resize(n);
+  work.resize(n);
   const std::vector<char> has_children = qp.HasChildren();
   const bool use_initial = initial && initial->z.size() == n && initial->u.size() == n;
   const double t0 = options_.min_initial_slack;
@@ -290,7 +312,7 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
   int k = 0;
   for (size_t i = 0; i < n; ++i) {
     const TreeQpNode& node = qp.nodes[i];
-    NodeWork& w = ws_->work[i];
+    NodeWorkB& w = work[i];
     w.has_children = has_children[i];
     w.compact = CompactColumns(node, w.cols);
     // Primal start: the hint, else a rollout of the dynamics with zero input.
@@ -300,21 +322,21 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
     } else {
       w.u.setZero();
       w.z = i == 0 ? qp.z0
-                   : StateVector(node.A * ws_->work[node.parent].z + node.B * ws_->work[node.parent].u +
+                   : StateVector(node.A * work[node.parent].z + node.B * work[node.parent].u +
                                  node.c);
     }
     if (i == 0) w.z = qp.z0;
     w.lam.setZero();
     // Boxes (ignored at the root and for the input of leaves).
-    w.lo.head<kNx>() = node.z_lower;
-    w.up.head<kNx>() = node.z_upper;
-    w.lo.tail<kNu>() = node.u_lower;
-    w.up.tail<kNu>() = node.u_upper;
-    Vec8 v;
-    v.head<kNx>() = w.z;
-    v.tail<kNu>() = w.u;
-    for (int j = 0; j < kNx + kNu; ++j) {
-      const bool var_exists = (j < kNx) ? i > 0 : w.has_children;
+    w.lo.template head<NZ>() = node.z_lower.template tail<NZ>();
+    w.up.template head<NZ>() = node.z_upper.template tail<NZ>();
+    w.lo.template tail<kNu>() = node.u_lower;
+    w.up.template tail<kNu>() = node.u_upper;
+    VecB v;
+    v.template head<NZ>() = w.z.template tail<NZ>();
+    v.template tail<kNu>() = w.u;
+    for (int j = 0; j < NB; ++j) {
+      const bool var_exists = (j < NZ) ? i > 0 : w.has_children;
       w.act_lo[j] = (var_exists && std::isfinite(w.lo[j])) ? 1.0 : 0.0;
       w.act_up[j] = (var_exists && std::isfinite(w.up[j])) ? 1.0 : 0.0;
       // Start strictly inside the box when both bounds exist.
@@ -330,11 +352,11 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
       w.yu[j] = w.act_up[j] * std::min(1.0, mu0 / w.tu[j]);
       ws_->num_complementarity += static_cast<int>(w.act_lo[j] + w.act_up[j]);
     }
-    w.u = v.tail<kNu>();
-    if (i > 0) w.z = v.head<kNx>();
+    w.u = v.template tail<kNu>();
+    if (i > 0) w.z.template tail<NZ>() = v.template head<NZ>();
     // Inactive bounds (infinite, or of a variable that does not exist) become 0: the masked
     // residuals stay finite (inf * 0 would be NaN).
-    for (int j = 0; j < kNx + kNu; ++j) {
+    for (int j = 0; j < NB; ++j) {
       if (w.act_lo[j] == 0) w.lo[j] = 0;
       if (w.act_up[j] == 0) w.up[j] = 0;
     }
@@ -361,22 +383,23 @@ void TreeQpSolver::Initialize(const TreeQp& qp, const TreeQpSolution* initial) {
   }
 }
 
-double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* dual) {
+template <int NB>
+double TreeQpSolver::Core<NB>::ComputeResiduals(const TreeQp& qp, double* primal, double* dual) {
   const size_t n = qp.nodes.size();
   double rp = 0.0, rd = 0.0, comp = 0.0;
   for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = ws_->work[i];
+    NodeWorkB& w = work[i];
     const TreeQpNode& node = qp.nodes[i];
     // Dynamics residual res = z - A z_p - B u_p - c (root: z - z0).
     if (i == 0) {
       w.res = w.z - qp.z0;
     } else {
-      const NodeWork& p = ws_->work[node.parent];
+      const NodeWorkB& p = work[node.parent];
       w.res = w.z - node.c;
       w.res.noalias() -= node.A * p.z;
       w.res.noalias() -= node.B * p.u;
     }
-    rp = std::max(rp, w.res.lpNorm<Eigen::Infinity>());
+    rp = std::max(rp, w.res.template lpNorm<Eigen::Infinity>());
     // Gradient without the equality multipliers.
     w.rdz = node.q;
     w.rdz.noalias() += node.Q * w.z;
@@ -386,17 +409,17 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
     } else {
       w.rdu.setZero();
     }
-    Vec8 v;
-    v.head<kNx>() = w.z;
-    v.tail<kNu>() = w.u;
+    VecB v;
+    v.template head<NZ>() = w.z.template tail<NZ>();
+    v.template tail<kNu>() = w.u;
     // Inactive entries: act = 0 and t = 1, y = 0 stay untouched, and their bounds were set
     // to 0 (Initialize), so the masks suffice.
     w.rpl = (w.lo - v + w.tl).cwiseProduct(w.act_lo);
     w.rpu = (v + w.tu - w.up).cwiseProduct(w.act_up);
-    rp = std::max({rp, w.rpl.lpNorm<Eigen::Infinity>(), w.rpu.lpNorm<Eigen::Infinity>()});
-    const Vec8 ybox = w.yu.cwiseProduct(w.act_up) - w.yl.cwiseProduct(w.act_lo);
-    w.rdz += ybox.head<kNx>();
-    w.rdu += ybox.tail<kNu>();
+    rp = std::max({rp, w.rpl.template lpNorm<Eigen::Infinity>(), w.rpu.template lpNorm<Eigen::Infinity>()});
+    const VecB ybox = w.yu.cwiseProduct(w.act_up) - w.yl.cwiseProduct(w.act_lo);
+    w.rdz.template tail<NZ>() += ybox.template head<NZ>();
+    w.rdu += ybox.template tail<kNu>();
     comp += w.tl.cwiseProduct(w.yl).dot(w.act_lo) + w.tu.cwiseProduct(w.yu).dot(w.act_up);
     if (i == 0) continue;
     // Soft rows: rp1 = g' z - s - h + t1, and their multipliers' share g y1 of the gradient.
@@ -436,27 +459,28 @@ double TreeQpSolver::ComputeResiduals(const TreeQp& qp, double* primal, double* 
   // gradient vanishes (leaves to root: lam_i = -rdz_i + sum_children A' lam_c); what remains
   // is the u-rows' residual rdu_i - sum_children B' lam_c (and the slack rows above).
   for (size_t i = 0; i < n; ++i) {
-    ws_->work[i].lam = -ws_->work[i].rdz;
-    ws_->work[i].gu = ws_->work[i].rdu;  // scratch
+    work[i].lam = -work[i].rdz;
+    work[i].gu = work[i].rdu;  // scratch
   }
   for (size_t i = n - 1; i >= 1; --i) {
     const TreeQpNode& node = qp.nodes[i];
-    NodeWork& p = ws_->work[node.parent];
-    p.lam.noalias() += node.A.transpose() * ws_->work[i].lam;
-    p.gu.noalias() -= node.B.transpose() * ws_->work[i].lam;
+    NodeWorkB& p = work[node.parent];
+    p.lam.noalias() += node.A.transpose() * work[i].lam;
+    p.gu.noalias() -= node.B.transpose() * work[i].lam;
   }
   for (size_t i = 0; i < n; ++i)
-    if (ws_->work[i].has_children) rd = std::max(rd, ws_->work[i].gu.lpNorm<Eigen::Infinity>());
+    if (work[i].has_children) rd = std::max(rd, work[i].gu.template lpNorm<Eigen::Infinity>());
   *primal = rp;
   *dual = rd;
   return ws_->num_complementarity > 0 ? comp / ws_->num_complementarity : 0.0;
 }
 
-bool TreeQpSolver::Factor(const TreeQp& qp) {
+template <int NB>
+bool TreeQpSolver::Core<NB>::Factor(const TreeQp& qp) {
   const size_t n = qp.nodes.size();
   // A node's accumulators (Hzz, Huz, Huu) are set by its first child processed (children
   // come after their parent, and are processed first), added to by the others.
-  for (size_t i = 0; i < n; ++i) ws_->work[i].accumulated = false;
+  for (size_t i = 0; i < n; ++i) work[i].accumulated = false;
   // The soft rows' condensed weights: eliminating s, t1 and their duals leaves
   // omega = w1 w2 / (w1 + w2) on g g' (rows of nodes > 0).
   SoftArrays& sa = ws_->soft;
@@ -474,7 +498,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
     }
   }
   for (size_t ii = n; ii-- > 0;) {
-    NodeWork& w = ws_->work[ii];
+    NodeWorkB& w = work[ii];
     const TreeQpNode& node = qp.nodes[ii];
     w.inv_tl = w.tl.cwiseInverse().cwiseProduct(w.act_lo);
     w.inv_tu = w.tu.cwiseInverse().cwiseProduct(w.act_up);
@@ -482,9 +506,9 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
     w.wu = w.yu.cwiseProduct(w.inv_tu);
     w.inv_yl = (w.act_lo.array() > 0).select(w.yl.array().inverse(), 0.0);
     w.inv_yu = (w.act_up.array() > 0).select(w.yu.array().inverse(), 0.0);
-    const Vec8 wbox = w.wl + w.wu;
+    const VecB wbox = w.wl + w.wu;
     w.Qt = node.Q;
-    w.Qt.diagonal() += wbox.head<kNx>();
+    w.Qt.diagonal().template tail<NZ>() += wbox.template head<NZ>();
     const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
     if (ii > 0 && m > 0) {
       // sum_k omega_k g_k g_k'
@@ -506,7 +530,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
       w.Hzz = w.Qt;
     if (w.has_children) {
       w.Huu += node.R;
-      w.Huu.diagonal() += wbox.tail<kNu>();
+      w.Huu.diagonal() += wbox.template tail<kNu>();
       if (!InvertSpd2(w.Huu, &w.Huu_inv)) return false;
       w.K.noalias() = -w.Huu_inv * w.Huz;
       w.P = w.Hzz;
@@ -517,7 +541,7 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
     w.P = 0.5 * (w.P + w.P.transpose()).eval();
     if (!w.P.allFinite()) return false;
     if (ii > 0) {
-      NodeWork& p = ws_->work[node.parent];
+      NodeWorkB& p = work[node.parent];
       StateMatrix PA;
       PA.noalias() = w.P * node.A;
       ControlMatrix PB;
@@ -537,12 +561,13 @@ bool TreeQpSolver::Factor(const TreeQp& qp) {
   return true;
 }
 
-void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector) {
+template <int NB>
+void TreeQpSolver::Core<NB>::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector) {
   const size_t n = qp.nodes.size();
   // Condensed right-hand sides and backward pass.
   for (size_t i = 0; i < n; ++i) {
-    ws_->work[i].gz.setZero();
-    ws_->work[i].gu.setZero();
+    work[i].gz.setZero();
+    work[i].gu.setZero();
   }
   // Soft rows (nodes > 0): complementarity residuals r_c1 = t1 y1 - sigma mu, r_c2 = s y2 -
   // sigma mu (+ the affine steps' products); beta1 = (y1 r_p1 - r_c1) / t1, gamma = -(penalty -
@@ -563,23 +588,24 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     seg(sa.coef) = seg(sa.beta1) - seg(sa.w1) * seg(sa.gamma) * seg(sa.inv12);
   }
   for (size_t ii = n; ii-- > 0;) {
-    NodeWork& w = ws_->work[ii];
+    NodeWorkB& w = work[ii];
     const TreeQpNode& node = qp.nodes[ii];
     // Complementarity residuals r_c = t y (+ dt_aff dy_aff) - sigma mu; beta = (y r_p - r_c)/t.
-    Vec8 rcl = w.tl.cwiseProduct(w.yl) - Vec8::Constant(sigma_mu);
-    Vec8 rcu = w.tu.cwiseProduct(w.yu) - Vec8::Constant(sigma_mu);
+    VecB rcl = w.tl.cwiseProduct(w.yl) - VecB::Constant(sigma_mu);
+    VecB rcu = w.tu.cwiseProduct(w.yu) - VecB::Constant(sigma_mu);
     if (corrector) {
       rcl += w.adtl.cwiseProduct(w.adyl);
       rcu += w.adtu.cwiseProduct(w.adyu);
     }
-    const Vec8 bl = (w.yl.cwiseProduct(w.rpl) - rcl).cwiseProduct(w.inv_tl);
-    const Vec8 bu = (w.yu.cwiseProduct(w.rpu) - rcu).cwiseProduct(w.inv_tu);
+    const VecB bl = (w.yl.cwiseProduct(w.rpl) - rcl).cwiseProduct(w.inv_tl);
+    const VecB bu = (w.yu.cwiseProduct(w.rpu) - rcu).cwiseProduct(w.inv_tu);
     // Stored for the recovery of the box steps.
     w.dtl = bl;
     w.dtu = bu;
-    const Vec8 box = bu - bl;
-    w.qt = w.rdz + box.head<kNx>();
-    w.rt = w.rdu + box.tail<kNu>();
+    const VecB box = bu - bl;
+    w.qt = w.rdz;
+    w.qt.template tail<NZ>() += box.template head<NZ>();
+    w.rt = w.rdu + box.template tail<kNu>();
     if (ii > 0 && w.soft_end > w.soft_begin) {
       const int b = w.soft_begin, m = w.soft_end - w.soft_begin;
       if (w.compact) {
@@ -600,7 +626,7 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
       w.p = gz;
     }
     if (ii > 0) {
-      NodeWork& p = ws_->work[node.parent];
+      NodeWorkB& p = work[node.parent];
       StateVector v = w.p;
       v.noalias() -= w.P * w.res;
       p.gz.noalias() += node.A.transpose() * v;
@@ -609,12 +635,12 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
   }
   // Forward pass.
   for (size_t i = 0; i < n; ++i) {
-    NodeWork& w = ws_->work[i];
+    NodeWorkB& w = work[i];
     const TreeQpNode& node = qp.nodes[i];
     if (i == 0) {
       w.dz = -w.res;
     } else {
-      const NodeWork& p = ws_->work[node.parent];
+      const NodeWorkB& p = work[node.parent];
       w.dz = -w.res;
       w.dz.noalias() += node.A * p.dz;
       w.dz.noalias() += node.B * p.du;
@@ -627,10 +653,10 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
     }
     // Box steps: lower a = -e_j: dt = -r_p + dv, dy = beta - w dv; upper: dt = -r_p - dv,
     // dy = beta + w dv.
-    Vec8 dv;
-    dv.head<kNx>() = w.dz;
-    dv.tail<kNu>() = w.du;
-    const Vec8 bl = w.dtl, bu = w.dtu;
+    VecB dv;
+    dv.template head<NZ>() = w.dz.template tail<NZ>();
+    dv.template tail<kNu>() = w.du;
+    const VecB bl = w.dtl, bu = w.dtu;
     w.dtl = (-w.rpl + dv).cwiseProduct(w.act_lo);
     w.dyl = (bl - w.wl.cwiseProduct(dv)).cwiseProduct(w.act_lo);
     w.dtu = (-w.rpu - dv).cwiseProduct(w.act_up);
@@ -657,12 +683,13 @@ void TreeQpSolver::SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector
   }
 }
 
-double TreeQpSolver::MaxStep() const {
+template <int NB>
+double TreeQpSolver::Core<NB>::MaxStep() const {
   // The largest ratio -dx / x over every slack and dual x (> 0) with its step dx; the step
   // is 1 / that, at most 1. Inactive box entries have zero steps and inverses (masked), so
   // they never limit it.
   double ratio = 1.0;
-  for (const NodeWork& w : ws_->work)
+  for (const NodeWorkB& w : work)
     ratio = std::max({ratio, (-w.dtl.array() * w.inv_tl.array()).maxCoeff(),
                       (-w.dyl.array() * w.inv_yl.array()).maxCoeff(),
                       (-w.dtu.array() * w.inv_tu.array()).maxCoeff(),
@@ -673,8 +700,9 @@ double TreeQpSolver::MaxStep() const {
                    StepLimit(sa.inv_y1, sa.dy1, b, m), StepLimit(sa.inv_y2, sa.dy2, b, m)});
 }
 
-TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
-                                  const TreeQpSolution* initial) {
+template <int NB>
+TreeQpSummary TreeQpSolver::Core<NB>::Solve(const TreeQp& qp, TreeQpSolution* solution,
+                                            const TreeQpSolution* initial) {
   const auto start = std::chrono::steady_clock::now();
   TreeQpSummary summary;
   std::string why;
@@ -686,11 +714,11 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
   const size_t n = qp.nodes.size();
   const double tol = options_.tolerance;
   // Residuals are judged relative to the size of the data (as OSQP and Ipopt do).
-  double primal_scale = 1.0 + qp.z0.lpNorm<Eigen::Infinity>(), dual_scale = 1.0;
+  double primal_scale = 1.0 + qp.z0.template lpNorm<Eigen::Infinity>(), dual_scale = 1.0;
   for (const TreeQpNode& node : qp.nodes) {
-    primal_scale = std::max(primal_scale, node.c.lpNorm<Eigen::Infinity>());
-    dual_scale = std::max({dual_scale, node.q.lpNorm<Eigen::Infinity>(),
-                           node.r.lpNorm<Eigen::Infinity>()});
+    primal_scale = std::max(primal_scale, node.c.template lpNorm<Eigen::Infinity>());
+    dual_scale = std::max({dual_scale, node.q.template lpNorm<Eigen::Infinity>(),
+                           node.r.template lpNorm<Eigen::Infinity>()});
     for (const SoftRow& row : node.soft) {
       primal_scale = std::max(primal_scale, std::abs(row.h));
       dual_scale = std::max(dual_scale, row.penalty);
@@ -730,8 +758,8 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
       ws_->best.mu = mu;
       ws_->best.iteration = iter;
       for (size_t i = 0; i < n; ++i) {
-        ws_->best.z[i] = ws_->work[i].z;
-        ws_->best.u[i] = ws_->work[i].u;
+        ws_->best.z[i] = work[i].z;
+        ws_->best.u[i] = work[i].u;
       }
       ws_->best.s.head(ws_->soft.size) = ws_->soft.s.head(ws_->soft.size);
     }
@@ -752,7 +780,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
     SolveNewton(qp, 0.0, false);
     const double alpha_aff = std::min(1.0, MaxStep());
     double comp_aff = 0.0;
-    for (NodeWork& w : ws_->work) {
+    for (NodeWorkB& w : work) {
       comp_aff += (w.tl + alpha_aff * w.dtl).cwiseProduct(w.yl + alpha_aff * w.dyl).dot(w.act_lo);
       comp_aff += (w.tu + alpha_aff * w.dtu).cwiseProduct(w.yu + alpha_aff * w.dyu).dot(w.act_up);
       w.adtl = w.dtl;
@@ -779,7 +807,7 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
     SolveNewton(qp, sigma * mu, true);
     const double alpha = std::min(1.0, options_.step_fraction * MaxStep());
     for (size_t i = 0; i < n; ++i) {
-      NodeWork& w = ws_->work[i];
+      NodeWorkB& w = work[i];
       w.z += alpha * w.dz;
       if (w.has_children) w.u += alpha * w.du;
       w.tl += alpha * w.dtl;
@@ -800,11 +828,11 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
   solution->u.resize(n);
   solution->slack.resize(ws_->soft.size);
   for (size_t i = 0; i < n; ++i) {
-    const StateVector& z = use_best ? ws_->best.z[i] : ws_->work[i].z;
-    const InputVector& u = use_best ? ws_->best.u[i] : ws_->work[i].u;
+    const StateVector& z = use_best ? ws_->best.z[i] : work[i].z;
+    const InputVector& u = use_best ? ws_->best.u[i] : work[i].u;
     solution->z[i] = z;
-    solution->u[i] = ws_->work[i].has_children ? u : InputVector::Zero();
-    for (int k = ws_->work[i].soft_begin; k < ws_->work[i].soft_end; ++k)
+    solution->u[i] = work[i].has_children ? u : InputVector::Zero();
+    for (int k = work[i].soft_begin; k < work[i].soft_end; ++k)
       solution->slack[k] = i > 0 ? std::max(0.0, use_best ? ws_->best.s[k] : ws_->soft.s[k]) : 0.0;
   }
   solution->z[0] = qp.z0;
@@ -825,6 +853,17 @@ TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
   summary.solve_time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
+}
+
+TreeQpSummary TreeQpSolver::Solve(const TreeQp& qp, TreeQpSolution* solution,
+                                  const TreeQpSolution* initial) {
+  // The four-entry layout when no node below the root bounds the first four state entries.
+  bool tail = true;
+  for (size_t i = 1; i < qp.nodes.size() && tail; ++i)
+    for (int j = 0; j < kNx + kNu - 4; ++j)
+      if (std::isfinite(qp.nodes[i].z_lower[j]) || std::isfinite(qp.nodes[i].z_upper[j])) tail = false;
+  if (tail) return Core<4>{ws_.get(), options_, ws_->Work<4>()}.Solve(qp, solution, initial);
+  return Core<8>{ws_.get(), options_, ws_->Work<8>()}.Solve(qp, solution, initial);
 }
 
 }  // namespace cogdrive::planner

@@ -162,6 +162,56 @@ TEST(TreeQp, AgreesWithIpoptOnRandomTrees) {
   }
 }
 
+// Boxes on a state entry the planner never bounds (the speed): the solver keeps all eight box
+// entries per node instead of the last four. Against Ipopt, with the speed box active.
+TEST(TreeQp, BoxesOnEveryStateEntryAgreeWithIpopt) {
+  TreeQpOptions options;
+  options.tolerance = 1e-8;
+  TreeQpSolver tree(options);
+  IpoptQpSolver ipopt;
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    TreeQp qp = RandomTree(seed, 5, 3, 8);
+    for (size_t i = 1; i < qp.nodes.size(); ++i) {
+      qp.nodes[i].z_lower[2] = 7.95;
+      qp.nodes[i].z_upper[2] = 8.05;
+    }
+    TreeQpSolution a, b;
+    const TreeQpSummary sa = tree.Solve(qp, &a, nullptr);
+    const TreeQpSummary sb = ipopt.Solve(qp, &b, nullptr);
+    ASSERT_EQ(sa.status, TreeQpStatus::kConverged) << sa.BriefReport();
+    ASSERT_EQ(sb.status, TreeQpStatus::kConverged) << sb.BriefReport();
+    EXPECT_LT(std::abs(sa.objective - sb.objective), 1e-6 * std::max(1.0, std::abs(sb.objective)))
+        << "seed " << seed << ": " << sa.objective << " vs " << sb.objective;
+    // The solutions differ by 1.7e-6 on seed 2 with the speed box active, the same with the
+    // solver before it had two layouts; the objectives agree to 1e-6.
+    EXPECT_LT(RelativeDifference(a, b), 1e-5) << "seed " << seed;
+    EXPECT_LT(MaxViolation(qp, a), 1e-8);
+    int active = 0;
+    for (size_t i = 1; i < qp.nodes.size(); ++i)
+      active += std::abs(a.z[i][2] - 7.95) < 1e-6 || std::abs(a.z[i][2] - 8.05) < 1e-6;
+    EXPECT_GT(active, 0) << "seed " << seed << ": the speed box never binds";
+  }
+}
+
+// Finite but far bounds on the first four state entries switch the solver to its eight-entry
+// box layout; the answer is the one of the four-entry layout without them.
+TEST(TreeQp, BothBoxLayoutsGiveTheSameAnswer) {
+  TreeQpSolver solver;
+  for (unsigned seed = 1; seed <= 3; ++seed) {
+    const TreeQp qp4 = RandomTree(seed, 5, 3, 8);
+    TreeQp qp8 = qp4;
+    for (size_t i = 1; i < qp8.nodes.size(); ++i)
+      for (int j = 0; j < 4; ++j) {
+        qp8.nodes[i].z_lower[j] = -1e6;
+        qp8.nodes[i].z_upper[j] = 1e6;
+      }
+    TreeQpSolution a, b;
+    ASSERT_EQ(solver.Solve(qp4, &a, nullptr).status, TreeQpStatus::kConverged);
+    ASSERT_EQ(solver.Solve(qp8, &b, nullptr).status, TreeQpStatus::kConverged);
+    EXPECT_LT(RelativeDifference(a, b), 1e-7) << "seed " << seed;
+  }
+}
+
 // The planner's own QP (crossing scene, last SQP iterate) solved by both backends.
 TEST(TreeQp, AgreesWithIpoptOnPlannerQp) {
   for (const PlanningProblem& problem : {CrossingScene(), BenchmarkScene(6, 50)}) {

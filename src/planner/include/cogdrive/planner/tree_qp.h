@@ -166,14 +166,11 @@ class TreeQpSolver final : public TreeQpBackend {
  private:
   // The interior-point iterates, Riccati factors and soft-row work, per node (tree_qp.cpp).
   struct Workspace;
-
-  void Initialize(const TreeQp& qp, const TreeQpSolution* initial);
-  // Residuals; returns mu. Fills primal/dual residual norms.
-  double ComputeResiduals(const TreeQp& qp, double* primal, double* dual);
-  bool Factor(const TreeQp& qp);
-  // Solves the Newton system for complementarity targets (t*y - sigma_mu [+ affine term]).
-  void SolveNewton(const TreeQp& qp, double sigma_mu, bool corrector);
-  double MaxStep() const;
+  // The solver's passes for the box entries of v = (z, u) kept per node: NB = 8 (all), or 4
+  // (the last two of z and the input, when no node bounds the first four state entries, as
+  // in the planner's QPs) (tree_qp.cpp).
+  template <int NB>
+  struct Core;
 
   TreeQpOptions options_;
   std::unique_ptr<Workspace> ws_;
