@@ -81,13 +81,13 @@ double Objective(const TreeQp& qp, const TreeQpSolution& x) {
 
 double MaxViolation(const TreeQp& qp, const TreeQpSolution& x) {
   const std::vector<char> has_children = qp.HasChildren();
-  double v = (x.z[0] - qp.z0).template lpNorm<Eigen::Infinity>();
+  double v = (x.z[0] - qp.z0).lpNorm<Eigen::Infinity>();
   size_t k = 0;
   for (size_t i = 0; i < qp.nodes.size(); ++i) {
     const TreeQpNode& n = qp.nodes[i];
     if (i > 0) {
       const int p = n.parent;
-      v = std::max(v, (x.z[i] - n.A * x.z[p] - n.B * x.u[p] - n.c).template lpNorm<Eigen::Infinity>());
+      v = std::max(v, (x.z[i] - n.A * x.z[p] - n.B * x.u[p] - n.c).lpNorm<Eigen::Infinity>());
       v = std::max(v, (n.z_lower - x.z[i]).maxCoeff());
       v = std::max(v, (x.z[i] - n.z_upper).maxCoeff());
     }
@@ -714,11 +714,11 @@ TreeQpSummary TreeQpSolver::Core<NB>::Solve(const TreeQp& qp, TreeQpSolution* so
   const size_t n = qp.nodes.size();
   const double tol = options_.tolerance;
   // Residuals are judged relative to the size of the data (as OSQP and Ipopt do).
-  double primal_scale = 1.0 + qp.z0.template lpNorm<Eigen::Infinity>(), dual_scale = 1.0;
+  double primal_scale = 1.0 + qp.z0.lpNorm<Eigen::Infinity>(), dual_scale = 1.0;
   for (const TreeQpNode& node : qp.nodes) {
-    primal_scale = std::max(primal_scale, node.c.template lpNorm<Eigen::Infinity>());
-    dual_scale = std::max({dual_scale, node.q.template lpNorm<Eigen::Infinity>(),
-                           node.r.template lpNorm<Eigen::Infinity>()});
+    primal_scale = std::max(primal_scale, node.c.lpNorm<Eigen::Infinity>());
+    dual_scale = std::max({dual_scale, node.q.lpNorm<Eigen::Infinity>(),
+                           node.r.lpNorm<Eigen::Infinity>()});
     for (const SoftRow& row : node.soft) {
       primal_scale = std::max(primal_scale, std::abs(row.h));
       dual_scale = std::max(dual_scale, row.penalty);
