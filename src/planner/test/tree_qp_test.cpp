@@ -143,49 +143,43 @@ double RelativeDifference(const TreeQpSolution& a, const TreeQpSolution& b) {
   return num / den;
 }
 
-TEST(TreeQp, AgreesWithIpoptOnRandomTrees) {
+// The tree solver (tolerance 1e-8) against Ipopt on qp: both converge, the objectives agree
+// to 1e-6, the solutions to solution_tol, and the tree's is feasible; its solution in *a.
+void ExpectAgreesWithIpopt(const TreeQp& qp, double solution_tol, unsigned seed, TreeQpSolution* a) {
   TreeQpOptions options;
   options.tolerance = 1e-8;
-  TreeQpSolver tree(options);
-  IpoptQpSolver ipopt;
+  TreeQpSolution b;
+  const TreeQpSummary sa = TreeQpSolver(options).Solve(qp, a, nullptr);
+  const TreeQpSummary sb = IpoptQpSolver().Solve(qp, &b, nullptr);
+  ASSERT_EQ(sa.status, TreeQpStatus::kConverged) << sa.BriefReport();
+  ASSERT_EQ(sb.status, TreeQpStatus::kConverged) << sb.BriefReport();
+  EXPECT_LT(std::abs(sa.objective - sb.objective), 1e-6 * std::max(1.0, std::abs(sb.objective)))
+      << "seed " << seed << ": " << sa.objective << " vs " << sb.objective;
+  EXPECT_LT(RelativeDifference(*a, b), solution_tol) << "seed " << seed;
+  EXPECT_LT(MaxViolation(qp, *a), 1e-8) << "seed " << seed;
+}
+
+TEST(TreeQp, AgreesWithIpoptOnRandomTrees) {
   for (unsigned seed = 1; seed <= 4; ++seed) {
-    const TreeQp qp = RandomTree(seed, 5, 3, 8);
-    TreeQpSolution a, b;
-    const TreeQpSummary sa = tree.Solve(qp, &a, nullptr);
-    const TreeQpSummary sb = ipopt.Solve(qp, &b, nullptr);
-    ASSERT_EQ(sa.status, TreeQpStatus::kConverged) << sa.BriefReport();
-    ASSERT_EQ(sb.status, TreeQpStatus::kConverged) << sb.BriefReport();
-    EXPECT_LT(std::abs(sa.objective - sb.objective), 1e-6 * std::max(1.0, std::abs(sb.objective)))
-        << "seed " << seed << ": " << sa.objective << " vs " << sb.objective;
-    EXPECT_LT(RelativeDifference(a, b), 1e-6) << "seed " << seed;
-    EXPECT_LT(MaxViolation(qp, a), 1e-8);
+    TreeQpSolution a;
+    ExpectAgreesWithIpopt(RandomTree(seed, 5, 3, 8), 1e-6, seed, &a);
   }
 }
 
 // Boxes on a state entry the planner never bounds (the speed): the solver keeps all eight box
 // entries per node instead of the last four. Against Ipopt, with the speed box active.
 TEST(TreeQp, BoxesOnEveryStateEntryAgreeWithIpopt) {
-  TreeQpOptions options;
-  options.tolerance = 1e-8;
-  TreeQpSolver tree(options);
-  IpoptQpSolver ipopt;
   for (unsigned seed = 1; seed <= 3; ++seed) {
     TreeQp qp = RandomTree(seed, 5, 3, 8);
     for (size_t i = 1; i < qp.nodes.size(); ++i) {
       qp.nodes[i].z_lower[2] = 7.95;
       qp.nodes[i].z_upper[2] = 8.05;
     }
-    TreeQpSolution a, b;
-    const TreeQpSummary sa = tree.Solve(qp, &a, nullptr);
-    const TreeQpSummary sb = ipopt.Solve(qp, &b, nullptr);
-    ASSERT_EQ(sa.status, TreeQpStatus::kConverged) << sa.BriefReport();
-    ASSERT_EQ(sb.status, TreeQpStatus::kConverged) << sb.BriefReport();
-    EXPECT_LT(std::abs(sa.objective - sb.objective), 1e-6 * std::max(1.0, std::abs(sb.objective)))
-        << "seed " << seed << ": " << sa.objective << " vs " << sb.objective;
     // The solutions differ by 1.7e-6 on seed 2 with the speed box active, the same with the
     // solver before it had two layouts; the objectives agree to 1e-6.
-    EXPECT_LT(RelativeDifference(a, b), 1e-5) << "seed " << seed;
-    EXPECT_LT(MaxViolation(qp, a), 1e-8);
+    TreeQpSolution a;
+    ExpectAgreesWithIpopt(qp, 1e-5, seed, &a);
+    ASSERT_FALSE(HasFatalFailure());
     int active = 0;
     for (size_t i = 1; i < qp.nodes.size(); ++i)
       active += std::abs(a.z[i][2] - 7.95) < 1e-6 || std::abs(a.z[i][2] - 8.05) < 1e-6;
