@@ -20,11 +20,7 @@ Vec2 ClosestOnSegment(Vec2 p, Vec2 a, Vec2 b) {
 
 double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) { return Distance(p, ClosestOnSegment(p, a, b)); }
 
-std::array<Vec2, 4> OrientedBox::Corners() const {
-  const Vec2 f{std::cos(heading), std::sin(heading)}, l{-f.y, f.x};
-  const Vec2 a = 0.5 * length_m * f, b = 0.5 * width_m * l;
-  return {center + a + b, center - a + b, center - a - b, center + a - b};
-}
+std::array<Vec2, 4> OrientedBox::Corners() const { return BoxFrame::Of(*this).corners; }
 
 BoxFrame BoxFrame::Of(const OrientedBox& box) {
   const Vec2 f{std::cos(box.heading), std::sin(box.heading)}, l{-f.y, f.x};

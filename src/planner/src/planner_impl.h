@@ -217,13 +217,14 @@ struct Planner::Impl {
     return EgoResponsible({zi[kX], zi[kY]}, forward, zi[kV], opt.geometry.length_m, ab.box.center,
                           ab.speed, opt.responsibility, stopped_excuse);
   }
-  bool Responsible(const StateVector& zi, const AgentBox& ab, int step) const {
-    return Responsible(zi, {std::cos(zi[kPsi]), std::sin(zi[kPsi])}, ab, step);
-  }
 
-  // Gap between the ego's box at (x, y, psi) and agent box ab, or +inf when the centres are
+  // Gap between the ego's box (EgoFrame) and agent box ab, or +inf when the centres are
   // farther apart than `beyond` plus both half diagonals.
-  double Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const;
+  double Gap(const BoxFrame& ego, const AgentBox& ab, double beyond) const;
+  // The ego's box at centre c (local frame), heading psi.
+  BoxFrame EgoFrame(Vec2 c, double psi) const {
+    return BoxFrame::Of({c, psi, opt.geometry.length_m, opt.geometry.width_m});
+  }
 
   // The nominal from the ego's forecast: the root follows the mean over all modes, a branch
   // the mean over its own modes when the ego forecast's modes are the joint modes. A path is

@@ -8,16 +8,6 @@
 
 namespace cogdrive::planner {
 
-bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
-                    Vec2 agent_center, double /*agent_heading*/, double agent_speed_mps,
-                    const Responsibility& rule, bool stopped_excuse) {
-  if (stopped_excuse && rule.excuse_stopped_ego && ego_v < rule.stopped_speed_mps) return false;
-  if (agent_speed_mps < rule.moving_speed_mps) return true;
-  if (!rule.excuse_followers) return true;
-  return EgoResponsible(ego_center, {std::cos(ego_heading), std::sin(ego_heading)}, ego_v, ego_length_m,
-                        agent_center, agent_speed_mps, rule, stopped_excuse);
-}
-
 bool EgoResponsible(Vec2 ego_center, Vec2 ego_forward, double ego_v, double ego_length_m,
                     Vec2 agent_center, double agent_speed_mps, const Responsibility& rule,
                     bool stopped_excuse) {
@@ -45,14 +35,14 @@ std::vector<Contact> Contacts(const JointForecast& f, const EgoState& ego, const
   const double t = f.dt_s;
   const double v = std::max(0.0, ego.v);
   const Vec2 c{ego.x + v * t * std::cos(ego.heading), ego.y + v * t * std::sin(ego.heading)};
-  const Vec2 forward{std::cos(ego.heading), std::sin(ego.heading)};
-  const OrientedBox box{c, ego.heading, geometry.length_m, geometry.width_m};
+  const BoxFrame box = BoxFrame::Of({c, ego.heading, geometry.length_m, geometry.width_m});
+  const Vec2 forward = box.axes[0];
   for (size_t a = 0; a < f.agents.size(); ++a) {
     Contact& o = out[a];
     bool all_blameless = true;
     for (int k = 0; k < f.NumModes(); ++k) {
       const ForecastState s = f.At(static_cast<int>(a), k, t);
-      const double gap = SeparateBoxes(box, ForecastBox(f.agents[a], s)).distance;
+      const double gap = SeparateBoxes(box, BoxFrame::Of(ForecastBox(f.agents[a], s))).distance;
       const double along = Dot(Vec2{s.x, s.y} - c, forward);  // its centre ahead of the ego's, m
       o.clearance_m = std::min(o.clearance_m, gap);
       if (gap < kContactReleaseM && along >= -0.25 * geometry.length_m) o.behind = false;
@@ -61,7 +51,7 @@ std::vector<Contact> Contacts(const JointForecast& f, const EgoState& ego, const
       // an agent from behind the ego's centre, faster along the ego's heading, drives into it.
       const double speed = ForecastSpeed(f, static_cast<int>(a), k, t);
       const bool overtaking = along < 0.0 && speed * std::cos(s.heading - ego.heading) > v + rule.moving_speed_mps;
-      if (!overtaking && EgoResponsible(c, ego.heading, v, geometry.length_m, {s.x, s.y}, s.heading, speed, rule, true))
+      if (!overtaking && EgoResponsible(c, forward, v, geometry.length_m, {s.x, s.y}, speed, rule, true))
         all_blameless = false;
     }
     o.blameless = o.clearance_m < 0.0 && all_blameless;
@@ -181,7 +171,7 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
   const double reach = 0.5 * std::hypot(geometry.length_m, geometry.width_m);
   for (const TrajectoryPoint& p : trajectory) {
     if (p.t < t_begin - 1e-9 || p.t > t_end + 1e-9) continue;
-    const OrientedBox ego{{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m};
+    const BoxFrame ego = BoxFrame::Of({{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m});
     for (size_t a = 0; a < forecast.agents.size(); ++a) {
       const AgentForecastTrack& agent = forecast.agents[a];
       const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
@@ -192,9 +182,9 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
         const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
         const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
         if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
-        const double gap = SeparateBoxes(ego, ForecastBox(agent, s)).distance;
+        const double gap = SeparateBoxes(ego, BoxFrame::Of(ForecastBox(agent, s))).distance;
         if (gap >= report.min_clearance_m) continue;
-        if (!EgoResponsible(ego.center, p.heading, p.v, geometry.length_m, {s.x, s.y}, s.heading,
+        if (!EgoResponsible(ego.center, ego.axes[0], p.v, geometry.length_m, {s.x, s.y},
                             view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule,
                             true))
           continue;

@@ -5,10 +5,9 @@
 
 namespace cogdrive::planner {
 
-double Planner::Impl::Gap(Vec2 c, double psi, const AgentBox& ab, double beyond) const {
-  if (Distance(c, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
-  const OrientedBox ego{c, psi, opt.geometry.length_m, opt.geometry.width_m};
-  return SeparateBoxes(BoxFrame::Of(ego), ab.frame).distance;
+double Planner::Impl::Gap(const BoxFrame& ego, const AgentBox& ab, double beyond) const {
+  if (Distance(ego.center, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
+  return SeparateBoxes(ego, ab.frame).distance;
 }
 
 void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
@@ -351,7 +350,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     auto collision_rows = [&](const StateVector& zp, int step, const Corners& cn, double activation_m,
                               bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
-      const BoxFrame ego_box = BoxFrame::Of({centre, zp[kPsi], opt.geometry.length_m, opt.geometry.width_m});
+      const BoxFrame ego_box = EgoFrame(centre, zp[kPsi]);
       for (int a = 0; a < M; ++a) {
         if (!relevant[a]) continue;
         plane_buffer.clear();

@@ -83,11 +83,12 @@ double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes, in
   for (int n = 1; n <= N; ++n) {
     const InputVector uc = Controller(zc, v, &h, path);
     zc = Step(zc, uc, opt.dt_s, opt.geometry.wheelbase_m);
+    const BoxFrame ego = EgoFrame({zc[kX], zc[kY]}, zc[kPsi]);
     for (int k : modes)
       for (int a = 0; a < M; ++a) {
         const AgentBox& ab = Agent(a, k, n);
-        const double gap = Gap({zc[kX], zc[kY]}, zc[kPsi], ab, std::min(best, 1.0) + opt.clearance_m);
-        if (gap - opt.clearance_m < best && Responsible(zc, ab, n)) best = gap - opt.clearance_m;
+        const double gap = Gap(ego, ab, std::min(best, 1.0) + opt.clearance_m);
+        if (gap - opt.clearance_m < best && Responsible(zc, ego.axes[0], ab, n)) best = gap - opt.clearance_m;
       }
   }
   return best;
@@ -181,10 +182,10 @@ void Planner::Impl::WarmStart(Cycle* c) {
         const int n = prev_root + j - shift;  // step in the new tree
         if (n < 0 || n > N) continue;
         const TrajectoryPoint& p = states[j];
+        const BoxFrame ego = EgoFrame(Vec2{p.x, p.y} - origin, p.heading);
         for (int k = 0; k < K; ++k)
           for (int a = 0; a < M; ++a)
-            clearance = std::min(clearance, Gap(Vec2{p.x, p.y} - origin, p.heading,
-                                                Agent(a, k, n), std::min(clearance, 2.0)));
+            clearance = std::min(clearance, Gap(ego, Agent(a, k, n), std::min(clearance, 2.0)));
       }
       if (clearance > best_clearance + 1e-9) {
         best_clearance = clearance;

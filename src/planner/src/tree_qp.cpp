@@ -188,7 +188,13 @@ struct SoftArrays {
   Eigen::ArrayXd rp1, inv_t1, inv_s, inv_y1, inv_y2, w1, w2, inv12, omega, beta1, gamma, rc2, gd, coef;
   // Rows [0, size) are in use; the arrays keep their largest size (an Eigen resize to another
   // size reallocates), so a solve allocates only when a QP has more rows than any before.
-  int size = 0;
+  // Rows [live_begin, size) belong to nodes > 0 (Live); the root's rows, before, are ignored.
+  int size = 0, live_begin = 0;
+  int live() const { return size - live_begin; }
+  Eigen::ArrayXd::SegmentReturnType Live(Eigen::ArrayXd& x) const { return x.segment(live_begin, live()); }
+  Eigen::ArrayXd::ConstSegmentReturnType Live(const Eigen::ArrayXd& x) const {
+    return x.segment(live_begin, live());
+  }
   void Resize(int n) {
     size = n;
     if (n <= static_cast<int>(h.size())) return;
@@ -219,8 +225,6 @@ struct TreeQpSolver::Workspace {
     else return work4;
   }
   SoftArrays soft;
-  // Rows [rows_begin, soft.size) belong to nodes > 0; the root's rows (before) are ignored.
-  int rows_begin = 0;
   BestPoint best;
   std::vector<double> stall_history;
   int num_complementarity = 0;
@@ -256,11 +260,11 @@ inline Eigen::Vector4d Pick(const StateVector& v, const int cols[4]) {
   return {v[cols[0]], v[cols[1]], v[cols[2]], v[cols[3]]};
 }
 
-// Largest step in (0, 1] keeping x + alpha dx >= 0 over rows [b, b + n) (entries with
-// dx >= 0 do not limit), from inv_x = 1 / x (x > 0): 1 / max(1, max -dx / x).
-inline double StepLimit(const Eigen::ArrayXd& inv_x, const Eigen::ArrayXd& dx, int b, int n) {
-  if (n <= 0) return 1.0;
-  return 1.0 / std::max(1.0, (-dx.segment(b, n) * inv_x.segment(b, n)).maxCoeff());
+// Largest step in (0, 1] keeping x + alpha dx >= 0 over the live rows (entries with dx >= 0
+// do not limit), from inv_x = 1 / x (x > 0): 1 / max(1, max -dx / x).
+inline double StepLimit(const SoftArrays& sa, const Eigen::ArrayXd& inv_x, const Eigen::ArrayXd& dx) {
+  if (sa.live() <= 0) return 1.0;
+  return 1.0 / std::max(1.0, (-sa.Live(dx) * sa.Live(inv_x)).maxCoeff());
 }
 
 // Inverse of a symmetric positive definite 2x2 matrix; false when it is not.
@@ -308,7 +312,7 @@ void TreeQpSolver::Core<NB>::Initialize(const TreeQp& qp, const TreeQpSolution* 
   for (size_t i = 0; i < n; ++i) soft_count += static_cast<int>(qp.nodes[i].soft.size());
   SoftArrays& sa = ws_->soft;
   sa.Resize(soft_count);
-  ws_->rows_begin = static_cast<int>(qp.nodes[0].soft.size());
+  sa.live_begin = static_cast<int>(qp.nodes[0].soft.size());
   int k = 0;
   for (size_t i = 0; i < n; ++i) {
     const TreeQpNode& node = qp.nodes[i];
@@ -373,9 +377,6 @@ void TreeQpSolver::Core<NB>::Initialize(const TreeQp& qp, const TreeQpSolution* 
       sa.y1[k] = std::min(0.5 * row.penalty, mu0 / sa.t1[k]);
       sa.y2[k] = row.penalty - sa.y1[k];
       sa.s[k] = std::max(viol, 0.0) + std::max(mu0 / sa.y2[k], 1e-3 * t0);
-      // The root's rows are ignored: their steps stay zero.
-      sa.ds[k] = sa.dt1[k] = sa.dy1[k] = sa.dy2[k] = 0.0;
-      sa.ads[k] = sa.adt1[k] = sa.ady1[k] = sa.ady2[k] = 0.0;
       if (i > 0) ws_->num_complementarity += 2;
       ++k;
     }
@@ -446,13 +447,9 @@ double TreeQpSolver::Core<NB>::ComputeResiduals(const TreeQp& qp, double* primal
   {
     // The slacks' own dual rows (penalty = y1 + y2) and complementarity, rows of nodes > 0.
     const SoftArrays& sa = ws_->soft;
-    const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
-    if (m > 0) {
-      rd = std::max(rd, (sa.penalty.segment(b, m) - sa.y1.segment(b, m) - sa.y2.segment(b, m))
-                            .abs()
-                            .maxCoeff());
-      comp += (sa.t1.segment(b, m) * sa.y1.segment(b, m) + sa.s.segment(b, m) * sa.y2.segment(b, m))
-                  .sum();
+    if (sa.live() > 0) {
+      rd = std::max(rd, (sa.Live(sa.penalty) - sa.Live(sa.y1) - sa.Live(sa.y2)).abs().maxCoeff());
+      comp += (sa.Live(sa.t1) * sa.Live(sa.y1) + sa.Live(sa.s) * sa.Live(sa.y2)).sum();
     }
   }
   // Equality multipliers eliminated: choose lam so that every z-row of the Lagrangian
@@ -484,18 +481,16 @@ bool TreeQpSolver::Core<NB>::Factor(const TreeQp& qp) {
   // The soft rows' condensed weights: eliminating s, t1 and their duals leaves
   // omega = w1 w2 / (w1 + w2) on g g' (rows of nodes > 0).
   SoftArrays& sa = ws_->soft;
-  {
-    const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
-    if (m > 0) {
-      sa.inv_t1.segment(b, m) = sa.t1.segment(b, m).inverse();
-      sa.inv_s.segment(b, m) = sa.s.segment(b, m).inverse();
-      sa.inv_y1.segment(b, m) = sa.y1.segment(b, m).inverse();
-      sa.inv_y2.segment(b, m) = sa.y2.segment(b, m).inverse();
-      sa.w1.segment(b, m) = sa.y1.segment(b, m) * sa.inv_t1.segment(b, m);
-      sa.w2.segment(b, m) = sa.y2.segment(b, m) * sa.inv_s.segment(b, m);
-      sa.inv12.segment(b, m) = (sa.w1.segment(b, m) + sa.w2.segment(b, m)).inverse();
-      sa.omega.segment(b, m) = sa.w1.segment(b, m) * sa.w2.segment(b, m) * sa.inv12.segment(b, m);
-    }
+  if (sa.live() > 0) {
+    auto L = [&sa](Eigen::ArrayXd& x) { return sa.Live(x); };
+    L(sa.inv_t1) = L(sa.t1).inverse();
+    L(sa.inv_s) = L(sa.s).inverse();
+    L(sa.inv_y1) = L(sa.y1).inverse();
+    L(sa.inv_y2) = L(sa.y2).inverse();
+    L(sa.w1) = L(sa.y1) * L(sa.inv_t1);
+    L(sa.w2) = L(sa.y2) * L(sa.inv_s);
+    L(sa.inv12) = (L(sa.w1) + L(sa.w2)).inverse();
+    L(sa.omega) = L(sa.w1) * L(sa.w2) * L(sa.inv12);
   }
   for (size_t ii = n; ii-- > 0;) {
     NodeWorkB& w = work[ii];
@@ -573,9 +568,8 @@ void TreeQpSolver::Core<NB>::SolveNewton(const TreeQp& qp, double sigma_mu, bool
   // sigma mu (+ the affine steps' products); beta1 = (y1 r_p1 - r_c1) / t1, gamma = -(penalty -
   // y1 - y2) + beta1 - r_c2 / s; the row's right-hand side coef = beta1 - w1 gamma / (w1 + w2).
   SoftArrays& sa = ws_->soft;
-  const int rb = ws_->rows_begin, rm = sa.size - ws_->rows_begin;
-  if (rm > 0) {
-    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
+  auto seg = [&sa](Eigen::ArrayXd& x) { return sa.Live(x); };
+  if (sa.live() > 0) {
     if (corrector) {
       seg(sa.beta1) = seg(sa.t1) * seg(sa.y1) - sigma_mu + seg(sa.adt1) * seg(sa.ady1);  // r_c1
       seg(sa.rc2) = seg(sa.s) * seg(sa.y2) - sigma_mu + seg(sa.ads) * seg(sa.ady2);
@@ -674,8 +668,7 @@ void TreeQpSolver::Core<NB>::SolveNewton(const TreeQp& qp, double sigma_mu, bool
   }
   // Soft-row steps: ds = (w1 g'dz + gamma) / (w1 + w2), dt1 = -r_p1 - (g'dz - ds),
   // dy1 = beta1 + w1 (g'dz - ds), dy2 = -r_c2 / s - w2 ds.
-  if (rm > 0) {
-    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
+  if (sa.live() > 0) {
     seg(sa.ds) = (seg(sa.w1) * seg(sa.gd) + seg(sa.gamma)) * seg(sa.inv12);
     seg(sa.dt1) = -seg(sa.rp1) - (seg(sa.gd) - seg(sa.ds));
     seg(sa.dy1) = seg(sa.beta1) + seg(sa.w1) * (seg(sa.gd) - seg(sa.ds));
@@ -695,9 +688,8 @@ double TreeQpSolver::Core<NB>::MaxStep() const {
                       (-w.dtu.array() * w.inv_tu.array()).maxCoeff(),
                       (-w.dyu.array() * w.inv_yu.array()).maxCoeff()});
   const SoftArrays& sa = ws_->soft;
-  const int b = ws_->rows_begin, m = sa.size - ws_->rows_begin;
-  return std::min({1.0 / ratio, StepLimit(sa.inv_s, sa.ds, b, m), StepLimit(sa.inv_t1, sa.dt1, b, m),
-                   StepLimit(sa.inv_y1, sa.dy1, b, m), StepLimit(sa.inv_y2, sa.dy2, b, m)});
+  return std::min({1.0 / ratio, StepLimit(sa, sa.inv_s, sa.ds), StepLimit(sa, sa.inv_t1, sa.dt1),
+                   StepLimit(sa, sa.inv_y1, sa.dy1), StepLimit(sa, sa.inv_y2, sa.dy2)});
 }
 
 template <int NB>
@@ -789,17 +781,17 @@ TreeQpSummary TreeQpSolver::Core<NB>::Solve(const TreeQp& qp, TreeQpSolution* so
       w.adyu = w.dyu;
     }
     SoftArrays& sa = ws_->soft;
-    const int rb = ws_->rows_begin, rm = sa.size - ws_->rows_begin;
-    auto seg = [&](Eigen::ArrayXd& x) { return x.segment(rb, rm); };
-    if (rm > 0) {
+    auto seg = [&sa](Eigen::ArrayXd& x) { return sa.Live(x); };
+    if (sa.live() > 0)
       comp_aff += ((seg(sa.t1) + alpha_aff * seg(sa.dt1)) * (seg(sa.y1) + alpha_aff * seg(sa.dy1)) +
                    (seg(sa.s) + alpha_aff * seg(sa.ds)) * (seg(sa.y2) + alpha_aff * seg(sa.dy2)))
                       .sum();
-      seg(sa.ads) = seg(sa.ds);
-      seg(sa.adt1) = seg(sa.dt1);
-      seg(sa.ady1) = seg(sa.dy1);
-      seg(sa.ady2) = seg(sa.dy2);
-    }
+    // The affine steps are kept for the corrector, which writes every live step anew before
+    // it reads one: the arrays trade places instead of being copied.
+    sa.ads.swap(sa.ds);
+    sa.adt1.swap(sa.dt1);
+    sa.ady1.swap(sa.dy1);
+    sa.ady2.swap(sa.dy2);
     const double mu_aff = ws_->num_complementarity > 0 ? comp_aff / ws_->num_complementarity : 0.0;
     const double ratio = mu > 0 ? mu_aff / mu : 0.0;
     const double sigma = std::clamp(ratio * ratio * ratio, 0.0, 1.0);
@@ -815,7 +807,7 @@ TreeQpSummary TreeQpSolver::Core<NB>::Solve(const TreeQp& qp, TreeQpSolution* so
       w.tu += alpha * w.dtu;
       w.yu += alpha * w.dyu;
     }
-    if (rm > 0) {
+    if (sa.live() > 0) {
       seg(sa.s) += alpha * seg(sa.ds);
       seg(sa.t1) += alpha * seg(sa.dt1);
       seg(sa.y1) += alpha * seg(sa.dy1);

@@ -131,12 +131,9 @@ constexpr double kContactReleaseM = 1.0;
 std::vector<Contact> Contacts(const JointForecast& forecast, const EgoState& ego,
                               const EgoGeometry& geometry, const Responsibility& rule);
 
-// True when the ego (pose, speed v, box length) must keep clear of an agent at `agent`
-// (centre, heading) moving at agent_speed_mps; stopped_excuse applies the stopped-ego excuse.
-bool EgoResponsible(Vec2 ego_center, double ego_heading, double ego_v, double ego_length_m,
-                    Vec2 agent_center, double agent_heading, double agent_speed_mps,
-                    const Responsibility& rule, bool stopped_excuse);
-// The same with the ego's heading as its unit vector (cos, sin), for a caller that has it.
+// True when the ego (centre, heading as the unit vector ego_forward = (cos, sin), speed v, box
+// length) must keep clear of an agent centred at agent_center moving at agent_speed_mps;
+// stopped_excuse applies the stopped-ego excuse.
 bool EgoResponsible(Vec2 ego_center, Vec2 ego_forward, double ego_v, double ego_length_m,
                     Vec2 agent_center, double agent_speed_mps, const Responsibility& rule,
                     bool stopped_excuse);
