@@ -22,8 +22,10 @@ double PointSegmentDistance(Vec2 p, Vec2 a, Vec2 b) { return Distance(p, Closest
 
 std::array<Vec2, 4> OrientedBox::Corners() const { return BoxFrame::Of(*this).corners; }
 
-BoxFrame BoxFrame::Of(const OrientedBox& box) {
-  const Vec2 f{std::cos(box.heading), std::sin(box.heading)}, l{-f.y, f.x};
+BoxFrame BoxFrame::Of(const OrientedBox& box) { return Of(box, {std::cos(box.heading), std::sin(box.heading)}); }
+
+BoxFrame BoxFrame::Of(const OrientedBox& box, Vec2 f) {
+  const Vec2 l{-f.y, f.x};
   const double hl = 0.5 * box.length_m, hw = 0.5 * box.width_m;
   const Vec2 a = hl * f, b = hw * l;
   return {box.center, {box.center + a + b, box.center - a + b, box.center - a - b, box.center + a - b}, {f, l}, hl, hw};

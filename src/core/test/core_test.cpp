@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <filesystem>
 #include <random>
 
@@ -25,6 +27,27 @@ TEST(Geometry, WrapAngleAndPoseFrames) {
   const Vec2 back = pose.ToParent({0, 1});  // 1 m to its left = -x
   EXPECT_NEAR(back.x, 9.0, 1e-12);
   EXPECT_NEAR(back.y, 5.0, 1e-12);
+}
+
+// WrapAngle skips fmod where fmod is exact (|a + pi| < 2 pi returns a + pi itself): the same
+// bits as the plain formula, over wrapped and unwrapped angles, large ones and the edges.
+TEST(Geometry, WrapAngleEqualsTheFmodFormulaBitForBit) {
+  auto reference = [](double a) {
+    a = std::fmod(a + kPi, 2.0 * kPi);
+    if (a < 0) a += 2.0 * kPi;
+    return a - kPi;
+  };
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> near(-3 * kPi, 3 * kPi), far(-1e5, 1e5);
+  std::vector<double> angles = {0.0, kPi, -kPi, 2 * kPi, -2 * kPi, 3 * kPi, -3 * kPi, std::nextafter(kPi, 0.0),
+                                std::nextafter(-kPi, 0.0), 1e300, -1e300};
+  for (int i = 0; i < 20000; ++i) angles.push_back(i % 2 ? near(rng) : far(rng));
+  for (double a : angles) {
+    const double x = WrapAngle(a), y = reference(a);
+    ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << a << ": " << x << " against " << y;
+  }
+  EXPECT_TRUE(std::isnan(WrapAngle(std::nan(""))));
+  EXPECT_TRUE(std::isnan(WrapAngle(std::numeric_limits<double>::infinity())));
 }
 
 // An independent reference for SeparateBoxes: the gap as the smallest distance between a

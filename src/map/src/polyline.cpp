@@ -130,6 +130,11 @@ Projection IndexedPolyline::ProjectWithin(Vec2 p, double s_lo, double s_hi) cons
   const size_t first = static_cast<size_t>(std::lower_bound(s_.begin() + 1, s_.end(), s_lo) - s_.begin()) - 1;
   for (size_t i = first; i + 1 < line.size() && !(s_[i] > s_hi); ++i) {  // NaN bounds: as ProjectWithin
     const Vec2 d = line[i + 1] - line[i];
+    // A segment whose midpoint is farther from p than the best distance plus half its length
+    // cannot be closer (the margin covers rounding): skipped, the same result.
+    const Vec2 m = p - (line[i] + 0.5 * d);
+    const double r = best.distance + 0.5 * len_[i] + 1e-6;
+    if (Dot(m, m) > r * r) continue;
     ClosestOnSegment(line[i], d, Dot(d, d), len_[i], s_[i], static_cast<int>(i), p, &best);
   }
   return best;

@@ -697,6 +697,30 @@ TEST_F(ModelTest, TheCorrelatedCovarianceRotatesWithTheScene) {
   EXPECT_GT(largest_rho, 0.1);
 }
 
+// The warm-up at load (ModelPredictorOptions::warm_up) leaves no trace in the forecasts: the
+// same scene gives the same forecasts, bit for bit, with it and without it, on one row block
+// and on two.
+TEST_F(ModelTest, WarmUpLeavesTheForecastsAsTheyWere) {
+  const std::string checkpoint = TinyCheckpoint(dir_, true);
+  const Scenario s = Crossing(10, 5, 2, 0.02);
+  for (int threads : {0, 2}) {
+    ModelPredictor cold({checkpoint, "cpu", threads, false}), warm({checkpoint, "cpu", threads, true});
+    const JointForecast a = cold.Predict({&s, 9, {}, 20}), b = warm.Predict({&s, 9, {}, 20});
+    ASSERT_EQ(a.agents.size(), b.agents.size());
+    ASSERT_EQ(a.NumModes(), b.NumModes());
+    for (int k = 0; k < a.NumModes(); ++k) EXPECT_EQ(a.mode_probabilities[k], b.mode_probabilities[k]);
+    for (size_t i = 0; i < a.agents.size(); ++i)
+      for (int k = 0; k < a.NumModes(); ++k)
+        for (int t = 0; t < a.NumSteps(); ++t) {
+          const ForecastState &x = a.agents[i].modes[k][t], &y = b.agents[i].modes[k][t];
+          ASSERT_EQ(x.x, y.x) << threads << " " << i << " " << k << " " << t;
+          ASSERT_EQ(x.y, y.y);
+          ASSERT_EQ(x.heading, y.heading);
+          ASSERT_EQ(x.cov_xx, y.cov_xx);
+        }
+  }
+}
+
 // The modality queries are conditioned on the planning ego: the same scene forecast for two
 // different egos gives different futures of a neighbour of both. Without modality queries
 // (the ablation) the neighbour's futures do not depend on the ego: the difference comes

@@ -8,6 +8,7 @@ namespace cogdrive::planner {
 void Planner::Impl::PrepareForecast(const JointForecast& f) {
   M = static_cast<int>(f.agents.size());
   K = M > 0 ? f.NumModes() : 0;
+  forecast_in = &f;
   agent_boxes.resize(static_cast<size_t>(M) * K * (N + 1));
   for (int a = 0; a < M; ++a) {
     const AgentForecastTrack& track = f.agents[a];
@@ -23,9 +24,9 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
             view.standing || view.at_s <= opt.back_off_hold_s ? s : held;
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
-        ab.frame = BoxFrame::Of(ab.box);
         ab.reach = reach;
-        ab.speed = view.standing ? 0.0 : ForecastSpeed(f, a, k, n * opt.dt_s);
+        ab.standing = view.standing;
+        ab.framed = false;  // below for the relevant agents, else on use
         ab.cov_xx = sc.cov_xx;
         ab.cov_xy = sc.cov_xy;
         ab.cov_yy = sc.cov_yy;
@@ -60,6 +61,20 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
       }
     }
   }
+  for (int a = 0; a < M; ++a)
+    if (relevant[a])
+      for (int k = 0; k < K; ++k)
+        for (int n = 0; n <= N; ++n) Framed(a, k, n);
+}
+
+const AgentBox& Planner::Impl::Framed(int a, int k, int n) const {
+  AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
+  if (!ab.framed) {
+    ab.frame = BoxFrame::Of(ab.box);
+    ab.speed = ab.standing ? 0.0 : ForecastSpeed(*forecast_in, a, k, n * opt.dt_s);
+    ab.framed = true;
+  }
+  return ab;
 }
 
 void Planner::Impl::PrepareNominal(const EgoForecast& ef) {

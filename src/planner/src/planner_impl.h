@@ -72,13 +72,17 @@ struct Plane {
 // One agent's box at one step of one mode, in the planner's local frame.
 struct AgentBox {
   OrientedBox box;
-  BoxFrame frame;  // box's corners and axes
+  BoxFrame frame;  // box's corners and axes (when framed)
   double reach;  // half diagonal, m (quick rejection)
-  double speed;  // m/s, from the forecast
+  double speed;  // m/s, from the forecast (when framed)
   double cov_xx, cov_xy, cov_yy;
   // Right of way (safety.h): a waiting mode that gives way has the box, speed 0 and
   // covariance of where it stands from then on; any other mode that gives way, yields.
   bool yields;   // the agent yields to the ego here: no rows
+  bool standing;  // held where it waits: speed 0
+  // frame and speed computed: always for a relevant agent, on first use (Planner::Impl::
+  // Framed) for the others, which only the clearance scans of the initial guesses read.
+  bool framed;
 };
 
 // Where a box's corners lie about the reference point pr (ReferencePath::Project): the
@@ -136,7 +140,8 @@ struct Planner::Impl {
   double steer_max = 0.0;
   std::array<Vec2, 4> ego_corners;       // body frame
   double ego_reach = 0.0;                // half diagonal, m
-  std::vector<AgentBox> agent_boxes;     // [M][K][N+1]
+  mutable std::vector<AgentBox> agent_boxes;  // [M][K][N+1] (frames filled in on use: Framed)
+  const JointForecast* forecast_in = nullptr;  // the cycle's forecast (PrepareForecast)
   std::vector<char> relevant;            // [M]: may come near the ego's reachable corridor
   RightOfWay right_of_way;               // which modes yield to the ego, from when (safety.h)
   // Agents in a contact they made (Contacts, safety.h): excused while it lasts (ids, kept
@@ -184,6 +189,8 @@ struct Planner::Impl {
   std::vector<int> child_span;  // [node] the span of its children (1 where it has none)
   std::vector<int> hints;
   std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
+  std::vector<StateTrig> trig;      // BuildModel scratch: each node's StateTrig
+  std::vector<double> steer_next;   // Rollout scratch: each node's children's steering bound
   StateVector z_init;
 
   // Iterates and QP buffers.
@@ -198,9 +205,12 @@ struct Planner::Impl {
   Trajectory previous;          // what was executed (fallback source)
   TrajectoryTree previous_tree; // the whole previous tree (warm-start source)
 
+  // Agent a's box at step n of mode k: its frame and speed are valid for a relevant agent;
+  // Framed(a, k, n) makes them valid for any agent.
   const AgentBox& Agent(int a, int k, int n) const {
     return agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
   }
+  const AgentBox& Framed(int a, int k, int n) const;
 
   // --- setup ----------------------------------------------------------------------------
   void PrepareForecast(const JointForecast& f);
@@ -220,10 +230,14 @@ struct Planner::Impl {
 
   // Gap between the ego's box (EgoFrame) and agent box ab, or +inf when the centres are
   // farther apart than `beyond` plus both half diagonals.
-  double Gap(const BoxFrame& ego, const AgentBox& ab, double beyond) const;
+  double Gap(const BoxFrame& ego, int a, int k, int n, double beyond) const;
   // The ego's box at centre c (local frame), heading psi.
   BoxFrame EgoFrame(Vec2 c, double psi) const {
     return BoxFrame::Of({c, psi, opt.geometry.length_m, opt.geometry.width_m});
+  }
+  // The same with (cos psi, sin psi) known.
+  BoxFrame EgoFrame(Vec2 c, double psi, Vec2 forward) const {
+    return BoxFrame::Of({c, psi, opt.geometry.length_m, opt.geometry.width_m}, forward);
   }
 
   // The nominal from the ego's forecast: the root follows the mean over all modes, a branch
@@ -263,6 +277,9 @@ struct Planner::Impl {
   // within their bounds, no reversing), and `span` steps with the input held (plain Step
   // ones, or StepClamped ones).
   StateVector StepClamped(const StateVector& z, const InputVector& u) const;
+  // StepClamped with the steering bound at the next speed (SteeringBoundAt(steer_max, ...,
+  // v + dt a, z's steering, dt)) already known.
+  StateVector StepClamped(const StateVector& z, const InputVector& u, double steer_at) const;
   StateVector StepSpan(const StateVector& z, const InputVector& u, int span, bool clamped = false) const;
   // `steps` dt_s steps back from z (an approximate inverse of Step; BuildModel's rows
   // inside a node's interval).
@@ -271,7 +288,7 @@ struct Planner::Impl {
   // limits (and so that acceleration / steering stay within theirs), written to *uout.
   // A node span steps from its parent is reached by span StepClamped steps, input held.
   void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
-               std::vector<InputVector>* uout) const;
+               std::vector<InputVector>* uout);
 
   // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
   // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.

@@ -5,15 +5,17 @@
 
 namespace cogdrive::planner {
 
-double Planner::Impl::Gap(const BoxFrame& ego, const AgentBox& ab, double beyond) const {
+double Planner::Impl::Gap(const BoxFrame& ego, int a, int k, int n, double beyond) const {
+  const AgentBox& ab = Agent(a, k, n);
   if (Distance(ego.center, ab.box.center) - ego_reach - ab.reach > beyond) return kInf;
-  return SeparateBoxes(ego, ab.frame).distance;
+  return SeparateBoxes(ego, Framed(a, k, n).frame).distance;
 }
 
 void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
-                            std::vector<InputVector>* uout) const {
+                            std::vector<InputVector>* uout) {
   const VehicleLimits& L = opt.limits;
   const double dt = opt.dt_s;
+  steer_next.resize(nodes.size());
   (*zout)[0] = z_init;
   for (size_t i = 0; i < nodes.size(); ++i) {
     InputVector ui = InputVector::Zero();
@@ -25,25 +27,32 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
       const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / h);
       const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / h);
       // The steering bound at the next node's speed (v + h a, exactly what Step gives).
-      const double steer_next = SteeringBoundAt(L, opt.geometry, zi[kV] + h * zi[kA], zi[kDelta], h);
-      const double wlo = std::max(-L.max_steering_rate, (-steer_next - zi[kDelta]) / h);
-      const double whi = std::min(L.max_steering_rate, (steer_next - zi[kDelta]) / h);
+      steer_next[i] = SteeringBoundAt(steer_max, L, opt.geometry, zi[kV] + h * zi[kA], zi[kDelta], h);
+      const double wlo = std::max(-L.max_steering_rate, (-steer_next[i] - zi[kDelta]) / h);
+      const double whi = std::min(L.max_steering_rate, (steer_next[i] - zi[kDelta]) / h);
       ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
       ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
     }
     (*uout)[i] = ui;
     if (i == 0) continue;
     const int p = nodes[i].parent;
-    (*zout)[i] = StepSpan((*zout)[p], (*uout)[p], nodes[i].span, /*clamped=*/true);
+    // One step from the parent: its bound at this node's speed is steer_next[p] (the same
+    // arguments as StepClamped's).
+    (*zout)[i] = nodes[i].span == 1 && child_span[p] == 1
+                     ? StepClamped((*zout)[p], (*uout)[p], steer_next[p])
+                     : StepSpan((*zout)[p], (*uout)[p], nodes[i].span, /*clamped=*/true);
   }
 }
 
 StateVector Planner::Impl::StepClamped(const StateVector& z, const InputVector& u) const {
+  // The next speed as Step computes it.
+  return StepClamped(z, u, SteeringBoundAt(steer_max, opt.limits, opt.geometry, z[kV] + opt.dt_s * z[kA], z[kDelta], opt.dt_s));
+}
+
+StateVector Planner::Impl::StepClamped(const StateVector& z, const InputVector& u, double steer_at) const {
   const VehicleLimits& L = opt.limits;
-  const double dt = opt.dt_s;
-  StateVector zn = Step(z, u, dt, opt.geometry.wheelbase_m);
+  StateVector zn = Step(z, u, opt.dt_s, opt.geometry.wheelbase_m);
   zn[kA] = std::clamp(zn[kA], -L.max_deceleration, L.max_acceleration);
-  const double steer_at = SteeringBoundAt(L, opt.geometry, zn[kV], z[kDelta], dt);
   zn[kDelta] = std::clamp(zn[kDelta], -steer_at, steer_at);
   zn[kV] = std::max(zn[kV], 0.0);  // at rest the brakes hold the car (as the plant does)
   return zn;
@@ -164,10 +173,12 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
   m->z0 = z_init;
   // The corridor's allowance for a start outside it or pointing out of it (PrepareCorridorStart).
   const CorridorStart& cs0 = corridor_start;
+  trig.resize(nodes.size());
   for (size_t i = 0; i < nodes.size(); ++i) {
     TreeQpNode& q = m->nodes[i];
     const Node& node = nodes[i];
     const StateVector& zi = zb[i];
+    trig[i] = StateTrig::Of(zi);  // the node's corners and box, its children's linearisation
     q.parent = node.parent;
     q.Q.setZero();
     q.q.setZero();
@@ -175,7 +186,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // Steering within the lateral-acceleration bound at the iterate's speed (reachable from
     // its parent's steering; node 0 is the fixed start).
     const double steer_i =
-        i == 0 ? steer_max : SteeringBoundAt(L, opt.geometry, zi[kV], zb[node.parent][kDelta], node.span * opt.dt_s);
+        i == 0 ? steer_max
+               : SteeringBoundAt(steer_max, L, opt.geometry, zi[kV], zb[node.parent][kDelta], node.span * opt.dt_s);
     q.z_lower << -kInf, -kInf, -kInf, -kInf, -L.max_deceleration, -steer_i;
     q.z_upper << kInf, kInf, kInf, kInf, L.max_acceleration, steer_i;
     q.u_lower << -L.max_jerk, -L.max_steering_rate;
@@ -207,9 +219,9 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // Dynamics linearised at the parent's iterate; zb[i] = f(zb[p], ub[p]) (node.span steps
     // with the input held: the steps' Jacobians composed).
     const int p = node.parent;
-    Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, &q.A, &q.B);
+    Linearize(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, trig[p], &q.A, &q.B);
     if (node.span > 1) {
-      StateVector zs = Step(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m);
+      StateVector zs = Step(zb[p], ub[p], opt.dt_s, opt.geometry.wheelbase_m, trig[p]);
       StateMatrix As;
       ControlMatrix Bs;
       for (int j = 1; j < node.span; ++j) {
@@ -303,9 +315,9 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       std::array<Vec2, 4> c, p0;
       std::array<StateRow, 4> gx, gy;
     };
-    auto corners = [&](const StateVector& zp, const Eigen::Matrix<double, kNx, kNx>& J) {
+    auto corners = [&](const StateVector& zp, Vec2 forward, const Eigen::Matrix<double, kNx, kNx>& J) {
       Corners k;
-      const double cs = std::cos(zp[kPsi]), sn = std::sin(zp[kPsi]);
+      const double cs = forward.x, sn = forward.y;  // cos and sin of zp's heading
       const Pose2 pose{{zp[kX], zp[kY]}, zp[kPsi]};
       for (int j = 0; j < 4; ++j) {
         const Vec2 o = ego_corners[j];
@@ -317,7 +329,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       }
       return k;
     };
-    const Corners node_corners = corners(zi, Eigen::Matrix<double, kNx, kNx>::Identity());
+    const Vec2 node_forward{trig[i].cos_psi, trig[i].sin_psi};
+    const Corners node_corners = corners(zi, node_forward, Eigen::Matrix<double, kNx, kNx>::Identity());
     const std::array<Vec2, 4>& ec = node_corners.c;
     const std::array<StateRow, 4>& gx = node_corners.gx;
     const std::array<StateRow, 4>& gy = node_corners.gy;
@@ -347,10 +360,10 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // safe against several modes (the root), a mode whose normal is within ~8 deg of an
     // earlier row's joins that row (its bound becomes the larger of the two). `zp` is the
     // ego's state at `step` (the node's own, or a step inside its interval), cn its corners.
-    auto collision_rows = [&](const StateVector& zp, int step, const Corners& cn, double activation_m,
+    auto collision_rows = [&](const StateVector& zp, Vec2 forward, int step, const Corners& cn, double activation_m,
                               bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
-      const BoxFrame ego_box = EgoFrame(centre, zp[kPsi]);
+      const BoxFrame ego_box = EgoFrame(centre, zp[kPsi], forward);
       for (int a = 0; a < M; ++a) {
         if (!relevant[a]) continue;
         plane_buffer.clear();
@@ -392,7 +405,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
         }
       }
     };
-    collision_rows(zi, node.step, node_corners, opt.activation_distance_m, false);
+    collision_rows(zi, node_forward, node.step, node_corners, opt.activation_distance_m, false);
     // A node more than one step from its parent (branch_step): rows at the steps between
     // too, on the node's own state, for the moving agents closer than kBetweenActivationM
     // there (the node's rows shape the plan; these keep the gaps between nodes closed). A
@@ -409,7 +422,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
         zc[c] += eps;
         J.col(c) = (BackStep(zc, back) - zm) / eps;
       }
-      collision_rows(zm, node.step - back, corners(zm, J), kBetweenActivationM, true);
+      const Vec2 forward{std::cos(zm[kPsi]), std::sin(zm[kPsi])};
+      collision_rows(zm, forward, node.step - back, corners(zm, forward, J), kBetweenActivationM, true);
     }
   }
   *max_viol = worst;

@@ -86,9 +86,9 @@ double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes, in
     const BoxFrame ego = EgoFrame({zc[kX], zc[kY]}, zc[kPsi]);
     for (int k : modes)
       for (int a = 0; a < M; ++a) {
-        const AgentBox& ab = Agent(a, k, n);
-        const double gap = Gap(ego, ab, std::min(best, 1.0) + opt.clearance_m);
-        if (gap - opt.clearance_m < best && Responsible(zc, ego.axes[0], ab, n)) best = gap - opt.clearance_m;
+        const double gap = Gap(ego, a, k, n, std::min(best, 1.0) + opt.clearance_m);
+        if (gap - opt.clearance_m < best && Responsible(zc, ego.axes[0], Framed(a, k, n), n))
+          best = gap - opt.clearance_m;
       }
   }
   return best;
@@ -185,7 +185,7 @@ void Planner::Impl::WarmStart(Cycle* c) {
         const BoxFrame ego = EgoFrame(Vec2{p.x, p.y} - origin, p.heading);
         for (int k = 0; k < K; ++k)
           for (int a = 0; a < M; ++a)
-            clearance = std::min(clearance, Gap(ego, Agent(a, k, n), std::min(clearance, 2.0)));
+            clearance = std::min(clearance, Gap(ego, a, k, n, std::min(clearance, 2.0)));
       }
       if (clearance > best_clearance + 1e-9) {
         best_clearance = clearance;

@@ -39,12 +39,19 @@ double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry) {
 
 double SteeringBoundAt(const VehicleLimits& limits, const EgoGeometry& geometry, double v,
                        double from, double dt) {
-  const double bound = SteeringBound(limits, geometry);
+  return SteeringBoundAt(SteeringBound(limits, geometry), limits, geometry, v, from, dt);
+}
+
+double SteeringBoundAt(double bound, const VehicleLimits& limits, const EgoGeometry& geometry, double v,
+                       double from, double dt) {
   if (!(limits.max_lateral_acceleration > 0) || !(v > 0)) return bound;
-  const double lateral = std::atan(limits.max_lateral_acceleration * geometry.wheelbase_m / (v * v));
   const double reachable = std::abs(from) - limits.max_steering_rate * dt;
+  if (reachable >= bound) return bound;  // min(bound, max(lateral, reachable)) whatever lateral is
+  const double lateral = std::atan(limits.max_lateral_acceleration * geometry.wheelbase_m / (v * v));
   return std::min(bound, std::max(lateral, reachable));
 }
+
+StateTrig StateTrig::Of(const StateVector& z) { return {std::cos(z[3]), std::sin(z[3]), std::tan(z[5])}; }
 
 StateVector ToState(const EgoState& ego) {
   StateVector z;
@@ -53,11 +60,15 @@ StateVector ToState(const EgoState& ego) {
 }
 
 StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m) {
+  return Step(z, u, dt, wheelbase_m, StateTrig::Of(z));
+}
+
+StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m, const StateTrig& trig) {
   StateVector n;
-  n[0] = z[0] + dt * z[2] * std::cos(z[3]);
-  n[1] = z[1] + dt * z[2] * std::sin(z[3]);
+  n[0] = z[0] + dt * z[2] * trig.cos_psi;
+  n[1] = z[1] + dt * z[2] * trig.sin_psi;
   n[2] = z[2] + dt * z[4];
-  n[3] = z[3] + dt * z[2] * std::tan(z[5]) / wheelbase_m;
+  n[3] = z[3] + dt * z[2] * trig.tan_delta / wheelbase_m;
   n[4] = z[4] + dt * u[0];
   n[5] = z[5] + dt * u[1];
   return n;
@@ -65,7 +76,12 @@ StateVector Step(const StateVector& z, const InputVector& u, double dt, double w
 
 void Linearize(const StateVector& z, const InputVector& u, double dt, double wheelbase_m,
                StateMatrix* A, ControlMatrix* B) {
-  const double c = std::cos(z[3]), s = std::sin(z[3]), t = std::tan(z[5]);
+  Linearize(z, u, dt, wheelbase_m, StateTrig::Of(z), A, B);
+}
+
+void Linearize(const StateVector& z, const InputVector& /*u*/, double dt, double wheelbase_m, const StateTrig& trig,
+               StateMatrix* A, ControlMatrix* B) {
+  const double c = trig.cos_psi, s = trig.sin_psi, t = trig.tan_delta;
   A->setIdentity();
   (*A)(0, 2) = dt * c;
   (*A)(0, 3) = -dt * z[2] * s;

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <memory>
+#include <random>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/lane_graph.h"
@@ -488,6 +489,41 @@ TEST(Planner, InvalidInputThrowsNamingTheField) {
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("mode_probabilities"), std::string::npos);
   }
+}
+
+// The shared trigonometry (StateTrig) and the known steering bound give exactly what the
+// plain calls give; the bound's early exit (the rate-reachable steering at or above the
+// bound) exactly what the formula min(bound, max(atan(a_lat L / v^2), reachable)) gives.
+TEST(Vehicle, SharedTrigonometryAndAKnownBoundGiveTheSameBits) {
+  VehicleLimits limits;
+  limits.max_lateral_acceleration = 3.0;
+  EgoGeometry geometry;
+  const double bound = SteeringBound(limits, geometry);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(-1.0, 1.0);
+  int early = 0;
+  for (int i = 0; i < 5000; ++i) {
+    StateVector z;
+    z << 50 * uni(rng), 50 * uni(rng), 10 + 10 * uni(rng), 4 * uni(rng), 3 * uni(rng), 0.6 * uni(rng);
+    const InputVector u(2 * uni(rng), 0.5 * uni(rng));
+    const StateTrig trig = StateTrig::Of(z);
+    ASSERT_TRUE(Step(z, u, 0.1, 2.8) == Step(z, u, 0.1, 2.8, trig));
+    StateMatrix A1, A2;
+    ControlMatrix B1, B2;
+    Linearize(z, u, 0.1, 2.8, &A1, &B1);
+    Linearize(z, u, 0.1, 2.8, trig, &A2, &B2);
+    ASSERT_TRUE(A1 == A2 && B1 == B2);
+    const double v = i % 7 == 0 ? 0.0 : 12 + 12 * uni(rng), from = 0.8 * uni(rng), dt = 0.1 * (1 + i % 3);
+    const double reachable = std::abs(from) - limits.max_steering_rate * dt;
+    const double formula =
+        v > 0 ? std::min(bound, std::max(std::atan(limits.max_lateral_acceleration * geometry.wheelbase_m / (v * v)),
+                                         reachable))
+              : bound;
+    early += v > 0 && reachable >= bound;
+    ASSERT_EQ(SteeringBoundAt(bound, limits, geometry, v, from, dt), formula) << v << " " << from << " " << dt;
+    ASSERT_EQ(SteeringBoundAt(limits, geometry, v, from, dt), formula);
+  }
+  EXPECT_GT(early, 50);  // the early exit was exercised
 }
 
 TEST(Safety, BoxClearanceByHand) {

@@ -28,6 +28,8 @@ struct BoxFrame {
   Vec2 axes[2];
   double half_length = 0.0, half_width = 0.0;
   static BoxFrame Of(const OrientedBox& box);
+  // The same with forward = (cos, sin) of box.heading already known.
+  static BoxFrame Of(const OrientedBox& box, Vec2 forward);
 };
 
 // Separating-axis overlap test (touching counts as overlap).

@@ -29,7 +29,9 @@ inline double Distance(Vec2 a, Vec2 b) { return Norm(a - b); }
 
 // Wraps an angle to [-pi, pi).
 inline double WrapAngle(double a) {
-  a = std::fmod(a + kPi, 2.0 * kPi);
+  a += kPi;
+  // fmod is exact: for |a| < 2 pi it returns a itself, so the call is skipped there.
+  if (!(std::abs(a) < 2.0 * kPi)) a = std::fmod(a, 2.0 * kPi);
   if (a < 0) a += 2.0 * kPi;
   return a - kPi;
 }

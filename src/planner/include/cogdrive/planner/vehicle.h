@@ -63,12 +63,26 @@ double SteeringBound(const VehicleLimits& limits, const EgoGeometry& geometry);
 // speeds up in a bend unwinds its steering at the rate limit instead of being clamped.
 double SteeringBoundAt(const VehicleLimits& limits, const EgoGeometry& geometry, double v,
                        double from = 0.0, double dt = 0.0);
+// The same with `bound` = SteeringBound(limits, geometry) already known (a constant of the
+// limits; the same result, one arctangent fewer per call).
+double SteeringBoundAt(double bound, const VehicleLimits& limits, const EgoGeometry& geometry, double v,
+                       double from, double dt);
+
+// The trigonometry of a state that Step and Linearize share: cos and sin of the heading, tan
+// of the steering. Passing it gives the same results as computing it again.
+struct StateTrig {
+  double cos_psi, sin_psi, tan_delta;
+  static StateTrig Of(const StateVector& z);
+};
 
 StateVector ToState(const EgoState& ego);
 // z' = f(z, u) as above.
 StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m);
+StateVector Step(const StateVector& z, const InputVector& u, double dt, double wheelbase_m, const StateTrig& trig);
 // Jacobians of Step at (z, u).
 void Linearize(const StateVector& z, const InputVector& u, double dt, double wheelbase_m,
+               StateMatrix* A, ControlMatrix* B);
+void Linearize(const StateVector& z, const InputVector& u, double dt, double wheelbase_m, const StateTrig& trig,
                StateMatrix* A, ControlMatrix* B);
 
 }  // namespace cogdrive::planner
