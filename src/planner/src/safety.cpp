@@ -123,14 +123,16 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
       // Excused when it enters the strip by leaving its line towards the ego (a parked car
       // already reaching into the lane must pull out), while it could still stop before.
       const double stop_m = v0 * v0 / (2.0 * rule.yield_deceleration_mps2);
-      double path_m = 0.0, s_prev = p0.s;
+      const double sin_rel0 = std::sin(rel0);
+      double s_prev = p0.s;
       size_t turn_start = 0;  // the first step it starts to leave its line
       for (size_t n = 1; n < states.size(); ++n) {
         const ForecastState& s = states[n];
-        path_m += std::hypot(s.x - states[n - 1].x, s.y - states[n - 1].y);
         const double towards = side * Dot(Vec2{s0.x - s.x, s0.y - s.y}, normal0);
-        const double turned = -side * (std::sin(s.heading - theta0) - std::sin(rel0));
-        if (turn_start == 0 && (towards > 0.5 * kLeaveM || turned > 0.5 * kTurn)) turn_start = n;
+        // How far it turned towards the ego's path (computed where it is read: before the
+        // turn's start is known, and at the entry).
+        auto turned = [&] { return -side * (std::sin(s.heading - theta0) - sin_rel0); };
+        if (turn_start == 0 && (towards > 0.5 * kLeaveM || turned() > 0.5 * kTurn)) turn_start = n;
         // Near the previous step's projection: a step moves the agent a few metres at most.
         const Projection p = path.ProjectWithin({s.x, s.y}, s_prev - 20.0, s_prev + 20.0);
         if (!std::isfinite(p.distance)) continue;
@@ -138,9 +140,13 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
         if (std::abs(p.lateral) > 30.0) continue;  // far from the centreline: cannot be inside
         const double rel = WrapAngle(s.heading - SegmentHeading(cl, p));
         if (!inside(p, HalfExtentAcross(agent.length_m, agent.width_m, rel))) continue;
-        const bool leaves = towards > kLeaveM || turned > kTurn;
+        const bool leaves = towards > kLeaveM || turned() > kTurn;
         if (waiting && !leaves) continue;  // inside without pulling out (yet): not its entry
-        // The entry: excused from the step it started to leave its line.
+        // The entry: excused from the step it started to leave its line, if it has driven
+        // its stopping distance by then.
+        double path_m = 0.0;
+        for (size_t j = 1; j <= n && leaves; ++j)
+          path_m += std::hypot(states[j].x - states[j - 1].x, states[j].y - states[j - 1].y);
         if (leaves && path_m >= stop_m) from = (std::min(turn_start, n) + 1) * f.dt_s;
         break;
       }

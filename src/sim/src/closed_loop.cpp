@@ -254,7 +254,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   problem.ego = {ego.x, ego.y, ego.v, ego.heading, ego.acceleration, ego.steering};
   problem.corridor = run.corridor;
   problem.desired_speed_mps = run.target_speed_mps;
-  problem.forecast = forecast;
+  problem.forecast = std::move(forecast);  // back below when the cycle keeps it
   problem.ego_forecast = std::move(ego_forecast);
   planner::PlanSummary plan = planner.Plan(problem);
   const auto c2 = Clock::now();
@@ -263,8 +263,8 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->status = plan.status;
   cycle->fallback = plan.fallback;
   cycle->verified_safe = plan.verified_safe;
-  cycle->num_agents = static_cast<int>(forecast.agents.size());
-  cycle->num_modes = forecast.NumModes();
+  cycle->num_agents = static_cast<int>(problem.forecast.agents.size());
+  cycle->num_modes = problem.forecast.NumModes();
   cycle->branches = static_cast<int>(plan.tree.branches.size());
   cycle->qp_s = plan.qp_time_s;
   cycle->setup_s = plan.setup_time_s;
@@ -280,7 +280,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->predict_s = Seconds(c0, c1);
   cycle->plan_s = Seconds(c1, c2);
   if (options.keep_cycle_details) {
-    cycle->forecast = std::move(forecast);
+    cycle->forecast = std::move(problem.forecast);
     cycle->tree = plan.tree;
     cycle->execute = plan.execute;
   }
