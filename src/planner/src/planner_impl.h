@@ -190,7 +190,6 @@ struct Planner::Impl {
   std::vector<int> hints;
   std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
   std::vector<StateTrig> trig;      // BuildModel scratch: each node's StateTrig
-  std::vector<double> steer_next;   // Rollout scratch: each node's children's steering bound
   StateVector z_init;
 
   // Iterates and QP buffers.
@@ -288,7 +287,7 @@ struct Planner::Impl {
   // limits (and so that acceleration / steering stay within theirs), written to *uout.
   // A node span steps from its parent is reached by span StepClamped steps, input held.
   void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
-               std::vector<InputVector>* uout);
+               std::vector<InputVector>* uout) const;
 
   // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
   // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.

@@ -392,6 +392,46 @@ TEST(Planner, WarmStartCutsIterations) {
   EXPECT_LT(warm_sqp, cold_sqp);
 }
 
+// The plan's inputs are the ones its states realise: a node's jerk and steering rate take its
+// acceleration and steering to the next node's (within rounding), so the rollout clips them at
+// the node's own state, not at an earlier iterate's. Closed loop on the crossing scene, the
+// benchmark scene and a car standing 22 m ahead of an ego at 12 m/s (braking at the limits).
+TEST(Planner, TheInputsAreTheOnesTheStatesRealise) {
+  PlannerOptions o;
+  o.time_budget_s = 10.0;
+  int pairs = 0, clipped = 0;
+  auto check = [&](const Trajectory& path, const std::string& where) {
+    for (size_t k = 0; k + 1 < path.size(); ++k) {
+      const TrajectoryPoint &a = path[k], &b = path[k + 1];
+      const double dt = b.t - a.t;
+      ASSERT_NEAR(b.acceleration, a.acceleration + dt * a.jerk, 1e-9) << where << " t " << a.t;
+      ASSERT_NEAR(b.steering, a.steering + dt * a.steering_rate, 1e-9) << where << " t " << a.t;
+      ++pairs;
+      clipped += std::abs(a.jerk) >= o.limits.max_jerk - 1e-9 || b.acceleration <= -o.limits.max_deceleration + 1e-6;
+    }
+  };
+  auto scene_at = [](int scene, double t) {
+    if (scene == 0) return CrossingScene(50, t);
+    if (scene == 1) return BenchmarkScene(6, 50, t);
+    return OneAgentAhead(12.0, -10.0, 200.0, "standing", 4.5, 1.8, 22.0, 0.0);
+  };
+  for (int scene = 0; scene < 3; ++scene) {
+    Planner planner(o);
+    PlanningProblem problem = scene_at(scene, 0.0);
+    for (int cycle = 0; cycle < 12; ++cycle) {
+      const PlanSummary s = planner.Plan(problem);
+      if (!s.used_fallback())
+        for (size_t b = 0; b < s.tree.branches.size(); ++b)
+          check(s.tree.Path(static_cast<int>(b)), "scene " + std::to_string(scene) + " cycle " + std::to_string(cycle));
+      const TrajectoryPoint& p = s.execute[1];
+      problem = scene_at(scene, 0.1 * (cycle + 1));
+      problem.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+    }
+  }
+  EXPECT_GT(pairs, 1000);
+  EXPECT_GT(clipped, 0);  // some inputs were at a limit
+}
+
 TEST(Planner, EveryLimitHoldsOnTheBenchmarkScene) {
   PlannerOptions o;
   o.time_budget_s = 10.0;
