@@ -190,6 +190,7 @@ struct Planner::Impl {
   std::vector<int> hints;
   std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
   std::vector<StateTrig> trig;      // BuildModel scratch: each node's StateTrig
+  std::vector<double> steer_next;   // Rollout scratch: the steering bound for a node's children
   StateVector z_init;
 
   // Iterates and QP buffers.
@@ -285,9 +286,10 @@ struct Planner::Impl {
   StateVector BackStep(const StateVector& z, int steps) const;
   // Rolls `uin` out from z_init through the nonlinear model; inputs are clipped to the hard
   // limits (and so that acceleration / steering stay within theirs), written to *uout.
-  // A node span steps from its parent is reached by span StepClamped steps, input held.
+  // A node span steps from its parent is reached by span StepClamped steps, input held; a
+  // node's input is clipped at the node's own rolled-out state.
   void Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
-               std::vector<InputVector>* uout) const;
+               std::vector<InputVector>* uout);
 
   // Builds the QP model at the iterate (zb, ub) into *m (cost, linearised dynamics, boxes,
   // soft rows) and returns the exact merit: nonlinear cost + penalty * sum of violations.

@@ -12,11 +12,23 @@ double Planner::Impl::Gap(const BoxFrame& ego, int a, int k, int n, double beyon
 }
 
 void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<StateVector>* zout,
-                            std::vector<InputVector>* uout) const {
+                            std::vector<InputVector>* uout) {
   const VehicleLimits& L = opt.limits;
   const double dt = opt.dt_s;
-  (*zout)[0] = z_init;
+  steer_next.resize(nodes.size());
   for (size_t i = 0; i < nodes.size(); ++i) {
+    // The node's state first (its parent's input is final), then its own input, clipped at
+    // that state.
+    if (i == 0) {
+      (*zout)[0] = z_init;
+    } else {
+      const int p = nodes[i].parent;
+      // One step from the parent: its bound at this node's speed is steer_next[p], the bound
+      // StepClamped would compute (the same arguments).
+      (*zout)[i] = nodes[i].span == 1 && child_span[p] == 1
+                       ? StepClamped((*zout)[p], (*uout)[p], steer_next[p])
+                       : StepSpan((*zout)[p], (*uout)[p], nodes[i].span, /*clamped=*/true);
+    }
     InputVector ui = InputVector::Zero();
     if (has_children[i]) {
       const StateVector& zi = (*zout)[i];
@@ -26,16 +38,13 @@ void Planner::Impl::Rollout(const std::vector<InputVector>& uin, std::vector<Sta
       const double jlo = std::max(-L.max_jerk, (-L.max_deceleration - zi[kA]) / h);
       const double jhi = std::min(L.max_jerk, (L.max_acceleration - zi[kA]) / h);
       // The steering bound at the next node's speed (v + h a, exactly what Step gives).
-      const double steer_next = SteeringBoundAt(steer_max, L, opt.geometry, zi[kV] + h * zi[kA], zi[kDelta], h);
-      const double wlo = std::max(-L.max_steering_rate, (-steer_next - zi[kDelta]) / h);
-      const double whi = std::min(L.max_steering_rate, (steer_next - zi[kDelta]) / h);
+      steer_next[i] = SteeringBoundAt(steer_max, L, opt.geometry, zi[kV] + h * zi[kA], zi[kDelta], h);
+      const double wlo = std::max(-L.max_steering_rate, (-steer_next[i] - zi[kDelta]) / h);
+      const double whi = std::min(L.max_steering_rate, (steer_next[i] - zi[kDelta]) / h);
       ui[0] = std::clamp(ui[0], std::min(jlo, 0.0), std::max(jhi, 0.0));
       ui[1] = std::clamp(ui[1], std::min(wlo, 0.0), std::max(whi, 0.0));
     }
     (*uout)[i] = ui;
-    if (i == 0) continue;
-    const int p = nodes[i].parent;
-    (*zout)[i] = StepSpan((*zout)[p], (*uout)[p], nodes[i].span, /*clamped=*/true);
   }
 }
 
