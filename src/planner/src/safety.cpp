@@ -185,9 +185,12 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
         const RightOfWay::View view =
             right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
         if (!view.checked) continue;
-        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
-        const double centre_gap = Distance(ego.center, {s.x, s.y}) - reach - agent_reach;
+        // The centre first (the same interpolation as At's), the whole state only for a pair
+        // that can be the new minimum.
+        const Vec2 c = InterpolatePosition(agent.modes[k], forecast.dt_s, view.at_s);
+        const double centre_gap = Distance(ego.center, c) - reach - agent_reach;
         if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
+        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
         const double gap = SeparateBoxes(ego, BoxFrame::Of(ForecastBox(agent, s))).distance;
         if (gap >= report.min_clearance_m) continue;
         if (!EgoResponsible(ego.center, ego.axes[0], p.v, geometry.length_m, {s.x, s.y},
