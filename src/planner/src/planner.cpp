@@ -71,6 +71,8 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!NonNegative(time_budget_s)) return Fail(why, "time_budget_s: must be >= 0 (0: no wall-clock budget)");
   if (work_budget_qp_iterations < 0)
     return Fail(why, "work_budget_qp_iterations: must be >= 0 (0: no work budget)");
+  if (!(work_budget_evaluation_weight >= 0) || !std::isfinite(work_budget_evaluation_weight))
+    return Fail(why, "work_budget_evaluation_weight: must be >= 0 (0: only QP iterations count)");
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
   if (!(stop_deceleration_mps2 > 0 && stop_deceleration_mps2 <= limits.max_deceleration))
     return Fail(why, "stop_deceleration_mps2: must be in (0, limits.max_deceleration]");
@@ -149,6 +151,7 @@ std::string Blocker::Describe() const {
 PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
   Cycle c;
   c.t_start = Clock::now();
+  evaluations = 0;
   std::string why;
   if (!problem.IsValid(&why)) throw ConfigError("problem", why);
   Setup(problem);

@@ -188,6 +188,7 @@ struct Planner::Impl {
   std::vector<char> has_children;
   std::vector<int> child_span;  // [node] the span of its children (1 where it has none)
   std::vector<int> hints;
+  int evaluations = 0;              // EvaluateTry calls this cycle (work_budget_evaluation_weight)
   std::vector<Plane> plane_buffer;  // BuildModel scratch (capacity kept across calls)
   std::vector<StateTrig> trig;      // BuildModel scratch: each node's StateTrig
   std::vector<double> steer_next;   // Rollout scratch: the steering bound for a node's children

@@ -84,6 +84,7 @@ StateVector Planner::Impl::StepSpan(const StateVector& z, const InputVector& u, 
 }
 
 double Planner::Impl::EvaluateTry(double* violation, double* cost) {
+  ++evaluations;
   Rollout(u_try, &z_try, &u_try);
   const double merit = BuildModel(z_try, u_try, &qp_try, violation, cost);
   worst_tag_try = build_tag;

@@ -215,6 +215,29 @@ TEST(Planner, OutOfBudgetDrivesAnIterateThatMeetsTheConstraints) {
   EXPECT_FALSE(Planner(o).Plan(problem).budget_exhausted);
 }
 
+// work_budget_evaluation_weight: a model build counts against the work budget too. A budget
+// that the QP iterations alone stay within runs out once each build counts: the cycle stops
+// after fewer SQP iterations. Weight 0 is the QP-only budget; a negative weight is refused.
+TEST(Planner, TheWorkBudgetCanCountModelBuilds) {
+  PlannerOptions o;
+  o.time_budget_s = 0.0;
+  const PlanningProblem problem = CrossingScene();
+  o.work_budget_qp_iterations = 100000;
+  const PlanSummary full = Planner(o).Plan(problem);
+  ASSERT_FALSE(full.budget_exhausted);
+  ASSERT_GE(full.sqp_iterations, 2);
+  o.work_budget_qp_iterations = full.qp_iterations + 1;  // the QP iterations alone fit
+  const PlanSummary qp_only = Planner(o).Plan(problem);
+  EXPECT_FALSE(qp_only.budget_exhausted);
+  EXPECT_EQ(qp_only.sqp_iterations, full.sqp_iterations);
+  o.work_budget_evaluation_weight = 20.0;  // each model build now counts 20 iterations
+  const PlanSummary counted = Planner(o).Plan(problem);
+  EXPECT_TRUE(counted.budget_exhausted);
+  EXPECT_LT(counted.sqp_iterations, full.sqp_iterations);
+  o.work_budget_evaluation_weight = -1.0;
+  EXPECT_THROW(Planner{o}, ConfigError);
+}
+
 TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPlan) {
   PlannerOptions o;
   o.time_budget_s = 1e-9;  // every cycle stops after one SQP step

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/lane_graph.h"
@@ -76,7 +77,14 @@ AgentState AsAgentState(const EgoSample& e) {
 
 std::string BudgetDescription(const planner::PlannerOptions& o) {
   std::string out;
-  if (o.work_budget_qp_iterations > 0) out = "work: " + std::to_string(o.work_budget_qp_iterations) + " QP iterations";
+  if (o.work_budget_qp_iterations > 0) {
+    out = "work: " + std::to_string(o.work_budget_qp_iterations) + " QP iterations";
+    if (o.work_budget_evaluation_weight > 0) {
+      char w[64];
+      std::snprintf(w, sizeof w, ", a model build counting %g", o.work_budget_evaluation_weight);
+      out += w;
+    }
+  }
   if (o.time_budget_s > 0) {
     if (!out.empty()) out += " + ";
     out += "wall: " + std::to_string(static_cast<int>(std::lround(1e3 * o.time_budget_s))) + " ms";

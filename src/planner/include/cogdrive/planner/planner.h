@@ -241,6 +241,10 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // any machine, at any load (benchmarks, tests and `cogdrive sim` use it). 0: no such budget.
   double time_budget_s = 0.08;        // wall clock, s
   int work_budget_qp_iterations = 0;  // interior-point iterations per cycle
+  // With a work budget: each model build of the SQP (a line-search try, an initial-guess
+  // candidate; about two interior-point iterations' time on the real scenes) counts this many
+  // iterations against it too. 0: only the QP iterations count.
+  double work_budget_evaluation_weight = 0.0;
   int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
   // The last resort before a fallback: when every attempt ends infeasible, a firm stop (the
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
@@ -344,6 +348,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("constraint_tolerance", o.constraint_tolerance);
   f("time_budget_s", o.time_budget_s);
   f("work_budget_qp_iterations", o.work_budget_qp_iterations);
+  f("work_budget_evaluation_weight", o.work_budget_evaluation_weight);
   f("num_candidates", o.num_candidates);
   f("stop_candidate", o.stop_candidate);
   f("stop_standing_excuse", o.stop_standing_excuse);
