@@ -16,15 +16,14 @@
 #include <cstdlib>
 #include <unistd.h>
 #include <memory>
-#include <random>
 
-#include "cogdrive/map/map.h"
 #include "cogdrive/model/batch.h"
 #include "cogdrive/model/config.h"
 #include "cogdrive/model/checkpoint.h"
 #include "cogdrive/model/loss.h"
 #include "cogdrive/model/model_predictor.h"
 #include "cogdrive/model/network.h"
+#include "cogdrive/model/synthetic_scene.h"
 #include "cogdrive/model/threads.h"
 
 namespace {
@@ -48,46 +47,6 @@ model::ModelConfig ShippedConfig(int agents, int lanes) {
   return c;
 }
 
-// A agents driving east at 5-15 m/s within 50 m of the focal; L straight 15 m lanes within
-// 75 m (each one segment).
-Scenario SyntheticScene(int agents, int lanes, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> pos(-50, 50), speed(5, 15), ang(-kPi, kPi), r(0, 70);
-  Scenario s;
-  s.id = "bench";
-  s.num_timesteps = 110;
-  s.num_observed = 50;
-  for (int a = 0; a < agents; ++a) {
-    Track t;
-    t.id = "a" + std::to_string(a);
-    t.type = ObjectType::kVehicle;
-    const double x0 = a == 0 ? 0 : pos(rng), y0 = a == 0 ? 0 : pos(rng), v = speed(rng), h = ang(rng);
-    for (int k = 0; k < s.num_timesteps; ++k) {
-      AgentState st;
-      st.valid = true;
-      st.x = x0 + std::cos(h) * v * 0.1 * (k - 49);
-      st.y = y0 + std::sin(h) * v * 0.1 * (k - 49);
-      st.heading = h;
-      st.vx = v * std::cos(h);
-      st.vy = v * std::sin(h);
-      t.states.push_back(st);
-    }
-    s.tracks.push_back(t);
-  }
-  s.focal_track_id = "a0";
-  auto map = std::make_shared<Map>();
-  for (int l = 0; l < lanes; ++l) {
-    LaneSegment lane;
-    lane.id = l;
-    const double rr = r(rng), a = ang(rng), h = ang(rng);
-    const Vec2 c{rr * std::cos(a), rr * std::sin(a)};
-    lane.centerline = {c - 7.4 * Vec2{std::cos(h), std::sin(h)}, c + 7.4 * Vec2{std::cos(h), std::sin(h)}};
-    map->lane_segments.push_back(lane);
-  }
-  s.map = map;
-  return s;
-}
-
 struct Fixture {
   model::ModelConfig config;
   model::CogDriveNet net{nullptr};
@@ -103,7 +62,7 @@ struct Fixture {
     net = model::CogDriveNet(config.net);
     net->SetCpuWorkers(EnvInt("COGDRIVE_WORKERS", 2));
     for (int i = 0; i < num_scenes; ++i)
-      scenes.push_back(features::ExtractSceneFeatures(SyntheticScene(agents, lanes, i + 1), 49, config.features));
+      scenes.push_back(features::ExtractSceneFeatures(model::SyntheticScene(agents, lanes, i + 1), 49, config.features));
   }
   model::Batch MakeBatch(int first, int n) const {
     std::vector<const features::SceneFeatures*> p;
@@ -143,7 +102,7 @@ BENCHMARK(BM_InferBatch8)->Args({32, 80})->Args({64, 160})->Args({128, 320})->Un
 
 void BM_Features(benchmark::State& state) {
   const model::ModelConfig c = ShippedConfig(state.range(0), state.range(1));
-  const Scenario s = SyntheticScene(state.range(0), state.range(1), 1);
+  const Scenario s = model::SyntheticScene(state.range(0), state.range(1), 1);
   for (auto _ : state) benchmark::DoNotOptimize(features::ExtractSceneFeatures(s, 49, c.features).num_agents);
   state.SetItemsProcessed(state.iterations());
 }
@@ -161,7 +120,7 @@ void BM_PredictScene(benchmark::State& state) {
   model::SaveCheckpoint(path, net, nullptr, st);
   model::ModelPredictor predictor({.checkpoint_path = path, .device = "cpu", .threads = EnvInt("COGDRIVE_WORKERS", 2)});
   std::remove(path.c_str());
-  const Scenario s = SyntheticScene(state.range(0), state.range(1), 1);
+  const Scenario s = model::SyntheticScene(state.range(0), state.range(1), 1);
   const predict::PredictionRequest request{&s, s.num_observed - 1, {}, 60, {}};
   for (auto _ : state) benchmark::DoNotOptimize(predictor.Predict(request).agents.size());
   state.SetItemsProcessed(state.iterations());

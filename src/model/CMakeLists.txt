@@ -3,7 +3,7 @@
 # header shared with src/train and the model tests.
 cogdrive_module(model
   SOURCES src/network.cpp src/batch.cpp src/loss.cpp src/config.cpp src/checkpoint.cpp
-          src/threads.cpp src/model_predictor.cpp
+          src/threads.cpp src/model_predictor.cpp src/synthetic_scene.cpp
   DEPS cogdrive::features cogdrive::predict nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
 target_precompile_headers(cogdrive_model PRIVATE <torch/torch.h>)
 if(OPENBLAS_LIBRARY)

@@ -7,9 +7,9 @@
 #include <sstream>
 
 #include "cogdrive/core/error.h"
-#include "cogdrive/map/map.h"
 #include "cogdrive/model/batch.h"
 #include "cogdrive/model/checkpoint.h"
+#include "cogdrive/model/synthetic_scene.h"
 #include "cogdrive/model/threads.h"
 #include "cogdrive/predict/baselines.h"
 
@@ -21,50 +21,6 @@ struct ModelPredictor::Impl {
   predict::ConstantVelocityPredictor fallback;
 };
 
-namespace {
-
-// The warm-up scene: `agents` vehicles on a grid within 45 m of the first, driving at
-// 5-12 m/s in four directions, and `lanes` straight 15 m lanes within 70 m; observed for
-// `history` steps, then `future` more.
-Scenario WarmUpScene(int agents, int lanes, int history, int future) {
-  Scenario s;
-  s.id = "warm-up";
-  s.num_observed = history;
-  s.num_timesteps = history + future;
-  for (int a = 0; a < agents; ++a) {
-    Track t;
-    t.id = "w" + std::to_string(a);
-    t.type = ObjectType::kVehicle;
-    const double x0 = a == 0 ? 0.0 : 10.0 * (a % 9) - 40.0, y0 = a == 0 ? 0.0 : 10.0 * ((a / 9) % 9) - 40.0;
-    const double h = 0.5 * M_PI * (a % 4), v = 5.0 + (a % 8);
-    for (int k = 0; k < s.num_timesteps; ++k) {
-      AgentState st;
-      st.valid = true;
-      st.x = x0 + std::cos(h) * v * s.dt_s * (k - history + 1);
-      st.y = y0 + std::sin(h) * v * s.dt_s * (k - history + 1);
-      st.heading = h;
-      st.vx = v * std::cos(h);
-      st.vy = v * std::sin(h);
-      t.states.push_back(st);
-    }
-    s.tracks.push_back(std::move(t));
-  }
-  s.focal_track_id = "w0";
-  auto map = std::make_shared<Map>();
-  for (int l = 0; l < lanes; ++l) {
-    LaneSegment lane;
-    lane.id = l + 1;
-    const double r = 5.0 + 65.0 * (l % 13) / 12.0, a = 2.0 * M_PI * l / std::max(lanes, 1), h = 0.7 * l;
-    const Vec2 c{r * std::cos(a), r * std::sin(a)}, d{7.4 * std::cos(h), 7.4 * std::sin(h)};
-    lane.centerline = {c - d, c + d};
-    map->lane_segments.push_back(std::move(lane));
-  }
-  s.map = map;
-  return s;
-}
-
-}  // namespace
-
 ModelPredictor::ModelPredictor(const ModelPredictorOptions& options) : impl_(std::make_unique<Impl>()) {
   if (options.threads > 0) SetComputeThreads(1);
   ConfigureCpuRuntime();  // malloc keeps activations' memory; denormals flushed (threads.h)
@@ -73,7 +29,7 @@ ModelPredictor::ModelPredictor(const ModelPredictorOptions& options) : impl_(std
   if (options.threads > 0) impl_->model.net->SetCpuWorkers(options.threads);
   if (options.warm_up) {
     const auto& f = impl_->model.config.features;
-    const Scenario scene = WarmUpScene(f.max_agents, f.max_lanes, f.history_steps, f.future_steps);
+    const Scenario scene = SyntheticScene(f.max_agents, f.max_lanes, /*seed=*/1, f.history_steps, f.future_steps);
     predict::PredictionRequest request;
     request.scenario = &scene;
     request.current_step = f.history_steps - 1;

@@ -233,13 +233,11 @@ struct Planner::Impl {
   // farther apart than `beyond` plus both half diagonals.
   double Gap(const BoxFrame& ego, int a, int k, int n, double beyond) const;
   // The ego's box at centre c (local frame), heading psi.
-  BoxFrame EgoFrame(Vec2 c, double psi) const {
-    return BoxFrame::Of({c, psi, opt.geometry.length_m, opt.geometry.width_m});
-  }
-  // The same with (cos psi, sin psi) known.
+  // `forward` = (cos psi, sin psi) where the caller has it.
   BoxFrame EgoFrame(Vec2 c, double psi, Vec2 forward) const {
     return BoxFrame::Of({c, psi, opt.geometry.length_m, opt.geometry.width_m}, forward);
   }
+  BoxFrame EgoFrame(Vec2 c, double psi) const { return EgoFrame(c, psi, {std::cos(psi), std::sin(psi)}); }
 
   // The nominal from the ego's forecast: the root follows the mean over all modes, a branch
   // the mean over its own modes when the ego forecast's modes are the joint modes. A path is

@@ -144,10 +144,12 @@ RightOfWay YieldingModes(const JointForecast& f, const Polyline& cl, double stri
         if (waiting && !leaves) continue;  // inside without pulling out (yet): not its entry
         // The entry: excused from the step it started to leave its line, if it has driven
         // its stopping distance by then.
-        double path_m = 0.0;
-        for (size_t j = 1; j <= n && leaves; ++j)
-          path_m += std::hypot(states[j].x - states[j - 1].x, states[j].y - states[j - 1].y);
-        if (leaves && path_m >= stop_m) from = (std::min(turn_start, n) + 1) * f.dt_s;
+        if (leaves) {
+          double path_m = 0.0;
+          for (size_t j = 1; j <= n; ++j)
+            path_m += std::hypot(states[j].x - states[j - 1].x, states[j].y - states[j - 1].y);
+          if (path_m >= stop_m) from = (std::min(turn_start, n) + 1) * f.dt_s;
+        }
         break;
       }
     }

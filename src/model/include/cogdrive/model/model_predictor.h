@@ -31,9 +31,9 @@ struct ModelPredictorOptions {
   // pools as they are and run one block.
   int threads = 0;
   // At load, two untimed forward passes on a synthetic scene at the feature crop's limits
-  // (max_agents agents, max_lanes lanes): LibTorch's first-call set-up and the heap's growth
-  // to that size happen here, not in the first closed-loop cycles (which took 14-28 ms
-  // against 7 ms without it, docs/PLANNER.md *Timing*). About 40 ms at load.
+  // (SyntheticScene: max_agents agents, max_lanes lanes): LibTorch's first-call set-up and
+  // the heap's growth to that size happen here, not in the first closed-loop cycles (which
+  // took 14-28 ms against 7 ms without it, docs/PLANNER.md *Timing*). About 40 ms at load.
   bool warm_up = true;
 };
 
