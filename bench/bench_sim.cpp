@@ -11,7 +11,7 @@
 //     constant velocity), the deterministic work budget of `cogdrive sim`; counters give
 //     progress against the logged AV, at-fault collisions, fallback share and the whole
 //     cycle's p99 (predict + plan + checks). The metrics do not depend on machine load; the
-//     times do.
+//     times do. Tree + model runs three times (median, mean and spread printed).
 #include <benchmark/benchmark.h>
 
 #include <unistd.h>
@@ -182,8 +182,18 @@ void BM_RealSceneTable(benchmark::State& state) {
   state.counters["cycle_p99_ms"] = sim::ComputePercentiles(cycle_ms).p99;
   state.counters["cycle_p50_ms"] = sim::ComputePercentiles(cycle_ms).p50;
 }
+// Tree + model, the variant issue 13's real-time bar is about, three times: the host's speed
+// moves one run's p99 by about 1 ms, so make bench prints the median (and mean, spread) of
+// three, the bar's measure. The other variants once.
 BENCHMARK(BM_RealSceneTable)
-    ->ArgsProduct({{30, 40, 50}, {0, 1, 2, 3}})
+    ->ArgsProduct({{30, 40, 50}, {0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1)
+    ->Repetitions(3)
+    ->ReportAggregatesOnly(true);
+BENCHMARK(BM_RealSceneTable)
+    ->ArgsProduct({{30, 40, 50}, {1, 2, 3}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);

@@ -103,6 +103,13 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   };
   Trajectory chosen;
   bool safe = false;
+  // Every candidate that failed its check, for the least risky choice among them.
+  struct Failed {
+    Trajectory traj;
+    ConstraintMargins margins;
+    FallbackKind kind;
+  };
+  std::vector<Failed> failed;
   // 1. The previous plan shifted by the replanning period, continued with braking.
   if (has_previous && previous.size() >= 2) {
     const double shift = opt.replan_period_s;
@@ -145,6 +152,8 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
         safe = true;
         s->margins = m;
         s->fallback = FallbackKind::kPreviousPlan;
+      } else if (opt.fallback_least_risk && m.limits.within_limits) {
+        failed.push_back({shifted, m, FallbackKind::kPreviousPlan});
       }
     }
   }
@@ -160,6 +169,8 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     safe = check(chosen, &m);
     s->margins = m;
     s->fallback = FallbackKind::kComfortableBraking;
+    if (!safe && opt.fallback_least_risk && m.limits.within_limits)
+      failed.push_back({chosen, m, FallbackKind::kComfortableBraking});
   }
   if (!safe) {
     chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
@@ -168,6 +179,25 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     safe = check(chosen, &m);
     s->margins = m;
     s->fallback = FallbackKind::kMaxBraking;
+    // None passed: the least risky of those that failed (PlannerOptions::fallback_least_risk),
+    // maximum braking on a tie.
+    if (!safe && opt.fallback_least_risk && !failed.empty()) {
+      auto risk_of = [&](const Trajectory& t) {
+        return ExpectedCollisions(t, f, opt.geometry, opt.responsibility, &right_of_way);
+      };
+      CollisionRisk best = risk_of(chosen);
+      for (const Failed& c : failed) {
+        const CollisionRisk r = risk_of(c.traj);
+        const bool fewer = r.expected_collisions < best.expected_collisions - 1e-9;
+        const bool later = std::abs(r.expected_collisions - best.expected_collisions) <= 1e-9 &&
+                           r.first_contact_s > best.first_contact_s + 1e-9;
+        if (!fewer && !later) continue;
+        best = r;
+        chosen = c.traj;
+        s->margins = c.margins;
+        s->fallback = c.kind;
+      }
+    }
   }
   s->verified_safe = safe;
   s->execute = chosen;

@@ -13,6 +13,9 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
   for (int a = 0; a < M; ++a) {
     const AgentForecastTrack& track = f.agents[a];
     const double reach = 0.5 * std::hypot(track.length_m, track.width_m);
+    const double clearance = opt.vulnerable_clearance_m >= 0 && track.length_m < opt.responsibility.min_yielding_length_m
+                                 ? opt.vulnerable_clearance_m
+                                 : opt.clearance_m;
     for (int k = 0; k < K; ++k) {
       const ForecastState held = f.At(a, k, opt.back_off_hold_s);
       for (int n = 0; n <= N; ++n) {
@@ -25,6 +28,7 @@ void Planner::Impl::PrepareForecast(const JointForecast& f) {
         AgentBox& ab = agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
         ab.box = OrientedBox{Vec2{s.x, s.y} - origin, s.heading, track.length_m, track.width_m};
         ab.reach = reach;
+        ab.clearance = clearance;
         ab.standing = view.standing;
         ab.framed = false;  // below for the relevant agents, else on use
         ab.cov_xx = sc.cov_xx;

@@ -36,6 +36,8 @@ bool PlannerOptions::IsValid(std::string* why) const {
       !NonNegative(max_back_off_m) || !NonNegative(max_ego_lateral_std_m) ||
       !NonNegative(back_off_hold_s))
     return Fail(why, "clearance_m/corridor_margin_m/risk_beta/max_back_off_m/back_off_hold_s/*ego_lateral_std*: must be >= 0");
+  if (!std::isfinite(vulnerable_clearance_m))
+    return Fail(why, "vulnerable_clearance_m: must be finite (negative: clearance_m)");
   if (!NonNegative(responsibility.stopped_speed_mps) || !NonNegative(responsibility.moving_speed_mps))
     return Fail(why, "responsibility.*: must be >= 0");
   if (!Positive(responsibility.yield_deceleration_mps2) ||

@@ -74,6 +74,7 @@ struct AgentBox {
   OrientedBox box;
   BoxFrame frame;  // box's corners and axes (when framed)
   double reach;  // half diagonal, m (quick rejection)
+  double clearance;  // the rows' clearance to this agent, m (clearance_m, vulnerable_clearance_m)
   double speed;  // m/s, from the forecast (when framed)
   double cov_xx, cov_xy, cov_yy;
   // Right of way (safety.h): a waiting mode that gives way has the box, speed 0 and

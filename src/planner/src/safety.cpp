@@ -210,6 +210,43 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
   return report;
 }
 
+CollisionRisk ExpectedCollisions(const Trajectory& trajectory, const JointForecast& forecast,
+                                 const EgoGeometry& geometry, const Responsibility& rule,
+                                 const RightOfWay* right_of_way) {
+  CollisionRisk risk;
+  const double reach = 0.5 * std::hypot(geometry.length_m, geometry.width_m);
+  std::vector<BoxFrame> ego;
+  ego.reserve(trajectory.size());
+  for (const TrajectoryPoint& p : trajectory)
+    ego.push_back(BoxFrame::Of({{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m}));
+  for (size_t a = 0; a < forecast.agents.size(); ++a) {
+    const AgentForecastTrack& agent = forecast.agents[a];
+    const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
+    const std::vector<double>& prob = agent.Probabilities(forecast.mode_probabilities);
+    for (int k = 0; k < forecast.NumModes(); ++k) {
+      for (size_t i = 0; i < trajectory.size(); ++i) {
+        const TrajectoryPoint& p = trajectory[i];
+        const RightOfWay::View view =
+            right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
+        if (!view.checked) continue;
+        const Vec2 c = InterpolatePosition(agent.modes[k], forecast.dt_s, view.at_s);
+        if (Distance(ego[i].center, c) - reach - agent_reach >= 0.0) continue;
+        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
+        if (!(SeparateBoxes(ego[i], BoxFrame::Of(ForecastBox(agent, s))).distance < 0.0)) continue;
+        if (!EgoResponsible(ego[i].center, ego[i].axes[0], p.v, geometry.length_m, {s.x, s.y},
+                            view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule,
+                            true))
+          continue;
+        risk.expected_collisions += static_cast<size_t>(k) < prob.size() ? prob[k] : 0.0;
+        risk.first_contact_s = std::min(risk.first_contact_s, p.t);
+        ++risk.colliding_modes;
+        break;
+      }
+    }
+  }
+  return risk;
+}
+
 LimitReport CheckLimits(const Trajectory& trajectory, const VehicleLimits& limits,
                         const EgoGeometry& geometry, double tolerance) {
   LimitReport r;

@@ -375,17 +375,17 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
         for (int k : ModesOf(static_cast<int>(i))) {
           const AgentBox& ab = Agent(a, k, step);
           if (moving_only && ab.speed < opt.responsibility.moving_speed_mps) continue;
-          if (Distance(centre, ab.box.center) - ego_reach - ab.reach - opt.clearance_m > activation_m)
+          if (Distance(centre, ab.box.center) - ego_reach - ab.reach - ab.clearance > activation_m)
             continue;
           if (!Responsible(zp, ego_box.axes[0], ab, step)) continue;
           const BoxSeparation sep = SeparateBoxes(ego_box, ab.frame);
-          if (sep.distance - opt.clearance_m > activation_m) continue;
+          if (sep.distance - ab.clearance > activation_m) continue;
           const Vec2 A = sep.normal;
           auto bound = [&](Vec2 nn) {
             const double var = nn.x * nn.x * ab.cov_xx + 2 * nn.x * nn.y * ab.cov_xy + nn.y * nn.y * ab.cov_yy;
             double mx = -kInf;
             for (const Vec2& c : ab.frame.corners) mx = std::max(mx, Dot(nn, c));
-            return mx + opt.clearance_m +
+            return mx + ab.clearance +
                    std::min(opt.risk_beta * std::sqrt(std::max(var, 0.0)), opt.max_back_off_m);
           };
           bool merged = false;

@@ -86,9 +86,10 @@ double Planner::Impl::ChainClearance(double v, const std::vector<int>& modes, in
     const BoxFrame ego = EgoFrame({zc[kX], zc[kY]}, zc[kPsi]);
     for (int k : modes)
       for (int a = 0; a < M; ++a) {
-        const double gap = Gap(ego, a, k, n, std::min(best, 1.0) + opt.clearance_m);
-        if (gap - opt.clearance_m < best && Responsible(zc, ego.axes[0], Framed(a, k, n), n))
-          best = gap - opt.clearance_m;
+        const double clearance = Agent(a, k, n).clearance;
+        const double gap = Gap(ego, a, k, n, std::min(best, 1.0) + clearance);
+        if (gap - clearance < best && Responsible(zc, ego.axes[0], Framed(a, k, n), n))
+          best = gap - clearance;
       }
   }
   return best;

@@ -280,6 +280,78 @@ TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPla
   ExpectWithinLimits(s1.execute, o);
 }
 
+// fallback_least_risk. Cycle 1 plans on an open road; cycle 2, 0.1 s later and out of budget
+// (one SQP step), has a car crossing the lane at 15 m/s in three modes, each where one
+// fallback puts the ego: mode 0 (p = 0.45) where maximum braking is in its last moving moment
+// (v > 1 m/s), mode 1 (p = 0.45) the same for comfortable braking (nuPlan's 3.5 m/s^2,
+// 4 m/s^3, as the fallback brakes), mode 2 (p = 0.1) where the previous plan is at 2.5 s. No
+// fallback passes its check; the option drives the previous plan (expected collisions 0.1),
+// where maximum braking (0.45) is driven without it.
+TEST(Planner, TheLeastRiskyUnverifiedFallbackIsDriven) {
+  PlannerOptions o;
+  o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+  PlanningProblem first = CrossingScene();
+  first.forecast.agents.clear();  // an open road
+  const PlanSummary s0 = Planner(o).Plan(first);
+  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  PlanningProblem next = first;
+  const TrajectoryPoint& p = s0.execute[1];
+  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  VehicleLimits gentle = o.limits;
+  gentle.max_deceleration = 3.5;
+  gentle.max_jerk = 4.0;
+  const Trajectory hard = MaxBrakingAlongPath(next.ego, next.corridor.centerline, o.horizon_steps, o.dt_s,
+                                              o.limits, o.geometry);
+  const Trajectory soft = MaxBrakingAlongPath(next.ego, next.corridor.centerline, o.horizon_steps, o.dt_s,
+                                              gentle, o.geometry);
+  Trajectory shifted(s0.execute.begin() + 1, s0.execute.end());  // the previous plan, 0.1 s on
+  for (TrajectoryPoint& q : shifted) q.t -= o.dt_s;
+  auto last_moving = [](const Trajectory& t) {
+    size_t i = 0;
+    while (i + 1 < t.size() && t[i + 1].v > 1.0) ++i;
+    return t[i];
+  };
+  // A car whose centre crosses the lane at `at` at its time (its path along the lane's normal).
+  auto crossing = [&](const TrajectoryPoint& at) {
+    const double nx = -std::sin(at.heading), ny = std::cos(at.heading), v = 15.0;
+    const Polyline path = {{at.x - v * at.t * nx, at.y - v * at.t * ny}, {at.x + 40.0 * nx, at.y + 40.0 * ny}};
+    return AgentAlongPath(path, 0.0, v, 0.0, v, o.horizon_steps, o.dt_s, 0.0, 0.1, 0.0);
+  };
+  AgentForecastTrack car;
+  car.id = "crossing";
+  car.length_m = 4.5;
+  car.width_m = 1.9;
+  car.modes = {crossing(last_moving(hard)), crossing(last_moving(soft)), crossing(shifted[25])};
+  next.forecast.agents = {car};
+  next.forecast.mode_probabilities = {0.45, 0.45, 0.1};
+  // Preconditions: each braking meets its own mode, the previous plan only mode 2.
+  auto meets = [&](const Trajectory& t, int k) {
+    return !SafetyCheck(t, next.forecast, o.geometry, {k}, 0.0, kInf, o.responsibility).collision_free;
+  };
+  ASSERT_TRUE(meets(hard, 0) && !meets(hard, 2));
+  ASSERT_TRUE(meets(soft, 1) && !meets(soft, 2));
+  ASSERT_TRUE(!meets(shifted, 0) && !meets(shifted, 1) && meets(shifted, 2));
+  const double hard_risk = ExpectedCollisions(hard, next.forecast, o.geometry, o.responsibility).expected_collisions;
+  for (bool least_risk : {false, true}) {
+    o.fallback_least_risk = least_risk;
+    Planner planner(o);
+    ASSERT_FALSE(planner.Plan(first).used_fallback());
+    const PlanSummary s1 = planner.Plan(next);
+    ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
+    EXPECT_FALSE(s1.verified_safe) << s1.BriefReport();
+    const CollisionRisk r = ExpectedCollisions(s1.execute, next.forecast, o.geometry, o.responsibility);
+    ExpectWithinLimits(s1.execute, o);
+    if (least_risk) {
+      EXPECT_EQ(s1.fallback, FallbackKind::kPreviousPlan) << s1.BriefReport();
+      EXPECT_NEAR(r.expected_collisions, 0.1, 1e-9);
+    } else {
+      EXPECT_EQ(s1.fallback, FallbackKind::kMaxBraking) << s1.BriefReport();
+      EXPECT_NEAR(r.expected_collisions, hard_risk, 1e-12);
+      EXPECT_GE(r.expected_collisions, 0.45 - 1e-9);
+    }
+  }
+}
+
 // The blocked scene replanned on its own fallback, 0.1 s later: the warm start from the
 // fallback is infeasible too, and gives up after max_sqp_iterations_after_fallback SQP
 // iterations before the cold restart, instead of after max_sqp_iterations.
@@ -649,6 +721,52 @@ TEST(Safety, ResponsibilityExcusesFollowersAndAStoppedEgoOnly) {
   // A standing ego is excused from any agent, moving or not (the metric's stopped_ego).
   t[0].v = 0.0;
   EXPECT_TRUE(SafetyCheck(t, f, EgoGeometry{}).collision_free);
+}
+
+// ExpectedCollisions by hand: the ego drives along +x at 5 m/s from x = 0 for 2 s (points
+// every 0.1 s). Agent A (own probabilities 0.3 / 0.7) stands across the lane at x = 6 in mode
+// 0 and 3 m to the side in mode 1; agent B (no own probabilities: the joint 0.6 / 0.4) stands
+// at x = 20 in both modes, out of reach. Only A's mode 0 collides: expected 0.3; first overlap
+// where the ego's front (x + 2.4) reaches A's near side (6 - 0.95), x >= 2.65, at t = 0.6 s.
+TEST(Safety, ExpectedCollisionsSumTheCollidingModesProbabilities) {
+  JointForecast f;
+  f.mode_probabilities = {0.6, 0.4};
+  AgentForecastTrack a;
+  a.length_m = 4.5;
+  a.width_m = 1.9;
+  a.mode_probabilities = {0.3, 0.7};
+  a.modes = {std::vector<ForecastState>(20, ForecastState{6.0, 0.0, kPi / 2}),
+             std::vector<ForecastState>(20, ForecastState{6.0, 3.0 + 2.25 + 0.95 + 0.1, kPi / 2})};
+  AgentForecastTrack b = a;
+  b.mode_probabilities.clear();
+  b.modes = {std::vector<ForecastState>(20, ForecastState{20.0, 0.0, 0.0}),
+             std::vector<ForecastState>(20, ForecastState{20.0, 0.0, 0.0})};
+  f.agents = {a, b};
+  Trajectory t;
+  for (int i = 0; i <= 20; ++i) {
+    TrajectoryPoint p;
+    p.t = 0.1 * i;
+    p.x = 5.0 * p.t;
+    p.v = 5.0;
+    t.push_back(p);
+  }
+  CollisionRisk r = ExpectedCollisions(t, f, EgoGeometry{});
+  EXPECT_NEAR(r.expected_collisions, 0.3, 1e-12);
+  EXPECT_EQ(r.colliding_modes, 1);
+  EXPECT_NEAR(r.first_contact_s, 0.6, 1e-9);
+  // B in the lane at x = 8 in both modes: both count, with the joint probabilities (1.0 in all).
+  for (auto& m : f.agents[1].modes) m.assign(20, ForecastState{8.0, 0.0, 0.0});
+  r = ExpectedCollisions(t, f, EgoGeometry{});
+  EXPECT_NEAR(r.expected_collisions, 0.3 + 0.6 + 0.4, 1e-12);
+  EXPECT_EQ(r.colliding_modes, 3);
+  // A standing ego is responsible for nothing (the stopped-ego excuse): no expected collision.
+  for (TrajectoryPoint& p : t) {
+    p.x = 4.0;
+    p.v = 0.0;
+  }
+  r = ExpectedCollisions(t, f, EgoGeometry{});
+  EXPECT_EQ(r.expected_collisions, 0.0);
+  EXPECT_EQ(r.first_contact_s, kInf);
 }
 
 // Right of way (safety.h): a straight road along +x, the ego at the origin, its strip 1.25 m

@@ -156,6 +156,9 @@ struct PlannerOptions : Fields<PlannerOptions> {
   PlannerWeights weights;
   // Safety.
   double clearance_m = 0.3;        // extra clearance in the hyperplane constraints
+  // The same for agents whose box is shorter than responsibility.min_yielding_length_m
+  // (pedestrians, cyclists, motorcycles: vulnerable road users), m; negative: clearance_m.
+  double vulnerable_clearance_m = -1.0;
   double corridor_margin_m = 0.1;  // extra margin inside the lane boundaries
   double risk_beta = 1.0;          // standard deviations of back-off (covariance tightening)
   double max_back_off_m = 1.0;     // cap of an agent's back-off risk_beta sqrt(n' Sigma n), m
@@ -257,6 +260,12 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // The cycle after such a stop starts cold (docs/PLANNER.md *A planned stop before the
   // fallback*).
   bool stop_candidate = true;
+  // When no fallback passes its check (every mode, the whole horizon): true executes the one
+  // with the fewest expected collisions the ego would be responsible for (safety.h
+  // ExpectedCollisions: the colliding agent modes' probabilities summed), ties to the later
+  // first contact, then to maximum braking; false: maximum braking, unverified (docs/PLANNER.md
+  // *The least risky fallback when none passes its check*).
+  bool fallback_least_risk = true;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -312,6 +321,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("weights.nominal", o.weights.nominal);
   f("weights.constraint_penalty", o.weights.constraint_penalty);
   f("clearance_m", o.clearance_m);
+  f("vulnerable_clearance_m", o.vulnerable_clearance_m);
   f("corridor_margin_m", o.corridor_margin_m);
   f("risk_beta", o.risk_beta);
   f("max_back_off_m", o.max_back_off_m);
@@ -351,6 +361,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("work_budget_evaluation_weight", o.work_budget_evaluation_weight);
   f("num_candidates", o.num_candidates);
   f("stop_candidate", o.stop_candidate);
+  f("fallback_least_risk", o.fallback_least_risk);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);

@@ -161,6 +161,20 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
                          const Responsibility& rule = {},
                          const RightOfWay* right_of_way = nullptr);
 
+// The forecast's expected number of collisions of `trajectory` that the ego would be
+// responsible for (the same rules and right of way as SafetyCheck): each agent's mode it
+// overlaps at some point counts with the agent's own probability of that mode
+// (AgentForecastTrack::Probabilities), and the earliest such overlap. A choice among
+// trajectories that all fail SafetyCheck (the unverified fallback) compares these.
+struct CollisionRisk {
+  double expected_collisions = 0.0;  // sum of the colliding agent modes' probabilities
+  double first_contact_s = kInf;     // earliest responsible overlap, s (kInf: none)
+  int colliding_modes = 0;           // agent modes with an overlap
+};
+CollisionRisk ExpectedCollisions(const Trajectory& trajectory, const JointForecast& forecast,
+                                 const EgoGeometry& geometry, const Responsibility& rule = {},
+                                 const RightOfWay* right_of_way = nullptr);
+
 struct LimitReport {
   bool within_limits = true;
   // Worst slack (limit minus value; negative = violated), per limit.
