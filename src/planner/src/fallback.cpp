@@ -110,6 +110,18 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     FallbackKind kind;
   };
   std::vector<Failed> failed;
+  // A candidate before braking: driven when it passes the check, else kept for the choice.
+  auto consider = [&](const Trajectory& traj, FallbackKind kind) {
+    ConstraintMargins m;
+    if (check(traj, &m)) {
+      chosen = traj;
+      safe = true;
+      s->margins = m;
+      s->fallback = kind;
+    } else if (opt.fallback_least_risk && m.limits.within_limits) {
+      failed.push_back({traj, m, kind});
+    }
+  };
   // 1. The previous plan shifted by the replanning period, continued with braking.
   if (has_previous && previous.size() >= 2) {
     const double shift = opt.replan_period_s;
@@ -146,19 +158,18 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
           shifted.push_back(tail[j]);
         }
       }
-      ConstraintMargins m;
-      if (check(shifted, &m)) {
-        chosen = shifted;
-        safe = true;
-        s->margins = m;
-        s->fallback = FallbackKind::kPreviousPlan;
-      } else if (opt.fallback_least_risk && m.limits.within_limits) {
-        failed.push_back({shifted, m, FallbackKind::kPreviousPlan});
-      }
+      consider(shifted, FallbackKind::kPreviousPlan);
     }
   }
-  // 2. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
-  // 3. else maximum braking.
+  // 2. Out of budget: the iterate's most probable path (PlannerOptions::fallback_iterate).
+  if (!safe && opt.fallback_iterate && status == PlanStatus::kFallbackTimeBudget && !nodes.empty() &&
+      z.size() == nodes.size() && u.size() == nodes.size() &&
+      std::all_of(z.begin(), z.end(), [](const StateVector& v) { return v.allFinite(); }) &&
+      std::all_of(u.begin(), u.end(), [](const InputVector& v) { return v.allFinite(); })) {
+    consider(MakeTree().Path(BestBranch()), FallbackKind::kIterate);
+  }
+  // 3. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
+  // 4. else maximum braking.
   if (!safe) {
     VehicleLimits gentle = opt.limits;
     gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);

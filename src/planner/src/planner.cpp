@@ -102,6 +102,7 @@ const char* ToString(FallbackKind kind) {
     case FallbackKind::kPreviousPlan: return "previous_plan";
     case FallbackKind::kComfortableBraking: return "comfortable_braking";
     case FallbackKind::kMaxBraking: return "max_braking";
+    case FallbackKind::kIterate: return "iterate";
   }
   return "unknown";
 }

@@ -238,21 +238,14 @@ TEST(Planner, TheWorkBudgetCanCountModelBuilds) {
   EXPECT_THROW(Planner{o}, ConfigError);
 }
 
-TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPlan) {
-  PlannerOptions o;
-  o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
-  Planner planner(o);
-  PlanningProblem first = CrossingScene();
-  first.forecast.agents.clear();  // an open road
-  const PlanSummary s0 = planner.Plan(first);
-  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
-  // Next cycle, 0.1 s later, the ego where the plan put it. Two parked cars flank the plan
-  // 0.8 s ahead, too close to stop before, 0.1 m from the ego's box on each side: the rows'
-  // clearance (0.3 m) cannot be met, but the boxes do not touch, so the previous
-  // trajectory, shifted, passes the independent check and is reused.
+// The next cycle of `first`'s plan s0, 0.1 s later: the ego where the plan put it but
+// speed_offset m/s faster, and two parked cars flanking the plan 0.8 s ahead, 0.1 m from the
+// ego's box on each side.
+PlanningProblem FlankedAhead(const PlanningProblem& first, const PlanSummary& s0, const PlannerOptions& o,
+                             double speed_offset) {
   PlanningProblem next = first;
   const TrajectoryPoint& p = s0.execute[1];
-  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  next.ego = {p.x, p.y, p.v + speed_offset, p.heading, p.acceleration, p.steering};
   const TrajectoryPoint& q = s0.execute[9];
   for (double side : {-1.0, 1.0}) {
     AgentForecastTrack parked;
@@ -267,6 +260,22 @@ TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPla
       parked.modes.push_back(AgentAlongPath(spot, 0.0, 0.0, 0.0, 0.0, 50, 0.1, 0.1, 0.05, 0.0));
     next.forecast.agents.push_back(parked);
   }
+  return next;
+}
+
+TEST(Planner, OutOfBudgetWithAnInfeasibleIterateFallsBackToTheShiftedPreviousPlan) {
+  PlannerOptions o;
+  o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+  Planner planner(o);
+  PlanningProblem first = CrossingScene();
+  first.forecast.agents.clear();  // an open road
+  const PlanSummary s0 = planner.Plan(first);
+  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  // Next cycle, 0.1 s later, the ego where the plan put it. Two parked cars flank the plan
+  // 0.8 s ahead, too close to stop before, 0.1 m from the ego's box on each side: the rows'
+  // clearance (0.3 m) cannot be met, but the boxes do not touch, so the previous
+  // trajectory, shifted, passes the independent check and is reused.
+  const PlanningProblem next = FlankedAhead(first, s0, o, 0.0);
   const PlanSummary s1 = planner.Plan(next);
   EXPECT_TRUE(s1.budget_exhausted);
   EXPECT_EQ(s1.status, PlanStatus::kFallbackTimeBudget) << s1.BriefReport();
@@ -348,6 +357,36 @@ TEST(Planner, TheLeastRiskyUnverifiedFallbackIsDriven) {
       EXPECT_EQ(s1.fallback, FallbackKind::kMaxBraking) << s1.BriefReport();
       EXPECT_NEAR(r.expected_collisions, hard_risk, 1e-12);
       EXPECT_GE(r.expected_collisions, 0.45 - 1e-9);
+    }
+  }
+}
+
+// fallback_iterate. As in the test above, two parked cars flank the plan 0.8 s ahead, 0.1 m
+// from the ego's box on each side: the rows' clearance (0.3 m) cannot be met, so the cycle
+// runs out of budget with an iterate that misses the rows. Here the ego is 0.6 m/s slower
+// than the plan said, so the previous plan is not continued (it must match within 0.5 m/s).
+// Without the option the ego brakes; with it, the iterate's own path passes the fallback's
+// check (the boxes do not touch) and is driven.
+TEST(Planner, OutOfBudgetTheIteratesPathIsAFallbackCandidate) {
+  for (bool iterate : {false, true}) {
+    PlannerOptions o;
+    o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+    o.fallback_iterate = iterate;
+    Planner planner(o);
+    PlanningProblem first = CrossingScene();
+    first.forecast.agents.clear();  // an open road
+    const PlanSummary s0 = planner.Plan(first);
+    ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+    const PlanningProblem next = FlankedAhead(first, s0, o, -0.6);
+    const PlanSummary s1 = planner.Plan(next);
+    EXPECT_EQ(s1.status, PlanStatus::kFallbackTimeBudget) << s1.BriefReport();
+    EXPECT_TRUE(s1.verified_safe) << s1.BriefReport();
+    EXPECT_EQ(s1.fallback, iterate ? FallbackKind::kIterate : FallbackKind::kComfortableBraking) << s1.BriefReport();
+    EXPECT_TRUE(SafetyCheck(s1.execute, next.forecast, o.geometry).collision_free);
+    ExpectWithinLimits(s1.execute, o);
+    if (iterate) {  // it drives on between the cars, where braking would slow down
+      EXPECT_GT(s1.execute.back().v, 1.0) << s1.BriefReport();
+      EXPECT_NEAR(s1.execute.back().t, o.horizon_steps * o.dt_s, 1e-9);
     }
   }
 }

@@ -266,6 +266,11 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // first contact, then to maximum braking; false: maximum braking, unverified (docs/PLANNER.md
   // *The least risky fallback when none passes its check*).
   bool fallback_least_risk = true;
+  // Out of budget with an iterate that misses the rows' margins: its most probable path (root
+  // + best branch) is a fallback candidate after the previous plan, checked as every fallback
+  // is (FallbackKind::kIterate; docs/PLANNER.md *Out of budget, the iterate's own path is a
+  // fallback candidate*).
+  bool fallback_iterate = true;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -362,6 +367,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("num_candidates", o.num_candidates);
   f("stop_candidate", o.stop_candidate);
   f("fallback_least_risk", o.fallback_least_risk);
+  f("fallback_iterate", o.fallback_iterate);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);
@@ -389,7 +395,8 @@ enum class PlanStatus {
 };
 const char* ToString(PlanStatus status);
 
-enum class FallbackKind { kNone, kPreviousPlan, kComfortableBraking, kMaxBraking };
+// kIterate: the SQP's last iterate out of budget (PlannerOptions::fallback_iterate).
+enum class FallbackKind { kNone, kPreviousPlan, kComfortableBraking, kMaxBraking, kIterate };
 const char* ToString(FallbackKind kind);
 
 struct TrajectoryTree {
