@@ -1,7 +1,7 @@
 """tools/planner_study.py against hand-computed rows: the tree + model runs only, the real
 columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99) and the
 generated ones. tools/ensemble_nms.py against a hand-computed pooling; tools/slow_cycles.py
-against hand-summed cycles."""
+against hand-summed cycles; tools/sharpness_bound.py against the two-mode layouts by hand."""
 import json
 import os
 import subprocess
@@ -99,6 +99,29 @@ def test_slow_cycles_by_hand(tmp_path):
                       "(QP 16.0, setup 2.0, checks 1.0, rest 7.0) + 2.0 other")
 
 
+def test_sharpness_bound_by_hand(tmp_path):
+    # Two modes on a standard Gaussian future: k-medians puts them at the medians of the two
+    # halves, +-z with z = inv_cdf(0.75); each holds half the mass (p(best) 0.5, brier - minFDE
+    # 0.5 * 0.25 * 2 = 0.25), and E|x - z| over x > 0 is 2 phi(z) - phi(0) per half.
+    from statistics import NormalDist
+    import math
+    z = NormalDist().inv_cdf(0.75)
+    phi = lambda x: math.exp(-0.5 * x * x) / math.sqrt(2 * math.pi)
+    out = subprocess.run([sys.executable, os.path.join(ROOT, "tools", "sharpness_bound.py"), "--modes", "2",
+                          "--threshold", "0.4", "--spacings", "4"],
+                         check=True, capture_output=True, text=True).stdout.strip().splitlines()
+    fde = 2 * (2 * phi(z) - phi(0))
+    near = NormalDist().cdf(z + 0.4) - NormalDist().cdf(z - 0.4)  # within 0.4 of +z (inside x > 0)
+    assert out[2] == f"| k-medians | {fde:.3f} | {1 - 2 * near:.3f} | 0.500 | 0.250 |"
+    # Modes at -2 and +2 (spacing 4): the same masses; E|x - 2| over x > 0 by the midpoint
+    # rule, independent of the tool's closed form.
+    cdf = NormalDist().cdf
+    h = 1e-4
+    half = sum(abs((i + 0.5) * h - 2) * phi((i + 0.5) * h) for i in range(100000)) * h
+    mr = 1 - 2 * (cdf(2.4) - cdf(1.6))
+    assert out[3] == f"| grid 4 | {2 * half:.3f} | {mr:.3f} | 0.500 | 0.250 |"
+
+
 if __name__ == "__main__":  # without pytest (CMake falls back to a plain python3)
     import pathlib
     import tempfile
@@ -108,4 +131,6 @@ if __name__ == "__main__":  # without pytest (CMake falls back to a plain python
         test_ensemble_by_hand(pathlib.Path(d))
     with tempfile.TemporaryDirectory() as d:
         test_slow_cycles_by_hand(pathlib.Path(d))
+    with tempfile.TemporaryDirectory() as d:
+        test_sharpness_bound_by_hand(pathlib.Path(d))
     print("ok")
