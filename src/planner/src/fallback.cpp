@@ -162,26 +162,16 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     }
   }
   // 2. Out of budget: the iterate's most probable path (PlannerOptions::fallback_iterate).
-  if (!safe && opt.fallback_iterate && status == PlanStatus::kFallbackTimeBudget && !nodes.empty() &&
-      z.size() == nodes.size() && u.size() == nodes.size() &&
-      std::all_of(z.begin(), z.end(), [](const StateVector& v) { return v.allFinite(); }) &&
-      std::all_of(u.begin(), u.end(), [](const InputVector& v) { return v.allFinite(); })) {
+  if (!safe && opt.fallback_iterate && status == PlanStatus::kFallbackTimeBudget && !nodes.empty() && IterateFinite())
     consider(MakeTree().Path(BestBranch()), FallbackKind::kIterate);
-  }
   // 3. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
   // 4. else maximum braking.
   if (!safe) {
     VehicleLimits gentle = opt.limits;
     gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);
     gentle.max_jerk = std::min(opt.limits.max_jerk, kComfortableJerk);
-    chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle,
-                                 opt.geometry);
-    ConstraintMargins m;
-    safe = check(chosen, &m);
-    s->margins = m;
-    s->fallback = FallbackKind::kComfortableBraking;
-    if (!safe && opt.fallback_least_risk && m.limits.within_limits)
-      failed.push_back({chosen, m, FallbackKind::kComfortableBraking});
+    consider(MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle, opt.geometry),
+             FallbackKind::kComfortableBraking);
   }
   if (!safe) {
     chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
@@ -256,9 +246,7 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   const auto t_start = c->t_start;
   // Verification: model feasibility, then independent geometric and limit checks.
   const auto t_check = Clock::now();
-  bool finite = true;
-  for (size_t i = 0; i < nodes.size(); ++i) finite = finite && z[i].allFinite() && u[i].allFinite();
-  if (!finite) {
+  if (!IterateFinite()) {
     s.blocker.kind = "solver";
     s.blocker.detail = "non-finite iterate";
     Fallback(problem, PlanStatus::kFallbackSolverFailure, "non-finite iterate", &s);

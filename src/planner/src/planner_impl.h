@@ -213,6 +213,13 @@ struct Planner::Impl {
     return agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
   }
   const AgentBox& Framed(int a, int k, int n) const;
+  // Every node's state and input of the iterate (z, u) are finite, and there is one per node.
+  bool IterateFinite() const {
+    if (z.size() != nodes.size() || u.size() != nodes.size()) return false;
+    for (size_t i = 0; i < nodes.size(); ++i)
+      if (!z[i].allFinite() || !u[i].allFinite()) return false;
+    return true;
+  }
 
   // --- setup ----------------------------------------------------------------------------
   void PrepareForecast(const JointForecast& f);

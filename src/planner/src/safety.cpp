@@ -165,6 +165,31 @@ double ForecastSpeed(const JointForecast& f, int agent, int mode, double t_s) {
   return std::hypot(b.x - a.x, b.y - a.y) / (t1 - t0);
 }
 
+namespace {
+// The gap between the ego's box at point p (`ego`, half diagonal `reach`) and agent a's
+// mode k, when it is below `below` and the ego is responsible for it (Responsibility, right
+// of way); else +inf. The centre is tested first (the same interpolation as At's), the whole
+// state only for a pair that can be below.
+double ResponsibleGap(const BoxFrame& ego, double reach, const TrajectoryPoint& p, const JointForecast& forecast,
+                      size_t a, int k, const EgoGeometry& geometry, const Responsibility& rule,
+                      const RightOfWay* right_of_way, double below) {
+  const AgentForecastTrack& agent = forecast.agents[a];
+  const RightOfWay::View view =
+      right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
+  if (!view.checked) return kInf;
+  const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
+  const Vec2 c = InterpolatePosition(agent.modes[k], forecast.dt_s, view.at_s);
+  if (Distance(ego.center, c) - reach - agent_reach >= below) return kInf;
+  const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
+  const double gap = SeparateBoxes(ego, BoxFrame::Of(ForecastBox(agent, s))).distance;
+  if (gap >= below) return kInf;
+  if (!EgoResponsible(ego.center, ego.axes[0], p.v, geometry.length_m, {s.x, s.y},
+                      view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule, true))
+    return kInf;
+  return gap;
+}
+}  // namespace
+
 SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& forecast,
                          const EgoGeometry& geometry, const std::vector<int>& modes,
                          double t_begin, double t_end, const Responsibility& rule,
@@ -181,24 +206,10 @@ SafetyReport SafetyCheck(const Trajectory& trajectory, const JointForecast& fore
     if (p.t < t_begin - 1e-9 || p.t > t_end + 1e-9) continue;
     const BoxFrame ego = BoxFrame::Of({{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m});
     for (size_t a = 0; a < forecast.agents.size(); ++a) {
-      const AgentForecastTrack& agent = forecast.agents[a];
-      const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
       for (int k : *list) {
-        const RightOfWay::View view =
-            right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
-        if (!view.checked) continue;
-        // The centre first (the same interpolation as At's), the whole state only for a pair
-        // that can be the new minimum.
-        const Vec2 c = InterpolatePosition(agent.modes[k], forecast.dt_s, view.at_s);
-        const double centre_gap = Distance(ego.center, c) - reach - agent_reach;
-        if (centre_gap >= report.min_clearance_m) continue;  // cannot be the new minimum
-        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
-        const double gap = SeparateBoxes(ego, BoxFrame::Of(ForecastBox(agent, s))).distance;
-        if (gap >= report.min_clearance_m) continue;
-        if (!EgoResponsible(ego.center, ego.axes[0], p.v, geometry.length_m, {s.x, s.y},
-                            view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule,
-                            true))
-          continue;
+        const double gap = ResponsibleGap(ego, reach, p, forecast, a, k, geometry, rule, right_of_way,
+                                          report.min_clearance_m);
+        if (!(gap < report.min_clearance_m)) continue;
         report.min_clearance_m = gap;
         report.worst_agent = static_cast<int>(a);
         report.worst_mode = k;
@@ -220,23 +231,11 @@ CollisionRisk ExpectedCollisions(const Trajectory& trajectory, const JointForeca
   for (const TrajectoryPoint& p : trajectory)
     ego.push_back(BoxFrame::Of({{p.x, p.y}, p.heading, geometry.length_m, geometry.width_m}));
   for (size_t a = 0; a < forecast.agents.size(); ++a) {
-    const AgentForecastTrack& agent = forecast.agents[a];
-    const double agent_reach = 0.5 * std::hypot(agent.length_m, agent.width_m);
-    const std::vector<double>& prob = agent.Probabilities(forecast.mode_probabilities);
+    const std::vector<double>& prob = forecast.agents[a].Probabilities(forecast.mode_probabilities);
     for (int k = 0; k < forecast.NumModes(); ++k) {
       for (size_t i = 0; i < trajectory.size(); ++i) {
         const TrajectoryPoint& p = trajectory[i];
-        const RightOfWay::View view =
-            right_of_way ? right_of_way->Seen(static_cast<int>(a), k, p.t) : RightOfWay::View{true, p.t, false};
-        if (!view.checked) continue;
-        const Vec2 c = InterpolatePosition(agent.modes[k], forecast.dt_s, view.at_s);
-        if (Distance(ego[i].center, c) - reach - agent_reach >= 0.0) continue;
-        const ForecastState s = forecast.At(static_cast<int>(a), k, view.at_s);
-        if (!(SeparateBoxes(ego[i], BoxFrame::Of(ForecastBox(agent, s))).distance < 0.0)) continue;
-        if (!EgoResponsible(ego[i].center, ego[i].axes[0], p.v, geometry.length_m, {s.x, s.y},
-                            view.standing ? 0.0 : ForecastSpeed(forecast, static_cast<int>(a), k, p.t), rule,
-                            true))
-          continue;
+        if (!(ResponsibleGap(ego[i], reach, p, forecast, a, k, geometry, rule, right_of_way, 0.0) < 0.0)) continue;
         risk.expected_collisions += static_cast<size_t>(k) < prob.size() ? prob[k] : 0.0;
         risk.first_contact_s = std::min(risk.first_contact_s, p.t);
         ++risk.colliding_modes;
