@@ -239,6 +239,7 @@ void BindPlanResult(py::module_& m) {
       .def_property_readonly("used_fallback", [](const PlanResult& r) { return r.summary.used_fallback(); })
       .def_property_readonly("verified_safe", [](const PlanResult& r) { return r.summary.verified_safe; })
       .def_property_readonly("blocker", [](const PlanResult& r) { return r.summary.blocker.kind.empty() ? std::string() : r.summary.blocker.Describe(); })
+      .def_property_readonly("limiter", [](const PlanResult& r) { return r.summary.limiter.DescribeLimit(); })
       .def_property_readonly("message", [](const PlanResult& r) { return r.summary.message; })
       .def_property_readonly("root", [](const PlanResult& r) { return TrajectoryArray(r.summary.tree.root); },
                              "[N, 9]: t = 0 .. branch time, safe against every mode")

@@ -29,6 +29,9 @@ def test_plan_equals_cli(folder):
     assert (plan.sqp_iterations, plan.qp_iterations, plan.qp_rows, len(plan.branches)) == (
         ref["sqp_iterations"], ref["qp_iterations"], ref["qp_rows"], ref["branches"])
     assert plan.planned_stop == ref["planned_stop"]
+    assert (plan.limiter != "") == ("limiter" in ref)  # what holds the plan, as `plan --json` names it
+    if "limiter" in ref:
+        assert plan.limiter.startswith(ref["limiter"]["kind"])
     assert len(plan.agent_ids) == ref["num_agents"] and plan.ego_id == ref["ego"]
     ex = plan.execute
     assert ex.shape[1] == len(cogdrive.TRAJECTORY_COLUMNS) == 9 and np.all(np.isfinite(ex))
@@ -46,7 +49,7 @@ def test_plan_from_a_model_forecast_and_warm_start():
     forecast = cogdrive.Predictor("cogdrive").predict(scene, t=45, ego="AV", horizon=50)
     planner = cogdrive.Planner(deterministic_options())
     first = planner.plan(scene, t=45, forecast=forecast)
-    assert first.status in {"converged", "iteration_limit", "fallback_infeasible", "fallback_time_budget"}
+    assert first.status in {"converged", "iteration_limit", "stalled", "fallback_infeasible", "fallback_time_budget"}
     assert not first.warm_started
     second = planner.plan(scene, t=46, predictor=cogdrive.Predictor("cogdrive"))
     assert second.warm_started

@@ -239,6 +239,32 @@ PlanSummary Planner::Impl::BudgetFallback(const PlanningProblem& problem, Cycle*
   return s;
 }
 
+Blocker Planner::Impl::Limiter(const JointForecast& f) const {
+  Blocker b;
+  if (row_tags.size() != static_cast<size_t>(qp.NumSoftRows())) return b;  // no model of z
+  size_t k = 0;
+  int first_step = N + 1;
+  double first_margin = kInf;
+  for (size_t i = 0; i < qp.nodes.size(); ++i) {
+    for (const SoftRow& row : qp.nodes[i].soft) {
+      const RowTag& tag = row_tags[k++];
+      if (tag.kind != RowKind::kCollision && tag.kind != RowKind::kCorridor) continue;
+      const double margin = row.h - row.g.dot(z[i]);
+      if (margin >= kLimiterMarginM) continue;
+      if (tag.step < first_step || (tag.step == first_step && margin < first_margin)) {
+        first_step = tag.step;
+        first_margin = margin;
+        b.kind = tag.kind == RowKind::kCollision ? "collision" : "corridor";
+        b.agent_id = tag.agent >= 0 ? f.agents[tag.agent].id : std::string();
+        b.mode = tag.mode;
+        b.t_s = tag.step * opt.dt_s;
+        b.amount = margin;
+      }
+    }
+  }
+  return b;
+}
+
 PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus status, Cycle* c,
                                   double stand_by_s) {
   const double cost = c->cost;
@@ -289,6 +315,7 @@ PlanSummary Planner::Impl::Finish(const PlanningProblem& problem, PlanStatus sta
   s.margins = margins;
   s.tree = std::move(tree);
   s.execute = s.tree.Path(BestBranch());
+  s.limiter = Limiter(problem.forecast);
   previous_tree = s.tree;
   previous = s.execute;
   has_previous = true;

@@ -89,6 +89,7 @@ const char* ToString(PlanStatus status) {
   switch (status) {
     case PlanStatus::kConverged: return "converged";
     case PlanStatus::kIterationLimit: return "iteration_limit";
+    case PlanStatus::kStalled: return "stalled";
     case PlanStatus::kFallbackInfeasible: return "fallback_infeasible";
     case PlanStatus::kFallbackTimeBudget: return "fallback_time_budget";
     case PlanStatus::kFallbackSolverFailure: return "fallback_solver_failure";
@@ -144,6 +145,16 @@ std::string Blocker::Describe() const {
   else
     std::snprintf(buf, sizeof(buf), "%s%s%s", kind.c_str(), detail.empty() ? "" : ": ",
                   detail.c_str());
+  return buf;
+}
+
+std::string Blocker::DescribeLimit() const {
+  if (kind.empty()) return "";
+  char buf[200];
+  if (kind == "collision")
+    std::snprintf(buf, sizeof(buf), "collision with %s (mode %d) at %.1f s", agent_id.c_str(), mode, t_s);
+  else
+    std::snprintf(buf, sizeof(buf), "%s at %.1f s", kind.c_str(), t_s);
   return buf;
 }
 

@@ -182,6 +182,9 @@ struct Planner::Impl {
     double s_start = 0.0;
   } corridor_start;
   RowTag worst_tag, worst_tag_try, build_tag;
+  // Every soft row's tag, node by node in the rows' order: of qp (row_tags) and of qp_try
+  // (row_tags_try, filled by BuildModel; AcceptTry swaps them with the models).
+  std::vector<RowTag> row_tags, row_tags_try;
   TrajectoryTree initial_guess;
   std::vector<BranchInfo> branches;
   std::vector<int> all_modes;
@@ -405,6 +408,9 @@ struct Planner::Impl {
   double CorridorMargin(const Trajectory& traj) const;  // against ref (built from the corridor)
 
   int BestBranch() const;
+  // The returned plan's limiter (PlanSummary::limiter): the earliest collision or corridor
+  // row of qp (any node of the tree) within kLimiterMarginM of its bound at z.
+  Blocker Limiter(const JointForecast& f) const;
 
   // Checks a complete tree (root vs all modes, branch vs its own); fills margins.
   // stand_by_s < inf (the last-resort stop): every branch is also checked against every

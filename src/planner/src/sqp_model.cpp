@@ -97,6 +97,7 @@ void Planner::Impl::AcceptTry(double violation) {
   std::swap(z, z_try);
   std::swap(u, u_try);
   std::swap(qp, qp_try);
+  std::swap(row_tags, row_tags_try);
 }
 
 // The speed reference of a start slower than v_des: a from a_0 towards
@@ -175,6 +176,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
   const double rho = W.constraint_penalty;
   double cost = 0.0, penalty = 0.0, worst = 0.0;
   build_tag = RowTag{};
+  row_tags_try.clear();  // BuildModel fills qp_try only (EvaluateTry)
   m->z0 = z_init;
   // The corridor's allowance for a start outside it or pointing out of it (PrepareCorridorStart).
   const CorridorStart& cs0 = corridor_start;
@@ -287,6 +289,7 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     auto add_row = [&](const StateRow& g, double h, RowKind kind, int agent = -1, int mode = -1,
                        double tolerated = 0.0) {
       q.soft.push_back({g, h, rho});
+      row_tags_try.push_back({kind, agent, mode, node.step});
       note(std::max(0.0, g.dot(zi) - h), kind, agent, mode, tolerated);
     };
     // Speed 0 <= v <= max_speed: rows only within kSpeedRowBand of a bound (a single SQP

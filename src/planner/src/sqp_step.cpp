@@ -291,7 +291,15 @@ Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, Tree
       }
     }
     if (!accepted || step < opt.sqp_tolerance || decrease < opt.sqp_merit_tolerance) {
-      *status = PlanStatus::kConverged;
+      // A first QP step that the line search refused whole is a stall at the start, not
+      // convergence (unless the step itself was below sqp_tolerance).
+      double full_step = 0.0;  // scaled as `step`
+      if (!accepted && it == 0)
+        for (size_t i = 0; i < nodes.size(); ++i)
+          if (has_children[i])
+            full_step = std::max({full_step, std::abs(qp_sol.u[i][0] - u[i][0]) / L.max_jerk,
+                                  std::abs(qp_sol.u[i][1] - u[i][1]) / L.max_steering_rate});
+      *status = full_step >= opt.sqp_tolerance ? PlanStatus::kStalled : PlanStatus::kConverged;
       break;
     }
     // Real-time iteration: a warm-started cycle stops after its budget once the iterate

@@ -1591,6 +1591,37 @@ TEST(Planner, AnEgoTooFastForACurveBrakesUniformly) {
   EXPECT_GT(peak_lateral, 4.89);
 }
 
+// The limiter names what holds a returned plan: a car standing across the lane ahead, which
+// the ego stops behind (no fallback: the stop is the plan); nothing on a free road; and
+// nothing on a fallback, whose blocker says why.
+TEST(Planner, TheLimiterNamesWhatHoldsAPlan) {
+  PlannerOptions o;
+  o.time_budget_s = 10.0;
+  // A 3 m wide car standing 25 m ahead in a 3.5 m lane: no pass, the ego at 8 m/s stops.
+  Planner stop_planner(o);
+  const PlanSummary stop = stop_planner.Plan(OneAgentAhead(8.0, -10.0, 200.0, "standing", 4.5, 3.0, 25.0, 0.0));
+  ASSERT_FALSE(stop.used_fallback()) << stop.BriefReport() << " " << stop.blocker.Describe();
+  EXPECT_LT(stop.execute.back().v, 2.0);  // it slows from 8 m/s to a crawl behind the car
+  EXPECT_EQ(stop.limiter.kind, "collision") << stop.limiter.DescribeLimit();
+  EXPECT_EQ(stop.limiter.agent_id, "standing");
+  EXPECT_EQ(stop.limiter.mode, 0);
+  EXPECT_GT(stop.limiter.t_s, 0.0);
+  EXPECT_LT(stop.limiter.amount, kLimiterMarginM);
+  EXPECT_EQ(stop.limiter.DescribeLimit().rfind("collision with standing (mode 0) at ", 0), 0u) << stop.limiter.DescribeLimit();
+  // The same car 300 m ahead: the plan keeps its speed, nothing holds it.
+  Planner free_planner(o);
+  const PlanSummary free = free_planner.Plan(OneAgentAhead(8.0, -10.0, 400.0, "far", 4.5, 3.0, 300.0, 0.0));
+  ASSERT_FALSE(free.used_fallback()) << free.BriefReport();
+  EXPECT_TRUE(free.limiter.kind.empty()) << free.limiter.DescribeLimit();
+  EXPECT_EQ(free.limiter.DescribeLimit(), "");
+  // A fallback has a blocker, no limiter.
+  Planner blocked_planner(o);
+  const PlanSummary blocked = blocked_planner.Plan(BlockedScene());
+  ASSERT_TRUE(blocked.used_fallback());
+  EXPECT_FALSE(blocked.blocker.kind.empty());
+  EXPECT_TRUE(blocked.limiter.kind.empty());
+}
+
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {
   auto map = std::make_shared<Map>();
   LaneSegment l1, l2;

@@ -285,11 +285,13 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
   cycle->sharp_retry = plan.sharp_retry;
   cycle->planned_stop = plan.planned_stop;
   cycle->blocker = plan.blocker;
+  cycle->limiter = plan.limiter;
   cycle->predict_s = Seconds(c0, c1);
   cycle->plan_s = Seconds(c1, c2);
   if (options.keep_cycle_details) {
     cycle->forecast = std::move(problem.forecast);
     cycle->tree = plan.tree;
+    cycle->initial_guess = planner.last_initial_guess();
     cycle->execute = plan.execute;
   }
   return plan;

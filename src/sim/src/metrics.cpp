@@ -430,6 +430,10 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
       ++m.blocker_kinds[cy.blocker.kind.empty() ? "unknown" : cy.blocker.kind];
       if (!cy.blocker.agent_id.empty()) ++m.blocking_agents[cy.blocker.agent_id];
     }
+    if (!cy.limiter.kind.empty()) {
+      ++m.limited_cycles;
+      ++m.limiting_agents[cy.limiter.agent_id.empty() ? cy.limiter.kind : cy.limiter.agent_id];
+    }
     m.plan_times_ms.push_back(1e3 * cy.plan_s);
     m.cycle_times_ms.push_back(1e3 * cy.cycle_s);
     predict.push_back(1e3 * cy.predict_s);
@@ -531,6 +535,8 @@ std::string MetricsJson(const RunMetrics& m) {
                        {"amount", Num(b.blocker.amount)},
                        {"detail", b.blocker.detail}});
   j["blocked_cycles"] = blocked;
+  j["limited_cycles"] = m.limited_cycles;
+  j["limiting_agents"] = m.limiting_agents;
   j["plan_ms"] = PercentilesJson(m.plan_ms);
   j["predict_ms"] = PercentilesJson(m.predict_ms);
   j["cycle_ms"] = PercentilesJson(m.cycle_ms);
@@ -661,6 +667,8 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
       c.blocker.detail = b.value("detail", "");
       m.blocked_cycles.push_back(c);
     }
+  m.limited_cycles = j.contains("limited_cycles") ? static_cast<int>(num(j, "limited_cycles", 0)) : 0;
+  if (j.contains("limiting_agents")) m.limiting_agents = j.at("limiting_agents").get<std::map<std::string, int>>();
   m.plan_ms = percentiles("plan_ms");
   m.predict_ms = percentiles("predict_ms");
   m.cycle_ms = percentiles("cycle_ms");
@@ -679,7 +687,7 @@ std::string TraceCsv(const SimRun& run) {
   std::ostringstream out;
   out << "step,t_s,x,y,heading,v,acceleration,jerk,steering,yaw_rate,"
          "lon_accel,lon_jerk,lat_accel,yaw_accel,status,fallback,verified,warm,branches,sqp_iterations,"
-         "qp_iterations,sharp,blocker,agents,modes,qp_rows,stop\n";
+         "qp_iterations,sharp,blocker,agents,modes,qp_rows,stop,limiter,limiter_t_s\n";
   char buf[512];
   for (size_t k = 0; k < run.ego.size(); ++k) {
     const EgoSample& e = run.ego[k];
@@ -694,8 +702,15 @@ std::string TraceCsv(const SimRun& run) {
           << cy.sqp_iterations << "," << cy.qp_iterations << "," << (cy.sharp_retry ? 1 : 0) << ","
           << (cy.blocker.kind.empty() ? "" : quoted(cy.blocker.Describe()));
       out << "," << cy.num_agents << "," << cy.num_modes << "," << cy.qp_rows << "," << (cy.planned_stop ? 1 : 0);
+      const planner::Blocker& l = cy.limiter;
+      if (l.kind.empty()) {
+        out << ",,";
+      } else {
+        std::snprintf(buf, sizeof(buf), ",%s,%.1f", quoted(l.agent_id.empty() ? l.kind : l.agent_id).c_str(), l.t_s);
+        out << buf;
+      }
     } else {
-      out << ",,,,,,,,,,,,";  // the last sample: no cycle planned from it
+      out << ",,,,,,,,,,,,,,";  // the last sample: no cycle planned from it
     }
     out << "\n";
   }

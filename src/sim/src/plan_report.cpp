@@ -93,6 +93,15 @@ std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& step
     if (!plan.blocker.detail.empty()) b["detail"] = plan.blocker.detail;
     j["blocker"] = b;
   }
+  if (!plan.limiter.kind.empty()) {
+    nlohmann::ordered_json l;
+    l["kind"] = plan.limiter.kind;
+    if (!plan.limiter.agent_id.empty()) l["agent"] = plan.limiter.agent_id;
+    if (plan.limiter.mode >= 0) l["mode"] = plan.limiter.mode;
+    l["t_s"] = plan.limiter.t_s;
+    l["margin_m"] = Finite(plan.limiter.amount);
+    j["limiter"] = l;
+  }
   j["message"] = plan.message;
   return j.dump();
 }
@@ -106,6 +115,7 @@ std::string PlanReportText(const Scenario& scene, int step, const StepPlan& step
       << " agents x " << forecast.NumModes() << " modes (" << predictor << "): " << plan.BriefReport() << "\n";
   const Closest closest = ClosestAgent(step_plan, options);
   if (!plan.blocker.kind.empty()) out << "blocked by: " << plan.blocker.Describe() << "\n";
+  if (!plan.limiter.kind.empty()) out << "held by: " << plan.limiter.DescribeLimit() << "\n";
   if (!closest.id.empty())
     out << "closest agent " << closest.id << " (mode " << closest.report.worst_mode << ", t="
         << closest.report.worst_time_s << " s): clearance " << closest.report.min_clearance_m << " m\n";

@@ -266,6 +266,11 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   run.cycles[3].num_modes = 18;
   run.cycles[3].qp_rows = 812;
   run.cycles[3].planned_stop = true;
+  run.cycles[3].limiter.kind = "collision";
+  run.cycles[3].limiter.agent_id = "199437";
+  run.cycles[3].limiter.t_s = 4.9;
+  run.cycles[2].limiter.kind = "corridor";
+  run.cycles[2].limiter.t_s = 0.8;
   run.cycles[3].cycle_s = 0.0251;
   run.cycles[3].predict_s = 0.0071;
   run.cycles[3].plan_s = 0.0172;
@@ -306,12 +311,26 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   EXPECT_EQ(field(rows[3], 25), "812");  // QP rows
   EXPECT_EQ(field(rows[3], 26), "1");    // the last-resort stop
   EXPECT_EQ(field(rows[4], 26), "0");
+  // What held each returned plan: the agent (quoted) or the kind, and when.
+  EXPECT_EQ(field(rows[3], 27), "\"199437\"");
+  EXPECT_EQ(field(rows[3], 28), "4.9");
+  EXPECT_EQ(field(rows[2], 27), "\"corridor\"");
+  EXPECT_EQ(field(rows[2], 28), "0.8");
+  EXPECT_EQ(field(rows[1], 27), "");  // none
+  EXPECT_EQ(field(rows[1], 28), "");
   const std::string trace = TraceCsv(run);
   EXPECT_EQ(trace.substr(0, trace.find('\n')).find("_ms"), std::string::npos);
-  EXPECT_NE(trace.find(",agents,modes,qp_rows,stop\n"), std::string::npos);
-  // The last sample: no cycle (one comma per cycle column: 12).
-  EXPECT_EQ(rows.back().substr(rows.back().size() - 13), std::string(13, ','));
-  EXPECT_NE(rows.back()[rows.back().size() - 14], ',');
+  EXPECT_NE(trace.find(",agents,modes,qp_rows,stop,limiter,limiter_t_s\n"), std::string::npos);
+  // The last sample: no cycle (one comma per cycle column: 15).
+  EXPECT_EQ(rows.back().substr(rows.back().size() - 15), std::string(15, ','));
+  EXPECT_NE(rows.back()[rows.back().size() - 16], ',');
+  // metrics.json counts the limited cycles per limiter, and reads them back.
+  const RunMetrics m = ComputeMetrics(run);
+  EXPECT_EQ(m.limited_cycles, 2);
+  EXPECT_EQ(m.limiting_agents, (std::map<std::string, int>{{"199437", 1}, {"corridor", 1}}));
+  const RunMetrics back = MetricsFromJson(MetricsJson(m), "test");
+  EXPECT_EQ(back.limited_cycles, 2);
+  EXPECT_EQ(back.limiting_agents, m.limiting_agents);
   // timing.csv: where each cycle's wall time went.
   std::istringstream timing(TimingCsv(run));
   std::getline(timing, line);
@@ -488,6 +507,38 @@ TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
     EXPECT_EQ(a.cycles[i].blocker.kind, b.cycles[i].blocker.kind) << i;
   }
   EXPECT_EQ(ComputeMetrics(a).budget, "work: 200 QP iterations");
+}
+
+// A stalled cycle (the line search refused the SQP's first step whole: PlanStatus::kStalled)
+// returns its start unimproved, not a converged plan. f4eaa49a from 5.0 s with lane-following
+// forecasts stalls behind its parked cars (11 cycles on 2026-12-25); each stalled plan is
+// its initial guess, point for point.
+TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
+  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
+  const Scenario scene = io::ReadScene(dir);
+  auto predictor = predict::MakePredictor("lane-following");
+  SimOptions o;
+  o.start_s = 5.0;
+  o.target_speed_mps = 8.0;
+  const SimRun run = RunClosedLoop(scene, *predictor, o);
+  int stalled = 0, moved = 0;
+  for (const CycleRecord& c : run.cycles) {
+    if (c.fallback != planner::FallbackKind::kNone) continue;
+    const planner::Trajectory& start = c.initial_guess.root;
+    ASSERT_EQ(start.size(), c.tree.root.size()) << c.step;
+    double change = 0.0;
+    for (size_t i = 0; i < start.size(); ++i)
+      change = std::max({change, std::abs(start[i].x - c.tree.root[i].x), std::abs(start[i].v - c.tree.root[i].v)});
+    if (c.status == planner::PlanStatus::kStalled) {
+      ++stalled;
+      EXPECT_LT(change, 1e-9) << "step " << c.step;
+    } else if (change > 1e-3) {
+      ++moved;
+    }
+  }
+  EXPECT_GT(stalled, 0);
+  EXPECT_GT(moved, 0);  // the other plans are not their starts
 }
 
 TEST(SimClosedLoop, BadInputIsAClearError) {
@@ -672,9 +723,14 @@ TEST(SimCli, PlanExitsZeroOnAFallbackAndSaysWhatBlockedIt) {
     EXPECT_GE(j["ego_forecast_modes"].get<int>(), 1) << id;  // the ego's own forecast reached the planner
     if (j["fallback"] == "none") {
       EXPECT_FALSE(j.contains("blocker")) << text;
+      if (j.contains("limiter")) {  // what holds the plan, when a row does
+        EXPECT_TRUE(j["limiter"]["kind"] == "collision" || j["limiter"]["kind"] == "corridor") << text;
+        EXPECT_LT(j["limiter"]["margin_m"].get<double>(), planner::kLimiterMarginM) << text;
+      }
     } else {
       ASSERT_TRUE(j.contains("blocker")) << text;
       EXPECT_FALSE(j["blocker"]["kind"].get<std::string>().empty()) << text;
+      EXPECT_FALSE(j.contains("limiter")) << text;
     }
   }
 }

@@ -388,6 +388,10 @@ enum class PlanStatus {
   kIterationLimit,       // SQP stopped at max_sqp_iterations (or, warm-started, at
                          // max_sqp_iterations_warm, or at the budget with an iterate that
                          // meets the constraints: budget_exhausted); the plan passed every check
+  kStalled,              // the SQP's first QP step (at least sqp_tolerance) did not lower the
+                         // merit in any of the line search's tries: the plan is its start,
+                         // unimproved (warm: the previous plan shifted, e.g. a fallback's
+                         // braking), not a converged one; it passed every check
   kFallbackInfeasible,   // no plan met the constraints: fallback returned
   kFallbackTimeBudget,   // budget exceeded (wall clock or work, see the options) with an iterate
                          // that does not meet the constraints: fallback returned
@@ -430,11 +434,25 @@ struct Blocker {
   double amount = 0.0;   // violation (m, m/s) or, for a failed check, minus the clearance
   std::string detail;    // e.g. "jerk at t=1.30 s (by 0.2)"
   std::string Describe() const;  // "collision with 1234 (mode 2) at 1.3 s by 0.41"
+  // As a limiter (PlanSummary::limiter): "collision with 1234 (mode 2) at 1.3 s" or
+  // "corridor at 0.8 s"; the margin is left out (it is within kLimiterMarginM of 0).
+  std::string DescribeLimit() const;
 };
+
+// A returned plan's limiter: the first row (in time) anywhere in its tree that holds it at
+// its bound, within kLimiterMarginM (m): what the plan slows, stops or swerves for when it
+// is not a fallback. A row on a branch the ego does not execute counts too: the root serves
+// every branch, so a branch that must stop for its mode slows the root. kind "collision"
+// (agent_id; mode: the forecast mode the row keeps clear of) or "corridor"; t_s from the
+// planning instant; amount = the row's margin to its bound (m, >= -constraint_tolerance).
+// Empty kind: no such row (the plan follows its speed reference and its lane freely), and on
+// every fallback (whose Blocker says why).
+inline constexpr double kLimiterMarginM = 0.05;
 
 struct PlanSummary {
   PlanStatus status = PlanStatus::kFallbackSolverFailure;
   Blocker blocker;             // filled when a fallback is returned
+  Blocker limiter;             // filled when a plan is returned and a row holds it (above)
   FallbackKind fallback = FallbackKind::kNone;
   bool verified_safe = false;  // passed SafetyCheck (+ CheckLimits) on what is returned
   bool planned_stop = false;   // the plan is the last-resort stop (PlannerOptions::stop_candidate)

@@ -154,9 +154,11 @@ struct CycleRecord {
   bool sharp_retry = false;       // solved again with weights.jerk (PlanSummary)
   bool planned_stop = false;      // the plan is the last-resort stop (PlanSummary)
   planner::Blocker blocker;  // what blocked the plan (fallback cycles)
+  planner::Blocker limiter;  // what held the returned plan (PlanSummary::limiter)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)
   planner::TrajectoryTree tree;
+  planner::TrajectoryTree initial_guess;  // the SQP's start (Planner::last_initial_guess)
   planner::Trajectory execute;
 };
 

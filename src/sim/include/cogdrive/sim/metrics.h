@@ -165,6 +165,11 @@ struct RunMetrics {
   };
   std::vector<BlockedCycle> blocked_cycles;
   std::map<std::string, int> blocker_kinds, blocking_agents;
+  // Why the ego slowed, stopped or swerved without a fallback: cycles whose returned plan a
+  // row held (planner::PlanSummary::limiter), and their counts per limiting agent id (or
+  // "corridor").
+  int limited_cycles = 0;
+  std::map<std::string, int> limiting_agents;
   std::string budget;  // the planner budget the run used (SimRun::budget)
   Percentiles plan_ms, predict_ms, cycle_ms;
   std::vector<double> plan_times_ms, cycle_times_ms;  // per cycle (aggregate percentiles)
@@ -186,7 +191,9 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source);
 // cycle planned from the sample: status, fallback kind, verified (1/0), its work (warm: 1 when
 // warm-started from the previous plan; branches; sqp_iterations; qp_iterations, the interior-
 // point iterations the work budget counts), the blocker (quoted; empty when the cycle
-// returned a plan). The last sample has no cycle (empty). Every column is deterministic
+// returned a plan), agents, modes, qp_rows, stop (1: the planned stop), and the limiter of a
+// returned plan (limiter: the agent id or "corridor", limiter_t_s: when, s from the cycle;
+// empty when none held it). The last sample has no cycle (empty). Every column is deterministic
 // under a work budget: no wall times.
 std::string TraceCsv(const SimRun& run);
 // One row per cycle: where its wall time went (ms: the whole cycle, the forecast, the plan

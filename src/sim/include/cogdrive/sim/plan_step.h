@@ -57,7 +57,9 @@ planner::PlannerOptions SingleCyclePlannerOptions();
 std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& plan, const std::string& predictor,
                            const planner::PlannerOptions& options);
 // Text: "SCENARIO step T ego ID, A agents x K modes (PREDICTOR): BRIEF REPORT", then the
-// blocker and the closest agent when there are, one line each (each ends with "\n").
+// blocker ("blocked by: ...", a fallback) or the limiter ("held by: ...", a plan a row holds:
+// planner::PlanSummary::limiter) and the closest agent when there are, one line each (each
+// ends with "\n"). The JSON has them as "blocker" and "limiter" objects.
 std::string PlanReportText(const Scenario& scene, int step, const StepPlan& plan, const std::string& predictor,
                            const planner::PlannerOptions& options);
 
