@@ -217,7 +217,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
 }
 
 bool Planner::Impl::OverBudget(const Cycle& c) const {
-  return (opt.time_budget_s > 0 && Since(c.t_start) > opt.time_budget_s) ||
+  return c.s.qp_iterations > c.qp_cap || (opt.time_budget_s > 0 && Since(c.t_start) > opt.time_budget_s) ||
          (opt.work_budget_qp_iterations > 0 &&
           c.s.qp_iterations + opt.work_budget_evaluation_weight * evaluations > opt.work_budget_qp_iterations);
 }

@@ -76,6 +76,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
   if (!(work_budget_evaluation_weight >= 0) || !std::isfinite(work_budget_evaluation_weight))
     return Fail(why, "work_budget_evaluation_weight: must be >= 0 (0: only QP iterations count)");
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
+  if (stall_retry_qp_iterations < 0) return Fail(why, "stall_retry_qp_iterations: must be >= 0");
   if (!(stop_deceleration_mps2 > 0 && stop_deceleration_mps2 <= limits.max_deceleration))
     return Fail(why, "stop_deceleration_mps2: must be in (0, limits.max_deceleration]");
   if (!NonNegative(stop_slack_s)) return Fail(why, "stop_slack_s: must be >= 0 s");
@@ -221,6 +222,11 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     }
     break;
   }
+  // A warm start that stalled (stall_retry_qp_iterations): once more from the cold
+  // candidates, within a cap of QP iterations; the better feasible plan by merit is kept.
+  if (opt.stall_retry_qp_iterations > 0 && c.s.warm_started && status == PlanStatus::kStalled &&
+      max_violation <= opt.constraint_tolerance && !OverBudget(c) && !RetryStall(problem, backend, &c, &status))
+    return c.s;
   // The last resort before a fallback (stop_candidate): a stop, planned. Where only a
   // standing ego is clear (the stopped-ego excuse after the branching time), the
   // speed-tracking candidates creep on into the conflict and none becomes feasible. From the
@@ -258,6 +264,45 @@ PlanSummary Planner::Impl::Plan(const PlanningProblem& problem) {
     previous_stopped = true;
   }
   return s;
+}
+
+bool Planner::Impl::RetryStall(const PlanningProblem& problem, TreeQpBackend* backend, Cycle* c,
+                               PlanStatus* status) {
+  // The warm plan as it stands, to go back to.
+  struct Saved {
+    std::vector<StateVector> z;
+    std::vector<InputVector> u;
+    TreeQp qp;
+    std::vector<RowTag> row_tags;
+    std::vector<int> hints, nominal_hint;
+    TrajectoryTree initial_guess;
+    double max_violation, merit, cost;
+    RowTag worst_tag;
+    PlanStatus status;
+  } saved{z, u, qp, row_tags, hints, nominal_hint, initial_guess, max_violation, c->merit, c->cost, worst_tag, *status};
+  c->merit = kInf;
+  c->s.warm_started = false;
+  c->qp_cap = c->s.qp_iterations + opt.stall_retry_qp_iterations;
+  ColdStart(c);
+  initial_guess = MakeTree();
+  const SqpEnd end = RunSqp(problem, backend, /*warm=*/false, c, status);
+  c->qp_cap = std::numeric_limits<int>::max();
+  if (end == SqpEnd::kSolverFailure) return false;  // a solver failure, as in any solve
+  if (max_violation <= opt.constraint_tolerance && c->merit < saved.merit) return true;
+  z = std::move(saved.z);
+  u = std::move(saved.u);
+  qp = std::move(saved.qp);
+  row_tags = std::move(saved.row_tags);
+  hints = std::move(saved.hints);
+  nominal_hint = std::move(saved.nominal_hint);
+  initial_guess = std::move(saved.initial_guess);
+  max_violation = saved.max_violation;
+  c->merit = saved.merit;
+  c->cost = saved.cost;
+  worst_tag = saved.worst_tag;
+  *status = saved.status;
+  c->s.warm_started = true;
+  return true;
 }
 
 bool Planner::Impl::TurnsTooHard() const {

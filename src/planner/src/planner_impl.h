@@ -433,6 +433,7 @@ struct Planner::Impl {
     Clock::time_point t_start;
     PlanSummary s;
     double merit = kInf, cost = 0.0;
+    int qp_cap = std::numeric_limits<int>::max();  // OverBudget beyond this many QP iterations too
   };
   enum class SqpEnd { kDone, kBudget, kSolverFailure };
 
@@ -445,6 +446,9 @@ struct Planner::Impl {
   void PrepareCorridorStart();
 
   bool OverBudget(const Cycle& c) const;
+  // PlannerOptions::stall_retry_qp_iterations: the cold retry of a stalled warm start; false
+  // when its QP solver failed (the Summary then holds that fallback).
+  bool RetryStall(const PlanningProblem& problem, TreeQpBackend* backend, Cycle* c, PlanStatus* status);
   // Whether any node of the iterate after the ego's own turns harder than
   // smooth_max_lateral_acceleration.
   bool TurnsTooHard() const;

@@ -510,17 +510,17 @@ TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
 }
 
 // A stalled cycle (the line search refused the SQP's first step whole: PlanStatus::kStalled)
-// returns its start unimproved, not a converged plan. f4eaa49a from 5.0 s with lane-following
-// forecasts stalls behind its parked cars (11 cycles on 2026-12-25); each stalled plan is
-// its initial guess, point for point.
+// returns its start unimproved, not a converged plan. 24520ce8 from 3.0 s at 4 m/s with
+// lane-following forecasts stalls in 4 cycles (2026-12-25); each stalled plan is its initial
+// guess, point for point.
 TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
-  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
+  const std::string dir = testing::Av2Dir(testing::kAv2Ids[0]);
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
   const Scenario scene = io::ReadScene(dir);
   auto predictor = predict::MakePredictor("lane-following");
   SimOptions o;
-  o.start_s = 5.0;
-  o.target_speed_mps = 8.0;
+  o.start_s = 3.0;
+  o.target_speed_mps = 4.0;
   const SimRun run = RunClosedLoop(scene, *predictor, o);
   int stalled = 0, moved = 0;
   for (const CycleRecord& c : run.cycles) {
@@ -539,6 +539,16 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
   }
   EXPECT_GT(stalled, 0);
   EXPECT_GT(moved, 0);  // the other plans are not their starts
+  // planner.stall_retry_qp_iterations: a stalled warm start is solved again from the cold
+  // candidates; where that plan is better, the cycle no longer stalls.
+  o.planner.stall_retry_qp_iterations = 80;
+  const SimRun retried = RunClosedLoop(scene, *predictor, o);
+  int stalled_retried = 0;
+  for (const CycleRecord& c : retried.cycles) {
+    stalled_retried += c.status == planner::PlanStatus::kStalled;
+    if (c.fallback == planner::FallbackKind::kNone) EXPECT_TRUE(c.verified_safe) << c.step;
+  }
+  EXPECT_LT(stalled_retried, stalled);
 }
 
 TEST(SimClosedLoop, BadInputIsAClearError) {

@@ -249,6 +249,12 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // iterations against it too. 0: only the QP iterations count.
   double work_budget_evaluation_weight = 0.0;
   int num_candidates = 3;             // perturbed initial guesses besides the nominal (cold)
+  // A warm start that stalls (PlanStatus::kStalled: the line search refused its first step;
+  // most often a node where the ego stands, excused, and any step that moves it there meets
+  // an agent the QP had no row for) is solved once more from the cold candidates with up to
+  // this many more QP iterations; the cold plan is kept when it meets the constraints at a
+  // lower merit, else the stalled warm plan. 0: off.
+  int stall_retry_qp_iterations = 0;
   // The last resort before a fallback: when every attempt ends infeasible, a firm stop (the
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
   // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration) seeds the
@@ -365,6 +371,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("work_budget_qp_iterations", o.work_budget_qp_iterations);
   f("work_budget_evaluation_weight", o.work_budget_evaluation_weight);
   f("num_candidates", o.num_candidates);
+  f("stall_retry_qp_iterations", o.stall_retry_qp_iterations);
   f("stop_candidate", o.stop_candidate);
   f("fallback_least_risk", o.fallback_least_risk);
   f("fallback_iterate", o.fallback_iterate);
