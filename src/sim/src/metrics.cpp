@@ -752,7 +752,13 @@ std::string MetricsLine(const RunMetrics& m) {
                  (m.logged_comfortable < 0 ? "" : m.logged_comfortable ? " (log: comfortable)" : " (log: uncomfortable)"))
                     .c_str(),
                 m.fallbacks, m.num_cycles, m.plan_ms.p50);
-  return buf;
+  std::string line = buf;
+  // What held most of the plans (PlanSummary::limiter), when any row did.
+  const auto most = std::max_element(m.limiting_agents.begin(), m.limiting_agents.end(),
+                                     [](const auto& a, const auto& b) { return a.second < b.second; });
+  if (most != m.limiting_agents.end())
+    line += "  held by " + most->first + " in " + std::to_string(most->second) + "/" + std::to_string(m.num_cycles);
+  return line;
 }
 
 std::vector<AggregateRow> Aggregate(const std::vector<RunMetrics>& runs) {

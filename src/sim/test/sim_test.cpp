@@ -331,6 +331,8 @@ TEST(SimMetrics, TraceHasOneRowPerSampleWithTheFilteredSignalsAndTheCycle) {
   const RunMetrics back = MetricsFromJson(MetricsJson(m), "test");
   EXPECT_EQ(back.limited_cycles, 2);
   EXPECT_EQ(back.limiting_agents, m.limiting_agents);
+  // The run's line names what held most of its plans (a tie: the first by id).
+  EXPECT_NE(MetricsLine(m).find("held by 199437 in 1/"), std::string::npos) << MetricsLine(m);
   // timing.csv: where each cycle's wall time went.
   std::istringstream timing(TimingCsv(run));
   std::getline(timing, line);

@@ -209,7 +209,8 @@ std::string TimingCsv(const SimRun& run);
 // window clamped to the series, the order below it. Its deriv-th derivative, in units of v
 // per s^deriv.
 std::vector<double> SavitzkyGolay(const std::vector<double>& v, int window, int order, int deriv, double dt);
-// One line for the terminal.
+// One line for the terminal; it ends with what held most of the run's plans, when a row did
+// ("held by 199437 in 43/60": RunMetrics::limiting_agents).
 std::string MetricsLine(const RunMetrics& m);
 
 // Aggregates per (predictor, variant, agents) group, in order of first appearance.
