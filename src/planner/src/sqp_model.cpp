@@ -368,10 +368,12 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     // safe against several modes (the root), a mode whose normal is within ~8 deg of an
     // earlier row's joins that row (its bound becomes the larger of the two). `zp` is the
     // ego's state at `step` (the node's own, or a step inside its interval), cn its corners.
+    bool hold_stand = false;  // hold_excused_stand: a row keeps this node standing
     auto collision_rows = [&](const StateVector& zp, Vec2 forward, int step, const Corners& cn, double activation_m,
                               bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
       const BoxFrame ego_box = EgoFrame(centre, zp[kPsi], forward);
+      const bool standing = opt.hold_excused_stand && zp[kV] < opt.responsibility.stopped_speed_mps;
       for (int a = 0; a < M; ++a) {
         if (!relevant[a]) continue;
         plane_buffer.clear();
@@ -380,7 +382,17 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
           if (moving_only && ab.speed < opt.responsibility.moving_speed_mps) continue;
           if (Distance(centre, ab.box.center) - ego_reach - ab.reach - ab.clearance > activation_m)
             continue;
-          if (!Responsible(zp, ego_box.axes[0], ab, step)) continue;
+          if (!Responsible(zp, ego_box.axes[0], ab, step)) {
+            // Excused only because it stands: moving, it would have to keep clear of ab.
+            if (standing && !hold_stand && !ab.yields) {
+              StateVector zm = zp;
+              zm[kV] = opt.responsibility.stopped_speed_mps;
+              if (Responsible(zm, ego_box.axes[0], ab, step) &&
+                  SeparateBoxes(ego_box, ab.frame).distance < ab.clearance + opt.max_back_off_m)
+                hold_stand = true;
+            }
+            continue;
+          }
           const BoxSeparation sep = SeparateBoxes(ego_box, ab.frame);
           if (sep.distance - ab.clearance > activation_m) continue;
           const Vec2 A = sep.normal;
@@ -414,6 +426,11 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
       }
     };
     collision_rows(zi, node_forward, node.step, node_corners, opt.activation_distance_m, false);
+    if (hold_stand) {
+      StateRow gv = StateRow::Zero();
+      gv(kV) = 1.0;
+      add_row(gv, 0.9 * opt.responsibility.stopped_speed_mps, RowKind::kSpeed);
+    }
     // A node more than one step from its parent (branch_step): rows at the steps between
     // too, on the node's own state, for the moving agents closer than kBetweenActivationM
     // there (the node's rows shape the plan; these keep the gaps between nodes closed). A

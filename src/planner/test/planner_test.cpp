@@ -1622,6 +1622,41 @@ TEST(Planner, TheLimiterNamesWhatHoldsAPlan) {
   EXPECT_TRUE(blocked.limiter.kind.empty());
 }
 
+// planner.hold_excused_stand: an ego at rest that wants to stay there, with a car driving
+// head-on into it. Standing, the ego is excused (the car is to blame), so the QP has no
+// collision row for it; moving, the ego would have to keep clear. With the option the QP
+// holds those nodes standing by a speed row (v <= 0.9 stopped_speed_mps); without it, none.
+TEST(Planner, AStandingEgoExcusedOnlyBecauseItStandsIsHeldThere) {
+  PlanningProblem p = OneAgentAhead(0.0, -10.0, 200.0, "oncoming", 4.5, 1.8, 15.0, 0.0);
+  p.desired_speed_mps = 0.0;
+  p.forecast.agents[0].modes[0] = AgentAlongPath({{15.0, 0.0}, {-285.0, 0.0}}, 0.0, 5.0, 0.0, 5.0, 50, 0.1);
+  auto hold_rows = [](const TreeQp& qp, double bound) {
+    int n = 0;
+    for (const TreeQpNode& node : qp.nodes)
+      for (const SoftRow& row : node.soft) {
+        StateRow only_v = StateRow::Zero();
+        only_v(2) = 1.0;  // the state is x, y, v, heading, acceleration, steering (tree_qp.h)
+        n += row.g == only_v && std::abs(row.h - bound) < 1e-12;
+      }
+    return n;
+  };
+  for (bool hold : {false, true}) {
+    PlannerOptions o;
+    o.time_budget_s = 10.0;
+    o.hold_excused_stand = hold;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(p);
+    ASSERT_FALSE(s.used_fallback()) << s.BriefReport() << " " << s.blocker.Describe();
+    EXPECT_LT(s.execute.back().v, o.responsibility.stopped_speed_mps);  // it stays
+    const int rows = hold_rows(planner.last_qp(), 0.9 * o.responsibility.stopped_speed_mps);
+    if (hold) {
+      EXPECT_GT(rows, 0);  // where the car's box reaches the ego's
+    } else {
+      EXPECT_EQ(rows, 0);
+    }
+  }
+}
+
 TEST(Problem, CorridorFromRouteConcatenatesLanes) {
   auto map = std::make_shared<Map>();
   LaneSegment l1, l2;

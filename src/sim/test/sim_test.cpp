@@ -551,6 +551,17 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
     if (c.fallback == planner::FallbackKind::kNone) EXPECT_TRUE(c.verified_safe) << c.step;
   }
   EXPECT_LT(stalled_retried, stalled);
+  // planner.hold_excused_stand: the QP sees where a standing ego is excused only because it
+  // stands (a speed row there), and the steps that stalled are no longer refused.
+  o.planner.stall_retry_qp_iterations = 0;
+  o.planner.hold_excused_stand = true;
+  const SimRun held = RunClosedLoop(scene, *predictor, o);
+  int stalled_held = 0;
+  for (const CycleRecord& c : held.cycles) {
+    stalled_held += c.status == planner::PlanStatus::kStalled;
+    if (c.fallback == planner::FallbackKind::kNone) EXPECT_TRUE(c.verified_safe) << c.step;
+  }
+  EXPECT_LT(stalled_held, stalled);
 }
 
 TEST(SimClosedLoop, BadInputIsAClearError) {

@@ -255,6 +255,12 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // this many more QP iterations; the cold plan is kept when it meets the constraints at a
   // lower merit, else the stalled warm plan. 0: off.
   int stall_retry_qp_iterations = 0;
+  // A node where the iterate's ego stands (below responsibility.stopped_speed_mps) and is
+  // excused only because it stands, beside an agent box it would have to keep clear of if it
+  // moved (within the clearance and back-off), gets a soft row v <= 0.9 stopped_speed_mps:
+  // the QP sees the edge of the excuse, which a step that starts the ego moving there meets
+  // as a collision the model had no row for (the cause of most stalls, PlanStatus::kStalled).
+  bool hold_excused_stand = false;
   // The last resort before a fallback: when every attempt ends infeasible, a firm stop (the
   // lane controller's steering, braking at up to stop_deceleration_mps2 with jerk up to
   // stop_jerk_mps3, released so that the speed reaches 0 with zero acceleration) seeds the
@@ -372,6 +378,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("work_budget_evaluation_weight", o.work_budget_evaluation_weight);
   f("num_candidates", o.num_candidates);
   f("stall_retry_qp_iterations", o.stall_retry_qp_iterations);
+  f("hold_excused_stand", o.hold_excused_stand);
   f("stop_candidate", o.stop_candidate);
   f("fallback_least_risk", o.fallback_least_risk);
   f("fallback_iterate", o.fallback_iterate);
