@@ -83,25 +83,19 @@ std::string PlanReportJson(const Scenario& scene, int step, const StepPlan& step
     j["closest_agent"] = c;
   }
   j["ego_forecast_modes"] = problem.ego_forecast.modes.size();
-  if (!plan.blocker.kind.empty()) {
-    nlohmann::ordered_json b;
-    b["kind"] = plan.blocker.kind;
-    if (!plan.blocker.agent_id.empty()) b["agent"] = plan.blocker.agent_id;
-    if (plan.blocker.mode >= 0) b["mode"] = plan.blocker.mode;
-    b["t_s"] = plan.blocker.t_s;
-    b["amount"] = Finite(plan.blocker.amount);
-    if (!plan.blocker.detail.empty()) b["detail"] = plan.blocker.detail;
-    j["blocker"] = b;
-  }
-  if (!plan.limiter.kind.empty()) {
-    nlohmann::ordered_json l;
-    l["kind"] = plan.limiter.kind;
-    if (!plan.limiter.agent_id.empty()) l["agent"] = plan.limiter.agent_id;
-    if (plan.limiter.mode >= 0) l["mode"] = plan.limiter.mode;
-    l["t_s"] = plan.limiter.t_s;
-    l["margin_m"] = Finite(plan.limiter.amount);
-    j["limiter"] = l;
-  }
+  // A fallback's blocker, or what holds a plan (its margin to the bound instead of an amount).
+  auto row_json = [](const planner::Blocker& b, const char* amount_key) {
+    nlohmann::ordered_json r;
+    r["kind"] = b.kind;
+    if (!b.agent_id.empty()) r["agent"] = b.agent_id;
+    if (b.mode >= 0) r["mode"] = b.mode;
+    r["t_s"] = b.t_s;
+    r[amount_key] = Finite(b.amount);
+    if (!b.detail.empty()) r["detail"] = b.detail;
+    return r;
+  };
+  if (!plan.blocker.kind.empty()) j["blocker"] = row_json(plan.blocker, "amount");
+  if (!plan.limiter.kind.empty()) j["limiter"] = row_json(plan.limiter, "margin_m");
   j["message"] = plan.message;
   return j.dump();
 }
