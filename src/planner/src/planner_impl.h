@@ -216,6 +216,16 @@ struct Planner::Impl {
     return agent_boxes[(static_cast<size_t>(a) * K + k) * (N + 1) + n];
   }
   const AgentBox& Framed(int a, int k, int n) const;
+  // The largest change from the iterate's inputs u to `to` on the nodes with children, each
+  // input scaled by its limit (jerk, steering rate): the SQP's step size.
+  double InputChange(const std::vector<InputVector>& to) const {
+    double change = 0.0;
+    for (size_t i = 0; i < nodes.size(); ++i)
+      if (has_children[i])
+        change = std::max({change, std::abs(to[i][0] - u[i][0]) / opt.limits.max_jerk,
+                           std::abs(to[i][1] - u[i][1]) / opt.limits.max_steering_rate});
+    return change;
+  }
   // Every node's state and input of the iterate (z, u) are finite, and there is one per node.
   bool IterateFinite() const {
     if (z.size() != nodes.size() || u.size() != nodes.size()) return false;

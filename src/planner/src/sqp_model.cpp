@@ -373,7 +373,8 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
                               bool moving_only) {
       const Vec2 centre{zp[kX], zp[kY]};
       const BoxFrame ego_box = EgoFrame(centre, zp[kPsi], forward);
-      const bool standing = opt.hold_excused_stand && zp[kV] < opt.responsibility.stopped_speed_mps;
+      // hold_excused_stand, on the node's own state (the rows between nodes add no speed row).
+      const bool standing = opt.hold_excused_stand && !moving_only && zp[kV] < opt.responsibility.stopped_speed_mps;
       for (int a = 0; a < M; ++a) {
         if (!relevant[a]) continue;
         plane_buffer.clear();

@@ -247,7 +247,6 @@ void Planner::Impl::WarmStart(Cycle* c) {
 
 Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, TreeQpBackend* backend, bool warm, Cycle* c,
                                             PlanStatus* status) {
-  const VehicleLimits& L = opt.limits;
   double& merit = c->merit;
   double& cost = c->cost;
   PlanSummary& s = c->s;
@@ -279,11 +278,7 @@ Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, Tree
       const double mt = EvaluateTry(&viol, &cost_try);
       if (mt < merit - 1e-9 * std::abs(merit)) {
         decrease = (merit - mt) / std::max(std::abs(merit), 1e-9);
-        step = 0.0;
-        for (size_t i = 0; i < nodes.size(); ++i)
-          if (has_children[i])
-            step = std::max({step, std::abs(u_try[i][0] - u[i][0]) / L.max_jerk,
-                             std::abs(u_try[i][1] - u[i][1]) / L.max_steering_rate});
+        step = InputChange(u_try);
         merit = mt;
         cost = cost_try;
         AcceptTry(viol);
@@ -293,13 +288,8 @@ Planner::Impl::SqpEnd Planner::Impl::RunSqp(const PlanningProblem& problem, Tree
     if (!accepted || step < opt.sqp_tolerance || decrease < opt.sqp_merit_tolerance) {
       // A first QP step that the line search refused whole is a stall at the start, not
       // convergence (unless the step itself was below sqp_tolerance).
-      double full_step = 0.0;  // scaled as `step`
-      if (!accepted && it == 0)
-        for (size_t i = 0; i < nodes.size(); ++i)
-          if (has_children[i])
-            full_step = std::max({full_step, std::abs(qp_sol.u[i][0] - u[i][0]) / L.max_jerk,
-                                  std::abs(qp_sol.u[i][1] - u[i][1]) / L.max_steering_rate});
-      *status = full_step >= opt.sqp_tolerance ? PlanStatus::kStalled : PlanStatus::kConverged;
+      const bool stalled = !accepted && it == 0 && InputChange(qp_sol.u) >= opt.sqp_tolerance;
+      *status = stalled ? PlanStatus::kStalled : PlanStatus::kConverged;
       break;
     }
     // Real-time iteration: a warm-started cycle stops after its budget once the iterate

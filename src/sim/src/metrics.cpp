@@ -432,7 +432,7 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
     }
     if (!cy.limiter.kind.empty()) {
       ++m.limited_cycles;
-      ++m.limiting_agents[cy.limiter.agent_id.empty() ? cy.limiter.kind : cy.limiter.agent_id];
+      ++m.limiting_agents[cy.limiter.Holder()];
     }
     m.plan_times_ms.push_back(1e3 * cy.plan_s);
     m.cycle_times_ms.push_back(1e3 * cy.cycle_s);
@@ -706,7 +706,7 @@ std::string TraceCsv(const SimRun& run) {
       if (l.kind.empty()) {
         out << ",,";
       } else {
-        std::snprintf(buf, sizeof(buf), ",%s,%.1f", quoted(l.agent_id.empty() ? l.kind : l.agent_id).c_str(), l.t_s);
+        std::snprintf(buf, sizeof(buf), ",%s,%.1f", quoted(l.Holder()).c_str(), l.t_s);
         out << buf;
       }
     } else {

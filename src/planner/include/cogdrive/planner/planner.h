@@ -451,6 +451,8 @@ struct Blocker {
   // As a limiter (PlanSummary::limiter): "collision with 1234 (mode 2) at 1.3 s" or
   // "corridor at 0.8 s"; the margin is left out (it is within kLimiterMarginM of 0).
   std::string DescribeLimit() const;
+  // Who: the agent's id, else the kind ("corridor"): how metrics and traces count limiters.
+  const std::string& Holder() const { return agent_id.empty() ? kind : agent_id; }
 };
 
 // A returned plan's limiter: the first row (in time) anywhere in its tree that holds it at
