@@ -21,6 +21,18 @@ void AddRouteOptions(CLI::App* cmd, predict::RouteCompletionOptions* routes) {
       ->check(CLI::NonNegativeNumber);
 }
 
+// --keep-parked: the forecast of cars that stood through their observed history beside the
+// lanes made standing (predict/parked.h). eval: off unless given; plan and sim: on unless
+// --no-keep-parked.
+void AddParkedOption(CLI::App* cmd, bool* keep, bool closed_loop) {
+  if (closed_loop)
+    cmd->add_flag("--keep-parked,!--no-keep-parked", *keep,
+                  "the planner's forecast keeps parked cars (standing through their history beside the lanes) standing (default on; predict/parked.h, docs/PLANNER.md *Parked cars stay parked*)");
+  else
+    cmd->add_flag("--keep-parked", *keep,
+                  "the forecasts of parked cars (standing through their history beside the lanes) made standing, as the closed loop plans with them (default off: the predictor's own; predict/parked.h)");
+}
+
 CLI::App* AddInspectCommand(CLI::App& app, InspectOptions& inspect) {
   auto* inspect_cmd = app.add_subcommand("inspect", "summarise scenario files or folders");
   inspect_cmd->add_option("path", inspect.path, "scenario file or folder")->required();
@@ -135,6 +147,7 @@ CLI::App* AddEvalCommand(CLI::App& app, EvalFlags& flags) {
   eval_from->add_option("--merge", eval.merge, "the part files of a split run (--part-file): their report, as one run over every scene gives it");
   eval_from->require_option(1);
   AddRouteOptions(eval_cmd, &eval.routes);
+  AddParkedOption(eval_cmd, &eval.parked.enabled, false);
   eval_cmd->add_option("--k", eval.eval.k, "modes of the multimodal metrics (default 6)")->check(CLI::PositiveNumber);
   eval_cmd->add_option("--save-predictions", eval.save_predictions, "also write the predictions: FILE.parquet as an Argoverse 2 challenge submission (probabilities normalised), else JSON");
   eval_cmd->add_option("--per-scene", eval.per_scene, "also write every scored scene's metrics, one JSON object per line");
@@ -174,6 +187,7 @@ CLI::App* AddPlanCommand(CLI::App& app, PlanCommandOptions& plan) {
   plan_cmd->add_option("--predictor", plan.predictor, "built-in predictor: constant-velocity | lane-following");
   plan_cmd->add_option("--model", plan.model, "learned model checkpoint (default: the shipped one when present, else --predictor lane-following)");
   AddRouteOptions(plan_cmd, &plan.routes);
+  AddParkedOption(plan_cmd, &plan.keep_parked, true);
   plan_cmd->add_option("--target-speed", plan.target_speed_mps,
                        "desired speed, m/s (default: the ego's speed clamped to [3, the lane's limit], or to [8, 15] where the map has none)")
       ->check(CLI::NonNegativeNumber);
@@ -220,6 +234,7 @@ CLI::App* AddSimCommand(CLI::App& app, SimCommandOptions& sim) {
       ->delimiter(',');
   sim_cmd->add_option("--model", sim.model, "learned model checkpoint (default: the shipped one when present)");
   AddRouteOptions(sim_cmd, &sim.routes);
+  AddParkedOption(sim_cmd, &sim.batch.sim.keep_parked, true);
   sim_cmd->add_option("--horizon", sim.batch.sim.planner.horizon_steps, "planning horizon in 0.1 s steps (default 50)")
       ->check(CLI::Range(11, 200));
   sim_cmd->add_option("--planner", sim.planners, "tree | single-mode (comma list runs each)")->delimiter(',');

@@ -86,7 +86,7 @@ int Eval(const EvalCommandOptions& options, std::ostream& out, std::ostream& err
   } else if (!options.predictor.empty()) {
     predictor = predict::MakePredictor(options.predictor);
   }
-  if (predictor) predictor = predict::WithLaneRoutes(std::move(predictor), options.routes);
+  if (predictor) predictor = predict::WithParkedVehicles(predict::WithLaneRoutes(std::move(predictor), options.routes), options.parked);
   else if (options.routes.enabled()) throw ConfigError("--route-modes", "completes a predictor's or a model's forecasts, not --predictions or --merge");
   std::unique_ptr<eval::PredictionSource> source;
   if (predictor)

@@ -15,6 +15,7 @@
 #include "cogdrive/eval/evaluate.h"
 #include "cogdrive/core/interaction_mode.h"
 #include "cogdrive/io/dataset.h"
+#include "cogdrive/predict/parked.h"
 #include "cogdrive/predict/route_completion.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/batch.h"
@@ -81,6 +82,7 @@ struct EvalCommandOptions {
   std::string device = "cpu";    // --model: its device and CPU threads per forward pass
   int threads = 2;
   predict::RouteCompletionOptions routes;  // --route-modes / --route-threshold (route_completion.h)
+  predict::ParkedOptions parked;  // --keep-parked (parked.h): the predictor's forecasts with parked cars kept parked
   std::string save_predictions;  // --save-predictions FILE: what was scored, atomically (format by extension, eval::SavePredictions)
   std::string per_scene;         // --per-scene FILE: each scene's metrics as JSON lines, atomically
   std::string plot_dir;          // --plot DIR: calibration.png (reliability diagram, coverage)
@@ -131,6 +133,7 @@ struct PlanCommandOptions {
   std::string predictor;
   std::string model;              // --model CKPT
   predict::RouteCompletionOptions routes;  // --route-modes / --route-threshold (route_completion.h)
+  bool keep_parked = true;  // --keep-parked / --no-keep-parked (sim::PlanAtStep; predict/parked.h)
   std::string out_png;            // empty: no picture
   bool json = false;
   std::string config;             // --config: a JSON file's "planner" section (sim/batch.h)

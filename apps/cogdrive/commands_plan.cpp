@@ -53,7 +53,8 @@ int Plan(const PlanCommandOptions& options, std::ostream& out, std::ostream& err
   planner::Planner planner(planner_options);
   std::string why;
   const auto step_plan =
-      sim::PlanAtStep(scene, options.step, predictor.get(), nullptr, problem_options, planner, &why);
+      sim::PlanAtStep(scene, options.step, predictor.get(), nullptr, problem_options, planner, &why,
+                      options.keep_parked);
   if (!step_plan) {
     err << scene.id << " step " << options.step << ": no planning problem: " << why << "\n";
     return kExitSkipped;

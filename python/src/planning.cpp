@@ -51,7 +51,7 @@ py::array_t<double> TrajectoryArray(const planner::Trajectory& traj) {
 }
 
 PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& predictor_obj, const py::object& forecast_obj,
-                const std::string& ego, double target_speed) {
+                const std::string& ego, double target_speed, bool keep_parked) {
   const int step = ResolveObservedStep(*scene, t, "t");
   planner::ScenarioProblemOptions problem_options;
   problem_options.ego_id = ego;
@@ -76,7 +76,8 @@ PlanResult Plan(PyPlanner& p, const ScenePtr& scene, int t, const py::object& pr
   std::lock_guard<std::mutex> lock(p.mutex);
   std::string why;
   auto planned = sim::PlanAtStep(*scene, step, predictor ? predictor->impl.get() : nullptr,
-                                 forecast ? &forecast->forecast : nullptr, problem_options, p.impl, &why);
+                                 forecast ? &forecast->forecast : nullptr, problem_options, p.impl, &why,
+                                 keep_parked);
   if (!planned)
     throw InputError(scene->source_path, "plan", "scene " + scene->id + " step " + std::to_string(step) + ": no planning problem: " + why);
   static_cast<sim::StepPlan&>(result) = std::move(*planned);
@@ -299,9 +300,11 @@ void BindPlanning(py::module_& m) {
            }), py::arg("options") = py::none())
       .def("plan", &Plan, py::arg("scenario"), py::arg("t") = -1, py::arg("predictor") = py::none(),
            py::arg("forecast") = py::none(), py::arg("ego") = "", py::arg("target_speed") = -1.0,
+           py::arg("keep_parked") = true,
            "One cycle at observed step t (-1: last observed). predictor: a Predictor (default "
            "lane-following) or forecast: a Forecast made at t that includes the ego (its own modes "
-           "are the nominal). target_speed m/s (< 0: the ego's speed clamped to [3, the lane's limit], or to [8, 15] where the map has none).")
+           "are the nominal). target_speed m/s (< 0: the ego's speed clamped to [3, the lane's limit], or to [8, 15] where the map has none). "
+           "keep_parked: the predictor's forecast keeps parked cars standing, as `cogdrive plan` does (a given forecast is used as it is).")
       .def("reset", [](PyPlanner& p) { p.impl.Reset(); })
       .def_property_readonly("options", [](const PyPlanner& p) { return p.options; });
   m.def("simulate", &Simulate, py::arg("scenario"), py::arg("predictor") = "lane-following", py::arg("planner") = "tree",

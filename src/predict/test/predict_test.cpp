@@ -10,6 +10,7 @@
 #include "cogdrive/map/map.h"
 #include "cogdrive/predict/baselines.h"
 #include "cogdrive/predict/predictor.h"
+#include "cogdrive/predict/parked.h"
 #include "cogdrive/predict/route_completion.h"
 
 namespace cogdrive::predict {
@@ -348,6 +349,72 @@ TEST(RouteCompletion, TheWrapperAddsTheForksOtherBranch) {
   EXPECT_GT(f.agents[0].modes[3].back().y + f.agents[0].modes[4].back().y + f.agents[0].modes[5].back().y, 2.0);
   EXPECT_THROW(WithLaneRoutes(std::make_unique<Straight>(), {-1, 1.0}), ConfigError);
   EXPECT_EQ(WithLaneRoutes(std::make_unique<Straight>(), {0, 1.0})->Name(), "straight");  // off: the predictor itself
+}
+
+// A car standing 2.5 m beside the lane's centre through its history is parked: its moving
+// modes become its pose. The same car on the centre (queued), one that moved, one seen
+// standing for too short a time, a pedestrian, the planning ego and a scene without a map
+// keep their forecasts.
+TEST(ParkedVehicles, ACarStandingBesideTheLaneStaysAndAQueuedOneKeepsItsModes) {
+  class Spread : public Predictor {  // six modes leaving each agent's place along +x
+   public:
+    std::string Name() const override { return "spread"; }
+    JointForecast Predict(const PredictionRequest& r) override {
+      JointForecast f;
+      f.dt_s = 0.1;
+      f.origin_step = r.current_step;
+      f.mode_probabilities = {0.5, 0.2, 0.1, 0.1, 0.05, 0.05};
+      for (const Track& t : r.scenario->tracks) {
+        const AgentState& s = t.states[r.current_step];
+        AgentForecastTrack a = ModesEndingAt(t.id, {{0, 0}, {2, 0}, {4, 0}, {6, 0}, {8, 0}, {10, 0}}, r.horizon_steps);
+        for (auto& mode : a.modes)
+          for (ForecastState& st : mode) st.x += s.x, st.y += s.y;
+        a.modes[2][3].cov_xx = 7.0;  // marks a moving mode's covariance
+        f.agents.push_back(a);
+      }
+      return f;
+    }
+  };
+  Scenario s = StraightScene({5.0, 2.5}, {0.0, 0.0}, ObjectType::kVehicle, 100, 50);
+  s.tracks[0].id = "parked";
+  s.focal_track_id = "parked";
+  auto add = [&](const std::string& id, Vec2 p, Vec2 v, ObjectType type) {
+    Track t = StraightScene(p, v, type, 100, 50).tracks[0];
+    t.id = id;
+    s.tracks.push_back(t);
+  };
+  add("queued", {12.0, 0.2}, {0.0, 0.0}, ObjectType::kVehicle);
+  add("rolled", {12.0, 3.0}, {0.0, 0.0}, ObjectType::kVehicle);
+  for (int k = 0; k < 30; ++k) s.tracks.back().states[k].x -= 0.02 * (30 - k);  // crept 0.6 m
+  add("late", {50.0, 3.0}, {0.0, 0.0}, ObjectType::kVehicle);
+  for (int k = 0; k < 25; ++k) s.tracks.back().states[k].valid = false;  // seen 2.5 s of 3
+  add("walker", {15.0, 2.5}, {0.0, 0.0}, ObjectType::kPedestrian);
+  add("ego", {40.0, 2.5}, {0.0, 0.0}, ObjectType::kVehicle);
+  s.map = ForkMap();
+  PredictionRequest r{&s, 49, {}, 10, "ego"};
+  const ParkedOptions on{true};
+  EXPECT_EQ(ParkedTracks(r, on), std::vector<std::string>{"parked"});
+  std::unique_ptr<Predictor> kept = WithParkedVehicles(std::make_unique<Spread>(), on);
+  EXPECT_EQ(kept->Name(), "spread+parked");
+  const JointForecast f = kept->Predict(r);
+  const JointForecast raw = Spread().Predict(r);
+  std::string why;
+  ASSERT_TRUE(f.IsValid(&why)) << why;
+  EXPECT_EQ(f.mode_probabilities, raw.mode_probabilities);
+  for (const ForecastState& st : f.agents[0].modes[5]) {
+    EXPECT_NEAR(st.x, 5.0, 1e-12);
+    EXPECT_NEAR(st.y, 2.5, 1e-12);
+  }
+  // Every mode takes the covariances of the mode ending nearest the pose (mode 0 here).
+  EXPECT_NEAR(f.agents[0].modes[2][3].cov_xx, raw.agents[0].modes[0][3].cov_xx, 0.0);
+  for (size_t a = 1; a < f.agents.size(); ++a)
+    EXPECT_NEAR(f.agents[a].modes[5].back().x, raw.agents[a].modes[5].back().x, 0.0) << f.agents[a].id;
+  s.map = nullptr;
+  EXPECT_TRUE(ParkedTracks(r, on).empty());
+  EXPECT_EQ(WithParkedVehicles(std::make_unique<Spread>(), {})->Name(), "spread");  // off: the predictor itself
+  ParkedOptions bad = on;
+  bad.max_speed_mps = -1.0;
+  EXPECT_THROW(WithParkedVehicles(std::make_unique<Spread>(), bad), ConfigError);
 }
 
 }  // namespace

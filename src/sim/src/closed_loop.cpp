@@ -8,6 +8,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/map/lane_graph.h"
 #include "cogdrive/planner/vehicle.h"
+#include "cogdrive/predict/parked.h"
 #include "cogdrive/sim/metrics.h"  // EgoBox
 
 namespace cogdrive::sim {
@@ -233,7 +234,7 @@ Scenario ObservedAtStart(const Scenario& scenario, const SimRun& run, const EgoS
 planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample& ego, const SimRun& run,
                                predict::Predictor& predictor, planner::Planner& planner,
                                const planner::ScenarioProblemOptions& nearby, const SimOptions& options,
-                               CycleRecord* cycle) {
+                               const LaneGraph& graph, CycleRecord* cycle) {
   const auto c0 = Clock::now();
   cycle->step = t;
   predict::PredictionRequest request;
@@ -252,6 +253,11 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
     } catch (const Error& e) {
       throw Error("scene " + run.scenario_id + " step " + std::to_string(t) + ": predictor " + predictor.Name() +
                   " failed: " + e.what());
+    }
+    if (options.keep_parked) {
+      predict::ParkedOptions parked;
+      parked.enabled = true;
+      predict::KeepParked(request, predict::ParkedTracks(request, parked, graph), &forecast);
     }
   }
   if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
@@ -382,7 +388,7 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     const auto c0 = Clock::now();
     observed.num_observed = t + 1;
     CycleRecord cycle;
-    const planner::PlanSummary plan = PlanCycle(observed, t, ego, run, predictor, planner, nearby, options, &cycle);
+    const planner::PlanSummary plan = PlanCycle(observed, t, ego, run, predictor, planner, nearby, options, graph, &cycle);
     // Execute the first input through the plant. The longitudinal input takes the plant to
     // the plan's acceleration at the next step: the plan's own first jerk when the plan starts
     // from the plant's acceleration (every solved plan), and an ease towards the plan when a

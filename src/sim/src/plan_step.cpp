@@ -3,13 +3,14 @@
 #include <algorithm>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/predict/parked.h"
 
 namespace cogdrive::sim {
 
 std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Predictor* predictor,
                                    const JointForecast* forecast,
                                    const planner::ScenarioProblemOptions& problem_options,
-                                   planner::Planner& planner, std::string* why) {
+                                   planner::Planner& planner, std::string* why, bool keep_parked) {
   if ((predictor == nullptr) == (forecast == nullptr))
     throw ConfigError("plan", "give a predictor or a forecast (exactly one)");
   StepPlan out;
@@ -30,6 +31,11 @@ std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Pre
     request.horizon_steps = predict::ClampHorizon(*predictor, request.horizon_steps);
     if (!request.track_ids.empty()) {
       made = predictor->Predict(request);
+      if (keep_parked) {
+        predict::ParkedOptions parked;
+        parked.enabled = true;
+        predict::KeepParked(request, predict::ParkedTracks(request, parked), &made);
+      }
     } else {
       made.dt_s = scene.dt_s;
       made.origin_step = step;

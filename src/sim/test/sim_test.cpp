@@ -19,6 +19,7 @@
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/predict/baselines.h"
+#include "cogdrive/predict/parked.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
 #include "cogdrive/sim/metrics.h"
@@ -509,6 +510,54 @@ TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
     EXPECT_EQ(a.cycles[i].blocker.kind, b.cycles[i].blocker.kind) << i;
   }
   EXPECT_EQ(ComputeMetrics(a).budget, "work: 200 QP iterations");
+}
+
+// SimOptions::keep_parked: the planner's forecast of the parked cars of a real scene stands in
+// every mode (lane-following gives them speed-up modes that leave), and every other agent's
+// forecast is the predictor's own.
+TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
+  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
+  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
+  const Scenario scene = io::ReadScene(dir);
+  auto predictor = predict::MakePredictor("lane-following");
+  SimOptions o;
+  o.duration_s = 0.3;
+  o.target_speed_mps = 8.0;
+  const SimRun kept = RunClosedLoop(scene, *predictor, o);
+  o.keep_parked = false;
+  const SimRun own = RunClosedLoop(scene, *predictor, o);
+  ASSERT_FALSE(kept.cycles.empty());
+  const JointForecast& a = kept.cycles[0].forecast;
+  const JointForecast& b = own.cycles[0].forecast;
+  ASSERT_EQ(a.agents.size(), b.agents.size());
+  predict::PredictionRequest request;
+  request.scenario = &scene;
+  request.current_step = kept.cycles[0].step;
+  request.ego_id = scene.ego_track_id;
+  predict::ParkedOptions parked;
+  parked.enabled = true;
+  const std::vector<std::string> ids = predict::ParkedTracks(request, parked);
+  int standing = 0, left = 0;
+  for (size_t i = 0; i < a.agents.size(); ++i) {
+    ASSERT_EQ(a.agents[i].id, b.agents[i].id);
+    const bool is_parked = std::find(ids.begin(), ids.end(), a.agents[i].id) != ids.end();
+    double moved = 0.0, differs = 0.0;
+    for (size_t k = 0; k < a.agents[i].modes.size(); ++k)
+      for (size_t t = 0; t < a.agents[i].modes[k].size(); ++t) {
+        const ForecastState &x = a.agents[i].modes[k][t], &y = b.agents[i].modes[k][t], &x0 = a.agents[i].modes[0][0];
+        moved = std::max(moved, std::hypot(x.x - x0.x, x.y - x0.y));
+        differs = std::max(differs, std::hypot(x.x - y.x, x.y - y.y));
+      }
+    if (is_parked) {
+      EXPECT_LT(moved, 1e-9) << a.agents[i].id;
+      ++standing;
+      left += differs > 1.0;  // the predictor's own forecast left its place
+    } else {
+      EXPECT_EQ(differs, 0.0) << a.agents[i].id;
+    }
+  }
+  EXPECT_GE(standing, 3);  // the row of parked cars past the junction, and others
+  EXPECT_GE(left, 1);
 }
 
 // A stalled cycle (the line search refused the SQP's first step whole: PlanStatus::kStalled)

@@ -81,6 +81,11 @@ struct SimOptions : Fields<SimOptions> {
   // (2026-12-18, 2026-12-24), worse on more columns than better (docs/PLANNER.md *The ego
   // starts at its logged acceleration*).
   bool start_at_logged_acceleration = false;
+  // true: the planner's forecast keeps parked cars standing (predict/parked.h: a car that
+  // stood through its observed history beside the lanes; every mode of it becomes its pose),
+  // whatever the predictor. The default since 2026-12-25 (docs/PLANNER.md *Parked cars stay
+  // parked*): a learned model gives parked cars pull-out modes that held the tree behind them.
+  bool keep_parked = true;
   // The scene adapter's options, as `plan` uses them (planner/scenario_problem.h): the ego's
   // lane search, the route's length (the sim's default 250 m: a 6 s run at up to 15 m/s stays
   // on it with a 5 s horizon ahead), junction widening, the agents forecast (radius,
@@ -122,6 +127,7 @@ struct SimOptions : Fields<SimOptions> {
     f("start_s", o.start_s);
     f("duration_s", o.duration_s);
     f("start_at_logged_acceleration", o.start_at_logged_acceleration);
+    f("keep_parked", o.keep_parked);
     VisitNested("scene", o.scene, f);
   }
 };

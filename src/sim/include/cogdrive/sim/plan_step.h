@@ -36,11 +36,13 @@ struct StepPlan {
 // conditioned on the ego. std::nullopt with *why when there is no planning problem. Throws
 // ConfigError when the scene has no ego track under `problem_options` or both/neither of
 // predictor and forecast are given, ConfigError when the forecast was made at another step,
-// cogdrive::Error on malformed input (as ProblemFromScenario).
+// cogdrive::Error on malformed input (as ProblemFromScenario). keep_parked: the predictor's
+// forecast keeps parked cars standing (predict/parked.h, as SimOptions::keep_parked); a given
+// forecast is used as it is.
 std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Predictor* predictor,
                                    const JointForecast* forecast,
                                    const planner::ScenarioProblemOptions& problem_options,
-                                   planner::Planner& planner, std::string* why);
+                                   planner::Planner& planner, std::string* why, bool keep_parked = true);
 
 // The options of one cold-started planning cycle (`cogdrive plan`), not a real-time loop:
 // more SQP iterations (20) than a warm-started tick needs, and a deterministic work budget
