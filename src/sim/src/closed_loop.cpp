@@ -257,7 +257,8 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
     if (options.keep_parked) {
       predict::ParkedOptions parked;
       parked.enabled = true;
-      predict::KeepParked(request, predict::ParkedTracks(request, parked, graph), &forecast);
+      cycle->parked = predict::ParkedTracks(request, parked, graph);
+      predict::KeepParked(request, cycle->parked, &forecast);
     }
   }
   if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);

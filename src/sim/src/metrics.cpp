@@ -434,6 +434,7 @@ void AddPlannerMetrics(const SimRun& run, RunMetrics* out) {
       ++m.limited_cycles;
       ++m.limiting_agents[cy.limiter.Holder()];
     }
+    for (const std::string& id : cy.parked) ++m.parked_agents[id];
     m.plan_times_ms.push_back(1e3 * cy.plan_s);
     m.cycle_times_ms.push_back(1e3 * cy.cycle_s);
     predict.push_back(1e3 * cy.predict_s);
@@ -537,6 +538,7 @@ std::string MetricsJson(const RunMetrics& m) {
   j["blocked_cycles"] = blocked;
   j["limited_cycles"] = m.limited_cycles;
   j["limiting_agents"] = m.limiting_agents;
+  j["parked_agents"] = m.parked_agents;
   j["plan_ms"] = PercentilesJson(m.plan_ms);
   j["predict_ms"] = PercentilesJson(m.predict_ms);
   j["cycle_ms"] = PercentilesJson(m.cycle_ms);
@@ -669,6 +671,7 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
     }
   m.limited_cycles = j.contains("limited_cycles") ? static_cast<int>(num(j, "limited_cycles", 0)) : 0;
   if (j.contains("limiting_agents")) m.limiting_agents = j.at("limiting_agents").get<std::map<std::string, int>>();
+  if (j.contains("parked_agents")) m.parked_agents = j.at("parked_agents").get<std::map<std::string, int>>();
   m.plan_ms = percentiles("plan_ms");
   m.predict_ms = percentiles("predict_ms");
   m.cycle_ms = percentiles("cycle_ms");

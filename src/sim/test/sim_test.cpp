@@ -558,6 +558,11 @@ TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
   }
   EXPECT_GE(standing, 3);  // the row of parked cars past the junction, and others
   EXPECT_GE(left, 1);
+  // metrics.json names them, with the cycles each was kept standing, and reads them back.
+  const RunMetrics m = ComputeMetrics(kept);
+  for (const std::string& id : ids) EXPECT_GE(m.parked_agents.count(id), 1u) << id;
+  EXPECT_EQ(MetricsFromJson(MetricsJson(m), "test").parked_agents, m.parked_agents);
+  EXPECT_TRUE(ComputeMetrics(own).parked_agents.empty());
 }
 
 // A stalled cycle (the line search refused the SQP's first step whole: PlanStatus::kStalled)

@@ -2,10 +2,13 @@
 // that stood through its whole observed history beside the lanes (not in one) is replaced by
 // that car standing. A car queued in a lane stands on its lane's centre and keeps its
 // forecast; a parked one stands beside the kerb, and a learned model trained mostly on moving
-// and queued cars gives it moving modes (on the four real AV2 scenes in ../shared/data, the
-// shipped model puts 0.02-0.59 of each parked car's probability on modes that leave its
-// place; none of those 34 cars moves more than 0.8 m in its logged future; docs/PLANNER.md
-// *Parked cars stay parked*).
+// and queued cars gives it moving modes (on the four real AV2 scenes in ../shared/data at
+// 4 s, the shipped model puts 0.02-0.59 of each of the 34 parked cars' probability on modes
+// that leave its place, and none of them moves more than 0.8 m in its logged future).
+// Parked cars do pull out, though (6 of the 51 tracks this rule kept standing in the real
+// closed-loop runs moved later): a track is released the cycle it moves, and a pull-out is
+// seen once it has moved max_motion_m or reached max_speed_mps (docs/PLANNER.md *Parked cars
+// stay parked*).
 //
 // A track is parked at the request's current step when all of these hold:
 //   - its type is a vehicle (not a bus: buses stand at stops, then leave);

@@ -161,6 +161,7 @@ struct CycleRecord {
   bool planned_stop = false;      // the plan is the last-resort stop (PlanSummary)
   planner::Blocker blocker;  // what blocked the plan (fallback cycles)
   planner::Blocker limiter;  // what held the returned plan (PlanSummary::limiter)
+  std::vector<std::string> parked;  // tracks the forecast kept standing (SimOptions::keep_parked)
   // Only with keep_cycle_details:
   JointForecast forecast;   // what the planner saw (single-mode: one mode)
   planner::TrajectoryTree tree;

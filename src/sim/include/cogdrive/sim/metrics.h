@@ -170,6 +170,9 @@ struct RunMetrics {
   // "corridor").
   int limited_cycles = 0;
   std::map<std::string, int> limiting_agents;
+  // The tracks the planner's forecast kept standing as parked (SimOptions::keep_parked), with
+  // the number of cycles each.
+  std::map<std::string, int> parked_agents;
   std::string budget;  // the planner budget the run used (SimRun::budget)
   Percentiles plan_ms, predict_ms, cycle_ms;
   std::vector<double> plan_times_ms, cycle_times_ms;  // per cycle (aggregate percentiles)
