@@ -39,14 +39,16 @@ bool Parked(const Track& track, int step, double dt, const ParkedOptions& o, con
   const int window = static_cast<int>(std::ceil(o.min_observed_s / dt - 1e-9));
   if (step - window < 0) return false;
   const AgentState& now = track.states[step];
+  if (!std::isfinite(now.heading)) return false;
   for (int t = 0; t <= step; ++t) {
     const AgentState& s = track.states[t];
     if (!s.valid) {
       if (t >= step - window) return false;  // seen standing at every step of the window
       continue;
     }
-    if (std::hypot(s.vx, s.vy) > o.max_speed_mps) return false;
-    if (std::hypot(s.x - now.x, s.y - now.y) > o.max_motion_m) return false;
+    // Written so that a non-finite speed or position is never taken for standing.
+    if (!(std::hypot(s.vx, s.vy) <= o.max_speed_mps)) return false;
+    if (!(std::hypot(s.x - now.x, s.y - now.y) <= o.max_motion_m)) return false;
   }
   return !NearDrivingLane(graph, now.position(), o.min_lane_offset_m);
 }

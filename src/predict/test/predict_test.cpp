@@ -409,6 +409,10 @@ TEST(ParkedVehicles, ACarStandingBesideTheLaneStaysAndAQueuedOneKeepsItsModes) {
   EXPECT_NEAR(f.agents[0].modes[2][3].cov_xx, raw.agents[0].modes[0][3].cov_xx, 0.0);
   for (size_t a = 1; a < f.agents.size(); ++a)
     EXPECT_NEAR(f.agents[a].modes[5].back().x, raw.agents[a].modes[5].back().x, 0.0) << f.agents[a].id;
+  // A non-finite speed is never taken for standing.
+  Scenario nan_speed = s;
+  nan_speed.tracks[0].states[20].vx = std::nan("");
+  EXPECT_TRUE(ParkedTracks({&nan_speed, 49, {}, 10, "ego"}, on).empty());
   s.map = nullptr;
   EXPECT_TRUE(ParkedTracks(r, on).empty());
   EXPECT_EQ(WithParkedVehicles(std::make_unique<Spread>(), {})->Name(), "spread");  // off: the predictor itself
