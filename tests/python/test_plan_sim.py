@@ -43,6 +43,19 @@ def test_plan_equals_cli(folder):
         assert all(b["states"][0, 0] > root_end for b in plan.branches)
 
 
+def test_plan_keeps_parked_cars_parked_as_the_cli():
+    folders = [f for f in av2_scenes() if f.name.startswith("f4eaa49a")]
+    if not folders:
+        pytest.skip("no f4eaa49a")
+    scene = cogdrive.load_scenario(folders[0])
+    for flags, keep in (((), True), (("--no-keep-parked",), False)):
+        ref = cli_json("plan", folders[0], "--t", 70, "--predictor", "lane-following", "--json", *flags)
+        plan = cogdrive.Planner(deterministic_options()).plan(
+            scene, t=70, predictor=cogdrive.Predictor("lane-following"), keep_parked=keep)
+        assert (plan.status, plan.sqp_iterations, plan.qp_iterations, plan.qp_rows) == (
+            ref["status"], ref["sqp_iterations"], ref["qp_iterations"], ref["qp_rows"]), flags
+
+
 @needs_model
 def test_plan_from_a_model_forecast_and_warm_start():
     scene = cogdrive.load_scenario(av2_scenes()[0])
