@@ -34,9 +34,38 @@ bool NearDrivingLane(const LaneGraph& graph, Vec2 p, double radius) {
   return false;
 }
 
-bool Parked(const Track& track, int step, double dt, const ParkedOptions& o, const LaneGraph& graph) {
-  if (track.type != ObjectType::kVehicle || !track.ValidAt(step)) return false;
-  const int window = static_cast<int>(std::ceil(o.min_observed_s / dt - 1e-9));
+class ParkedPredictor : public Predictor {
+ public:
+  ParkedPredictor(std::unique_ptr<Predictor> base, ParkedOptions options)
+      : base_(std::move(base)), options_(options) {}
+  std::string Name() const override { return base_->Name() + "+parked"; }
+  int MaxHorizonSteps() const override { return base_->MaxHorizonSteps(); }
+  std::string TimingMismatch(const Scenario& scenario) const override { return base_->TimingMismatch(scenario); }
+  JointForecast Predict(const PredictionRequest& request) override {
+    JointForecast forecast = base_->Predict(request);
+    if (forecast.agents.empty() || request.scenario == nullptr || !request.scenario->map) return forecast;
+    if (!graph_ || map_ != request.scenario->map) {  // the map's lane index, kept while the map is
+      graph_ = std::make_unique<LaneGraph>(request.scenario->map);
+      map_ = request.scenario->map;
+    }
+    KeepParked(request, options_, *graph_, &forecast);
+    return forecast;
+  }
+
+ private:
+  std::unique_ptr<Predictor> base_;
+  ParkedOptions options_;
+  std::shared_ptr<const Map> map_;
+  std::unique_ptr<LaneGraph> graph_;
+};
+
+}  // namespace
+
+bool IsParked(const Track& track, const PredictionRequest& request, const ParkedOptions& o,
+              const LaneGraph& graph) {
+  const int step = request.current_step;
+  if (track.id == request.ego_id || track.type != ObjectType::kVehicle || !track.ValidAt(step)) return false;
+  const int window = static_cast<int>(std::ceil(o.min_observed_s / request.scenario->dt_s - 1e-9));
   if (step - window < 0) return false;
   const AgentState& now = track.states[step];
   if (!std::isfinite(now.heading)) return false;
@@ -53,61 +82,14 @@ bool Parked(const Track& track, int step, double dt, const ParkedOptions& o, con
   return !NearDrivingLane(graph, now.position(), o.min_lane_offset_m);
 }
 
-std::vector<std::string> ParkedIn(const PredictionRequest& request, const ParkedOptions& options,
-                                  const LaneGraph& graph) {
-  std::vector<std::string> out;
-  const Scenario& scene = *request.scenario;
-  for (const Track& track : scene.tracks)
-    if (track.id != request.ego_id && Parked(track, request.current_step, scene.dt_s, options, graph))
-      out.push_back(track.id);
-  return out;
-}
-
-class ParkedPredictor : public Predictor {
- public:
-  ParkedPredictor(std::unique_ptr<Predictor> base, ParkedOptions options)
-      : base_(std::move(base)), options_(options) {}
-  std::string Name() const override { return base_->Name() + "+parked"; }
-  int MaxHorizonSteps() const override { return base_->MaxHorizonSteps(); }
-  std::string TimingMismatch(const Scenario& scenario) const override { return base_->TimingMismatch(scenario); }
-  JointForecast Predict(const PredictionRequest& request) override {
-    JointForecast forecast = base_->Predict(request);
-    if (forecast.agents.empty() || request.scenario == nullptr || !request.scenario->map) return forecast;
-    if (!graph_ || map_ != request.scenario->map) {  // the map's lane index, kept while the map is
-      graph_ = std::make_unique<LaneGraph>(request.scenario->map);
-      map_ = request.scenario->map;
-    }
-    KeepParked(request, ParkedIn(request, options_, *graph_), &forecast);
-    return forecast;
-  }
-
- private:
-  std::unique_ptr<Predictor> base_;
-  ParkedOptions options_;
-  std::shared_ptr<const Map> map_;
-  std::unique_ptr<LaneGraph> graph_;
-};
-
-}  // namespace
-
-std::vector<std::string> ParkedTracks(const PredictionRequest& request, const ParkedOptions& options) {
-  if (request.scenario == nullptr || !request.scenario->map) return {};
-  return ParkedIn(request, options, LaneGraph(request.scenario->map));
-}
-
-std::vector<std::string> ParkedTracks(const PredictionRequest& request, const ParkedOptions& options,
-                                      const LaneGraph& graph) {
-  if (request.scenario == nullptr || !request.scenario->map) return {};
-  return ParkedIn(request, options, graph);
-}
-
-void KeepParked(const PredictionRequest& request, const std::vector<std::string>& parked, JointForecast* forecast) {
-  if (parked.empty()) return;
+std::vector<std::string> KeepParked(const PredictionRequest& request, const ParkedOptions& options,
+                                    const LaneGraph& graph, JointForecast* forecast) {
+  std::vector<std::string> kept;
+  if (request.scenario == nullptr || !request.scenario->map) return kept;
   const Scenario& scene = *request.scenario;
   for (AgentForecastTrack& agent : forecast->agents) {
-    if (agent.modes.empty() || std::find(parked.begin(), parked.end(), agent.id) == parked.end()) continue;
     const Track* track = scene.FindTrack(agent.id);
-    if (track == nullptr || !track->ValidAt(request.current_step)) continue;
+    if (agent.modes.empty() || track == nullptr || !IsParked(*track, request, options, graph)) continue;
     const AgentState& now = track->states[request.current_step];
     // The predictor's own uncertainty of the car standing: its mode ending nearest the pose.
     size_t nearest = 0;
@@ -131,7 +113,9 @@ void KeepParked(const PredictionRequest& request, const std::vector<std::string>
           s.cov_yy = standing_cov[t].cov_yy;
         }
       }
+    kept.push_back(agent.id);
   }
+  return kept;
 }
 
 std::unique_ptr<Predictor> WithParkedVehicles(std::unique_ptr<Predictor> base, const ParkedOptions& options) {

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/map/lane_graph.h"
 #include "cogdrive/map/map.h"
 #include "cogdrive/predict/baselines.h"
 #include "cogdrive/predict/predictor.h"
@@ -393,11 +394,14 @@ TEST(ParkedVehicles, ACarStandingBesideTheLaneStaysAndAQueuedOneKeepsItsModes) {
   s.map = ForkMap();
   PredictionRequest r{&s, 49, {}, 10, "ego"};
   const ParkedOptions on{true};
-  EXPECT_EQ(ParkedTracks(r, on), std::vector<std::string>{"parked"});
+  const LaneGraph graph(s.map);
+  const JointForecast raw = Spread().Predict(r);
+  JointForecast direct = raw;
+  EXPECT_EQ(KeepParked(r, on, graph, &direct), std::vector<std::string>{"parked"});
   std::unique_ptr<Predictor> kept = WithParkedVehicles(std::make_unique<Spread>(), on);
   EXPECT_EQ(kept->Name(), "spread+parked");
   const JointForecast f = kept->Predict(r);
-  const JointForecast raw = Spread().Predict(r);
+  EXPECT_NEAR(direct.agents[0].modes[5].back().x, f.agents[0].modes[5].back().x, 0.0);  // the wrapper is the rule
   std::string why;
   ASSERT_TRUE(f.IsValid(&why)) << why;
   EXPECT_EQ(f.mode_probabilities, raw.mode_probabilities);
@@ -412,9 +416,10 @@ TEST(ParkedVehicles, ACarStandingBesideTheLaneStaysAndAQueuedOneKeepsItsModes) {
   // A non-finite speed is never taken for standing.
   Scenario nan_speed = s;
   nan_speed.tracks[0].states[20].vx = std::nan("");
-  EXPECT_TRUE(ParkedTracks({&nan_speed, 49, {}, 10, "ego"}, on).empty());
+  JointForecast g = raw;
+  EXPECT_TRUE(KeepParked({&nan_speed, 49, {}, 10, "ego"}, on, graph, &g).empty());
   s.map = nullptr;
-  EXPECT_TRUE(ParkedTracks(r, on).empty());
+  EXPECT_TRUE(KeepParked(r, on, graph, &g).empty());
   EXPECT_EQ(WithParkedVehicles(std::make_unique<Spread>(), {})->Name(), "spread");  // off: the predictor itself
   ParkedOptions bad = on;
   bad.max_speed_mps = -1.0;

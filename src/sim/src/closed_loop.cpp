@@ -254,12 +254,7 @@ planner::PlanSummary PlanCycle(const Scenario& observed, int t, const EgoSample&
       throw Error("scene " + run.scenario_id + " step " + std::to_string(t) + ": predictor " + predictor.Name() +
                   " failed: " + e.what());
     }
-    if (options.keep_parked) {
-      predict::ParkedOptions parked;
-      parked.enabled = true;
-      cycle->parked = predict::ParkedTracks(request, parked, graph);
-      predict::KeepParked(request, cycle->parked, &forecast);
-    }
+    if (options.keep_parked) cycle->parked = predict::KeepParked(request, {}, graph, &forecast);
   }
   if (options.variant == PlannerVariant::kSingleMode) forecast = MostLikelyMode(forecast);
   planner::EgoForecast ego_forecast = planner::TakeEgoForecast(&forecast, run.ego_id);

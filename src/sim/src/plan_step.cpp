@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "cogdrive/core/error.h"
+#include "cogdrive/map/lane_graph.h"
 #include "cogdrive/predict/parked.h"
 
 namespace cogdrive::sim {
@@ -31,11 +32,7 @@ std::optional<StepPlan> PlanAtStep(const Scenario& scene, int step, predict::Pre
     request.horizon_steps = predict::ClampHorizon(*predictor, request.horizon_steps);
     if (!request.track_ids.empty()) {
       made = predictor->Predict(request);
-      if (keep_parked) {
-        predict::ParkedOptions parked;
-        parked.enabled = true;
-        predict::KeepParked(request, predict::ParkedTracks(request, parked), &made);
-      }
+      if (keep_parked && scene.map) predict::KeepParked(request, {}, LaneGraph(scene.map), &made);
     } else {
       made.dt_s = scene.dt_s;
       made.origin_step = step;

@@ -18,6 +18,7 @@
 #include "cogdrive/core/error.h"
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/map/map.h"
+#include "cogdrive/map/lane_graph.h"
 #include "cogdrive/predict/baselines.h"
 #include "cogdrive/predict/parked.h"
 #include "cogdrive/predict/predictor.h"
@@ -534,13 +535,13 @@ TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
   request.scenario = &scene;
   request.current_step = kept.cycles[0].step;
   request.ego_id = scene.ego_track_id;
-  predict::ParkedOptions parked;
-  parked.enabled = true;
-  const std::vector<std::string> ids = predict::ParkedTracks(request, parked);
+  const LaneGraph graph(scene.map);
+  std::vector<std::string> ids;  // the forecast's agents the rule calls parked
   int standing = 0, left = 0;
   for (size_t i = 0; i < a.agents.size(); ++i) {
     ASSERT_EQ(a.agents[i].id, b.agents[i].id);
-    const bool is_parked = std::find(ids.begin(), ids.end(), a.agents[i].id) != ids.end();
+    const bool is_parked = predict::IsParked(*scene.FindTrack(a.agents[i].id), request, {}, graph);
+    if (is_parked) ids.push_back(a.agents[i].id);
     double moved = 0.0, differs = 0.0;
     for (size_t k = 0; k < a.agents[i].modes.size(); ++k)
       for (size_t t = 0; t < a.agents[i].modes[k].size(); ++t) {
@@ -559,6 +560,7 @@ TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
   EXPECT_GE(standing, 3);  // the row of parked cars past the junction, and others
   EXPECT_GE(left, 1);
   // metrics.json names them, with the cycles each was kept standing, and reads them back.
+  EXPECT_EQ(kept.cycles[0].parked, ids);
   const RunMetrics m = ComputeMetrics(kept);
   for (const std::string& id : ids) EXPECT_GE(m.parked_agents.count(id), 1u) << id;
   EXPECT_EQ(MetricsFromJson(MetricsJson(m), "test").parked_agents, m.parked_agents);

@@ -5,7 +5,7 @@
 // and queued cars gives it moving modes (on the four real AV2 scenes in ../shared/data at
 // 4 s, the shipped model puts 0.02-0.59 of each of the 34 parked cars' probability on modes
 // that leave its place, and none of them moves more than 0.8 m in its logged future).
-// Parked cars do pull out, though (6 of the 51 tracks this rule kept standing in the real
+// Parked cars do pull out, though (6 of the 46 tracks this rule kept standing in the real
 // closed-loop runs moved later): a track is released the cycle it moves, and a pull-out is
 // seen once it has moved max_motion_m or reached max_speed_mps (docs/PLANNER.md *Parked cars
 // stay parked*).
@@ -37,7 +37,9 @@ class LaneGraph;  // cogdrive/map/lane_graph.h
 
 namespace cogdrive::predict {
 
-// PredictorSpec's wrapper; the CLI's --keep-parked.
+// The rule's thresholds; `enabled` switches the wrapper (WithParkedVehicles, eval's
+// --keep-parked) only: KeepParked always applies the rule (the closed loop's switch is
+// sim::SimOptions::keep_parked).
 struct ParkedOptions {
   bool enabled = false;
   double min_observed_s = 3.0;     // s of history the track must be seen standing
@@ -48,15 +50,15 @@ struct ParkedOptions {
   bool IsValid(std::string* why) const;
 };
 
-// The parked tracks of `request` (ids, in the scenario's track order), the map's lanes
-// indexed here or given as `graph` (built over the request's map).
-std::vector<std::string> ParkedTracks(const PredictionRequest& request, const ParkedOptions& options);
-std::vector<std::string> ParkedTracks(const PredictionRequest& request, const ParkedOptions& options,
-                                      const LaneGraph& graph);
+// Whether `track` is parked at the request's current step (the rule above; `graph` indexes
+// the request's map).
+bool IsParked(const Track& track, const PredictionRequest& request, const ParkedOptions& options,
+              const LaneGraph& graph);
 
-// Replaces the forecasts of `parked` tracks in *forecast by their standing pose at the
-// request's current step (see above). Exposed for tests.
-void KeepParked(const PredictionRequest& request, const std::vector<std::string>& parked, JointForecast* forecast);
+// Makes the parked agents of *forecast stand (see above) and returns their ids, in the
+// forecast's order. A request without a scenario or map: nothing changes.
+std::vector<std::string> KeepParked(const PredictionRequest& request, const ParkedOptions& options,
+                                    const LaneGraph& graph, JointForecast* forecast);
 
 // `base` with parked vehicles kept parked. Name(): base's name + "+parked". Returns base as
 // it is when options are disabled. Throws ConfigError("--keep-parked", ...) on invalid options.
