@@ -16,6 +16,8 @@
 
 #include <unistd.h>
 
+#include <algorithm>
+#include <chrono>
 #include <filesystem>
 #include <map>
 #include <string>
@@ -24,6 +26,7 @@
 #include "cogdrive/io/dataset.h"
 #include "cogdrive/predict/predictor.h"
 #include "cogdrive/sim/closed_loop.h"
+#include "cogdrive/sim/plan_step.h"
 #include "cogdrive/sim/metrics.h"
 #include "cogdrive/sim/sumo_agents.h"
 #include "generated_scenes.h"
@@ -197,6 +200,47 @@ BENCHMARK(BM_RealSceneTable)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
+
+// One planning cycle on a real scene, cold, as the closed loop's default planner makes it
+// (sim::SimOptions::planner: the work budget of 200 QP iterations): f4eaa49a at observed
+// step 60 (49 agents beside its parked row, about 2100 QP rows, 16 SQP iterations at the
+// budget) or 80. The forecast (the shipped model, parked cars kept standing) is made once;
+// each iteration plans from scratch. What the slowest real cycles cost, without the
+// forecast: the counters give the QP share, iterations and rows.
+void BM_PlanRealCycle(benchmark::State& state) {
+  const int step = static_cast<int>(state.range(0));
+  auto predictor = VariantPredictor(0);
+  const Scenario& scene = Scene(kRealScenes[1].id);
+  const sim::SimOptions so;
+  planner::PlannerOptions options = so.planner;
+  planner::ScenarioProblemOptions scene_options = so.scene;
+  scene_options.target_speed_mps = kRealScenes[1].target_mps;
+  std::string why;
+  planner::Planner first(options);
+  const auto made = sim::PlanAtStep(scene, step, predictor.get(), nullptr, scene_options, first, &why);
+  if (!made) {
+    state.SkipWithError(why.c_str());
+    return;
+  }
+  planner::PlanSummary s;
+  std::vector<double> ms, qp_ms;
+  for (auto _ : state) {
+    planner::Planner planner(options);
+    const auto t0 = std::chrono::steady_clock::now();
+    s = planner.Plan(made->problem);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    qp_ms.push_back(1e3 * s.qp_time_s);
+  }
+  std::sort(ms.begin(), ms.end());
+  std::sort(qp_ms.begin(), qp_ms.end());
+  state.SetLabel(std::string("f4eaa49a step ") + std::to_string(step) + ", " + planner::ToString(s.status));
+  state.counters["median_ms"] = ms[ms.size() / 2];
+  state.counters["qp_median_ms"] = qp_ms[qp_ms.size() / 2];
+  state.counters["qp_it"] = s.qp_iterations;
+  state.counters["sqp_it"] = s.sqp_iterations;
+  state.counters["rows"] = s.qp_rows;
+}
+BENCHMARK(BM_PlanRealCycle)->Arg(60)->Arg(80)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
 // The SUMO tests' two generated multi_lane scenes (tests/generated_scenes.h), made once.
 const std::vector<Scenario>& GeneratedScenes() {

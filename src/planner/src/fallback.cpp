@@ -3,6 +3,30 @@
 #include "planner_impl.h"
 
 namespace cogdrive::planner {
+namespace {
+
+// The path of a plan the ego drives (its points' positions, world frame, m), for braking
+// along it: points closer than 5 cm to the last one kept are skipped, and the path goes on
+// 30 m straight along the last heading (the braking controller looks ahead of where the plan
+// ends). Empty when the plan covers less than 0.5 m: a standing ego brakes along the
+// centreline as well.
+Polyline BrakingPathOf(const Trajectory& plan) {
+  constexpr double kMinSpacingM = 0.05, kMinLengthM = 0.5, kExtensionM = 30.0;
+  Polyline path;
+  double length = 0.0;
+  for (const TrajectoryPoint& p : plan) {
+    const Vec2 q{p.x, p.y};
+    if (!path.empty() && Distance(path.back(), q) < kMinSpacingM) continue;
+    if (!path.empty()) length += Distance(path.back(), q);
+    path.push_back(q);
+  }
+  if (length < kMinLengthM || path.size() < 2) return {};
+  const Vec2 d = path.back() - path[path.size() - 2];
+  path.push_back(path.back() + (kExtensionM / Norm(d)) * d);
+  return path;
+}
+
+}  // namespace
 
 double Planner::Impl::CorridorMargin(const Trajectory& traj) const {
   double worst = kInf;
@@ -111,17 +135,22 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   };
   std::vector<Failed> failed;
   // A candidate before braking: driven when it passes the check, else kept for the choice.
-  auto consider = [&](const Trajectory& traj, FallbackKind kind) {
+  // least_risk: a candidate that fails is kept for the least risky choice below.
+  auto consider = [&](const Trajectory& traj, FallbackKind kind, bool least_risk = true) {
     ConstraintMargins m;
     if (check(traj, &m)) {
       chosen = traj;
       safe = true;
       s->margins = m;
       s->fallback = kind;
-    } else if (opt.fallback_least_risk && m.limits.within_limits) {
+    } else if (least_risk && opt.fallback_least_risk && m.limits.within_limits) {
       failed.push_back({traj, m, kind});
     }
   };
+  // The previous plan's path (when it is the one the ego drives): the braking candidates
+  // below follow it before the centreline's offset copy, so that an ego passing a parked
+  // car brakes along the path that kept it clear, not along a line beside it.
+  Polyline previous_path;
   // 1. The previous plan shifted by the replanning period, continued with braking.
   if (has_previous && previous.size() >= 2) {
     const double shift = opt.replan_period_s;
@@ -145,6 +174,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
         Distance({shifted[0].x, shifted[0].y}, {problem.ego.x, problem.ego.y}) < 0.5 &&
         std::abs(shifted[0].v - problem.ego.v) < speed_tolerance;
     if (consistent && shifted.size() >= 2) {
+      if (opt.fallback_brake_along_plan) previous_path = BrakingPathOf(shifted);
       const TrajectoryPoint& last = shifted.back();
       const int remaining = N - static_cast<int>(std::lround(last.t / opt.dt_s));
       if (remaining > 0) {
@@ -165,17 +195,28 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   if (!safe && opt.fallback_iterate && status == PlanStatus::kFallbackTimeBudget && !nodes.empty() && IterateFinite())
     consider(MakeTree().Path(BestBranch()), FallbackKind::kIterate);
   // 3. Braking along the path within nuPlan's comfort bounds, when that passes the checks;
-  // 4. else maximum braking.
-  if (!safe) {
-    VehicleLimits gentle = opt.limits;
-    gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);
-    gentle.max_jerk = std::min(opt.limits.max_jerk, kComfortableJerk);
+  // 4. else maximum braking. Along the corridor's centreline (shifted by the ego's offset)
+  // first, then, when neither passes, along the previous plan's path (comfortable, then
+  // maximum): only an ego that would otherwise brake unverified follows the plan's path, and
+  // only a braking along it that passes its check (it does not join the least risky choice).
+  VehicleLimits gentle = opt.limits;
+  gentle.max_deceleration = std::min(opt.limits.max_deceleration, kComfortableDeceleration);
+  gentle.max_jerk = std::min(opt.limits.max_jerk, kComfortableJerk);
+  if (!safe)
     consider(MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle, opt.geometry),
              FallbackKind::kComfortableBraking);
+  const Trajectory max_braking =
+      MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry);
+  if (!safe) consider(max_braking, FallbackKind::kMaxBraking);
+  if (!safe && !previous_path.empty()) {
+    consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, gentle, opt.geometry),
+             FallbackKind::kComfortableBraking, false);
+    if (!safe)
+      consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, opt.limits, opt.geometry),
+               FallbackKind::kMaxBraking, false);
   }
-  if (!safe) {
-    chosen = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s,
-                                 opt.limits, opt.geometry);
+  if (!safe) {  // none passed: maximum braking along the centreline, or the least risky
+    chosen = max_braking;
     ConstraintMargins m;
     safe = check(chosen, &m);
     s->margins = m;

@@ -361,6 +361,89 @@ TEST(Planner, TheLeastRiskyUnverifiedFallbackIsDriven) {
   }
 }
 
+// fallback_brake_along_plan. Cycle 1: on an open 7 m lane the ego, 1.2 m left of the centre
+// at 12 m/s and pointing 0.1 rad further left, plans its way back to the centre. Cycle 2,
+// 0.1 s later and out of budget (one SQP step; the iterate is no candidate): a car crossing
+// meets the previous plan at 3 s, and a bus stands at the lane's left edge from 17 m on (its
+// right side 2.2 m left of the centre). Braking along the centreline shifted by the ego's
+// offset, as the fallback steers, comfortable or maximum, runs into the bus while still
+// moving; comfortable braking along the previous plan's path back to the centre stays clear.
+// With the option that braking is driven, verified; without it, no fallback passes its check.
+TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
+  auto options = [](bool along_plan) {
+    PlannerOptions o;
+    o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+    o.fallback_iterate = false;
+    o.fallback_brake_along_plan = along_plan;
+    return o;
+  };
+  PlanningProblem first;
+  first.corridor = StraightCorridor(-10.0, 300.0, 7.0);
+  first.desired_speed_mps = 12.0;
+  first.forecast.dt_s = 0.1;
+  first.forecast.mode_probabilities = {1.0};
+  first.ego = {0.0, 1.2, 12.0, 0.1, 0.0, 0.0};
+  const PlannerOptions on = options(true);
+  const PlanSummary s0 = Planner(on).Plan(first);
+  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  PlanningProblem next = first;
+  const TrajectoryPoint& p = s0.execute[1];
+  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  Trajectory shifted(s0.execute.begin() + 1, s0.execute.end());  // the previous plan, 0.1 s on
+  for (TrajectoryPoint& q : shifted) q.t -= on.dt_s;
+  AgentForecastTrack bus;
+  bus.id = "bus";
+  bus.length_m = 12.0;
+  bus.width_m = 2.5;
+  const Polyline spot = {{17.0 + 0.5 * bus.length_m, 2.2 + 0.5 * bus.width_m},
+                         {18.0 + 0.5 * bus.length_m, 2.2 + 0.5 * bus.width_m}};
+  bus.modes = {AgentAlongPath(spot, 0.0, 0.0, 0.0, 0.0, on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
+  const TrajectoryPoint& at = shifted[30];  // the previous plan at 3 s
+  AgentForecastTrack crossing;
+  crossing.id = "crossing";
+  crossing.length_m = 4.5;
+  crossing.width_m = 1.9;
+  const double nx = -std::sin(at.heading), ny = std::cos(at.heading), v = 15.0;
+  const Polyline across = {{at.x - v * at.t * nx, at.y - v * at.t * ny}, {at.x + 40.0 * nx, at.y + 40.0 * ny}};
+  crossing.modes = {AgentAlongPath(across, 0.0, v, 0.0, v, on.horizon_steps, on.dt_s, 0.0, 0.1, 0.0)};
+  next.forecast.agents = {bus, crossing};
+  auto clear = [&](const Trajectory& t) {
+    return SafetyCheck(t, next.forecast, on.geometry, {}, 0.0, kInf, on.responsibility).collision_free;
+  };
+  VehicleLimits gentle = on.limits;
+  gentle.max_deceleration = 3.5;
+  gentle.max_jerk = 4.0;
+  Polyline plan_path;
+  for (const TrajectoryPoint& q : shifted) plan_path.push_back({q.x, q.y});
+  const Trajectory along = MaxBrakingAlongPath(next.ego, plan_path, on.horizon_steps, on.dt_s, gentle, on.geometry);
+  // Preconditions: both brakings along the centreline meet the bus, the comfortable one along
+  // the plan's path meets nothing; the previous plan meets the crossing car, not the bus.
+  for (const VehicleLimits& l : {gentle, on.limits})
+    ASSERT_FALSE(clear(MaxBrakingAlongPath(next.ego, next.corridor.centerline, on.horizon_steps, on.dt_s, l, on.geometry)));
+  ASSERT_TRUE(clear(along));
+  ASSERT_FALSE(clear(shifted));
+  next.forecast.agents = {bus};
+  ASSERT_TRUE(clear(shifted));
+  next.forecast.agents = {bus, crossing};
+  for (bool along_plan : {false, true}) {
+    const PlannerOptions o = options(along_plan);
+    Planner planner(o);
+    ASSERT_FALSE(planner.Plan(first).used_fallback());
+    const PlanSummary s1 = planner.Plan(next);
+    ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
+    ExpectWithinLimits(s1.execute, o);
+    EXPECT_EQ(s1.verified_safe, along_plan) << s1.BriefReport();
+    if (!along_plan) continue;
+    EXPECT_EQ(s1.fallback, FallbackKind::kComfortableBraking) << s1.BriefReport();
+    EXPECT_TRUE(clear(s1.execute));
+    ASSERT_EQ(s1.execute.size(), along.size());
+    for (size_t i = 0; i < along.size(); ++i) {  // the braking along the plan's path
+      EXPECT_NEAR(s1.execute[i].x, along[i].x, 1e-9);
+      EXPECT_NEAR(s1.execute[i].y, along[i].y, 1e-9);
+    }
+  }
+}
+
 // fallback_iterate. As in the test above, two parked cars flank the plan 0.8 s ahead, 0.1 m
 // from the ego's box on each side: the rows' clearance (0.3 m) cannot be met, so the cycle
 // runs out of budget with an iterate that misses the rows. Here the ego is 0.6 m/s slower

@@ -604,7 +604,9 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
   int stalled_retried = 0;
   for (const CycleRecord& c : retried.cycles) {
     stalled_retried += c.status == planner::PlanStatus::kStalled;
-    if (c.fallback == planner::FallbackKind::kNone) EXPECT_TRUE(c.verified_safe) << c.step;
+    if (c.fallback == planner::FallbackKind::kNone) {
+      EXPECT_TRUE(c.verified_safe) << c.step;
+    }
   }
   EXPECT_LT(stalled_retried, stalled);
   // planner.hold_excused_stand: the QP sees where a standing ego is excused only because it
@@ -615,7 +617,9 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
   int stalled_held = 0;
   for (const CycleRecord& c : held.cycles) {
     stalled_held += c.status == planner::PlanStatus::kStalled;
-    if (c.fallback == planner::FallbackKind::kNone) EXPECT_TRUE(c.verified_safe) << c.step;
+    if (c.fallback == planner::FallbackKind::kNone) {
+      EXPECT_TRUE(c.verified_safe) << c.step;
+    }
   }
   EXPECT_LT(stalled_held, stalled);
 }

@@ -54,8 +54,9 @@
 // Fallback (status kFallback*): the previous plan's executed trajectory shifted by the
 // elapsed time and continued with maximum braking, if it passes the checks against the new
 // forecast; otherwise braking along the path within nuPlan's comfort bounds (3.5 m/s^2,
-// 4 m/s^3) if that passes; otherwise maximum braking along the path. Each is checked; the
-// Summary says which was used and whether it passed.
+// 4 m/s^3) if that passes; otherwise maximum braking along the path; both along the lane's
+// centreline first, then along the previous plan's path (fallback_brake_along_plan). Each is
+// checked; the Summary says which was used and whether it passed.
 //
 // Example:
 //   Planner planner(PlannerOptions{});           // set up once
@@ -283,6 +284,13 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // is (FallbackKind::kIterate; docs/PLANNER.md *Out of budget, the iterate's own path is a
   // fallback candidate*).
   bool fallback_iterate = true;
+  // When neither braking along the corridor's centreline (shifted by the ego's offset;
+  // comfortable, then maximum) passes its check, the same two along the previous plan's path
+  // (when the ego is on it, as the previous-plan fallback requires) are tried, and driven if
+  // they pass: an ego steering past a parked car brakes along the path that cleared it, not
+  // along a line that turns it into the car. One that fails is not a least-risk candidate.
+  // False: the centreline only (docs/PLANNER.md *Braking along the path the ego drives*).
+  bool fallback_brake_along_plan = true;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -382,6 +390,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("stop_candidate", o.stop_candidate);
   f("fallback_least_risk", o.fallback_least_risk);
   f("fallback_iterate", o.fallback_iterate);
+  f("fallback_brake_along_plan", o.fallback_brake_along_plan);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);
