@@ -12,6 +12,8 @@
 //     progress against the logged AV, at-fault collisions, fallback share and the whole
 //     cycle's p99 (predict + plan + checks). The metrics do not depend on machine load; the
 //     times do. Tree + model runs three times (median, mean and spread printed).
+//   BM_PlanRealCycle: one cold planning cycle of the slowest kind on a real scene (f4eaa49a
+//     at steps 60 and 80, the forecast made once): the planner's time at the work budget.
 #include <benchmark/benchmark.h>
 
 #include <unistd.h>

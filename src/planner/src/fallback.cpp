@@ -136,9 +136,13 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   std::vector<Failed> failed;
   // A candidate before braking: driven when it passes the check, else kept for the choice.
   // least_risk: a candidate that fails is kept for the least risky choice below.
-  auto consider = [&](const Trajectory& traj, FallbackKind kind, bool least_risk = true) {
+  // *margins (when given) receives the candidate's margins.
+  auto consider = [&](const Trajectory& traj, FallbackKind kind, bool least_risk = true,
+                      ConstraintMargins* margins = nullptr) {
     ConstraintMargins m;
-    if (check(traj, &m)) {
+    const bool passed = check(traj, &m);
+    if (margins) *margins = m;
+    if (passed) {
       chosen = traj;
       safe = true;
       s->margins = m;
@@ -205,9 +209,12 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   if (!safe)
     consider(MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, gentle, opt.geometry),
              FallbackKind::kComfortableBraking);
-  const Trajectory max_braking =
-      MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry);
-  if (!safe) consider(max_braking, FallbackKind::kMaxBraking);
+  Trajectory max_braking;
+  ConstraintMargins max_braking_margins;
+  if (!safe) {
+    max_braking = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry);
+    consider(max_braking, FallbackKind::kMaxBraking, true, &max_braking_margins);
+  }
   if (!safe && !previous_path.empty()) {
     consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, gentle, opt.geometry),
              FallbackKind::kComfortableBraking, false);
@@ -217,9 +224,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   }
   if (!safe) {  // none passed: maximum braking along the centreline, or the least risky
     chosen = max_braking;
-    ConstraintMargins m;
-    safe = check(chosen, &m);
-    s->margins = m;
+    s->margins = max_braking_margins;
     s->fallback = FallbackKind::kMaxBraking;
     // None passed: the least risky of those that failed (PlannerOptions::fallback_least_risk),
     // maximum braking on a tie.
