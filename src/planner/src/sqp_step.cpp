@@ -29,10 +29,15 @@ InputVector Planner::Impl::Controller(const StateVector& zi, double v_target, in
   const double kappa = 2.0 * std::sin(alpha) / std::max(Norm(d), 1.0);
   const double steer = std::clamp(std::atan(kappa * opt.geometry.wheelbase_m), -steer_max,
                                   steer_max);
-  const double a_des =
-      std::clamp(0.8 * (v_target - zi[kV]), -L.max_deceleration, L.max_acceleration);
+  // candidate_braking_comfort: the candidates brake within nuPlan's comfort bounds, as the
+  // comfortable fallback does (deceleration and the jerk that sets it in); releasing the
+  // brakes and speeding up keep the vehicle limits.
+  const bool comfort = opt.candidate_braking_comfort;
+  const double max_dec = comfort ? std::min(L.max_deceleration, kComfortableDeceleration) : L.max_deceleration;
+  const double brake_jerk = comfort ? std::min(L.max_jerk, kComfortableJerk) : L.max_jerk;
+  const double a_des = std::clamp(0.8 * (v_target - zi[kV]), -max_dec, L.max_acceleration);
   InputVector ui;
-  ui[0] = std::clamp((a_des - zi[kA]) / 0.4, -L.max_jerk, L.max_jerk);
+  ui[0] = std::clamp((a_des - zi[kA]) / 0.4, -brake_jerk, L.max_jerk);
   ui[1] = std::clamp((steer - zi[kDelta]) / 0.3, -L.max_steering_rate, L.max_steering_rate);
   return ui;
 }

@@ -444,6 +444,45 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
   }
 }
 
+// candidate_braking_comfort. An ego at 15 m/s on an open lane wants 5 m/s: every cold
+// candidate brakes. Its initial guess (the best candidate) brakes at the vehicle limits by
+// default, and within nuPlan's comfort bounds (3.5 m/s^2, braking set in at 4 m/s^3) with
+// the option.
+TEST(Planner, ComfortableCandidatesBrakeWithinTheComfortBounds) {
+  PlanningProblem p;
+  p.corridor = StraightCorridor(-10.0, 300.0, 3.5);
+  p.desired_speed_mps = 5.0;
+  p.forecast.dt_s = 0.1;
+  p.forecast.mode_probabilities = {1.0};
+  p.ego = {0.0, 0.0, 15.0, 0.0, 0.0, 0.0};
+  for (bool comfort : {false, true}) {
+    PlannerOptions o;
+    o.time_budget_s = 0.0;
+    o.work_budget_qp_iterations = 2000;
+    o.candidate_braking_comfort = comfort;
+    Planner planner(o);
+    const PlanSummary s = planner.Plan(p);
+    ASSERT_FALSE(s.used_fallback()) << s.BriefReport();
+    const TrajectoryTree& guess = planner.last_initial_guess();
+    double min_a = kInf, min_jerk = kInf;
+    for (size_t b = 0; b < guess.branches.size(); ++b) {
+      const Trajectory path = guess.Path(static_cast<int>(b));
+      for (size_t i = 0; i + 1 < path.size(); ++i) {
+        min_a = std::min(min_a, path[i + 1].acceleration);
+        min_jerk = std::min(min_jerk, (path[i + 1].acceleration - path[i].acceleration) / (path[i + 1].t - path[i].t));
+      }
+    }
+    if (comfort) {
+      EXPECT_GE(min_a, -3.5 - 1e-9) << "comfortable candidates";
+      EXPECT_GE(min_jerk, -4.0 - 1e-9);
+      EXPECT_LT(min_a, -3.0);  // they do brake, at the bound
+    } else {
+      EXPECT_LT(min_a, -3.5) << "the vehicle limits";
+      EXPECT_LT(min_jerk, -4.0);
+    }
+  }
+}
+
 // fallback_iterate. As in the test above, two parked cars flank the plan 0.8 s ahead, 0.1 m
 // from the ego's box on each side: the rows' clearance (0.3 m) cannot be met, so the cycle
 // runs out of budget with an iterate that misses the rows. Here the ego is 0.6 m/s slower

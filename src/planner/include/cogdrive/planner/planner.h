@@ -291,6 +291,14 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // along a line that turns it into the car. One that fails is not a least-risk candidate.
   // False: the centreline only (docs/PLANNER.md *Braking along the path the ego drives*).
   bool fallback_brake_along_plan = true;
+  // The cold start's candidate rollouts (the lane controller towards each candidate speed)
+  // brake at most 3.5 m/s^2 and set braking in at most 4 m/s^3 (nuPlan's comfort bounds, as
+  // the comfortable fallback) instead of at the vehicle limits; releasing the brakes and
+  // speeding up keep the limits, and the planned stop's firm stop its own. A candidate the
+  // SQP cannot improve (a stall) is driven as it is, so this shapes those plans. Off:
+  // real comfort 9/12 -> 11/12, but one more at-fault generated run (docs/PLANNER.md
+  // *Candidates that brake comfortably*).
+  bool candidate_braking_comfort = false;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -391,6 +399,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("fallback_least_risk", o.fallback_least_risk);
   f("fallback_iterate", o.fallback_iterate);
   f("fallback_brake_along_plan", o.fallback_brake_along_plan);
+  f("candidate_braking_comfort", o.candidate_braking_comfort);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);
