@@ -361,6 +361,18 @@ TEST(Planner, TheLeastRiskyUnverifiedFallbackIsDriven) {
   }
 }
 
+// An open straight lane along +x (no agents, from x = -10 to 300 m), lane_width_m wide, with
+// desired speed v_des (m/s) and the ego as given.
+PlanningProblem OpenLane(double lane_width_m, double v_des, const EgoState& ego) {
+  PlanningProblem p;
+  p.corridor = StraightCorridor(-10.0, 300.0, lane_width_m);
+  p.desired_speed_mps = v_des;
+  p.forecast.dt_s = 0.1;
+  p.forecast.mode_probabilities = {1.0};
+  p.ego = ego;
+  return p;
+}
+
 // fallback_brake_along_plan. Cycle 1: on an open 7 m lane the ego, 1.2 m left of the centre
 // at 12 m/s and pointing 0.1 rad further left, plans its way back to the centre. Cycle 2,
 // 0.1 s later and out of budget (one SQP step; the iterate is no candidate): a car crossing
@@ -377,12 +389,7 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
     o.fallback_brake_along_plan = along_plan;
     return o;
   };
-  PlanningProblem first;
-  first.corridor = StraightCorridor(-10.0, 300.0, 7.0);
-  first.desired_speed_mps = 12.0;
-  first.forecast.dt_s = 0.1;
-  first.forecast.mode_probabilities = {1.0};
-  first.ego = {0.0, 1.2, 12.0, 0.1, 0.0, 0.0};
+  const PlanningProblem first = OpenLane(7.0, 12.0, {0.0, 1.2, 12.0, 0.1, 0.0, 0.0});
   const PlannerOptions on = options(true);
   const PlanSummary s0 = Planner(on).Plan(first);
   ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
@@ -449,12 +456,7 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
 // default, and within nuPlan's comfort bounds (3.5 m/s^2, braking set in at 4 m/s^3) with
 // the option.
 TEST(Planner, ComfortableCandidatesBrakeWithinTheComfortBounds) {
-  PlanningProblem p;
-  p.corridor = StraightCorridor(-10.0, 300.0, 3.5);
-  p.desired_speed_mps = 5.0;
-  p.forecast.dt_s = 0.1;
-  p.forecast.mode_probabilities = {1.0};
-  p.ego = {0.0, 0.0, 15.0, 0.0, 0.0, 0.0};
+  const PlanningProblem p = OpenLane(3.5, 5.0, {0.0, 0.0, 15.0, 0.0, 0.0, 0.0});
   for (bool comfort : {false, true}) {
     PlannerOptions o;
     o.time_budget_s = 0.0;
