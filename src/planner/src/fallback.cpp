@@ -16,8 +16,11 @@ Polyline BrakingPathOf(const Trajectory& plan) {
   double length = 0.0;
   for (const TrajectoryPoint& p : plan) {
     const Vec2 q{p.x, p.y};
-    if (!path.empty() && Distance(path.back(), q) < kMinSpacingM) continue;
-    if (!path.empty()) length += Distance(path.back(), q);
+    if (!path.empty()) {
+      const double step = Distance(path.back(), q);
+      if (step < kMinSpacingM) continue;
+      length += step;
+    }
     path.push_back(q);
   }
   if (length < kMinLengthM || path.size() < 2) return {};
@@ -135,8 +138,9 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   };
   std::vector<Failed> failed;
   // A candidate before braking: driven when it passes the check, else kept for the choice.
-  // least_risk: a candidate that fails is kept for the least risky choice below.
-  // *margins (when given) receives the candidate's margins.
+  // least_risk: a candidate that fails is kept for the least risky choice below (maximum
+  // braking along the centreline is that choice's baseline, not a candidate). *margins (when
+  // given) receives the candidate's margins.
   auto consider = [&](const Trajectory& traj, FallbackKind kind, bool least_risk = true,
                       ConstraintMargins* margins = nullptr) {
     ConstraintMargins m;
@@ -151,9 +155,8 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
       failed.push_back({traj, m, kind});
     }
   };
-  // The previous plan's path (when it is the one the ego drives): the braking candidates
-  // below follow it before the centreline's offset copy, so that an ego passing a parked
-  // car brakes along the path that kept it clear, not along a line beside it.
+  // The previous plan's path, when the ego is on that plan (fallback_brake_along_plan): the
+  // brakings along it are tried after those along the centreline (3 and 4 below).
   Polyline previous_path;
   // 1. The previous plan shifted by the replanning period, continued with braking.
   if (has_previous && previous.size() >= 2) {
@@ -213,7 +216,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   ConstraintMargins max_braking_margins;
   if (!safe) {
     max_braking = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry);
-    consider(max_braking, FallbackKind::kMaxBraking, true, &max_braking_margins);
+    consider(max_braking, FallbackKind::kMaxBraking, false, &max_braking_margins);
   }
   if (!safe && !previous_path.empty()) {
     consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, gentle, opt.geometry),
@@ -228,7 +231,7 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     s->fallback = FallbackKind::kMaxBraking;
     // None passed: the least risky of those that failed (PlannerOptions::fallback_least_risk),
     // maximum braking on a tie.
-    if (!safe && opt.fallback_least_risk && !failed.empty()) {
+    if (opt.fallback_least_risk && !failed.empty()) {
       auto risk_of = [&](const Trajectory& t) {
         return ExpectedCollisions(t, f, opt.geometry, opt.responsibility, &right_of_way);
       };

@@ -402,6 +402,15 @@ class ScriptedCrossingPredictor : public predict::Predictor {
   }
 };
 
+// The shared-data Argoverse 2 scene testing::kAv2Ids[i] into *scene; false when the data is
+// not there (the caller skips).
+bool LoadAv2(int i, Scenario* scene) {
+  const std::string dir = testing::Av2Dir(testing::kAv2Ids[i]);
+  if (!std::filesystem::exists(dir)) return false;
+  *scene = io::ReadScene(dir);
+  return true;
+}
+
 Scenario CrossingScene() {
   Scenario s = BaseScene(80);
   // Ego from x = -10 at 10 m/s (logged constant); the crossing car starts at y = -33 so it
@@ -488,9 +497,8 @@ TEST(SimClosedLoop, TheEgoStartsWithTheAccelerationItsLoggedSpeedsShow) {
 TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
   // The default budget counts QP iterations, not seconds: two runs give the same ego, cycle
   // by cycle, whatever else the machine does (the wall clock enters only the timings).
-  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
-  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
-  const Scenario scene = io::ReadScene(dir);
+  Scenario scene;
+  if (!LoadAv2(1, &scene)) GTEST_SKIP() << "no shared data";
   auto predictor = predict::MakePredictor("lane-following");
   SimOptions o;
   o.duration_s = 2.0;
@@ -517,9 +525,8 @@ TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
 // every mode (lane-following gives them speed-up modes that leave), and every other agent's
 // forecast is the predictor's own.
 TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
-  const std::string dir = testing::Av2Dir(testing::kAv2Ids[1]);
-  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
-  const Scenario scene = io::ReadScene(dir);
+  Scenario scene;
+  if (!LoadAv2(1, &scene)) GTEST_SKIP() << "no shared data";
   auto predictor = predict::MakePredictor("lane-following");
   SimOptions o;
   o.duration_s = 0.3;
@@ -572,9 +579,8 @@ TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
 // lane-following forecasts stalls in 4 cycles (2026-12-25); each stalled plan is its initial
 // guess, point for point.
 TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
-  const std::string dir = testing::Av2Dir(testing::kAv2Ids[0]);
-  if (!std::filesystem::exists(dir)) GTEST_SKIP() << "no shared data";
-  const Scenario scene = io::ReadScene(dir);
+  Scenario scene;
+  if (!LoadAv2(0, &scene)) GTEST_SKIP() << "no shared data";
   auto predictor = predict::MakePredictor("lane-following");
   SimOptions o;
   o.start_s = 3.0;
