@@ -131,15 +131,18 @@ void Planner::Impl::PrepareNominal(const EgoForecast& ef) {
 
 void Planner::Impl::PrepareNudge(const JointForecast& f) {
   nudge_path = -1;
-  constexpr double kSpacing = 1.0, kSpare = 0.2, kSlope = 0.2;
+  nudge_offset.clear();
+  constexpr double kSpacing = kNudgeSpacingM, kSpare = 0.2, kSlope = 0.2;
   const int S = static_cast<int>(ref.length() / kSpacing) + 1;
   if (S < 2 || M == 0) return;
-  std::vector<double> lo(S, 0.0), hi(S, 0.0);  // required centre offset: >= lo > 0, <= hi < 0
+  // Required centre offset: >= lo > 0, <= hi < 0; for the reference (nudge_reference) only
+  // from the agents whose pass fits inside the lane.
+  std::vector<double> lo(S, 0.0), hi(S, 0.0), lo_ref(S, 0.0), hi_ref(S, 0.0);
   const double half = 0.5 * opt.geometry.width_m + opt.clearance_m + kSpare;
   // Held a pure-pursuit look-ahead (Controller) beyond the box each way: the tracking
   // controller cuts in towards its target point that far ahead.
   const double along = 0.5 * opt.geometry.length_m + kSpare + std::max(4.0, 1.2 * v_des);
-  bool any = false;
+  bool any = false, any_ref = false;
   for (int a = 0; a < M; ++a) {
     if (!relevant[a]) continue;
     const std::vector<double>& p = f.agents[a].Probabilities(f.mode_probabilities);
@@ -147,35 +150,61 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     const AgentBox& first = Agent(a, k, 0);
     if (Distance(first.box.center, Agent(a, k, N).box.center) > kStandingMotionM) continue;
     int hint = 0;
-    const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(ref.ProjectNearest(first.box.center, &hint), first.frame.corners);
+    const ReferencePath::Point at = ref.ProjectNearest(first.box.center, &hint);
+    const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(at, first.frame.corners);
     if (lat_lo >= half || lat_hi <= -half || s_hi < 0.0 || s_lo > ref.length()) continue;
     const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
+    const bool go_left = left <= -right;
+    // The reference's shift keeps clearance_m from the agent, without the candidates' spare
+    // (the collision rows hold the clearance; the spare is for the controller's rollout).
+    // It is used where the shifted ego's side stays within the lane boundary.
+    const double ref_left = left - kSpare, ref_right = right + kSpare;
+    const double side = (go_left ? ref_left : -ref_right) + 0.5 * opt.geometry.width_m;
+    const bool fits = side <= (go_left ? at.left : at.right);
     const int i0 = std::max(0, static_cast<int>(std::floor((s_lo - along) / kSpacing)));
     const int i1 = std::min(S - 1, static_cast<int>(std::ceil((s_hi + along) / kSpacing)));
     for (int i = i0; i <= i1; ++i) {
-      if (left <= -right) lo[i] = std::max(lo[i], left);
+      if (go_left) lo[i] = std::max(lo[i], left);
       else hi[i] = std::min(hi[i], right);
+      if (!fits) continue;
+      if (go_left) lo_ref[i] = std::max(lo_ref[i], ref_left);
+      else hi_ref[i] = std::min(hi_ref[i], ref_right);
     }
     any = true;
+    any_ref = any_ref || fits;
   }
   if (!any) return;
   // Ramps in and out at kSlope, then one offset per sample (a squeeze from both sides: none).
-  for (int pass = 0; pass < 2; ++pass)
-    for (int j = 1; j < S; ++j) {
-      const int i = pass == 0 ? j : S - 1 - j, prev = pass == 0 ? j - 1 : S - j;
-      lo[i] = std::max(lo[i], lo[prev] - kSlope * kSpacing);
-      hi[i] = std::min(hi[i], hi[prev] + kSlope * kSpacing);
-    }
+  auto offsets = [&](std::vector<double>& l, std::vector<double>& h) {
+    for (int pass = 0; pass < 2; ++pass)
+      for (int j = 1; j < S; ++j) {
+        const int i = pass == 0 ? j : S - 1 - j, prev = pass == 0 ? j - 1 : S - j;
+        l[i] = std::max(l[i], l[prev] - kSlope * kSpacing);
+        h[i] = std::min(h[i], h[prev] + kSlope * kSpacing);
+      }
+    std::vector<double> d(S);
+    for (int i = 0; i < S; ++i) d[i] = l[i] > 0.0 && h[i] < 0.0 ? 0.0 : l[i] > 0.0 ? l[i] : h[i];
+    return d;
+  };
+  const std::vector<double> d = offsets(lo, hi);
+  if (opt.nudge_reference && any_ref) nudge_offset = offsets(lo_ref, hi_ref);
   Polyline line;
   int hint = 0;
   for (int i = 0; i < S; ++i) {
     const ReferencePath::Point pr = ref.Project(ref.PointAt(i * kSpacing), &hint);
-    const double d = lo[i] > 0.0 && hi[i] < 0.0 ? 0.0 : lo[i] > 0.0 ? lo[i] : hi[i];
-    line.push_back(pr.point + d * pr.normal);
+    line.push_back(pr.point + d[i] * pr.normal);
   }
   nominal_paths.emplace_back();
   nominal_paths.back().Build(Corridor{line, {}, {}}, {0.0, 0.0}, 0.5, /*max_lateral_accel=*/0.0);
   nudge_path = static_cast<int>(nominal_paths.size()) - 1;
+}
+
+double Planner::Impl::NudgeOffsetAt(double s) const {
+  if (nudge_offset.empty()) return 0.0;
+  const double x = std::clamp(s / kNudgeSpacingM, 0.0, static_cast<double>(nudge_offset.size() - 1));
+  const size_t i = std::min(static_cast<size_t>(x), nudge_offset.size() - 2);
+  const double w = x - static_cast<double>(i);
+  return (1.0 - w) * nudge_offset[i] + w * nudge_offset[i + 1];
 }
 
 std::vector<double> Planner::Impl::SpeedsAlong(const Polyline& line) const {

@@ -55,6 +55,8 @@ constexpr double kComfortableJerk = 4.0;
 // A mode whose box moves less than this over the horizon stands (m): the nudge passes
 // standing agents, the follow reference follows them only where the lane leaves no room.
 constexpr double kStandingMotionM = 1.0;
+// The nudge's samples along the lane reference, m.
+constexpr double kNudgeSpacingM = 1.0;
 // Hyperplane rows of one (ego circle, agent) whose normals are closer than this (cosine of
 // ~8 deg) are merged into one conservative row.
 constexpr double kMergeCosine = 0.99;
@@ -163,6 +165,10 @@ struct Planner::Impl {
   std::vector<double> nominal_speed;
   std::vector<int> nominal_path_of;
   int nudge_path = -1;
+  // nudge_reference: the lateral offset (m, + left) of the cost's reference from the lane
+  // reference, every kNudgeSpacingM of its arc length (empty: none).
+  std::vector<double> nudge_offset;
+  double NudgeOffsetAt(double s) const;
   std::vector<ReferencePath> nominal_paths;
   std::vector<int> nominal_hint;
   std::vector<std::array<double, 3>> ego_cov;  // [N + 1]: the ego forecast's mean xx, xy, yy

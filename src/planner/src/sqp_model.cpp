@@ -250,14 +250,17 @@ double Planner::Impl::BuildModel(const std::vector<StateVector>& zb, const std::
     const double v_ref = target.v, a_ref = target.a;
     const double dv = zi[kV] - v_ref, da = zi[kA] - a_ref;
     const double dpsi = WrapAngle(zi[kPsi] - pr.heading);
-    cost += w * (W.speed * dv * dv + W.lateral * pr.lateral * pr.lateral +
+    // The lateral target: the lane reference, or the nudge past standing agents
+    // (nudge_reference; 0 where none).
+    const double d_ref = NudgeOffsetAt(pr.s), lat = pr.lateral - d_ref;
+    cost += w * (W.speed * dv * dv + W.lateral * lat * lat +
                  W.heading * dpsi * dpsi + W.acceleration * da * da +
                  W.steering * zi[kDelta] * zi[kDelta]);
     q.Q(kV, kV) += 2 * w * W.speed;
     q.q(kV) -= 2 * w * W.speed * v_ref;
     const Eigen::Vector2d n(pr.normal.x, pr.normal.y);
     q.Q.block<2, 2>(kX, kX) += 2 * w * W.lateral * n * n.transpose();
-    q.q.segment<2>(kX) -= 2 * w * W.lateral * (pr.normal.x * pr.point.x + pr.normal.y * pr.point.y) * n;
+    q.q.segment<2>(kX) -= 2 * w * W.lateral * (pr.normal.x * pr.point.x + pr.normal.y * pr.point.y + d_ref) * n;
     q.Q(kPsi, kPsi) += 2 * w * W.heading;
     q.q(kPsi) -= 2 * w * W.heading * (zi[kPsi] - dpsi);
     q.Q(kA, kA) += 2 * w * W.acceleration;

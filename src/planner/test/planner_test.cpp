@@ -1317,6 +1317,43 @@ TEST(Planner, NudgesPastCarsParkedIntoTheLane) {
   EXPECT_GT(end.v, 6.0);
 }
 
+TEST(Planner, TheNudgeAsReferenceSteersPastACarTheHorizonMeetsParked) {
+  // 624a047f from 5.0 s: a car parked at the kerb of a 4.4 m lane, its left side 0.5 m right
+  // of the lane centre, first met at the horizon's end (45 m ahead of an ego at 7.5 m/s).
+  // Passing it takes a shift of 0.8 m (clearance_m kept), inside the lane.
+  const PlanningProblem p = ParkedCarsScene(7.5, ParkedRow{4.4, 1.7, 45.0, 6.0, 0.0, 1, 1});
+  auto drive = [&](bool nudge_reference) {
+    PlannerOptions o = WorkBudgetOptions();
+    o.work_budget_qp_iterations = 200;
+    o.nudge_reference = nudge_reference;
+    Planner loop(o);
+    PlanningProblem q = p;
+    double max_y = -kInf;
+    for (int cycle = 0; cycle < 70; ++cycle) {
+      const PlanSummary c = loop.Plan(q);
+      EXPECT_FALSE(c.used_fallback()) << "cycle " << cycle << ": " << c.BriefReport();
+      EXPECT_TRUE(c.verified_safe) << "cycle " << cycle;
+      const TrajectoryPoint& n = c.execute[1];
+      q.ego = {n.x, n.y, n.v, n.heading, n.acceleration, n.steering};
+      max_y = std::max(max_y, n.y);
+    }
+    return std::pair{q.ego, max_y};
+  };
+  // Pulled to the lane centre, the separating planes at the horizon's end point along the
+  // road: the ego slows and stops behind the car, never moving sideways (the case this
+  // option is for; if this no longer holds, the test scene no longer shows it).
+  const auto [centre, centre_y] = drive(false);
+  ASSERT_LT(centre.x, 45.0 - 2.25);
+  ASSERT_LT(centre.v, 4.0);
+  ASSERT_LT(centre_y, 0.1);
+  // Tracking the nudge, it moves left in time and passes at speed within the lane (7 s).
+  const auto [nudged, nudged_y] = drive(true);
+  EXPECT_GT(nudged.x, 45.0 + 2.25);
+  EXPECT_GT(nudged.v, 7.0);
+  EXPECT_GT(nudged_y, 0.7);
+  EXPECT_LT(nudged_y + 0.5 * EgoGeometry{}.width_m, 2.2);
+}
+
 // The ego's own forecast: one mode along the lane at speed v, covariance sigma^2.
 EgoForecast StraightEgoForecast(double v, double sigma0, double sigma_rate = 0.0, int steps = 50) {
   EgoForecast e;

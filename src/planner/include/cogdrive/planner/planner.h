@@ -299,6 +299,14 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // real comfort 9/12 -> 11/12, but one more at-fault generated run (docs/PLANNER.md
   // *Candidates that brake comfortably*).
   bool candidate_braking_comfort = false;
+  // The cost's lateral term tracks the lane reference shifted past standing agents (the
+  // nudge's shift, PrepareNudge, less its 0.2 m spare: clearance_m from the agent) instead of
+  // the lane centre, past every standing agent whose pass fits inside the lane (the shifted
+  // ego's side within the lane boundary): from behind a parked car the separating planes
+  // point along the road, so an SQP pulled to the lane centre slows behind a car first met
+  // at the horizon's end instead of steering past it. A car queued in the middle of the lane
+  // needs a shift that does not fit: the reference stays on the lane centre there.
+  bool nudge_reference = true;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -400,6 +408,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("fallback_iterate", o.fallback_iterate);
   f("fallback_brake_along_plan", o.fallback_brake_along_plan);
   f("candidate_braking_comfort", o.candidate_braking_comfort);
+  f("nudge_reference", o.nudge_reference);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);
