@@ -5,6 +5,10 @@
 namespace cogdrive::planner {
 namespace {
 
+// fallback_brake_earlier: how long the previous plan is followed before braking, s, latest
+// first (the most progress that passes).
+constexpr double kBrakeEarlierS[] = {3.0, 2.0, 1.0};
+
 // The path of a plan the ego drives (its points' positions, world frame, m), for braking
 // along it: points closer than 5 cm to the last one kept are skipped, and the path goes on
 // 30 m straight along the last heading (the braking controller looks ahead of where the plan
@@ -27,6 +31,30 @@ Polyline BrakingPathOf(const Trajectory& plan) {
   const Vec2 d = path.back() - path[path.size() - 2];
   path.push_back(path.back() + (kExtensionM / Norm(d)) * d);
   return path;
+}
+
+// `plan`'s points up to until_s (all of them for kInf), then braking at `limits` from the
+// last kept point along `path` to `num_steps` steps after the plan's start (its jerk and
+// steering rate set to the braking's first inputs). The plan alone when it reaches that far.
+Trajectory FollowThenBrake(const Trajectory& plan, double until_s, const Polyline& path, int num_steps,
+                           double dt, const VehicleLimits& limits, const EgoGeometry& geometry) {
+  Trajectory out;
+  for (const TrajectoryPoint& p : plan)
+    if (p.t <= until_s + 1e-9) out.push_back(p);
+  if (out.empty()) return out;
+  const TrajectoryPoint& last = out.back();
+  const int remaining = num_steps - static_cast<int>(std::lround(last.t / dt));
+  if (remaining <= 0) return out;
+  const EgoState e{last.x, last.y, last.v, last.heading, last.acceleration, last.steering};
+  Trajectory tail = MaxBrakingAlongPath(e, path, remaining, dt, limits, geometry);
+  const double t0 = last.t;
+  out.back().jerk = tail[0].jerk;
+  out.back().steering_rate = tail[0].steering_rate;
+  for (size_t j = 1; j < tail.size(); ++j) {
+    tail[j].t += t0;
+    out.push_back(tail[j]);
+  }
+  return out;
 }
 
 }  // namespace
@@ -155,9 +183,12 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
       failed.push_back({traj, m, kind});
     }
   };
-  // The previous plan's path, when the ego is on that plan (fallback_brake_along_plan): the
-  // brakings along it are tried after those along the centreline (3 and 4 below).
+  // The previous plan's path, when the ego is on that plan (fallback_brake_along_plan,
+  // fallback_brake_earlier): the brakings along it are tried after those along the
+  // centreline (3 and 4 below), and the previous plan itself (fallback_brake_earlier) with
+  // its braking set in earlier (5).
   Polyline previous_path;
+  Trajectory previous_plan;
   // 1. The previous plan shifted by the replanning period, continued with braking.
   if (has_previous && previous.size() >= 2) {
     const double shift = opt.replan_period_s;
@@ -181,21 +212,10 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
         Distance({shifted[0].x, shifted[0].y}, {problem.ego.x, problem.ego.y}) < 0.5 &&
         std::abs(shifted[0].v - problem.ego.v) < speed_tolerance;
     if (consistent && shifted.size() >= 2) {
-      if (opt.fallback_brake_along_plan) previous_path = BrakingPathOf(shifted);
-      const TrajectoryPoint& last = shifted.back();
-      const int remaining = N - static_cast<int>(std::lround(last.t / opt.dt_s));
-      if (remaining > 0) {
-        EgoState e{last.x, last.y, last.v, last.heading, last.acceleration, last.steering};
-        Trajectory tail = MaxBrakingAlongPath(e, problem.corridor.centerline, remaining,
-                                              opt.dt_s, opt.limits, opt.geometry);
-        shifted.back().jerk = tail[0].jerk;
-        shifted.back().steering_rate = tail[0].steering_rate;
-        for (size_t j = 1; j < tail.size(); ++j) {
-          tail[j].t += last.t;
-          shifted.push_back(tail[j]);
-        }
-      }
-      consider(shifted, FallbackKind::kPreviousPlan);
+      if (opt.fallback_brake_along_plan || opt.fallback_brake_earlier) previous_path = BrakingPathOf(shifted);
+      if (opt.fallback_brake_earlier) previous_plan = shifted;
+      consider(FollowThenBrake(shifted, kInf, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry),
+               FallbackKind::kPreviousPlan);
     }
   }
   // 2. Out of budget: the iterate's most probable path (PlannerOptions::fallback_iterate).
@@ -218,12 +238,25 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
     max_braking = MaxBrakingAlongPath(problem.ego, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry);
     consider(max_braking, FallbackKind::kMaxBraking, false, &max_braking_margins);
   }
-  if (!safe && !previous_path.empty()) {
+  if (!safe && !previous_path.empty() && opt.fallback_brake_along_plan) {
     consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, gentle, opt.geometry),
              FallbackKind::kComfortableBraking, false);
     if (!safe)
       consider(MaxBrakingAlongPath(problem.ego, previous_path, N, opt.dt_s, opt.limits, opt.geometry),
                FallbackKind::kMaxBraking, false);
+  }
+  // 5. The previous plan followed for kBrakeEarlierS, then braking along its path
+  // (comfortable, then maximum): where its own end meets a mode (a lead car forecast slower
+  // than a cycle ago) that an earlier braking stops short of. Driven only when it passes.
+  if (!safe && !previous_path.empty() && !previous_plan.empty()) {
+    for (const double until_s : kBrakeEarlierS) {
+      for (const VehicleLimits* lim : {&gentle, &opt.limits}) {
+        consider(FollowThenBrake(previous_plan, until_s, previous_path, N, opt.dt_s, *lim, opt.geometry),
+                 FallbackKind::kPreviousPlan, false);
+        if (safe) break;
+      }
+      if (safe) break;
+    }
   }
   if (!safe) {  // none passed: maximum braking along the centreline, or the least risky
     chosen = max_braking;

@@ -387,6 +387,7 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
     o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
     o.fallback_iterate = false;
     o.fallback_brake_along_plan = along_plan;
+    o.fallback_brake_earlier = false;  // would pass here too: the plan followed, braked later
     return o;
   };
   const PlanningProblem first = OpenLane(7.0, 12.0, {0.0, 1.2, 12.0, 0.1, 0.0, 0.0});
@@ -448,6 +449,89 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
       EXPECT_NEAR(s1.execute[i].x, along[i].x, 1e-9);
       EXPECT_NEAR(s1.execute[i].y, along[i].y, 1e-9);
     }
+  }
+}
+
+// fallback_brake_earlier. Cycle 1: on an open lane the ego plans 12 m/s straight ahead.
+// Cycle 2, 0.1 s later and out of budget (one SQP step; the iterate is no candidate): a car
+// stands where the previous plan is at 3.5 s (its box 0.5 m into the plan's), and two cars
+// crossing meet every braking from now (comfortable or maximum, along the centreline or the
+// plan's path) while it is still moving, where the plan has passed by then. Followed for
+// 2 s and braked from there, the previous plan passes the crossing cars and stops short of
+// the standing one.
+TEST(Planner, TheFallbackBrakesEarlierAlongThePreviousPlan) {
+  auto options = [](bool earlier) {
+    PlannerOptions o;
+    o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
+    o.fallback_iterate = false;
+    o.fallback_brake_earlier = earlier;
+    return o;
+  };
+  const PlanningProblem first = OpenLane(7.0, 12.0, {0.0, 0.0, 12.0, 0.0, 0.0, 0.0});
+  const PlannerOptions on = options(true);
+  const PlanSummary s0 = Planner(on).Plan(first);
+  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  PlanningProblem next = first;
+  const TrajectoryPoint& p = s0.execute[1];
+  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  Trajectory shifted(s0.execute.begin() + 1, s0.execute.end());  // the previous plan, 0.1 s on
+  for (TrajectoryPoint& q : shifted) q.t -= on.dt_s;
+  const TrajectoryPoint& at = shifted[35];  // the previous plan at 3.5 s
+  AgentForecastTrack standing;
+  standing.id = "standing";
+  standing.length_m = 4.5;
+  standing.width_m = 1.9;
+  const double x_stand = at.x + on.geometry.length_m / 2 + standing.length_m / 2 - 0.5;
+  standing.modes = {AgentAlongPath({{x_stand, 0.0}, {x_stand + 1.0, 0.0}}, 0.0, 0.0, 0.0, 0.0,
+                                   on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
+  // Two cars crossing at 15 m/s: at x = 17 m at 2 s (where maximum braking is still rolling)
+  // and at x = 26.5 m at 3 s (comfortable braking).
+  auto crossing_at = [&](const char* id, double x, double t) {
+    AgentForecastTrack c;
+    c.id = id;
+    c.length_m = 4.5;
+    c.width_m = 1.9;
+    const double v = 15.0;
+    c.modes = {AgentAlongPath({{x, -v * t}, {x, 40.0}}, 0.0, v, 0.0, v, on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
+    return c;
+  };
+  const AgentForecastTrack crossing = crossing_at("crossing", 17.0, 2.0), later = crossing_at("later", 26.5, 3.0);
+  next.forecast.agents = {standing, crossing, later};
+  auto clear = [&](const Trajectory& t) {
+    return SafetyCheck(t, next.forecast, on.geometry, {}, 0.0, kInf, on.responsibility).collision_free;
+  };
+  VehicleLimits gentle = on.limits;
+  gentle.max_deceleration = 3.5;
+  gentle.max_jerk = 4.0;
+  Polyline plan_path;
+  for (const TrajectoryPoint& q : shifted) plan_path.push_back({q.x, q.y});
+  // Preconditions: every braking from now meets the crossing car; the previous plan meets
+  // only the standing one.
+  for (const Polyline* path : {&next.corridor.centerline, &plan_path})
+    for (const VehicleLimits& l : {gentle, on.limits})
+      ASSERT_FALSE(clear(MaxBrakingAlongPath(next.ego, *path, on.horizon_steps, on.dt_s, l, on.geometry)));
+  ASSERT_FALSE(clear(shifted));
+  next.forecast.agents = {crossing, later};
+  ASSERT_TRUE(clear(shifted));
+  next.forecast.agents = {standing, crossing, later};
+  for (bool earlier : {false, true}) {
+    const PlannerOptions o = options(earlier);
+    Planner planner(o);
+    ASSERT_FALSE(planner.Plan(first).used_fallback());
+    const PlanSummary s1 = planner.Plan(next);
+    ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
+    ExpectWithinLimits(s1.execute, o);
+    EXPECT_EQ(s1.verified_safe, earlier) << s1.BriefReport();
+    if (!earlier) continue;
+    EXPECT_EQ(s1.fallback, FallbackKind::kPreviousPlan) << s1.BriefReport();
+    EXPECT_TRUE(clear(s1.execute));
+    // The previous plan for the first 2 s, point for point; standing before the car.
+    for (size_t i = 0; i <= 20; ++i) {
+      EXPECT_NEAR(s1.execute[i].x, shifted[i].x, 1e-9);
+      EXPECT_NEAR(s1.execute[i].v, shifted[i].v, 1e-9);
+    }
+    EXPECT_LT(s1.execute.back().v, 0.05);
+    EXPECT_LT(s1.execute.back().x + on.geometry.length_m / 2, x_stand - standing.length_m / 2);
   }
 }
 

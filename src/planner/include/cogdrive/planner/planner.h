@@ -291,6 +291,13 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // along a line that turns it into the car. One that fails is not a least-risk candidate.
   // False: the centreline only (docs/PLANNER.md *Braking along the path the ego drives*).
   bool fallback_brake_along_plan = true;
+  // When every fallback above fails its check and the ego is on the previous plan: that plan
+  // followed for 3, then 2, then 1 s and braked along its path from there (comfortable, then
+  // maximum) is tried, and driven if it passes: a plan whose own end meets a mode (a lead
+  // car forecast slower than a cycle ago) brakes in time on the path that cleared the rest.
+  // One that fails is not a least-risk candidate, so only unverified cycles change
+  // (docs/PLANNER.md *The previous plan, braked earlier*).
+  bool fallback_brake_earlier = true;
   // The cold start's candidate rollouts (the lane controller towards each candidate speed)
   // brake at most 3.5 m/s^2 and set braking in at most 4 m/s^3 (nuPlan's comfort bounds, as
   // the comfortable fallback) instead of at the vehicle limits; releasing the brakes and
@@ -407,6 +414,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("fallback_least_risk", o.fallback_least_risk);
   f("fallback_iterate", o.fallback_iterate);
   f("fallback_brake_along_plan", o.fallback_brake_along_plan);
+  f("fallback_brake_earlier", o.fallback_brake_earlier);
   f("candidate_braking_comfort", o.candidate_braking_comfort);
   f("nudge_reference", o.nudge_reference);
   f("stop_standing_excuse", o.stop_standing_excuse);
