@@ -373,6 +373,45 @@ PlanningProblem OpenLane(double lane_width_m, double v_des, const EgoState& ego)
   return p;
 }
 
+// Fallback tests over two cycles: `first` planned with `o` (every cycle stops after one SQP
+// step; the out-of-budget iterate is no candidate), then the problem 0.1 s later with the
+// ego on that plan, which the test fills with agents.
+PlannerOptions OneStepFallbackOptions() {
+  PlannerOptions o;
+  o.time_budget_s = 1e-9;
+  o.fallback_iterate = false;
+  return o;
+}
+struct TwoCycles {
+  PlannerOptions o;
+  PlanningProblem first, next;
+  Trajectory shifted;    // the first cycle's plan, 0.1 s on
+  Polyline plan_path;    // its points
+  VehicleLimits gentle;  // nuPlan's comfort bounds, as the comfortable fallback brakes
+  bool Clear(const Trajectory& t) const {
+    return SafetyCheck(t, next.forecast, o.geometry, {}, 0.0, kInf, o.responsibility).collision_free;
+  }
+  // The second cycle of a planner with `options` whose first cycle planned `first`.
+  PlanSummary Second(const PlannerOptions& options) const {
+    Planner planner(options);
+    EXPECT_FALSE(planner.Plan(first).used_fallback());
+    return planner.Plan(next);
+  }
+};
+TwoCycles StartTwoCycles(const PlanningProblem& first, const PlannerOptions& o) {
+  TwoCycles c{o, first, first, {}, {}, o.limits};
+  const PlanSummary s0 = Planner(o).Plan(first);
+  EXPECT_FALSE(s0.used_fallback()) << s0.BriefReport();
+  const TrajectoryPoint& p = s0.execute[1];
+  c.next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
+  c.shifted.assign(s0.execute.begin() + 1, s0.execute.end());
+  for (TrajectoryPoint& q : c.shifted) q.t -= o.dt_s;
+  for (const TrajectoryPoint& q : c.shifted) c.plan_path.push_back({q.x, q.y});
+  c.gentle.max_deceleration = 3.5;
+  c.gentle.max_jerk = 4.0;
+  return c;
+}
+
 // fallback_brake_along_plan. Cycle 1: on an open 7 m lane the ego, 1.2 m left of the centre
 // at 12 m/s and pointing 0.1 rad further left, plans its way back to the centre. Cycle 2,
 // 0.1 s later and out of budget (one SQP step; the iterate is no candidate): a car crossing
@@ -383,22 +422,14 @@ PlanningProblem OpenLane(double lane_width_m, double v_des, const EgoState& ego)
 // With the option that braking is driven, verified; without it, no fallback passes its check.
 TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
   auto options = [](bool along_plan) {
-    PlannerOptions o;
-    o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
-    o.fallback_iterate = false;
+    PlannerOptions o = OneStepFallbackOptions();
     o.fallback_brake_along_plan = along_plan;
     o.fallback_brake_earlier = false;  // would pass here too: the plan followed, braked later
     return o;
   };
-  const PlanningProblem first = OpenLane(7.0, 12.0, {0.0, 1.2, 12.0, 0.1, 0.0, 0.0});
   const PlannerOptions on = options(true);
-  const PlanSummary s0 = Planner(on).Plan(first);
-  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
-  PlanningProblem next = first;
-  const TrajectoryPoint& p = s0.execute[1];
-  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
-  Trajectory shifted(s0.execute.begin() + 1, s0.execute.end());  // the previous plan, 0.1 s on
-  for (TrajectoryPoint& q : shifted) q.t -= on.dt_s;
+  TwoCycles c = StartTwoCycles(OpenLane(7.0, 12.0, {0.0, 1.2, 12.0, 0.1, 0.0, 0.0}), on);
+  ASSERT_GT(c.shifted.size(), 30u);
   AgentForecastTrack bus;
   bus.id = "bus";
   bus.length_m = 12.0;
@@ -406,7 +437,7 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
   const Polyline spot = {{17.0 + 0.5 * bus.length_m, 2.2 + 0.5 * bus.width_m},
                          {18.0 + 0.5 * bus.length_m, 2.2 + 0.5 * bus.width_m}};
   bus.modes = {AgentAlongPath(spot, 0.0, 0.0, 0.0, 0.0, on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
-  const TrajectoryPoint& at = shifted[30];  // the previous plan at 3 s
+  const TrajectoryPoint& at = c.shifted[30];  // the previous plan at 3 s
   AgentForecastTrack crossing;
   crossing.id = "crossing";
   crossing.length_m = 4.5;
@@ -414,36 +445,26 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
   const double nx = -std::sin(at.heading), ny = std::cos(at.heading), v = 15.0;
   const Polyline across = {{at.x - v * at.t * nx, at.y - v * at.t * ny}, {at.x + 40.0 * nx, at.y + 40.0 * ny}};
   crossing.modes = {AgentAlongPath(across, 0.0, v, 0.0, v, on.horizon_steps, on.dt_s, 0.0, 0.1, 0.0)};
-  next.forecast.agents = {bus, crossing};
-  auto clear = [&](const Trajectory& t) {
-    return SafetyCheck(t, next.forecast, on.geometry, {}, 0.0, kInf, on.responsibility).collision_free;
-  };
-  VehicleLimits gentle = on.limits;
-  gentle.max_deceleration = 3.5;
-  gentle.max_jerk = 4.0;
-  Polyline plan_path;
-  for (const TrajectoryPoint& q : shifted) plan_path.push_back({q.x, q.y});
-  const Trajectory along = MaxBrakingAlongPath(next.ego, plan_path, on.horizon_steps, on.dt_s, gentle, on.geometry);
+  c.next.forecast.agents = {bus, crossing};
+  const Trajectory along = MaxBrakingAlongPath(c.next.ego, c.plan_path, on.horizon_steps, on.dt_s, c.gentle, on.geometry);
   // Preconditions: both brakings along the centreline meet the bus, the comfortable one along
   // the plan's path meets nothing; the previous plan meets the crossing car, not the bus.
-  for (const VehicleLimits& l : {gentle, on.limits})
-    ASSERT_FALSE(clear(MaxBrakingAlongPath(next.ego, next.corridor.centerline, on.horizon_steps, on.dt_s, l, on.geometry)));
-  ASSERT_TRUE(clear(along));
-  ASSERT_FALSE(clear(shifted));
-  next.forecast.agents = {bus};
-  ASSERT_TRUE(clear(shifted));
-  next.forecast.agents = {bus, crossing};
+  for (const VehicleLimits& l : {c.gentle, on.limits})
+    ASSERT_FALSE(c.Clear(MaxBrakingAlongPath(c.next.ego, c.next.corridor.centerline, on.horizon_steps, on.dt_s, l, on.geometry)));
+  ASSERT_TRUE(c.Clear(along));
+  ASSERT_FALSE(c.Clear(c.shifted));
+  c.next.forecast.agents = {bus};
+  ASSERT_TRUE(c.Clear(c.shifted));
+  c.next.forecast.agents = {bus, crossing};
   for (bool along_plan : {false, true}) {
     const PlannerOptions o = options(along_plan);
-    Planner planner(o);
-    ASSERT_FALSE(planner.Plan(first).used_fallback());
-    const PlanSummary s1 = planner.Plan(next);
+    const PlanSummary s1 = c.Second(o);
     ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
     ExpectWithinLimits(s1.execute, o);
     EXPECT_EQ(s1.verified_safe, along_plan) << s1.BriefReport();
     if (!along_plan) continue;
     EXPECT_EQ(s1.fallback, FallbackKind::kComfortableBraking) << s1.BriefReport();
-    EXPECT_TRUE(clear(s1.execute));
+    EXPECT_TRUE(c.Clear(s1.execute));
     ASSERT_EQ(s1.execute.size(), along.size());
     for (size_t i = 0; i < along.size(); ++i) {  // the braking along the plan's path
       EXPECT_NEAR(s1.execute[i].x, along[i].x, 1e-9);
@@ -461,22 +482,14 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
 // the standing one.
 TEST(Planner, TheFallbackBrakesEarlierAlongThePreviousPlan) {
   auto options = [](bool earlier) {
-    PlannerOptions o;
-    o.time_budget_s = 1e-9;  // every cycle stops after one SQP step
-    o.fallback_iterate = false;
+    PlannerOptions o = OneStepFallbackOptions();
     o.fallback_brake_earlier = earlier;
     return o;
   };
-  const PlanningProblem first = OpenLane(7.0, 12.0, {0.0, 0.0, 12.0, 0.0, 0.0, 0.0});
   const PlannerOptions on = options(true);
-  const PlanSummary s0 = Planner(on).Plan(first);
-  ASSERT_FALSE(s0.used_fallback()) << s0.BriefReport();
-  PlanningProblem next = first;
-  const TrajectoryPoint& p = s0.execute[1];
-  next.ego = {p.x, p.y, p.v, p.heading, p.acceleration, p.steering};
-  Trajectory shifted(s0.execute.begin() + 1, s0.execute.end());  // the previous plan, 0.1 s on
-  for (TrajectoryPoint& q : shifted) q.t -= on.dt_s;
-  const TrajectoryPoint& at = shifted[35];  // the previous plan at 3.5 s
+  TwoCycles c = StartTwoCycles(OpenLane(7.0, 12.0, {0.0, 0.0, 12.0, 0.0, 0.0, 0.0}), on);
+  ASSERT_GT(c.shifted.size(), 35u);
+  const TrajectoryPoint& at = c.shifted[35];  // the previous plan at 3.5 s
   AgentForecastTrack standing;
   standing.id = "standing";
   standing.length_m = 4.5;
@@ -487,48 +500,38 @@ TEST(Planner, TheFallbackBrakesEarlierAlongThePreviousPlan) {
   // Two cars crossing at 15 m/s: at x = 17 m at 2 s (where maximum braking is still rolling)
   // and at x = 26.5 m at 3 s (comfortable braking).
   auto crossing_at = [&](const char* id, double x, double t) {
-    AgentForecastTrack c;
-    c.id = id;
-    c.length_m = 4.5;
-    c.width_m = 1.9;
+    AgentForecastTrack a;
+    a.id = id;
+    a.length_m = 4.5;
+    a.width_m = 1.9;
     const double v = 15.0;
-    c.modes = {AgentAlongPath({{x, -v * t}, {x, 40.0}}, 0.0, v, 0.0, v, on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
-    return c;
+    a.modes = {AgentAlongPath({{x, -v * t}, {x, 40.0}}, 0.0, v, 0.0, v, on.horizon_steps, on.dt_s, 0.0, 0.05, 0.0)};
+    return a;
   };
   const AgentForecastTrack crossing = crossing_at("crossing", 17.0, 2.0), later = crossing_at("later", 26.5, 3.0);
-  next.forecast.agents = {standing, crossing, later};
-  auto clear = [&](const Trajectory& t) {
-    return SafetyCheck(t, next.forecast, on.geometry, {}, 0.0, kInf, on.responsibility).collision_free;
-  };
-  VehicleLimits gentle = on.limits;
-  gentle.max_deceleration = 3.5;
-  gentle.max_jerk = 4.0;
-  Polyline plan_path;
-  for (const TrajectoryPoint& q : shifted) plan_path.push_back({q.x, q.y});
-  // Preconditions: every braking from now meets the crossing car; the previous plan meets
+  c.next.forecast.agents = {standing, crossing, later};
+  // Preconditions: every braking from now meets a crossing car; the previous plan meets
   // only the standing one.
-  for (const Polyline* path : {&next.corridor.centerline, &plan_path})
-    for (const VehicleLimits& l : {gentle, on.limits})
-      ASSERT_FALSE(clear(MaxBrakingAlongPath(next.ego, *path, on.horizon_steps, on.dt_s, l, on.geometry)));
-  ASSERT_FALSE(clear(shifted));
-  next.forecast.agents = {crossing, later};
-  ASSERT_TRUE(clear(shifted));
-  next.forecast.agents = {standing, crossing, later};
+  for (const Polyline* path : {&c.next.corridor.centerline, &c.plan_path})
+    for (const VehicleLimits& l : {c.gentle, on.limits})
+      ASSERT_FALSE(c.Clear(MaxBrakingAlongPath(c.next.ego, *path, on.horizon_steps, on.dt_s, l, on.geometry)));
+  ASSERT_FALSE(c.Clear(c.shifted));
+  c.next.forecast.agents = {crossing, later};
+  ASSERT_TRUE(c.Clear(c.shifted));
+  c.next.forecast.agents = {standing, crossing, later};
   for (bool earlier : {false, true}) {
     const PlannerOptions o = options(earlier);
-    Planner planner(o);
-    ASSERT_FALSE(planner.Plan(first).used_fallback());
-    const PlanSummary s1 = planner.Plan(next);
+    const PlanSummary s1 = c.Second(o);
     ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
     ExpectWithinLimits(s1.execute, o);
     EXPECT_EQ(s1.verified_safe, earlier) << s1.BriefReport();
     if (!earlier) continue;
     EXPECT_EQ(s1.fallback, FallbackKind::kPreviousPlan) << s1.BriefReport();
-    EXPECT_TRUE(clear(s1.execute));
+    EXPECT_TRUE(c.Clear(s1.execute));
     // The previous plan for the first 2 s, point for point; standing before the car.
     for (size_t i = 0; i <= 20; ++i) {
-      EXPECT_NEAR(s1.execute[i].x, shifted[i].x, 1e-9);
-      EXPECT_NEAR(s1.execute[i].v, shifted[i].v, 1e-9);
+      EXPECT_NEAR(s1.execute[i].x, c.shifted[i].x, 1e-9);
+      EXPECT_NEAR(s1.execute[i].v, c.shifted[i].v, 1e-9);
     }
     EXPECT_LT(s1.execute.back().v, 0.05);
     EXPECT_LT(s1.execute.back().x + on.geometry.length_m / 2, x_stand - standing.length_m / 2);
