@@ -213,9 +213,9 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
         std::abs(shifted[0].v - problem.ego.v) < speed_tolerance;
     if (consistent && shifted.size() >= 2) {
       if (opt.fallback_brake_along_plan || opt.fallback_brake_earlier) previous_path = BrakingPathOf(shifted);
-      if (opt.fallback_brake_earlier) previous_plan = shifted;
       consider(FollowThenBrake(shifted, kInf, problem.corridor.centerline, N, opt.dt_s, opt.limits, opt.geometry),
                FallbackKind::kPreviousPlan);
+      if (opt.fallback_brake_earlier) previous_plan = std::move(shifted);
     }
   }
   // 2. Out of budget: the iterate's most probable path (PlannerOptions::fallback_iterate).
@@ -248,16 +248,12 @@ void Planner::Impl::Fallback(const PlanningProblem& problem, PlanStatus status, 
   // 5. The previous plan followed for kBrakeEarlierS, then braking along its path
   // (comfortable, then maximum): where its own end meets a mode (a lead car forecast slower
   // than a cycle ago) that an earlier braking stops short of. Driven only when it passes.
-  if (!safe && !previous_path.empty() && !previous_plan.empty()) {
-    for (const double until_s : kBrakeEarlierS) {
-      for (const VehicleLimits* lim : {&gentle, &opt.limits}) {
-        consider(FollowThenBrake(previous_plan, until_s, previous_path, N, opt.dt_s, *lim, opt.geometry),
-                 FallbackKind::kPreviousPlan, false);
-        if (safe) break;
-      }
-      if (safe) break;
-    }
-  }
+  if (!previous_path.empty() && !previous_plan.empty())
+    for (const double until_s : kBrakeEarlierS)
+      for (const VehicleLimits* lim : {&gentle, &opt.limits})
+        if (!safe)
+          consider(FollowThenBrake(previous_plan, until_s, previous_path, N, opt.dt_s, *lim, opt.geometry),
+                   FallbackKind::kPreviousPlan, false);
   if (!safe) {  // none passed: maximum braking along the centreline, or the least risky
     chosen = max_braking;
     s->margins = max_braking_margins;

@@ -391,11 +391,15 @@ struct TwoCycles {
   bool Clear(const Trajectory& t) const {
     return SafetyCheck(t, next.forecast, o.geometry, {}, 0.0, kInf, o.responsibility).collision_free;
   }
-  // The second cycle of a planner with `options` whose first cycle planned `first`.
-  PlanSummary Second(const PlannerOptions& options) const {
+  // The second cycle of a planner with `options` whose first cycle planned `first`: a
+  // fallback within the limits, verified exactly when `verified`.
+  void SecondFallback(const PlannerOptions& options, bool verified, PlanSummary* s) const {
     Planner planner(options);
-    EXPECT_FALSE(planner.Plan(first).used_fallback());
-    return planner.Plan(next);
+    ASSERT_FALSE(planner.Plan(first).used_fallback());
+    *s = planner.Plan(next);
+    ASSERT_TRUE(s->used_fallback()) << s->BriefReport();
+    ExpectWithinLimits(s->execute, options);
+    EXPECT_EQ(s->verified_safe, verified) << s->BriefReport();
   }
 };
 TwoCycles StartTwoCycles(const PlanningProblem& first, const PlannerOptions& o) {
@@ -457,11 +461,8 @@ TEST(Planner, TheBrakingFallbackFollowsThePathTheEgoDrives) {
   ASSERT_TRUE(c.Clear(c.shifted));
   c.next.forecast.agents = {bus, crossing};
   for (bool along_plan : {false, true}) {
-    const PlannerOptions o = options(along_plan);
-    const PlanSummary s1 = c.Second(o);
-    ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
-    ExpectWithinLimits(s1.execute, o);
-    EXPECT_EQ(s1.verified_safe, along_plan) << s1.BriefReport();
+    PlanSummary s1;
+    ASSERT_NO_FATAL_FAILURE(c.SecondFallback(options(along_plan), along_plan, &s1));
     if (!along_plan) continue;
     EXPECT_EQ(s1.fallback, FallbackKind::kComfortableBraking) << s1.BriefReport();
     EXPECT_TRUE(c.Clear(s1.execute));
@@ -520,11 +521,8 @@ TEST(Planner, TheFallbackBrakesEarlierAlongThePreviousPlan) {
   ASSERT_TRUE(c.Clear(c.shifted));
   c.next.forecast.agents = {standing, crossing, later};
   for (bool earlier : {false, true}) {
-    const PlannerOptions o = options(earlier);
-    const PlanSummary s1 = c.Second(o);
-    ASSERT_TRUE(s1.used_fallback()) << s1.BriefReport();
-    ExpectWithinLimits(s1.execute, o);
-    EXPECT_EQ(s1.verified_safe, earlier) << s1.BriefReport();
+    PlanSummary s1;
+    ASSERT_NO_FATAL_FAILURE(c.SecondFallback(options(earlier), earlier, &s1));
     if (!earlier) continue;
     EXPECT_EQ(s1.fallback, FallbackKind::kPreviousPlan) << s1.BriefReport();
     EXPECT_TRUE(c.Clear(s1.execute));

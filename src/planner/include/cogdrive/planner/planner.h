@@ -55,8 +55,9 @@
 // elapsed time and continued with maximum braking, if it passes the checks against the new
 // forecast; otherwise braking along the path within nuPlan's comfort bounds (3.5 m/s^2,
 // 4 m/s^3) if that passes; otherwise maximum braking along the path; both along the lane's
-// centreline first, then along the previous plan's path (fallback_brake_along_plan). Each is
-// checked; the Summary says which was used and whether it passed.
+// centreline first, then along the previous plan's path (fallback_brake_along_plan); last,
+// the previous plan followed for 3, 2 or 1 s and braked from there (fallback_brake_earlier).
+// Each is checked; the Summary says which was used and whether it passed.
 //
 // Example:
 //   Planner planner(PlannerOptions{});           // set up once
