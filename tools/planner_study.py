@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """tools/planner_study.py — one Markdown row per benchmark of a planner lever study
-(tools/planner_study.sh): the tree + model runs of the real log / idm / other-start tables
-and of the generated scenes, in the columns of docs/PLANNER.md's lever tables.
+(tools/planner_study.sh): the tree + model runs of the real log / idm / other-start tables,
+of other drivers' seats (tools/other_egos.py) and of the generated scenes, in the columns of
+docs/PLANNER.md's lever tables.
 
   python3 tools/planner_study.py DIR [DIR ...]   # DIR: a planner_study.sh output folder
 
@@ -48,13 +49,13 @@ def generated_row(runs):
 
 
 def main(dirs):
-    print("| study | real log | p99 (ms) | real idm | other starts | generated |")
-    print("|---|---|---|---|---|---|")
+    print("| study | real log | p99 (ms) | real idm | other starts | other egos | generated |")
+    print("|---|---|---|---|---|---|---|")
     for d in dirs:
         cells = []
         log = tree_runs(os.path.join(d, "log"))
         cells += [real_row(log) if log else "", f"{cycle_p99(log):.1f}" if log else ""]
-        for part in ("idm", "other"):
+        for part in ("idm", "other", "egos"):
             runs = tree_runs(os.path.join(d, part))
             cells.append(real_row(runs) if runs else "")
         gen = tree_runs(os.path.join(d, "generated"))

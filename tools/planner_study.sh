@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# tools/planner_study.sh — a planner lever measured on the four closed-loop benchmarks of
+# tools/planner_study.sh — a planner lever measured on the closed-loop benchmarks of
 # docs/PLANNER.md, then tabulated (tools/planner_study.py):
 #   log    the real-scene table (tools/real_scene_table.sh: every AV2 scene from 3.0 / 4.0 /
 #          5.0 s, log replay, --compare);
 #   idm    the same with reactive agents;
 #   other  the same from 2.0 / 2.5 / 3.5 / 4.5 s;
+#   egos   other drivers' seats: every moving vehicle of the scenes as the ego, from 3.0 /
+#          4.0 / 5.0 s, tree + model (tools/other_egos.py; PYTHON: a python3 with numpy);
 #   generated  `cogdrive sim GEN --planner tree` on the generated benchmark.
 # Usage: tools/planner_study.sh OUT "SIM FLAGS" [GEN]
 #   OUT        output folder (a finished part is skipped: delete it to rerun)
@@ -35,6 +37,11 @@ table() {  # part, agents, starts...
 table log log 3.0 4.0 5.0
 table idm idm 3.0 4.0 5.0
 table other log 2.0 2.5 3.5 4.5
+if [ ! -d "$out/egos" ]; then
+  "${PYTHON:-/usr/bin/python3}" tools/other_egos.py "$out/egos.tmp" --flags "$flags" > "$out/egos.tmp.md"
+  mv "$out/egos.tmp.md" "$out/egos.md"
+  mv "$out/egos.tmp" "$out/egos"
+fi
 if [ ! -d "$out/generated" ]; then
   # shellcheck disable=SC2086
   "$bin" sim "$gen" --planner tree --pictures 0 --no-progress $flags --out "$out/generated.tmp" \

@@ -1,6 +1,6 @@
 """tools/planner_study.py against hand-computed rows: the tree + model runs only, the real
-columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99) and the
-generated ones. tools/ensemble_nms.py against a hand-computed pooling; tools/slow_cycles.py
+columns (>= 0.8 x, median, at-fault, fallback share, unverified, comfortable, p99), other
+drivers' seats and the generated ones. tools/ensemble_nms.py against a hand-computed pooling; tools/slow_cycles.py
 against hand-summed cycles; tools/sharpness_bound.py against the two-mode layouts by hand."""
 import json
 import os
@@ -32,6 +32,8 @@ def test_rows_by_hand(tmp_path):
     write_run(log, "c", planner="single-mode", progress_ratio=0.1, at_fault_collision=True)
     write_run(log, "d", predictor="lane-following", progress_ratio=0.1)
     write_run(log, "e", no_reference="off the map", progress_ratio=0.1)
+    # Other drivers' seats (tools/other_egos.py's layout: run / scene / variant).
+    write_run(str(study / "egos" / "s_1_3.0"), "s", progress_ratio=0.9, cycles=50, fallbacks=5)
     gen = str(study / "generated")
     write_run(gen, "g1", at_fault_collision=True, cycles=50, fallbacks=1, unverified_fallbacks=2,
               progress_m=10.0)
@@ -40,8 +42,9 @@ def test_rows_by_hand(tmp_path):
                          check=True, capture_output=True, text=True).stdout
     row = out.strip().splitlines()[-1]
     # 1 of 2 runs >= 0.8 x; median (0.5 + 1.2) / 2; 5 of 100 cycles; p99 of [10, 20, 30] is 30;
-    # no idm or other-start runs; generated: 1 of 100 cycles, 1 of 2 comfortable, 15 m.
-    assert row == ("| lever | 1/2 / 0.85 / 1 / 5.0 % / 1 / 1/2 | 30.0 |  |  | "
+    # no idm or other-start runs; other egos: 1 of 1 >= 0.8 x, 5 of 50 cycles; generated: 1 of
+    # 100 cycles, 1 of 2 comfortable, 15 m.
+    assert row == ("| lever | 1/2 / 0.85 / 1 / 5.0 % / 1 / 1/2 | 30.0 |  |  | 1/1 / 0.90 / 0 / 10.0 % / 0 / 1/1 | "
                    "1 / 1.00 % / 2 / 50.0 % / 15.00 m (2 runs) |")
 
 

@@ -32,9 +32,15 @@ Polyline OffsetLeft(const Polyline& line, double d) {
 
 }  // namespace
 
+bool CrossableMark(const std::string& mark_type) {
+  return mark_type == "NONE" || mark_type == "DASHED_WHITE" || mark_type == "DASHED_YELLOW" ||
+         mark_type == "DOUBLE_DASH_WHITE" || mark_type == "DOUBLE_DASH_YELLOW";
+}
+
 std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
                                           const std::vector<int64_t>& route,
-                                          double intersection_widening_m) {
+                                          double intersection_widening_m,
+                                          double crossable_widening_m) {
   if (route.empty()) return std::nullopt;
   Corridor c;
   auto append = [](Polyline* out, const Polyline& in) {
@@ -44,9 +50,13 @@ std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
   for (int64_t id : route) {
     const LaneSegment* lane = graph.Find(id);
     if (!lane) return std::nullopt;
-    const double w = lane->is_intersection ? intersection_widening_m : 0.0;
-    append(&c.left_boundary, w > 0 ? OffsetLeft(lane->left_boundary, w) : lane->left_boundary);
-    append(&c.right_boundary, w > 0 ? OffsetLeft(lane->right_boundary, -w) : lane->right_boundary);
+    auto crossable = [&](const std::string& mark, const std::optional<int64_t>& neighbour) {
+      return neighbour.has_value() && CrossableMark(mark) ? crossable_widening_m : 0.0;
+    };
+    const double wl = lane->is_intersection ? intersection_widening_m : crossable(lane->left_mark_type, lane->left_neighbor);
+    const double wr = lane->is_intersection ? intersection_widening_m : crossable(lane->right_mark_type, lane->right_neighbor);
+    append(&c.left_boundary, wl > 0 ? OffsetLeft(lane->left_boundary, wl) : lane->left_boundary);
+    append(&c.right_boundary, wr > 0 ? OffsetLeft(lane->right_boundary, -wr) : lane->right_boundary);
   }
   c.centerline = graph.RouteCenterline(route);
   if (c.centerline.size() < 2 || c.left_boundary.size() < 2 || c.right_boundary.size() < 2)

@@ -44,6 +44,8 @@ bool ScenarioProblemOptions::IsValid(std::string* why) const {
     return fail("agent_radius_m: must be finite and >= 0");
   if (!(intersection_widening_m >= 0) || !std::isfinite(intersection_widening_m))
     return fail("intersection_widening_m: must be finite and >= 0");
+  if (!(crossable_widening_m >= 0) || !std::isfinite(crossable_widening_m))
+    return fail("crossable_widening_m: must be finite and >= 0");
   if (!(follower_lateral_m >= 0) || !(ego_length_m > 0) || !std::isfinite(follower_lateral_m) ||
       !std::isfinite(ego_length_m))
     return fail("follower_lateral_m/ego_length_m: must be finite, >= 0 / > 0");
@@ -115,7 +117,7 @@ std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int
   }
   const std::vector<int64_t> route =
       graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
-  const auto corridor = CorridorFromRoute(graph, route, options.intersection_widening_m);
+  const auto corridor = CorridorFromRoute(graph, route, options.intersection_widening_m, options.crossable_widening_m);
   if (!corridor) return no_answer("the lane route from lane " + std::to_string(lane->lane_id) +
                                   " has no usable corridor");
   problem.corridor = *corridor;

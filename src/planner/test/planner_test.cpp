@@ -1925,5 +1925,61 @@ TEST(Problem, CorridorFromRouteConcatenatesLanes) {
   EXPECT_FALSE(CorridorFromRoute(graph, {1, 99}).has_value());
 }
 
+// crossable_widening_m moves a boundary out only where a driver may cross it: a neighbour
+// lane beyond it and a dashed or unpainted mark. Lane 1: dashed white to a left neighbour
+// (moved 1 m), solid white to a right neighbour (kept); lane 2: unpainted to a right
+// neighbour (moved), unpainted without a left neighbour, a kerb (kept); the junction lane 3
+// takes the intersection widening (0.5 m) on both sides, not the crossable one.
+TEST(Problem, CorridorFromRouteWidensOnlyCrossableBoundaries) {
+  auto map = std::make_shared<Map>();
+  auto lane = [](int64_t id, double x0) {
+    LaneSegment l;
+    l.id = id;
+    l.centerline = {{x0, 0}, {x0 + 10, 0}};
+    l.left_boundary = {{x0, 1.75}, {x0 + 10, 1.75}};
+    l.right_boundary = {{x0, -1.75}, {x0 + 10, -1.75}};
+    return l;
+  };
+  LaneSegment l1 = lane(1, 0), l2 = lane(2, 10), l3 = lane(3, 20);
+  l1.successors = {2};
+  l2.predecessors = {1};
+  l2.successors = {3};
+  l3.predecessors = {2};
+  l1.left_mark_type = "DASHED_WHITE";
+  l1.left_neighbor = 11;
+  l1.right_mark_type = "SOLID_WHITE";
+  l1.right_neighbor = 12;
+  l2.right_neighbor = 13;  // marks "NONE" (unpainted) on both sides
+  l3.is_intersection = true;
+  l3.left_neighbor = 14;
+  map->lane_segments = {l1, l2, l3};
+  LaneGraph graph(map);
+  const auto c = CorridorFromRoute(graph, {1, 2, 3}, 0.5, 1.0);
+  ASSERT_TRUE(c.has_value());
+  auto y_at = [](const Polyline& line, double x) {
+    for (const Vec2& p : line)
+      if (std::abs(p.x - x) < 1e-9) return p.y;
+    return std::nan("");
+  };
+  EXPECT_NEAR(y_at(c->left_boundary, 0.0), 2.75, 1e-9);    // lane 1, dashed, a neighbour
+  EXPECT_NEAR(y_at(c->right_boundary, 0.0), -1.75, 1e-9);  // lane 1, solid
+  EXPECT_NEAR(y_at(c->right_boundary, 20.0), -2.75, 1e-9); // lane 2's end, unpainted, a neighbour
+  EXPECT_NEAR(y_at(c->left_boundary, 30.0), 2.25, 1e-9);   // lane 3, the junction's widening
+  EXPECT_NEAR(y_at(c->right_boundary, 30.0), -2.25, 1e-9);
+  // Lane 2's left side: no neighbour, a kerb; its points are at x = 10 (after lane 1's end,
+  // deduplicated only when equal) and 20.
+  bool kerb_kept = false;
+  for (const Vec2& p : c->left_boundary) kerb_kept = kerb_kept || (std::abs(p.x - 20.0) < 1e-9 && std::abs(p.y - 1.75) < 1e-9);
+  EXPECT_TRUE(kerb_kept);
+  // Without the widening the boundaries are the lanes' own (and the junction's).
+  const auto plain = CorridorFromRoute(graph, {1, 2, 3}, 0.5, 0.0);
+  ASSERT_TRUE(plain.has_value());
+  EXPECT_NEAR(y_at(plain->left_boundary, 0.0), 1.75, 1e-9);
+  EXPECT_NEAR(y_at(plain->right_boundary, 20.0), -1.75, 1e-9);
+  EXPECT_TRUE(CrossableMark("DOUBLE_DASH_YELLOW"));
+  EXPECT_FALSE(CrossableMark("DOUBLE_SOLID_YELLOW"));
+  EXPECT_FALSE(CrossableMark("DASH_SOLID_WHITE"));
+}
+
 }  // namespace
 }  // namespace cogdrive::planner

@@ -179,6 +179,37 @@ double LoggedAcceleration(const Track& track, int step, double dt, const planner
   return std::clamp(slope, -lim.max_deceleration, lim.max_acceleration);
 }
 
+// The ego's steering at `step` from its logged headings (rad): the least-squares slope of the
+// unwrapped heading over the valid samples of the last 0.5 s (at least 3, consecutive up to
+// step) is the yaw rate; over the logged speed it is the path's curvature, and the bicycle's
+// steering for it atan(curvature * wheelbase), clamped to the plant's bound at that speed.
+// 0 below 1 m/s (a heading rate there says little about the path) or with too few samples.
+double LoggedSteering(const Track& track, int step, double dt, const planner::VehicleLimits& lim,
+                      const planner::EgoGeometry& geo) {
+  constexpr int kSamples = 6;  // 0.5 s at 10 Hz
+  constexpr double kMinSpeed = 1.0;
+  const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
+  if (!(v_now >= kMinSpeed)) return 0.0;
+  double sum_t = 0, sum_h = 0, sum_tt = 0, sum_th = 0;
+  int n = 0;
+  double previous = track.states[step].heading, unwrapped = previous;
+  for (int k = step; k >= 0 && k > step - kSamples && track.states[k].valid; --k) {
+    unwrapped += WrapAngle(track.states[k].heading - previous);  // relative to the sample after it
+    previous = track.states[k].heading;
+    const double t = (k - step) * dt;
+    sum_t += t;
+    sum_h += unwrapped;
+    sum_tt += t * t;
+    sum_th += t * unwrapped;
+    ++n;
+  }
+  if (n < 3) return 0.0;
+  const double yaw_rate = (n * sum_th - sum_t * sum_h) / (n * sum_tt - sum_t * sum_t);
+  if (!std::isfinite(yaw_rate)) return 0.0;
+  const double bound = planner::SteeringBoundAt(lim, geo, v_now);
+  return std::clamp(std::atan(yaw_rate / v_now * geo.wheelbase_m), -bound, bound);
+}
+
 // The reference route and its corridor, fixed for the run (into run.route, route_source,
 // corridor); when there is none, why (and run->no_reference).
 bool ChooseRoute(const LaneGraph& graph, const RunSpan& span, const SimOptions& options, SimRun* run) {
@@ -207,7 +238,8 @@ bool ChooseRoute(const LaneGraph& graph, const RunSpan& span, const SimOptions& 
   } else {
     run->route_source = "given";
   }
-  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.scene.intersection_widening_m);
+  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.scene.intersection_widening_m,
+                                                     options.scene.crossable_widening_m);
   if (!corridor) {
     run->no_reference = "the reference route has no usable corridor (lanes missing from the map?)";
     return false;
@@ -344,7 +376,8 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   run.budget = BudgetDescription(options.planner);
 
   // Initial ego state from the log: pose, speed and (start_at_logged_acceleration) the
-  // acceleration its speeds show (LoggedAcceleration); steering 0 (not recorded).
+  // acceleration its speeds show (LoggedAcceleration), (start_at_logged_steering) the
+  // steering its headings show (LoggedSteering); neither is recorded, each 0 when off.
   const AgentState& s0 = span.ego_track->states[span.start];
   EgoSample ego;
   ego.step = span.start;
@@ -355,6 +388,10 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
   ego.v = std::min(std::hypot(s0.vx, s0.vy), options.plant_limits.max_speed_mps);
   if (options.start_at_logged_acceleration)
     ego.acceleration = LoggedAcceleration(*span.ego_track, span.start, dt, options.plant_limits);
+  if (options.start_at_logged_steering) {
+    ego.steering = LoggedSteering(*span.ego_track, span.start, dt, options.plant_limits, run.geometry);
+    ego.yaw_rate = ego.v * std::tan(ego.steering) / run.geometry.wheelbase_m;
+  }
   const LaneGraph graph(scenario.map);
   const bool routed = ChooseRoute(graph, span, options, &run);
   run.target_speed_mps =

@@ -494,6 +494,37 @@ TEST(SimClosedLoop, TheEgoStartsWithTheAccelerationItsLoggedSpeedsShow) {
   EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().acceleration, 0.0);
 }
 
+TEST(SimClosedLoop, TheEgoStartsWithTheSteeringItsLoggedHeadingsShow) {
+  // start_at_logged_steering: the crossing scene's ego, logged straight at 10 m/s, starts at
+  // steering 0. Logged turning at 0.5 rad/s (headings 0.05 rad apart, 0.1 s apart, across
+  // the +-pi seam): it starts at the bicycle's steering for curvature 0.5 / 10 per metre,
+  // atan(0.05 * wheelbase), and at the yaw rate that steering gives. Off, or below 1 m/s, or
+  // with one valid sample before the start: 0.
+  Scenario scene = CrossingScene();
+  predict::ConstantVelocityPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 0.2;
+  o.target_speed_mps = 10.0;
+  o.start_at_logged_steering = true;
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().steering, 0.0);
+  Track& ego = scene.tracks[0];
+  for (int k = 0; k <= 10; ++k) ego.states[k].heading = WrapAngle(kPi - 0.3 + 0.05 * k);
+  ASSERT_LT(ego.states[10].heading, 0.0);  // the seam lies inside the last 0.5 s
+  const double wheelbase = o.planner.geometry.wheelbase_m;
+  const SimRun turning = RunClosedLoop(scene, predictor, o);
+  EXPECT_NEAR(turning.ego.front().steering, std::atan(0.05 * wheelbase), 1e-9);
+  EXPECT_NEAR(turning.ego.front().yaw_rate, 0.5, 1e-9);
+  o.start_at_logged_steering = false;  // the default: at 0
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().steering, 0.0);
+  o.start_at_logged_steering = true;
+  Scenario slow = scene;
+  for (AgentState& st : slow.tracks[0].states) st.vx = 0.8;
+  EXPECT_DOUBLE_EQ(RunClosedLoop(slow, predictor, o).ego.front().steering, 0.0);
+  for (int k = 0; k < 9; ++k) ego.states[k].valid = false;
+  EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().steering, 0.0);
+}
+
 TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
   // The default budget counts QP iterations, not seconds: two runs give the same ego, cycle
   // by cycle, whatever else the machine does (the wall clock enters only the timings).
@@ -572,6 +603,63 @@ TEST(SimClosedLoop, ParkedCarsStayParkedInThePlannersForecast) {
   for (const std::string& id : ids) EXPECT_GE(m.parked_agents.count(id), 1u) << id;
   EXPECT_EQ(MetricsFromJson(MetricsJson(m), "test").parked_agents, m.parked_agents);
   EXPECT_TRUE(ComputeMetrics(own).parked_agents.empty());
+}
+
+// scene.crossable_widening_m: a two-way street, 3.6 m lanes with a dashed yellow line
+// between them, and a car parked 1.5 m into the ego's lane 40 m ahead. Beside it 2.1 m of
+// the lane are free, less than the ego's 2 m and its 0.3 m clearance: within its own lane
+// the ego stops behind the car (8 s); allowed 1 m over the dashed line (where the oncoming lane
+// is empty), it passes at speed and back. Over a solid line it stays behind.
+TEST(SimClosedLoop, TheEgoPassesAParkedCarOverACrossableLine) {
+  Scenario scene = BaseScene(100);
+  auto map = std::make_shared<Map>();
+  LaneSegment ours, oncoming;
+  ours.id = 1;
+  oncoming.id = 3;
+  for (double x = -100; x <= 300; x += 10) {
+    ours.centerline.push_back({x, 0.0});
+    ours.left_boundary.push_back({x, 1.8});
+    ours.right_boundary.push_back({x, -1.8});
+    oncoming.centerline.insert(oncoming.centerline.begin(), {x, 3.6});
+    oncoming.left_boundary.insert(oncoming.left_boundary.begin(), {x, 5.4});
+    oncoming.right_boundary.insert(oncoming.right_boundary.begin(), {x, 1.8});
+  }
+  ours.left_mark_type = oncoming.left_mark_type = "DASHED_YELLOW";
+  ours.left_neighbor = 3;
+  oncoming.left_neighbor = 1;
+  map->lane_segments = {ours, oncoming};
+  scene.map = map;
+  scene.tracks.push_back(StraightTrack("ego", 100, -10.0, 0.0, 0.0, 8.0, 0.1));
+  scene.tracks.push_back(StraightTrack("parked", 100, 40.0, -1.3, 0.0, 0.0, 0.1));  // y -2.3 .. -0.3
+  scene.ego_track_id = scene.focal_track_id = "ego";
+  predict::ConstantVelocityPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 8.0;
+  o.target_speed_mps = 8.0;
+  auto drive = [&](double widening) {
+    o.scene.crossable_widening_m = widening;
+    return RunClosedLoop(scene, predictor, o);
+  };
+  const SimRun kept = drive(0.0);
+  const RunMetrics mk = ComputeMetrics(kept);
+  EXPECT_FALSE(mk.collided()) << MetricsLine(mk);
+  EXPECT_LT(kept.ego.back().x, 40.0 - 4.5) << "stops behind the parked car";
+  EXPECT_LT(kept.ego.back().v, 1.0);
+  const SimRun crossed = drive(1.0);
+  const RunMetrics mc = ComputeMetrics(crossed);
+  EXPECT_FALSE(mc.collided()) << MetricsLine(mc);
+  EXPECT_EQ(mc.unverified_fallbacks, 0);
+  EXPECT_GT(crossed.ego.back().x, 40.0 + 4.5) << "passes it";
+  EXPECT_GT(crossed.ego.back().v, 6.0);
+  double max_y = -1e9;
+  for (const EgoSample& e : crossed.ego) max_y = std::max(max_y, e.y);
+  EXPECT_GT(max_y + 1.0, 1.8) << "over the line";       // the ego's left side
+  EXPECT_LT(max_y + 1.0, 1.8 + 1.0 + 1e-6) << "by at most the widening";
+  // A solid line is not crossed, whatever the widening.
+  for (LaneSegment& l : map->lane_segments) l.left_mark_type = "SOLID_YELLOW";
+  const SimRun solid = drive(1.0);
+  EXPECT_LT(solid.ego.back().x, 40.0 - 4.5);
 }
 
 // A stalled cycle (the line search refused the SQP's first step whole: PlanStatus::kStalled)

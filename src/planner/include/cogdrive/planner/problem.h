@@ -58,10 +58,20 @@ struct Corridor {
 // The corridor of a lane route: concatenated centrelines and boundaries of its lanes.
 // Inside intersections lane boundaries are virtual (unpainted, the whole junction is
 // drivable): intersection_widening_m moves them outward by that much on each side.
+// Elsewhere, crossable_widening_m moves a boundary outward where a driver may cross it: a
+// neighbour lane lies beyond it (either direction; the collision rows keep the ego clear of
+// its traffic) and its mark may be crossed (CrossableMark). A solid line, or a kerb (no
+// neighbour), stays where it is. This is the room a driver takes beyond the lane to pass a
+// parked car in a narrow street (docs/PLANNER.md *Room beyond a crossable lane line*).
 // std::nullopt when the route is empty or names a lane absent from the map.
 std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
                                           const std::vector<int64_t>& route,
-                                          double intersection_widening_m = 0.0);
+                                          double intersection_widening_m = 0.0,
+                                          double crossable_widening_m = 0.0);
+// True for the lane marks a driver may cross (Argoverse 2 spelling, as map.h stores every
+// source's): none painted, dashed (white or yellow), double dashed. Solid, double solid and
+// the mixed dash-solid marks (which side is dashed is not recorded) are not.
+bool CrossableMark(const std::string& mark_type);
 
 // The ego's own multimodal forecast: what the predictor expects the ego to do (the paper's
 // Y^k_ego). Mode k with probability probabilities[k]; step t of a mode is the ego's predicted

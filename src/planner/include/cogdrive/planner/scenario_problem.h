@@ -37,6 +37,11 @@ struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
   double lane_search_radius_m = 5.0;  // the ego's lane: nearest (with heading) within this
   double route_length_m = 150.0;      // route ahead of the ego along successors, m
   double intersection_widening_m = 1.0;  // virtual lane boundaries in junctions moved out (CorridorFromRoute)
+  // Lane boundaries a driver may cross (a neighbour lane beyond, a dashed or unpainted
+  // mark) moved out by this much, m (CorridorFromRoute); 0: the lane's own boundaries. The
+  // default since 2026-12-25: a driver passes a car parked into a narrow lane partly over
+  // the line (docs/PLANNER.md *Room beyond a crossable lane line*).
+  double crossable_widening_m = 1.0;
   double agent_radius_m = 60.0;       // agents considered: within this of the ego at the step
   // Followers are left out: agents behind the ego (their centre more than half an ego
   // length behind its centre), within follower_lateral_m of its axis and heading within
@@ -57,6 +62,7 @@ struct ScenarioProblemOptions : Fields<ScenarioProblemOptions> {
     f("lane_search_radius_m", o.lane_search_radius_m);
     f("route_length_m", o.route_length_m);
     f("intersection_widening_m", o.intersection_widening_m);
+    f("crossable_widening_m", o.crossable_widening_m);
     f("agent_radius_m", o.agent_radius_m);
     f("ignore_followers", o.ignore_followers);
     f("follower_lateral_m", o.follower_lateral_m);

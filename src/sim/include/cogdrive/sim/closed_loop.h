@@ -77,10 +77,17 @@ struct SimOptions : Fields<SimOptions> {
   RouteSource route_source = RouteSource::kLog;
   // true: the ego starts at the acceleration its logged speeds show (the least-squares slope
   // of the last 0.5 s, m/s^2, clamped to plant_limits), as nuPlan starts from the log's
-  // dynamic state; false: at 0. Steering starts at 0 either way. Off: measured twice
+  // dynamic state; false: at 0. Off: measured twice
   // (2026-12-18, 2026-12-24), worse on more columns than better (docs/PLANNER.md *The ego
   // starts at its logged acceleration*).
   bool start_at_logged_acceleration = false;
+  // true: the ego starts at the steering its logged headings show: the curvature of the
+  // least-squares heading rate over the last 0.5 s divided by the speed, atan(curvature *
+  // wheelbase), clamped to the plant's steering bound at that speed (0 below 1 m/s, where the
+  // heading rate says little about the path). An ego handed over in a bend keeps turning
+  // instead of starting straight and catching up at the steering-rate limit (0.5 rad/s).
+  // false: at 0 (docs/PLANNER.md *The ego starts at its logged steering*).
+  bool start_at_logged_steering = false;
   // true: the planner's forecast keeps parked cars standing (predict/parked.h: a car that
   // stood through its observed history beside the lanes; every mode of it becomes its pose),
   // whatever the predictor. The default since 2026-12-25 (docs/PLANNER.md *Parked cars stay
@@ -127,6 +134,7 @@ struct SimOptions : Fields<SimOptions> {
     f("start_s", o.start_s);
     f("duration_s", o.duration_s);
     f("start_at_logged_acceleration", o.start_at_logged_acceleration);
+    f("start_at_logged_steering", o.start_at_logged_steering);
     f("keep_parked", o.keep_parked);
     VisitNested("scene", o.scene, f);
   }
