@@ -139,6 +139,10 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
   // from the agents whose pass fits inside the lane.
   std::vector<double> lo(S, 0.0), hi(S, 0.0), lo_ref(S, 0.0), hi_ref(S, 0.0);
   const double half = 0.5 * opt.geometry.width_m + opt.clearance_m + kSpare;
+  // The reference's berth (nudge_reference_clearance_m): an agent within it of the ego's
+  // side is passed at that distance where it fits; the candidates keep clearance_m + kSpare.
+  const double berth = std::max(opt.clearance_m, opt.nudge_reference_clearance_m);
+  const double half_ref = 0.5 * opt.geometry.width_m + berth;
   // Held a pure-pursuit look-ahead (Controller) beyond the box each way: the tracking
   // controller cuts in towards its target point that far ahead.
   const double along = 0.5 * opt.geometry.length_m + kSpare + std::max(4.0, 1.2 * v_des);
@@ -152,28 +156,33 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     int hint = 0;
     const ReferencePath::Point at = ref.ProjectNearest(first.box.center, &hint);
     const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(at, first.frame.corners);
-    if (lat_lo >= half || lat_hi <= -half || s_hi < 0.0 || s_lo > ref.length()) continue;
+    const double reach = std::max(half, opt.nudge_reference ? half_ref : 0.0);
+    if (lat_lo >= reach || lat_hi <= -reach || s_hi < 0.0 || s_lo > ref.length()) continue;
     const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
-    const bool go_left = left <= -right;
-    // The reference's shift keeps clearance_m from the agent, without the candidates' spare
-    // (the collision rows hold the clearance; the spare is for the controller's rollout).
-    // It is used where the shifted ego's side stays within the lane boundary.
-    const double ref_left = left - kSpare, ref_right = right + kSpare;
+    const bool go_left = lat_hi + lat_lo <= 0.0;  // the side with the smaller shift
+    const bool in_way = lat_lo < half && lat_hi > -half;  // of the candidates' nudge
+    // The reference's shift keeps the berth (clearance_m unless more is asked) from the
+    // agent, without the candidates' spare (the collision rows hold the clearance; the spare
+    // is for the controller's rollout). It is used where the shifted ego's side stays within
+    // the lane boundary.
+    const double ref_left = lat_hi + half_ref, ref_right = lat_lo - half_ref;
     const double side = (go_left ? ref_left : -ref_right) + 0.5 * opt.geometry.width_m;
     const bool fits = side <= (go_left ? at.left : at.right);
     const int i0 = std::max(0, static_cast<int>(std::floor((s_lo - along) / kSpacing)));
     const int i1 = std::min(S - 1, static_cast<int>(std::ceil((s_hi + along) / kSpacing)));
     for (int i = i0; i <= i1; ++i) {
-      if (go_left) lo[i] = std::max(lo[i], left);
-      else hi[i] = std::min(hi[i], right);
+      if (in_way) {
+        if (go_left) lo[i] = std::max(lo[i], left);
+        else hi[i] = std::min(hi[i], right);
+      }
       if (!fits) continue;
       if (go_left) lo_ref[i] = std::max(lo_ref[i], ref_left);
       else hi_ref[i] = std::min(hi_ref[i], ref_right);
     }
-    any = true;
+    any = any || in_way;
     any_ref = any_ref || fits;
   }
-  if (!any) return;
+  if (!any && !any_ref) return;
   // Ramps in and out at kSlope, then one offset per sample (a squeeze from both sides: none).
   auto offsets = [&](std::vector<double>& l, std::vector<double>& h) {
     for (int pass = 0; pass < 2; ++pass)
@@ -186,8 +195,9 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     for (int i = 0; i < S; ++i) d[i] = l[i] > 0.0 && h[i] < 0.0 ? 0.0 : l[i] > 0.0 ? l[i] : h[i];
     return d;
   };
-  const std::vector<double> d = offsets(lo, hi);
   if (opt.nudge_reference && any_ref) nudge_offset = offsets(lo_ref, hi_ref);
+  if (!any) return;  // only the reference's berth: no candidate path to nudge
+  const std::vector<double> d = offsets(lo, hi);
   Polyline line;
   int hint = 0;
   for (int i = 0; i < S; ++i) {

@@ -77,6 +77,7 @@ bool PlannerOptions::IsValid(std::string* why) const {
     return Fail(why, "work_budget_evaluation_weight: must be >= 0 (0: only QP iterations count)");
   if (num_candidates < 0 || num_candidates > 4) return Fail(why, "num_candidates: in [0, 4]");
   if (stall_retry_qp_iterations < 0) return Fail(why, "stall_retry_qp_iterations: must be >= 0");
+  if (!NonNegative(nudge_reference_clearance_m)) return Fail(why, "nudge_reference_clearance_m: must be >= 0");
   if (!(stop_deceleration_mps2 > 0 && stop_deceleration_mps2 <= limits.max_deceleration))
     return Fail(why, "stop_deceleration_mps2: must be in (0, limits.max_deceleration]");
   if (!NonNegative(stop_slack_s)) return Fail(why, "stop_slack_s: must be >= 0 s");

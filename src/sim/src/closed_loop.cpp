@@ -155,56 +155,54 @@ RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const S
   return span;
 }
 
-// The ego's acceleration at `step` from its logged speeds (m/s^2): the least-squares slope of
-// the speed over the valid samples of the last 0.5 s (at least 3, consecutive up to step; in
-// closed form, exact for a constant speed), clamped to the plant's limits, and never negative
-// at rest (the plant's brakes hold the car); 0 where the log has too few. Logs record
-// velocity, not acceleration.
-double LoggedAcceleration(const Track& track, int step, double dt, const planner::VehicleLimits& lim) {
+// The least-squares slope (per second) of value(state, previous value) over the valid samples
+// of the last 0.5 s of `track` up to `step` (at least 3, consecutive up to step; in closed
+// form, exact for a constant value); NaN with fewer. `value` sees the samples from `step`
+// back, each with the value it gave the sample after it (the first: its own at `step`).
+template <class Value>
+double LoggedSlope(const Track& track, int step, double dt, Value value) {
   constexpr int kSamples = 6;  // 0.5 s at 10 Hz
   double sum_t = 0, sum_v = 0, sum_tt = 0, sum_tv = 0;
   int n = 0;
+  double previous = std::nan("");
   for (int k = step; k >= 0 && k > step - kSamples && track.states[k].valid; --k) {
-    const double t = (k - step) * dt, v = std::hypot(track.states[k].vx, track.states[k].vy);
+    const double t = (k - step) * dt, v = value(track.states[k], previous);
+    previous = v;
     sum_t += t;
     sum_v += v;
     sum_tt += t * t;
     sum_tv += t * v;
     ++n;
   }
-  if (n < 3) return 0.0;
-  const double slope = (n * sum_tv - sum_t * sum_v) / (n * sum_tt - sum_t * sum_t);
+  if (n < 3) return std::nan("");
+  return (n * sum_tv - sum_t * sum_v) / (n * sum_tt - sum_t * sum_t);
+}
+
+// The ego's acceleration at `step` from its logged speeds (m/s^2): their least-squares slope
+// (LoggedSlope), clamped to the plant's limits, and never negative at rest (the plant's
+// brakes hold the car); 0 where the log has too few. Logs record velocity, not acceleration.
+double LoggedAcceleration(const Track& track, int step, double dt, const planner::VehicleLimits& lim) {
+  const double slope =
+      LoggedSlope(track, step, dt, [](const AgentState& s, double) { return std::hypot(s.vx, s.vy); });
   const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
   if (!std::isfinite(slope) || (v_now <= 0.0 && slope < 0.0)) return 0.0;
   return std::clamp(slope, -lim.max_deceleration, lim.max_acceleration);
 }
 
 // The ego's steering at `step` from its logged headings (rad): the least-squares slope of the
-// unwrapped heading over the valid samples of the last 0.5 s (at least 3, consecutive up to
-// step) is the yaw rate; over the logged speed it is the path's curvature, and the bicycle's
-// steering for it atan(curvature * wheelbase), clamped to the plant's bound at that speed.
-// 0 below 1 m/s (a heading rate there says little about the path) or with too few samples.
+// unwrapped heading (LoggedSlope) is the yaw rate; over the logged speed it is the path's
+// curvature, and the bicycle's steering for it atan(curvature * wheelbase), clamped to the
+// plant's bound at that speed. 0 below 1 m/s (a heading rate there says little about the
+// path) or with too few samples.
 double LoggedSteering(const Track& track, int step, double dt, const planner::VehicleLimits& lim,
                       const planner::EgoGeometry& geo) {
-  constexpr int kSamples = 6;  // 0.5 s at 10 Hz
   constexpr double kMinSpeed = 1.0;
   const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
   if (!(v_now >= kMinSpeed)) return 0.0;
-  double sum_t = 0, sum_h = 0, sum_tt = 0, sum_th = 0;
-  int n = 0;
-  double previous = track.states[step].heading, unwrapped = previous;
-  for (int k = step; k >= 0 && k > step - kSamples && track.states[k].valid; --k) {
-    unwrapped += WrapAngle(track.states[k].heading - previous);  // relative to the sample after it
-    previous = track.states[k].heading;
-    const double t = (k - step) * dt;
-    sum_t += t;
-    sum_h += unwrapped;
-    sum_tt += t * t;
-    sum_th += t * unwrapped;
-    ++n;
-  }
-  if (n < 3) return 0.0;
-  const double yaw_rate = (n * sum_th - sum_t * sum_h) / (n * sum_tt - sum_t * sum_t);
+  // Unwrapped from `step` back: each heading within pi of the one after it.
+  const double yaw_rate = LoggedSlope(track, step, dt, [&](const AgentState& s, double after) {
+    return std::isnan(after) ? s.heading : after + WrapAngle(s.heading - after);
+  });
   if (!std::isfinite(yaw_rate)) return 0.0;
   const double bound = planner::SteeringBoundAt(lim, geo, v_now);
   return std::clamp(std::atan(yaw_rate / v_now * geo.wheelbase_m), -bound, bound);

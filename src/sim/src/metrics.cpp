@@ -171,6 +171,22 @@ bool OffDrivable(const DrivableSurface& surface, const OrientedBox& box, double 
   return std::any_of(corners.begin(), corners.end(), [&](Vec2 c) { return !surface.Contains(c, tolerance); });
 }
 
+// Whether the logged ego's box (run geometry, logged pose) overlaps replayed agent `t`'s
+// logged box at a step within `window` steps of `step`.
+bool LoggedEgoOverlaps(const SimRun& run, const Track& t, int step, int window) {
+  const auto& ego = run.logged_ego.states;
+  for (int k = std::max(0, step - window); k <= step + window; ++k) {
+    if (k >= static_cast<int>(ego.size()) || k >= static_cast<int>(t.states.size())) break;
+    if (!ego[k].valid || !t.states[k].valid) continue;
+    EgoSample logged;
+    logged.x = ego[k].x;
+    logged.y = ego[k].y;
+    logged.heading = ego[k].heading;
+    if (BoxesOverlap(EgoBox(logged, run.geometry), AgentBox(t, t.states[k]))) return true;
+  }
+  return false;
+}
+
 // A collision of the ego sample `e` with agent `t` in state `s`: its kind by where the agent
 // touches the ego (ego frame) and who moves, and who is at fault.
 CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Track& t, const AgentState& s,
@@ -201,8 +217,13 @@ CollisionEvent ClassifyCollision(const SimRun& run, const EgoSample& e, const Tr
     c.ego_out_of_lane = OffDrivable(surface, box, o.off_drivable_tolerance_m) ||
                         !surface.WithinOneLane({corners.begin(), corners.end()}, o.off_drivable_tolerance_m);
   }
-  c.at_fault = c.kind != "stopped_ego" && c.kind != "rear" && (c.kind != "lateral" || c.ego_out_of_lane);
-  c.agent_fault = !c.at_fault && run.agents.reactive_ids.count(t.id) > 0;
+  const bool reactive = run.agents.reactive_ids.count(t.id) > 0;
+  // Only a standing box: a logged ego may well collide with a moving agent (a constructed or
+  // generated log can hold a crash), but a recorded driver does not drive through a parked car.
+  c.log_overlap = !reactive && agent_speed < o.stationary_speed_mps &&
+                  LoggedEgoOverlaps(run, t, e.step, static_cast<int>(std::lround(1.0 / run.dt_s)));
+  c.at_fault = !c.log_overlap && c.kind != "stopped_ego" && c.kind != "rear" && (c.kind != "lateral" || c.ego_out_of_lane);
+  c.agent_fault = !c.at_fault && !c.log_overlap && reactive;
   return c;
 }
 
@@ -244,6 +265,10 @@ void AddSampleMetrics(const SimRun& run, const MetricsOptions& o, RunMetrics* ou
         hit[t.id] = true;
         if (e.step == run.start_step) {  // already touching in the log when control starts
           m.initial_overlaps.push_back(t.id);
+          continue;
+        }
+        if (e.step == 0 || !t.states[e.step - 1].valid) {  // the track begins inside the ego's box
+          m.appeared_overlaps.push_back(t.id);
           continue;
         }
         m.collisions.push_back(ClassifyCollision(run, e, t, s, agent_speed, surface, o));
@@ -488,10 +513,11 @@ std::string MetricsJson(const RunMetrics& m) {
   for (const auto& c : m.collisions)
     events.push_back({{"step", c.step}, {"t_s", c.t_s}, {"agent", c.agent_id}, {"type", c.agent_type},
                       {"kind", c.kind}, {"at_fault", c.at_fault}, {"agent_fault", c.agent_fault},
-                      {"ego_out_of_lane", c.ego_out_of_lane},
+                      {"ego_out_of_lane", c.ego_out_of_lane}, {"log_overlap", c.log_overlap},
                       {"ego_speed_mps", c.ego_speed_mps}});
   j["collisions"] = events;
   j["initial_overlaps"] = m.initial_overlaps;
+  j["appeared_overlaps"] = m.appeared_overlaps;
   j["min_distance_m"] = Num(m.min_distance_m);
   j["closest_agent"] = m.closest_agent;
   j["min_ttc_s"] = Num(m.min_ttc_s);
@@ -614,10 +640,12 @@ RunMetrics MetricsFromJson(const std::string& text, const std::string& source) {
     e.at_fault = boolean(c, "at_fault");
     e.agent_fault = c.contains("agent_fault") && boolean(c, "agent_fault");
     e.ego_out_of_lane = c.contains("ego_out_of_lane") && boolean(c, "ego_out_of_lane");
+    e.log_overlap = c.contains("log_overlap") && boolean(c, "log_overlap");
     e.ego_speed_mps = num(c, "ego_speed_mps", 0);
     m.collisions.push_back(e);
   }
   if (j.contains("initial_overlaps")) m.initial_overlaps = j.at("initial_overlaps").get<std::vector<std::string>>();
+  if (j.contains("appeared_overlaps")) m.appeared_overlaps = j.at("appeared_overlaps").get<std::vector<std::string>>();
   m.min_distance_m = num(j, "min_distance_m", kInfinity);
   m.closest_agent = str(j, "closest_agent");
   m.min_ttc_s = num(j, "min_ttc_s", kInfinity);

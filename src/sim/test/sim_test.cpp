@@ -92,6 +92,49 @@ TEST(SimMetrics, HandComputedRunAgainstAStoppedCar) {
   EXPECT_DOUBLE_EQ(m.off_drivable_s, 0.0);
 }
 
+// Overlaps the log put there are listed, not counted as the ego's: a car already touching the ego at the
+// start (initial_overlaps), and a pedestrian whose track begins inside the ego's box at
+// k = 12 (appeared_overlaps). The same pedestrian tracked from k = 5, 4.25 m ahead of the
+// ego's front and standing, is a collision the ego drove into (at k = 10).
+TEST(SimMetrics, OverlapsTheLogCreatedAreListedNotCounted) {
+  Track touching = StraightTrack("touching", 31, -4.6, 0.0, 0.0, 10.0, 0.1);  // its front at the ego's rear
+  Track appears = StraightTrack("appears", 31, 12.0, 0.5, 0.0, 0.0, 0.1);    // the ego's centre at k = 12
+  appears.type = ObjectType::kPedestrian;
+  appears.length_m = appears.width_m = 0.7;
+  for (int k = 0; k < 12; ++k) appears.states[k].valid = false;
+  const RunMetrics m = ComputeMetrics(ConstructedRun(10.0, {touching, appears}));
+  EXPECT_FALSE(m.collided()) << MetricsLine(m);
+  EXPECT_EQ(m.initial_overlaps, std::vector<std::string>{"touching"});
+  EXPECT_EQ(m.appeared_overlaps, std::vector<std::string>{"appears"});
+  EXPECT_EQ(MetricsFromJson(MetricsJson(m), "test").appeared_overlaps, m.appeared_overlaps);
+  Track seen = appears;
+  seen.id = "seen";
+  for (int k = 5; k < 12; ++k) seen.states[k].valid = true;
+  const RunMetrics ms = ComputeMetrics(ConstructedRun(10.0, {seen}));
+  ASSERT_EQ(ms.collisions.size(), 1u) << MetricsLine(ms);
+  EXPECT_EQ(ms.collisions[0].agent_id, "seen");
+  EXPECT_EQ(ms.collisions[0].step, 10);  // the ego's front at 12.4, past its rear at 11.65
+  EXPECT_TRUE(ms.collisions[0].at_fault);
+  EXPECT_FALSE(ms.collisions[0].log_overlap);
+  EXPECT_TRUE(ms.appeared_overlaps.empty());
+  // A contact the log holds too: the logged ego drove the same line through the same
+  // standing box (a detection in the lane that no logged driver hit). Listed, not at fault;
+  // logged 3 m to the side of it, the same contact is the ego's.
+  SimRun same = ConstructedRun(10.0, {seen});
+  same.logged_ego = StraightTrack("ego", 31, 0.0, 0.0, 0.0, 10.0, 0.1);
+  const RunMetrics ml = ComputeMetrics(same);
+  ASSERT_EQ(ml.collisions.size(), 1u) << MetricsLine(ml);
+  EXPECT_TRUE(ml.collisions[0].log_overlap);
+  EXPECT_FALSE(ml.collisions[0].at_fault);
+  EXPECT_FALSE(ml.at_fault_collision());
+  EXPECT_TRUE(MetricsFromJson(MetricsJson(ml), "test").collisions[0].log_overlap);
+  same.logged_ego = StraightTrack("ego", 31, 0.0, 3.0, 0.0, 10.0, 0.1);
+  const RunMetrics aside = ComputeMetrics(same);
+  ASSERT_EQ(aside.collisions.size(), 1u);
+  EXPECT_FALSE(aside.collisions[0].log_overlap);
+  EXPECT_TRUE(aside.collisions[0].at_fault);
+}
+
 TEST(SimMetrics, CollisionClassesOffRoadAndComfort) {
   // A stationary car in the ego's way at x = 20: contact when the ego front reaches 17.75.
   Track blocker = StraightTrack("blocker", 31, 20.0, 0.0, 0.0, 0.0, 0.1);
@@ -471,6 +514,15 @@ TEST(SimClosedLoop, TheAutomaticTargetSpeedStopsAtTheLanesSpeedLimit) {
   EXPECT_EQ(ComputeMetrics(RunClosedLoop(scene, predictor, o)).target_speed_source, "given");
 }
 
+// Two cycles from 1.0 s at 10 m/s: what the handover tests below read is the first sample.
+SimOptions HandoverOptions() {
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 0.2;
+  o.target_speed_mps = 10.0;
+  return o;
+}
+
 TEST(SimClosedLoop, TheEgoStartsWithTheAccelerationItsLoggedSpeedsShow) {
   // start_at_logged_acceleration: the crossing scene's ego, logged at a constant 10 m/s,
   // starts at a = 0. Logged as braking at 2 m/s^2 up to the start (speeds 0.2 m/s apart,
@@ -478,10 +530,7 @@ TEST(SimClosedLoop, TheEgoStartsWithTheAccelerationItsLoggedSpeedsShow) {
   // with the option off). One valid sample before the start is too few: 0.
   Scenario scene = CrossingScene();
   predict::ConstantVelocityPredictor predictor;
-  SimOptions o;
-  o.start_s = 1.0;
-  o.duration_s = 0.2;
-  o.target_speed_mps = 10.0;
+  SimOptions o = HandoverOptions();
   o.start_at_logged_acceleration = true;
   EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().acceleration, 0.0);
   Track& ego = scene.tracks[0];
@@ -502,10 +551,7 @@ TEST(SimClosedLoop, TheEgoStartsWithTheSteeringItsLoggedHeadingsShow) {
   // with one valid sample before the start: 0.
   Scenario scene = CrossingScene();
   predict::ConstantVelocityPredictor predictor;
-  SimOptions o;
-  o.start_s = 1.0;
-  o.duration_s = 0.2;
-  o.target_speed_mps = 10.0;
+  SimOptions o = HandoverOptions();
   o.start_at_logged_steering = true;
   EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().steering, 0.0);
   Track& ego = scene.tracks[0];

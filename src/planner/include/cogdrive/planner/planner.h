@@ -315,6 +315,14 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // at the horizon's end instead of steering past it. A car queued in the middle of the lane
   // needs a shift that does not fit: the reference stays on the lane centre there.
   bool nudge_reference = true;
+  // The reference's berth, m: with nudge_reference, the lateral reference passes standing
+  // agents this far from their boxes where that fits inside the lane (the collision rows
+  // still ask only clearance_m). A driver leaves a parked car more than the minimum where
+  // the lane allows it; a plan that passes at the minimum meets every wobble of the car's
+  // detection and of its forecast at once. Values below clearance_m mean clearance_m (the
+  // reference passes at the rows' own clearance: the default before 2026-12-25 15:30;
+  // docs/PLANNER.md *A wider berth past parked cars*).
+  double nudge_reference_clearance_m = 0.6;
   // The planned stop's rows excuse a standing ego on the root too, as the checks of every
   // plan and fallback do (SafetyCheck): the stop is kept clear of every mode while it moves,
   // not of an agent that would drive into it once it stands. Off: on the root only an ego at
@@ -418,6 +426,7 @@ void PlannerOptions::VisitFields(Self& o, F& f) {
   f("fallback_brake_earlier", o.fallback_brake_earlier);
   f("candidate_braking_comfort", o.candidate_braking_comfort);
   f("nudge_reference", o.nudge_reference);
+  f("nudge_reference_clearance_m", o.nudge_reference_clearance_m);
   f("stop_standing_excuse", o.stop_standing_excuse);
   f("stop_slack_s", o.stop_slack_s);
   f("stop_deceleration_mps2", o.stop_deceleration_mps2);

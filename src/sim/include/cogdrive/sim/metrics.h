@@ -7,13 +7,19 @@
 //   collision        the ego's oriented box (planner geometry) overlaps an agent's logged box
 //                    (core AgentBoxSize) at a step; each agent counts once, at its first
 //                    contact (overlaps already present at the start step are listed as
-//                    initial_overlaps instead: the log, not the planner, put them there). At fault unless the ego was stopped (v < 0.05 m/s) or the agent
+//                    initial_overlaps instead, and an agent whose track begins inside the
+//                    ego's box later on as appeared_overlaps: the log, not the planner, put
+//                    them there). At fault unless the ego was stopped (v < 0.05 m/s) or the agent
 //                    came from behind (its centre behind the ego's rear quarter point,
 //                    x_ego_frame < -L/4, and it was moving); hitting a stationary agent
 //                    (v < 0.5 m/s) or one ahead is at fault; a lateral contact (the agent
 //                    beside the ego, moving) only when the ego straddles lanes side by side
 //                    or has a corner off the drivable surface (nuPlan's classes and its
 //                    lateral rule; front / lateral by the agent's centre, simplified).
+//                    A contact with a standing replayed agent whose box the logged ego's box
+//                    overlaps within 1 s (log_overlap) is not at fault: the log drives
+//                    through that box too, so the boxes, not the driving, make it (another
+//                    driver's seat passing a detection that slides into the lane).
 //                    With reactive agents (SimOptions::agents = idm or sumo), a "rear" or
 //                    "stopped_ego" contact by a reactive agent is that agent model's fault:
 //                    agent_fault = true, counted in agent_fault_collisions, so a defect in
@@ -96,6 +102,13 @@ struct CollisionEvent {
   bool ego_out_of_lane = false;  // "lateral": the ego straddled lanes or was off the drivable
                                  // surface (then, and only then, a lateral contact is at fault)
   double ego_speed_mps = 0.0;
+  // The agent stands (below stationary_speed_mps), is log-replayed, and the logged ego's box
+  // (the same geometry, at its logged pose) overlaps its box within 1 s of the contact: the
+  // log drives through the same standing box, which no driver does through a car. A
+  // detection that slides into the lane, or a box larger than the car (the default sizes,
+  // where a log has none). Not at fault; listed as such. A moving agent the log meets stays
+  // a collision (a constructed or generated log can hold a crash).
+  bool log_overlap = false;
 };
 
 struct Percentiles {
@@ -121,6 +134,11 @@ struct RunMetrics {
   // Agents whose box already overlaps the ego's at the start (in the log, before any
   // control): listed, not counted as collisions.
   std::vector<std::string> initial_overlaps;
+  // Agents whose track begins (first valid sample after the start, none the step before)
+  // with their box already overlapping the ego's: a pedestrian first detected where the
+  // closed-loop ego stands, after the logged car had left (another driver's seat, or an ego
+  // slower than its log). No planner can avoid it; listed, not counted as collisions.
+  std::vector<std::string> appeared_overlaps;
   bool collided() const { return !collisions.empty(); }
   bool at_fault_collision() const;
   double min_distance_m = std::numeric_limits<double>::infinity();
