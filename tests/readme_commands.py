@@ -46,6 +46,10 @@ ADAPTED = {
         "AGENTS=idm tools/real_scene_table.sh out/real_table ../shared/data/av2 4.0",
         "one start time instead of three (the script's optional arguments): a third of the runs",
     ),
+    "/usr/bin/python3 tools/other_egos.py out/other_egos   # other drivers' seats (20 runs), as a Markdown table": (
+        "/usr/bin/python3 tools/other_egos.py out/other_egos --starts 4.0",
+        "one start time instead of three: a third of the runs",
+    ),
     "build/bin/cogdrive generate --out out/scenes --scenes 240 --seed 4242 --rare-share 0.2": (
         "build/bin/cogdrive generate --out out/scenes --scenes 8 --seed 4242 --rare-share 0.2",
         "8 scenes instead of 240 (SUMO: minutes on two cores)",
@@ -102,6 +106,9 @@ def make_checkout(root, source, data, cli):
     repo = root / "cogdrive"
     (repo / "build" / "bin").mkdir(parents=True)
     os.symlink(cli, repo / "build" / "bin" / "cogdrive")
+    python = pathlib.Path(cli).parents[1] / "python"  # the build's Python package (tools/other_egos.py)
+    if python.is_dir():
+        os.symlink(python, repo / "build" / "python")
     for name in ("models", "configs", "tools"):
         os.symlink(source / name, repo / name)
     (root / "shared").mkdir()
