@@ -36,13 +36,23 @@ MIN_MEAN_SPEED_MPS = 1.5
 
 def egos(data, starts):
     """(scene folder, scene id, track id, start) of every moving vehicle, scene by scene."""
-    import numpy as np
-    import cogdrive
+    try:
+        import numpy as np
+        import cogdrive
+    except ImportError as e:
+        sys.exit(f"other_egos: {e}: needs numpy and the Python package in {os.path.join(ROOT, 'build', 'python')} "
+                 "(`make build`; run it with the python3 that has numpy, e.g. /usr/bin/python3)")
+    if not os.path.isdir(data):
+        sys.exit(f"other_egos: {data}: no such folder of Argoverse 2 scenes (--data)")
     out = []
     for folder in sorted(glob.glob(os.path.join(data, "*"))):
         if not os.path.isdir(folder):
             continue
-        sc = cogdrive.load_scenario(folder)
+        try:
+            sc = cogdrive.load_scenario(folder)
+        except cogdrive.Error as e:  # a bad file: named, skipped, as `cogdrive sim` skips it
+            print(f"other_egos: skipped {folder}: {e}", file=sys.stderr)
+            continue
         for i, tid in enumerate(sc.track_ids):
             if sc.object_types[i] != "vehicle" or tid == sc.ego_track_id:
                 continue
