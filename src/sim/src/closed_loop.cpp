@@ -117,6 +117,8 @@ bool SimOptions::IsValid(std::string* why) const {
   if (!(start_s >= 0) || !std::isfinite(start_s)) return fail("start_s: expected a finite value >= 0");
   if (!(duration_s > 0) || !std::isfinite(duration_s)) return fail("duration_s: expected a finite value > 0");
   if (!std::isfinite(target_speed_mps)) return fail("target_speed_mps: expected a finite value");
+  if (!(standstill_hold_mps >= 0) || !std::isfinite(standstill_hold_mps))
+    return fail("standstill_hold_mps: expected a finite value >= 0 (0: off)");
   std::string inner;
   if (!scene.IsValid(&inner)) return fail("scene." + inner);
   if (!planner.IsValid(&inner)) return fail("planner." + inner);
@@ -206,6 +208,19 @@ double LoggedSteering(const Track& track, int step, double dt, const planner::Ve
   if (!std::isfinite(yaw_rate)) return 0.0;
   const double bound = planner::SteeringBoundAt(lim, geo, v_now);
   return std::clamp(std::atan(yaw_rate / v_now * geo.wheelbase_m), -bound, bound);
+}
+
+// The standstill hold's look-ahead: the plan stands when it stays below the stopped speed
+// over this long (a pull-away from rest, its acceleration ramping up from 0, reaches it well
+// within: at 0.4 m/s^3 of jerk, already).
+constexpr double kStandstillLookS = 0.5;
+
+// True when every point of `plan` from its second up to look_s stays below stopped_mps.
+bool PlanStands(const planner::Trajectory& plan, double look_s, double stopped_mps) {
+  if (plan.size() < 2) return false;
+  for (size_t i = 1; i < plan.size() && plan[i].t - plan[0].t <= look_s + 1e-9; ++i)
+    if (!(plan[i].v < stopped_mps)) return false;
+  return true;
 }
 
 // The reference route and its corridor, fixed for the run (into run.route, route_source,
@@ -432,6 +447,12 @@ SimRun RunClosedLoop(const Scenario& scenario, predict::Predictor& predictor, co
     run.ego.back().jerk = jerk;
     run.ego.back().steering_rate = plan.execute[0].steering_rate;
     ego = PlantStep(run.ego.back(), jerk, plan.execute[0].steering_rate, dt, options.plant_limits, run.geometry);
+    if (options.standstill_hold_mps > 0 && run.ego.back().v < options.standstill_hold_mps &&
+        PlanStands(plan.execute, kStandstillLookS, options.planner.responsibility.stopped_speed_mps)) {
+      ego.v = 0.0;  // the brakes hold it: at rest within the step (the position moved < hold * dt)
+      ego.acceleration = 0.0;
+      ego.yaw_rate = 0.0;
+    }
     run.ego.push_back(ego);
     // The agents advance (log or reaction to the ego at t), the ego from the plant.
     const EgoView before = ViewOf(run.ego[run.ego.size() - 2], run.geometry), after = ViewOf(ego, run.geometry);

@@ -571,6 +571,38 @@ TEST(SimClosedLoop, TheEgoStartsWithTheSteeringItsLoggedHeadingsShow) {
   EXPECT_DOUBLE_EQ(RunClosedLoop(scene, predictor, o).ego.front().steering, 0.0);
 }
 
+// standstill_hold_mps: an ego rolling at 0.08 m/s, 0.5 m behind a car standing across its lane,
+// has a plan that stands; with the hold the plant is at rest from the second step on and
+// stays there, without it the plant creeps on at a few mm/s to the end. The hold does not keep a car at rest
+// from pulling away on a free road (its plan leaves the stopped speed within 0.5 s).
+TEST(SimClosedLoop, TheStandstillHoldBringsACreepingEgoToRest) {
+  Scenario blocked = BaseScene(40);
+  blocked.tracks.push_back(StraightTrack("ego", 40, 0.0, 0.0, 0.0, 0.08, 0.1));
+  blocked.tracks.push_back(StraightTrack("across", 40, 0.08 * 1.0 + 2.4 + 0.5 + 1.0, 0.0, kPi / 2, 0.0, 0.1));
+  blocked.ego_track_id = blocked.focal_track_id = "ego";
+  predict::ConstantVelocityPredictor predictor;
+  SimOptions o;
+  o.start_s = 1.0;
+  o.duration_s = 2.0;
+  o.target_speed_mps = 8.0;
+  o.standstill_hold_mps = 0.0;  // off
+  const SimRun rolling = RunClosedLoop(blocked, predictor, o);
+  o.standstill_hold_mps = 0.1;  // the default
+  const SimRun held = RunClosedLoop(blocked, predictor, o);
+  ASSERT_GT(held.ego.size(), 3u);
+  EXPECT_GT(rolling.ego.back().v, 0.0);  // a few mm/s, to the end (0.0028 m/s at 3 s)
+  for (size_t i = 2; i < held.ego.size(); ++i) EXPECT_EQ(held.ego[i].v, 0.0) << i;
+  EXPECT_FALSE(ComputeMetrics(held).collided());
+  // A free road from rest: the hold lets it go.
+  Scenario free_road = BaseScene(60);
+  free_road.tracks.push_back(StraightTrack("ego", 60, 0.0, 0.0, 0.0, 0.0, 0.1));
+  free_road.ego_track_id = free_road.focal_track_id = "ego";
+  o.duration_s = 3.0;
+  const SimRun away = RunClosedLoop(free_road, predictor, o);
+  EXPECT_GT(away.ego.back().v, 2.0);
+  EXPECT_GT(away.ego.back().x, 2.0);
+}
+
 TEST(SimClosedLoop, TheWorkBudgetMakesRunsRepeatable) {
   // The default budget counts QP iterations, not seconds: two runs give the same ego, cycle
   // by cycle, whatever else the machine does (the wall clock enters only the timings).
@@ -719,6 +751,7 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
   SimOptions o;
   o.start_s = 3.0;
   o.target_speed_mps = 4.0;
+  o.planner.stall_retry_qp_iterations = 0;  // no retry: the stalled plans stand as they are
   const SimRun run = RunClosedLoop(scene, *predictor, o);
   int stalled = 0, moved = 0;
   for (const CycleRecord& c : run.cycles) {
@@ -737,8 +770,8 @@ TEST(SimClosedLoop, AStalledPlanIsItsStartUnimproved) {
   }
   EXPECT_GT(stalled, 0);
   EXPECT_GT(moved, 0);  // the other plans are not their starts
-  // planner.stall_retry_qp_iterations: a stalled warm start is solved again from the cold
-  // candidates; where that plan is better, the cycle no longer stalls.
+  // planner.stall_retry_qp_iterations (the default 80): a stalled warm start is solved again
+  // from the cold candidates; where that plan is better, the cycle no longer stalls.
   o.planner.stall_retry_qp_iterations = 80;
   const SimRun retried = RunClosedLoop(scene, *predictor, o);
   int stalled_retried = 0;

@@ -255,8 +255,9 @@ struct PlannerOptions : Fields<PlannerOptions> {
   // most often a node where the ego stands, excused, and any step that moves it there meets
   // an agent the QP had no row for) is solved once more from the cold candidates with up to
   // this many more QP iterations; the cold plan is kept when it meets the constraints at a
-  // lower merit, else the stalled warm plan. 0: off.
-  int stall_retry_qp_iterations = 0;
+  // lower merit, else the stalled warm plan. 0: off. 80 since 2026-12-25 16:40, with the
+  // sim's standstill hold (docs/PLANNER.md *A standstill hold, and the stall retry with it*).
+  int stall_retry_qp_iterations = 80;
   // A node where the iterate's ego stands (below responsibility.stopped_speed_mps) and is
   // excused only because it stands, beside an agent box it would have to keep clear of if it
   // moved (within the clearance and back-off), gets a soft row v <= 0.9 stopped_speed_mps:

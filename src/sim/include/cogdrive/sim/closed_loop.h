@@ -88,6 +88,14 @@ struct SimOptions : Fields<SimOptions> {
   // instead of starting straight and catching up at the steering-rate limit (0.5 rad/s).
   // false: at 0 (docs/PLANNER.md *The ego starts at its logged steering*).
   bool start_at_logged_steering = false;
+  // Standstill hold, m/s (0: off): below this speed, when the executed plan stands (its speed
+  // below the planner's responsibility.stopped_speed_mps for the next 0.5 s), the plant's
+  // brakes bring the car to rest within the step (v = 0, a = 0), as a vehicle's standstill
+  // management does. Without it a plant a few cm/s faster than a plan that came to rest
+  // follows that plan's eased-off braking and creeps on at that speed, into a contact the
+  // metric then blames on a moving ego (docs/PLANNER.md *A standstill hold, and the stall
+  // retry with it*). 0.1 since 2026-12-25 16:40.
+  double standstill_hold_mps = 0.1;
   // true: the planner's forecast keeps parked cars standing (predict/parked.h: a car that
   // stood through its observed history beside the lanes; every mode of it becomes its pose),
   // whatever the predictor. The default since 2026-12-25 (docs/PLANNER.md *Parked cars stay
@@ -135,6 +143,7 @@ struct SimOptions : Fields<SimOptions> {
     f("duration_s", o.duration_s);
     f("start_at_logged_acceleration", o.start_at_logged_acceleration);
     f("start_at_logged_steering", o.start_at_logged_steering);
+    f("standstill_hold_mps", o.standstill_hold_mps);
     f("keep_parked", o.keep_parked);
     VisitNested("scene", o.scene, f);
   }
