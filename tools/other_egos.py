@@ -105,7 +105,7 @@ def main():
 def table(out):
     """One line per run and one per variant, the real table's columns."""
     sys.path.insert(0, HERE)
-    from real_scene_table import median
+    from planner_study import real_row  # the study's columns, one place
     by_variant = {}
     for f in sorted(glob.glob(os.path.join(out, "*", "*", "*", "metrics.json"))):
         m = json.load(open(f))
@@ -124,14 +124,8 @@ def table(out):
     print()
     for variant, runs in by_variant.items():
         driven = [m for _, m in runs if not m.get("no_reference")]
-        ratios = [m["progress_ratio"] for m in driven]
-        cycles = sum(m["cycles"] for m in driven) or 1
-        print(f"{variant}: {len(driven)} runs ({len(runs) - len(driven)} not driven), "
-              f"{sum(r >= 0.8 for r in ratios)} >= 0.8 x log, median {median(ratios):.2f} x, "
-              f"{sum(bool(m['at_fault_collision']) for m in driven)} at fault, "
-              f"{100.0 * sum(m['fallbacks'] for m in driven) / cycles:.1f} % fallback cycles, "
-              f"{sum(m['unverified_fallbacks'] for m in driven)} unverified, "
-              f"{sum(bool(m['comfort']['comfortable']) for m in driven)} comfortable")
+        print(f"{variant}: {len(driven)} runs ({len(runs) - len(driven)} not driven); runs >= 0.8 x log / "
+              f"median x / at-fault runs / fallback cycles / unverified / comfortable: {real_row(driven)}")
 
 
 if __name__ == "__main__":

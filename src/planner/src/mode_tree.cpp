@@ -143,6 +143,7 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
   // side is passed at that distance where it fits; the candidates keep clearance_m + kSpare.
   const double berth = std::max(opt.clearance_m, opt.nudge_reference_clearance_m);
   const double half_ref = 0.5 * opt.geometry.width_m + berth;
+  const double reach = std::max(half, opt.nudge_reference ? half_ref : 0.0);  // agents considered
   // Held a pure-pursuit look-ahead (Controller) beyond the box each way: the tracking
   // controller cuts in towards its target point that far ahead.
   const double along = 0.5 * opt.geometry.length_m + kSpare + std::max(4.0, 1.2 * v_des);
@@ -156,7 +157,6 @@ void Planner::Impl::PrepareNudge(const JointForecast& f) {
     int hint = 0;
     const ReferencePath::Point at = ref.ProjectNearest(first.box.center, &hint);
     const auto [lat_lo, lat_hi, s_lo, s_hi] = ExtentAbout(at, first.frame.corners);
-    const double reach = std::max(half, opt.nudge_reference ? half_ref : 0.0);
     if (lat_lo >= reach || lat_hi <= -reach || s_hi < 0.0 || s_lo > ref.length()) continue;
     const double left = lat_hi + half, right = lat_lo - half;  // shifts that pass it
     const bool go_left = lat_hi + lat_lo <= 0.0;  // the side with the smaller shift

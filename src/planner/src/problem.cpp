@@ -47,12 +47,13 @@ std::optional<Corridor> CorridorFromRoute(const LaneGraph& graph,
     for (const Vec2& p : in)
       if (out->empty() || Distance(out->back(), p) > 1e-6) out->push_back(p);
   };
+  // Outside junctions: a boundary a driver may cross (a neighbour beyond, a crossable mark).
+  auto crossable = [&](const std::string& mark, const std::optional<int64_t>& neighbour) {
+    return neighbour.has_value() && CrossableMark(mark) ? crossable_widening_m : 0.0;
+  };
   for (int64_t id : route) {
     const LaneSegment* lane = graph.Find(id);
     if (!lane) return std::nullopt;
-    auto crossable = [&](const std::string& mark, const std::optional<int64_t>& neighbour) {
-      return neighbour.has_value() && CrossableMark(mark) ? crossable_widening_m : 0.0;
-    };
     const double wl = lane->is_intersection ? intersection_widening_m : crossable(lane->left_mark_type, lane->left_neighbor);
     const double wr = lane->is_intersection ? intersection_widening_m : crossable(lane->right_mark_type, lane->right_neighbor);
     append(&c.left_boundary, wl > 0 ? OffsetLeft(lane->left_boundary, wl) : lane->left_boundary);

@@ -87,6 +87,11 @@ std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
   return ids;
 }
 
+std::optional<Corridor> RouteCorridor(const LaneGraph& graph, const std::vector<int64_t>& route,
+                                      const ScenarioProblemOptions& options) {
+  return CorridorFromRoute(graph, route, options.intersection_widening_m, options.crossable_widening_m);
+}
+
 std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int step,
                                                    const JointForecast& forecast,
                                                    const ScenarioProblemOptions& options,
@@ -117,7 +122,7 @@ std::optional<PlanningProblem> ProblemFromScenario(const Scenario& scenario, int
   }
   const std::vector<int64_t> route =
       graph.RouteAlongSuccessors(lane->lane_id, options.route_length_m, lane->s);
-  const auto corridor = CorridorFromRoute(graph, route, options.intersection_widening_m, options.crossable_widening_m);
+  const auto corridor = RouteCorridor(graph, route, options);
   if (!corridor) return no_answer("the lane route from lane " + std::to_string(lane->lane_id) +
                                   " has no usable corridor");
   problem.corridor = *corridor;

@@ -157,19 +157,16 @@ RunSpan CheckedSpan(const Scenario& scenario, const std::string& ego_id, const S
   return span;
 }
 
-// The least-squares slope (per second) of value(state, previous value) over the valid samples
-// of the last 0.5 s of `track` up to `step` (at least 3, consecutive up to step; in closed
-// form, exact for a constant value); NaN with fewer. `value` sees the samples from `step`
-// back, each with the value it gave the sample after it (the first: its own at `step`).
+// The least-squares slope (per second) of value(state) over the valid samples of the last
+// 0.5 s of `track` up to `step` (at least 3, consecutive up to step; in closed form, exact for
+// a constant value); NaN with fewer. `value` is called on the samples from `step` back.
 template <class Value>
 double LoggedSlope(const Track& track, int step, double dt, Value value) {
   constexpr int kSamples = 6;  // 0.5 s at 10 Hz
   double sum_t = 0, sum_v = 0, sum_tt = 0, sum_tv = 0;
   int n = 0;
-  double previous = std::nan("");
   for (int k = step; k >= 0 && k > step - kSamples && track.states[k].valid; --k) {
-    const double t = (k - step) * dt, v = value(track.states[k], previous);
-    previous = v;
+    const double t = (k - step) * dt, v = value(track.states[k]);
     sum_t += t;
     sum_v += v;
     sum_tt += t * t;
@@ -185,7 +182,7 @@ double LoggedSlope(const Track& track, int step, double dt, Value value) {
 // brakes hold the car); 0 where the log has too few. Logs record velocity, not acceleration.
 double LoggedAcceleration(const Track& track, int step, double dt, const planner::VehicleLimits& lim) {
   const double slope =
-      LoggedSlope(track, step, dt, [](const AgentState& s, double) { return std::hypot(s.vx, s.vy); });
+      LoggedSlope(track, step, dt, [](const AgentState& s) { return std::hypot(s.vx, s.vy); });
   const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
   if (!std::isfinite(slope) || (v_now <= 0.0 && slope < 0.0)) return 0.0;
   return std::clamp(slope, -lim.max_deceleration, lim.max_acceleration);
@@ -202,8 +199,9 @@ double LoggedSteering(const Track& track, int step, double dt, const planner::Ve
   const double v_now = std::hypot(track.states[step].vx, track.states[step].vy);
   if (!(v_now >= kMinSpeed)) return 0.0;
   // Unwrapped from `step` back: each heading within pi of the one after it.
-  const double yaw_rate = LoggedSlope(track, step, dt, [&](const AgentState& s, double after) {
-    return std::isnan(after) ? s.heading : after + WrapAngle(s.heading - after);
+  double after = track.states[step].heading;
+  const double yaw_rate = LoggedSlope(track, step, dt, [&after](const AgentState& s) {
+    return after += WrapAngle(s.heading - after);
   });
   if (!std::isfinite(yaw_rate)) return 0.0;
   const double bound = planner::SteeringBoundAt(lim, geo, v_now);
@@ -251,8 +249,7 @@ bool ChooseRoute(const LaneGraph& graph, const RunSpan& span, const SimOptions& 
   } else {
     run->route_source = "given";
   }
-  const auto corridor = planner::CorridorFromRoute(graph, run->route, options.scene.intersection_widening_m,
-                                                     options.scene.crossable_widening_m);
+  const auto corridor = planner::RouteCorridor(graph, run->route, options.scene);
   if (!corridor) {
     run->no_reference = "the reference route has no usable corridor (lanes missing from the map?)";
     return false;

@@ -178,11 +178,8 @@ bool LoggedEgoOverlaps(const SimRun& run, const Track& t, int step, int window) 
   for (int k = std::max(0, step - window); k <= step + window; ++k) {
     if (k >= static_cast<int>(ego.size()) || k >= static_cast<int>(t.states.size())) break;
     if (!ego[k].valid || !t.states[k].valid) continue;
-    EgoSample logged;
-    logged.x = ego[k].x;
-    logged.y = ego[k].y;
-    logged.heading = ego[k].heading;
-    if (BoxesOverlap(EgoBox(logged, run.geometry), AgentBox(t, t.states[k]))) return true;
+    const OrientedBox logged{ego[k].position(), ego[k].heading, run.geometry.length_m, run.geometry.width_m};
+    if (BoxesOverlap(logged, AgentBox(t, t.states[k]))) return true;
   }
   return false;
 }

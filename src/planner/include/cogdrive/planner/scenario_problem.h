@@ -88,6 +88,11 @@ std::vector<std::string> ForecastTracks(const Scenario& scenario, int step,
 double TargetSpeed(double given_mps, double ego_speed_mps, const LaneSegment* ego_lane,
                    const ScenarioProblemOptions& options, std::string* source = nullptr);
 
+// The corridor of a lane route with the options' widenings (CorridorFromRoute with
+// intersection_widening_m and crossable_widening_m): what `plan` and `sim` plan in.
+std::optional<Corridor> RouteCorridor(const LaneGraph& graph, const std::vector<int64_t>& route,
+                                      const ScenarioProblemOptions& options);
+
 // The ego track's id under `options` (options.ego_id or the scenario's ego track).
 std::string EgoId(const Scenario& scenario, const ScenarioProblemOptions& options);
 
